@@ -1,0 +1,64 @@
+cmake_minimum_required(VERSION 3.25)
+project(handlab VERSION 0.1.0 LANGUAGES CXX)
+
+option(HANDLAB_WERROR "Treat compiler warnings as errors (CI)" OFF)
+option(HANDLAB_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(HANDLAB_TESTS "Build the tests" ON)
+option(HANDLAB_BENCH "Build the benchmarks" ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(SQLite3 REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(PkgConfig REQUIRED)
+# Debian's cpp-httplib is a compiled library; its .pc file carries the OpenSSL/zlib/Brotli defines
+# the library was built with, which our translation units must match.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+
+# Warnings: an INTERFACE target linked PRIVATE by every target of ours.
+add_library(handlab_warnings INTERFACE)
+target_compile_options(handlab_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
+                       -Wnon-virtual-dtor -Wconversion-null $<$<BOOL:${HANDLAB_WERROR}>:-Werror>)
+# GCC 12 at -O2/-O3 reports bogus -Wrestrict overlaps inside libstdc++'s string concatenation
+# (GCC bug 105329); the warning stays on for other compilers and versions.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(handlab_warnings INTERFACE -Wno-restrict)
+endif()
+
+if(HANDLAB_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# The build id stamped into the binary and into every result.
+execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE HANDLAB_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE
+                ERROR_QUIET)
+if(NOT HANDLAB_GIT_COMMIT)
+  set(HANDLAB_GIT_COMMIT "unknown")
+endif()
+
+add_subdirectory(analysis)
+add_subdirectory(storage)
+add_subdirectory(api)
+add_subdirectory(server)
+
+if(HANDLAB_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(HANDLAB_BENCH)
+  add_subdirectory(bench)
+endif()

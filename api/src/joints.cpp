@@ -1,0 +1,113 @@
+#include <handlab/analysis/rotation.h>
+#include <handlab/api/errors.h>
+#include <handlab/api/io/csv.h>
+#include <handlab/api/joints.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace handlab::api {
+namespace {
+
+using analysis::kJoints;
+constexpr double kDeg = 180.0 / std::numbers::pi;
+// Output precision: 1e-10 absolute, ten times tighter than SPEC §9's 1e-9.
+constexpr int kDecimals = 10;
+constexpr std::size_t kFlushBytes = 1 << 20;
+
+// The median frame interval implied by `t`, as a rate; nullopt when it cannot be told.
+std::optional<double> rate_from_timestamps(const std::vector<double>& t) {
+  if (t.size() < 3) return std::nullopt;
+  std::vector<double> dt(t.size() - 1);
+  for (std::size_t i = 0; i + 1 < t.size(); ++i) dt[i] = t[i + 1] - t[i];
+  std::nth_element(dt.begin(), dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2), dt.end());
+  const double median = dt[dt.size() / 2];
+  return median > 0.0 ? std::optional(1.0 / median) : std::nullopt;
+}
+
+}  // namespace
+
+JointsSummary write_joints_csv(const io::Recording& recording, const analysis::Boresight& boresight,
+                               const JointsOptions& options, const std::string& source,
+                               std::ostream& out) {
+  JointsSummary summary;
+  std::optional<analysis::Iir> filter;
+  if (options.filter_hz) {
+    if (!(options.rate_hz > 0.0))
+      throw InputError("options", 0, "rate", "the sample rate must be positive");
+    try {
+      filter = analysis::butterworth_lowpass(options.filter_order, *options.filter_hz, options.rate_hz);
+    } catch (const std::invalid_argument& e) {
+      throw InputError("options", 0, "filter-hz", e.what());
+    }
+    for (const auto& trial : recording.trials) {
+      if (trial.frames() <= filter->padlen())
+        throw InputError(source, trial.first_line, "frame",
+                         "participant " + trial.id.participant + ", movement " + trial.id.movement +
+                             ", trial " + std::to_string(trial.id.trial) + " has " +
+                             std::to_string(trial.frames()) + " frames; filtering needs more than " +
+                             std::to_string(filter->padlen()));
+    }
+  }
+
+  out << kJointsCsvHeader << '\n';
+  std::string buf;
+  buf.reserve(kFlushBytes + 4096);
+  analysis::Quats joints;
+  analysis::Vec3s v, euler;
+  for (const auto& trial : recording.trials) {
+    if (const auto rate = rate_from_timestamps(trial.t);
+        options.filter_hz && rate && std::abs(*rate - options.rate_hz) > 0.01 * options.rate_hz)
+      summary.warnings.push_back("participant " + trial.id.participant + ", movement " +
+                                 trial.id.movement + ", trial " + std::to_string(trial.id.trial) +
+                                 ": timestamps imply " + std::to_string(*rate) +
+                                 " Hz but the filter assumes " + std::to_string(options.rate_hz) +
+                                 " Hz (set --rate)");
+    analysis::joint_quaternions(trial.raw, boresight, joints);
+    if (filter) analysis::filter_joint_quaternions(*filter, joints);
+    analysis::log(joints, v);
+    summary.gimbal_lock_samples += analysis::euler_xzy(joints, euler);
+
+    std::string prefix = trial.id.participant + "," + trial.id.movement + "," +
+                         std::to_string(trial.id.trial) + ",";
+    for (Eigen::Index f = 0; f < trial.frames(); ++f) {
+      for (int j = 0; j < kJoints; ++j) {
+        const Eigen::Index r = f * kJoints + j;
+        buf += prefix;
+        buf += std::to_string(f);
+        buf += ',';
+        io::append_fixed(buf, trial.t[static_cast<std::size_t>(f)], 6);
+        buf += ',';
+        buf += analysis::kJointTable[static_cast<std::size_t>(j)].name;
+        for (int k = 0; k < 4; ++k) {
+          buf += ',';
+          io::append_fixed(buf, joints(r, k), kDecimals);
+        }
+        for (int k = 0; k < 3; ++k) {
+          buf += ',';
+          io::append_fixed(buf, v(r, k), kDecimals);
+        }
+        for (int k = 0; k < 3; ++k) {
+          buf += ',';
+          io::append_fixed(buf, euler(r, k) * kDeg, kDecimals);
+        }
+        buf += '\n';
+      }
+      if (buf.size() >= kFlushBytes) {
+        out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+        buf.clear();
+      }
+    }
+    summary.frames += static_cast<std::size_t>(trial.frames());
+    ++summary.trials;
+  }
+  out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+  if (summary.gimbal_lock_samples > 0)
+    summary.warnings.push_back(std::to_string(summary.gimbal_lock_samples) +
+                               " joint samples are within 1e-7 rad of gimbal lock (yaw = ±90°): "
+                               "their roll/pitch split is scipy's convention (pitch = 0)");
+  return summary;
+}
+
+}  // namespace handlab::api

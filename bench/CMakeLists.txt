@@ -1,0 +1,3 @@
+add_executable(kinematics_bench kinematics_bench.cpp)
+target_link_libraries(kinematics_bench PRIVATE handlab_analysis handlab_api handlab_warnings)
+set_target_properties(kinematics_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)

@@ -1,0 +1,13 @@
+add_library(handlab_server
+  src/cli.cpp
+  src/commands.cpp
+  src/http.cpp)
+target_include_directories(handlab_server PUBLIC include)
+target_link_libraries(handlab_server PUBLIC handlab_api handlab_storage PRIVATE PkgConfig::HTTPLIB
+                      handlab_warnings)
+target_compile_definitions(handlab_server PRIVATE
+                           HANDLAB_DEFAULT_WEB_DIR="${CMAKE_SOURCE_DIR}/web")
+
+add_executable(handlab src/main.cpp)
+target_link_libraries(handlab PRIVATE handlab_server handlab_warnings)
+set_target_properties(handlab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

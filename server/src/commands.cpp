@@ -1,0 +1,164 @@
+#include <handlab/api/errors.h>
+#include <handlab/api/io/boresight_csv.h>
+#include <handlab/api/io/recording_csv.h>
+#include <handlab/api/joints.h>
+#include <handlab/api/version.h>
+#include <handlab/server/commands.h>
+#include <handlab/server/http.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+namespace handlab::server {
+namespace {
+
+namespace fs = std::filesystem;
+
+int version(std::span<char* const> argv, std::ostream& out, std::ostream&) {
+  parse_args(argv, {}, {});
+  out << api::version_string() << '\n';
+  return kExitOk;
+}
+
+// ---- serve ---------------------------------------------------------------------------------
+
+constexpr const char* kServeUsage = R"(usage: handlab serve [--db PATH] [--port N] [--bind ADDR] [--web DIR] [--threads N]
+
+Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pages.
+
+  --db PATH      SQLite database file, created with its directory if missing
+                 (default ./data/handlab.sqlite)
+  --port N       TCP port; 0 picks a free one (default 8080)
+  --bind ADDR    address to listen on (default 127.0.0.1; 0.0.0.0 for every interface)
+  --web DIR      directory of the static web pages (default: the source tree's web/)
+  --threads N    request handler threads (default 8)
+
+Prints "listening on http://ADDR:PORT" once it accepts connections; stops cleanly on
+SIGINT or SIGTERM.
+)";
+
+int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
+  const Args a = parse_args(argv, {"--db", "--port", "--bind", "--web", "--threads"}, {});
+  if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
+  HttpConfig config;
+  config.bind = a.get("--bind", config.bind);
+  config.port = a.integer("--port", config.port);
+  config.threads = a.integer("--threads", config.threads);
+  config.web_dir = a.get("--web", HANDLAB_DEFAULT_WEB_DIR);
+  if (config.port < 0 || config.port > 65535) throw UsageError("--port must be 0..65535");
+  if (config.threads < 1 || config.threads > 256) throw UsageError("--threads must be 1..256");
+  const std::string db_path = a.get("--db", "./data/handlab.sqlite");
+  if (const fs::path dir = fs::path(db_path).parent_path(); !dir.empty()) fs::create_directories(dir);
+
+  // SIGINT/SIGTERM are taken by one thread that stops the server; every other thread blocks them.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  HttpServer server(config, storage::Database::open(db_path));
+  server.bind();
+  std::thread stopper([&] {
+    int sig = 0;
+    sigwait(&signals, &sig);
+    server.stop();
+  });
+  out << "listening on http://" << config.bind << ":" << server.port() << " (database " << db_path
+      << ")" << std::endl;
+  server.serve();
+  // serve() also returns if the server fails; wake the stopper so it can be joined.
+  pthread_kill(stopper.native_handle(), SIGTERM);
+  stopper.join();
+  err << "handlab serve: stopped\n";
+  return kExitOk;
+}
+
+// ---- joints --------------------------------------------------------------------------------
+
+constexpr const char* kJointsUsage = R"(usage: handlab joints IN.csv [--boresight B.csv] [--filter-hz HZ] [--rate HZ] [-o OUT.csv]
+
+Computes the joint kinematics of every frame of a recording (long or wide CSV, SPEC §8; the
+layout is detected from the header).
+
+  --boresight B.csv  boresight quaternions: header station,qw,qx,qy,qz and 16 rows
+                     (default: identity, i.e. raw sensor orientations are the segments)
+  --filter-hz HZ     low-pass the joints' exponential maps per trial with a zero-lag 2nd-order
+                     Butterworth filter at HZ (SPEC §4; default: no filtering)
+  --rate HZ          the recording's sample rate, for the filter (default 100)
+  -o, --output F     write to F (default: standard output); F is replaced only on success
+
+Output: one row per frame and joint,
+  participant,movement,trial,frame,t,joint,qw,qx,qy,qz,rx,ry,rz,roll,yaw,pitch
+with the joint quaternion (w >= 0), its exponential map (rad) and Euler XZY angles (deg).
+Bad input stops with the line and field at fault, exit code 2, and no output file.
+)";
+
+std::ifstream open_input(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw api::InputError(path, 0, "", "cannot open the file");
+  return in;
+}
+
+int joints(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
+  const Args a = parse_args(argv, {"--boresight", "--filter-hz", "--rate", "--output"}, {},
+                            {{"-o", "--output"}});
+  if (a.positional.size() != 1) throw UsageError("expected one input file");
+  api::JointsOptions options;
+  options.rate_hz = a.number("--rate", options.rate_hz);
+  if (a.has("--filter-hz")) options.filter_hz = a.number("--filter-hz", 0.0);
+  const std::string input = a.positional[0];
+  const std::string output = a.get("--output", "");
+
+  fs::path partial;
+  try {
+    analysis::Boresight boresight = analysis::identity_boresight();
+    if (a.has("--boresight")) {
+      auto in = open_input(a.get("--boresight", ""));
+      boresight = api::io::read_boresight_csv(in, a.get("--boresight", ""));
+    }
+    auto in = open_input(input);
+    const api::io::Recording recording = api::io::read_recording_csv(in, input);
+
+    api::JointsSummary summary;
+    if (output.empty()) {
+      summary = api::write_joints_csv(recording, boresight, options, input, out);
+      out.flush();
+    } else {
+      // Written beside the target and renamed over it on success: never a partial file.
+      partial = fs::path(output).concat(".partial-" + std::to_string(::getpid()));
+      std::ofstream file(partial, std::ios::binary | std::ios::trunc);
+      if (!file) throw std::runtime_error("cannot create " + partial.string());
+      summary = api::write_joints_csv(recording, boresight, options, input, file);
+      file.close();
+      if (!file) throw std::runtime_error("writing " + partial.string() + " failed");
+      fs::rename(partial, output);
+      partial.clear();
+    }
+    for (const auto& w : summary.warnings) err << "handlab joints: warning: " << w << '\n';
+    err << "handlab joints: " << summary.trials << " trials, " << summary.frames << " frames\n";
+    return kExitOk;
+  } catch (const api::InputError& e) {
+    if (!partial.empty()) fs::remove(partial);
+    err << "handlab joints: " << e.what() << '\n';
+    return kExitBadInput;
+  } catch (...) {
+    if (!partial.empty()) fs::remove(partial);
+    throw;
+  }
+}
+
+constexpr Command kCommands[] = {
+    {"serve", "start the HandLab server (REST API and web pages)", kServeUsage, serve},
+    {"joints", "joint angles of a recording (CSV in, CSV out)", kJointsUsage, joints},
+    {"version", "print the version and build id", "usage: handlab version\n", version},
+};
+
+}  // namespace
+
+std::span<const Command> commands() { return kCommands; }
+
+}  // namespace handlab::server

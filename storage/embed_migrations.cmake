@@ -1,0 +1,12 @@
+# Writes OUT: a C++ array of the migration files' SQL, in the listed (numbered) order.
+set(body "#include \"migrations.h\"\nnamespace handlab::storage::detail {\nconst std::vector<Migration>& migrations() {\n  static const std::vector<Migration> all{\n")
+foreach(f ${FILES})
+  file(READ ${SRC}/${f} sql)
+  get_filename_component(name ${f} NAME_WE)
+  string(REGEX MATCH "^[0-9]+" number ${name})
+  math(EXPR number "${number}")
+  string(APPEND body "    {${number}, \"${name}\", R\"handlab_sql(${sql})handlab_sql\"},\n")
+endforeach()
+string(APPEND body "  };\n  return all;\n}\n}  // namespace handlab::storage::detail\n")
+file(WRITE ${OUT}.tmp "${body}")
+file(COPY_FILE ${OUT}.tmp ${OUT} ONLY_IF_DIFFERENT)

@@ -1,0 +1,54 @@
+#pragma once
+// The SQLite store. This module is the only code that holds SQL or includes <sqlite3.h>.
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+
+struct sqlite3;
+
+namespace handlab::storage {
+
+// Broken storage: carries SQLite's primary and extended result codes.
+class StorageError : public std::runtime_error {
+ public:
+  StorageError(const std::string& what, int code, int extended_code)
+      : std::runtime_error(what), code_(code), extended_code_(extended_code) {}
+  int code() const { return code_; }
+  int extended_code() const { return extended_code_; }
+
+ private:
+  int code_;
+  int extended_code_;
+};
+
+// One connection. Not thread-safe: use one Database per thread (SQLite's WAL mode lets them
+// read while one writes). Opening applies the pending numbered migrations in one transaction
+// each, so a database is always at a known schema version; a database written by a newer
+// HandLab (user_version above ours) is refused rather than misread.
+class Database {
+ public:
+  // path: a file (created if missing; its directory must exist) or ":memory:".
+  // Throws StorageError.
+  static Database open(const std::string& path);
+
+  Database(Database&&) noexcept;
+  Database& operator=(Database&&) noexcept;
+  ~Database();
+
+  int schema_version() const;
+  static int latest_schema_version();
+  // A value of the meta table; nullopt when absent.
+  std::optional<std::string> meta(const std::string& key) const;
+  // True when the connection answers a trivial query (for health checks).
+  bool healthy() const noexcept;
+
+ private:
+  explicit Database(sqlite3* db);
+  struct Closer {
+    void operator()(sqlite3* db) const noexcept;
+  };
+  std::unique_ptr<sqlite3, Closer> db_;
+};
+
+}  // namespace handlab::storage

@@ -1,0 +1,35 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_library(handlab_test_support STATIC support/test_data.cpp)
+target_include_directories(handlab_test_support PUBLIC support)
+target_link_libraries(handlab_test_support PUBLIC handlab_analysis nlohmann_json::nlohmann_json
+                      GTest::gtest GTest::gtest_main PRIVATE handlab_warnings)
+target_compile_definitions(handlab_test_support PRIVATE
+                           HANDLAB_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+
+# One test executable per module; its sources are compiled as one unity unit to keep builds fast.
+function(handlab_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE handlab_test_support ${T_LIBS} handlab_warnings)
+  set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+handlab_test(analysis_tests
+  SOURCES analysis/quaternion_test.cpp analysis/rotation_test.cpp analysis/average_test.cpp
+          analysis/filter_test.cpp analysis/kinematics_test.cpp analysis/pipeline_small_test.cpp
+  LIBS handlab_analysis)
+
+handlab_test(api_tests
+  SOURCES api/csv_test.cpp api/recording_csv_test.cpp api/boresight_csv_test.cpp api/joints_test.cpp
+  LIBS handlab_api)
+
+handlab_test(storage_tests SOURCES storage/database_test.cpp LIBS handlab_storage SQLite::SQLite3)
+
+handlab_test(server_tests
+  SOURCES server/cli_test.cpp server/http_test.cpp
+  LIBS handlab_server PkgConfig::HTTPLIB)
+target_compile_definitions(server_tests PRIVATE HANDLAB_BINARY="$<TARGET_FILE:handlab>")
+add_dependencies(server_tests handlab)

@@ -1,0 +1,118 @@
+// The HTTP server on an ephemeral port, in-process and as the `handlab serve` command.
+#include <gtest/gtest.h>
+#include <handlab/server/http.h>
+#include <httplib.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "test_data.h"
+
+namespace handlab::server {
+namespace {
+
+// Runs a server on a free loopback port for the scope of a test; always stopped.
+class RunningServer {
+ public:
+  explicit RunningServer(storage::Database db, std::string web_dir = "")
+      : server_(HttpConfig{"127.0.0.1", 0, 2, std::move(web_dir)}, std::move(db)) {
+    server_.bind();
+    thread_ = std::thread([this] { server_.serve(); });
+  }
+  ~RunningServer() {
+    server_.stop();
+    thread_.join();
+  }
+  int port() const { return server_.port(); }
+
+ private:
+  HttpServer server_;
+  std::thread thread_;
+};
+
+TEST(Http, HealthzAndVersionAnswerJson) {
+  RunningServer s(storage::Database::open(":memory:"));
+  httplib::Client c("127.0.0.1", s.port());
+  const auto health = c.Get("/healthz");
+  ASSERT_TRUE(health);
+  EXPECT_EQ(health->status, 200);
+  EXPECT_EQ(health->get_header_value("Content-Type"), "application/json");
+  EXPECT_EQ(nlohmann::json::parse(health->body).at("status"), "ok");
+
+  const auto version = c.Get("/api/v1/version");
+  ASSERT_TRUE(version);
+  EXPECT_EQ(version->status, 200);
+  const auto v = nlohmann::json::parse(version->body);
+  EXPECT_EQ(v.at("name"), "handlab");
+  EXPECT_EQ(v.at("schema_version"), storage::Database::latest_schema_version());
+  EXPECT_FALSE(v.at("commit").get<std::string>().empty());
+}
+
+TEST(Http, UnknownRoutesAreProblemJson) {
+  RunningServer s(storage::Database::open(":memory:"));
+  httplib::Client c("127.0.0.1", s.port());
+  const auto r = c.Get("/api/v1/nothing-here");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 404);
+  EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json");
+  EXPECT_EQ(nlohmann::json::parse(r->body).at("status"), 404);
+}
+
+TEST(Http, ServesStaticPages) {
+  test::TempDir web;
+  test::write_file(web / "index.html", "<!doctype html><title>t</title>");
+  RunningServer s(storage::Database::open(":memory:"), web.path().string());
+  httplib::Client c("127.0.0.1", s.port());
+  const auto r = c.Get("/");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_NE(r->body.find("<title>t</title>"), std::string::npos);
+}
+
+TEST(Http, PortInUseIsAClearError) {
+  RunningServer s(storage::Database::open(":memory:"));
+  HttpServer second(HttpConfig{"127.0.0.1", s.port(), 1, ""}, storage::Database::open(":memory:"));
+  EXPECT_THROW(second.bind(), std::runtime_error);
+}
+
+// `handlab serve --port 0`: prints where it listens, creates its database, stops on SIGTERM.
+TEST(Http, ServeCommandStartsAnswersAndStopsOnSigterm) {
+  test::TempDir dir;
+  const std::string db = (dir / "sub" / "h.sqlite").string();
+  int out[2];
+  ASSERT_EQ(pipe(out), 0);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    dup2(out[1], 1);
+    close(out[0]);
+    execl(HANDLAB_BINARY, HANDLAB_BINARY, "serve", "--port", "0", "--db", db.c_str(), nullptr);
+    _exit(127);
+  }
+  close(out[1]);
+  std::string line;
+  char ch;
+  while (read(out[0], &ch, 1) == 1 && ch != '\n') line += ch;
+  close(out[0]);
+  const auto colon = line.rfind(':');
+  ASSERT_NE(line.find("listening on http://127.0.0.1:"), std::string::npos) << line;
+  const int port = std::stoi(line.substr(colon + 1));
+
+  httplib::Client c("127.0.0.1", port);
+  const auto r = c.Get("/healthz");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_TRUE(std::filesystem::exists(db));
+
+  kill(pid, SIGTERM);
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  EXPECT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0);
+}
+
+}  // namespace
+}  // namespace handlab::server
