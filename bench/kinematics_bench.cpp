@@ -40,7 +40,8 @@ Quats study(int participants, std::vector<std::string>* labels) {
     for (int m = 0; m < kMovements; ++m)
       for (int t = 0; t < kTrials; ++t) {
         if (labels) {
-          const std::string movement = m < 26 ? "P" + std::to_string(m + 1) : "O" + std::to_string(m - 25);
+          const std::string movement =
+              m < 26 ? "P" + std::to_string(m + 1) : "O" + std::to_string(m - 25);
           char id[16];
           std::snprintf(id, sizeof id, "P%02d", p + 1);
           labels->push_back(std::string(id) + "," + movement + "," + std::to_string(t + 1));
@@ -74,7 +75,8 @@ std::vector<double> read_f64(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   if (!in) throw std::runtime_error("cannot read " + p.string() + " (run generate first)");
   std::vector<double> v(fs::file_size(p) / sizeof(double));
-  in.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(double)));
+  in.read(reinterpret_cast<char*>(v.data()),
+          static_cast<std::streamsize>(v.size() * sizeof(double)));
   return v;
 }
 
@@ -121,14 +123,16 @@ double best_seconds(int repeats, F&& f) {
   for (int i = 0; i < repeats; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     f();
-    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    best = std::min(best,
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   }
   return best;
 }
 
 int run(const fs::path& dir, int repeats) {
   const std::vector<double> data = read_f64(dir / "joints.f64");
-  const Quats q = Eigen::Map<const Quats>(data.data(), static_cast<Eigen::Index>(data.size() / 4), 4);
+  const Quats q =
+      Eigen::Map<const Quats>(data.data(), static_cast<Eigen::Index>(data.size() / 4), 4);
   const Eigen::Index frames = q.rows() / kJoints;
   const Eigen::Index trials = frames / kFramesPerTrial;
   const Iir filter = butterworth_lowpass(2, 5.0, kRate);
@@ -159,10 +163,12 @@ int main(int argc, char** argv) {
   try {
     const std::vector<std::string> args(argv + 1, argv + argc);
     if (args.size() >= 2 && args[0] == "generate")
-      return generate(args[1], args.size() >= 4 && args[2] == "--participants" ? std::stoi(args[3]) : 4);
+      return generate(args[1],
+                      args.size() >= 4 && args[2] == "--participants" ? std::stoi(args[3]) : 4);
     if (args.size() >= 2 && args[0] == "run")
       return run(args[1], args.size() >= 4 && args[2] == "--repeats" ? std::stoi(args[3]) : 5);
-    std::cerr << "usage: kinematics_bench generate DIR [--participants N] | run DIR [--repeats N]\n";
+    std::cerr
+        << "usage: kinematics_bench generate DIR [--participants N] | run DIR [--repeats N]\n";
     return 2;
   } catch (const std::exception& e) {
     std::cerr << "kinematics_bench: " << e.what() << '\n';

@@ -38,8 +38,8 @@ struct Taps {
 // One direct-form-II-transposed pass over `rows` rows of `cols` lanes, in place, in the given
 // direction, starting from states z (m−1 rows of `cols`), as scipy lfilter's inner loop:
 // y = z₀ + b₀x; zₖ = zₖ₊₁ + bₖ₊₁x − aₖ₊₁y; z_last = b_last·x − a_last·y.
-void lfilter_pass(const Taps& t, double* data, Eigen::Index rows, Eigen::Index cols,
-                  bool backward, std::vector<double>& z) {
+void lfilter_pass(const Taps& t, double* data, Eigen::Index rows, Eigen::Index cols, bool backward,
+                  std::vector<double>& z) {
   const std::size_t m = t.b.size();
   const auto c = static_cast<std::size_t>(cols);
   std::vector<double> y(c);

@@ -21,8 +21,8 @@ Vec3 log(const Quat& q) {
   const Vec3 xyz(s * q[1], s * q[2], s * q[3]);
   const double angle = 2.0 * std::atan2(xyz.norm(), s * q[0]);
   const double a2 = angle * angle;
-  const double scale =
-      angle <= kSmallAngle ? 2.0 + a2 / 12.0 + 7.0 * a2 * a2 / 2880.0 : angle / std::sin(angle / 2.0);
+  const double scale = angle <= kSmallAngle ? 2.0 + a2 / 12.0 + 7.0 * a2 * a2 / 2880.0
+                                            : angle / std::sin(angle / 2.0);
   return scale * xyz;
 }
 

@@ -37,17 +37,18 @@ JointsSummary write_joints_csv(const io::Recording& recording, const analysis::B
     if (!(options.rate_hz > 0.0))
       throw InputError("options", 0, "rate", "the sample rate must be positive");
     try {
-      filter = analysis::butterworth_lowpass(options.filter_order, *options.filter_hz, options.rate_hz);
+      filter =
+          analysis::butterworth_lowpass(options.filter_order, *options.filter_hz, options.rate_hz);
     } catch (const std::invalid_argument& e) {
       throw InputError("options", 0, "filter-hz", e.what());
     }
     for (const auto& trial : recording.trials) {
       if (trial.frames() <= filter->padlen())
-        throw InputError(source, trial.first_line, "frame",
-                         "participant " + trial.id.participant + ", movement " + trial.id.movement +
-                             ", trial " + std::to_string(trial.id.trial) + " has " +
-                             std::to_string(trial.frames()) + " frames; filtering needs more than " +
-                             std::to_string(filter->padlen()));
+        throw InputError(
+            source, trial.first_line, "frame",
+            "participant " + trial.id.participant + ", movement " + trial.id.movement + ", trial " +
+                std::to_string(trial.id.trial) + " has " + std::to_string(trial.frames()) +
+                " frames; filtering needs more than " + std::to_string(filter->padlen()));
     }
   }
 
@@ -59,18 +60,17 @@ JointsSummary write_joints_csv(const io::Recording& recording, const analysis::B
   for (const auto& trial : recording.trials) {
     if (const auto rate = rate_from_timestamps(trial.t);
         options.filter_hz && rate && std::abs(*rate - options.rate_hz) > 0.01 * options.rate_hz)
-      summary.warnings.push_back("participant " + trial.id.participant + ", movement " +
-                                 trial.id.movement + ", trial " + std::to_string(trial.id.trial) +
-                                 ": timestamps imply " + std::to_string(*rate) +
-                                 " Hz but the filter assumes " + std::to_string(options.rate_hz) +
-                                 " Hz (set --rate)");
+      summary.warnings.push_back(
+          "participant " + trial.id.participant + ", movement " + trial.id.movement + ", trial " +
+          std::to_string(trial.id.trial) + ": timestamps imply " + std::to_string(*rate) +
+          " Hz but the filter assumes " + std::to_string(options.rate_hz) + " Hz (set --rate)");
     analysis::joint_quaternions(trial.raw, boresight, joints);
     if (filter) analysis::filter_joint_quaternions(*filter, joints);
     analysis::log(joints, v);
     summary.gimbal_lock_samples += analysis::euler_xzy(joints, euler);
 
-    std::string prefix = trial.id.participant + "," + trial.id.movement + "," +
-                         std::to_string(trial.id.trial) + ",";
+    std::string prefix =
+        trial.id.participant + "," + trial.id.movement + "," + std::to_string(trial.id.trial) + ",";
     for (Eigen::Index f = 0; f < trial.frames(); ++f) {
       for (int j = 0; j < kJoints; ++j) {
         const Eigen::Index r = f * kJoints + j;

@@ -25,7 +25,8 @@ int version(std::span<char* const> argv, std::ostream& out, std::ostream&) {
 
 // ---- serve ---------------------------------------------------------------------------------
 
-constexpr const char* kServeUsage = R"(usage: handlab serve [--db PATH] [--port N] [--bind ADDR] [--web DIR] [--threads N]
+constexpr const char* kServeUsage =
+    R"(usage: handlab serve [--db PATH] [--port N] [--bind ADDR] [--web DIR] [--threads N]
 
 Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pages.
 
@@ -51,7 +52,8 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   if (config.port < 0 || config.port > 65535) throw UsageError("--port must be 0..65535");
   if (config.threads < 1 || config.threads > 256) throw UsageError("--threads must be 1..256");
   const std::string db_path = a.get("--db", "./data/handlab.sqlite");
-  if (const fs::path dir = fs::path(db_path).parent_path(); !dir.empty()) fs::create_directories(dir);
+  if (const fs::path dir = fs::path(db_path).parent_path(); !dir.empty())
+    fs::create_directories(dir);
 
   // SIGINT/SIGTERM are taken by one thread that stops the server; every other thread blocks them.
   sigset_t signals;
@@ -79,7 +81,8 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
 
 // ---- joints --------------------------------------------------------------------------------
 
-constexpr const char* kJointsUsage = R"(usage: handlab joints IN.csv [--boresight B.csv] [--filter-hz HZ] [--rate HZ] [-o OUT.csv]
+constexpr const char* kJointsUsage =
+    R"(usage: handlab joints IN.csv [--boresight B.csv] [--filter-hz HZ] [--rate HZ] [-o OUT.csv]
 
 Computes the joint kinematics of every frame of a recording (long or wide CSV, SPEC §8; the
 layout is detected from the header).

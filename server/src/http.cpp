@@ -19,12 +19,11 @@ void send_json(httplib::Response& res, const nlohmann::json& body, int status = 
 void send_problem(httplib::Response& res, int status, const std::string& title,
                   const std::string& detail) {
   res.status = status;
-  res.set_content(nlohmann::json{{"type", "about:blank"},
-                                 {"title", title},
-                                 {"status", status},
-                                 {"detail", detail}}
-                      .dump(),
-                  "application/problem+json");
+  res.set_content(
+      nlohmann::json{
+          {"type", "about:blank"}, {"title", title}, {"status", status}, {"detail", detail}}
+          .dump(),
+      "application/problem+json");
 }
 
 }  // namespace
@@ -50,7 +49,9 @@ struct HttpServer::Impl {
       setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
     });
     const int threads = config.threads;
-    http.new_task_queue = [threads] { return new httplib::ThreadPool(static_cast<size_t>(threads)); };
+    http.new_task_queue = [threads] {
+      return new httplib::ThreadPool(static_cast<size_t>(threads));
+    };
 
     http.Get("/healthz", [this](const httplib::Request&, httplib::Response& res) {
       bool ok;
@@ -73,8 +74,7 @@ struct HttpServer::Impl {
       throw std::runtime_error("web directory " + config.web_dir + " does not exist");
 
     http.set_error_handler([](const httplib::Request& req, httplib::Response& res) {
-      if (res.status == 404)
-        send_problem(res, 404, "Not Found", "no resource at " + req.path);
+      if (res.status == 404) send_problem(res, 404, "Not Found", "no resource at " + req.path);
     });
     // No request can end the process: every exception becomes a 500 problem.
     http.set_exception_handler(
@@ -101,8 +101,9 @@ HttpServer::~HttpServer() { stop(); }
 
 void HttpServer::bind() {
   auto& i = *impl_;
-  i.port = i.config.port == 0 ? i.http.bind_to_any_port(i.config.bind)
-                              : (i.http.bind_to_port(i.config.bind, i.config.port) ? i.config.port : -1);
+  i.port = i.config.port == 0
+               ? i.http.bind_to_any_port(i.config.bind)
+               : (i.http.bind_to_port(i.config.bind, i.config.port) ? i.config.port : -1);
   if (i.port < 0)
     throw std::runtime_error("cannot listen on " + i.config.bind + ":" +
                              std::to_string(i.config.port) + " (address in use or not available)");

@@ -8,7 +8,8 @@ namespace {
 
 [[noreturn]] void fail(sqlite3* db, const std::string& what, int code) {
   const int extended = db ? sqlite3_extended_errcode(db) : code;
-  throw StorageError(what + ": " + (db ? sqlite3_errmsg(db) : sqlite3_errstr(code)), code, extended);
+  throw StorageError(what + ": " + (db ? sqlite3_errmsg(db) : sqlite3_errstr(code)), code,
+                     extended);
 }
 
 void exec(sqlite3* db, const char* sql, const std::string& what) {

@@ -66,8 +66,10 @@ TEST(Kinematics, JointIsRelativeRotationOfBoresightedSegments) {
   for (int f = 0; f < 3; ++f) {
     for (int j = 0; j < kJoints; ++j) {
       const Joint& jt = kJointTable[j];
-      const Quat parent = mul(raw.row(f * kStations + jt.parent - 1).transpose(), conj(b[jt.parent - 1]));
-      const Quat child = mul(raw.row(f * kStations + jt.child - 1).transpose(), conj(b[jt.child - 1]));
+      const Quat parent =
+          mul(raw.row(f * kStations + jt.parent - 1).transpose(), conj(b[jt.parent - 1]));
+      const Quat child =
+          mul(raw.row(f * kStations + jt.child - 1).transpose(), conj(b[jt.child - 1]));
       const Quat got = joints.row(f * kJoints + j).transpose();
       EXPECT_GE(got[0], 0.0);
       EXPECT_LE((got - canonical(mul(conj(parent), child))).cwiseAbs().maxCoeff(), 1e-15);

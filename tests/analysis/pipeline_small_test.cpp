@@ -30,7 +30,8 @@ Eigen::Matrix<double, Eigen::Dynamic, D, Eigen::RowMajor> steps(const nlohmann::
 
 // Trial boundaries of recording.wide.csv (frame 0 starts a trial), the oracle's row order.
 std::vector<Eigen::Index> trial_starts() {
-  std::istringstream in(test::read_file(test::data_path("vectors/pipeline_small/recording.wide.csv")));
+  std::istringstream in(
+      test::read_file(test::data_path("vectors/pipeline_small/recording.wide.csv")));
   std::string line;
   std::getline(in, line);
   std::vector<Eigen::Index> starts;
@@ -80,9 +81,9 @@ TEST_F(PipelineSmall, ExpMapsFilteredPerTrialThenEuler) {
   const Quats want_qf = steps<4>(step("quat_filtered"));
   const Vec3s want_euler = steps<3>(step("euler_xzy_deg"));
   const auto& filter = oracle_->at("filter");
-  const Iir f = butterworth_lowpass(filter.at("order").get<int>(),
-                                    filter.at("cutoff_hz").get<double>(),
-                                    oracle_->at("data").at("fs").get<double>());
+  const Iir f =
+      butterworth_lowpass(filter.at("order").get<int>(), filter.at("cutoff_hz").get<double>(),
+                          oracle_->at("data").at("fs").get<double>());
 
   Vec3s v;
   log(rel, v);
@@ -100,7 +101,8 @@ TEST_F(PipelineSmall, ExpMapsFilteredPerTrialThenEuler) {
     EXPECT_LE((trial - want_qf.middleRows(r0, n)).cwiseAbs().maxCoeff(), kTol) << "trial " << t;
     euler_xzy(trial, euler);
     euler *= 180.0 / std::numbers::pi;
-    EXPECT_LE((euler - want_euler.middleRows(r0, n)).cwiseAbs().maxCoeff(), kTol * 180.0 / std::numbers::pi)
+    EXPECT_LE((euler - want_euler.middleRows(r0, n)).cwiseAbs().maxCoeff(),
+              kTol * 180.0 / std::numbers::pi)
         << "trial " << t;
   }
 }

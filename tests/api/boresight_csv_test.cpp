@@ -36,7 +36,8 @@ TEST(BoresightCsv, ReadsSixteenStationsInAnyOrder) {
 
 TEST(BoresightCsv, ErrorsNameLineAndField) {
   EXPECT_EQ(boresight_error(boresight_text(7)).field(), "station");
-  EXPECT_NE(boresight_error(boresight_text(7)).message().find("station 7 is missing"), std::string::npos);
+  EXPECT_NE(boresight_error(boresight_text(7)).message().find("station 7 is missing"),
+            std::string::npos);
   EXPECT_EQ(boresight_error("station,qw,qx,qy\n").line(), 1u);
   const InputError dup = boresight_error(boresight_text() + "3,1,0,0,0\n");
   EXPECT_EQ(dup.line(), 18u);

@@ -43,7 +43,8 @@ class JointsPipelineSmall : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     oracle_ = new nlohmann::json(test::load_json("vectors/pipeline_small/oracle_steps.json"));
-    std::ifstream in(test::data_path("vectors/pipeline_small/recording.long.csv"), std::ios::binary);
+    std::ifstream in(test::data_path("vectors/pipeline_small/recording.long.csv"),
+                     std::ios::binary);
     recording_ = new io::Recording(io::read_recording_csv(in, "recording.long.csv"));
   }
   static void TearDownTestSuite() {
@@ -52,7 +53,8 @@ class JointsPipelineSmall : public ::testing::Test {
   }
   static JointRows run(const JointsOptions& options) {
     std::ostringstream out;
-    write_joints_csv(*recording_, analysis::identity_boresight(), options, "recording.long.csv", out);
+    write_joints_csv(*recording_, analysis::identity_boresight(), options, "recording.long.csv",
+                     out);
     return parse_output(out.str());
   }
   // Oracle step `name`, frame-major rows × 15 joints × components.

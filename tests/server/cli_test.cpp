@@ -55,7 +55,8 @@ TEST(Cli, UnknownCommandsAndOptionsAreUsageErrors) {
 
 TEST(Cli, JointsWritesTheOutputFileAndReportsWhatItDid) {
   test::TempDir dir;
-  const CliRun r = handlab("joints " + quote(kLong) + " --filter-hz 5 -o " + quote((dir / "j.csv").string()));
+  const CliRun r =
+      handlab("joints " + quote(kLong) + " --filter-hz 5 -o " + quote((dir / "j.csv").string()));
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("4 trials, 160 frames"), std::string::npos) << r.err;
   const std::string out = test::read_file(dir / "j.csv");
@@ -77,7 +78,8 @@ TEST(Cli, BadInputExitsTwoNamesLineAndFieldAndLeavesNoFile) {
   const fs::path out = dir / "j.csv";
   test::write_file(out, "previous results\n");  // an existing output is not touched either
 
-  const CliRun r = handlab("joints " + quote((dir / "bad.csv").string()) + " -o " + quote(out.string()));
+  const CliRun r =
+      handlab("joints " + quote((dir / "bad.csv").string()) + " -o " + quote(out.string()));
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("bad.csv:40: field 'qz': not a finite number: '1.2.3'"), std::string::npos)
       << r.err;
@@ -106,7 +108,8 @@ TEST(Cli, MissingInputFileIsBadInput) {
 TEST(Cli, BoresightFileErrorsAreBadInput) {
   test::TempDir dir;
   test::write_file(dir / "b.csv", "station,qw,qx,qy,qz\n1,1,0,0,0\n");
-  const CliRun r = handlab("joints " + quote(kLong) + " --boresight " + quote((dir / "b.csv").string()));
+  const CliRun r =
+      handlab("joints " + quote(kLong) + " --boresight " + quote((dir / "b.csv").string()));
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("station 2 is missing"), std::string::npos) << r.err;
 }

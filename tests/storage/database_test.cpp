@@ -34,7 +34,8 @@ TEST(Database, RefusesADatabaseFromANewerHandLab) {
   const std::string path = (dir / "future.sqlite").string();
   sqlite3* raw = nullptr;
   ASSERT_EQ(sqlite3_open(path.c_str(), &raw), SQLITE_OK);
-  const std::string sql = "PRAGMA user_version = " + std::to_string(Database::latest_schema_version() + 1);
+  const std::string sql =
+      "PRAGMA user_version = " + std::to_string(Database::latest_schema_version() + 1);
   ASSERT_EQ(sqlite3_exec(raw, sql.c_str(), nullptr, nullptr, nullptr), SQLITE_OK);
   sqlite3_close(raw);
   try {

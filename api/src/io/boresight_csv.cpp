@@ -31,30 +31,34 @@ analysis::Boresight read_boresight_csv(std::istream& in, const std::string& sour
       throw InputError(source, n, "", "expected 5 fields, found " + std::to_string(f.size()));
     const auto station = parse_int(f[0]);
     if (!station || *station < 1 || *station > analysis::kStations)
-      throw InputError(source, n, "station", "must be an integer 1..16, found '" + std::string(f[0]) + "'");
+      throw InputError(source, n, "station",
+                       "must be an integer 1..16, found '" + std::string(f[0]) + "'");
     const auto s = static_cast<std::size_t>(*station - 1);
     if (seen[s])
-      throw InputError(source, n, "station", "station " + std::to_string(*station) +
-                                                 " already given on line " + std::to_string(seen[s]));
+      throw InputError(source, n, "station",
+                       "station " + std::to_string(*station) + " already given on line " +
+                           std::to_string(seen[s]));
     analysis::Quat q;
     for (int k = 0; k < 4; ++k) {
       const auto v = parse_double(f[static_cast<std::size_t>(k + 1)]);
       if (!v)
-        throw InputError(source, n, std::string(kColumns[static_cast<std::size_t>(k + 1)]),
-                         "not a finite number: '" + std::string(f[static_cast<std::size_t>(k + 1)]) + "'");
+        throw InputError(
+            source, n, std::string(kColumns[static_cast<std::size_t>(k + 1)]),
+            "not a finite number: '" + std::string(f[static_cast<std::size_t>(k + 1)]) + "'");
       q[k] = *v;
     }
     const auto unit = analysis::checked_unit(q);
     if (!unit)
-      throw InputError(source, n, "qw", "quaternion has norm " + std::to_string(q.norm()) +
-                                            ", not within 1e-3 of 1");
+      throw InputError(
+          source, n, "qw",
+          "quaternion has norm " + std::to_string(q.norm()) + ", not within 1e-3 of 1");
     b[s] = *unit;
     seen[s] = n;
   }
   for (std::size_t s = 0; s < seen.size(); ++s)
     if (!seen[s])
-      throw InputError(source, 0, "station", "station " + std::to_string(s + 1) +
-                                                 " is missing (16 rows are needed)");
+      throw InputError(source, 0, "station",
+                       "station " + std::to_string(s + 1) + " is missing (16 rows are needed)");
   return b;
 }
 

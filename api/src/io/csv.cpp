@@ -54,7 +54,8 @@ void split(std::string_view line, std::vector<std::string_view>& fields) {
   std::size_t start = 0;
   for (;;) {
     const std::size_t comma = line.find(',', start);
-    std::string_view f = line.substr(start, comma == std::string_view::npos ? line.npos : comma - start);
+    std::string_view f =
+        line.substr(start, comma == std::string_view::npos ? line.npos : comma - start);
     while (!f.empty() && f.front() == ' ') f.remove_prefix(1);
     while (!f.empty() && f.back() == ' ') f.remove_suffix(1);
     if (f.size() >= 2 && f.front() == '"' && f.back() == '"') f = f.substr(1, f.size() - 2);
@@ -82,13 +83,14 @@ std::optional<long long> parse_int(std::string_view s) {
 }
 
 void append_fixed(std::string& out, double x, int decimals) {
-  static constexpr double kScale[] = {1e0, 1e1, 1e2, 1e3, 1e4,  1e5, 1e6,
+  static constexpr double kScale[] = {1e0, 1e1, 1e2, 1e3,  1e4,  1e5, 1e6,
                                       1e7, 1e8, 1e9, 1e10, 1e11, 1e12};
   if (!std::isfinite(x) || std::abs(x) >= 1e6 || decimals > 12 || decimals < 0) {
     char buf[400];  // fixed notation of the largest double with 12 decimals fits
-    const auto r = std::isfinite(x) ? std::to_chars(buf, buf + sizeof buf, x, std::chars_format::fixed,
-                                                    std::clamp(decimals, 0, 12))
-                                    : std::to_chars(buf, buf + sizeof buf, x);
+    const auto r = std::isfinite(x)
+                       ? std::to_chars(buf, buf + sizeof buf, x, std::chars_format::fixed,
+                                       std::clamp(decimals, 0, 12))
+                       : std::to_chars(buf, buf + sizeof buf, x);
     std::string_view s(buf, static_cast<std::size_t>(r.ptr - buf));
     if (std::isfinite(x) && s.find('.') != s.npos) {
       while (s.back() == '0') s.remove_suffix(1);
@@ -107,7 +109,7 @@ void append_fixed(std::string& out, double x, int decimals) {
     u /= 10;
   } while (u > 0);
   while (n <= decimals) digits[n++] = '0';  // at least one digit before the point
-  int keep = 0;                            // trailing zeros of the fraction to drop
+  int keep = 0;                             // trailing zeros of the fraction to drop
   while (keep < decimals && digits[keep] == '0') ++keep;
   if (scaled < 0) out.push_back('-');
   for (int i = n - 1; i >= decimals; --i) out.push_back(digits[i]);

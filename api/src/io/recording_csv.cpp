@@ -54,8 +54,8 @@ class Reader {
       if (line.empty()) continue;
       split(line, fields_);
       if (fields_.size() != columns_.size())
-        fail("", "expected " + std::to_string(columns_.size()) + " fields as in the header, found " +
-                     std::to_string(fields_.size()));
+        fail("", "expected " + std::to_string(columns_.size()) +
+                     " fields as in the header, found " + std::to_string(fields_.size()));
       if (recording_.layout == CsvLayout::long_form)
         long_row();
       else
@@ -73,8 +73,8 @@ class Reader {
     std::vector<std::string_view> names;
     split(line, names);
     for (auto n : names) columns_.emplace_back(n);
-    recording_.layout = columns_.size() > 5 && columns_[5] == "s1_qw" ? CsvLayout::wide_form
-                                                                      : CsvLayout::long_form;
+    recording_.layout =
+        columns_.size() > 5 && columns_[5] == "s1_qw" ? CsvLayout::wide_form : CsvLayout::long_form;
     std::vector<std::string> expected = {"participant", "movement", "trial", "frame", "t"};
     if (recording_.layout == CsvLayout::long_form) {
       for (const char* c : {"station", "qw", "qx", "qy", "qz"}) expected.emplace_back(c);

@@ -16,6 +16,8 @@ struct Station {
   std::string_view segment;
 };
 
+// The tables keep the layout of SPEC §1.
+// clang-format off
 inline constexpr std::array<Station, kStations> kStationTable{{
     {1, "REF", "hand dorsum over the 3rd metacarpal"},
     {2, "T_MC", "thumb metacarpal"},
@@ -43,12 +45,13 @@ struct Joint {
 
 // Index i of this table is joint i+1 of SPEC §1; analysis arrays are always in this order.
 inline constexpr std::array<Joint, kJoints> kJointTable{{
-    {"T_CMC", 1, 2},  {"T_MCP", 2, 3},  {"T_IP", 3, 4},    //
-    {"I_MCP", 1, 5},  {"I_PIP", 5, 6},  {"I_DIP", 6, 7},   //
-    {"M_MCP", 1, 8},  {"M_PIP", 8, 9},  {"M_DIP", 9, 10},  //
-    {"R_MCP", 1, 11}, {"R_PIP", 11, 12}, {"R_DIP", 12, 13},  //
+    {"T_CMC", 1, 2},  {"T_MCP", 2, 3},   {"T_IP", 3, 4},
+    {"I_MCP", 1, 5},  {"I_PIP", 5, 6},   {"I_DIP", 6, 7},
+    {"M_MCP", 1, 8},  {"M_PIP", 8, 9},   {"M_DIP", 9, 10},
+    {"R_MCP", 1, 11}, {"R_PIP", 11, 12}, {"R_DIP", 12, 13},
     {"L_MCP", 1, 14}, {"L_PIP", 14, 15}, {"L_DIP", 15, 16},
 }};
+// clang-format on
 
 // Which Euler XZY angle a display DoF is: roll (X) = rotation, yaw (Z) = abduction,
 // pitch (Y) = flexion (SPEC §2).
@@ -61,6 +64,7 @@ struct DisplayDof {
 };
 
 // J1..J21 in the paper's numbering (index i is J(i+1)).
+// clang-format off
 inline constexpr std::array<DisplayDof, kDisplayDofs> kDisplayDofTable{{
     {"T_CMC_flexion", 0, EulerAxis::pitch},   {"T_CMC_abduction", 0, EulerAxis::yaw},
     {"T_CMC_rotation", 0, EulerAxis::roll},   {"T_MCP_flexion", 1, EulerAxis::pitch},
@@ -74,6 +78,7 @@ inline constexpr std::array<DisplayDof, kDisplayDofs> kDisplayDofTable{{
     {"L_MCP_abduction", 12, EulerAxis::yaw},  {"L_PIP_flexion", 13, EulerAxis::pitch},
     {"L_DIP_flexion", 14, EulerAxis::pitch},
 }};
+// clang-format on
 
 // Boresight stages (SPEC §3): stage 1 is REF and the four fingers, stage 2 the thumb.
 inline constexpr bool in_boresight_stage(int stage, int station) {

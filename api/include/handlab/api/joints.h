@@ -19,8 +19,8 @@ struct JointsOptions {
 struct JointsSummary {
   std::size_t trials = 0;
   std::size_t frames = 0;
-  long gimbal_lock_samples = 0;        // Euler samples within 1e-7 rad of yaw = ±90°
-  std::vector<std::string> warnings;   // for the user, one line each
+  long gimbal_lock_samples = 0;       // Euler samples within 1e-7 rad of yaw = ±90°
+  std::vector<std::string> warnings;  // for the user, one line each
 };
 
 // The columns of the output, in order.

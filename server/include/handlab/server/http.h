@@ -10,9 +10,9 @@ namespace handlab::server {
 
 struct HttpConfig {
   std::string bind = "127.0.0.1";
-  int port = 8080;        // 0: any free port (see HttpServer::port)
-  int threads = 8;        // request handler pool size
-  std::string web_dir;    // static files served at /, empty for none
+  int port = 8080;      // 0: any free port (see HttpServer::port)
+  int threads = 8;      // request handler pool size
+  std::string web_dir;  // static files served at /, empty for none
 };
 
 // Serves the REST API under /api/v1, /healthz and the static web pages.
