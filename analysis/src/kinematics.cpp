@@ -42,7 +42,8 @@ void joint_quaternions(const Quats& raw, const Boresight& b, Quats& out) {
   for (Eigen::Index f = 0; f < frames; ++f) {
     for (int s = 0; s < kStations; ++s)  // SPEC §3: q_seg = q_s ⊗ conj(b_s)
       segment[static_cast<std::size_t>(s)] =
-          mul(raw.row(f * kStations + s).transpose(), inverse[static_cast<std::size_t>(s)]);
+          mul(raw.row(f * kStations + s).transpose().normalized(),
+              inverse[static_cast<std::size_t>(s)]);
     for (int j = 0; j < kJoints; ++j) {  // eq. 3
       const Joint& joint = kJointTable[static_cast<std::size_t>(j)];
       out.row(f * kJoints + j) =

@@ -77,6 +77,14 @@ TEST(Kinematics, JointIsRelativeRotationOfBoresightedSegments) {
   }
 }
 
+TEST(Kinematics, NearUnitRawQuaternionsAreRenormalised) {
+  const Quats raw = random_frames(1, 16);
+  Quats joints, scaled_joints;
+  joint_quaternions(raw, identity_boresight(), joints);
+  joint_quaternions(raw * 1.0009, identity_boresight(), scaled_joints);
+  EXPECT_LE((joints - scaled_joints).cwiseAbs().maxCoeff(), 1e-15);
+}
+
 TEST(Kinematics, IdentityBoresightLeavesSegmentsRaw) {
   const Quats raw = random_frames(2, 14);
   Quats joints;

@@ -105,7 +105,8 @@ TEST_F(JointsPipelineSmall, FilteredJointsAndEulerAnglesMatchTheReference) {
 TEST_F(JointsPipelineSmall, BoresightMakesItsPoseTheZeroPosture) {
   // Boresight on frame 0 of the first trial: that frame's joints become the identity.
   analysis::Boresight b;
-  for (int s = 0; s < analysis::kStations; ++s) b[s] = recording_->trials[0].raw.row(s).transpose();
+  for (int s = 0; s < analysis::kStations; ++s)
+    b[s] = recording_->trials[0].raw.row(s).transpose().normalized();
   std::ostringstream out;
   write_joints_csv(*recording_, b, {}, "recording.long.csv", out);
   const JointRows rows = parse_output(out.str());

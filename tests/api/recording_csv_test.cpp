@@ -74,11 +74,11 @@ TEST(RecordingCsv, RowsInAnyOrderGiveTheSameTrials) {
   EXPECT_EQ(r.trials[1].id, (TrialId{"P02", "O3", 2}));
 }
 
-TEST(RecordingCsv, NearUnitQuaternionsAreRenormalised) {
+TEST(RecordingCsv, NearUnitQuaternionsAreKeptAsRecorded) {
   std::string text = kHeader + frame_rows(0);
   text.replace(text.find(",1,0,0,0\n"), 9, ",1.0009,0,0,0\n");
   const Recording r = read_text(text);
-  EXPECT_EQ(r.trials[0].raw(0, 0), 1.0);
+  EXPECT_EQ(r.trials[0].raw(0, 0), 1.0009);  // raw data is never altered; users renormalise
 }
 
 TEST(RecordingCsv, PositionsAreKeptWhenPresent) {

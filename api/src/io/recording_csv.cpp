@@ -159,11 +159,10 @@ class Reader {
            std::string("duplicate row: ") + trial_name(b.id) + ", frame " + std::to_string(f) +
                ", " + what + " already given on line " + std::to_string(b.line[slot]));
     const analysis::Quat raw(number(q0), number(q0 + 1), number(q0 + 2), number(q0 + 3));
-    const auto q = analysis::checked_unit(raw);
-    if (!q)
+    if (!analysis::checked_unit(raw))
       fail(columns_[q0], "quaternion (" + std::string(what) + ") has norm " +
                              std::to_string(raw.norm()) + ", not within 1e-3 of 1");
-    std::copy(q->data(), q->data() + 4, b.q.begin() + static_cast<std::ptrdiff_t>(slot * 4));
+    std::copy(raw.data(), raw.data() + 4, b.q.begin() + static_cast<std::ptrdiff_t>(slot * 4));
     b.line[slot] = static_cast<std::uint32_t>(lines_.line_number());
   }
 

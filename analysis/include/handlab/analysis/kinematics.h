@@ -18,8 +18,9 @@ Boresight identity_boresight();
 // has no unique mean (empty window or a degenerate spread).
 Boresight boresight_from_window(const Quats& window);
 
-// Joint quaternions of a trial. raw: n_frames × 16 rows, frame-major, raw sensor orientations
-// (unit, as checked on input). The segment orientation is q_s ⊗ conj(b_s) (SPEC §3), the joint
+// Joint quaternions of a trial. raw: n_frames × 16 rows, frame-major, raw sensor orientations as
+// recorded (near-unit, checked on input; renormalised here, SPEC §2). The segment orientation is
+// q_s ⊗ conj(b_s) (SPEC §3), the joint
 // conj(q_parent) ⊗ q_child (eq. 3) in kJointTable order. out: n_frames × 15 rows, frame-major,
 // each flipped to w ≥ 0 (SPEC: sign fixed for output).
 void joint_quaternions(const Quats& raw, const Boresight& b, Quats& out);

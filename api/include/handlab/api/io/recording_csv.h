@@ -23,7 +23,7 @@ struct TrialSamples {
   std::size_t first_line = 0;  // line of the trial's first row in the file, for messages
   std::vector<double> t;       // per frame: seconds from the trial start
   analysis::Quats raw;       // n × 16 rows, frame-major: station s of frame f at row 16f + s−1;
-                             // unit (renormalised on input), as recorded (before boresight)
+                             // exactly as in the file (before boresight; norm within 1e-3 of 1)
   analysis::Vec3s position;  // same rows, cm; empty when the file has no px,py,pz columns
 
   Eigen::Index frames() const { return static_cast<Eigen::Index>(t.size()); }
