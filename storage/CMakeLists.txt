@@ -1,13 +1,14 @@
 # Migrations are numbered SQL files, append-only, embedded into the library at build time.
-set(HANDLAB_MIGRATIONS migrations/0001_meta.sql)
+set(HANDLAB_MIGRATIONS migrations/0001_meta.sql migrations/0002_study.sql)
 set(migrations_cpp ${CMAKE_CURRENT_BINARY_DIR}/migrations.cpp)
 add_custom_command(
   OUTPUT ${migrations_cpp}
   COMMAND ${CMAKE_COMMAND} -DOUT=${migrations_cpp} -DSRC=${CMAKE_CURRENT_SOURCE_DIR}
           "-DFILES=${HANDLAB_MIGRATIONS}" -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_migrations.cmake
   DEPENDS ${HANDLAB_MIGRATIONS} embed_migrations.cmake
-  WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
+  VERBATIM)
 
-add_library(handlab_storage src/database.cpp ${migrations_cpp})
+add_library(handlab_storage src/database.cpp src/study.cpp ${migrations_cpp})
 target_include_directories(handlab_storage PUBLIC include PRIVATE src)
 target_link_libraries(handlab_storage PRIVATE SQLite::SQLite3 handlab_warnings)

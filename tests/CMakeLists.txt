@@ -26,7 +26,8 @@ handlab_test(api_tests
   SOURCES api/csv_test.cpp api/recording_csv_test.cpp api/boresight_csv_test.cpp api/joints_test.cpp
   LIBS handlab_api)
 
-handlab_test(storage_tests SOURCES storage/database_test.cpp LIBS handlab_storage SQLite::SQLite3)
+handlab_test(storage_tests SOURCES storage/database_test.cpp storage/study_test.cpp
+  LIBS handlab_storage SQLite::SQLite3)
 
 handlab_test(server_tests
   SOURCES server/cli_test.cpp server/http_test.cpp

@@ -2,79 +2,110 @@
 #include <sqlite3.h>
 
 #include "migrations.h"
+#include "sql.h"
 
 namespace handlab::storage {
-namespace {
+namespace detail {
 
-[[noreturn]] void fail(sqlite3* db, const std::string& what, int code) {
+void fail(sqlite3* db, const std::string& what, int code) {
   const int extended = db ? sqlite3_extended_errcode(db) : code;
-  throw StorageError(what + ": " + (db ? sqlite3_errmsg(db) : sqlite3_errstr(code)), code,
+  throw StorageError(what + ": " + (db ? sqlite3_errmsg(db) : sqlite3_errstr(code)), code & 0xff,
                      extended);
 }
+
+Statement::Statement(sqlite3* db, std::string_view sql) : db_(db) {
+  const int rc = sqlite3_prepare_v3(db, sql.data(), static_cast<int>(sql.size()),
+                                    SQLITE_PREPARE_PERSISTENT, &stmt_, nullptr);
+  if (rc != SQLITE_OK) fail(db, "prepare " + std::string(sql), rc);
+}
+
+Statement::~Statement() { sqlite3_finalize(stmt_); }
+
+Statement& Statement::reset() {
+  sqlite3_reset(stmt_);
+  sqlite3_clear_bindings(stmt_);
+  return *this;
+}
+
+Statement& Statement::bind(int i, std::int64_t v) {
+  sqlite3_bind_int64(stmt_, i, v);
+  return *this;
+}
+Statement& Statement::bind(int i, double v) {
+  sqlite3_bind_double(stmt_, i, v);
+  return *this;
+}
+Statement& Statement::bind(int i, std::string_view v) {
+  sqlite3_bind_text(stmt_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+  return *this;
+}
+Statement& Statement::bind_blob(int i, std::span<const std::byte> v) {
+  sqlite3_bind_blob64(stmt_, i, v.data(), v.size(), SQLITE_STATIC);  // valid until step()
+  return *this;
+}
+Statement& Statement::bind_null(int i) {
+  sqlite3_bind_null(stmt_, i);
+  return *this;
+}
+
+bool Statement::step() {
+  const int rc = sqlite3_step(stmt_);
+  if (rc == SQLITE_ROW) return true;
+  if (rc == SQLITE_DONE) return false;
+  const std::string sql = sqlite3_sql(stmt_);
+  sqlite3_reset(stmt_);
+  fail(db_, sql.substr(0, sql.find_first_of("(\n")), rc);
+}
+
+std::int64_t Statement::int64(int col) const { return sqlite3_column_int64(stmt_, col); }
+double Statement::real(int col) const { return sqlite3_column_double(stmt_, col); }
+bool Statement::is_null(int col) const { return sqlite3_column_type(stmt_, col) == SQLITE_NULL; }
+std::string Statement::text(int col) const {
+  const auto* p = reinterpret_cast<const char*>(sqlite3_column_text(stmt_, col));
+  return p ? std::string(p, static_cast<std::size_t>(sqlite3_column_bytes(stmt_, col))) : "";
+}
+std::optional<std::string> Statement::opt_text(int col) const {
+  if (is_null(col)) return std::nullopt;
+  return text(col);
+}
+std::optional<double> Statement::opt_real(int col) const {
+  if (is_null(col)) return std::nullopt;
+  return real(col);
+}
+std::span<const std::byte> Statement::blob(int col) const {
+  const auto* p = static_cast<const std::byte*>(sqlite3_column_blob(stmt_, col));
+  return {p, static_cast<std::size_t>(sqlite3_column_bytes(stmt_, col))};
+}
+
+}  // namespace detail
+
+namespace {
+
+using detail::fail;
 
 void exec(sqlite3* db, const char* sql, const std::string& what) {
   if (const int rc = sqlite3_exec(db, sql, nullptr, nullptr, nullptr); rc != SQLITE_OK)
     fail(db, what, rc);
 }
 
-// A prepared statement, finalised on scope exit.
-class Statement {
- public:
-  Statement(sqlite3* db, const char* sql) : db_(db) {
-    if (const int rc = sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr); rc != SQLITE_OK)
-      fail(db, std::string("prepare ") + sql, rc);
-  }
-  ~Statement() { sqlite3_finalize(stmt_); }
-  Statement(const Statement&) = delete;
-  Statement& operator=(const Statement&) = delete;
-  bool step() {
-    const int rc = sqlite3_step(stmt_);
-    if (rc == SQLITE_ROW) return true;
-    if (rc == SQLITE_DONE) return false;
-    fail(db_, "step", rc);
-  }
-  sqlite3_stmt* get() { return stmt_; }
-
- private:
-  sqlite3* db_;
-  sqlite3_stmt* stmt_ = nullptr;
-};
-
 int user_version(sqlite3* db) {
-  Statement s(db, "PRAGMA user_version");
-  return s.step() ? sqlite3_column_int(s.get(), 0) : 0;
+  detail::Statement s(db, "PRAGMA user_version");
+  return s.step() ? static_cast<int>(s.int64(0)) : 0;
 }
 
-// A transaction that rolls back unless committed.
-class Transaction {
- public:
-  explicit Transaction(sqlite3* db) : db_(db) { exec(db, "BEGIN IMMEDIATE", "begin transaction"); }
-  ~Transaction() {
-    if (db_) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
-  }
-  Transaction(const Transaction&) = delete;
-  Transaction& operator=(const Transaction&) = delete;
-  void commit() {
-    exec(db_, "COMMIT", "commit");
-    db_ = nullptr;
-  }
-
- private:
-  sqlite3* db_;
-};
-
-void migrate(sqlite3* db) {
-  const int current = user_version(db);
+void migrate(Database& db, int target) {
+  sqlite3* raw = db.handle();
+  const int current = user_version(raw);
   if (current > Database::latest_schema_version())
     throw StorageError("database schema version " + std::to_string(current) +
                            " is newer than this HandLab supports (" +
                            std::to_string(Database::latest_schema_version()) + ")",
                        SQLITE_MISMATCH, SQLITE_MISMATCH);
   for (const auto& m : detail::migrations()) {
-    if (m.number <= current) continue;
+    if (m.number <= current || m.number > target) continue;
     Transaction tx(db);
-    exec(db, std::string(m.sql).c_str(), "migration " + std::string(m.name));
-    exec(db, ("PRAGMA user_version = " + std::to_string(m.number)).c_str(), "set user_version");
+    exec(raw, std::string(m.sql).c_str(), "migration " + std::string(m.name));
+    exec(raw, ("PRAGMA user_version = " + std::to_string(m.number)).c_str(), "set user_version");
     tx.commit();
   }
 }
@@ -86,9 +117,13 @@ void Database::Closer::operator()(sqlite3* db) const noexcept { sqlite3_close_v2
 Database::Database(sqlite3* db) : db_(db) {}
 Database::Database(Database&&) noexcept = default;
 Database& Database::operator=(Database&&) noexcept = default;
-Database::~Database() = default;
+Database::~Database() { statements_.clear(); }  // finalise before closing
 
 Database Database::open(const std::string& path) {
+  return open_at_version(path, latest_schema_version());
+}
+
+Database Database::open_at_version(const std::string& path, int version) {
   sqlite3* raw = nullptr;
   const int flags = SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX;
   const int rc = sqlite3_open_v2(path.c_str(), &raw, flags, nullptr);
@@ -99,8 +134,16 @@ Database Database::open(const std::string& path) {
   exec(raw, "PRAGMA foreign_keys = ON", "enable foreign keys");
   if (path != ":memory:") exec(raw, "PRAGMA journal_mode = WAL", "enable WAL");
   exec(raw, "PRAGMA synchronous = NORMAL", "set synchronous");
-  migrate(raw);
+  migrate(db, version);
   return db;
+}
+
+detail::Statement& Database::statement(std::string_view sql) {
+  auto it = statements_.find(sql);
+  if (it == statements_.end())
+    it = statements_.emplace(std::string(sql), std::make_unique<detail::Statement>(db_.get(), sql))
+             .first;
+  return it->second->reset();
 }
 
 int Database::schema_version() const { return user_version(db_.get()); }
@@ -111,19 +154,32 @@ int Database::latest_schema_version() {
 }
 
 std::optional<std::string> Database::meta(const std::string& key) const {
-  Statement s(db_.get(), "SELECT value FROM meta WHERE key = ?1");
-  sqlite3_bind_text(s.get(), 1, key.c_str(), static_cast<int>(key.size()), SQLITE_TRANSIENT);
+  detail::Statement s(db_.get(), "SELECT value FROM meta WHERE key = ?1");
+  s.bind(1, key);
   if (!s.step()) return std::nullopt;
-  return std::string(reinterpret_cast<const char*>(sqlite3_column_text(s.get(), 0)));
+  return s.text(0);
 }
 
 bool Database::healthy() const noexcept {
   try {
-    Statement s(db_.get(), "SELECT 1");
+    detail::Statement s(db_.get(), "SELECT 1");
     return s.step();
   } catch (...) {
     return false;
   }
+}
+
+Transaction::Transaction(Database& db) : db_(&db) {
+  exec(db.handle(), "BEGIN IMMEDIATE", "begin transaction");
+}
+
+Transaction::~Transaction() {
+  if (db_) sqlite3_exec(db_->handle(), "ROLLBACK", nullptr, nullptr, nullptr);
+}
+
+void Transaction::commit() {
+  exec(db_->handle(), "COMMIT", "commit");
+  db_ = nullptr;
 }
 
 }  // namespace handlab::storage

@@ -1,13 +1,19 @@
 #pragma once
 // The SQLite store. This module is the only code that holds SQL or includes <sqlite3.h>.
+#include <map>
 #include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 struct sqlite3;
 
 namespace handlab::storage {
+
+namespace detail {
+class Statement;
+}
 
 // Broken storage: carries SQLite's primary and extended result codes.
 class StorageError : public std::runtime_error {
@@ -16,6 +22,8 @@ class StorageError : public std::runtime_error {
       : std::runtime_error(what), code_(code), extended_code_(extended_code) {}
   int code() const { return code_; }
   int extended_code() const { return extended_code_; }
+  // A UNIQUE, CHECK or FOREIGN KEY constraint refused the change: the caller's input is at fault.
+  bool is_constraint() const { return code_ == 19; }  // SQLITE_CONSTRAINT
 
  private:
   int code_;
@@ -31,6 +39,8 @@ class Database {
   // path: a file (created if missing; its directory must exist) or ":memory:".
   // Throws StorageError.
   static Database open(const std::string& path);
+  // As open, but migrates only up to `version` (for testing upgrades from earlier versions).
+  static Database open_at_version(const std::string& path, int version);
 
   Database(Database&&) noexcept;
   Database& operator=(Database&&) noexcept;
@@ -43,12 +53,31 @@ class Database {
   // True when the connection answers a trivial query (for health checks).
   bool healthy() const noexcept;
 
+  // Internal to this module: the cached prepared statement for `sql`, reset for use.
+  detail::Statement& statement(std::string_view sql);
+  sqlite3* handle() const { return db_.get(); }
+
  private:
   explicit Database(sqlite3* db);
   struct Closer {
     void operator()(sqlite3* db) const noexcept;
   };
   std::unique_ptr<sqlite3, Closer> db_;
+  std::map<std::string, std::unique_ptr<detail::Statement>, std::less<>> statements_;
+};
+
+// A write transaction (BEGIN IMMEDIATE) that rolls back on scope exit unless committed.
+// Not nestable. The destructor never throws.
+class Transaction {
+ public:
+  explicit Transaction(Database& db);
+  ~Transaction();
+  Transaction(const Transaction&) = delete;
+  Transaction& operator=(const Transaction&) = delete;
+  void commit();
+
+ private:
+  Database* db_;
 };
 
 }  // namespace handlab::storage

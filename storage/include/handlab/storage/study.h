@@ -1,0 +1,160 @@
+#pragma once
+// The study's records: participants, protocols, sessions, boresights, trials, raw samples,
+// tokens and the audit trail. Plain rows in, plain rows out; JSON and CSV shapes live in api/.
+// Every function runs on the given connection (see Database for threading) and throws
+// StorageError; a refused constraint (duplicate code, unknown reference) has is_constraint().
+#include <handlab/storage/database.h>
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace handlab::storage {
+
+using Id = std::int64_t;
+
+// Keyset pagination: rows with id > after_id, at most limit of them, in id order.
+struct Page {
+  Id after_id = 0;
+  int limit = 100;
+};
+
+// UTC now as ISO 8601 with milliseconds ("2026-12-12T05:18:35.123Z").
+std::string now_utc();
+
+// ---- participants ----
+struct Participant {
+  Id id = 0;
+  std::string code;
+  std::optional<std::string> handedness;  // right | left | ambidextrous
+  std::optional<std::string> age_range;
+  std::optional<std::string> sex;
+  std::optional<double> hand_length_cm;
+  std::optional<double> hand_breadth_cm;
+  std::string notes;
+  std::string created_at, updated_at;
+};
+Id insert_participant(Database& db, const Participant& p);    // sets timestamps; returns the id
+bool update_participant(Database& db, const Participant& p);  // by id; false when absent
+std::optional<Participant> find_participant(Database& db, Id id);
+std::optional<Participant> find_participant_by_code(Database& db, const std::string& code);
+std::vector<Participant> list_participants(Database& db, Page page);
+bool delete_participant(Database& db, Id id);  // refused (constraint) while it has sessions
+
+// ---- protocols (versioned documents: a change is a new version) ----
+struct Protocol {
+  Id id = 0;
+  std::string name;
+  int version = 1;
+  std::string document;  // JSON text
+  std::string created_at;
+};
+Id insert_protocol(Database& db, const Protocol& p);
+std::optional<Protocol> find_protocol(Database& db, Id id);
+std::optional<Protocol> find_latest_protocol(Database& db, const std::string& name);
+std::vector<Protocol> list_protocols(Database& db, Page page);
+
+// ---- sessions ----
+struct Session {
+  Id id = 0;
+  Id participant_id = 0;
+  Id protocol_id = 0;
+  std::string operator_name;
+  std::string tracker;
+  std::string hand = "right";                          // right | left
+  std::array<double, 4> device_to_source{1, 0, 0, 0};  // C of SPEC §1, (w, x, y, z)
+  std::string notes;
+  std::string created_at;
+};
+Id insert_session(Database& db, const Session& s);
+bool update_session_notes(Database& db, Id id, const std::string& operator_name,
+                          const std::string& tracker, const std::string& notes);
+std::optional<Session> find_session(Database& db, Id id);
+std::vector<Session> list_sessions(Database& db, std::optional<Id> participant_id, Page page);
+// Deletes the session with its trials, samples and boresights.
+bool delete_session(Database& db, Id id);
+// Frames recorded in the session's trials (0: nothing recorded).
+std::int64_t session_frame_count(Database& db, Id id);
+
+// ---- boresights (SPEC §3) ----
+struct Boresight {
+  Id id = 0;
+  Id session_id = 0;
+  int stage = 1;  // 1: REF + fingers, 2: thumb
+  double window_s = 1.0;
+  std::array<double, 64> quaternions{};  // 16 × (w, x, y, z)
+  std::string captured_at;
+};
+Id insert_boresight(Database& db, const Boresight& b);
+// The capture in force for each stage (the newest), when there is one.
+std::optional<Boresight> latest_boresight(Database& db, Id session_id, int stage);
+
+// ---- trials ----
+struct Trial {
+  Id id = 0;
+  Id session_id = 0;
+  std::string movement;
+  int repetition = 1;
+  int attempt = 1;
+  std::string status = "planned";  // planned | recording | done | interrupted | rejected
+  std::optional<std::string> started_at, ended_at;
+  std::optional<double> nominal_rate_hz, measured_rate_hz;
+  std::int64_t frame_count = 0;
+  std::int64_t dropped_frames = 0;
+};
+struct TrialFilter {
+  std::optional<Id> session_id;
+  std::optional<Id> participant_id;
+  std::optional<std::string> movement;
+  std::optional<std::string> status;
+};
+Id insert_trial(Database& db, const Trial& t);
+// The next attempt number for a (session, movement, repetition): 1 + the highest so far.
+int next_attempt(Database& db, Id session_id, const std::string& movement, int repetition);
+bool update_trial(Database& db, const Trial& t);  // status, times, rates, counts
+std::optional<Trial> find_trial(Database& db, Id id);
+std::vector<Trial> list_trials(Database& db, const TrialFilter& filter, Page page);
+
+// ---- raw samples: append-only chunks of consecutive frames ----
+struct SampleChunk {
+  std::int64_t first_frame = 0;
+  std::vector<std::uint32_t> frame_counter;  // per frame (device frame counter)
+  std::vector<double> device_time;           // per frame, s
+  std::vector<double> host_time;             // per frame, s (steady clock at receipt)
+  std::vector<double> quaternions;           // frames × 16 × (w, x, y, z), as recorded
+  std::vector<double> positions;             // frames × 16 × (x, y, z) cm, or empty
+  std::size_t frames() const { return device_time.size(); }
+};
+void append_samples(Database& db, Id trial_id, const SampleChunk& chunk);
+// All of a trial's samples in frame order, as one chunk.
+SampleChunk read_samples(Database& db, Id trial_id);
+
+// ---- tokens ----
+struct Token {
+  Id id = 0;
+  std::string name;
+  std::string role;  // admin | experimenter | analyst | viewer
+  std::string hash;  // SHA-256 digest bytes
+  std::string created_at;
+  std::optional<std::string> revoked_at;
+};
+Id insert_token(Database& db, const Token& t);
+std::optional<Token> find_token_by_hash(Database& db, const std::string& hash);
+
+// ---- audit ----
+struct AuditEntry {
+  Id id = 0;
+  std::string at;
+  std::string actor;
+  std::string action;
+  std::string entity;
+  std::optional<Id> entity_id;
+  std::string detail;
+};
+void audit(Database& db, const std::string& actor, const std::string& action,
+           const std::string& entity, std::optional<Id> entity_id, const std::string& detail = "");
+std::vector<AuditEntry> list_audit(Database& db, Page page);
+
+}  // namespace handlab::storage

@@ -1,0 +1,462 @@
+#include <handlab/storage/study.h>
+
+#include <chrono>
+#include <cstring>
+#include <ctime>
+
+#include "sql.h"
+
+namespace handlab::storage {
+namespace {
+
+using detail::Statement;
+
+template <class T>
+std::vector<T> blob_array(const Statement& s, int col) {
+  const auto b = s.blob(col);
+  std::vector<T> v(b.size() / sizeof(T));
+  if (!v.empty()) std::memcpy(v.data(), b.data(), v.size() * sizeof(T));
+  return v;
+}
+
+template <class T>
+std::span<const std::byte> as_blob(const std::vector<T>& v) {
+  return detail::bytes(std::span<const T>(v));
+}
+
+bool changed(Database& db) { return sqlite3_changes(db.handle()) > 0; }
+
+// ---- row readers, one per table, in the column order of their SELECTs ----
+
+constexpr const char* kParticipantColumns =
+    "id, code, handedness, age_range, sex, hand_length_cm, hand_breadth_cm, notes, created_at, "
+    "updated_at";
+Participant participant_row(const Statement& s) {
+  return {s.int64(0),    s.text(1),     s.opt_text(2), s.opt_text(3), s.opt_text(4),
+          s.opt_real(5), s.opt_real(6), s.text(7),     s.text(8),     s.text(9)};
+}
+
+constexpr const char* kProtocolColumns = "id, name, version, document, created_at";
+Protocol protocol_row(const Statement& s) {
+  return {s.int64(0), s.text(1), static_cast<int>(s.int64(2)), s.text(3), s.text(4)};
+}
+
+constexpr const char* kSessionColumns =
+    "id, participant_id, protocol_id, operator, tracker, hand, c_w, c_x, c_y, c_z, notes, "
+    "created_at";
+Session session_row(const Statement& s) {
+  return {s.int64(0),
+          s.int64(1),
+          s.int64(2),
+          s.text(3),
+          s.text(4),
+          s.text(5),
+          {s.real(6), s.real(7), s.real(8), s.real(9)},
+          s.text(10),
+          s.text(11)};
+}
+
+constexpr const char* kTrialColumns =
+    "id, session_id, movement, repetition, attempt, status, started_at, ended_at, "
+    "nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames";
+Trial trial_row(const Statement& s) {
+  return {s.int64(0),
+          s.int64(1),
+          s.text(2),
+          static_cast<int>(s.int64(3)),
+          static_cast<int>(s.int64(4)),
+          s.text(5),
+          s.opt_text(6),
+          s.opt_text(7),
+          s.opt_real(8),
+          s.opt_real(9),
+          s.int64(10),
+          s.int64(11)};
+}
+
+template <class Row, class Read>
+std::optional<Row> one(Statement& s, Read read) {
+  if (!s.step()) return std::nullopt;
+  Row r = read(s);
+  s.reset();
+  return r;
+}
+
+template <class Row, class Read>
+std::vector<Row> all(Statement& s, Read read) {
+  std::vector<Row> rows;
+  while (s.step()) rows.push_back(read(s));
+  return rows;
+}
+
+std::string select(const char* columns, const char* rest) {
+  return std::string("SELECT ") + columns + " " + rest;
+}
+
+}  // namespace
+
+std::string now_utc() {
+  const auto now = std::chrono::system_clock::now();
+  const std::time_t secs = std::chrono::system_clock::to_time_t(now);
+  const auto ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
+  std::tm tm{};
+  gmtime_r(&secs, &tm);
+  char buf[32];
+  const std::size_t n = std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S", &tm);
+  std::snprintf(buf + n, sizeof buf - n, ".%03dZ", static_cast<int>(ms));
+  return buf;
+}
+
+// ---- participants ----
+
+Id insert_participant(Database& db, const Participant& p) {
+  const std::string now = now_utc();
+  db.statement(
+        "INSERT INTO participants (code, handedness, age_range, sex, hand_length_cm, "
+        "hand_breadth_cm, notes, created_at, updated_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, "
+        "?8)")
+      .bind(1, p.code)
+      .bind(2, p.handedness)
+      .bind(3, p.age_range)
+      .bind(4, p.sex)
+      .bind(5, p.hand_length_cm)
+      .bind(6, p.hand_breadth_cm)
+      .bind(7, p.notes)
+      .bind(8, now)
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+bool update_participant(Database& db, const Participant& p) {
+  db.statement(
+        "UPDATE participants SET code = ?2, handedness = ?3, age_range = ?4, sex = ?5, "
+        "hand_length_cm = ?6, hand_breadth_cm = ?7, notes = ?8, updated_at = ?9 WHERE id = ?1")
+      .bind(1, p.id)
+      .bind(2, p.code)
+      .bind(3, p.handedness)
+      .bind(4, p.age_range)
+      .bind(5, p.sex)
+      .bind(6, p.hand_length_cm)
+      .bind(7, p.hand_breadth_cm)
+      .bind(8, p.notes)
+      .bind(9, now_utc())
+      .run();
+  return changed(db);
+}
+
+std::optional<Participant> find_participant(Database& db, Id id) {
+  auto& s = db.statement(select(kParticipantColumns, "FROM participants WHERE id = ?1"));
+  return one<Participant>(s.bind(1, id), participant_row);
+}
+
+std::optional<Participant> find_participant_by_code(Database& db, const std::string& code) {
+  auto& s = db.statement(select(kParticipantColumns, "FROM participants WHERE code = ?1"));
+  return one<Participant>(s.bind(1, code), participant_row);
+}
+
+std::vector<Participant> list_participants(Database& db, Page page) {
+  auto& s = db.statement(
+      select(kParticipantColumns, "FROM participants WHERE id > ?1 ORDER BY id LIMIT ?2"));
+  return all<Participant>(s.bind(1, page.after_id).bind(2, page.limit), participant_row);
+}
+
+bool delete_participant(Database& db, Id id) {
+  db.statement("DELETE FROM participants WHERE id = ?1").bind(1, id).run();
+  return changed(db);
+}
+
+// ---- protocols ----
+
+Id insert_protocol(Database& db, const Protocol& p) {
+  db.statement(
+        "INSERT INTO protocols (name, version, document, created_at) VALUES (?1, ?2, ?3, ?4)")
+      .bind(1, p.name)
+      .bind(2, p.version)
+      .bind(3, p.document)
+      .bind(4, now_utc())
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+std::optional<Protocol> find_protocol(Database& db, Id id) {
+  auto& s = db.statement(select(kProtocolColumns, "FROM protocols WHERE id = ?1"));
+  return one<Protocol>(s.bind(1, id), protocol_row);
+}
+
+std::optional<Protocol> find_latest_protocol(Database& db, const std::string& name) {
+  auto& s = db.statement(
+      select(kProtocolColumns, "FROM protocols WHERE name = ?1 ORDER BY version DESC LIMIT 1"));
+  return one<Protocol>(s.bind(1, name), protocol_row);
+}
+
+std::vector<Protocol> list_protocols(Database& db, Page page) {
+  auto& s =
+      db.statement(select(kProtocolColumns, "FROM protocols WHERE id > ?1 ORDER BY id LIMIT ?2"));
+  return all<Protocol>(s.bind(1, page.after_id).bind(2, page.limit), protocol_row);
+}
+
+// ---- sessions ----
+
+Id insert_session(Database& db, const Session& s) {
+  db.statement(
+        "INSERT INTO sessions (participant_id, protocol_id, operator, tracker, hand, c_w, c_x, "
+        "c_y, c_z, notes, created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)")
+      .bind(1, s.participant_id)
+      .bind(2, s.protocol_id)
+      .bind(3, s.operator_name)
+      .bind(4, s.tracker)
+      .bind(5, s.hand)
+      .bind(6, s.device_to_source[0])
+      .bind(7, s.device_to_source[1])
+      .bind(8, s.device_to_source[2])
+      .bind(9, s.device_to_source[3])
+      .bind(10, s.notes)
+      .bind(11, now_utc())
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+bool update_session_notes(Database& db, Id id, const std::string& operator_name,
+                          const std::string& tracker, const std::string& notes) {
+  db.statement("UPDATE sessions SET operator = ?2, tracker = ?3, notes = ?4 WHERE id = ?1")
+      .bind(1, id)
+      .bind(2, operator_name)
+      .bind(3, tracker)
+      .bind(4, notes)
+      .run();
+  return changed(db);
+}
+
+std::optional<Session> find_session(Database& db, Id id) {
+  auto& s = db.statement(select(kSessionColumns, "FROM sessions WHERE id = ?1"));
+  return one<Session>(s.bind(1, id), session_row);
+}
+
+std::vector<Session> list_sessions(Database& db, std::optional<Id> participant_id, Page page) {
+  auto& s =
+      db.statement(select(kSessionColumns,
+                          "FROM sessions WHERE id > ?1 AND (?3 IS NULL OR participant_id = ?3) "
+                          "ORDER BY id LIMIT ?2"));
+  return all<Session>(s.bind(1, page.after_id).bind(2, page.limit).bind(3, participant_id),
+                      session_row);
+}
+
+bool delete_session(Database& db, Id id) {
+  db.statement(
+        "DELETE FROM sample_chunks WHERE trial_id IN (SELECT id FROM trials WHERE session_id = ?1)")
+      .bind(1, id)
+      .run();
+  db.statement("DELETE FROM trials WHERE session_id = ?1").bind(1, id).run();
+  db.statement("DELETE FROM boresights WHERE session_id = ?1").bind(1, id).run();
+  db.statement("DELETE FROM sessions WHERE id = ?1").bind(1, id).run();
+  return changed(db);
+}
+
+std::int64_t session_frame_count(Database& db, Id id) {
+  auto& s = db.statement(
+      "SELECT coalesce(sum(c.frame_count), 0) FROM sample_chunks c JOIN trials t ON t.id = "
+      "c.trial_id WHERE t.session_id = ?1");
+  s.bind(1, id).step();
+  const std::int64_t n = s.int64(0);
+  s.reset();
+  return n;
+}
+
+// ---- boresights ----
+
+Id insert_boresight(Database& db, const Boresight& b) {
+  db.statement(
+        "INSERT INTO boresights (session_id, stage, window_s, quaternions, captured_at) "
+        "VALUES (?1, ?2, ?3, ?4, ?5)")
+      .bind(1, b.session_id)
+      .bind(2, b.stage)
+      .bind(3, b.window_s)
+      .bind_blob(4, detail::bytes(std::span<const double>(b.quaternions)))
+      .bind(5, b.captured_at.empty() ? now_utc() : b.captured_at)
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+std::optional<Boresight> latest_boresight(Database& db, Id session_id, int stage) {
+  auto& s = db.statement(
+      "SELECT id, session_id, stage, window_s, quaternions, captured_at FROM boresights "
+      "WHERE session_id = ?1 AND stage = ?2 ORDER BY id DESC LIMIT 1");
+  return one<Boresight>(s.bind(1, session_id).bind(2, stage), [](const Statement& r) {
+    Boresight b{r.int64(0), r.int64(1), static_cast<int>(r.int64(2)), r.real(3), {}, r.text(5)};
+    const auto q = blob_array<double>(r, 4);
+    std::copy(q.begin(), q.end(), b.quaternions.begin());
+    return b;
+  });
+}
+
+// ---- trials ----
+
+Id insert_trial(Database& db, const Trial& t) {
+  db.statement(
+        "INSERT INTO trials (session_id, movement, repetition, attempt, status, started_at, "
+        "ended_at, nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames) "
+        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)")
+      .bind(1, t.session_id)
+      .bind(2, t.movement)
+      .bind(3, t.repetition)
+      .bind(4, t.attempt)
+      .bind(5, t.status)
+      .bind(6, t.started_at)
+      .bind(7, t.ended_at)
+      .bind(8, t.nominal_rate_hz)
+      .bind(9, t.measured_rate_hz)
+      .bind(10, t.frame_count)
+      .bind(11, t.dropped_frames)
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+int next_attempt(Database& db, Id session_id, const std::string& movement, int repetition) {
+  auto& s = db.statement(
+      "SELECT coalesce(max(attempt), 0) + 1 FROM trials WHERE session_id = ?1 AND movement = ?2 "
+      "AND repetition = ?3");
+  s.bind(1, session_id).bind(2, movement).bind(3, repetition).step();
+  const int n = static_cast<int>(s.int64(0));
+  s.reset();
+  return n;
+}
+
+bool update_trial(Database& db, const Trial& t) {
+  db.statement(
+        "UPDATE trials SET status = ?2, started_at = ?3, ended_at = ?4, nominal_rate_hz = ?5, "
+        "measured_rate_hz = ?6, frame_count = ?7, dropped_frames = ?8 WHERE id = ?1")
+      .bind(1, t.id)
+      .bind(2, t.status)
+      .bind(3, t.started_at)
+      .bind(4, t.ended_at)
+      .bind(5, t.nominal_rate_hz)
+      .bind(6, t.measured_rate_hz)
+      .bind(7, t.frame_count)
+      .bind(8, t.dropped_frames)
+      .run();
+  return changed(db);
+}
+
+std::optional<Trial> find_trial(Database& db, Id id) {
+  auto& s = db.statement(select(kTrialColumns, "FROM trials WHERE id = ?1"));
+  return one<Trial>(s.bind(1, id), trial_row);
+}
+
+std::vector<Trial> list_trials(Database& db, const TrialFilter& f, Page page) {
+  auto& s = db.statement(select(
+      kTrialColumns,
+      "FROM trials WHERE id > ?1 AND (?3 IS NULL OR session_id = ?3) AND (?4 IS NULL OR "
+      "session_id IN (SELECT id FROM sessions WHERE participant_id = ?4)) AND (?5 IS NULL OR "
+      "movement = ?5) AND (?6 IS NULL OR status = ?6) ORDER BY id LIMIT ?2"));
+  s.bind(1, page.after_id)
+      .bind(2, page.limit)
+      .bind(3, f.session_id)
+      .bind(4, f.participant_id)
+      .bind(5, f.movement)
+      .bind(6, f.status);
+  return all<Trial>(s, trial_row);
+}
+
+// ---- samples ----
+
+void append_samples(Database& db, Id trial_id, const SampleChunk& c) {
+  const std::size_t n = c.frames();
+  if (n == 0 || c.frame_counter.size() != n || c.host_time.size() != n ||
+      c.quaternions.size() != n * 64 || (!c.positions.empty() && c.positions.size() != n * 48))
+    throw StorageError("append_samples: inconsistent chunk sizes", 21, 21);  // SQLITE_MISUSE
+  auto& s = db.statement(
+      "INSERT INTO sample_chunks (trial_id, first_frame, frame_count, frame_counter, "
+      "device_time, host_time, quaternions, positions) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)");
+  s.bind(1, trial_id)
+      .bind(2, c.first_frame)
+      .bind(3, static_cast<std::int64_t>(n))
+      .bind_blob(4, as_blob(c.frame_counter))
+      .bind_blob(5, as_blob(c.device_time))
+      .bind_blob(6, as_blob(c.host_time))
+      .bind_blob(7, as_blob(c.quaternions));
+  if (c.positions.empty())
+    s.bind_null(8);
+  else
+    s.bind_blob(8, as_blob(c.positions));
+  s.run();
+}
+
+SampleChunk read_samples(Database& db, Id trial_id) {
+  auto& s = db.statement(
+      "SELECT first_frame, frame_counter, device_time, host_time, quaternions, positions FROM "
+      "sample_chunks WHERE trial_id = ?1 ORDER BY first_frame");
+  s.bind(1, trial_id);
+  SampleChunk out;
+  bool first = true;
+  const auto append = [](auto& to, const std::span<const std::byte> b) {
+    using T = typename std::decay_t<decltype(to)>::value_type;
+    const std::size_t old = to.size();
+    to.resize(old + b.size() / sizeof(T));
+    if (!b.empty()) std::memcpy(to.data() + old, b.data(), b.size());
+  };
+  while (s.step()) {
+    if (first) out.first_frame = s.int64(0);
+    first = false;
+    append(out.frame_counter, s.blob(1));
+    append(out.device_time, s.blob(2));
+    append(out.host_time, s.blob(3));
+    append(out.quaternions, s.blob(4));
+    if (!s.is_null(5)) append(out.positions, s.blob(5));
+  }
+  return out;
+}
+
+// ---- tokens ----
+
+Id insert_token(Database& db, const Token& t) {
+  db.statement("INSERT INTO tokens (name, role, hash, created_at) VALUES (?1, ?2, ?3, ?4)")
+      .bind(1, t.name)
+      .bind(2, t.role)
+      .bind_blob(3, std::as_bytes(std::span<const char>(t.hash)))
+      .bind(4, now_utc())
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+std::optional<Token> find_token_by_hash(Database& db, const std::string& hash) {
+  auto& s = db.statement(
+      "SELECT id, name, role, hash, created_at, revoked_at FROM tokens WHERE hash = ?1");
+  s.bind_blob(1, std::as_bytes(std::span<const char>(hash)));
+  return one<Token>(s, [](const Statement& r) {
+    const auto h = r.blob(3);
+    return Token{r.int64(0), r.text(1),
+                 r.text(2),  std::string(reinterpret_cast<const char*>(h.data()), h.size()),
+                 r.text(4),  r.opt_text(5)};
+  });
+}
+
+// ---- audit ----
+
+void audit(Database& db, const std::string& actor, const std::string& action,
+           const std::string& entity, std::optional<Id> entity_id, const std::string& detail) {
+  db.statement(
+        "INSERT INTO audit (at, actor, action, entity, entity_id, detail) VALUES (?1, ?2, ?3, ?4, "
+        "?5, ?6)")
+      .bind(1, now_utc())
+      .bind(2, actor)
+      .bind(3, action)
+      .bind(4, entity)
+      .bind(5, entity_id)
+      .bind(6, detail)
+      .run();
+}
+
+std::vector<AuditEntry> list_audit(Database& db, Page page) {
+  auto& s = db.statement(
+      "SELECT id, at, actor, action, entity, entity_id, detail FROM audit WHERE id > ?1 ORDER BY "
+      "id LIMIT ?2");
+  return all<AuditEntry>(s.bind(1, page.after_id).bind(2, page.limit), [](const Statement& r) {
+    return AuditEntry{r.int64(0), r.text(1),
+                      r.text(2),  r.text(3),
+                      r.text(4),  r.is_null(5) ? std::nullopt : std::optional<Id>(r.int64(5)),
+                      r.text(6)};
+  });
+}
+
+}  // namespace handlab::storage

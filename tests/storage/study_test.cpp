@@ -1,0 +1,247 @@
+#include <gtest/gtest.h>
+#include <handlab/storage/study.h>
+
+#include <random>
+
+#include "test_data.h"
+
+namespace handlab::storage {
+namespace {
+
+class Study : public ::testing::Test {
+ protected:
+  Database db = Database::open(":memory:");
+
+  Id participant(const std::string& code) {
+    Participant p;
+    p.code = code;
+    return insert_participant(db, p);
+  }
+  Id protocol() { return insert_protocol(db, Protocol{0, "test", 1, R"({"movements": []})", ""}); }
+  Id session(Id participant_id) {
+    Session s;
+    s.participant_id = participant_id;
+    s.protocol_id = protocol_id_ ? protocol_id_ : (protocol_id_ = protocol());
+    return insert_session(db, s);
+  }
+  Id trial(Id session_id, const std::string& movement = "P1", int repetition = 1) {
+    Trial t;
+    t.session_id = session_id;
+    t.movement = movement;
+    t.repetition = repetition;
+    t.attempt = next_attempt(db, session_id, movement, repetition);
+    return insert_trial(db, t);
+  }
+  Id protocol_id_ = 0;
+};
+
+SampleChunk chunk(std::int64_t first, std::size_t frames, std::uint64_t seed, bool positions) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  SampleChunk c;
+  c.first_frame = first;
+  for (std::size_t f = 0; f < frames; ++f) {
+    c.frame_counter.push_back(static_cast<std::uint32_t>(first + static_cast<std::int64_t>(f)));
+    c.device_time.push_back(0.01 * static_cast<double>(first + static_cast<std::int64_t>(f)));
+    c.host_time.push_back(1000.0 + u(rng));
+    for (int k = 0; k < 64; ++k) c.quaternions.push_back(u(rng));
+    if (positions)
+      for (int k = 0; k < 48; ++k) c.positions.push_back(100 * u(rng));
+  }
+  return c;
+}
+
+TEST_F(Study, ParticipantsCrudAndUniqueCodes) {
+  Participant p;
+  p.code = "P01";
+  p.handedness = "right";
+  p.hand_length_cm = 18.5;
+  const Id id = insert_participant(db, p);
+  const auto got = find_participant(db, id);
+  ASSERT_TRUE(got);
+  EXPECT_EQ(got->code, "P01");
+  EXPECT_EQ(got->handedness, "right");
+  EXPECT_EQ(got->hand_length_cm, 18.5);
+  EXPECT_FALSE(got->sex.has_value());
+  EXPECT_FALSE(got->created_at.empty());
+  EXPECT_EQ(find_participant_by_code(db, "P01")->id, id);
+
+  try {
+    insert_participant(db, p);
+    FAIL() << "duplicate code accepted";
+  } catch (const StorageError& e) {
+    EXPECT_TRUE(e.is_constraint());
+  }
+  Participant bad;
+  bad.code = "P02";
+  bad.handedness = "sideways";
+  EXPECT_THROW(insert_participant(db, bad), StorageError);
+
+  Participant changed = *got;
+  changed.notes = "left-hand dominant task";
+  EXPECT_TRUE(update_participant(db, changed));
+  EXPECT_EQ(find_participant(db, id)->notes, "left-hand dominant task");
+  changed.id = 999;
+  EXPECT_FALSE(update_participant(db, changed));
+  EXPECT_TRUE(delete_participant(db, id));
+  EXPECT_FALSE(find_participant(db, id));
+}
+
+TEST_F(Study, ListsArePaginatedById) {
+  for (int i = 1; i <= 5; ++i) participant("P0" + std::to_string(i));
+  const auto first = list_participants(db, {0, 2});
+  ASSERT_EQ(first.size(), 2u);
+  const auto next = list_participants(db, {first.back().id, 2});
+  ASSERT_EQ(next.size(), 2u);
+  EXPECT_EQ(next[0].code, "P03");
+  EXPECT_EQ(list_participants(db, {next.back().id, 10}).size(), 1u);
+}
+
+TEST_F(Study, AParticipantWithSessionsCannotBeDeleted) {
+  const Id p = participant("P01");
+  session(p);
+  try {
+    delete_participant(db, p);
+    FAIL() << "deleted";
+  } catch (const StorageError& e) {
+    EXPECT_TRUE(e.is_constraint());
+  }
+  EXPECT_TRUE(find_participant(db, p));
+}
+
+TEST_F(Study, ProtocolsAreVersioned) {
+  insert_protocol(db, Protocol{0, "lab", 1, "{\"v\":1}", ""});
+  insert_protocol(db, Protocol{0, "lab", 2, "{\"v\":2}", ""});
+  EXPECT_EQ(find_latest_protocol(db, "lab")->document, "{\"v\":2}");
+  EXPECT_THROW(insert_protocol(db, Protocol{0, "lab", 2, "{}", ""}), StorageError);
+  EXPECT_FALSE(find_latest_protocol(db, "other"));
+}
+
+TEST_F(Study, SessionsReferenceExistingRows) {
+  Session s;
+  s.participant_id = 42;
+  s.protocol_id = protocol_id_ = protocol();
+  EXPECT_THROW(insert_session(db, s), StorageError);
+  const Id id = session(participant("P01"));
+  const auto got = find_session(db, id);
+  ASSERT_TRUE(got);
+  EXPECT_EQ(got->device_to_source, (std::array<double, 4>{1, 0, 0, 0}));
+  EXPECT_EQ(list_sessions(db, got->participant_id, {}).size(), 1u);
+  EXPECT_TRUE(list_sessions(db, got->participant_id + 1, {}).empty());
+}
+
+TEST_F(Study, RepeatsAreNewAttempts) {
+  const Id s = session(participant("P01"));
+  const Id a1 = trial(s, "P3", 2);
+  const Id a2 = trial(s, "P3", 2);
+  EXPECT_EQ(find_trial(db, a1)->attempt, 1);
+  EXPECT_EQ(find_trial(db, a2)->attempt, 2);
+  Trial dup = *find_trial(db, a1);
+  EXPECT_THROW(insert_trial(db, dup), StorageError);  // same attempt again
+  Trial t = *find_trial(db, a1);
+  t.status = "rejected";
+  EXPECT_TRUE(update_trial(db, t));
+  EXPECT_EQ(list_trials(db, {s, std::nullopt, "P3", "rejected"}, {}).size(), 1u);
+  t.status = "lost";
+  EXPECT_THROW(update_trial(db, t), StorageError);
+}
+
+TEST_F(Study, SamplesRoundTripExactlyAcrossChunks) {
+  const Id t = trial(session(participant("P01")));
+  const SampleChunk a = chunk(0, 10, 1, true), b = chunk(10, 490, 2, true);
+  append_samples(db, t, b);  // stored out of order: read back by frame
+  append_samples(db, t, a);
+  const SampleChunk got = read_samples(db, t);
+  ASSERT_EQ(got.frames(), 500u);
+  EXPECT_EQ(got.first_frame, 0);
+  std::vector<double> q = a.quaternions;
+  q.insert(q.end(), b.quaternions.begin(), b.quaternions.end());
+  EXPECT_EQ(got.quaternions, q);  // bit-exact
+  EXPECT_EQ(got.frame_counter[10], 10u);
+  EXPECT_EQ(got.positions.size(), 500u * 48);
+  EXPECT_EQ(session_frame_count(db, find_trial(db, t)->session_id), 500);
+  EXPECT_THROW(append_samples(db, t, a), StorageError);  // a chunk is written once
+  SampleChunk broken = chunk(600, 3, 3, false);
+  broken.host_time.pop_back();
+  EXPECT_THROW(append_samples(db, t, broken), StorageError);
+}
+
+TEST_F(Study, DeletingASessionRemovesItsTrialsAndSamples) {
+  const Id s = session(participant("P01"));
+  const Id t = trial(s);
+  append_samples(db, t, chunk(0, 5, 4, false));
+  EXPECT_TRUE(delete_session(db, s));
+  EXPECT_FALSE(find_trial(db, t));
+  EXPECT_EQ(read_samples(db, t).frames(), 0u);
+}
+
+TEST_F(Study, BoresightNewestCaptureIsInForce) {
+  const Id s = session(participant("P01"));
+  Boresight b;
+  b.session_id = s;
+  b.stage = 2;
+  b.quaternions.fill(0.5);
+  insert_boresight(db, b);
+  b.quaternions.fill(0.25);
+  insert_boresight(db, b);
+  EXPECT_EQ(latest_boresight(db, s, 2)->quaternions[7], 0.25);
+  EXPECT_FALSE(latest_boresight(db, s, 1));
+}
+
+TEST_F(Study, TransactionsRollBackOnScopeExitAndCommitOnRequest) {
+  {
+    Transaction tx(db);
+    participant("P01");
+  }  // not committed
+  EXPECT_FALSE(find_participant_by_code(db, "P01"));
+  try {
+    Transaction tx(db);
+    participant("P02");
+    participant("P02");  // throws: the whole transaction goes
+    tx.commit();
+  } catch (const StorageError&) {
+  }
+  EXPECT_FALSE(find_participant_by_code(db, "P02"));
+  {
+    Transaction tx(db);
+    participant("P03");
+    tx.commit();
+  }
+  EXPECT_TRUE(find_participant_by_code(db, "P03"));
+}
+
+TEST_F(Study, TokensAndAudit) {
+  const std::string hash("\x01\x00\xff", 3);  // binary digests survive intact
+  insert_token(db, Token{0, "ci", "analyst", hash, "", std::nullopt});
+  const auto t = find_token_by_hash(db, hash);
+  ASSERT_TRUE(t);
+  EXPECT_EQ(t->role, "analyst");
+  EXPECT_EQ(t->hash, hash);
+  EXPECT_FALSE(find_token_by_hash(db, "nope"));
+  audit(db, "ci", "create", "participant", 7, "P07");
+  const auto log = list_audit(db, {});
+  ASSERT_EQ(log.size(), 1u);
+  EXPECT_EQ(log[0].entity_id, 7);
+}
+
+TEST(Migrations, UpgradeFromEveryEarlierVersionKeepsData) {
+  for (int from = 1; from < Database::latest_schema_version(); ++from) {
+    test::TempDir dir;
+    const std::string path = (dir / "old.sqlite").string();
+    std::string created;
+    {
+      const Database old = Database::open_at_version(path, from);
+      ASSERT_EQ(old.schema_version(), from);
+      created = *old.meta("created_at");
+    }
+    Database db = Database::open(path);
+    EXPECT_EQ(db.schema_version(), Database::latest_schema_version()) << "from " << from;
+    EXPECT_EQ(*db.meta("created_at"), created);
+    Participant p;
+    p.code = "P01";
+    EXPECT_GT(insert_participant(db, p), 0);
+  }
+}
+
+}  // namespace
+}  // namespace handlab::storage
