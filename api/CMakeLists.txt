@@ -1,13 +1,29 @@
 configure_file(src/build_info.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/build_info.h @ONLY)
 
+# JSON Schemas (schemas/) and the default protocols ship inside the binary.
+set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json api/protocols/shenoy2022.json)
+set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)
+list(TRANSFORM HANDLAB_EMBEDDED_FILES PREPEND ${CMAKE_SOURCE_DIR}/ OUTPUT_VARIABLE embedded_deps)
+add_custom_command(
+  OUTPUT ${embedded_cpp}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${embedded_cpp} -DNAMESPACE=handlab::api::detail
+          -DBASE=${CMAKE_SOURCE_DIR} "-DFILES=${HANDLAB_EMBEDDED_FILES}"
+          -P ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
+  DEPENDS ${embedded_deps} ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
+  VERBATIM)
+
 add_library(handlab_api
   src/errors.cpp
   src/version.cpp
   src/joints.cpp
+  src/schema.cpp
+  src/protocols.cpp
   src/io/csv.cpp
   src/io/recording_csv.cpp
-  src/io/boresight_csv.cpp)
+  src/io/boresight_csv.cpp
+  ${embedded_cpp})
 target_include_directories(handlab_api PUBLIC include
                            PRIVATE src ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_include_directories(handlab_api SYSTEM PRIVATE /usr/local/include)  # valijson headers
 target_link_libraries(handlab_api PUBLIC handlab_analysis handlab_storage nlohmann_json::nlohmann_json
                       PRIVATE handlab_warnings)

@@ -1,0 +1,38 @@
+#pragma once
+// Protocols as data (SPEC §7): JSON documents validated by schemas/protocol.schema.json.
+#include <handlab/storage/study.h>
+
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace handlab::api {
+
+inline constexpr const char* kDefaultProtocol = "shenoy2022";
+
+struct MovementSpec {
+  std::string id;
+  std::string name;
+  std::string kind;  // posture | grasp | other
+  int trials = 1;
+  double duration_s = 0.0;
+};
+
+struct ProtocolSpec {
+  std::string name;
+  double rate_hz = 100.0;
+  double boresight_window_s = 1.0;
+  std::vector<MovementSpec> movements;
+  const MovementSpec* movement(const std::string& id) const;
+};
+
+// Validates a protocol document (schema, then unique movement ids) and reads it. Throws
+// InputError with the JSON pointer of the first problem; `source` names the document.
+ProtocolSpec parse_protocol(const nlohmann::json& doc, const std::string& source);
+
+// Stores the default protocol (version 1) unless a protocol of that name exists; returns the id
+// of its latest version.
+storage::Id ensure_default_protocol(storage::Database& db);
+
+}  // namespace handlab::api

@@ -1,0 +1,52 @@
+#include <handlab/api/errors.h>
+#include <handlab/api/protocols.h>
+#include <handlab/api/schema.h>
+
+#include <set>
+
+namespace handlab::api {
+
+const MovementSpec* ProtocolSpec::movement(const std::string& id) const {
+  for (const auto& m : movements)
+    if (m.id == id) return &m;
+  return nullptr;
+}
+
+ProtocolSpec parse_protocol(const nlohmann::json& doc, const std::string& source) {
+  validate_or_throw("protocol.schema.json", doc, source);
+  ProtocolSpec p;
+  p.name = doc.at("name").get<std::string>();
+  p.rate_hz = doc.at("rate_hz").get<double>();
+  p.boresight_window_s = doc.value("boresight_window_s", 1.0);
+  const int trials = doc.at("trials_per_movement").get<int>();
+  const double duration = doc.at("trial_duration_s").get<double>();
+  std::set<std::string> ids;
+  const auto& movements = doc.at("movements");
+  for (std::size_t i = 0; i < movements.size(); ++i) {
+    const auto& m = movements[i];
+    MovementSpec spec{m.at("id").get<std::string>(), m.at("name").get<std::string>(),
+                      m.at("kind").get<std::string>(), m.value("trials", trials),
+                      m.value("duration_s", duration)};
+    if (!ids.insert(spec.id).second)
+      throw InputError(source, 0, "/movements/" + std::to_string(i) + "/id",
+                       "movement id '" + spec.id + "' is used twice");
+    p.movements.push_back(std::move(spec));
+  }
+  return p;
+}
+
+storage::Id ensure_default_protocol(storage::Database& db) {
+  if (const auto existing = storage::find_latest_protocol(db, kDefaultProtocol))
+    return existing->id;
+  const auto text = embedded_file(std::string(kDefaultProtocol) + ".json");
+  const nlohmann::json doc = nlohmann::json::parse(*text);
+  parse_protocol(doc, kDefaultProtocol);  // the shipped document obeys the schema
+  storage::Transaction tx(db);
+  const storage::Id id =
+      storage::insert_protocol(db, storage::Protocol{0, kDefaultProtocol, 1, doc.dump(), ""});
+  storage::audit(db, "handlab", "create", "protocol", id, "seeded default protocol");
+  tx.commit();
+  return id;
+}
+
+}  // namespace handlab::api
