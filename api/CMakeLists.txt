@@ -18,6 +18,8 @@ add_library(handlab_api
   src/joints.cpp
   src/schema.cpp
   src/protocols.cpp
+  src/import.cpp
+  src/export.cpp
   src/io/csv.cpp
   src/io/recording_csv.cpp
   src/io/boresight_csv.cpp

@@ -26,6 +26,7 @@ struct TrialBuilder {
   std::vector<double> q;            // 16·4 per frame
   std::vector<double> p;            // 16·3 per frame, when positions are present
   std::vector<std::uint32_t> line;  // 16 per frame; 0 = not seen
+  bool closed = false;              // streamed out already (its rows have ended)
 
   void reserve_frame(std::size_t frame, bool positions) {
     if (frame < t.size()) return;
@@ -44,7 +45,9 @@ std::string trial_name(const TrialId& id) {
 
 class Reader {
  public:
-  Reader(std::istream& in, std::string source) : lines_(in), source_(std::move(source)) {}
+  // sink: when set, each trial is handed over as soon as a row of another trial follows it.
+  Reader(std::istream& in, std::string source, const TrialSink* sink)
+      : lines_(in), source_(std::move(source)), sink_(sink) {}
 
   Recording read() {
     std::string_view line;
@@ -125,6 +128,7 @@ class Reader {
     if (current_ && current_->id.trial == trial && current_->id.participant == participant &&
         current_->id.movement == movement)
       return *current_;
+    if (sink_ && current_) emit(*current_);
     key_.assign(participant).push_back('\x1f');
     key_.append(movement).push_back('\x1f');
     key_.append(std::to_string(trial));
@@ -135,6 +139,11 @@ class Reader {
       b.first_line = lines_.line_number();
     }
     current_ = &builders_[it->second];
+    if (current_->closed)
+      fail(columns_[0], "the rows of " + trial_name(current_->id) + " (from line " +
+                            std::to_string(current_->first_line) +
+                            ") must be contiguous when streaming; this row comes after another "
+                            "trial's");
     return *current_;
   }
 
@@ -189,7 +198,15 @@ class Reader {
 
   // Completeness: frames 0..n−1, each with all 16 stations; then the dense arrays.
   Recording finish() {
-    for (TrialBuilder& b : builders_) {
+    for (TrialBuilder& b : builders_)
+      if (!b.closed) emit(b);
+    return std::move(recording_);
+  }
+
+  // Completeness (frames 0..n−1, each with all 16 stations), then the dense arrays, to the sink
+  // or the recording. The builder's memory is released.
+  void emit(TrialBuilder& b) {
+    {
       std::size_t n = b.t.size();
       while (n > 0 && std::isnan(b.t[n - 1])) --n;
       for (std::size_t f = 0; f < n; ++f) {
@@ -214,10 +231,17 @@ class Reader {
       const auto rows = static_cast<Eigen::Index>(n * kStations);
       t.raw = Eigen::Map<const analysis::Quats>(b.q.data(), rows, 4);
       if (has_position_) t.position = Eigen::Map<const analysis::Vec3s>(b.p.data(), rows, 3);
-      recording_.trials.push_back(std::move(t));
-      b = TrialBuilder{};  // release as we go
+      const std::size_t first_line = b.first_line;
+      TrialId id = t.id;
+      b = TrialBuilder{};
+      b.id = std::move(id);  // kept for the contiguity message
+      b.first_line = first_line;
+      b.closed = true;
+      if (sink_)
+        (*sink_)(std::move(t));
+      else
+        recording_.trials.push_back(std::move(t));
     }
-    return std::move(recording_);
   }
 
   LineReader lines_;
@@ -230,12 +254,18 @@ class Reader {
   std::unordered_map<std::string, std::size_t> index_;
   std::string key_;
   TrialBuilder* current_ = nullptr;
+  const TrialSink* sink_;
 };
 
 }  // namespace
 
 Recording read_recording_csv(std::istream& in, const std::string& source) {
-  return Reader(in, source).read();
+  return Reader(in, source, nullptr).read();
+}
+
+CsvLayout stream_recording_csv(std::istream& in, const std::string& source,
+                               const TrialSink& on_trial) {
+  return Reader(in, source, &on_trial).read().layout;
 }
 
 }  // namespace handlab::api::io

@@ -2,6 +2,7 @@
 // Reading recordings in the long and wide CSV formats of SPEC §8.
 #include <handlab/analysis/quaternion.h>
 
+#include <functional>
 #include <istream>
 #include <string>
 #include <vector>
@@ -41,5 +42,13 @@ struct Recording {
 // missing station, or a frame with no rows (frames must run from 0 without gaps).
 // `source` names the input in messages.
 Recording read_recording_csv(std::istream& in, const std::string& source);
+
+// The same checks, streaming: each trial goes to `on_trial` as soon as its rows end, so memory
+// holds one trial at a time. The rows of a trial must then be contiguous (frames and stations
+// within it in any order); a trial that reappears later is an InputError naming the line.
+// An exception thrown by on_trial ends the read. Returns the layout.
+using TrialSink = std::function<void(TrialSamples&&)>;
+CsvLayout stream_recording_csv(std::istream& in, const std::string& source,
+                               const TrialSink& on_trial);
 
 }  // namespace handlab::api::io

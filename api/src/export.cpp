@@ -1,0 +1,214 @@
+#include <handlab/analysis/hand_model.h>
+#include <handlab/api/errors.h>
+#include <handlab/api/export.h>
+#include <handlab/api/version.h>
+
+#include <charconv>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+
+namespace handlab::api {
+namespace {
+
+using analysis::kStations;
+
+struct ExportTrial {
+  storage::Session session;
+  std::string participant;  // code
+  storage::Trial trial;
+};
+
+std::vector<storage::Session> selected_sessions(storage::Database& db, const ExportSelection& s) {
+  if (s.session_id) {
+    const auto one = storage::find_session(db, *s.session_id);
+    if (!one) throw InputError("options", 0, "session", "no session " + std::to_string(*s.session_id));
+    return {*one};
+  }
+  std::optional<storage::Id> participant;
+  if (s.participant_code) {
+    const auto p = storage::find_participant_by_code(db, *s.participant_code);
+    if (!p) throw InputError("options", 0, "participant", "no participant '" + *s.participant_code + "'");
+    participant = p->id;
+  }
+  std::vector<storage::Session> all;
+  for (storage::Page page{0, 1000};;) {
+    auto batch = storage::list_sessions(db, participant, page);
+    if (batch.empty()) break;
+    page.after_id = batch.back().id;
+    all.insert(all.end(), batch.begin(), batch.end());
+  }
+  return all;
+}
+
+// The newest done attempt of each (movement, repetition), in recorded order.
+std::vector<ExportTrial> selected_trials(storage::Database& db, const ExportSelection& s) {
+  std::vector<ExportTrial> out;
+  for (const auto& session : selected_sessions(db, s)) {
+    const std::string code = storage::find_participant(db, session.participant_id)->code;
+    std::map<std::pair<std::string, int>, std::size_t> newest;  // → index in out
+    for (storage::Page page{0, 1000};;) {
+      const auto trials = storage::list_trials(db, {session.id, std::nullopt, std::nullopt, "done"}, page);
+      if (trials.empty()) break;
+      page.after_id = trials.back().id;
+      for (const auto& t : trials) {
+        const auto key = std::make_pair(t.movement, t.repetition);
+        if (const auto it = newest.find(key); it != newest.end()) {
+          if (t.attempt > out[it->second].trial.attempt) out[it->second].trial = t;
+        } else {
+          newest[key] = out.size();
+          out.push_back({session, code, t});
+        }
+      }
+    }
+  }
+  return out;
+}
+
+// Shortest decimal that reads back to the same double.
+void append_exact(std::string& out, double x) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, x);
+  out.append(buf, r.ptr);
+}
+
+std::string bids_label(const std::string& s) {
+  std::string l;
+  for (char c : s)
+    if (std::isalnum(static_cast<unsigned char>(c))) l += c;
+  return l.empty() ? "x" : l;
+}
+
+}  // namespace
+
+void export_csv(storage::Database& db, const ExportSelection& selection, io::CsvLayout layout,
+                std::ostream& out) {
+  const auto trials = selected_trials(db, selection);
+  std::set<std::tuple<std::string, std::string, int>> keys;
+  for (const auto& t : trials)
+    if (!keys.insert({t.participant, t.trial.movement, t.trial.repetition}).second)
+      throw InputError("options", 0, "session",
+                       "participant " + t.participant + ", movement " + t.trial.movement +
+                           ", trial " + std::to_string(t.trial.repetition) +
+                           " is in more than one selected session; export one session at a time "
+                           "or as BIDS");
+  std::vector<storage::SampleChunk> samples;  // read once: positions decide the header
+  bool positions = layout == io::CsvLayout::long_form && !trials.empty();
+  for (const auto& t : trials) {
+    samples.push_back(storage::read_samples(db, t.trial.id));
+    positions = positions && !samples.back().positions.empty();
+  }
+
+  std::string buf = "participant,movement,trial,frame,t";
+  if (layout == io::CsvLayout::long_form) {
+    buf += ",station,qw,qx,qy,qz";
+    if (positions) buf += ",px,py,pz";
+  } else {
+    for (int s = 1; s <= kStations; ++s)
+      for (const char* c : {"qw", "qx", "qy", "qz"}) buf += ",s" + std::to_string(s) + "_" + c;
+  }
+  buf += '\n';
+  for (std::size_t i = 0; i < trials.size(); ++i) {
+    const auto& t = trials[i];
+    const auto& c = samples[i];
+    const std::string prefix =
+        t.participant + "," + t.trial.movement + "," + std::to_string(t.trial.repetition) + ",";
+    for (std::size_t f = 0; f < c.frames(); ++f) {
+      const std::string frame = prefix + std::to_string(c.first_frame + static_cast<std::int64_t>(f)) + ",";
+      if (layout == io::CsvLayout::long_form) {
+        for (int s = 0; s < kStations; ++s) {
+          buf += frame;
+          append_exact(buf, c.device_time[f]);
+          buf += ',' + std::to_string(s + 1);
+          for (int k = 0; k < 4; ++k) {
+            buf += ',';
+            append_exact(buf, c.quaternions[(f * kStations + static_cast<std::size_t>(s)) * 4 + static_cast<std::size_t>(k)]);
+          }
+          if (positions)
+            for (int k = 0; k < 3; ++k) {
+              buf += ',';
+              append_exact(buf, c.positions[(f * kStations + static_cast<std::size_t>(s)) * 3 + static_cast<std::size_t>(k)]);
+            }
+          buf += '\n';
+        }
+      } else {
+        buf += frame;
+        append_exact(buf, c.device_time[f]);
+        for (std::size_t k = 0; k < 64; ++k) {
+          buf += ',';
+          append_exact(buf, c.quaternions[f * 64 + k]);
+        }
+        buf += '\n';
+      }
+      if (buf.size() > (1 << 20)) {
+        out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+        buf.clear();
+      }
+    }
+  }
+  out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+}
+
+void export_bids(storage::Database& db, const ExportSelection& selection, const FileWriter& write) {
+  const auto trials = selected_trials(db, selection);
+  write("dataset_description.json",
+        nlohmann::json{{"Name", "HandLab export"},
+                       {"BIDSVersion", "1.9.0"},
+                       {"DatasetType", "raw"},
+                       {"GeneratedBy", {{{"Name", "HandLab"}, {"Version", version_string()}}}}}
+                .dump(2) +
+            "\n");
+  std::string participants = "participant_id\thandedness\tage_range\tsex\n";
+  std::set<storage::Id> seen;
+  for (const auto& t : trials) {
+    if (!seen.insert(t.session.participant_id).second) continue;
+    const auto p = storage::find_participant(db, t.session.participant_id);
+    participants += "sub-" + bids_label(p->code) + "\t" + p->handedness.value_or("n/a") + "\t" +
+                    p->age_range.value_or("n/a") + "\t" + p->sex.value_or("n/a") + "\n";
+  }
+  write("participants.tsv", participants);
+
+  for (const auto& t : trials) {
+    const auto c = storage::read_samples(db, t.trial.id);
+    const std::string sub = "sub-" + bids_label(t.participant);
+    const std::string ses = "ses-" + std::to_string(t.session.id);
+    const std::string stem = sub + "_" + ses + "_task-" + bids_label(t.trial.movement) + "_run-" +
+                             std::to_string(t.trial.repetition) + "_tracksys-EMT";
+    const std::string dir = sub + "/" + ses + "/motion/";
+
+    std::string tsv;
+    for (std::size_t f = 0; f < c.frames(); ++f) {
+      for (std::size_t k = 0; k < 64; ++k) {
+        if (k) tsv += '\t';
+        append_exact(tsv, c.quaternions[f * 64 + k]);
+      }
+      tsv += '\n';
+    }
+    write(dir + stem + "_motion.tsv", tsv);
+
+    std::string channels = "name\tcomponent\ttype\ttracked_point\tunits\treference_frame\n";
+    for (const auto& st : analysis::kStationTable)
+      for (const char* comp : {"w", "x", "y", "z"})
+        channels += std::string(st.name) + "_quat_" + comp + "\tquat_" + comp + "\tORNT\t" +
+                    std::string(st.name) + "\tn/a\tsource\n";
+    write(dir + stem + "_channels.tsv", channels);
+
+    const double rate = t.trial.nominal_rate_hz.value_or(0.0);
+    nlohmann::json sidecar{
+        {"TaskName", t.trial.movement},
+        {"SamplingFrequency", rate},
+        {"TrackingSystemName", t.session.tracker.empty() ? "electromagnetic tracker" : t.session.tracker},
+        {"Manufacturer", "Polhemus"},
+        {"MotionChannelCount", 64},
+        {"ORNTChannelCount", 64},
+        {"RecordingDuration", rate > 0 ? static_cast<double>(c.frames()) / rate : 0.0},
+        {"TrackedPointsCount", kStations},
+        {"SpatialAxes", "FLU"},
+        {"RotationRule", "right-hand"},
+        {"RotationOrder", "n/a"}};
+    if (t.trial.measured_rate_hz) sidecar["SamplingFrequencyEffective"] = *t.trial.measured_rate_hz;
+    write(dir + stem + "_motion.json", sidecar.dump(2) + "\n");
+  }
+}
+
+}  // namespace handlab::api
