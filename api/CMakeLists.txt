@@ -20,6 +20,7 @@ add_library(handlab_api
   src/protocols.cpp
   src/import.cpp
   src/export.cpp
+  src/auth.cpp
   src/io/csv.cpp
   src/io/recording_csv.cpp
   src/io/boresight_csv.cpp
@@ -28,4 +29,4 @@ target_include_directories(handlab_api PUBLIC include
                            PRIVATE src ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_include_directories(handlab_api SYSTEM PRIVATE /usr/local/include)  # valijson headers
 target_link_libraries(handlab_api PUBLIC handlab_analysis handlab_storage nlohmann_json::nlohmann_json
-                      PRIVATE handlab_warnings)
+                      PRIVATE OpenSSL::Crypto handlab_warnings)

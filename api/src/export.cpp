@@ -22,13 +22,15 @@ struct ExportTrial {
 std::vector<storage::Session> selected_sessions(storage::Database& db, const ExportSelection& s) {
   if (s.session_id) {
     const auto one = storage::find_session(db, *s.session_id);
-    if (!one) throw InputError("options", 0, "session", "no session " + std::to_string(*s.session_id));
+    if (!one)
+      throw InputError("options", 0, "session", "no session " + std::to_string(*s.session_id));
     return {*one};
   }
   std::optional<storage::Id> participant;
   if (s.participant_code) {
     const auto p = storage::find_participant_by_code(db, *s.participant_code);
-    if (!p) throw InputError("options", 0, "participant", "no participant '" + *s.participant_code + "'");
+    if (!p)
+      throw InputError("options", 0, "participant", "no participant '" + *s.participant_code + "'");
     participant = p->id;
   }
   std::vector<storage::Session> all;
@@ -48,7 +50,8 @@ std::vector<ExportTrial> selected_trials(storage::Database& db, const ExportSele
     const std::string code = storage::find_participant(db, session.participant_id)->code;
     std::map<std::pair<std::string, int>, std::size_t> newest;  // → index in out
     for (storage::Page page{0, 1000};;) {
-      const auto trials = storage::list_trials(db, {session.id, std::nullopt, std::nullopt, "done"}, page);
+      const auto trials =
+          storage::list_trials(db, {session.id, std::nullopt, std::nullopt, "done"}, page);
       if (trials.empty()) break;
       page.after_id = trials.back().id;
       for (const auto& t : trials) {
@@ -114,7 +117,8 @@ void export_csv(storage::Database& db, const ExportSelection& selection, io::Csv
     const std::string prefix =
         t.participant + "," + t.trial.movement + "," + std::to_string(t.trial.repetition) + ",";
     for (std::size_t f = 0; f < c.frames(); ++f) {
-      const std::string frame = prefix + std::to_string(c.first_frame + static_cast<std::int64_t>(f)) + ",";
+      const std::string frame =
+          prefix + std::to_string(c.first_frame + static_cast<std::int64_t>(f)) + ",";
       if (layout == io::CsvLayout::long_form) {
         for (int s = 0; s < kStations; ++s) {
           buf += frame;
@@ -122,12 +126,14 @@ void export_csv(storage::Database& db, const ExportSelection& selection, io::Csv
           buf += ',' + std::to_string(s + 1);
           for (int k = 0; k < 4; ++k) {
             buf += ',';
-            append_exact(buf, c.quaternions[(f * kStations + static_cast<std::size_t>(s)) * 4 + static_cast<std::size_t>(k)]);
+            append_exact(buf, c.quaternions[(f * kStations + static_cast<std::size_t>(s)) * 4 +
+                                            static_cast<std::size_t>(k)]);
           }
           if (positions)
             for (int k = 0; k < 3; ++k) {
               buf += ',';
-              append_exact(buf, c.positions[(f * kStations + static_cast<std::size_t>(s)) * 3 + static_cast<std::size_t>(k)]);
+              append_exact(buf, c.positions[(f * kStations + static_cast<std::size_t>(s)) * 3 +
+                                            static_cast<std::size_t>(k)]);
             }
           buf += '\n';
         }
@@ -197,7 +203,8 @@ void export_bids(storage::Database& db, const ExportSelection& selection, const 
     nlohmann::json sidecar{
         {"TaskName", t.trial.movement},
         {"SamplingFrequency", rate},
-        {"TrackingSystemName", t.session.tracker.empty() ? "electromagnetic tracker" : t.session.tracker},
+        {"TrackingSystemName",
+         t.session.tracker.empty() ? "electromagnetic tracker" : t.session.tracker},
         {"Manufacturer", "Polhemus"},
         {"MotionChannelCount", 64},
         {"ORNTChannelCount", 64},

@@ -23,7 +23,8 @@ ImportSummary import_recording(storage::Database& db, std::istream& in, const st
   const auto protocol = storage::find_latest_protocol(db, options.protocol);
   if (!protocol)
     throw InputError("options", 0, "protocol", "no protocol named '" + options.protocol + "'");
-  const ProtocolSpec spec = parse_protocol(nlohmann::json::parse(protocol->document), protocol->name);
+  const ProtocolSpec spec =
+      parse_protocol(nlohmann::json::parse(protocol->document), protocol->name);
   const double rate = options.rate_hz > 0.0 ? options.rate_hz : spec.rate_hz;
   const std::size_t chunk_frames = std::max<std::size_t>(1, options.chunk_frames);
 
@@ -56,9 +57,9 @@ ImportSummary import_recording(storage::Database& db, std::istream& in, const st
 
   io::stream_recording_csv(in, source, [&](io::TrialSamples&& trial) {
     if (!spec.movement(trial.id.movement))
-      throw InputError(source, trial.first_line, "movement",
-                       "movement '" + trial.id.movement + "' is not in protocol '" + spec.name +
-                           "'");
+      throw InputError(
+          source, trial.first_line, "movement",
+          "movement '" + trial.id.movement + "' is not in protocol '" + spec.name + "'");
     storage::Trial t;
     t.session_id = session_for(trial.id.participant);
     t.movement = trial.id.movement;
@@ -76,7 +77,8 @@ ImportSummary import_recording(storage::Database& db, std::istream& in, const st
       const std::size_t n = std::min(chunk_frames, frames - f0);
       chunk.first_frame = static_cast<std::int64_t>(f0);
       chunk.frame_counter.resize(n);
-      for (std::size_t k = 0; k < n; ++k) chunk.frame_counter[k] = static_cast<std::uint32_t>(f0 + k);
+      for (std::size_t k = 0; k < n; ++k)
+        chunk.frame_counter[k] = static_cast<std::uint32_t>(f0 + k);
       // A file has one clock: its t is both the device and the host time.
       chunk.device_time.assign(trial.t.begin() + static_cast<std::ptrdiff_t>(f0),
                                trial.t.begin() + static_cast<std::ptrdiff_t>(f0 + n));

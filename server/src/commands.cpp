@@ -12,6 +12,8 @@
 #include <fstream>
 #include <thread>
 
+#include "command_impl.h"
+
 namespace handlab::server {
 namespace {
 
@@ -116,7 +118,6 @@ int joints(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   const std::string input = a.positional[0];
   const std::string output = a.get("--output", "");
 
-  fs::path partial;
   try {
     analysis::Boresight boresight = analysis::identity_boresight();
     if (a.has("--boresight")) {
@@ -132,31 +133,28 @@ int joints(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
       out.flush();
     } else {
       // Written beside the target and renamed over it on success: never a partial file.
-      partial = fs::path(output).concat(".partial-" + std::to_string(::getpid()));
-      std::ofstream file(partial, std::ios::binary | std::ios::trunc);
-      if (!file) throw std::runtime_error("cannot create " + partial.string());
-      summary = api::write_joints_csv(recording, boresight, options, input, file);
-      file.close();
-      if (!file) throw std::runtime_error("writing " + partial.string() + " failed");
-      fs::rename(partial, output);
-      partial.clear();
+      detail::AtomicFile file(output);
+      summary = api::write_joints_csv(recording, boresight, options, input, file.stream());
+      file.commit();
     }
     for (const auto& w : summary.warnings) err << "handlab joints: warning: " << w << '\n';
     err << "handlab joints: " << summary.trials << " trials, " << summary.frames << " frames\n";
     return kExitOk;
   } catch (const api::InputError& e) {
-    if (!partial.empty()) fs::remove(partial);
     err << "handlab joints: " << e.what() << '\n';
     return kExitBadInput;
-  } catch (...) {
-    if (!partial.empty()) fs::remove(partial);
-    throw;
   }
 }
 
-constexpr Command kCommands[] = {
+const Command kCommands[] = {
     {"serve", "start the HandLab server (REST API and web pages)", kServeUsage, serve},
     {"joints", "joint angles of a recording (CSV in, CSV out)", kJointsUsage, joints},
+    {"import", "import a recording CSV into the database", detail::kImportUsage,
+     detail::import_command},
+    {"export", "export sessions as long/wide CSV or Motion-BIDS", detail::kExportUsage,
+     detail::export_command},
+    {"token", "create an access token for the REST API", detail::kTokenUsage,
+     detail::token_command},
     {"version", "print the version and build id", "usage: handlab version\n", version},
 };
 

@@ -34,7 +34,7 @@ CliRun handlab(const std::string& args) {
 const std::string kLong = test::data_path("vectors/pipeline_small/recording.long.csv").string();
 
 TEST(Cli, EveryCommandHasHelp) {
-  for (const char* c : {"serve", "joints", "version"}) {
+  for (const char* c : {"serve", "joints", "import", "export", "token", "version"}) {
     const CliRun r = handlab(std::string(c) + " --help");
     EXPECT_EQ(r.code, 0) << c;
     EXPECT_NE(r.out.find("usage: handlab " + std::string(c)), std::string::npos) << c;
@@ -112,6 +112,62 @@ TEST(Cli, BoresightFileErrorsAreBadInput) {
       handlab("joints " + quote(kLong) + " --boresight " + quote((dir / "b.csv").string()));
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("station 2 is missing"), std::string::npos) << r.err;
+}
+
+}  // namespace
+}  // namespace handlab::server
+
+namespace handlab::server {
+namespace {
+
+TEST(CliData, ImportExportRoundTripAndBids) {
+  test::TempDir dir;
+  const std::string db = quote((dir / "h.sqlite").string());
+  const CliRun imported = handlab("import " + quote(kLong) + " --db " + db);
+  EXPECT_EQ(imported.code, 0) << imported.err;
+  EXPECT_NE(imported.out.find("imported 4 trials (160 frames)"), std::string::npos) << imported.out;
+  const CliRun exported = handlab("export --db " + db + " --format long -o -");
+  EXPECT_EQ(exported.code, 0) << exported.err;
+  test::write_file(dir / "again.csv", exported.out);
+  const std::string db2 = quote((dir / "h2.sqlite").string());
+  EXPECT_EQ(handlab("import " + quote((dir / "again.csv").string()) + " --db " + db2).code, 0);
+  EXPECT_EQ(handlab("export --db " + db2 + " --format long -o -").out, exported.out);
+
+  EXPECT_EQ(handlab("export --db " + db + " --participant P02 --format bids -o " +
+                    quote((dir / "bids").string()))
+                .code,
+            0);
+  EXPECT_TRUE(fs::exists(dir / "bids" / "sub-P02" / "ses-2" / "motion"));
+  EXPECT_FALSE(fs::exists(dir / "bids" / "sub-P01"));
+  // The directory exists now: refused, untouched.
+  EXPECT_EQ(
+      handlab("export --db " + db + " --format bids -o " + quote((dir / "bids").string())).code, 2);
+}
+
+TEST(CliData, BadImportStoresNothingAndNamesTheLine) {
+  test::TempDir dir;
+  std::string text = test::read_file(kLong);
+  text += "P03,P1,1,0,0,1,1,0,0\n";  // a short last line
+  test::write_file(dir / "bad.csv", text);
+  const std::string db = quote((dir / "h.sqlite").string());
+  const CliRun r = handlab("import " + quote((dir / "bad.csv").string()) + " --db " + db);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("bad.csv:2562: expected 10 fields"), std::string::npos) << r.err;
+  const CliRun e = handlab("export --db " + db + " --format wide -o -");
+  EXPECT_EQ(e.code, 0);
+  EXPECT_EQ(std::count(e.out.begin(), e.out.end(), '\n'), 1);  // the header only: nothing stored
+}
+
+TEST(CliData, TokenIsPrintedAloneOnTheLastLine) {
+  test::TempDir dir;
+  const CliRun r =
+      handlab("token create --role analyst --db " + quote((dir / "h.sqlite").string()));
+  EXPECT_EQ(r.code, 0) << r.err;
+  const std::string body = r.out.substr(0, r.out.size() - 1);
+  const std::string last = body.substr(body.rfind('\n') + 1);
+  EXPECT_EQ(last.size(), 3u + 64u);
+  EXPECT_EQ(last.substr(0, 3), "hl_");
+  EXPECT_EQ(handlab("token create --role root --db " + quote((dir / "h.sqlite").string())).code, 2);
 }
 
 }  // namespace

@@ -1,0 +1,38 @@
+#pragma once
+// Internal: the subcommands, one function each (registered in commands.cpp).
+#include <handlab/server/cli.h>
+
+#include <memory>
+#include <ostream>
+#include <span>
+
+namespace handlab::server::detail {
+
+using CommandFn = int (*)(std::span<char* const> args, std::ostream& out, std::ostream& err);
+
+extern const char* const kImportUsage;
+extern const char* const kExportUsage;
+extern const char* const kTokenUsage;
+int import_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
+int export_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
+int token_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
+
+// A file replaced only on success: written beside the target, renamed over it by commit().
+class AtomicFile {
+ public:
+  explicit AtomicFile(std::string target);
+  ~AtomicFile();  // removes the partial file unless committed
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+  std::ostream& stream();
+  void commit();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// 32 bytes from the kernel's CSPRNG as 64 hex digits, prefixed "hl_".
+std::string random_token();
+
+}  // namespace handlab::server::detail
