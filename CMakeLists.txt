@@ -41,6 +41,11 @@ endif()
 if(HANDLAB_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=address,undefined)
+  # GCC's flow analysis under the sanitizers flags libstdc++'s own std::regex (used by valijson)
+  # as maybe-uninitialized (GCC bug 105562); the Release build keeps the warning.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(handlab_warnings INTERFACE -Wno-maybe-uninitialized)
+  endif()
 endif()
 
 # The build id stamped into the binary and into every result.

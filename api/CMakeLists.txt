@@ -1,7 +1,8 @@
 configure_file(src/build_info.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/build_info.h @ONLY)
 
 # JSON Schemas (schemas/) and the default protocols ship inside the binary.
-set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json api/protocols/shenoy2022.json)
+set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.schema.json
+    schemas/session.schema.json schemas/session-update.schema.json api/protocols/shenoy2022.json)
 set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)
 list(TRANSFORM HANDLAB_EMBEDDED_FILES PREPEND ${CMAKE_SOURCE_DIR}/ OUTPUT_VARIABLE embedded_deps)
 add_custom_command(
@@ -21,6 +22,11 @@ add_library(handlab_api
   src/import.cpp
   src/export.cpp
   src/auth.cpp
+  src/rest.cpp
+  src/routes_study.cpp
+  src/routes_data.cpp
+  src/json_rows.cpp
+  src/io/tar.cpp
   src/io/csv.cpp
   src/io/recording_csv.cpp
   src/io/boresight_csv.cpp

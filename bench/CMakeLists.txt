@@ -1,3 +1,7 @@
 add_executable(kinematics_bench kinematics_bench.cpp)
 target_link_libraries(kinematics_bench PRIVATE handlab_analysis handlab_api handlab_warnings)
 set_target_properties(kinematics_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+
+add_executable(storage_bench storage_bench.cpp)
+target_link_libraries(storage_bench PRIVATE handlab_storage handlab_warnings)
+set_target_properties(storage_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)

@@ -28,35 +28,49 @@ std::optional<double> rate_from_timestamps(const std::vector<double>& t) {
 
 }  // namespace
 
+std::optional<analysis::Iir> joints_filter(const io::Recording& recording,
+                                           const JointsOptions& options,
+                                           const std::string& source) {
+  if (!options.filter_hz) return std::nullopt;
+  if (!(options.rate_hz > 0.0))
+    throw InputError("options", 0, "rate", "the sample rate must be positive");
+  std::optional<analysis::Iir> filter;
+  try {
+    filter =
+        analysis::butterworth_lowpass(options.filter_order, *options.filter_hz, options.rate_hz);
+  } catch (const std::invalid_argument& e) {
+    throw InputError("options", 0, "filter-hz", e.what());
+  }
+  for (const auto& trial : recording.trials) {
+    if (trial.frames() <= filter->padlen())
+      throw InputError(source, trial.first_line, "frame",
+                       "participant " + trial.id.participant + ", movement " + trial.id.movement +
+                           ", trial " + std::to_string(trial.id.trial) + " has " +
+                           std::to_string(trial.frames()) + " frames; filtering needs more than " +
+                           std::to_string(filter->padlen()));
+  }
+  return filter;
+}
+
+TrialJoints trial_joints(const io::TrialSamples& trial, const analysis::Boresight& boresight,
+                         const std::optional<analysis::Iir>& filter) {
+  TrialJoints j;
+  analysis::joint_quaternions(trial.raw, boresight, j.q);
+  if (filter) analysis::filter_joint_quaternions(*filter, j.q);
+  analysis::log(j.q, j.rotvec);
+  j.gimbal_lock_samples = analysis::euler_xzy(j.q, j.euler);
+  return j;
+}
+
 JointsSummary write_joints_csv(const io::Recording& recording, const analysis::Boresight& boresight,
                                const JointsOptions& options, const std::string& source,
                                std::ostream& out) {
   JointsSummary summary;
-  std::optional<analysis::Iir> filter;
-  if (options.filter_hz) {
-    if (!(options.rate_hz > 0.0))
-      throw InputError("options", 0, "rate", "the sample rate must be positive");
-    try {
-      filter =
-          analysis::butterworth_lowpass(options.filter_order, *options.filter_hz, options.rate_hz);
-    } catch (const std::invalid_argument& e) {
-      throw InputError("options", 0, "filter-hz", e.what());
-    }
-    for (const auto& trial : recording.trials) {
-      if (trial.frames() <= filter->padlen())
-        throw InputError(
-            source, trial.first_line, "frame",
-            "participant " + trial.id.participant + ", movement " + trial.id.movement + ", trial " +
-                std::to_string(trial.id.trial) + " has " + std::to_string(trial.frames()) +
-                " frames; filtering needs more than " + std::to_string(filter->padlen()));
-    }
-  }
+  const std::optional<analysis::Iir> filter = joints_filter(recording, options, source);
 
   out << kJointsCsvHeader << '\n';
   std::string buf;
   buf.reserve(kFlushBytes + 4096);
-  analysis::Quats joints;
-  analysis::Vec3s v, euler;
   for (const auto& trial : recording.trials) {
     if (const auto rate = rate_from_timestamps(trial.t);
         options.filter_hz && rate && std::abs(*rate - options.rate_hz) > 0.01 * options.rate_hz)
@@ -64,10 +78,8 @@ JointsSummary write_joints_csv(const io::Recording& recording, const analysis::B
           "participant " + trial.id.participant + ", movement " + trial.id.movement + ", trial " +
           std::to_string(trial.id.trial) + ": timestamps imply " + std::to_string(*rate) +
           " Hz but the filter assumes " + std::to_string(options.rate_hz) + " Hz (set --rate)");
-    analysis::joint_quaternions(trial.raw, boresight, joints);
-    if (filter) analysis::filter_joint_quaternions(*filter, joints);
-    analysis::log(joints, v);
-    summary.gimbal_lock_samples += analysis::euler_xzy(joints, euler);
+    const TrialJoints tj = trial_joints(trial, boresight, filter);
+    summary.gimbal_lock_samples += tj.gimbal_lock_samples;
 
     std::string prefix =
         trial.id.participant + "," + trial.id.movement + "," + std::to_string(trial.id.trial) + ",";
@@ -82,15 +94,15 @@ JointsSummary write_joints_csv(const io::Recording& recording, const analysis::B
         buf += analysis::kJointTable[static_cast<std::size_t>(j)].name;
         for (int k = 0; k < 4; ++k) {
           buf += ',';
-          io::append_fixed(buf, joints(r, k), kDecimals);
+          io::append_fixed(buf, tj.q(r, k), kDecimals);
         }
         for (int k = 0; k < 3; ++k) {
           buf += ',';
-          io::append_fixed(buf, v(r, k), kDecimals);
+          io::append_fixed(buf, tj.rotvec(r, k), kDecimals);
         }
         for (int k = 0; k < 3; ++k) {
           buf += ',';
-          io::append_fixed(buf, euler(r, k) * kDeg, kDecimals);
+          io::append_fixed(buf, tj.euler(r, k) * kDeg, kDecimals);
         }
         buf += '\n';
       }

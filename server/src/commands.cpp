@@ -28,7 +28,7 @@ int version(std::span<char* const> argv, std::ostream& out, std::ostream&) {
 // ---- serve ---------------------------------------------------------------------------------
 
 constexpr const char* kServeUsage =
-    R"(usage: handlab serve [--db PATH] [--port N] [--bind ADDR] [--web DIR] [--threads N]
+    R"(usage: handlab serve [--db PATH] [--port N] [--bind ADDR] [--web DIR] [--threads N] [--max-body-mb N]
 
 Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pages.
 
@@ -37,14 +37,17 @@ Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pag
   --port N       TCP port; 0 picks a free one (default 8080)
   --bind ADDR    address to listen on (default 127.0.0.1; 0.0.0.0 for every interface)
   --web DIR      directory of the static web pages (default: the source tree's web/)
-  --threads N    request handler threads (default 8)
+  --threads N    request handler threads (default 8; each open live stream holds one)
+  --max-body-mb N  largest request body accepted, in MiB (default 512; larger get 413)
 
+Every /api route but /api/v1/version needs a bearer token (handlab token create).
 Prints "listening on http://ADDR:PORT" once it accepts connections; stops cleanly on
 SIGINT or SIGTERM.
 )";
 
 int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
-  const Args a = parse_args(argv, {"--db", "--port", "--bind", "--web", "--threads"}, {});
+  const Args a =
+      parse_args(argv, {"--db", "--port", "--bind", "--web", "--threads", "--max-body-mb"}, {});
   if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
   HttpConfig config;
   config.bind = a.get("--bind", config.bind);
@@ -53,8 +56,10 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   config.web_dir = a.get("--web", HANDLAB_DEFAULT_WEB_DIR);
   if (config.port < 0 || config.port > 65535) throw UsageError("--port must be 0..65535");
   if (config.threads < 1 || config.threads > 256) throw UsageError("--threads must be 1..256");
-  const std::string db_path = a.get("--db", "./data/handlab.sqlite");
-  if (const fs::path dir = fs::path(db_path).parent_path(); !dir.empty())
+  config.db_path = a.get("--db", "./data/handlab.sqlite");
+  if (config.db_path == ":memory:") throw UsageError("--db must be a file (threads share it)");
+  config.max_body_bytes = static_cast<std::size_t>(a.integer("--max-body-mb", 512)) << 20;
+  if (const fs::path dir = fs::path(config.db_path).parent_path(); !dir.empty())
     fs::create_directories(dir);
 
   // SIGINT/SIGTERM are taken by one thread that stops the server; every other thread blocks them.
@@ -64,15 +69,15 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   sigaddset(&signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
-  HttpServer server(config, storage::Database::open(db_path));
+  HttpServer server(config);
   server.bind();
   std::thread stopper([&] {
     int sig = 0;
     sigwait(&signals, &sig);
     server.stop();
   });
-  out << "listening on http://" << config.bind << ":" << server.port() << " (database " << db_path
-      << ")" << std::endl;
+  out << "listening on http://" << config.bind << ":" << server.port() << " (database "
+      << config.db_path << ")" << std::endl;
   server.serve();
   // serve() also returns if the server fails; wake the stopper so it can be joined.
   pthread_kill(stopper.native_handle(), SIGTERM);

@@ -1,8 +1,12 @@
-#include <handlab/api/version.h>
+#include <handlab/api/protocols.h>
+#include <handlab/api/rest.h>
 #include <handlab/server/http.h>
+#include <handlab/storage/database.h>
 #include <httplib.h>
 
+#include <atomic>
 #include <iostream>
+#include <map>
 #include <mutex>
 #include <stdexcept>
 #include <thread>
@@ -10,28 +14,32 @@
 namespace handlab::server {
 namespace {
 
-void send_json(httplib::Response& res, const nlohmann::json& body, int status = 200) {
-  res.status = status;
-  res.set_content(body.dump(), "application/json");
+// This thread's connection to `path` (handler threads live as long as the server's pool).
+storage::Database& thread_connection(const std::string& path) {
+  thread_local std::map<std::string, storage::Database> connections;
+  auto it = connections.find(path);
+  if (it == connections.end()) it = connections.emplace(path, storage::Database::open(path)).first;
+  return it->second;
 }
 
-// RFC 9457 problem details; internal details go to the log, never to the client.
-void send_problem(httplib::Response& res, int status, const std::string& title,
-                  const std::string& detail) {
-  res.status = status;
-  res.set_content(
-      nlohmann::json{
-          {"type", "about:blank"}, {"title", title}, {"status", status}, {"detail", detail}}
-          .dump(),
-      "application/problem+json");
+std::string media_type(const std::string& content_type) {
+  std::string t = content_type.substr(0, content_type.find(';'));
+  while (!t.empty() && t.back() == ' ') t.pop_back();
+  std::transform(t.begin(), t.end(), t.begin(), ::tolower);
+  return t;
+}
+
+void send(httplib::Response& res, const api::Response& r) {
+  res.status = r.status;
+  for (const auto& [k, v] : r.headers) res.set_header(k, v);
+  if (r.status != 204) res.set_content(r.body, r.content_type);
 }
 
 }  // namespace
 
 struct HttpServer::Impl {
   HttpConfig config;
-  storage::Database db;
-  std::mutex db_mutex;  // guards db: one SQLite connection shared by the handler threads
+  api::Router router;
   httplib::Server http;
   int port = -1;
   // serve() and stop() may race (stop before listen has started): the lifecycle is guarded.
@@ -39,7 +47,10 @@ struct HttpServer::Impl {
   bool serving = false;
   bool stop_requested = false;
 
-  Impl(HttpConfig c, storage::Database d) : config(std::move(c)), db(std::move(d)) {}
+  explicit Impl(HttpConfig c)
+      : config(std::move(c)), router([path = config.db_path]() -> storage::Database& {
+          return thread_connection(path);
+        }) {}
 
   void routes() {
     // SO_REUSEADDR only: httplib's default adds SO_REUSEPORT, which would let a second server
@@ -52,29 +63,36 @@ struct HttpServer::Impl {
     http.new_task_queue = [threads] {
       return new httplib::ThreadPool(static_cast<size_t>(threads));
     };
+    http.set_payload_max_length(config.max_body_bytes);
 
-    http.Get("/healthz", [this](const httplib::Request&, httplib::Response& res) {
-      bool ok;
-      {
-        std::lock_guard lock(db_mutex);
-        ok = db.healthy();
-      }
-      send_json(res, api::health_json(ok), ok ? 200 : 503);
-    });
-    http.Get("/api/v1/version", [this](const httplib::Request&, httplib::Response& res) {
-      int schema;
-      {
-        std::lock_guard lock(db_mutex);
-        schema = db.schema_version();
-      }
-      send_json(res, api::version_json(schema));
-    });
-
+    const auto to_router = [this](const httplib::Request& req, httplib::Response& res) {
+      api::Request r;
+      r.method = req.method;
+      r.path = req.path;
+      for (const auto& [k, v] : req.params) r.query.emplace(k, v);
+      r.content_type = media_type(req.get_header_value("Content-Type"));
+      r.authorization = req.get_header_value("Authorization");
+      r.body = req.body;
+      send(res, router.handle(r));
+    };
+    for (const char* pattern : {R"(/api/.*)", "/healthz"}) {
+      http.Get(pattern, to_router);
+      http.Post(pattern, to_router);
+      http.Put(pattern, to_router);
+      http.Patch(pattern, to_router);
+      http.Delete(pattern, to_router);
+    }
     if (!config.web_dir.empty() && !http.set_mount_point("/", config.web_dir))
       throw std::runtime_error("web directory " + config.web_dir + " does not exist");
 
     http.set_error_handler([](const httplib::Request& req, httplib::Response& res) {
-      if (res.status == 404) send_problem(res, 404, "Not Found", "no resource at " + req.path);
+      if (!res.body.empty()) return;
+      if (res.status == 413)
+        send(res, api::problem(413, "Payload Too Large", "the request body is over the limit"));
+      else if (res.status == 404)
+        send(res, api::problem(404, "Not Found", "no resource at " + req.path));
+      else if (res.status >= 400)
+        send(res, api::problem(res.status, "Error", "HTTP status " + std::to_string(res.status)));
     });
     // No request can end the process: every exception becomes a 500 problem.
     http.set_exception_handler(
@@ -87,13 +105,14 @@ struct HttpServer::Impl {
           } catch (...) {
           }
           std::cerr << "handlab serve: " << req.method << " " << req.path << ": " << what << '\n';
-          send_problem(res, 500, "Internal Server Error", "the server failed; see its log");
+          send(res, api::problem(500, "Internal Server Error", "the server failed; see its log"));
         });
   }
 };
 
-HttpServer::HttpServer(HttpConfig config, storage::Database db)
-    : impl_(std::make_unique<Impl>(std::move(config), std::move(db))) {
+HttpServer::HttpServer(HttpConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {
+  storage::Database db = storage::Database::open(impl_->config.db_path);  // migrate once, here
+  api::ensure_default_protocol(db);
   impl_->routes();
 }
 

@@ -1,6 +1,7 @@
 // The HTTP server on an ephemeral port, in-process and as the `handlab serve` command.
 #include <gtest/gtest.h>
 #include <handlab/server/http.h>
+#include <handlab/storage/database.h>
 #include <httplib.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -9,32 +10,24 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "running_server.h"
 #include "test_data.h"
 
 namespace handlab::server {
 namespace {
 
-// Runs a server on a free loopback port for the scope of a test; always stopped.
-class RunningServer {
- public:
-  explicit RunningServer(storage::Database db, std::string web_dir = "")
-      : server_(HttpConfig{"127.0.0.1", 0, 2, std::move(web_dir)}, std::move(db)) {
-    server_.bind();
-    thread_ = std::thread([this] { server_.serve(); });
-  }
-  ~RunningServer() {
-    server_.stop();
-    thread_.join();
-  }
-  int port() const { return server_.port(); }
-
- private:
-  HttpServer server_;
-  std::thread thread_;
-};
+HttpConfig config_for(const test::TempDir& dir, std::string web_dir = "") {
+  HttpConfig c;
+  c.db_path = (dir / "h.sqlite").string();
+  c.port = 0;
+  c.threads = 2;
+  c.web_dir = std::move(web_dir);
+  return c;
+}
 
 TEST(Http, HealthzAndVersionAnswerJson) {
-  RunningServer s(storage::Database::open(":memory:"));
+  test::TempDir dir;
+  test::RunningServer s(config_for(dir));
   httplib::Client c("127.0.0.1", s.port());
   const auto health = c.Get("/healthz");
   ASSERT_TRUE(health);
@@ -52,7 +45,8 @@ TEST(Http, HealthzAndVersionAnswerJson) {
 }
 
 TEST(Http, UnknownRoutesAreProblemJson) {
-  RunningServer s(storage::Database::open(":memory:"));
+  test::TempDir dir;
+  test::RunningServer s(config_for(dir));
   httplib::Client c("127.0.0.1", s.port());
   const auto r = c.Get("/api/v1/nothing-here");
   ASSERT_TRUE(r);
@@ -64,7 +58,7 @@ TEST(Http, UnknownRoutesAreProblemJson) {
 TEST(Http, ServesStaticPages) {
   test::TempDir web;
   test::write_file(web / "index.html", "<!doctype html><title>t</title>");
-  RunningServer s(storage::Database::open(":memory:"), web.path().string());
+  test::RunningServer s(config_for(web, web.path().string()));
   httplib::Client c("127.0.0.1", s.port());
   const auto r = c.Get("/");
   ASSERT_TRUE(r);
@@ -73,8 +67,11 @@ TEST(Http, ServesStaticPages) {
 }
 
 TEST(Http, PortInUseIsAClearError) {
-  RunningServer s(storage::Database::open(":memory:"));
-  HttpServer second(HttpConfig{"127.0.0.1", s.port(), 1, ""}, storage::Database::open(":memory:"));
+  test::TempDir dir;
+  test::RunningServer s(config_for(dir));
+  HttpConfig c = config_for(dir);
+  c.port = s.port();
+  HttpServer second(c);
   EXPECT_THROW(second.bind(), std::runtime_error);
 }
 

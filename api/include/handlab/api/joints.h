@@ -27,11 +27,27 @@ struct JointsSummary {
 inline constexpr const char* kJointsCsvHeader =
     "participant,movement,trial,frame,t,joint,qw,qx,qy,qz,rx,ry,rz,roll,yaw,pitch";
 
-// Writes one row per frame and joint: the joint quaternion conj(q_parent) ⊗ q_child of the
-// boresighted segments (sign fixed so that w ≥ 0), its exponential map (rad) and Euler XZY angles
-// (deg), filtered per trial when options.filter_hz is set (SPEC §4). Everything that can be wrong
-// with the input is checked before the first byte is written — the filter design and that every
-// trial is longer than the filter's padlen — so an InputError leaves `out` untouched.
+// The joints of one trial: quaternions conj(q_parent) ⊗ q_child of the boresighted segments
+// (w ≥ 0), their exponential maps (rad) and Euler XZY angles (rad), frames × 15 rows each,
+// filtered when a filter is given (SPEC §4).
+struct TrialJoints {
+  analysis::Quats q;
+  analysis::Vec3s rotvec;
+  analysis::Vec3s euler;  // (roll, yaw, pitch)
+  long gimbal_lock_samples = 0;
+};
+
+// Everything that can be wrong with the input, checked before any work: the filter design, and
+// that every trial is longer than the filter's padlen. Returns the filter, if any.
+std::optional<analysis::Iir> joints_filter(const io::Recording& recording,
+                                           const JointsOptions& options, const std::string& source);
+
+TrialJoints trial_joints(const io::TrialSamples& trial, const analysis::Boresight& boresight,
+                         const std::optional<analysis::Iir>& filter);
+
+// Writes one row per frame and joint: the TrialJoints of each trial, Euler angles in degrees.
+// The input is checked (joints_filter) before the first byte is written, so an InputError leaves
+// `out` untouched.
 JointsSummary write_joints_csv(const io::Recording& recording, const analysis::Boresight& boresight,
                                const JointsOptions& options, const std::string& source,
                                std::ostream& out);

@@ -1,25 +1,25 @@
 #pragma once
-// The HTTP server. http.cpp is the one file that includes httplib.h.
-#include <handlab/storage/database.h>
-
-#include <functional>
+// The HTTP server: api::Router behind cpp-httplib. http.cpp is the one file that includes
+// httplib.h.
 #include <memory>
 #include <string>
 
 namespace handlab::server {
 
 struct HttpConfig {
+  std::string db_path;  // SQLite file; each handler thread opens its own connection to it
   std::string bind = "127.0.0.1";
   int port = 8080;      // 0: any free port (see HttpServer::port)
-  int threads = 8;      // request handler pool size
+  int threads = 8;      // request handler pool; each open live stream holds one thread
   std::string web_dir;  // static files served at /, empty for none
+  std::size_t max_body_bytes = 512u << 20;  // larger request bodies get 413
 };
 
-// Serves the REST API under /api/v1, /healthz and the static web pages.
-// Threading: handlers run on the server's pool; the database connection is shared under a mutex.
+// Serves the REST API (/api/v1, /healthz) and the static web pages.
 class HttpServer {
  public:
-  HttpServer(HttpConfig config, storage::Database db);
+  // Opens (and migrates) the database once, seeds the default protocol. Throws StorageError.
+  explicit HttpServer(HttpConfig config);
   ~HttpServer();
   HttpServer(const HttpServer&) = delete;
   HttpServer& operator=(const HttpServer&) = delete;
@@ -27,7 +27,7 @@ class HttpServer {
   // Binds the socket; throws std::runtime_error when it cannot. After this, port() is known.
   void bind();
   int port() const;
-  // Serves until stop() is called from another thread (or a signal handler thread).
+  // Serves until stop() is called from another thread.
   void serve();
   void stop();
 

@@ -1,0 +1,91 @@
+#pragma once
+// The REST API under /api/v1: the route table, authentication, JSON in and out, and the one
+// place where error kinds become HTTP statuses and problem+json bodies (RFC 9457).
+// Independent of any HTTP library: server/http.cpp adapts requests and responses.
+#include <handlab/api/auth.h>
+#include <handlab/storage/database.h>
+
+#include <functional>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace handlab::api {
+
+struct Request {
+  std::string method;  // GET, POST, PATCH, DELETE
+  std::string path;    // without the query
+  std::map<std::string, std::string> query;
+  std::string content_type;   // media type without parameters, lower case
+  std::string authorization;  // the Authorization header, if any
+  std::string body;
+};
+
+struct Response {
+  int status = 200;
+  std::string content_type = "application/json";
+  std::string body;
+  std::vector<std::pair<std::string, std::string>> headers;
+};
+
+// Thrown by handlers; the router renders each as problem+json.
+struct NotFound : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+struct Conflict : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Everything a handler sees.
+struct Context {
+  const Request& request;
+  storage::Database& db;
+  const Principal& principal;
+  std::map<std::string, std::string> params;  // {name} segments of the route
+  nlohmann::json body;                        // parsed and schema-checked JSON body, if any
+
+  storage::Id id(const std::string& param = "id") const;  // a numeric path parameter
+  std::optional<std::string> query(const std::string& name) const;
+  std::optional<storage::Id> query_id(const std::string& name) const;
+  storage::Page page() const;  // ?after=ID&limit=N (1..1000, default 100)
+  const std::string& actor() const { return principal.name; }
+};
+
+struct Route {
+  std::string method;
+  std::string pattern;  // e.g. /api/v1/participants/{id}
+  std::string summary;
+  std::optional<Role> role;    // nullopt: public (no token needed)
+  std::string request_type;    // "", "application/json" or "text/csv"
+  std::string request_schema;  // schema file for JSON bodies, e.g. "participant.schema.json"
+  std::function<Response(Context&)> handler;
+};
+
+// Gives the calling thread's connection (server: one per handler thread).
+using DatabaseProvider = std::function<storage::Database&()>;
+
+class Router {
+ public:
+  explicit Router(DatabaseProvider db);
+  // Never throws: every failure becomes a problem+json response.
+  Response handle(const Request& request) const;
+  const std::vector<Route>& routes() const { return routes_; }
+  // The OpenAPI 3.0 document of routes().
+  nlohmann::json openapi() const;
+
+ private:
+  void add(Route r) { routes_.push_back(std::move(r)); }
+  void add_study_routes();
+  void add_data_routes();
+  DatabaseProvider db_;
+  std::vector<Route> routes_;
+};
+
+// Shared by the route files: a JSON response, and the problem+json shape.
+Response json_response(const nlohmann::json& body, int status = 200);
+Response problem(int status, const std::string& title, const std::string& detail,
+                 const std::string& pointer = "");
+
+}  // namespace handlab::api

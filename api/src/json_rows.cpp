@@ -1,0 +1,67 @@
+#include "json_rows.h"
+
+namespace handlab::api {
+namespace {
+
+template <class T>
+nlohmann::json or_null(const std::optional<T>& v) {
+  return v ? nlohmann::json(*v) : nlohmann::json(nullptr);
+}
+
+}  // namespace
+
+nlohmann::json to_json(const storage::Participant& p) {
+  return {{"id", p.id},
+          {"code", p.code},
+          {"handedness", or_null(p.handedness)},
+          {"age_range", or_null(p.age_range)},
+          {"sex", or_null(p.sex)},
+          {"hand_length_cm", or_null(p.hand_length_cm)},
+          {"hand_breadth_cm", or_null(p.hand_breadth_cm)},
+          {"notes", p.notes},
+          {"created_at", p.created_at},
+          {"updated_at", p.updated_at}};
+}
+
+nlohmann::json to_json(const storage::Protocol& p) {
+  return {{"id", p.id},
+          {"name", p.name},
+          {"version", p.version},
+          {"document", nlohmann::json::parse(p.document)},
+          {"created_at", p.created_at}};
+}
+
+nlohmann::json to_json(const storage::Session& s) {
+  return {{"id", s.id},
+          {"participant_id", s.participant_id},
+          {"protocol_id", s.protocol_id},
+          {"operator", s.operator_name},
+          {"tracker", s.tracker},
+          {"hand", s.hand},
+          {"device_to_source", s.device_to_source},
+          {"notes", s.notes},
+          {"created_at", s.created_at}};
+}
+
+nlohmann::json to_json(const storage::Trial& t) {
+  return {{"id", t.id},
+          {"session_id", t.session_id},
+          {"movement", t.movement},
+          {"repetition", t.repetition},
+          {"attempt", t.attempt},
+          {"status", t.status},
+          {"started_at", or_null(t.started_at)},
+          {"ended_at", or_null(t.ended_at)},
+          {"nominal_rate_hz", or_null(t.nominal_rate_hz)},
+          {"measured_rate_hz", or_null(t.measured_rate_hz)},
+          {"frame_count", t.frame_count},
+          {"dropped_frames", t.dropped_frames}};
+}
+
+nlohmann::json to_json(const storage::AuditEntry& a) {
+  return {{"id", a.id},         {"at", a.at},         {"actor", a.actor},
+          {"action", a.action}, {"entity", a.entity}, {"entity_id", or_null(a.entity_id)},
+          {"detail", a.detail}};
+}
+
+}  // namespace handlab::api

@@ -1,0 +1,26 @@
+#pragma once
+// Internal: the JSON shapes of stored rows, and paginated lists.
+#include <handlab/storage/study.h>
+
+#include <nlohmann/json.hpp>
+
+namespace handlab::api {
+
+nlohmann::json to_json(const storage::Participant& p);
+nlohmann::json to_json(const storage::Protocol& p);
+nlohmann::json to_json(const storage::Session& s);
+nlohmann::json to_json(const storage::Trial& t);
+nlohmann::json to_json(const storage::AuditEntry& a);
+
+// {"items": [...], "next_after": the id to pass as ?after= for the next page, or null when this
+// page was the last (not full)}.
+template <class Row>
+nlohmann::json page_json(const std::vector<Row>& rows, const storage::Page& page) {
+  nlohmann::json items = nlohmann::json::array();
+  for (const auto& r : rows) items.push_back(to_json(r));
+  nlohmann::json next = nullptr;
+  if (static_cast<int>(rows.size()) == page.limit && !rows.empty()) next = rows.back().id;
+  return {{"items", items}, {"next_after", next}};
+}
+
+}  // namespace handlab::api

@@ -1,0 +1,254 @@
+#include <handlab/api/errors.h>
+#include <handlab/api/rest.h>
+#include <handlab/api/schema.h>
+#include <handlab/api/version.h>
+
+#include <charconv>
+#include <iostream>
+
+namespace handlab::api {
+namespace {
+
+std::vector<std::string_view> segments(std::string_view path) {
+  std::vector<std::string_view> out;
+  while (!path.empty()) {
+    if (path.front() == '/') path.remove_prefix(1);
+    const auto slash = path.find('/');
+    out.push_back(path.substr(0, slash));
+    path = slash == std::string_view::npos ? std::string_view() : path.substr(slash);
+  }
+  return out;
+}
+
+// Path parameters when `path` matches `pattern`.
+std::optional<std::map<std::string, std::string>> match(const std::string& pattern,
+                                                        const std::string& path) {
+  const auto p = segments(pattern), s = segments(path);
+  if (p.size() != s.size()) return std::nullopt;
+  std::map<std::string, std::string> params;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p[i].size() > 2 && p[i].front() == '{') {
+      if (s[i].empty()) return std::nullopt;
+      params[std::string(p[i].substr(1, p[i].size() - 2))] = std::string(s[i]);
+    } else if (p[i] != s[i]) {
+      return std::nullopt;
+    }
+  }
+  return params;
+}
+
+std::optional<long long> to_integer(const std::string& s) {
+  long long v = 0;
+  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+  if (ec != std::errc() || end != s.data() + s.size()) return std::nullopt;
+  return v;
+}
+
+std::string bearer(const std::string& authorization) {
+  constexpr std::string_view kPrefix = "Bearer ";
+  if (authorization.size() <= kPrefix.size() ||
+      !std::equal(kPrefix.begin(), kPrefix.end(), authorization.begin(),
+                  [](char a, char b) { return std::tolower(a) == std::tolower(b); }))
+    return "";
+  return authorization.substr(kPrefix.size());
+}
+
+}  // namespace
+
+Response json_response(const nlohmann::json& body, int status) {
+  return {status, "application/json", body.dump(), {}};
+}
+
+Response problem(int status, const std::string& title, const std::string& detail,
+                 const std::string& pointer) {
+  nlohmann::json p{
+      {"type", "about:blank"}, {"title", title}, {"status", status}, {"detail", detail}};
+  if (!pointer.empty()) p["pointer"] = pointer;
+  return {status, "application/problem+json", p.dump(), {}};
+}
+
+storage::Id Context::id(const std::string& param) const {
+  const auto v = to_integer(params.at(param));
+  if (!v || *v < 1) throw NotFound("no resource with id '" + params.at(param) + "'");
+  return *v;
+}
+
+std::optional<std::string> Context::query(const std::string& name) const {
+  const auto it = request.query.find(name);
+  if (it == request.query.end()) return std::nullopt;
+  return it->second;
+}
+
+std::optional<storage::Id> Context::query_id(const std::string& name) const {
+  const auto q = query(name);
+  if (!q) return std::nullopt;
+  const auto v = to_integer(*q);
+  if (!v || *v < 1)
+    throw InputError("query", 0, name, "must be a positive integer, got '" + *q + "'");
+  return *v;
+}
+
+storage::Page Context::page() const {
+  storage::Page p;
+  if (const auto after = query("after")) {
+    const auto v = to_integer(*after);
+    if (!v || *v < 0) throw InputError("query", 0, "after", "must be an id, got '" + *after + "'");
+    p.after_id = *v;
+  }
+  if (const auto limit = query("limit")) {
+    const auto v = to_integer(*limit);
+    if (!v || *v < 1 || *v > 1000)
+      throw InputError("query", 0, "limit", "must be 1..1000, got '" + *limit + "'");
+    p.limit = static_cast<int>(*v);
+  }
+  return p;
+}
+
+Router::Router(DatabaseProvider db) : db_(std::move(db)) {
+  add({"GET", "/healthz", "liveness and database health", std::nullopt, "", "", [](Context& c) {
+         const bool ok = c.db.healthy();
+         return json_response(health_json(ok), ok ? 200 : 503);
+       }});
+  add({"GET", "/api/v1/version", "version, build and database schema", std::nullopt, "", "",
+       [](Context& c) { return json_response(version_json(c.db.schema_version())); }});
+  add({"GET", "/api/v1/openapi.json", "this API as OpenAPI 3.0", Role::viewer, "", "",
+       [this](Context&) { return json_response(openapi()); }});
+  add({"GET", "/api/v1/schemas", "names of the JSON Schemas", Role::viewer, "", "", [](Context&) {
+         nlohmann::json names = nlohmann::json::array();
+         for (auto n : schema_names()) names.push_back(n);
+         return json_response({{"items", names}});
+       }});
+  add({"GET", "/api/v1/schemas/{name}", "one JSON Schema", Role::viewer, "", "", [](Context& c) {
+         const auto text = schema_text(c.params.at("name"));
+         if (!text) throw NotFound("no schema '" + c.params.at("name") + "'");
+         return Response{200, "application/schema+json", std::string(*text), {}};
+       }});
+  add_study_routes();
+  add_data_routes();
+}
+
+Response Router::handle(const Request& request) const {
+  try {
+    const Route* route = nullptr;
+    std::map<std::string, std::string> params;
+    bool path_known = false;
+    for (const Route& r : routes_) {
+      auto m = match(r.pattern, request.path);
+      if (!m) continue;
+      path_known = true;
+      if (r.method == request.method) {
+        route = &r;
+        params = std::move(*m);
+        break;
+      }
+    }
+    if (!route) {
+      if (path_known)
+        return problem(405, "Method Not Allowed", request.method + " is not allowed here");
+      return problem(404, "Not Found", "no resource at " + request.path);
+    }
+
+    storage::Database& db = db_();
+    Principal principal{0, "anonymous", Role::viewer};
+    if (route->role) {
+      const auto who = authenticate(db, bearer(request.authorization));
+      if (!who) {
+        Response r = problem(401, "Unauthorized", "a valid bearer token is required");
+        r.headers.emplace_back("WWW-Authenticate", "Bearer");
+        return r;
+      }
+      if (!allows(who->role, *route->role))
+        return problem(403, "Forbidden",
+                       std::string("this needs the ") + to_string(*route->role) +
+                           " role; the token '" + who->name + "' is " + to_string(who->role));
+      principal = *who;
+    }
+
+    Context context{request, db, principal, std::move(params), nullptr};
+    if (!route->request_type.empty()) {
+      if (request.content_type != route->request_type)
+        return problem(
+            415, "Unsupported Media Type",
+            "the body must be " + route->request_type + ", got '" + request.content_type + "'");
+      if (route->request_type == "application/json") {
+        try {
+          context.body = nlohmann::json::parse(request.body);
+        } catch (const nlohmann::json::parse_error& e) {
+          return problem(400, "Malformed JSON", e.what(), "");
+        }
+        if (!route->request_schema.empty())
+          validate_or_throw(route->request_schema, context.body, "request body");
+      }
+    }
+    return route->handler(context);
+  } catch (const InputError& e) {
+    // Where: a JSON pointer for bodies, else the file's line and field (or the query parameter).
+    const bool body = e.source() == "request body";
+    Response r = problem(body ? 422 : 400, body ? "Invalid Request Body" : "Bad Request", e.what(),
+                         body ? (e.field().empty() ? "/" : e.field()) : "");
+    nlohmann::json p = nlohmann::json::parse(r.body);
+    if (!body) {
+      p["source"] = e.source();
+      if (e.line() > 0) p["line"] = e.line();
+      if (!e.field().empty()) p["field"] = e.field();
+    }
+    r.body = p.dump();
+    return r;
+  } catch (const NotFound& e) {
+    return problem(404, "Not Found", e.what());
+  } catch (const Conflict& e) {
+    return problem(409, "Conflict", e.what());
+  } catch (const storage::StorageError& e) {
+    if (e.is_constraint()) return problem(409, "Conflict", "the change conflicts with stored data");
+    std::cerr << "handlab: storage error on " << request.method << " " << request.path << ": "
+              << e.what() << " (code " << e.extended_code() << ")\n";
+    return problem(500, "Internal Server Error", "storage failed; see the server log");
+  } catch (const std::exception& e) {
+    std::cerr << "handlab: " << request.method << " " << request.path << ": " << e.what() << '\n';
+    return problem(500, "Internal Server Error", "the server failed; see its log");
+  } catch (...) {
+    return problem(500, "Internal Server Error", "the server failed; see its log");
+  }
+}
+
+nlohmann::json Router::openapi() const {
+  nlohmann::json paths = nlohmann::json::object();
+  for (const Route& r : routes_) {
+    std::string method = r.method;
+    std::transform(method.begin(), method.end(), method.begin(), ::tolower);
+    nlohmann::json op{
+        {"summary", r.summary},
+        {"responses",
+         {{"200", {{"description", "success"}}},
+          {"default",
+           {{"description",
+             "problem",
+             {"content", {{"application/problem+json", nlohmann::json::object()}}}}}}}}};
+    if (r.role) {
+      op["security"] = {{{"bearer", nlohmann::json::array()}}};
+      op["x-handlab-role"] = to_string(*r.role);
+    }
+    nlohmann::json parameters = nlohmann::json::array();
+    for (auto seg : segments(r.pattern))
+      if (seg.size() > 2 && seg.front() == '{')
+        parameters.push_back({{"name", std::string(seg.substr(1, seg.size() - 2))},
+                              {"in", "path"},
+                              {"required", true},
+                              {"schema", {{"type", "string"}}}});
+    if (!parameters.empty()) op["parameters"] = parameters;
+    if (!r.request_type.empty()) {
+      nlohmann::json media = nlohmann::json::object();
+      if (!r.request_schema.empty())
+        media["schema"] = {{"$ref", "/api/v1/schemas/" + r.request_schema}};
+      op["requestBody"] = {{"required", true}, {"content", {{r.request_type, media}}}};
+    }
+    paths[r.pattern][method] = op;
+  }
+  return {
+      {"openapi", "3.0.3"},
+      {"info", {{"title", "HandLab"}, {"version", version_json(0).at("version")}}},
+      {"components", {{"securitySchemes", {{"bearer", {{"type", "http"}, {"scheme", "bearer"}}}}}}},
+      {"paths", paths}};
+}
+
+}  // namespace handlab::api

@@ -1,0 +1,252 @@
+// Routes of the recorded data: samples, joint angles, imports and exports.
+#include <handlab/analysis/hand_model.h>
+#include <handlab/api/errors.h>
+#include <handlab/api/export.h>
+#include <handlab/api/import.h>
+#include <handlab/api/io/tar.h>
+#include <handlab/api/joints.h>
+#include <handlab/api/rest.h>
+
+#include <charconv>
+#include <map>
+#include <numbers>
+#include <sstream>
+
+namespace handlab::api {
+namespace {
+
+using analysis::kStations;
+
+// The session's boresight when both stages exist (SPEC §3: only then is it complete).
+std::optional<analysis::Boresight> session_boresight(storage::Database& db, storage::Id session) {
+  const auto stage1 = storage::latest_boresight(db, session, 1);
+  const auto stage2 = storage::latest_boresight(db, session, 2);
+  if (!stage1 || !stage2) return std::nullopt;
+  analysis::Boresight b;
+  for (int s = 0; s < kStations; ++s) {
+    const auto& from = analysis::in_boresight_stage(2, s + 1) ? *stage2 : *stage1;
+    b[static_cast<std::size_t>(s)] =
+        analysis::Quat(from.quaternions[static_cast<std::size_t>(s) * 4],
+                       from.quaternions[static_cast<std::size_t>(s) * 4 + 1],
+                       from.quaternions[static_cast<std::size_t>(s) * 4 + 2],
+                       from.quaternions[static_cast<std::size_t>(s) * 4 + 3]);
+  }
+  return b;
+}
+
+bool flag(const Context& c, const std::string& name) {
+  const auto v = c.query(name);
+  if (!v) return false;
+  if (*v == "true" || *v == "1") return true;
+  if (*v == "false" || *v == "0") return false;
+  throw InputError("query", 0, name, "must be true or false, got '" + *v + "'");
+}
+
+std::optional<double> number(const Context& c, const std::string& name) {
+  const auto v = c.query(name);
+  if (!v) return std::nullopt;
+  double x = 0;
+  const auto [end, ec] = std::from_chars(v->data(), v->data() + v->size(), x);
+  if (ec != std::errc() || end != v->data() + v->size())
+    throw InputError("query", 0, name, "must be a number, got '" + *v + "'");
+  return x;
+}
+
+// A stored trial as the CSV reader would have produced it (for the joints use case).
+io::TrialSamples trial_samples(storage::Database& db, const storage::Trial& t,
+                               const std::string& participant) {
+  const storage::SampleChunk c = storage::read_samples(db, t.id);
+  io::TrialSamples s;
+  s.id = {participant, t.movement, t.repetition};
+  s.t = c.device_time;
+  s.raw = Eigen::Map<const analysis::Quats>(c.quaternions.data(),
+                                            static_cast<Eigen::Index>(c.frames()) * kStations, 4);
+  return s;
+}
+
+std::string csv_name(const std::string& stem) {
+  return "attachment; filename=\"" + stem + ".csv\"";
+}
+
+}  // namespace
+
+void Router::add_data_routes() {
+  add({"GET", "/api/v1/trials/{id}/samples",
+       "a trial's samples (?boresighted=true applies the session's boresight; ?format=csv)",
+       Role::analyst, "", "", [](Context& c) {
+         const auto trial = storage::find_trial(c.db, c.id());
+         if (!trial) throw NotFound("no trial " + std::to_string(c.id()));
+         const bool boresighted = flag(c, "boresighted");
+         const std::string format = c.query("format").value_or("json");
+         if (format != "json" && format != "csv")
+           throw InputError("query", 0, "format", "must be json or csv");
+         storage::SampleChunk s = storage::read_samples(c.db, trial->id);
+         if (boresighted) {
+           const auto b = session_boresight(c.db, trial->session_id);
+           if (!b) throw Conflict("the session has no complete two-stage boresight");
+           for (std::size_t f = 0; f < s.frames(); ++f)
+             for (std::size_t st = 0; st < kStations; ++st) {
+               double* q = s.quaternions.data() + (f * kStations + st) * 4;
+               const analysis::Quat seg =
+                   analysis::mul(analysis::Quat(q[0], q[1], q[2], q[3]).normalized(),
+                                 analysis::conj((*b)[st]));  // SPEC §3
+               std::copy(seg.data(), seg.data() + 4, q);
+             }
+         }
+         if (format == "csv") {
+           std::string out = "frame,t,station,qw,qx,qy,qz\n";
+           for (std::size_t f = 0; f < s.frames(); ++f)
+             for (std::size_t st = 0; st < kStations; ++st) {
+               out += std::to_string(s.first_frame + static_cast<std::int64_t>(f)) + ",";
+               char buf[32];
+               out.append(buf, std::to_chars(buf, buf + 32, s.device_time[f]).ptr);
+               out += "," + std::to_string(st + 1);
+               for (int k = 0; k < 4; ++k) {
+                 out += ',';
+                 out.append(
+                     buf, std::to_chars(
+                              buf, buf + 32,
+                              s.quaternions[(f * kStations + st) * 4 + static_cast<std::size_t>(k)])
+                              .ptr);
+               }
+               out += '\n';
+             }
+           Response r{200, "text/csv", std::move(out), {}};
+           r.headers.emplace_back("Content-Disposition",
+                                  csv_name("trial-" + std::to_string(trial->id) + "-samples"));
+           return r;
+         }
+         nlohmann::json quats = nlohmann::json::array();
+         for (std::size_t f = 0; f < s.frames(); ++f) {
+           nlohmann::json frame = nlohmann::json::array();
+           for (std::size_t st = 0; st < kStations; ++st) {
+             const double* q = s.quaternions.data() + (f * kStations + st) * 4;
+             frame.push_back({q[0], q[1], q[2], q[3]});
+           }
+           quats.push_back(std::move(frame));
+         }
+         return json_response({{"trial_id", trial->id},
+                               {"boresighted", boresighted},
+                               {"frames", s.frames()},
+                               {"first_frame", s.first_frame},
+                               {"t", s.device_time},
+                               {"frame_counter", s.frame_counter},
+                               {"quaternions", std::move(quats)}});
+       }});
+
+  add({"GET", "/api/v1/sessions/{id}/joints",
+       "joint angles of a session's accepted trials (?filter_hz=5, ?format=json|csv)",
+       Role::analyst, "", "", [](Context& c) {
+         const auto session = storage::find_session(c.db, c.id());
+         if (!session) throw NotFound("no session " + std::to_string(c.id()));
+         const std::string code = storage::find_participant(c.db, session->participant_id)->code;
+         const std::string format = c.query("format").value_or("json");
+         if (format != "json" && format != "csv")
+           throw InputError("query", 0, "format", "must be json or csv");
+         JointsOptions options;
+         options.filter_hz = number(c, "filter_hz");
+         const auto boresight = session_boresight(c.db, session->id);
+
+         // The newest done attempt of each (movement, repetition).
+         std::map<std::pair<std::string, int>, storage::Trial> newest;
+         for (storage::Page page{0, 1000};;) {
+           const auto trials = storage::list_trials(c.db, {session->id, {}, {}, "done"}, page);
+           if (trials.empty()) break;
+           page.after_id = trials.back().id;
+           for (const auto& t : trials) {
+             auto [it, added] = newest.try_emplace({t.movement, t.repetition}, t);
+             if (!added && t.attempt > it->second.attempt) it->second = t;
+           }
+         }
+         std::vector<storage::Trial> ordered;
+         for (auto& [key, t] : newest) ordered.push_back(t);
+         std::sort(ordered.begin(), ordered.end(), [](auto& a, auto& b) { return a.id < b.id; });
+         io::Recording recording;
+         for (const auto& t : ordered) {
+           recording.trials.push_back(trial_samples(c.db, t, code));
+           recording.trials.back().first_line = static_cast<std::size_t>(t.id);
+           options.rate_hz = t.nominal_rate_hz.value_or(options.rate_hz);
+         }
+         const auto b = boresight.value_or(analysis::identity_boresight());
+         const std::string source = "session " + std::to_string(session->id);
+         if (format == "csv") {
+           std::ostringstream csv;
+           write_joints_csv(recording, b, options, source, csv);
+           Response r{200, "text/csv", csv.str(), {}};
+           r.headers.emplace_back("Content-Disposition",
+                                  csv_name("session-" + std::to_string(session->id) + "-joints"));
+           return r;
+         }
+         // JSON: per trial, the 21 display DoF in degrees (SPEC §1).
+         const auto filter = joints_filter(recording, options, source);
+         nlohmann::json trials = nlohmann::json::array();
+         for (std::size_t i = 0; i < ordered.size(); ++i) {
+           const TrialJoints j = trial_joints(recording.trials[i], b, filter);
+           nlohmann::json dofs = nlohmann::json::object();
+           for (const auto& d : analysis::kDisplayDofTable) {
+             const int k = static_cast<int>(d.axis);  // roll, yaw, pitch = Euler columns 0, 1, 2
+             std::vector<double> series(static_cast<std::size_t>(recording.trials[i].frames()));
+             for (std::size_t f = 0; f < series.size(); ++f)
+               series[f] = j.euler(static_cast<Eigen::Index>(f) * analysis::kJoints + d.joint, k) *
+                           180.0 / std::numbers::pi;
+             dofs[std::string(d.name)] = std::move(series);
+           }
+           trials.push_back({{"trial_id", ordered[i].id},
+                             {"movement", ordered[i].movement},
+                             {"repetition", ordered[i].repetition},
+                             {"attempt", ordered[i].attempt},
+                             {"t", recording.trials[i].t},
+                             {"gimbal_lock_samples", j.gimbal_lock_samples},
+                             {"dof_deg", std::move(dofs)}});
+         }
+         return json_response({{"session_id", session->id},
+                               {"boresight", boresight.has_value()},
+                               {"filter_hz", options.filter_hz ? nlohmann::json(*options.filter_hz)
+                                                               : nlohmann::json(nullptr)},
+                               {"trials", std::move(trials)}});
+       }});
+
+  add({"POST", "/api/v1/imports",
+       "import a long or wide CSV (SPEC §8; ?protocol=NAME, ?rate=HZ); atomic", Role::experimenter,
+       "text/csv", "", [](Context& c) {
+         ImportOptions options;
+         options.protocol = c.query("protocol").value_or(options.protocol);
+         options.rate_hz = number(c, "rate").value_or(0.0);
+         options.actor = c.actor();
+         std::istringstream in(c.request.body);
+         const ImportSummary s = import_recording(c.db, in, "upload", options);
+         return json_response({{"trials", s.trials},
+                               {"frames", s.frames},
+                               {"participants_created", s.participants_created},
+                               {"session_ids", s.session_ids}},
+                              201);
+       }});
+
+  add({"GET", "/api/v1/exports",
+       "export sessions (?session=ID | ?participant=CODE; ?format=long|wide|bids)", Role::analyst,
+       "", "", [](Context& c) {
+         ExportSelection selection;
+         selection.session_id = c.query_id("session");
+         selection.participant_code = c.query("participant");
+         const std::string format = c.query("format").value_or("long");
+         if (format == "bids") {
+           io::TarWriter tar;
+           export_bids(c.db, selection, [&](const std::string& path, const std::string& content) {
+             tar.add("bids/" + path, content);
+           });
+           Response r{200, "application/x-tar", tar.finish(), {}};
+           r.headers.emplace_back("Content-Disposition", "attachment; filename=\"bids.tar\"");
+           return r;
+         }
+         if (format != "long" && format != "wide")
+           throw InputError("query", 0, "format", "must be long, wide or bids");
+         std::ostringstream out;
+         export_csv(c.db, selection,
+                    format == "long" ? io::CsvLayout::long_form : io::CsvLayout::wide_form, out);
+         Response r{200, "text/csv", out.str(), {}};
+         r.headers.emplace_back("Content-Disposition", csv_name("export-" + format));
+         return r;
+       }});
+}
+
+}  // namespace handlab::api

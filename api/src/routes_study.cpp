@@ -1,0 +1,203 @@
+// Routes of the study records: participants, protocols, sessions, trials, the audit trail.
+#include <handlab/api/errors.h>
+#include <handlab/api/protocols.h>
+#include <handlab/api/rest.h>
+#include <handlab/storage/study.h>
+
+#include "json_rows.h"
+
+namespace handlab::api {
+namespace {
+
+template <class T>
+T found(std::optional<T> v, const std::string& what) {
+  if (!v) throw NotFound("no " + what);
+  return std::move(*v);
+}
+
+storage::Participant participant_from(const nlohmann::json& b) {
+  storage::Participant p;
+  p.code = b.at("code").get<std::string>();
+  const auto text = [&](const char* k) -> std::optional<std::string> {
+    if (!b.contains(k) || b.at(k).is_null()) return std::nullopt;
+    return b.at(k).get<std::string>();
+  };
+  const auto number = [&](const char* k) -> std::optional<double> {
+    if (!b.contains(k) || b.at(k).is_null()) return std::nullopt;
+    return b.at(k).get<double>();
+  };
+  p.handedness = text("handedness");
+  p.age_range = text("age_range");
+  p.sex = text("sex");
+  p.hand_length_cm = number("hand_length_cm");
+  p.hand_breadth_cm = number("hand_breadth_cm");
+  p.notes = b.value("notes", "");
+  return p;
+}
+
+void unique_code(storage::Database& db, const std::string& code, storage::Id except = 0) {
+  if (const auto other = storage::find_participant_by_code(db, code); other && other->id != except)
+    throw Conflict("participant code '" + code + "' is taken (id " + std::to_string(other->id) +
+                   ")");
+}
+
+}  // namespace
+
+void Router::add_study_routes() {
+  // ---- participants ----
+  add({"GET", "/api/v1/participants", "list participants", Role::viewer, "", "", [](Context& c) {
+         return json_response(page_json(storage::list_participants(c.db, c.page()), c.page()));
+       }});
+  add({"POST", "/api/v1/participants", "create a participant", Role::experimenter,
+       "application/json", "participant.schema.json", [](Context& c) {
+         storage::Participant p = participant_from(c.body);
+         storage::Transaction tx(c.db);
+         unique_code(c.db, p.code);
+         const storage::Id id = storage::insert_participant(c.db, p);
+         storage::audit(c.db, c.actor(), "create", "participant", id, p.code);
+         tx.commit();
+         Response r = json_response(to_json(*storage::find_participant(c.db, id)), 201);
+         r.headers.emplace_back("Location", "/api/v1/participants/" + std::to_string(id));
+         return r;
+       }});
+  add({"GET", "/api/v1/participants/{id}", "one participant", Role::viewer, "", "", [](Context& c) {
+         return json_response(
+             to_json(found(storage::find_participant(c.db, c.id()), "participant")));
+       }});
+  add({"PUT", "/api/v1/participants/{id}", "replace a participant's record", Role::experimenter,
+       "application/json", "participant.schema.json", [](Context& c) {
+         const auto old = found(storage::find_participant(c.db, c.id()), "participant");
+         storage::Participant p = participant_from(c.body);
+         p.id = old.id;
+         storage::Transaction tx(c.db);
+         unique_code(c.db, p.code, p.id);
+         storage::update_participant(c.db, p);
+         storage::audit(c.db, c.actor(), "update", "participant", p.id, c.body.dump());
+         tx.commit();
+         return json_response(to_json(*storage::find_participant(c.db, p.id)));
+       }});
+  add({"DELETE", "/api/v1/participants/{id}", "delete a participant without sessions", Role::admin,
+       "", "", [](Context& c) {
+         const auto p = found(storage::find_participant(c.db, c.id()), "participant");
+         if (!storage::list_sessions(c.db, p.id, {0, 1}).empty())
+           throw Conflict("participant " + p.code + " has sessions; delete them first");
+         storage::Transaction tx(c.db);
+         storage::delete_participant(c.db, p.id);
+         storage::audit(c.db, c.actor(), "delete", "participant", p.id, p.code);
+         tx.commit();
+         return Response{204, "application/json", "", {}};
+       }});
+
+  // ---- protocols ----
+  add({"GET", "/api/v1/protocols", "list protocols (every version)", Role::viewer, "", "",
+       [](Context& c) {
+         ensure_default_protocol(c.db);
+         return json_response(page_json(storage::list_protocols(c.db, c.page()), c.page()));
+       }});
+  add({"POST", "/api/v1/protocols", "store a protocol; an existing name gets a new version",
+       Role::experimenter, "application/json", "protocol.schema.json", [](Context& c) {
+         const ProtocolSpec spec = parse_protocol(c.body, "request body");
+         storage::Transaction tx(c.db);
+         const auto latest = storage::find_latest_protocol(c.db, spec.name);
+         const int version = latest ? latest->version + 1 : 1;
+         const storage::Id id =
+             storage::insert_protocol(c.db, {0, spec.name, version, c.body.dump(), ""});
+         storage::audit(c.db, c.actor(), "create", "protocol", id,
+                        spec.name + " v" + std::to_string(version));
+         tx.commit();
+         return json_response(to_json(*storage::find_protocol(c.db, id)), 201);
+       }});
+  add({"GET", "/api/v1/protocols/{id}", "one protocol version with its document", Role::viewer, "",
+       "", [](Context& c) {
+         return json_response(to_json(found(storage::find_protocol(c.db, c.id()), "protocol")));
+       }});
+
+  // ---- sessions ----
+  add({"GET", "/api/v1/sessions", "list sessions (?participant=ID)", Role::viewer, "", "",
+       [](Context& c) {
+         return json_response(page_json(
+             storage::list_sessions(c.db, c.query_id("participant"), c.page()), c.page()));
+       }});
+  add({"POST", "/api/v1/sessions", "create a session", Role::experimenter, "application/json",
+       "session.schema.json", [](Context& c) {
+         storage::Session s;
+         s.participant_id = c.body.at("participant_id").get<storage::Id>();
+         if (!storage::find_participant(c.db, s.participant_id))
+           throw InputError("request body", 0, "/participant_id",
+                            "no participant " + std::to_string(s.participant_id));
+         if (c.body.contains("protocol_id")) {
+           s.protocol_id = c.body.at("protocol_id").get<storage::Id>();
+           if (!storage::find_protocol(c.db, s.protocol_id))
+             throw InputError("request body", 0, "/protocol_id",
+                              "no protocol " + std::to_string(s.protocol_id));
+         } else {
+           s.protocol_id = ensure_default_protocol(c.db);
+         }
+         s.operator_name = c.body.value("operator", "");
+         s.tracker = c.body.value("tracker", "");
+         s.hand = c.body.value("hand", "right");
+         s.notes = c.body.value("notes", "");
+         if (c.body.contains("device_to_source")) {
+           const auto q = c.body.at("device_to_source").get<std::vector<double>>();
+           const double n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
+           if (std::abs(std::sqrt(n2) - 1.0) > 1e-3)
+             throw InputError("request body", 0, "/device_to_source", "must be a unit quaternion");
+           std::copy(q.begin(), q.end(), s.device_to_source.begin());
+         }
+         storage::Transaction tx(c.db);
+         const storage::Id id = storage::insert_session(c.db, s);
+         storage::audit(c.db, c.actor(), "create", "session", id);
+         tx.commit();
+         Response r = json_response(to_json(*storage::find_session(c.db, id)), 201);
+         r.headers.emplace_back("Location", "/api/v1/sessions/" + std::to_string(id));
+         return r;
+       }});
+  add({"GET", "/api/v1/sessions/{id}", "one session", Role::viewer, "", "", [](Context& c) {
+         return json_response(to_json(found(storage::find_session(c.db, c.id()), "session")));
+       }});
+  add({"PATCH", "/api/v1/sessions/{id}", "change a session's operator, tracker or notes",
+       Role::experimenter, "application/json", "session-update.schema.json", [](Context& c) {
+         const auto s = found(storage::find_session(c.db, c.id()), "session");
+         storage::Transaction tx(c.db);
+         storage::update_session_notes(c.db, s.id, c.body.value("operator", s.operator_name),
+                                       c.body.value("tracker", s.tracker),
+                                       c.body.value("notes", s.notes));
+         storage::audit(c.db, c.actor(), "update", "session", s.id, c.body.dump());
+         tx.commit();
+         return json_response(to_json(*storage::find_session(c.db, s.id)));
+       }});
+  add({"DELETE", "/api/v1/sessions/{id}",
+       "delete a session; one with recorded data only with ?force=true", Role::admin, "", "",
+       [](Context& c) {
+         const auto s = found(storage::find_session(c.db, c.id()), "session");
+         const std::int64_t frames = storage::session_frame_count(c.db, s.id);
+         if (frames > 0 && c.query("force") != "true")
+           throw Conflict("session " + std::to_string(s.id) + " has " + std::to_string(frames) +
+                          " recorded frames; add ?force=true to delete them too");
+         storage::Transaction tx(c.db);
+         storage::delete_session(c.db, s.id);
+         storage::audit(c.db, c.actor(), "delete", "session", s.id,
+                        std::to_string(frames) + " frames");
+         tx.commit();
+         return Response{204, "application/json", "", {}};
+       }});
+
+  // ---- trials ----
+  add({"GET", "/api/v1/trials", "list trials (?session, ?participant, ?movement, ?status)",
+       Role::viewer, "", "", [](Context& c) {
+         storage::TrialFilter f{c.query_id("session"), c.query_id("participant"),
+                                c.query("movement"), c.query("status")};
+         return json_response(page_json(storage::list_trials(c.db, f, c.page()), c.page()));
+       }});
+  add({"GET", "/api/v1/trials/{id}", "one trial", Role::viewer, "", "", [](Context& c) {
+         return json_response(to_json(found(storage::find_trial(c.db, c.id()), "trial")));
+       }});
+
+  // ---- audit ----
+  add({"GET", "/api/v1/audit", "the audit trail of every change", Role::admin, "", "",
+       [](Context& c) {
+         return json_response(page_json(storage::list_audit(c.db, c.page()), c.page()));
+       }});
+}
+
+}  // namespace handlab::api

@@ -1,0 +1,318 @@
+// The REST API as scripts use it: a real server on an ephemeral port, a client with tokens.
+#include <gtest/gtest.h>
+#include <handlab/api/auth.h>
+#include <handlab/api/rest.h>
+#include <httplib.h>
+
+#include <nlohmann/json.hpp>
+
+#include "running_server.h"
+#include "test_data.h"
+
+namespace handlab::server {
+namespace {
+
+using nlohmann::json;
+
+class Rest : public ::testing::Test {
+ protected:
+  test::TempDir dir;
+  std::map<std::string, std::string> tokens;  // role → token
+  std::unique_ptr<test::RunningServer> server;
+  std::unique_ptr<httplib::Client> client;
+
+  void SetUp() override {
+    HttpConfig c;
+    c.db_path = (dir / "h.sqlite").string();
+    c.port = 0;
+    c.threads = 4;
+    c.max_body_bytes = 1 << 20;
+    {
+      storage::Database db = storage::Database::open(c.db_path);
+      for (const char* role : {"viewer", "analyst", "experimenter", "admin"}) {
+        tokens[role] = std::string("test-token-for-the-") + role + "-role-0123456789";
+        api::create_token(db, std::string(role) + "-bot", *api::role_from_string(role),
+                          tokens[role], "test");
+      }
+    }
+    server = std::make_unique<test::RunningServer>(c);
+    client = std::make_unique<httplib::Client>("127.0.0.1", server->port());
+  }
+
+  httplib::Headers auth(const std::string& role) {
+    return {{"Authorization", "Bearer " + tokens.at(role)}};
+  }
+  httplib::Result get(const std::string& path, const std::string& role = "admin") {
+    return client->Get(path, auth(role));
+  }
+  httplib::Result post(const std::string& path, const std::string& body,
+                       const std::string& role = "admin",
+                       const std::string& type = "application/json") {
+    return client->Post(path, auth(role), body, type);
+  }
+  json body(const httplib::Result& r) { return json::parse(r->body); }
+
+  json create_participant(const std::string& code) {
+    const auto r = post("/api/v1/participants", json{{"code", code}}.dump(), "experimenter");
+    EXPECT_EQ(r->status, 201) << r->body;
+    return body(r);
+  }
+  json import_fixture() {
+    const auto r =
+        post("/api/v1/imports",
+             test::read_file(test::data_path("vectors/pipeline_small/recording.long.csv")),
+             "experimenter", "text/csv");
+    EXPECT_EQ(r->status, 201) << r->body;
+    return body(r);
+  }
+};
+
+TEST_F(Rest, TokensAreRequiredExceptForHealthAndVersion) {
+  EXPECT_EQ(client->Get("/healthz")->status, 200);
+  EXPECT_EQ(client->Get("/api/v1/version")->status, 200);
+  const auto r = client->Get("/api/v1/participants");
+  EXPECT_EQ(r->status, 401);
+  EXPECT_EQ(r->get_header_value("WWW-Authenticate"), "Bearer");
+  EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json");
+  EXPECT_EQ(client->Get("/api/v1/participants", {{"Authorization", "Bearer wrong"}})->status, 401);
+  EXPECT_EQ(client->Get("/api/v1/participants", {{"Authorization", tokens["admin"]}})->status, 401);
+}
+
+TEST_F(Rest, RolesAreEnforcedPerRoute) {
+  const std::string p = json{{"code", "P01"}}.dump();
+  EXPECT_EQ(post("/api/v1/participants", p, "viewer")->status, 403);
+  EXPECT_EQ(post("/api/v1/participants", p, "analyst")->status, 403);
+  const auto created = post("/api/v1/participants", p, "experimenter");
+  ASSERT_EQ(created->status, 201);
+  const std::string url =
+      "/api/v1/participants/" + std::to_string(body(created).at("id").get<int>());
+  EXPECT_EQ(get(url, "viewer")->status, 200);
+  EXPECT_EQ(client->Delete(url, auth("experimenter"))->status, 403);
+  EXPECT_EQ(get("/api/v1/audit", "experimenter")->status, 403);
+  EXPECT_EQ(client->Delete(url, auth("admin"))->status, 204);
+  EXPECT_EQ(get(url)->status, 404);
+  EXPECT_NE(body(post("/api/v1/participants", p, "viewer"))
+                .at("detail")
+                .get<std::string>()
+                .find("experimenter"),
+            std::string::npos);
+}
+
+TEST_F(Rest, ParticipantsCrudAndPagination) {
+  const json p = create_participant("P01");
+  EXPECT_EQ(p.at("code"), "P01");
+  EXPECT_TRUE(p.at("handedness").is_null());
+  for (const char* code : {"P02", "P03", "P04"}) create_participant(code);
+
+  const json first = body(get("/api/v1/participants?limit=3"));
+  ASSERT_EQ(first.at("items").size(), 3u);
+  const auto after = first.at("next_after").get<int>();
+  const json rest = body(get("/api/v1/participants?limit=3&after=" + std::to_string(after)));
+  ASSERT_EQ(rest.at("items").size(), 1u);
+  EXPECT_EQ(rest.at("items")[0].at("code"), "P04");
+  EXPECT_TRUE(rest.at("next_after").is_null());
+  EXPECT_EQ(get("/api/v1/participants?limit=0")->status, 400);
+
+  const std::string url = "/api/v1/participants/" + std::to_string(p.at("id").get<int>());
+  const auto put =
+      client->Put(url, auth("experimenter"),
+                  json{{"code", "P01"}, {"handedness", "left"}, {"hand_length_cm", 18.2}}.dump(),
+                  "application/json");
+  ASSERT_EQ(put->status, 200) << put->body;
+  EXPECT_EQ(body(put).at("handedness"), "left");
+  EXPECT_EQ(client->Put(url, auth("experimenter"), json{{"code", "P02"}}.dump(), "application/json")
+                ->status,
+            409);  // code taken
+  EXPECT_EQ(post("/api/v1/participants", json{{"code", "P01"}}.dump())->status, 409);
+  EXPECT_EQ(get("/api/v1/participants/999")->status, 404);
+  EXPECT_EQ(get("/api/v1/participants/abc")->status, 404);
+}
+
+TEST_F(Rest, BadBodiesArePreciseProblems) {
+  const auto pointer_of = [&](const std::string& b) {
+    const auto r = post("/api/v1/participants", b);
+    EXPECT_EQ(r->status, 422) << r->body;
+    return body(r).value("pointer", "");
+  };
+  EXPECT_EQ(pointer_of(R"({"code": "has space"})"), "/code");
+  EXPECT_EQ(pointer_of(R"({"code": "P01", "hand_length_cm": "long"})"), "/hand_length_cm");
+  EXPECT_EQ(pointer_of(R"({"code": "P01", "name": "Alice"})"), "/");  // no names, no unknown fields
+  EXPECT_EQ(pointer_of(R"({"handedness": "left"})"), "/");            // code missing
+
+  const auto malformed = post("/api/v1/participants", R"({"code": )");
+  EXPECT_EQ(malformed->status, 400);
+  EXPECT_EQ(body(malformed).at("title"), "Malformed JSON");
+  EXPECT_EQ(post("/api/v1/participants", "code=P01", "admin", "application/x-www-form-urlencoded")
+                ->status,
+            415);
+  const auto huge = post("/api/v1/participants", std::string(2 << 20, ' '));
+  EXPECT_EQ(huge->status, 413);
+  EXPECT_EQ(huge->get_header_value("Content-Type"), "application/problem+json");
+  EXPECT_TRUE(body(get("/api/v1/participants")).at("items").empty());  // nothing stored
+}
+
+TEST_F(Rest, UnknownRoutesAndMethods) {
+  EXPECT_EQ(get("/api/v1/nothing")->status, 404);
+  EXPECT_EQ(client->Delete("/api/v1/participants", auth("admin"))->status, 405);
+}
+
+TEST_F(Rest, SessionsCreateUpdateAndGuardedDelete) {
+  const json p = create_participant("P01");
+  const auto bad = post("/api/v1/sessions", json{{"participant_id", 999}}.dump(), "experimenter");
+  EXPECT_EQ(bad->status, 422);
+  EXPECT_EQ(body(bad).at("pointer"), "/participant_id");
+  const auto not_unit =
+      post("/api/v1/sessions",
+           json{{"participant_id", p.at("id")}, {"device_to_source", {1, 1, 0, 0}}}.dump());
+  EXPECT_EQ(body(not_unit).at("pointer"), "/device_to_source");
+
+  const auto created =
+      post("/api/v1/sessions",
+           json{{"participant_id", p.at("id")}, {"operator", "VS"}, {"hand", "left"}}.dump(),
+           "experimenter");
+  ASSERT_EQ(created->status, 201) << created->body;
+  const json s = body(created);
+  EXPECT_EQ(s.at("hand"), "left");
+  const json protocols = body(get("/api/v1/protocols"));
+  EXPECT_EQ(s.at("protocol_id"), protocols.at("items")[0].at("id"));  // the default protocol
+  EXPECT_EQ(protocols.at("items")[0].at("document").at("movements").size(), 36u);
+
+  const std::string url = "/api/v1/sessions/" + std::to_string(s.at("id").get<int>());
+  const auto patched =
+      client->Patch(url, auth("experimenter"), R"({"notes": "cap on"})", "application/json");
+  ASSERT_EQ(patched->status, 200);
+  EXPECT_EQ(body(patched).at("notes"), "cap on");
+  EXPECT_EQ(body(patched).at("operator"), "VS");
+  EXPECT_EQ(
+      client->Patch(url, auth("experimenter"), R"({"hand": "right"})", "application/json")->status,
+      422);
+
+  const json imported = import_fixture();
+  const std::string with_data =
+      "/api/v1/sessions/" + std::to_string(imported.at("session_ids")[0].get<int>());
+  EXPECT_EQ(client->Delete(with_data, auth("admin"))->status, 409);
+  EXPECT_EQ(client->Delete(with_data + "?force=true", auth("admin"))->status, 204);
+  EXPECT_EQ(client->Delete(url, auth("admin"))->status, 204);  // no data: no force needed
+}
+
+TEST_F(Rest, ProtocolsAreValidatedAndVersioned) {
+  const json doc = json::parse(R"({"name": "lab", "rate_hz": 120, "trials_per_movement": 2,
+      "trial_duration_s": 3, "movements": [{"id": "A", "name": "fist", "kind": "posture"}]})");
+  const auto v1 = post("/api/v1/protocols", doc.dump(), "experimenter");
+  ASSERT_EQ(v1->status, 201) << v1->body;
+  EXPECT_EQ(body(v1).at("version"), 1);
+  EXPECT_EQ(body(post("/api/v1/protocols", doc.dump())).at("version"), 2);
+  json bad = doc;
+  bad["movements"][0]["kind"] = "dance";
+  const auto r = post("/api/v1/protocols", bad.dump());
+  EXPECT_EQ(r->status, 422);
+  EXPECT_EQ(body(r).at("pointer"), "/movements/0/kind");
+}
+
+TEST_F(Rest, ImportListFetchSamplesJointsAndExport) {
+  const json imported = import_fixture();
+  EXPECT_EQ(imported.at("trials"), 4);
+  const int participant = body(get("/api/v1/participants")).at("items")[0].at("id");
+  const json trials =
+      body(get("/api/v1/trials?participant=" + std::to_string(participant), "viewer"));
+  ASSERT_EQ(trials.at("items").size(), 2u);
+  const int trial = trials.at("items")[0].at("id");
+  EXPECT_EQ(get("/api/v1/trials?status=done&movement=O2")->status, 200);
+  EXPECT_EQ(body(get("/api/v1/trials?movement=O2")).at("items").size(), 2u);
+
+  const std::string samples = "/api/v1/trials/" + std::to_string(trial) + "/samples";
+  EXPECT_EQ(get(samples, "viewer")->status, 403);  // reading data needs analyst
+  const json s = body(get(samples, "analyst"));
+  EXPECT_EQ(s.at("frames"), 40);
+  EXPECT_EQ(s.at("quaternions").size(), 40u);
+  EXPECT_EQ(s.at("quaternions")[0].size(), 16u);
+  EXPECT_EQ(s.at("quaternions")[0][0][0], -0.86286633);  // exactly as in the file
+  const auto csv = get(samples + "?format=csv", "analyst");
+  EXPECT_EQ(csv->get_header_value("Content-Type"), "text/csv");
+  EXPECT_EQ(std::count(csv->body.begin(), csv->body.end(), '\n'), 1 + 40 * 16);
+  EXPECT_EQ(get(samples + "?boresighted=true")->status, 409);  // no boresight captured
+  EXPECT_EQ(get(samples + "?boresighted=maybe")->status, 400);
+
+  const std::string session = std::to_string(imported.at("session_ids")[0].get<int>());
+  const json joints = body(get("/api/v1/sessions/" + session + "/joints?filter_hz=5", "analyst"));
+  ASSERT_EQ(joints.at("trials").size(), 2u);
+  EXPECT_EQ(joints.at("trials")[0].at("dof_deg").size(), 21u);
+  EXPECT_EQ(joints.at("trials")[0].at("dof_deg").at("I_PIP_flexion").size(), 40u);
+  const auto bad_filter = get("/api/v1/sessions/" + session + "/joints?filter_hz=80");
+  EXPECT_EQ(bad_filter->status, 400);
+  EXPECT_EQ(body(bad_filter).at("field"), "filter-hz");
+  const auto joints_csv = get("/api/v1/sessions/" + session + "/joints?format=csv");
+  EXPECT_EQ(std::count(joints_csv->body.begin(), joints_csv->body.end(), '\n'), 1 + 80 * 15);
+
+  const auto exported = get("/api/v1/exports?format=long", "analyst");
+  ASSERT_EQ(exported->status, 200);
+  EXPECT_EQ(std::count(exported->body.begin(), exported->body.end(), '\n'), 1 + 160 * 16);
+  const auto tar = get("/api/v1/exports?format=bids&session=" + session, "analyst");
+  ASSERT_EQ(tar->status, 200);
+  EXPECT_EQ(tar->get_header_value("Content-Type"), "application/x-tar");
+  EXPECT_EQ(tar->body.substr(0, 29), "bids/dataset_description.json");
+  EXPECT_EQ(tar->body.size() % 512, 0u);
+  EXPECT_EQ(get("/api/v1/exports?format=xml")->status, 400);
+}
+
+TEST_F(Rest, ABadImportStoresNothingAndSaysWhere) {
+  std::string text = test::read_file(test::data_path("vectors/pipeline_small/recording.long.csv"));
+  text.replace(text.rfind("P02,O2,1,39"), 11, "P02,O2,1,xx");
+  const auto r = post("/api/v1/imports", text, "experimenter", "text/csv");
+  EXPECT_EQ(r->status, 400) << r->body;
+  EXPECT_EQ(body(r).at("line"), 2561);
+  EXPECT_EQ(body(r).at("field"), "frame");
+  EXPECT_TRUE(body(get("/api/v1/participants")).at("items").empty());
+  EXPECT_TRUE(body(get("/api/v1/trials")).at("items").empty());
+  EXPECT_EQ(post("/api/v1/imports", "{}", "experimenter")->status, 415);
+}
+
+TEST_F(Rest, MutationsAreAudited) {
+  create_participant("P01");
+  const json log = body(get("/api/v1/audit"));
+  bool found = false;
+  for (const auto& e : log.at("items"))
+    found = found || (e.at("actor") == "experimenter-bot" && e.at("action") == "create" &&
+                      e.at("entity") == "participant");
+  EXPECT_TRUE(found) << log.dump();
+}
+
+TEST_F(Rest, OpenApiDocumentsEveryRouteAndOnlyRealOnes) {
+  const json doc = body(get("/api/v1/openapi.json", "viewer"));
+  EXPECT_EQ(doc.at("openapi"), "3.0.3");
+  api::Router router([]() -> storage::Database& { throw std::logic_error("not used"); });
+  std::size_t operations = 0;
+  for (const auto& route : router.routes()) {
+    std::string method = route.method;
+    std::transform(method.begin(), method.end(), method.begin(), ::tolower);
+    EXPECT_TRUE(doc.at("paths").contains(route.pattern) &&
+                doc.at("paths").at(route.pattern).contains(method))
+        << route.method << " " << route.pattern;
+  }
+  for (const auto& [path, methods] : doc.at("paths").items()) {
+    std::string concrete = path;
+    for (std::size_t b; (b = concrete.find('{')) != std::string::npos;)
+      concrete.replace(b, concrete.find('}', b) - b + 1, "1");
+    for (const auto& [method, op] : methods.items()) {
+      ++operations;
+      std::string m = method;
+      std::transform(m.begin(), m.end(), m.begin(), ::toupper);
+      const auto r = client->send([&] {
+        httplib::Request q;
+        q.method = m;
+        q.path = concrete;
+        return q;
+      }());
+      ASSERT_TRUE(r) << m << " " << concrete;
+      EXPECT_NE(r->status, 404) << m << " " << concrete << ": " << r->body;  // the server has it
+      EXPECT_NE(r->status, 405) << m << " " << concrete;
+      if (op.contains("security")) {
+        EXPECT_EQ(r->status, 401) << m << " " << concrete;
+      }
+    }
+  }
+  EXPECT_EQ(operations, router.routes().size());
+}
+
+}  // namespace
+}  // namespace handlab::server
