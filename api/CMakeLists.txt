@@ -2,7 +2,8 @@ configure_file(src/build_info.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/build_i
 
 # JSON Schemas (schemas/) and the default protocols ship inside the binary.
 set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.schema.json
-    schemas/session.schema.json schemas/session-update.schema.json api/protocols/shenoy2022.json)
+    schemas/session.schema.json schemas/session-update.schema.json schemas/boresight.schema.json
+    schemas/trial-update.schema.json api/protocols/shenoy2022.json)
 set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)
 list(TRANSFORM HANDLAB_EMBEDDED_FILES PREPEND ${CMAKE_SOURCE_DIR}/ OUTPUT_VARIABLE embedded_deps)
 add_custom_command(

@@ -1,4 +1,5 @@
 #include <handlab/analysis/average.h>
+#include <handlab/analysis/rotation.h>
 
 #include <Eigen/Eigenvalues>
 #include <stdexcept>
@@ -44,6 +45,13 @@ std::optional<Quat> markley_mean(const Quats& q, std::span<const double> weights
     m.noalias() += w * qi * qi.transpose();
   }
   return top_eigenvector(m);
+}
+
+double max_deviation(const Quats& q, const Quat& mean) {
+  double worst = 0.0;
+  for (Eigen::Index i = 0; i < q.rows(); ++i)
+    worst = std::max(worst, angle_between(mean, q.row(i).transpose().normalized()));
+  return worst;
 }
 
 // Paper Algorithm 1.

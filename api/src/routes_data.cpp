@@ -1,4 +1,5 @@
 // Routes of the recorded data: samples, joint angles, imports and exports.
+#include <handlab/analysis/average.h>
 #include <handlab/analysis/hand_model.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/export.h>
@@ -11,6 +12,8 @@
 #include <map>
 #include <numbers>
 #include <sstream>
+
+#include "json_rows.h"
 
 namespace handlab::api {
 namespace {
@@ -64,6 +67,74 @@ io::TrialSamples trial_samples(storage::Database& db, const storage::Trial& t,
   return s;
 }
 
+nlohmann::json boresight_json(const std::optional<storage::Boresight>& b) {
+  if (!b) return nullptr;
+  nlohmann::json q = nlohmann::json::array();
+  for (int s = 0; s < kStations; ++s)
+    if (analysis::in_boresight_stage(b->stage, s + 1))
+      q.push_back({{"station", s + 1},
+                   {"q",
+                    {b->quaternions[static_cast<std::size_t>(s) * 4],
+                     b->quaternions[static_cast<std::size_t>(s) * 4 + 1],
+                     b->quaternions[static_cast<std::size_t>(s) * 4 + 2],
+                     b->quaternions[static_cast<std::size_t>(s) * 4 + 3]}}});
+  return {{"id", b->id},
+          {"stage", b->stage},
+          {"window_s", b->window_s},
+          {"captured_at", b->captured_at},
+          {"quaternions", q}};
+}
+
+// SPEC §3: b_s = Markley mean of each of the stage's stations over the still window, refused
+// when a station moved more than max_motion_deg from its mean.
+std::array<double, 64> boresight_from_body(const nlohmann::json& body, int stage) {
+  std::array<double, 64> out{};
+  for (int s = 0; s < kStations; ++s) out[static_cast<std::size_t>(s) * 4] = 1.0;
+  const auto store = [&](int s, const analysis::Quat& q) {
+    std::copy(q.data(), q.data() + 4, out.begin() + s * 4);
+  };
+  if (body.contains("quaternions")) {
+    const auto& qs = body.at("quaternions");
+    for (int s = 0; s < kStations; ++s) {
+      if (!analysis::in_boresight_stage(stage, s + 1)) continue;
+      const auto v = qs.at(static_cast<std::size_t>(s)).get<std::vector<double>>();
+      const auto q = analysis::checked_unit(analysis::Quat(v[0], v[1], v[2], v[3]));
+      if (!q)
+        throw InputError("request body", 0, "/quaternions/" + std::to_string(s),
+                         "station " + std::to_string(s + 1) + ": not a unit quaternion");
+      store(s, *q);
+    }
+    return out;
+  }
+  const auto& frames = body.at("samples");
+  const double max_motion = body.value("max_motion_deg", 2.0);
+  analysis::Quats column(static_cast<Eigen::Index>(frames.size()), 4);
+  for (int s = 0; s < kStations; ++s) {
+    if (!analysis::in_boresight_stage(stage, s + 1)) continue;
+    for (std::size_t f = 0; f < frames.size(); ++f) {
+      const auto v = frames[f].at(static_cast<std::size_t>(s)).get<std::vector<double>>();
+      const auto q = analysis::checked_unit(analysis::Quat(v[0], v[1], v[2], v[3]));
+      if (!q)
+        throw InputError("request body", 0,
+                         "/samples/" + std::to_string(f) + "/" + std::to_string(s),
+                         "not a unit quaternion");
+      column.row(static_cast<Eigen::Index>(f)) = q->transpose();
+    }
+    const auto mean = analysis::markley_mean(column);
+    if (!mean)
+      throw InputError("request body", 0, "/samples",
+                       "station " + std::to_string(s + 1) + " has no unique mean");
+    const double moved = analysis::max_deviation(column, *mean) * 180.0 / std::numbers::pi;
+    if (moved > max_motion)
+      throw InputError("request body", 0, "/samples",
+                       "station " + std::to_string(s + 1) + " moved " + std::to_string(moved) +
+                           " deg during the window (at most " + std::to_string(max_motion) +
+                           " allowed): hold still and capture again");
+    store(s, *mean);
+  }
+  return out;
+}
+
 std::string csv_name(const std::string& stem) {
   return "attachment; filename=\"" + stem + ".csv\"";
 }
@@ -71,6 +142,49 @@ std::string csv_name(const std::string& stem) {
 }  // namespace
 
 void Router::add_data_routes() {
+  add({"GET", "/api/v1/sessions/{id}/boresights",
+       "the boresight in force for each stage and whether the session is ready to record",
+       Role::viewer, "", "", [](Context& c) {
+         if (!storage::find_session(c.db, c.id())) throw NotFound("no session");
+         const auto b1 = storage::latest_boresight(c.db, c.id(), 1);
+         const auto b2 = storage::latest_boresight(c.db, c.id(), 2);
+         return json_response(
+             {{"stage1", boresight_json(b1)}, {"stage2", boresight_json(b2)}, {"ready", b1 && b2}});
+       }});
+  add({"POST", "/api/v1/sessions/{id}/boresights",
+       "capture one boresight stage from a still window (or averaged quaternions)",
+       Role::experimenter, "application/json", "boresight.schema.json", [](Context& c) {
+         if (!storage::find_session(c.db, c.id())) throw NotFound("no session");
+         storage::Boresight b;
+         b.session_id = c.id();
+         b.stage = c.body.at("stage").get<int>();
+         b.window_s = c.body.value("window_s", 1.0);
+         b.quaternions = boresight_from_body(c.body, b.stage);
+         storage::Transaction tx(c.db);
+         const storage::Id id = storage::insert_boresight(c.db, b);
+         storage::audit(
+             c.db, c.actor(), "create", "boresight", id,
+             "session " + std::to_string(b.session_id) + " stage " + std::to_string(b.stage));
+         tx.commit();
+         return json_response(boresight_json(storage::latest_boresight(c.db, c.id(), b.stage)),
+                              201);
+       }});
+  add({"PATCH", "/api/v1/trials/{id}", "accept (done) or reject a recorded trial",
+       Role::experimenter, "application/json", "trial-update.schema.json", [](Context& c) {
+         auto t = storage::find_trial(c.db, c.id());
+         if (!t) throw NotFound("no trial");
+         if (t->status != "done" && t->status != "rejected")
+           throw Conflict("trial " + std::to_string(t->id) + " is " + t->status +
+                          "; only recorded trials are accepted or rejected");
+         const std::string from = t->status;
+         t->status = c.body.at("status").get<std::string>();
+         storage::Transaction tx(c.db);
+         storage::update_trial(c.db, *t);
+         storage::audit(c.db, c.actor(), "update", "trial", t->id, from + " -> " + t->status);
+         tx.commit();
+         return json_response(to_json(*storage::find_trial(c.db, t->id)));
+       }});
+
   add({"GET", "/api/v1/trials/{id}/samples",
        "a trial's samples (?boresighted=true applies the session's boresight; ?format=csv)",
        Role::analyst, "", "", [](Context& c) {

@@ -83,3 +83,18 @@ TEST(Hemispherize, ReferenceVectors) {
 
 }  // namespace
 }  // namespace handlab::analysis
+
+namespace handlab::analysis {
+namespace {
+
+TEST(MaxDeviation, IsTheLargestAngleFromTheMean) {
+  Quats q(3, 4);
+  q.row(0) = identity().transpose();
+  q.row(1) = exp(Vec3(0.02, 0.0, 0.0)).transpose();
+  q.row(2) = (-exp(Vec3(0.0, -0.05, 0.0))).transpose();  // sign does not matter
+  EXPECT_NEAR(max_deviation(q, identity()), 0.05, 1e-15);
+  EXPECT_EQ(max_deviation(Quats(0, 4), identity()), 0.0);
+}
+
+}  // namespace
+}  // namespace handlab::analysis

@@ -316,3 +316,77 @@ TEST_F(Rest, OpenApiDocumentsEveryRouteAndOnlyRealOnes) {
 
 }  // namespace
 }  // namespace handlab::server
+
+namespace handlab::server {
+namespace {
+
+json identity_window(int frames, double wobble_rad) {
+  json samples = json::array();
+  for (int f = 0; f < frames; ++f) {
+    json frame = json::array();
+    const double a = (f % 2 ? 1 : -1) * wobble_rad / 2;  // ± half the wobble about x
+    for (int s = 0; s < 16; ++s) frame.push_back({std::cos(a / 2), std::sin(a / 2), 0.0, 0.0});
+    samples.push_back(frame);
+  }
+  return samples;
+}
+
+TEST_F(Rest, TwoStageBoresightWithStillnessCheck) {
+  const json imported = import_fixture();
+  const int session = imported.at("session_ids")[0];
+  const std::string url = "/api/v1/sessions/" + std::to_string(session) + "/boresights";
+  EXPECT_FALSE(body(get(url, "viewer")).at("ready").get<bool>());
+
+  // Moving 5° during the window is refused with the station named.
+  const auto moving = post(url, json{{"stage", 1}, {"samples", identity_window(20, 0.0873)}}.dump(),
+                           "experimenter");
+  EXPECT_EQ(moving->status, 422);
+  EXPECT_NE(body(moving).at("detail").get<std::string>().find("station 1 moved"),
+            std::string::npos);
+
+  const auto s1 =
+      post(url, json{{"stage", 1}, {"samples", identity_window(20, 0.01)}}.dump(), "experimenter");
+  ASSERT_EQ(s1->status, 201) << s1->body;
+  EXPECT_EQ(body(s1).at("quaternions").size(), 13u);  // REF + 12 finger stations
+  EXPECT_NEAR(body(s1).at("quaternions")[0].at("q")[0].get<double>(), 1.0, 1e-12);
+  EXPECT_EQ(post(url, json{{"stage", 3}, {"samples", identity_window(2, 0)}}.dump())->status, 422);
+  EXPECT_EQ(post(url, json{{"stage", 2}}.dump())->status, 422);  // neither samples nor quaternions
+
+  json q = json::array();
+  for (int s = 0; s < 16; ++s) q.push_back({1, 0, 0, 0});
+  ASSERT_EQ(post(url, json{{"stage", 2}, {"quaternions", q}}.dump())->status, 201);
+  EXPECT_TRUE(body(get(url)).at("ready").get<bool>());
+
+  const int trial =
+      body(get("/api/v1/trials?session=" + std::to_string(session))).at("items")[0].at("id");
+  const json raw = body(get("/api/v1/trials/" + std::to_string(trial) + "/samples"));
+  const json bs =
+      body(get("/api/v1/trials/" + std::to_string(trial) + "/samples?boresighted=true"));
+  EXPECT_TRUE(bs.at("boresighted").get<bool>());
+  // Identity boresight: segments are the normalised raw samples.
+  EXPECT_NEAR(bs.at("quaternions")[5][3][1].get<double>(),
+              raw.at("quaternions")[5][3][1].get<double>(), 1e-7);
+  EXPECT_TRUE(body(get("/api/v1/sessions/" + std::to_string(session) + "/joints"))
+                  .at("boresight")
+                  .get<bool>());
+}
+
+TEST_F(Rest, TrialsAreAcceptedOrRejectedNeverRewritten) {
+  import_fixture();
+  const int trial = body(get("/api/v1/trials")).at("items")[0].at("id");
+  const std::string url = "/api/v1/trials/" + std::to_string(trial);
+  const auto rejected =
+      client->Patch(url, auth("experimenter"), R"({"status": "rejected"})", "application/json");
+  ASSERT_EQ(rejected->status, 200) << rejected->body;
+  EXPECT_EQ(body(rejected).at("status"), "rejected");
+  EXPECT_EQ(
+      client->Patch(url, auth("experimenter"), R"({"status": "recording"})", "application/json")
+          ->status,
+      422);
+  EXPECT_EQ(client->Patch(url, auth("viewer"), R"({"status": "done"})", "application/json")->status,
+            403);
+  EXPECT_EQ(body(get(url + "/samples")).at("frames"), 40);  // the samples are still there
+}
+
+}  // namespace
+}  // namespace handlab::server

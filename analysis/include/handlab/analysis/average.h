@@ -16,6 +16,9 @@ inline constexpr double kMarkleyTieTolerance = 1e-10;
 std::optional<Quat> markley_mean(const Quats& q);
 std::optional<Quat> markley_mean(const Quats& q, std::span<const double> weights);
 
+// The largest angle θ(mean, qᵢ) (rad, SPEC §2) of any row from `mean`: how still a window was.
+double max_deviation(const Quats& q, const Quat& mean);
+
 // Algorithm 1: negates every row with q·ref < 0 (dot = 0 keeps q). Returns how many were flipped.
 long hemispherize(Quats& q, const Quat& ref);
 
