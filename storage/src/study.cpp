@@ -383,18 +383,31 @@ void append_samples(Database& db, Id trial_id, const SampleChunk& c) {
 }
 
 SampleChunk read_samples(Database& db, Id trial_id) {
+  auto& count = db.statement(
+      "SELECT coalesce(sum(frame_count), 0), count(positions) FROM sample_chunks WHERE trial_id = ?1");
+  count.bind(1, trial_id).step();
+  const auto frames = static_cast<std::size_t>(count.int64(0));
+  const bool positions = count.int64(1) > 0;
+  count.reset();
+
+  SampleChunk out;
+  out.frame_counter.reserve(frames);
+  out.device_time.reserve(frames);
+  out.host_time.reserve(frames);
+  out.quaternions.reserve(frames * 64);
+  if (positions) out.positions.reserve(frames * 48);
+  // Appends a blob's values (memcpy: SQLite's blob pointers need not be aligned for T).
+  const auto append = [](auto& to, const std::span<const std::byte> b) {
+    using T = typename std::decay_t<decltype(to)>::value_type;
+    const std::size_t old = to.size();
+    to.resize(old + b.size() / sizeof(T));  // within the reserved capacity
+    if (!b.empty()) std::memcpy(to.data() + old, b.data(), b.size());
+  };
   auto& s = db.statement(
       "SELECT first_frame, frame_counter, device_time, host_time, quaternions, positions FROM "
       "sample_chunks WHERE trial_id = ?1 ORDER BY first_frame");
   s.bind(1, trial_id);
-  SampleChunk out;
   bool first = true;
-  const auto append = [](auto& to, const std::span<const std::byte> b) {
-    using T = typename std::decay_t<decltype(to)>::value_type;
-    const std::size_t old = to.size();
-    to.resize(old + b.size() / sizeof(T));
-    if (!b.empty()) std::memcpy(to.data() + old, b.data(), b.size());
-  };
   while (s.step()) {
     if (first) out.first_frame = s.int64(0);
     first = false;
