@@ -327,8 +327,13 @@ void Router::add_data_routes() {
          options.protocol = c.query("protocol").value_or(options.protocol);
          options.rate_hz = number(c, "rate").value_or(0.0);
          options.actor = c.actor();
-         std::istringstream in(c.request.body);
-         const ImportSummary s = import_recording(c.db, in, "upload", options);
+         std::istringstream in_memory;
+         std::istream* in = c.request.body_stream;
+         if (!in) {
+           in_memory.str(c.request.body);
+           in = &in_memory;
+         }
+         const ImportSummary s = import_recording(c.db, *in, "upload", options);
          return json_response({{"trials", s.trials},
                                {"frames", s.frames},
                                {"participants_created", s.participants_created},

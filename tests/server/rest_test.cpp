@@ -390,3 +390,17 @@ TEST_F(Rest, TrialsAreAcceptedOrRejectedNeverRewritten) {
 
 }  // namespace
 }  // namespace handlab::server
+
+namespace handlab::server {
+namespace {
+
+TEST_F(Rest, ImportOverTheBodyLimitIs413AndStoresNothing) {
+  std::string text = test::read_file(test::data_path("vectors/pipeline_small/recording.long.csv"));
+  while (text.size() < (2u << 20)) text += text.substr(text.find('\n') + 1);
+  const auto r = post("/api/v1/imports", text, "experimenter", "text/csv");
+  EXPECT_EQ(r->status, 413);
+  EXPECT_TRUE(body(get("/api/v1/trials")).at("items").empty());
+}
+
+}  // namespace
+}  // namespace handlab::server

@@ -6,6 +6,7 @@
 #include <handlab/storage/database.h>
 
 #include <functional>
+#include <istream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -21,6 +22,8 @@ struct Request {
   std::string content_type;   // media type without parameters, lower case
   std::string authorization;  // the Authorization header, if any
   std::string body;
+  // Large uploads (CSV imports) arrive here instead of in `body`, read as a stream.
+  std::istream* body_stream = nullptr;
 };
 
 struct Response {
