@@ -13,26 +13,29 @@ std::string Args::get(const std::string& name, const std::string& fallback) cons
   return it == options.end() ? fallback : it->second;
 }
 
-double Args::number(const std::string& name, double fallback) const {
-  const auto it = options.find(name);
-  if (it == options.end()) return fallback;
-  double v = 0.0;
+namespace {
+
+// The option's value parsed whole as T, or the fallback when the option is absent.
+template <class T>
+T parsed(const Args& a, const std::string& name, T fallback, const char* what) {
+  const auto it = a.options.find(name);
+  if (it == a.options.end()) return fallback;
+  T v{};
   const auto& s = it->second;
   const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
   if (ec != std::errc() || end != s.data() + s.size())
-    throw UsageError(name + " needs a number, got '" + s + "'");
+    throw UsageError(name + " needs " + what + ", got '" + s + "'");
   return v;
 }
 
+}  // namespace
+
+double Args::number(const std::string& name, double fallback) const {
+  return parsed(*this, name, fallback, "a number");
+}
+
 int Args::integer(const std::string& name, int fallback) const {
-  const auto it = options.find(name);
-  if (it == options.end()) return fallback;
-  int v = 0;
-  const auto& s = it->second;
-  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
-  if (ec != std::errc() || end != s.data() + s.size())
-    throw UsageError(name + " needs an integer, got '" + s + "'");
-  return v;
+  return parsed(*this, name, fallback, "an integer");
 }
 
 Args parse_args(std::span<char* const> argv, const std::vector<std::string>& valued,
