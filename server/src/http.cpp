@@ -84,32 +84,31 @@ struct HttpServer::Impl {
     };
     // Uploads are spooled to an unlinked temporary file and imported from there as a stream, so
     // a paper-size recording never sits in memory (the body limit still applies).
-    http.Post("/api/v1/imports",
-              [this, request_of](const httplib::Request& req, httplib::Response& res,
-                                 const httplib::ContentReader& reader) {
-                std::string path =
-                    (std::filesystem::temp_directory_path() / "handlab-upload-XXXXXX").string();
-                const int fd = mkstemp(path.data());
-                if (fd < 0)
-                  throw std::runtime_error("cannot create a temporary file for the upload");
-                close(fd);
-                std::ofstream spool(path, std::ios::binary);
-                std::ifstream in;
-                const bool complete = reader([&](const char* data, size_t n) {
-                  spool.write(data, static_cast<std::streamsize>(n));
-                  return static_cast<bool>(spool);
-                });
-                spool.close();
-                if (complete && spool) in.open(path, std::ios::binary);
-                std::filesystem::remove(path);  // the open stream keeps the data until it closes
-                if (!complete && res.status == 413)  // httplib stopped reading at the body limit
+    http.Post("/api/v1/imports", [this, request_of](const httplib::Request& req,
+                                                    httplib::Response& res,
+                                                    const httplib::ContentReader& reader) {
+      std::string path =
+          (std::filesystem::temp_directory_path() / "handlab-upload-XXXXXX").string();
+      const int fd = mkstemp(path.data());
+      if (fd < 0) throw std::runtime_error("cannot create a temporary file for the upload");
+      close(fd);
+      std::ofstream spool(path, std::ios::binary);
+      std::ifstream in;
+      const bool complete = reader([&](const char* data, size_t n) {
+        spool.write(data, static_cast<std::streamsize>(n));
+        return static_cast<bool>(spool);
+      });
+      spool.close();
+      if (complete && spool) in.open(path, std::ios::binary);
+      std::filesystem::remove(path);       // the open stream keeps the data until it closes
+      if (!complete && res.status == 413)  // httplib stopped reading at the body limit
         return send(res, api::problem(413, "Payload Too Large", "the upload is over the limit"));
       if (!complete || !in)
         return send(res, api::problem(400, "Bad Request", "the upload was cut short"));
-                api::Request r = request_of(req);
-                r.body_stream = &in;
-                send(res, router.handle(r));
-              });
+      api::Request r = request_of(req);
+      r.body_stream = &in;
+      send(res, router.handle(r));
+    });
     for (const char* pattern : {R"(/api/.*)", "/healthz"}) {
       http.Get(pattern, to_router);
       http.Post(pattern, to_router);

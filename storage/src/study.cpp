@@ -384,7 +384,8 @@ void append_samples(Database& db, Id trial_id, const SampleChunk& c) {
 
 SampleChunk read_samples(Database& db, Id trial_id) {
   auto& count = db.statement(
-      "SELECT coalesce(sum(frame_count), 0), count(positions) FROM sample_chunks WHERE trial_id = ?1");
+      "SELECT coalesce(sum(frame_count), 0), count(positions) FROM sample_chunks WHERE trial_id = "
+      "?1");
   count.bind(1, trial_id).step();
   const auto frames = static_cast<std::size_t>(count.int64(0));
   const bool positions = count.int64(1) > 0;
