@@ -2,6 +2,7 @@ add_library(handlab_server
   src/cli.cpp
   src/commands.cpp
   src/data_commands.cpp
+  src/acquisition/liberty_codec.cpp
   src/http.cpp)
 target_include_directories(handlab_server PUBLIC include)
 target_link_libraries(handlab_server PUBLIC handlab_api handlab_storage PRIVATE PkgConfig::HTTPLIB
