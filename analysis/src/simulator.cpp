@@ -1,0 +1,124 @@
+#include <handlab/analysis/rotation.h>
+#include <handlab/analysis/simulator.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+namespace handlab::analysis {
+namespace {
+
+constexpr double kRad = std::numbers::pi / 180.0;
+
+// A random rotation of angle ~ N(0, σ) about a uniformly random axis.
+Quat small_rotation(std::mt19937_64& rng, double sigma_deg) {
+  std::normal_distribution<double> n;
+  Vec3 axis(n(rng), n(rng), n(rng));
+  axis.normalize();
+  return exp(axis * (n(rng) * sigma_deg * kRad));
+}
+
+// Seeds for independent streams derived from one seed (splitmix64).
+std::uint64_t mix(std::uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
+}  // namespace
+
+std::array<Quat, kJoints> joint_rotations(const Posture& p) {
+  std::array<Vec3, kJoints> euler;  // (roll, yaw, pitch) degrees per joint
+  euler.fill(Vec3::Zero());          // Eigen does not zero-initialise
+  for (int d = 0; d < kDisplayDofs; ++d) {
+    const DisplayDof& dof = kDisplayDofTable[static_cast<std::size_t>(d)];
+    euler[static_cast<std::size_t>(dof.joint)][static_cast<int>(dof.axis)] =
+        p[static_cast<std::size_t>(d)];
+  }
+  std::array<Quat, kJoints> r;
+  for (std::size_t j = 0; j < r.size(); ++j)
+    r[j] = from_euler_xzy(euler[j][0] * kRad, euler[j][1] * kRad, euler[j][2] * kRad);
+  return r;
+}
+
+std::array<Quat, kStations> segment_orientations(const Posture& p, const Quat& placement) {
+  const auto r = joint_rotations(p);
+  std::array<Quat, kStations> seg;
+  seg[0] = placement;
+  // kJointTable lists every parent before its children.
+  for (std::size_t j = 0; j < kJointTable.size(); ++j) {
+    const Joint& joint = kJointTable[j];
+    seg[static_cast<std::size_t>(joint.child - 1)] =
+        mul(seg[static_cast<std::size_t>(joint.parent - 1)], r[j]);
+  }
+  return seg;
+}
+
+double minimum_jerk(double s) {
+  s = std::clamp(s, 0.0, 1.0);
+  return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+}
+
+SimulatedParticipant simulated_participant(std::uint64_t seed, const SimulatorSettings& s) {
+  std::mt19937_64 rng(mix(seed));
+  std::normal_distribution<double> n;
+  std::uniform_real_distribution<double> u(0.0, 2.0 * std::numbers::pi);
+  SimulatedParticipant p;
+  p.placement = small_rotation(rng, s.placement_deg);
+  for (auto& m : p.mount) m = small_rotation(rng, s.mount_deg);
+  p.target_scale = 1.0 + s.variation * n(rng);
+  for (auto& o : p.offset) o = s.variation * 10.0 * n(rng);  // σ = variation × 10°
+  p.tremor_hz = 8.0 + 4.0 * std::uniform_real_distribution<double>(0.0, 1.0)(rng);
+  for (auto& ph : p.tremor_phase) ph = u(rng);
+  return p;
+}
+
+Posture posture_at(const Posture& target, const SimulatedParticipant& who,
+                   const SimulatorSettings& s, double t) {
+  const double k = minimum_jerk(s.move_s > 0.0 ? t / s.move_s : 1.0);
+  Posture p;
+  for (std::size_t d = 0; d < p.size(); ++d)
+    p[d] = k * (who.target_scale * target[d] + who.offset[d]);
+  return p;
+}
+
+std::array<Quat, kStations> sensor_frame(const Posture& target, const SimulatedParticipant& who,
+                                         const SimulatorSettings& s, double t, std::uint64_t seed,
+                                         std::uint64_t frame) {
+  Posture p = posture_at(target, who, s, t);
+  for (std::size_t d = 0; d < p.size(); ++d)
+    p[d] +=
+        who.tremor_deg * std::sin(2.0 * std::numbers::pi * who.tremor_hz * t + who.tremor_phase[d]);
+  const auto seg = segment_orientations(p, who.placement);
+  std::mt19937_64 rng(mix(seed ^ mix(frame)));
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::array<Quat, kStations> q;
+  for (std::size_t st = 0; st < q.size(); ++st) {
+    q[st] = mul(mul(seg[st], who.mount[st]), small_rotation(rng, s.noise_deg));
+    if (u(rng) < s.flip_probability) q[st] = -q[st];
+  }
+  return q;
+}
+
+Posture default_target(std::uint64_t movement_hash) {
+  std::mt19937_64 rng(mix(movement_hash));
+  std::uniform_real_distribution<double> flex(0.0, 90.0), abd(-15.0, 15.0), rot(-20.0, 20.0);
+  Posture p;
+  for (std::size_t d = 0; d < p.size(); ++d) {
+    switch (kDisplayDofTable[d].axis) {
+      case EulerAxis::pitch:
+        p[d] = flex(rng);
+        break;
+      case EulerAxis::yaw:
+        p[d] = abd(rng);
+        break;
+      case EulerAxis::roll:
+        p[d] = rot(rng);
+        break;
+    }
+  }
+  return p;
+}
+
+}  // namespace handlab::analysis
