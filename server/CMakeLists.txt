@@ -3,9 +3,10 @@ add_library(handlab_server
   src/commands.cpp
   src/data_commands.cpp
   src/acquisition/liberty_codec.cpp
+  src/acquisition/liberty_emulator.cpp
   src/http.cpp)
 target_include_directories(handlab_server PUBLIC include)
-target_link_libraries(handlab_server PUBLIC handlab_api handlab_storage PRIVATE PkgConfig::HTTPLIB
+target_link_libraries(handlab_server PUBLIC handlab_api handlab_storage handlab_analysis PRIVATE PkgConfig::HTTPLIB
                       handlab_warnings)
 target_compile_definitions(handlab_server PRIVATE
                            HANDLAB_DEFAULT_WEB_DIR="${CMAKE_SOURCE_DIR}/web")

@@ -30,7 +30,7 @@ std::uint64_t mix(std::uint64_t x) {
 
 std::array<Quat, kJoints> joint_rotations(const Posture& p) {
   std::array<Vec3, kJoints> euler;  // (roll, yaw, pitch) degrees per joint
-  euler.fill(Vec3::Zero());          // Eigen does not zero-initialise
+  euler.fill(Vec3::Zero());         // Eigen does not zero-initialise
   for (int d = 0; d < kDisplayDofs; ++d) {
     const DisplayDof& dof = kDisplayDofTable[static_cast<std::size_t>(d)];
     euler[static_cast<std::size_t>(dof.joint)][static_cast<int>(dof.axis)] =

@@ -129,7 +129,8 @@ bool Decoder::valid_header(const std::uint8_t* h) const {
     return false;
   const int station = h[2];
   const std::uint8_t command = h[3];
-  if (!known_command(command) || !known_error_byte(h[4])) return false;
+  const bool command_error = h[4] >= 1 && h[4] <= 36;  // a reply to a command it refused
+  if (!known_error_byte(h[4]) || !(known_command(command) || command_error)) return false;
   if (station > config_.max_station || (station == 0 && command != kCommandStationMap))
     return false;
   return read_le<std::uint16_t>(h + 6) <= config_.max_payload;
