@@ -129,7 +129,8 @@ bool Decoder::valid_header(const std::uint8_t* h) const {
     return false;
   const int station = h[2];
   const std::uint8_t command = h[3];
-  const bool command_error = h[4] >= 1 && h[4] <= 36;  // a reply to a command it refused
+  // A reply to a refused command (codes 1..36; 0x20 = 32 is "no error" in practice).
+  const bool command_error = h[4] >= 1 && h[4] <= 36 && h[4] != ' ';
   if (!known_error_byte(h[4]) || !(known_command(command) || command_error)) return false;
   if (station > config_.max_station || (station == 0 && command != kCommandStationMap))
     return false;
