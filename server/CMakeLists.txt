@@ -4,6 +4,7 @@ add_library(handlab_server
   src/data_commands.cpp
   src/acquisition/liberty_codec.cpp
   src/acquisition/liberty_emulator.cpp
+  src/acquisition/emulate_command.cpp
   src/http.cpp)
 target_include_directories(handlab_server PUBLIC include)
 target_link_libraries(handlab_server PUBLIC handlab_api handlab_storage handlab_analysis PRIVATE PkgConfig::HTTPLIB

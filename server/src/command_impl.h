@@ -13,9 +13,11 @@ using CommandFn = int (*)(std::span<char* const> args, std::ostream& out, std::o
 extern const char* const kImportUsage;
 extern const char* const kExportUsage;
 extern const char* const kTokenUsage;
+extern const char* const kEmulateUsage;
 int import_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int export_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int token_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
+int emulate_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 
 // A file replaced only on success: written beside the target, renamed over it by commit().
 class AtomicFile {

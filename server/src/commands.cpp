@@ -160,6 +160,8 @@ const Command kCommands[] = {
      detail::export_command},
     {"token", "create an access token for the REST API", detail::kTokenUsage,
      detail::token_command},
+    {"emulate", "emulate a Polhemus Liberty on a pseudo-terminal", detail::kEmulateUsage,
+     detail::emulate_command},
     {"version", "print the version and build id", "usage: handlab version\n", version},
 };
 

@@ -1,6 +1,13 @@
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <handlab/server/acquisition/liberty_emulator.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <termios.h>
+#include <unistd.h>
 
+#include <chrono>
 #include <map>
 
 namespace handlab::server::liberty {
@@ -140,6 +147,74 @@ TEST(LibertyEmulator, CorruptedBytesAreResynchronisedByTheDecoder) {
   const auto records = decode(e.advance(1.0), &d);
   EXPECT_GT(records.size(), 240u * 16u * 9 / 10);
   EXPECT_GT(d.resync_events() + d.layout_mismatches(), 0u);
+}
+
+}  // namespace
+}  // namespace handlab::server::liberty
+
+// `handlab emulate` over a real pseudo-terminal, read with the decoder, against the same
+// emulator's ground truth.
+
+namespace handlab::server::liberty {
+namespace {
+
+TEST(LibertyEmulatorPty, StreamsBitExactFramesOverAPseudoTerminal) {
+  int out[2];
+  ASSERT_EQ(pipe(out), 0);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    dup2(out[1], 1);
+    close(out[0]);
+    execl(HANDLAB_BINARY, HANDLAB_BINARY, "emulate", "--seed", "7", nullptr);
+    _exit(127);
+  }
+  close(out[1]);
+  std::string path;
+  char ch;
+  while (read(out[0], &ch, 1) == 1 && ch != '\n') path += ch;
+  close(out[0]);
+  ASSERT_EQ(path.rfind("/dev/pts/", 0), 0u) << path;
+
+  const int fd = open(path.c_str(), O_RDWR | O_NOCTTY);
+  ASSERT_GE(fd, 0);
+  termios t{};
+  tcgetattr(fd, &t);
+  cfmakeraw(&t);
+  tcsetattr(fd, TCSANOW, &t);
+  const std::string setup = "F1\rO*,2,7,8,9\rC\r";
+  ASSERT_EQ(write(fd, setup.data(), setup.size()), static_cast<ssize_t>(setup.size()));
+
+  Decoder decoder{Config{kDriverItems}};
+  std::vector<Record> records;
+  std::vector<std::uint8_t> buf(65536);
+  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(400);
+  while (std::chrono::steady_clock::now() < until) {
+    pollfd p{fd, POLLIN, 0};
+    if (poll(&p, 1, 50) > 0) {
+      const ssize_t n = read(fd, buf.data(), buf.size());
+      if (n > 0) decoder.feed(std::span(buf.data(), static_cast<std::size_t>(n)), records);
+    }
+  }
+  close(fd);
+  kill(pid, SIGTERM);
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+
+  ASSERT_GT(records.size(), 16u * 48u);  // at least 0.2 s at 240 Hz came through
+  EXPECT_EQ(decoder.resync_events(), 0u);
+  EmulatorOptions o;
+  o.seed = 7;
+  o.target = analysis::default_target(7);
+  const LibertyEmulator twin(o);  // same seed: the ground truth of every frame
+  for (std::size_t i = 0; i < records.size(); ++i) {
+    const Record& r = records[i];
+    ASSERT_EQ(r.frame_count, i / 16);
+    ASSERT_EQ(r.station, static_cast<int>(i % 16) + 1);
+    const auto truth = twin.truth(*r.frame_count)[static_cast<std::size_t>(r.station - 1)];
+    for (int k = 0; k < 4; ++k) ASSERT_EQ((*r.quaternion)[k], static_cast<float>(truth[k]));
+  }
 }
 
 }  // namespace

@@ -1,0 +1,152 @@
+// `handlab emulate`: the Liberty emulator on a pseudo-terminal, paced by the steady clock.
+#include <fcntl.h>
+#include <handlab/server/acquisition/liberty_emulator.h>
+#include <poll.h>
+#include <signal.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstring>
+#include <stdexcept>
+
+#include "../command_impl.h"
+
+namespace handlab::server::detail {
+namespace {
+
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
+
+// "drop=0.01,corrupt=0.001,error=0.001,missing=5@2,stall=1@3,disconnect=10"
+liberty::Faults parse_faults(const std::string& spec) {
+  liberty::Faults f;
+  std::size_t start = 0;
+  while (start < spec.size()) {
+    const std::size_t comma = spec.find(',', start);
+    const std::string item =
+        spec.substr(start, comma == std::string::npos ? spec.npos : comma - start);
+    start = comma == std::string::npos ? spec.size() : comma + 1;
+    const auto eq = item.find('=');
+    if (eq == std::string::npos)
+      throw UsageError("--faults: expected NAME=VALUE, got '" + item + "'");
+    const std::string name = item.substr(0, eq), value = item.substr(eq + 1);
+    const auto at = value.find('@');
+    try {
+      const double a = std::stod(value.substr(0, at));
+      const double b = at == std::string::npos ? 0.0 : std::stod(value.substr(at + 1));
+      if (name == "drop")
+        f.drop_probability = a;
+      else if (name == "corrupt")
+        f.corrupt_probability = a;
+      else if (name == "error")
+        f.error_probability = a;
+      else if (name == "flip")
+        continue;  // sign flips are part of the motion settings (see --flip)
+      else if (name == "missing")
+        f.missing_station = static_cast<int>(a), f.missing_after_s = b;
+      else if (name == "stall")
+        f.stall_s = a, f.stall_after_s = b;
+      else if (name == "disconnect")
+        f.disconnect_after_s = a;
+      else
+        throw UsageError("--faults: unknown fault '" + name + "'");
+    } catch (const std::invalid_argument&) {
+      throw UsageError("--faults: '" + item + "' needs a number");
+    }
+  }
+  return f;
+}
+
+void write_all(int fd, const std::vector<std::uint8_t>& bytes) {
+  std::size_t done = 0;
+  while (done < bytes.size() && !g_stop) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n > 0) {
+      done += static_cast<std::size_t>(n);
+    } else if (n < 0 && (errno == EAGAIN || errno == EINTR)) {
+      pollfd p{fd, POLLOUT, 0};
+      ::poll(&p, 1, 50);  // the host is not reading: wait, as a serial line would
+    } else {
+      return;
+    }
+  }
+}
+
+}  // namespace
+
+const char* const kEmulateUsage =
+    R"(usage: handlab emulate [--rate HZ] [--seed N] [--stations N] [--flip P] [--faults LIST]
+
+Emulates a Polhemus Liberty on a pseudo-terminal and prints its path (/dev/pts/N) as the first
+line of standard output; point the driver, or any other Liberty software, at it. It speaks the
+Liberty command set byte for byte (binary and ASCII output, ^U, ^V, error records) with a
+simulated hand, until SIGINT or SIGTERM.
+
+  --rate HZ      frame rate, 240 or 120 (default 240; R3/R4 change it)
+  --seed N       seed of the simulated hand and its noise (default 1)
+  --stations N   active stations 1..16 (default 16)
+  --flip P       probability that a sample is sent as -q (default 0.2)
+  --faults LIST  comma-separated: drop=P, corrupt=P, error=P (real-time error byte),
+                 missing=STATION@SECONDS, stall=SECONDS@SECONDS, disconnect=SECONDS
+)";
+
+int emulate_command(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
+  const Args a = parse_args(argv, {"--rate", "--seed", "--stations", "--flip", "--faults"}, {});
+  if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
+  liberty::EmulatorOptions o;
+  o.rate_hz = a.number("--rate", 240.0);
+  if (o.rate_hz != 240.0 && o.rate_hz != 120.0) throw UsageError("--rate must be 240 or 120");
+  o.seed = static_cast<std::uint64_t>(a.integer("--seed", 1));
+  o.stations = a.integer("--stations", 16);
+  if (o.stations < 1 || o.stations > 16) throw UsageError("--stations must be 1..16");
+  o.motion.flip_probability = a.number("--flip", 0.2);
+  o.faults = parse_faults(a.get("--faults", ""));
+  o.target = analysis::default_target(o.seed);
+
+  const int master = posix_openpt(O_RDWR | O_NOCTTY);
+  if (master < 0 || grantpt(master) != 0 || unlockpt(master) != 0)
+    throw std::runtime_error(std::string("cannot create a pseudo-terminal: ") +
+                             std::strerror(errno));
+  const std::string path = ptsname(master);
+  // Keep the slave open in raw mode: no echo or line editing before a client sets its own, and
+  // no hang-up when a client closes.
+  const int slave = ::open(path.c_str(), O_RDWR | O_NOCTTY);
+  termios t{};
+  if (slave < 0 || tcgetattr(slave, &t) != 0) throw std::runtime_error("cannot open " + path);
+  cfmakeraw(&t);
+  tcsetattr(slave, TCSANOW, &t);
+  fcntl(master, F_SETFL, fcntl(master, F_GETFL) | O_NONBLOCK);
+
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  out << path << std::endl;
+  err << "handlab emulate: Liberty on " << path << ", " << o.rate_hz << " Hz, " << o.stations
+      << " stations\n";
+
+  liberty::LibertyEmulator device(o);
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto now = [&] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  };
+  std::vector<std::uint8_t> buf(4096);
+  while (!g_stop) {
+    pollfd p{master, POLLIN, 0};
+    ::poll(&p, 1, 2);  // wakes at least every 2 ms to keep the frame schedule
+    if (p.revents & POLLIN) {
+      const ssize_t n = ::read(master, buf.data(), buf.size());
+      if (n > 0)
+        write_all(master,
+                  device.receive(std::span(buf.data(), static_cast<std::size_t>(n)), now()));
+    }
+    write_all(master, device.advance(now()));
+  }
+  ::close(slave);
+  ::close(master);
+  err << "handlab emulate: stopped after " << device.frame_count() << " frames\n";
+  return kExitOk;
+}
+
+}  // namespace handlab::server::detail
