@@ -10,6 +10,8 @@
 #include <chrono>
 #include <map>
 
+#include "emulator_process.h"
+
 namespace handlab::server::liberty {
 namespace {
 
@@ -159,21 +161,8 @@ namespace handlab::server::liberty {
 namespace {
 
 TEST(LibertyEmulatorPty, StreamsBitExactFramesOverAPseudoTerminal) {
-  int out[2];
-  ASSERT_EQ(pipe(out), 0);
-  const pid_t pid = fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    dup2(out[1], 1);
-    close(out[0]);
-    execl(HANDLAB_BINARY, HANDLAB_BINARY, "emulate", "--seed", "7", nullptr);
-    _exit(127);
-  }
-  close(out[1]);
-  std::string path;
-  char ch;
-  while (read(out[0], &ch, 1) == 1 && ch != '\n') path += ch;
-  close(out[0]);
+  test::EmulatorProcess emulator({"--seed", "7"});
+  const std::string& path = emulator.path();
   ASSERT_EQ(path.rfind("/dev/pts/", 0), 0u) << path;
 
   const int fd = open(path.c_str(), O_RDWR | O_NOCTTY);
@@ -197,10 +186,7 @@ TEST(LibertyEmulatorPty, StreamsBitExactFramesOverAPseudoTerminal) {
     }
   }
   close(fd);
-  kill(pid, SIGTERM);
-  int status = 0;
-  ASSERT_EQ(waitpid(pid, &status, 0), pid);
-  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  EXPECT_EQ(emulator.stop(), 0);
 
   ASSERT_GT(records.size(), 16u * 48u);  // at least 0.2 s at 240 Hz came through
   EXPECT_EQ(decoder.resync_events(), 0u);

@@ -1,0 +1,46 @@
+#pragma once
+// What acquisition needs from a tracker, whatever it is (Liberty driver, simulator, replay,
+// network bridge): a source of frames. Declared here, implemented in server/acquisition.
+#include <handlab/analysis/quaternion.h>
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <optional>
+#include <string>
+
+namespace handlab::api {
+
+// One frame: every active station's sample with the same device frame counter.
+struct TrackerFrame {
+  std::uint32_t frame_counter = 0;
+  double device_time_s = 0.0;            // the device's timestamp
+  double host_time_s = 0.0;              // steady clock when the frame was complete on the host
+  std::array<bool, 16> present{};        // station s+1 reported in this frame
+  std::array<std::uint8_t, 16> error{};  // device error byte per station (0: none)
+  std::array<analysis::Quat, 16> q;      // (w, x, y, z), as the device sent it
+  std::array<std::array<double, 3>, 16> position{};  // cm
+};
+
+struct TrackerStatus {
+  bool connected = false;
+  std::string description;  // e.g. the WhoAmI text
+  double rate_hz = 0.0;
+  std::uint16_t active_stations = 0;  // bit s = station s+1
+  std::uint64_t frames = 0;
+  std::uint64_t dropped_frames = 0;  // from frame-counter gaps
+  std::uint64_t resync_events = 0;
+  std::uint64_t device_errors = 0;
+  std::uint64_t damaged_records = 0;  // records whose frame count disagreed with their frame
+};
+
+class TrackerSource {
+ public:
+  virtual ~TrackerSource() = default;
+  // The next complete frame, waiting at most `timeout`; nullopt on time-out.
+  // Throws std::runtime_error when the device is gone.
+  virtual std::optional<TrackerFrame> next(std::chrono::milliseconds timeout) = 0;
+  virtual TrackerStatus status() const = 0;
+};
+
+}  // namespace handlab::api

@@ -1,0 +1,52 @@
+#pragma once
+// The Polhemus Liberty driver over a serial device (RS-232, USB-serial or the USB CDC node, or
+// the emulator's pseudo-terminal), following shared/liberty-protocol.md: raw termios mode, mode
+// hygiene (CR probe, P, drain), configuration (F1, O*, U1, rate), ^V WhoAmI and ^U station
+// discovery, continuous output, and frames grouped by the frame-count item.
+#include <handlab/api/tracker.h>
+#include <handlab/server/acquisition/liberty_codec.h>
+
+#include <chrono>
+#include <string>
+
+namespace handlab::server::liberty {
+
+struct DriverOptions {
+  std::string device;    // e.g. /dev/ttyUSB0 or /dev/pts/3
+  int baud = 115200;     // ignored by pseudo-terminals and USB CDC
+  int rate_command = 4;  // R4 = 240 Hz, R3 = 120 Hz
+  double rate_hz = 240.0;
+  std::chrono::milliseconds drain{300};   // mode hygiene: input discarded after P
+  std::chrono::milliseconds reply{1000};  // waiting for ^U / ^V replies
+  Config codec;                           // accepted preambles etc.; items are set by the driver
+};
+
+class LibertyDriver final : public api::TrackerSource {
+ public:
+  // Opens and configures the device, then starts continuous output. Throws std::runtime_error
+  // saying what failed (open, no reply to ^U, no stations).
+  explicit LibertyDriver(DriverOptions options);
+  ~LibertyDriver() override;  // stops continuous output (P) and closes
+  LibertyDriver(const LibertyDriver&) = delete;
+  LibertyDriver& operator=(const LibertyDriver&) = delete;
+
+  std::optional<api::TrackerFrame> next(std::chrono::milliseconds timeout) override;
+  api::TrackerStatus status() const override;
+
+ private:
+  void send(const std::string& command);
+  std::size_t read_some(std::chrono::milliseconds timeout);  // into records_; bytes read
+  void drain(std::chrono::milliseconds for_how_long);
+
+  DriverOptions options_;
+  int fd_ = -1;
+  Decoder decoder_;
+  std::vector<Record> records_;  // decoded, not yet grouped
+  std::size_t consumed_ = 0;
+  std::optional<api::TrackerFrame> pending_;  // the frame being assembled
+  std::optional<std::uint32_t> last_counter_;
+  int last_station_ = 0;  // of the frame being assembled
+  api::TrackerStatus status_;
+};
+
+}  // namespace handlab::server::liberty

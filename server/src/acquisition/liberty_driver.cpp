@@ -1,0 +1,230 @@
+#include <fcntl.h>
+#include <handlab/server/acquisition/liberty_driver.h>
+#include <poll.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <bit>
+#include <cerrno>
+#include <cstring>
+#include <stdexcept>
+#include <thread>
+
+namespace handlab::server::liberty {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double host_seconds() {
+  return std::chrono::duration<double>(Clock::now().time_since_epoch()).count();
+}
+
+speed_t baud_constant(int baud) {
+  switch (baud) {
+    case 9600:
+      return B9600;
+    case 19200:
+      return B19200;
+    case 38400:
+      return B38400;
+    case 57600:
+      return B57600;
+    case 115200:
+      return B115200;
+    default:
+      throw std::runtime_error("unsupported baud rate " + std::to_string(baud));
+  }
+}
+
+const std::vector<Item> kDriverItems{Item::position, Item::quaternion, Item::timestamp,
+                                     Item::frame_count};
+
+}  // namespace
+
+LibertyDriver::LibertyDriver(DriverOptions options) : options_(std::move(options)) {
+  options_.codec.items = kDriverItems;
+  decoder_ = Decoder(options_.codec);
+  fd_ = ::open(options_.device.c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK);
+  if (fd_ < 0)
+    throw std::runtime_error("cannot open " + options_.device + ": " + std::strerror(errno));
+  termios t{};
+  if (tcgetattr(fd_, &t) == 0) {  // a serial line or pty; USB CDC nodes accept it too
+    cfmakeraw(&t);
+    cfsetispeed(&t, baud_constant(options_.baud));
+    cfsetospeed(&t, baud_constant(options_.baud));
+    t.c_cc[VMIN] = 0;
+    t.c_cc[VTIME] = 0;
+    tcsetattr(fd_, TCSANOW, &t);
+  }
+  // Mode hygiene: probe, stop continuous output, discard whatever was on the line.
+  send("\r");
+  send("P");
+  drain(options_.drain);
+  // WhoAmI in ASCII mode (its binary form is unverified), then binary configuration.
+  send("F0\r");
+  send("\x16\r");
+  std::string whoami;
+  {
+    std::vector<char> buf(4096);
+    const auto until = Clock::now() + options_.reply;
+    while (Clock::now() < until) {
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 100) <= 0) {
+        if (!whoami.empty()) break;  // quiet after the reply
+        continue;
+      }
+      const ssize_t n = ::read(fd_, buf.data(), buf.size());
+      if (n > 0) whoami.append(buf.data(), static_cast<std::size_t>(n));
+    }
+  }
+  while (!whoami.empty() && (whoami.back() == '\n' || whoami.back() == '\r')) whoami.pop_back();
+  status_.description = whoami;
+  send("F1\r");
+  send("U1\r");
+  send("R" + std::to_string(options_.rate_command) + "\r");
+  send("O*,2,7,8,9\r");
+  send(
+      "\x15"
+      "0\r");
+  const auto until = Clock::now() + options_.reply;
+  while (Clock::now() < until && status_.active_stations == 0) {
+    read_some(std::chrono::milliseconds(50));
+    for (; consumed_ < records_.size(); ++consumed_) {
+      const Record& r = records_[consumed_];
+      if (r.command == kCommandStationMap && r.payload.size() >= 4) {
+        const auto detected = static_cast<std::uint16_t>(r.payload[0] | r.payload[1] << 8);
+        const auto active = static_cast<std::uint16_t>(r.payload[2] | r.payload[3] << 8);
+        status_.active_stations = detected & active;
+      }
+    }
+  }
+  records_.clear();
+  consumed_ = 0;
+  if (status_.active_stations == 0) {
+    ::close(fd_);
+    throw std::runtime_error(options_.device +
+                             ": no station map reply to ^U (is a Liberty there?)");
+  }
+  status_.rate_hz = options_.rate_hz;
+  status_.connected = true;
+  send("C\r");
+}
+
+LibertyDriver::~LibertyDriver() {
+  if (fd_ < 0) return;
+  const char stop = 'P';
+  [[maybe_unused]] const ssize_t n = ::write(fd_, &stop, 1);
+  ::close(fd_);
+}
+
+void LibertyDriver::send(const std::string& command) {
+  std::size_t done = 0;
+  while (done < command.size()) {
+    const ssize_t n = ::write(fd_, command.data() + done, command.size() - done);
+    if (n > 0) {
+      done += static_cast<std::size_t>(n);
+    } else if (n < 0 && (errno == EAGAIN || errno == EINTR)) {
+      pollfd p{fd_, POLLOUT, 0};
+      ::poll(&p, 1, 100);
+    } else {
+      throw std::runtime_error(options_.device + ": write failed: " + std::strerror(errno));
+    }
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));  // devices want a pause per command
+}
+
+void LibertyDriver::drain(std::chrono::milliseconds for_how_long) {
+  std::vector<char> buf(65536);
+  const auto until = Clock::now() + for_how_long;
+  while (Clock::now() < until) {
+    pollfd p{fd_, POLLIN, 0};
+    if (::poll(&p, 1, 20) > 0 && ::read(fd_, buf.data(), buf.size()) <= 0) break;
+  }
+}
+
+std::size_t LibertyDriver::read_some(std::chrono::milliseconds timeout) {
+  pollfd p{fd_, POLLIN, 0};
+  const int ready = ::poll(&p, 1, static_cast<int>(timeout.count()));
+  if (ready <= 0) return 0;
+  if (p.revents & (POLLHUP | POLLERR) && !(p.revents & POLLIN)) {
+    status_.connected = false;
+    throw std::runtime_error(options_.device + ": device disconnected");
+  }
+  std::uint8_t buf[65536];
+  const ssize_t n = ::read(fd_, buf, sizeof buf);
+  if (n < 0 && errno != EAGAIN && errno != EINTR) {
+    status_.connected = false;
+    throw std::runtime_error(options_.device + ": read failed: " + std::strerror(errno));
+  }
+  if (n <= 0) return 0;
+  decoder_.feed(std::span(buf, static_cast<std::size_t>(n)), records_);
+  status_.resync_events = decoder_.resync_events();
+  return static_cast<std::size_t>(n);
+}
+
+// Records arrive station by station, in ascending order within a frame. A frame ends when the
+// station order wraps (or every active station is in); a record whose frame count disagrees
+// with its frame's while the order has not wrapped has a damaged count (the Liberty sends no
+// checksum) and is kept with its frame; a frame whose count does not advance is discarded.
+std::optional<api::TrackerFrame> LibertyDriver::next(std::chrono::milliseconds timeout) {
+  const auto until = Clock::now() + timeout;
+  const int expected = std::popcount(status_.active_stations);
+  const auto finish = [&](api::TrackerFrame frame) -> std::optional<api::TrackerFrame> {
+    if (last_counter_ && frame.frame_counter <= *last_counter_) {
+      ++status_.damaged_records;
+      return std::nullopt;
+    }
+    frame.host_time_s = host_seconds();
+    if (last_counter_ && frame.frame_counter > *last_counter_ + 1)
+      status_.dropped_frames += frame.frame_counter - *last_counter_ - 1;
+    last_counter_ = frame.frame_counter;
+    ++status_.frames;
+    return frame;
+  };
+  for (;;) {
+    while (consumed_ < records_.size()) {
+      const Record& r = records_[consumed_++];
+      const bool pno = r.command == kCommandContinuous || r.command == kCommandSingle;
+      if (!pno || r.station < 1 || r.station > 16) continue;
+      if (r.device_error()) ++status_.device_errors;
+      if (!r.layout_ok) continue;
+      const auto s = static_cast<std::size_t>(r.station - 1);
+      std::optional<api::TrackerFrame> done;
+      if (pending_ && r.station <= last_station_) done = std::move(pending_), pending_.reset();
+      if (!pending_) {
+        pending_.emplace();
+        pending_->frame_counter = r.frame_count.value_or(last_counter_.value_or(0) + 1);
+      } else if (r.frame_count && *r.frame_count != pending_->frame_counter) {
+        ++status_.damaged_records;
+      }
+      last_station_ = r.station;
+      if (r.device_error()) {
+        pending_->error[s] = r.error;
+      } else {
+        pending_->present[s] = true;
+        const auto& q = *r.quaternion;
+        pending_->q[s] = analysis::Quat(q[0], q[1], q[2], q[3]);
+        pending_->position[s] = {(*r.position)[0], (*r.position)[1], (*r.position)[2]};
+        pending_->device_time_s = *r.timestamp_ms / 1000.0;
+      }
+      int have = 0;
+      for (std::size_t k = 0; k < 16; ++k) have += pending_->present[k] || pending_->error[k];
+      if (!done && have == expected) {
+        done = std::move(pending_);
+        pending_.reset();
+        last_station_ = 0;
+      }
+      if (done)
+        if (auto frame = finish(std::move(*done))) return frame;
+    }
+    records_.clear();
+    consumed_ = 0;
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now());
+    if (left.count() <= 0) return std::nullopt;
+    read_some(left);
+  }
+}
+
+api::TrackerStatus LibertyDriver::status() const { return status_; }
+
+}  // namespace handlab::server::liberty
