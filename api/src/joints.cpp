@@ -53,9 +53,15 @@ std::optional<analysis::Iir> joints_filter(const io::Recording& recording,
 }
 
 TrialJoints trial_joints(const io::TrialSamples& trial, const analysis::Boresight& boresight,
-                         const std::optional<analysis::Iir>& filter) {
+                         const std::optional<analysis::Iir>& filter,
+                         const analysis::Quat& device_to_source) {
   TrialJoints j;
   analysis::joint_quaternions(trial.raw, boresight, j.q);
+  if (device_to_source != analysis::identity())  // SPEC §1
+    for (Eigen::Index i = 0; i < j.q.rows(); ++i)
+      j.q.row(i) =
+          analysis::canonical(analysis::reexpress(device_to_source, j.q.row(i).transpose()))
+              .transpose();
   if (filter) analysis::filter_joint_quaternions(*filter, j.q);
   analysis::log(j.q, j.rotvec);
   j.gimbal_lock_samples = analysis::euler_xzy(j.q, j.euler);
@@ -78,7 +84,7 @@ JointsSummary write_joints_csv(const io::Recording& recording, const analysis::B
           "participant " + trial.id.participant + ", movement " + trial.id.movement + ", trial " +
           std::to_string(trial.id.trial) + ": timestamps imply " + std::to_string(*rate) +
           " Hz but the filter assumes " + std::to_string(options.rate_hz) + " Hz (set --rate)");
-    const TrialJoints tj = trial_joints(trial, boresight, filter);
+    const TrialJoints tj = trial_joints(trial, boresight, filter, options.device_to_source);
     summary.gimbal_lock_samples += tj.gimbal_lock_samples;
 
     std::string prefix =

@@ -259,6 +259,8 @@ void Router::add_data_routes() {
            throw InputError("query", 0, "format", "must be json or csv");
          JointsOptions options;
          options.filter_hz = number(c, "filter_hz");
+         const auto& dc = session->device_to_source;
+         options.device_to_source = analysis::Quat(dc[0], dc[1], dc[2], dc[3]).normalized();
          const auto boresight = session_boresight(c.db, session->id);
 
          // The newest done attempt of each (movement, repetition).
@@ -295,7 +297,8 @@ void Router::add_data_routes() {
          const auto filter = joints_filter(recording, options, source);
          nlohmann::json trials = nlohmann::json::array();
          for (std::size_t i = 0; i < ordered.size(); ++i) {
-           const TrialJoints j = trial_joints(recording.trials[i], b, filter);
+           const TrialJoints j =
+               trial_joints(recording.trials[i], b, filter, options.device_to_source);
            nlohmann::json dofs = nlohmann::json::object();
            for (const auto& d : analysis::kDisplayDofTable) {
              const int k = static_cast<int>(d.axis);  // roll, yaw, pitch = Euler columns 0, 1, 2

@@ -159,3 +159,26 @@ TEST_F(JointsPipelineSmall, MismatchedRateIsWarnedAbout) {
 
 }  // namespace
 }  // namespace handlab::api
+
+namespace handlab::api {
+namespace {
+
+TEST_F(JointsPipelineSmall, DeviceFrameIsReexpressedInTheSourceFrame) {
+  JointsOptions options;
+  options.device_to_source = analysis::Quat(0.0, 1.0, 0.0, 0.0);  // Polhemus +Z down: 180° about X
+  std::ostringstream plain, turned;
+  write_joints_csv(*recording_, analysis::identity_boresight(), {}, "x", plain);
+  write_joints_csv(*recording_, analysis::identity_boresight(), options, "x", turned);
+  const JointRows a = parse_output(plain.str()), b = parse_output(turned.str());
+  ASSERT_EQ(a.rows.size(), b.rows.size());
+  for (std::size_t r = 0; r < a.rows.size(); r += 97) {
+    const analysis::Quat q(num(a.rows[r][6]), num(a.rows[r][7]), num(a.rows[r][8]),
+                           num(a.rows[r][9]));
+    const analysis::Quat want =
+        analysis::canonical(analysis::reexpress(options.device_to_source, q));
+    for (int k = 0; k < 4; ++k) EXPECT_NEAR(num(b.rows[r][6 + k]), want[k], 1e-9) << "row " << r;
+  }
+}
+
+}  // namespace
+}  // namespace handlab::api

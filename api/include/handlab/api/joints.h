@@ -14,6 +14,9 @@ struct JointsOptions {
   std::optional<double> filter_hz;  // low-pass cut-off; none = unfiltered
   double rate_hz = 100.0;           // the trials' sample rate, for the filter
   int filter_order = 2;             // SPEC §4
+  // C, the session's rotation from the device frame to the source frame of SPEC §1: joints are
+  // re-expressed as C ⊗ q ⊗ conj(C).
+  analysis::Quat device_to_source = analysis::identity();
 };
 
 struct JointsSummary {
@@ -43,7 +46,8 @@ std::optional<analysis::Iir> joints_filter(const io::Recording& recording,
                                            const JointsOptions& options, const std::string& source);
 
 TrialJoints trial_joints(const io::TrialSamples& trial, const analysis::Boresight& boresight,
-                         const std::optional<analysis::Iir>& filter);
+                         const std::optional<analysis::Iir>& filter,
+                         const analysis::Quat& device_to_source = analysis::identity());
 
 // Writes one row per frame and joint: the TrialJoints of each trial, Euler angles in degrees.
 // The input is checked (joints_filter) before the first byte is written, so an InputError leaves
