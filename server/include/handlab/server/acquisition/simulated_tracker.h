@@ -1,0 +1,43 @@
+#pragma once
+// The simulated tracker as an in-process TrackerSource: the simulator's hand (analysis/
+// simulator.h) sampled at the tracker's rate, paced by the steady clock. The default source of
+// a fresh install. Thread-compatible: one consumer calls next(); set_target() may be called from
+// another thread.
+#include <handlab/analysis/simulator.h>
+#include <handlab/api/tracker.h>
+
+#include <chrono>
+#include <mutex>
+
+namespace handlab::server::acquisition {
+
+struct SimulatedTrackerOptions {
+  double rate_hz = 100.0;
+  std::uint64_t seed = 1;
+  analysis::SimulatorSettings motion;
+  bool paced = true;  // false: frames as fast as asked (replays, tests)
+};
+
+class SimulatedTracker final : public api::TrackerSource {
+ public:
+  explicit SimulatedTracker(SimulatedTrackerOptions options);
+
+  // The hand starts a new movement towards `target` from the flat posture, now.
+  void set_target(const analysis::Posture& target);
+
+  std::optional<api::TrackerFrame> next(std::chrono::milliseconds timeout) override;
+  api::TrackerStatus status() const override;
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  SimulatedTrackerOptions options_;
+  analysis::SimulatedParticipant hand_;
+  mutable std::mutex mutex_;  // guards target_, movement_start_frame_ and status_
+  analysis::Posture target_{};
+  std::uint32_t movement_start_frame_ = 0;
+  std::uint32_t frame_ = 0;
+  Clock::time_point start_;
+  api::TrackerStatus status_;
+};
+
+}  // namespace handlab::server::acquisition

@@ -1,0 +1,62 @@
+#include <handlab/server/acquisition/simulated_tracker.h>
+
+#include <thread>
+
+namespace handlab::server::acquisition {
+
+SimulatedTracker::SimulatedTracker(SimulatedTrackerOptions options)
+    : options_(std::move(options)),
+      hand_(analysis::simulated_participant(options_.seed, options_.motion)),
+      start_(Clock::now()) {
+  status_.connected = true;
+  status_.description = "HandLab simulated tracker (seed " + std::to_string(options_.seed) + ")";
+  status_.rate_hz = options_.rate_hz;
+  status_.active_stations = 0xFFFF;
+}
+
+void SimulatedTracker::set_target(const analysis::Posture& target) {
+  std::lock_guard lock(mutex_);
+  target_ = target;
+  movement_start_frame_ = frame_;
+}
+
+std::optional<api::TrackerFrame> SimulatedTracker::next(std::chrono::milliseconds timeout) {
+  const double period = 1.0 / options_.rate_hz;
+  const auto due = start_ + std::chrono::duration_cast<Clock::duration>(
+                                std::chrono::duration<double>(frame_ * period));
+  if (options_.paced) {
+    if (due > Clock::now() + timeout) {
+      std::this_thread::sleep_for(timeout);
+      return std::nullopt;
+    }
+    std::this_thread::sleep_until(due);
+  }
+  analysis::Posture target;
+  std::uint32_t since;
+  {
+    std::lock_guard lock(mutex_);
+    target = target_;
+    since = movement_start_frame_;
+  }
+  api::TrackerFrame f;
+  f.frame_counter = frame_;
+  f.device_time_s = frame_ * period;
+  f.host_time_s = std::chrono::duration<double>(Clock::now().time_since_epoch()).count();
+  const auto q = analysis::sensor_frame(target, hand_, options_.motion, (frame_ - since) * period,
+                                        options_.seed, frame_);
+  for (std::size_t s = 0; s < q.size(); ++s) {
+    f.present[s] = true;
+    f.q[s] = q[s];
+  }
+  ++frame_;
+  std::lock_guard lock(mutex_);
+  ++status_.frames;
+  return f;
+}
+
+api::TrackerStatus SimulatedTracker::status() const {
+  std::lock_guard lock(mutex_);
+  return status_;
+}
+
+}  // namespace handlab::server::acquisition
