@@ -7,6 +7,8 @@ add_library(handlab_server
   src/acquisition/emulate_command.cpp
   src/acquisition/liberty_driver.cpp
   src/acquisition/simulated_tracker.cpp
+  src/acquisition/recorder.cpp
+  src/acquisition/record_command.cpp
   src/http.cpp)
 target_include_directories(handlab_server PUBLIC include)
 target_link_libraries(handlab_server PUBLIC handlab_api handlab_storage handlab_analysis PRIVATE PkgConfig::HTTPLIB

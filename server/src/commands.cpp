@@ -162,6 +162,8 @@ const Command kCommands[] = {
      detail::token_command},
     {"emulate", "emulate a Polhemus Liberty on a pseudo-terminal", detail::kEmulateUsage,
      detail::emulate_command},
+    {"record", "record one trial from the simulated tracker", detail::kRecordUsage,
+     detail::record_command},
     {"version", "print the version and build id", "usage: handlab version\n", version},
 };
 

@@ -70,8 +70,8 @@ CREATE TABLE trials (
 
 -- Raw samples, a chunk of consecutive frames per row, all little-endian:
 -- frame_counter uint32 × n, device_time and host_time float64 × n (s), quaternions
--- float64 × n × 16 × 4 (w, x, y, z, exactly as recorded), positions float64 × n × 16 × 3 (cm)
--- or NULL.
+-- float64 × n × 16 × 4 (w, x, y, z, exactly as recorded; NaN where a station did not report in
+-- that frame), positions float64 × n × 16 × 3 (cm) or NULL.
 CREATE TABLE sample_chunks (
   trial_id      INTEGER NOT NULL REFERENCES trials (id),
   first_frame   INTEGER NOT NULL,

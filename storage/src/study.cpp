@@ -338,6 +338,16 @@ bool update_trial(Database& db, const Trial& t) {
   return changed(db);
 }
 
+int mark_interrupted_trials(Database& db) {
+  db.statement(
+        "UPDATE trials SET status = 'interrupted', ended_at = ?1, frame_count = (SELECT "
+        "coalesce(sum(frame_count), 0) FROM sample_chunks WHERE trial_id = trials.id) WHERE "
+        "status = 'recording'")
+      .bind(1, now_utc())
+      .run();
+  return sqlite3_changes(db.handle());
+}
+
 std::optional<Trial> find_trial(Database& db, Id id) {
   auto& s = db.statement(select(kTrialColumns, "FROM trials WHERE id = ?1"));
   return one<Trial>(s.bind(1, id), trial_row);

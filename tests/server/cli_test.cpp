@@ -34,7 +34,8 @@ CliRun handlab(const std::string& args) {
 const std::string kLong = test::data_path("vectors/pipeline_small/recording.long.csv").string();
 
 TEST(Cli, EveryCommandHasHelp) {
-  for (const char* c : {"serve", "joints", "import", "export", "token", "emulate", "version"}) {
+  for (const char* c :
+       {"serve", "joints", "import", "export", "token", "emulate", "record", "version"}) {
     const CliRun r = handlab(std::string(c) + " --help");
     EXPECT_EQ(r.code, 0) << c;
     EXPECT_NE(r.out.find("usage: handlab " + std::string(c)), std::string::npos) << c;

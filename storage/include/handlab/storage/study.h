@@ -114,6 +114,9 @@ Id insert_trial(Database& db, const Trial& t);
 // The next attempt number for a (session, movement, repetition): 1 + the highest so far.
 int next_attempt(Database& db, Id session_id, const std::string& movement, int repetition);
 bool update_trial(Database& db, const Trial& t);  // status, times, rates, counts
+// After a crash: every trial still "recording" becomes "interrupted", its frame count the frames
+// it had stored. Returns how many.
+int mark_interrupted_trials(Database& db);
 std::optional<Trial> find_trial(Database& db, Id id);
 std::vector<Trial> list_trials(Database& db, const TrialFilter& filter, Page page);
 

@@ -1,0 +1,152 @@
+#include <gtest/gtest.h>
+#include <handlab/server/acquisition/recorder.h>
+#include <handlab/server/acquisition/simulated_tracker.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <thread>
+
+#include "test_data.h"
+
+namespace handlab::server::acquisition {
+namespace {
+
+class Recording : public ::testing::Test {
+ protected:
+  test::TempDir dir;
+  std::string path = (dir / "h.sqlite").string();
+  storage::Database db = storage::Database::open(path);
+  storage::Id session = 0;
+
+  void SetUp() override {
+    storage::Participant p;
+    p.code = "P01";
+    storage::Session s;
+    s.participant_id = storage::insert_participant(db, p);
+    s.protocol_id = storage::insert_protocol(db, {0, "t", 1, "{}", ""});
+    session = storage::insert_session(db, s);
+  }
+  static SimulatedTrackerOptions fast() {
+    SimulatedTrackerOptions o;
+    o.paced = false;
+    return o;
+  }
+};
+
+TEST_F(Recording, StoresEveryFrameInChunksAndRepeatsAreNewAttempts) {
+  SimulatedTracker tracker(fast()), twin(fast());
+  TrialRecorder recorder(db, tracker);
+  const TrialResult r = recorder.record(session, "P1", 1, 2.0, 100.0);
+  EXPECT_EQ(r.status, "done");
+  EXPECT_EQ(r.frames, 200);
+  EXPECT_EQ(r.dropped_frames, 0);
+  EXPECT_NEAR(r.measured_rate_hz, 100.0, 1e-9);
+  const auto t = storage::find_trial(db, r.trial_id);
+  EXPECT_EQ(t->status, "done");
+  EXPECT_EQ(t->frame_count, 200);
+  const storage::SampleChunk c = storage::read_samples(db, r.trial_id);
+  ASSERT_EQ(c.frames(), 200u);
+  const auto first = twin.next({});
+  for (int k = 0; k < 4; ++k) EXPECT_EQ(c.quaternions[static_cast<std::size_t>(k)], first->q[0][k]);
+  EXPECT_EQ(c.frame_counter[199], 199u);
+
+  EXPECT_EQ(
+      storage::find_trial(db, recorder.record(session, "P1", 1, 0.5, 100.0).trial_id)->attempt, 2);
+}
+
+TEST_F(Recording, AbortLeavesAnInterruptedTrialWithItsFrames) {
+  SimulatedTrackerOptions o;  // paced: 5 s would take 5 s
+  SimulatedTracker tracker(o);
+  TrialRecorder recorder(db, tracker);
+  std::thread stopper([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    recorder.abort();
+  });
+  const TrialResult r = recorder.record(session, "O3", 2, 5.0, 100.0);
+  stopper.join();
+  EXPECT_EQ(r.status, "interrupted");
+  EXPECT_GT(r.frames, 10);
+  EXPECT_LT(r.frames, 500);
+  EXPECT_EQ(static_cast<std::int64_t>(storage::read_samples(db, r.trial_id).frames()), r.frames);
+}
+
+// A tracker that dies after n frames.
+class DyingTracker : public api::TrackerSource {
+ public:
+  explicit DyingTracker(int n)
+      : n_(n), inner_([] {
+          SimulatedTrackerOptions o;
+          o.paced = false;
+          return o;
+        }()) {}
+  std::optional<api::TrackerFrame> next(std::chrono::milliseconds t) override {
+    if (n_-- <= 0) throw std::runtime_error("device disconnected");
+    auto f = inner_.next(t);
+    if (n_ == 5) f->frame_counter += 3;  // three frames lost on the way
+    return f;
+  }
+  api::TrackerStatus status() const override { return inner_.status(); }
+
+ private:
+  int n_;
+  SimulatedTracker inner_;
+};
+
+TEST_F(Recording, ADeviceThatDiesInterruptsTheTrialAndDropsAreCounted) {
+  DyingTracker tracker(42);
+  TrialRecorder recorder(db, tracker);
+  const TrialResult r = recorder.record(session, "P2", 1, 5.0, 100.0);
+  EXPECT_EQ(r.status, "interrupted");
+  EXPECT_EQ(r.frames, 42);
+  EXPECT_EQ(r.dropped_frames, 3);
+  EXPECT_EQ(storage::find_trial(db, r.trial_id)->dropped_frames, 3);
+}
+
+// A real kill -9 in the middle of a trial: at most the chunk in progress is lost, and recovery
+// marks the trial interrupted with what was stored.
+TEST_F(Recording, KillNineLosesAtMostTheLastChunk) {
+  int out[2];
+  ASSERT_EQ(pipe(out), 0);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    dup2(out[1], 1);
+    close(out[0]);
+    execl(HANDLAB_BINARY, HANDLAB_BINARY, "record", "--db", path.c_str(), "--session",
+          std::to_string(session).c_str(), "--movement", "P5", "--seconds", "5", nullptr);
+    _exit(127);
+  }
+  close(out[1]);
+  std::string line;
+  char ch;
+  while (read(out[0], &ch, 1) == 1 && ch != '\n') line += ch;
+  ASSERT_EQ(line, "recording");
+  const auto started = std::chrono::steady_clock::now();
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  kill(pid, SIGKILL);
+  const double elapsed =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  int status = 0;
+  waitpid(pid, &status, 0);
+  close(out[0]);
+  ASSERT_TRUE(WIFSIGNALED(status));
+
+  storage::Database after = storage::Database::open(path);
+  const auto trials = storage::list_trials(after, {session, {}, "P5", {}}, {});
+  ASSERT_EQ(trials.size(), 1u);
+  EXPECT_EQ(trials[0].status, "recording");  // as the crash left it
+  EXPECT_EQ(storage::mark_interrupted_trials(after), 1);
+  const auto t = storage::find_trial(after, trials[0].id);
+  EXPECT_EQ(t->status, "interrupted");
+  const auto stored = static_cast<std::int64_t>(storage::read_samples(after, t->id).frames());
+  EXPECT_EQ(t->frame_count, stored);
+  EXPECT_EQ(stored % 10, 0);  // whole 100 ms chunks
+  // Frames due by the kill, less the chunk in progress and a little start-up.
+  EXPECT_GE(stored, static_cast<std::int64_t>(std::floor(elapsed * 100.0)) - 10 - 20);
+  EXPECT_LE(stored, static_cast<std::int64_t>(std::ceil(elapsed * 100.0)) + 1);
+}
+
+}  // namespace
+}  // namespace handlab::server::acquisition
