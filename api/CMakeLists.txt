@@ -3,7 +3,8 @@ configure_file(src/build_info.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/build_i
 # JSON Schemas (schemas/) and the default protocols ship inside the binary.
 set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.schema.json
     schemas/session.schema.json schemas/session-update.schema.json schemas/boresight.schema.json
-    schemas/trial-update.schema.json api/protocols/shenoy2022.json)
+    schemas/trial-update.schema.json schemas/trial-start.schema.json
+    api/protocols/shenoy2022.json)
 set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)
 list(TRANSFORM HANDLAB_EMBEDDED_FILES PREPEND ${CMAKE_SOURCE_DIR}/ OUTPUT_VARIABLE embedded_deps)
 add_custom_command(
@@ -26,6 +27,7 @@ add_library(handlab_api
   src/rest.cpp
   src/routes_study.cpp
   src/routes_data.cpp
+  src/routes_recording.cpp
   src/json_rows.cpp
   src/io/tar.cpp
   src/io/csv.cpp

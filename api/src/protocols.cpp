@@ -24,9 +24,15 @@ ProtocolSpec parse_protocol(const nlohmann::json& doc, const std::string& source
   const auto& movements = doc.at("movements");
   for (std::size_t i = 0; i < movements.size(); ++i) {
     const auto& m = movements[i];
-    MovementSpec spec{m.at("id").get<std::string>(), m.at("name").get<std::string>(),
+    MovementSpec spec{m.at("id").get<std::string>(),   m.at("name").get<std::string>(),
                       m.at("kind").get<std::string>(), m.value("trials", trials),
-                      m.value("duration_s", duration)};
+                      m.value("duration_s", duration), std::nullopt};
+    if (m.contains("target_deg")) {
+      analysis::Posture target{};
+      for (std::size_t d = 0; d < target.size(); ++d)
+        target[d] = m.at("target_deg").value(std::string(analysis::kDisplayDofTable[d].name), 0.0);
+      spec.target_deg = target;
+    }
     if (!ids.insert(spec.id).second)
       throw InputError(source, 0, "/movements/" + std::to_string(i) + "/id",
                        "movement id '" + spec.id + "' is used twice");

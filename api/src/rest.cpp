@@ -104,7 +104,8 @@ storage::Page Context::page() const {
   return p;
 }
 
-Router::Router(DatabaseProvider db) : db_(std::move(db)) {
+Router::Router(DatabaseProvider db, Acquisition* acquisition)
+    : db_(std::move(db)), acquisition_(acquisition) {
   add({"GET", "/healthz", "liveness and database health", std::nullopt, "", "", [](Context& c) {
          const bool ok = c.db.healthy();
          return json_response(health_json(ok), ok ? 200 : 503);
@@ -125,6 +126,7 @@ Router::Router(DatabaseProvider db) : db_(std::move(db)) {
        }});
   add_study_routes();
   add_data_routes();
+  add_recording_routes();
 }
 
 Response Router::handle(const Request& request) const {
@@ -198,6 +200,8 @@ Response Router::handle(const Request& request) const {
     return problem(404, "Not Found", e.what());
   } catch (const Conflict& e) {
     return problem(409, "Conflict", e.what());
+  } catch (const Unavailable& e) {
+    return problem(503, "Service Unavailable", e.what());
   } catch (const storage::StorageError& e) {
     if (e.is_constraint()) return problem(409, "Conflict", "the change conflicts with stored data");
     std::cerr << "handlab: storage error on " << request.method << " " << request.path << ": "

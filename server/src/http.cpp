@@ -1,5 +1,6 @@
 #include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
+#include <handlab/server/acquisition/session_acquisition.h>
 #include <handlab/server/http.h>
 #include <handlab/storage/database.h>
 #include <httplib.h>
@@ -42,6 +43,7 @@ void send(httplib::Response& res, const api::Response& r) {
 
 struct HttpServer::Impl {
   HttpConfig config;
+  acquisition::SessionAcquisition acquisition;
   api::Router router;
   httplib::Server http;
   int port = -1;
@@ -51,9 +53,10 @@ struct HttpServer::Impl {
   bool stop_requested = false;
 
   explicit Impl(HttpConfig c)
-      : config(std::move(c)), router([path = config.db_path]() -> storage::Database& {
-          return thread_connection(path);
-        }) {}
+      : config(std::move(c)),
+        acquisition(config.db_path),
+        router([path = config.db_path]() -> storage::Database& { return thread_connection(path); },
+               &acquisition) {}
 
   void routes() {
     // SO_REUSEADDR only: httplib's default adds SO_REUSEPORT, which would let a second server

@@ -5,6 +5,7 @@
 #include <httplib.h>
 
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "running_server.h"
 #include "test_data.h"
@@ -400,6 +401,64 @@ TEST_F(Rest, ImportOverTheBodyLimitIs413AndStoresNothing) {
   const auto r = post("/api/v1/imports", text, "experimenter", "text/csv");
   EXPECT_EQ(r->status, 413);
   EXPECT_TRUE(body(get("/api/v1/trials")).at("items").empty());
+}
+
+}  // namespace
+}  // namespace handlab::server
+
+namespace handlab::server {
+namespace {
+
+class RestRecording : public Rest {
+ protected:
+  std::string session_url;
+  void SetUp() override {
+    Rest::SetUp();
+    const json p = create_participant("P01");
+    const auto s = post("/api/v1/sessions", json{{"participant_id", p.at("id")}}.dump());
+    session_url = "/api/v1/sessions/" + std::to_string(body(s).at("id").get<int>());
+  }
+  json wait_for_trial(int id, const std::string& status) {
+    json t;
+    for (int i = 0; i < 100; ++i) {
+      t = body(get("/api/v1/trials/" + std::to_string(id)));
+      if (t.at("status") == status) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return t;
+  }
+};
+
+TEST_F(RestRecording, RecordsATrialFromTheSimulatedTracker) {
+  const auto started =
+      post(session_url + "/trials", R"({"movement": "P1", "seconds": 0.3})", "experimenter");
+  ASSERT_EQ(started->status, 202) << started->body;
+  const int trial = body(started).at("trial_id");
+  EXPECT_EQ(post(session_url + "/trials", R"({"movement": "P2"})", "experimenter")->status, 409);
+  const json done = wait_for_trial(trial, "done");
+  EXPECT_EQ(done.at("status"), "done");
+  EXPECT_EQ(done.at("frame_count"), 30);  // 0.3 s at the protocol's 100 Hz
+  EXPECT_EQ(body(get("/api/v1/trials/" + std::to_string(trial) + "/samples")).at("frames"), 30);
+  EXPECT_FALSE(body(get(session_url + "/recorder")).at("recording").get<bool>());
+
+  // A repeat is a new attempt.
+  const int again =
+      body(post(session_url + "/trials", R"({"movement": "P1", "seconds": 0.1})")).at("trial_id");
+  EXPECT_EQ(wait_for_trial(again, "done").at("attempt"), 2);
+}
+
+TEST_F(RestRecording, StopInterruptsAndWrongCallsAreClear) {
+  EXPECT_EQ(post(session_url + "/trials", R"({"movement": "Z9"})")->status, 422);
+  EXPECT_EQ(post(session_url + "/trials", R"({"movement": "P1"})", "viewer")->status, 403);
+  EXPECT_EQ(post(session_url + "/trials/stop", "", "experimenter")->status, 409);  // idle
+  const int trial = body(post(session_url + "/trials", R"({"movement": "O1"})")).at("trial_id");
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_TRUE(body(get(session_url + "/recorder")).at("recording").get<bool>());
+  EXPECT_EQ(client->Post(session_url + "/trials/stop", auth("experimenter"))->status, 200);
+  const json t = body(get("/api/v1/trials/" + std::to_string(trial)));
+  EXPECT_EQ(t.at("status"), "interrupted");
+  EXPECT_GT(t.at("frame_count").get<int>(), 0);
+  EXPECT_LT(t.at("frame_count").get<int>(), 500);
 }
 
 }  // namespace

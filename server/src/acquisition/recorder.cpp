@@ -28,7 +28,8 @@ TrialRecorder::TrialRecorder(storage::Database& db, api::TrackerSource& source,
     : db_(db), source_(source), options_(options) {}
 
 TrialResult TrialRecorder::record(storage::Id session, const std::string& movement, int repetition,
-                                  double seconds, double nominal_rate_hz) {
+                                  double seconds, double nominal_rate_hz,
+                                  const std::function<void(storage::Id)>& started) {
   abort_ = false;
   storage::Trial t;
   t.session_id = session;
@@ -43,6 +44,7 @@ TrialResult TrialRecorder::record(storage::Id session, const std::string& moveme
     t.id = storage::insert_trial(db_, t);
     tx.commit();
   }
+  if (started) started(t.id);
 
   const auto target = static_cast<std::int64_t>(std::llround(seconds * nominal_rate_hz));
   const auto chunk_frames =

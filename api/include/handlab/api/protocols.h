@@ -1,5 +1,6 @@
 #pragma once
 // Protocols as data (SPEC §7): JSON documents validated by schemas/protocol.schema.json.
+#include <handlab/analysis/simulator.h>
 #include <handlab/storage/study.h>
 
 #include <nlohmann/json.hpp>
@@ -17,6 +18,7 @@ struct MovementSpec {
   std::string kind;  // posture | grasp | other
   int trials = 1;
   double duration_s = 0.0;
+  std::optional<analysis::Posture> target_deg;  // display DoF targets, when the protocol has them
 };
 
 struct ProtocolSpec {

@@ -2,6 +2,7 @@
 // The REST API under /api/v1: the route table, authentication, JSON in and out, and the one
 // place where error kinds become HTTP statuses and problem+json bodies (RFC 9457).
 // Independent of any HTTP library: server/http.cpp adapts requests and responses.
+#include <handlab/api/acquisition.h>
 #include <handlab/api/auth.h>
 #include <handlab/storage/database.h>
 
@@ -40,6 +41,9 @@ struct NotFound : std::runtime_error {
 struct Conflict : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
+struct Unavailable : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
 
 // Everything a handler sees.
 struct Context {
@@ -71,7 +75,8 @@ using DatabaseProvider = std::function<storage::Database&()>;
 
 class Router {
  public:
-  explicit Router(DatabaseProvider db);
+  // acquisition may be null: its routes then answer 503.
+  explicit Router(DatabaseProvider db, Acquisition* acquisition = nullptr);
   // Never throws: every failure becomes a problem+json response.
   Response handle(const Request& request) const;
   const std::vector<Route>& routes() const { return routes_; }
@@ -82,7 +87,9 @@ class Router {
   void add(Route r) { routes_.push_back(std::move(r)); }
   void add_study_routes();
   void add_data_routes();
+  void add_recording_routes();
   DatabaseProvider db_;
+  Acquisition* acquisition_;
   std::vector<Route> routes_;
 };
 

@@ -6,6 +6,7 @@
 #include <handlab/storage/study.h>
 
 #include <atomic>
+#include <functional>
 #include <string>
 
 namespace handlab::server::acquisition {
@@ -30,8 +31,10 @@ class TrialRecorder {
   // Records `seconds` of frames as a new attempt of (session, movement, repetition). Blocks
   // until the time is up, abort() is called (from another thread), or the source fails; the
   // last two leave the trial "interrupted" with the frames it has.
+  // `started` is called with the trial's id once its row exists.
   TrialResult record(storage::Id session, const std::string& movement, int repetition,
-                     double seconds, double nominal_rate_hz);
+                     double seconds, double nominal_rate_hz,
+                     const std::function<void(storage::Id)>& started = {});
   void abort() { abort_ = true; }
 
  private:
