@@ -32,7 +32,7 @@ std::optional<analysis::Iir> joints_filter(const io::Recording& recording,
                                            const JointsOptions& options,
                                            const std::string& source) {
   if (!options.filter_hz) return std::nullopt;
-  if (!(options.rate_hz > 0.0))
+  if (!(options.rate_hz > 0.0) || !std::isfinite(options.rate_hz))
     throw InputError("options", 0, "rate", "the sample rate must be positive");
   std::optional<analysis::Iir> filter;
   try {

@@ -9,6 +9,9 @@
 namespace handlab::api {
 namespace {
 
+// Bytes that are not UTF-8 (from a file or a URL) must not turn an answer into an exception.
+constexpr auto kReplaceBadUtf8 = nlohmann::json::error_handler_t::replace;
+
 std::vector<std::string_view> segments(std::string_view path) {
   std::vector<std::string_view> out;
   while (!path.empty()) {
@@ -47,8 +50,10 @@ std::optional<long long> to_integer(const std::string& s) {
 std::string bearer(const std::string& authorization) {
   constexpr std::string_view kPrefix = "Bearer ";
   if (authorization.size() <= kPrefix.size() ||
-      !std::equal(kPrefix.begin(), kPrefix.end(), authorization.begin(),
-                  [](char a, char b) { return std::tolower(a) == std::tolower(b); }))
+      !std::equal(kPrefix.begin(), kPrefix.end(), authorization.begin(), [](char a, char b) {
+        return std::tolower(static_cast<unsigned char>(a)) ==
+               std::tolower(static_cast<unsigned char>(b));
+      }))
     return "";
   return authorization.substr(kPrefix.size());
 }
@@ -56,7 +61,7 @@ std::string bearer(const std::string& authorization) {
 }  // namespace
 
 Response json_response(const nlohmann::json& body, int status) {
-  return {status, "application/json", body.dump(), {}};
+  return {status, "application/json", body.dump(-1, ' ', false, kReplaceBadUtf8), {}};
 }
 
 Response problem(int status, const std::string& title, const std::string& detail,
@@ -64,7 +69,7 @@ Response problem(int status, const std::string& title, const std::string& detail
   nlohmann::json p{
       {"type", "about:blank"}, {"title", title}, {"status", status}, {"detail", detail}};
   if (!pointer.empty()) p["pointer"] = pointer;
-  return {status, "application/problem+json", p.dump(), {}};
+  return {status, "application/problem+json", p.dump(-1, ' ', false, kReplaceBadUtf8), {}};
 }
 
 storage::Id Context::id(const std::string& param) const {
@@ -194,7 +199,7 @@ Response Router::handle(const Request& request) const {
       if (e.line() > 0) p["line"] = e.line();
       if (!e.field().empty()) p["field"] = e.field();
     }
-    r.body = p.dump();
+    r.body = p.dump(-1, ' ', false, kReplaceBadUtf8);
     return r;
   } catch (const NotFound& e) {
     return problem(404, "Not Found", e.what());
@@ -204,6 +209,11 @@ Response Router::handle(const Request& request) const {
     return problem(503, "Service Unavailable", e.what());
   } catch (const storage::StorageError& e) {
     if (e.is_constraint()) return problem(409, "Conflict", "the change conflicts with stored data");
+    if (e.code() == 5 || e.code() == 6) {  // SQLITE_BUSY, SQLITE_LOCKED: another writer
+      Response r = problem(503, "Service Unavailable", "the database is busy; try again");
+      r.headers.emplace_back("Retry-After", "2");
+      return r;
+    }
     std::cerr << "handlab: storage error on " << request.method << " " << request.path << ": "
               << e.what() << " (code " << e.extended_code() << ")\n";
     return problem(500, "Internal Server Error", "storage failed; see the server log");

@@ -168,8 +168,10 @@ void Router::add_study_routes() {
        }});
   add({"DELETE", "/api/v1/sessions/{id}",
        "delete a session; one with recorded data only with ?force=true", Role::admin, "", "",
-       [](Context& c) {
+       [this](Context& c) {
          const auto s = found(storage::find_session(c.db, c.id()), "session");
+         if (acquisition_ && acquisition_->state(s.id).recording)
+           throw Conflict("session " + std::to_string(s.id) + " is recording; stop it first");
          const std::int64_t frames = storage::session_frame_count(c.db, s.id);
          if (frames > 0 && c.query("force") != "true")
            throw Conflict("session " + std::to_string(s.id) + " has " + std::to_string(frames) +

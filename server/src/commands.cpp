@@ -58,7 +58,9 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   if (config.threads < 1 || config.threads > 256) throw UsageError("--threads must be 1..256");
   config.db_path = a.get("--db", "./data/handlab.sqlite");
   if (config.db_path == ":memory:") throw UsageError("--db must be a file (threads share it)");
-  config.max_body_bytes = static_cast<std::size_t>(a.integer("--max-body-mb", 512)) << 20;
+  const int max_body_mb = a.integer("--max-body-mb", 512);
+  if (max_body_mb < 1 || max_body_mb > 4096) throw UsageError("--max-body-mb must be 1..4096");
+  config.max_body_bytes = static_cast<std::size_t>(max_body_mb) << 20;
   if (const fs::path dir = fs::path(config.db_path).parent_path(); !dir.empty())
     fs::create_directories(dir);
 

@@ -3,6 +3,7 @@
 #include <handlab/server/acquisition/session_acquisition.h>
 #include <handlab/server/http.h>
 #include <handlab/storage/database.h>
+#include <handlab/storage/study.h>
 #include <httplib.h>
 #include <unistd.h>
 
@@ -150,6 +151,8 @@ struct HttpServer::Impl {
 HttpServer::HttpServer(HttpConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {
   storage::Database db = storage::Database::open(impl_->config.db_path);  // migrate once, here
   api::ensure_default_protocol(db);
+  if (const int n = storage::mark_interrupted_trials(db); n > 0)  // left by a crash
+    std::cerr << "handlab serve: " << n << " trial(s) left recording are now interrupted\n";
   impl_->routes();
 }
 

@@ -415,13 +415,22 @@ SampleChunk read_samples(Database& db, Id trial_id) {
     if (!b.empty()) std::memcpy(to.data() + old, b.data(), b.size());
   };
   auto& s = db.statement(
-      "SELECT first_frame, frame_counter, device_time, host_time, quaternions, positions FROM "
-      "sample_chunks WHERE trial_id = ?1 ORDER BY first_frame");
+      "SELECT first_frame, frame_counter, device_time, host_time, quaternions, positions, "
+      "frame_count FROM sample_chunks WHERE trial_id = ?1 ORDER BY first_frame");
   s.bind(1, trial_id);
   bool first = true;
   while (s.step()) {
     if (first) out.first_frame = s.int64(0);
     first = false;
+    // A chunk's blobs must fit its frame count (and the positions be there for all or none):
+    // anything else is a damaged or foreign database, never read past.
+    const auto n = static_cast<std::size_t>(s.int64(6));
+    if (s.blob(1).size() != 4 * n || s.blob(2).size() != 8 * n || s.blob(3).size() != 8 * n ||
+        s.blob(4).size() != 512 * n || s.is_null(5) == positions ||
+        (!s.is_null(5) && s.blob(5).size() != 384 * n))
+      throw StorageError("trial " + std::to_string(trial_id) + ": a sample chunk at frame " +
+                             std::to_string(s.int64(0)) + " is damaged",
+                         11, 11);  // SQLITE_CORRUPT
     append(out.frame_counter, s.blob(1));
     append(out.device_time, s.blob(2));
     append(out.host_time, s.blob(3));

@@ -154,6 +154,7 @@ TEST_F(Rest, BadBodiesArePreciseProblems) {
 
 TEST_F(Rest, UnknownRoutesAndMethods) {
   EXPECT_EQ(get("/api/v1/nothing")->status, 404);
+  EXPECT_EQ(get("/api/v1/participants/%FF%FE")->status, 404);  // not UTF-8: still a clean 404
   EXPECT_EQ(client->Delete("/api/v1/participants", auth("admin"))->status, 405);
 }
 
@@ -454,6 +455,7 @@ TEST_F(RestRecording, StopInterruptsAndWrongCallsAreClear) {
   const int trial = body(post(session_url + "/trials", R"({"movement": "O1"})")).at("trial_id");
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   EXPECT_TRUE(body(get(session_url + "/recorder")).at("recording").get<bool>());
+  EXPECT_EQ(client->Delete(session_url + "?force=true", auth("admin"))->status, 409);  // recording
   EXPECT_EQ(client->Post(session_url + "/trials/stop", auth("experimenter"))->status, 200);
   const json t = body(get("/api/v1/trials/" + std::to_string(trial)));
   EXPECT_EQ(t.at("status"), "interrupted");

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 #include <handlab/storage/study.h>
+#include <sqlite3.h>
 
 #include <random>
 
@@ -164,6 +165,18 @@ TEST_F(Study, SamplesRoundTripExactlyAcrossChunks) {
   SampleChunk broken = chunk(600, 3, 3, false);
   broken.host_time.pop_back();
   EXPECT_THROW(append_samples(db, t, broken), StorageError);
+}
+
+TEST_F(Study, ADamagedSampleChunkIsAnErrorNotAnOverread) {
+  const Id t = trial(session(participant("P01")));
+  append_samples(db, t, chunk(0, 5, 6, false));
+  sqlite3_exec(db.handle(), "UPDATE sample_chunks SET frame_count = 50", nullptr, nullptr, nullptr);
+  try {
+    read_samples(db, t);
+    FAIL() << "read a damaged chunk";
+  } catch (const StorageError& e) {
+    EXPECT_NE(std::string(e.what()).find("damaged"), std::string::npos);
+  }
 }
 
 TEST_F(Study, DeletingASessionRemovesItsTrialsAndSamples) {

@@ -4,6 +4,7 @@
 #include <handlab/api/io/recording_csv.h>
 
 #include <array>
+#include <cctype>
 #include <cmath>
 #include <limits>
 #include <unordered_map>
@@ -116,14 +117,22 @@ class Reader {
     return *v;
   }
 
-  std::string_view code(std::size_t i) const {
-    if (fields_[i].empty()) fail(columns_[i], "must not be empty");
-    return fields_[i];
+  // Participant codes and movement ids: letters, digits, '_' and (codes only) '-', as the
+  // participant and protocol schemas require; at most `max` characters.
+  std::string_view code(std::size_t i, std::size_t max, bool dash) const {
+    const std::string_view f = fields_[i];
+    if (f.empty()) fail(columns_[i], "must not be empty");
+    if (f.size() > max) fail(columns_[i], "is longer than " + std::to_string(max) + " characters");
+    for (const char c : f)
+      if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || (dash && c == '-')))
+        fail(columns_[i], "'" + std::string(f) + "' may only hold letters, digits, '_'" +
+                              (dash ? " and '-'" : ""));
+    return f;
   }
 
   // The builder of the row's trial; the previous row's trial is the fast path.
   TrialBuilder& trial_of_row() {
-    const std::string_view participant = code(0), movement = code(1);
+    const std::string_view participant = code(0, 32, true), movement = code(1, 16, false);
     const int trial = static_cast<int>(integer(2, 1, std::numeric_limits<int>::max()));
     if (current_ && current_->id.trial == trial && current_->id.participant == participant &&
         current_->id.movement == movement)

@@ -47,63 +47,69 @@ LibertyDriver::LibertyDriver(DriverOptions options) : options_(std::move(options
   fd_ = ::open(options_.device.c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK);
   if (fd_ < 0)
     throw std::runtime_error("cannot open " + options_.device + ": " + std::strerror(errno));
-  termios t{};
-  if (tcgetattr(fd_, &t) == 0) {  // a serial line or pty; USB CDC nodes accept it too
-    cfmakeraw(&t);
-    cfsetispeed(&t, baud_constant(options_.baud));
-    cfsetospeed(&t, baud_constant(options_.baud));
-    t.c_cc[VMIN] = 0;
-    t.c_cc[VTIME] = 0;
-    tcsetattr(fd_, TCSANOW, &t);
-  }
-  // Mode hygiene: probe, stop continuous output, discard whatever was on the line.
-  send("\r");
-  send("P");
-  drain(options_.drain);
-  // WhoAmI in ASCII mode (its binary form is unverified), then binary configuration.
-  send("F0\r");
-  send("\x16\r");
-  std::string whoami;
-  {
-    std::vector<char> buf(4096);
+  try {  // the descriptor is closed if configuration fails
+    termios t{};
+    if (tcgetattr(fd_, &t) == 0) {  // a serial line or pty; USB CDC nodes accept it too
+      cfmakeraw(&t);
+      cfsetispeed(&t, baud_constant(options_.baud));
+      cfsetospeed(&t, baud_constant(options_.baud));
+      t.c_cc[VMIN] = 0;
+      t.c_cc[VTIME] = 0;
+      tcsetattr(fd_, TCSANOW, &t);
+    }
+    // Mode hygiene: probe, stop continuous output, discard whatever was on the line.
+    send("\r");
+    send("P");
+    drain(options_.drain);
+    // WhoAmI in ASCII mode (its binary form is unverified), then binary configuration.
+    send("F0\r");
+    send("\x16\r");
+    std::string whoami;
+    {
+      std::vector<char> buf(4096);
+      const auto until = Clock::now() + options_.reply;
+      while (Clock::now() < until) {
+        pollfd p{fd_, POLLIN, 0};
+        if (::poll(&p, 1, 100) <= 0) {
+          if (!whoami.empty()) break;  // quiet after the reply
+          continue;
+        }
+        const ssize_t n = ::read(fd_, buf.data(), buf.size());
+        if (n > 0) whoami.append(buf.data(), static_cast<std::size_t>(n));
+      }
+    }
+    while (!whoami.empty() && (whoami.back() == '\n' || whoami.back() == '\r')) whoami.pop_back();
+    status_.description = whoami;
+    send("F1\r");
+    send("U1\r");
+    send("R" + std::to_string(options_.rate_command) + "\r");
+    send("O*,2,7,8,9\r");
+    send(
+        "\x15"
+        "0\r");
     const auto until = Clock::now() + options_.reply;
-    while (Clock::now() < until) {
-      pollfd p{fd_, POLLIN, 0};
-      if (::poll(&p, 1, 100) <= 0) {
-        if (!whoami.empty()) break;  // quiet after the reply
-        continue;
-      }
-      const ssize_t n = ::read(fd_, buf.data(), buf.size());
-      if (n > 0) whoami.append(buf.data(), static_cast<std::size_t>(n));
-    }
-  }
-  while (!whoami.empty() && (whoami.back() == '\n' || whoami.back() == '\r')) whoami.pop_back();
-  status_.description = whoami;
-  send("F1\r");
-  send("U1\r");
-  send("R" + std::to_string(options_.rate_command) + "\r");
-  send("O*,2,7,8,9\r");
-  send(
-      "\x15"
-      "0\r");
-  const auto until = Clock::now() + options_.reply;
-  while (Clock::now() < until && status_.active_stations == 0) {
-    read_some(std::chrono::milliseconds(50));
-    for (; consumed_ < records_.size(); ++consumed_) {
-      const Record& r = records_[consumed_];
-      if (r.command == kCommandStationMap && r.payload.size() >= 4) {
-        const auto detected = static_cast<std::uint16_t>(r.payload[0] | r.payload[1] << 8);
-        const auto active = static_cast<std::uint16_t>(r.payload[2] | r.payload[3] << 8);
-        status_.active_stations = detected & active;
+    while (Clock::now() < until && status_.active_stations == 0) {
+      read_some(std::chrono::milliseconds(50));
+      for (; consumed_ < records_.size(); ++consumed_) {
+        const Record& r = records_[consumed_];
+        if (r.command == kCommandStationMap && r.payload.size() >= 4) {
+          const auto detected = static_cast<std::uint16_t>(r.payload[0] | r.payload[1] << 8);
+          const auto active = static_cast<std::uint16_t>(r.payload[2] | r.payload[3] << 8);
+          status_.active_stations = detected & active;
+        }
       }
     }
-  }
-  records_.clear();
-  consumed_ = 0;
-  if (status_.active_stations == 0) {
+    records_.clear();
+    consumed_ = 0;
+    if (status_.active_stations == 0) {
+      ::close(fd_);
+      throw std::runtime_error(options_.device +
+                               ": no station map reply to ^U (is a Liberty there?)");
+    }
+  } catch (...) {
     ::close(fd_);
-    throw std::runtime_error(options_.device +
-                             ": no station map reply to ^U (is a Liberty there?)");
+    fd_ = -1;
+    throw;
   }
   status_.rate_hz = options_.rate_hz;
   status_.connected = true;

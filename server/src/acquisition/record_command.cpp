@@ -34,14 +34,18 @@ int record_command(std::span<char* const> argv, std::ostream& out, std::ostream&
     throw UsageError("no session " + std::to_string(session));
   acquisition::SimulatedTrackerOptions o;
   o.rate_hz = a.number("--rate", 100.0);
+  const double seconds = a.number("--seconds", 5.0);
+  if (!(o.rate_hz > 0.0 && o.rate_hz <= 1000.0)) throw UsageError("--rate must be in (0, 1000]");
+  if (!(seconds > 0.0 && seconds <= 3600.0)) throw UsageError("--seconds must be in (0, 3600]");
+  const int repetition = a.integer("--repetition", 1);
+  if (repetition < 1) throw UsageError("--repetition must be 1 or more");
   o.seed = static_cast<std::uint64_t>(a.integer("--seed", 1));
   acquisition::SimulatedTracker tracker(o);
   const std::string movement = a.get("--movement", "");
   tracker.set_target(analysis::default_target(std::hash<std::string>{}(movement)));
   out << "recording" << std::endl;  // for scripts and tests that wait for the start
   acquisition::TrialRecorder recorder(db, tracker);
-  const auto r = recorder.record(session, movement, a.integer("--repetition", 1),
-                                 a.number("--seconds", 5.0), o.rate_hz);
+  const auto r = recorder.record(session, movement, repetition, seconds, o.rate_hz);
   out << "trial " << r.trial_id << " " << r.status << ": " << r.frames << " frames, "
       << r.dropped_frames << " dropped, " << r.measured_rate_hz << " Hz\n";
   return kExitOk;

@@ -65,7 +65,7 @@ TrialResult TrialRecorder::record(storage::Id session, const std::string& moveme
     chunk.host_time.clear();
     chunk.quaternions.clear();
   };
-  bool failed = false;
+  bool failed = false, storage_failed = false;
   while (result.frames < target && !abort_) {
     std::optional<api::TrackerFrame> f;
     try {
@@ -88,9 +88,23 @@ TrialResult TrialRecorder::record(storage::Id session, const std::string& moveme
     device.push_back(f->device_time_s);
     host.push_back(f->host_time_s);
     ++result.frames;
-    if (chunk.frames() >= chunk_frames) flush();
+    if (chunk.frames() >= chunk_frames) {
+      try {
+        flush();
+      } catch (const storage::StorageError&) {
+        failed = storage_failed = true;  // e.g. the session was deleted, or the disk is full
+        break;
+      }
+    }
   }
-  flush();
+  if (!storage_failed) {  // what a failed device delivered is still kept
+    try {
+      flush();
+    } catch (const storage::StorageError&) {
+      failed = true;
+    }
+  }
+  result.frames = static_cast<std::int64_t>(chunk.first_frame);  // what is stored
 
   result.status = failed || abort_ ? "interrupted" : "done";
   if (device.size() >= 2 && device.back() > device.front())
@@ -102,9 +116,13 @@ TrialResult TrialRecorder::record(storage::Id session, const std::string& moveme
   t.frame_count = result.frames;
   t.dropped_frames = result.dropped_frames;
   if (result.measured_rate_hz > 0) t.measured_rate_hz = result.measured_rate_hz;
-  storage::Transaction tx(db_);
-  storage::update_trial(db_, t);
-  tx.commit();
+  try {
+    storage::Transaction tx(db_);
+    storage::update_trial(db_, t);
+    tx.commit();
+  } catch (const storage::StorageError&) {
+    // Left "recording": mark_interrupted_trials settles it at the next start.
+  }
   return result;
 }
 

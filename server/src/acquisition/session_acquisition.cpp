@@ -17,11 +17,12 @@ struct SessionAcquisition::Run {
   std::atomic<bool> recording{false};
   storage::Id trial_id = 0;
 
-  Run(const std::string& path, storage::Id session)
+  Run(const std::string& path, storage::Id session, double rate_hz)
       : db(storage::Database::open(path)),
-        tracker([session] {
+        tracker([session, rate_hz] {
           SimulatedTrackerOptions o;
           o.seed = static_cast<std::uint64_t>(session);  // one simulated participant a session
+          o.rate_hz = rate_hz;
           return o;
         }()),
         recorder(db, tracker) {}
@@ -40,13 +41,17 @@ SessionAcquisition::~SessionAcquisition() {
 
 storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
   std::lock_guard lock(mutex_);
-  auto& run = runs_[r.session];
-  if (run && run->recording)
-    throw api::Conflict("session " + std::to_string(r.session) + " is recording trial " +
-                        std::to_string(run->trial_id) + "; stop it first");
-  if (run && run->thread.joinable()) run->thread.join();
-  if (!run) run = std::make_unique<Run>(db_path_, r.session);
+  if (const auto it = runs_.find(r.session); it != runs_.end()) {
+    if (it->second->recording)
+      throw api::Conflict("session " + std::to_string(r.session) + " is recording trial " +
+                          std::to_string(it->second->trial_id) + "; stop it first");
+    runs_.erase(it);  // joins the finished thread, closes its connection
+  }
+  // A fresh tracker and connection per trial: the tracker runs at this trial's rate and is
+  // paced from now; nothing is inserted into runs_ unless it could be built.
+  auto run = std::make_unique<Run>(db_path_, r.session, r.rate_hz);
   Run* the = run.get();
+  runs_.emplace(r.session, std::move(run));
   the->tracker.set_target(r.target);
   the->recording = true;
   std::promise<storage::Id> started;

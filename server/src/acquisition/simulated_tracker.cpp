@@ -18,12 +18,21 @@ void SimulatedTracker::set_target(const analysis::Posture& target) {
   std::lock_guard lock(mutex_);
   target_ = target;
   movement_start_frame_ = frame_;
+  // Frames are due from now on: an idle tracker does not owe a burst of past frames.
+  start_ = Clock::now() - std::chrono::duration_cast<Clock::duration>(
+                              std::chrono::duration<double>(frame_ / options_.rate_hz));
 }
 
 std::optional<api::TrackerFrame> SimulatedTracker::next(std::chrono::milliseconds timeout) {
   const double period = 1.0 / options_.rate_hz;
-  const auto due = start_ + std::chrono::duration_cast<Clock::duration>(
-                                std::chrono::duration<double>(frame_ * period));
+  std::uint32_t frame;
+  Clock::time_point due;
+  {
+    std::lock_guard lock(mutex_);
+    frame = frame_;
+    due = start_ + std::chrono::duration_cast<Clock::duration>(
+                       std::chrono::duration<double>(frame * period));
+  }
   if (options_.paced) {
     if (due > Clock::now() + timeout) {
       std::this_thread::sleep_for(timeout);
@@ -39,17 +48,17 @@ std::optional<api::TrackerFrame> SimulatedTracker::next(std::chrono::millisecond
     since = movement_start_frame_;
   }
   api::TrackerFrame f;
-  f.frame_counter = frame_;
-  f.device_time_s = frame_ * period;
+  f.frame_counter = frame;
+  f.device_time_s = frame * period;
   f.host_time_s = std::chrono::duration<double>(Clock::now().time_since_epoch()).count();
-  const auto q = analysis::sensor_frame(target, hand_, options_.motion, (frame_ - since) * period,
-                                        options_.seed, frame_);
+  const auto q = analysis::sensor_frame(target, hand_, options_.motion, (frame - since) * period,
+                                        options_.seed, frame);
   for (std::size_t s = 0; s < q.size(); ++s) {
     f.present[s] = true;
     f.q[s] = q[s];
   }
-  ++frame_;
   std::lock_guard lock(mutex_);
+  frame_ = frame + 1;
   ++status_.frames;
   return f;
 }

@@ -18,7 +18,12 @@ struct TrackerFrame {
   double host_time_s = 0.0;              // steady clock when the frame was complete on the host
   std::array<bool, 16> present{};        // station s+1 reported in this frame
   std::array<std::uint8_t, 16> error{};  // device error byte per station (0: none)
-  std::array<analysis::Quat, 16> q;      // (w, x, y, z), as the device sent it
+  // (w, x, y, z), as the device sent it; identity where the station is absent
+  std::array<analysis::Quat, 16> q = [] {
+    std::array<analysis::Quat, 16> a;
+    a.fill(analysis::identity());
+    return a;
+  }();
   std::array<std::array<double, 3>, 16> position{};  // cm
 };
 

@@ -32,7 +32,7 @@ class SimulatedTracker final : public api::TrackerSource {
   using Clock = std::chrono::steady_clock;
   SimulatedTrackerOptions options_;
   analysis::SimulatedParticipant hand_;
-  mutable std::mutex mutex_;  // guards target_, movement_start_frame_ and status_
+  mutable std::mutex mutex_;  // guards target_, movement_start_frame_, frame_, start_, status_
   analysis::Posture target_{};
   std::uint32_t movement_start_frame_ = 0;
   std::uint32_t frame_ = 0;
