@@ -18,15 +18,14 @@ Quat small_rotation(std::mt19937_64& rng, double sigma_deg) {
   return exp(axis * (n(rng) * sigma_deg * kRad));
 }
 
-// Seeds for independent streams derived from one seed (splitmix64).
-std::uint64_t mix(std::uint64_t x) {
+}  // namespace
+
+std::uint64_t mix_seed(std::uint64_t x) {
   x += 0x9E3779B97F4A7C15ull;
   x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
   x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
   return x ^ (x >> 31);
 }
-
-}  // namespace
 
 std::array<Quat, kJoints> joint_rotations(const Posture& p) {
   std::array<Vec3, kJoints> euler;  // (roll, yaw, pitch) degrees per joint
@@ -61,7 +60,7 @@ double minimum_jerk(double s) {
 }
 
 SimulatedParticipant simulated_participant(std::uint64_t seed, const SimulatorSettings& s) {
-  std::mt19937_64 rng(mix(seed));
+  std::mt19937_64 rng(mix_seed(seed));
   std::normal_distribution<double> n;
   std::uniform_real_distribution<double> u(0.0, 2.0 * std::numbers::pi);
   SimulatedParticipant p;
@@ -91,7 +90,7 @@ std::array<Quat, kStations> sensor_frame(const Posture& target, const SimulatedP
     p[d] +=
         who.tremor_deg * std::sin(2.0 * std::numbers::pi * who.tremor_hz * t + who.tremor_phase[d]);
   const auto seg = segment_orientations(p, who.placement);
-  std::mt19937_64 rng(mix(seed ^ mix(frame)));
+  std::mt19937_64 rng(mix_seed(seed ^ mix_seed(frame)));
   std::uniform_real_distribution<double> u(0.0, 1.0);
   std::array<Quat, kStations> q;
   for (std::size_t st = 0; st < q.size(); ++st) {
@@ -102,7 +101,7 @@ std::array<Quat, kStations> sensor_frame(const Posture& target, const SimulatedP
 }
 
 Posture default_target(std::uint64_t movement_hash) {
-  std::mt19937_64 rng(mix(movement_hash));
+  std::mt19937_64 rng(mix_seed(movement_hash));
   std::uniform_real_distribution<double> flex(0.0, 90.0), abd(-15.0, 15.0), rot(-20.0, 20.0);
   Posture p;
   for (std::size_t d = 0; d < p.size(); ++d) {

@@ -3,13 +3,11 @@
 #include <handlab/server/http.h>
 #include <handlab/storage/database.h>
 #include <httplib.h>
-#include <signal.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "child_process.h"
 #include "running_server.h"
 #include "test_data.h"
 
@@ -79,21 +77,8 @@ TEST(Http, PortInUseIsAClearError) {
 TEST(Http, ServeCommandStartsAnswersAndStopsOnSigterm) {
   test::TempDir dir;
   const std::string db = (dir / "sub" / "h.sqlite").string();
-  int out[2];
-  ASSERT_EQ(pipe(out), 0);
-  const pid_t pid = fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    dup2(out[1], 1);
-    close(out[0]);
-    execl(HANDLAB_BINARY, HANDLAB_BINARY, "serve", "--port", "0", "--db", db.c_str(), nullptr);
-    _exit(127);
-  }
-  close(out[1]);
-  std::string line;
-  char ch;
-  while (read(out[0], &ch, 1) == 1 && ch != '\n') line += ch;
-  close(out[0]);
+  test::ChildProcess serve({"serve", "--port", "0", "--db", db});
+  const std::string& line = serve.first_line();
   const auto colon = line.rfind(':');
   ASSERT_NE(line.find("listening on http://127.0.0.1:"), std::string::npos) << line;
   const int port = std::stoi(line.substr(colon + 1));
@@ -104,11 +89,7 @@ TEST(Http, ServeCommandStartsAnswersAndStopsOnSigterm) {
   EXPECT_EQ(r->status, 200);
   EXPECT_TRUE(std::filesystem::exists(db));
 
-  kill(pid, SIGTERM);
-  int status = 0;
-  ASSERT_EQ(waitpid(pid, &status, 0), pid);
-  EXPECT_TRUE(WIFEXITED(status));
-  EXPECT_EQ(WEXITSTATUS(status), 0);
+  EXPECT_EQ(serve.stop(), 0);
 }
 
 }  // namespace

@@ -3,7 +3,7 @@
 #include <handlab/server/acquisition/liberty_driver.h>
 #include <handlab/server/acquisition/liberty_emulator.h>
 
-#include "emulator_process.h"
+#include "child_process.h"
 
 namespace handlab::server::liberty {
 namespace {
@@ -16,8 +16,8 @@ DriverOptions options_for(const std::string& path) {
 }
 
 TEST(LibertyDriver, DiscoversConfiguresAndReadsBitExactFrames) {
-  test::EmulatorProcess emulator({"--seed", "5"});
-  LibertyDriver driver(options_for(emulator.path()));
+  test::ChildProcess emulator({"emulate", "--seed", "5"});
+  LibertyDriver driver(options_for(emulator.first_line()));
   const auto st = driver.status();
   EXPECT_TRUE(st.connected);
   EXPECT_EQ(st.active_stations, 0xFFFF);
@@ -48,8 +48,8 @@ TEST(LibertyDriver, DiscoversConfiguresAndReadsBitExactFrames) {
 }
 
 TEST(LibertyDriver, CountsDroppedFramesResyncsAndDeviceErrors) {
-  test::EmulatorProcess emulator({"--faults", "drop=0.05,corrupt=0.002,error=0.002"});
-  LibertyDriver driver(options_for(emulator.path()));
+  test::ChildProcess emulator({"emulate", "--faults", "drop=0.05,corrupt=0.002,error=0.002"});
+  LibertyDriver driver(options_for(emulator.first_line()));
   std::uint32_t first = 0, last = 0;
   for (int i = 0; i < 240; ++i) {
     const auto f = driver.next(std::chrono::milliseconds(1000));
@@ -67,8 +67,8 @@ TEST(LibertyDriver, CountsDroppedFramesResyncsAndDeviceErrors) {
 }
 
 TEST(LibertyDriver, AMissingStationLeavesAHoleAndADisconnectIsAnError) {
-  test::EmulatorProcess emulator({"--faults", "missing=9@0,disconnect=1.5"});
-  LibertyDriver driver(options_for(emulator.path()));
+  test::ChildProcess emulator({"emulate", "--faults", "missing=9@0,disconnect=1.5"});
+  LibertyDriver driver(options_for(emulator.first_line()));
   const auto frame = driver.next(std::chrono::milliseconds(1000));
   ASSERT_TRUE(frame);
   EXPECT_FALSE(frame->present[8]);

@@ -2,15 +2,13 @@
 #include <gtest/gtest.h>
 #include <handlab/server/acquisition/liberty_emulator.h>
 #include <poll.h>
-#include <signal.h>
-#include <sys/wait.h>
 #include <termios.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <map>
 
-#include "emulator_process.h"
+#include "child_process.h"
 
 namespace handlab::server::liberty {
 namespace {
@@ -161,8 +159,8 @@ namespace handlab::server::liberty {
 namespace {
 
 TEST(LibertyEmulatorPty, StreamsBitExactFramesOverAPseudoTerminal) {
-  test::EmulatorProcess emulator({"--seed", "7"});
-  const std::string& path = emulator.path();
+  test::ChildProcess emulator({"emulate", "--seed", "7"});
+  const std::string& path = emulator.first_line();
   ASSERT_EQ(path.rfind("/dev/pts/", 0), 0u) << path;
 
   const int fd = open(path.c_str(), O_RDWR | O_NOCTTY);

@@ -1,13 +1,11 @@
 #include <gtest/gtest.h>
 #include <handlab/server/acquisition/recorder.h>
 #include <handlab/server/acquisition/simulated_tracker.h>
-#include <signal.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <thread>
 
+#include "child_process.h"
 #include "test_data.h"
 
 namespace handlab::server::acquisition {
@@ -107,31 +105,14 @@ TEST_F(Recording, ADeviceThatDiesInterruptsTheTrialAndDropsAreCounted) {
 // A real kill -9 in the middle of a trial: at most the chunk in progress is lost, and recovery
 // marks the trial interrupted with what was stored.
 TEST_F(Recording, KillNineLosesAtMostTheLastChunk) {
-  int out[2];
-  ASSERT_EQ(pipe(out), 0);
-  const pid_t pid = fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    dup2(out[1], 1);
-    close(out[0]);
-    execl(HANDLAB_BINARY, HANDLAB_BINARY, "record", "--db", path.c_str(), "--session",
-          std::to_string(session).c_str(), "--movement", "P5", "--seconds", "5", nullptr);
-    _exit(127);
-  }
-  close(out[1]);
-  std::string line;
-  char ch;
-  while (read(out[0], &ch, 1) == 1 && ch != '\n') line += ch;
-  ASSERT_EQ(line, "recording");
+  test::ChildProcess recording({"record", "--db", path, "--session", std::to_string(session),
+                                "--movement", "P5", "--seconds", "5"});
+  ASSERT_EQ(recording.first_line(), "recording");
   const auto started = std::chrono::steady_clock::now();
   std::this_thread::sleep_for(std::chrono::milliseconds(800));
-  kill(pid, SIGKILL);
+  ASSERT_EQ(recording.stop(SIGKILL), -SIGKILL);
   const double elapsed =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-  int status = 0;
-  waitpid(pid, &status, 0);
-  close(out[0]);
-  ASSERT_TRUE(WIFSIGNALED(status));
 
   storage::Database after = storage::Database::open(path);
   const auto trials = storage::list_trials(after, {session, {}, "P5", {}}, {});

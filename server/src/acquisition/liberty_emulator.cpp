@@ -8,13 +8,6 @@ namespace {
 
 constexpr char kCtrlB = 0x02, kCtrlU = 0x15, kCtrlV = 0x16, kCtrlY = 0x19;
 
-std::uint64_t mix(std::uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
-
 void append(std::vector<std::uint8_t>& out, const std::string& s) {
   out.insert(out.end(), s.begin(), s.end());
 }
@@ -146,7 +139,7 @@ void LibertyEmulator::error_reply(const std::string& c, std::vector<std::uint8_t
 void LibertyEmulator::emit_frame(double now_s, std::vector<std::uint8_t>& out) {
   const std::uint32_t frame = frame_++;
   const Faults& f = options_.faults;
-  std::mt19937_64 rng(mix(options_.seed ^ mix(frame + 0x5eed)));
+  std::mt19937_64 rng(analysis::mix_seed(options_.seed ^ analysis::mix_seed(frame + 0x5eed)));
   std::uniform_real_distribution<double> u(0.0, 1.0);
   if (u(rng) < f.drop_probability) return;
   const auto q = truth(frame);

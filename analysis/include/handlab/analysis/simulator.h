@@ -64,6 +64,10 @@ std::array<Quat, kStations> sensor_frame(const Posture& target, const SimulatedP
                                          const SimulatorSettings& s, double t, std::uint64_t seed,
                                          std::uint64_t frame);
 
+// Derives independent seeds from one (splitmix64): mix_seed(a ^ mix_seed(b)) for a stream
+// keyed by (a, b).
+std::uint64_t mix_seed(std::uint64_t x);
+
 // A plausible target posture for a movement without target angles in its protocol: drawn from
 // the movement id (flexions 0..90°, small abductions), the same for every participant.
 Posture default_target(std::uint64_t movement_hash);
