@@ -157,6 +157,21 @@ void export_csv(storage::Database& db, const ExportSelection& selection, io::Csv
 
 void export_bids(storage::Database& db, const ExportSelection& selection, const FileWriter& write) {
   const auto trials = selected_trials(db, selection);
+  // BIDS labels are alphanumeric: two codes that differ only in '_' or '-' would share files.
+  const auto claim = [](std::map<std::string, std::string>& labels, const std::string& value,
+                        const std::string& what) {
+    const auto [it, added] = labels.emplace(bids_label(value), value);
+    if (!added && it->second != value)
+      throw InputError("options", 0, what,
+                       what + "s '" + it->second + "' and '" + value +
+                           "' would both be labelled '" + it->first +
+                           "' in BIDS; export them separately");
+  };
+  std::map<std::string, std::string> sub_of, task_of;
+  for (const auto& t : trials) {
+    claim(sub_of, t.participant, "participant");
+    claim(task_of, t.trial.movement, "movement");
+  }
   write("dataset_description.json",
         nlohmann::json{{"Name", "HandLab export"},
                        {"BIDSVersion", "1.9.0"},

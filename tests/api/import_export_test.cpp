@@ -185,6 +185,20 @@ TEST_F(ImportExport, UnknownProtocolOrSelectionIsAnInputError) {
   EXPECT_THROW(export_text(db, io::CsvLayout::wide_form, s), InputError);
 }
 
+TEST_F(ImportExport, BidsRefusesLabelsThatWouldCollide) {
+  std::string text = long_text;
+  for (std::size_t p = text.find("\nP02,"); p != std::string::npos; p = text.find("\nP02,", p + 1))
+    text.replace(p + 1, 3, "P_01");  // P_01 and P01 are both sub-P01
+  import_text(db, text);
+  try {
+    export_bids(db, {}, [](const std::string&, const std::string&) {});
+    FAIL() << "exported";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.field(), "participant");
+    EXPECT_NE(e.message().find("'P01' and 'P_01'"), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(ImportExport, MotionBidsTree) {
   const ImportSummary s = import_text(db, long_text);
   std::map<std::string, std::string> files;

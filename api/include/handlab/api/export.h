@@ -28,7 +28,8 @@ void export_csv(storage::Database& db, const ExportSelection& selection, io::Csv
 // Motion-BIDS (SPEC §8): dataset_description.json, participants.tsv, and per trial
 // sub-<p>/ses-<session>/motion/sub-<p>_ses-<session>_task-<movement>_run-<rep>_tracksys-EMT_
 // {motion.tsv, channels.tsv, motion.json}. `write` receives each file's path relative to the
-// tree's root and its content.
+// tree's root and its content. Throws InputError when two participant codes or movement ids
+// would get the same BIDS label (labels keep letters and digits only).
 using FileWriter = std::function<void(const std::string& path, const std::string& content)>;
 void export_bids(storage::Database& db, const ExportSelection& selection, const FileWriter& write);
 
