@@ -43,27 +43,11 @@ std::vector<storage::Session> selected_sessions(storage::Database& db, const Exp
   return all;
 }
 
-// The newest done attempt of each (movement, repetition), in recorded order.
 std::vector<ExportTrial> selected_trials(storage::Database& db, const ExportSelection& s) {
   std::vector<ExportTrial> out;
   for (const auto& session : selected_sessions(db, s)) {
     const std::string code = storage::find_participant(db, session.participant_id)->code;
-    std::map<std::pair<std::string, int>, std::size_t> newest;  // → index in out
-    for (storage::Page page{0, 1000};;) {
-      const auto trials =
-          storage::list_trials(db, {session.id, std::nullopt, std::nullopt, "done"}, page);
-      if (trials.empty()) break;
-      page.after_id = trials.back().id;
-      for (const auto& t : trials) {
-        const auto key = std::make_pair(t.movement, t.repetition);
-        if (const auto it = newest.find(key); it != newest.end()) {
-          if (t.attempt > out[it->second].trial.attempt) out[it->second].trial = t;
-        } else {
-          newest[key] = out.size();
-          out.push_back({session, code, t});
-        }
-      }
-    }
+    for (auto& t : accepted_trials(db, session.id)) out.push_back({session, code, std::move(t)});
   }
   return out;
 }
@@ -84,6 +68,25 @@ std::string bids_label(const std::string& s) {
 
 }  // namespace
 
+std::vector<storage::Trial> accepted_trials(storage::Database& db, storage::Id session) {
+  std::vector<storage::Trial> out;
+  std::map<std::pair<std::string, int>, std::size_t> newest;  // → index in out
+  for (storage::Page page{0, 1000};;) {
+    const auto trials =
+        storage::list_trials(db, {session, std::nullopt, std::nullopt, "done"}, page);
+    if (trials.empty()) break;
+    page.after_id = trials.back().id;
+    for (const auto& t : trials) {
+      const auto [it, added] = newest.try_emplace({t.movement, t.repetition}, out.size());
+      if (added)
+        out.push_back(t);
+      else if (t.attempt > out[it->second].attempt)
+        out[it->second] = t;
+    }
+  }
+  return out;
+}
+
 void export_csv(storage::Database& db, const ExportSelection& selection, io::CsvLayout layout,
                 std::ostream& out) {
   const auto trials = selected_trials(db, selection);
@@ -91,8 +94,7 @@ void export_csv(storage::Database& db, const ExportSelection& selection, io::Csv
   for (const auto& t : trials)
     if (!keys.insert({t.participant, t.trial.movement, t.trial.repetition}).second)
       throw InputError("options", 0, "session",
-                       "participant " + t.participant + ", movement " + t.trial.movement +
-                           ", trial " + std::to_string(t.trial.repetition) +
+                       io::describe({t.participant, t.trial.movement, t.trial.repetition}) +
                            " is in more than one selected session; export one session at a time "
                            "or as BIDS");
   std::vector<storage::SampleChunk> samples;  // read once: positions decide the header

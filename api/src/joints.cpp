@@ -44,9 +44,8 @@ std::optional<analysis::Iir> joints_filter(const io::Recording& recording,
   for (const auto& trial : recording.trials) {
     if (trial.frames() <= filter->padlen())
       throw InputError(source, trial.first_line, "frame",
-                       "participant " + trial.id.participant + ", movement " + trial.id.movement +
-                           ", trial " + std::to_string(trial.id.trial) + " has " +
-                           std::to_string(trial.frames()) + " frames; filtering needs more than " +
+                       io::describe(trial.id) + " has " + std::to_string(trial.frames()) +
+                           " frames; filtering needs more than " +
                            std::to_string(filter->padlen()));
   }
   return filter;
@@ -80,10 +79,9 @@ JointsSummary write_joints_csv(const io::Recording& recording, const analysis::B
   for (const auto& trial : recording.trials) {
     if (const auto rate = rate_from_timestamps(trial.t);
         options.filter_hz && rate && std::abs(*rate - options.rate_hz) > 0.01 * options.rate_hz)
-      summary.warnings.push_back(
-          "participant " + trial.id.participant + ", movement " + trial.id.movement + ", trial " +
-          std::to_string(trial.id.trial) + ": timestamps imply " + std::to_string(*rate) +
-          " Hz but the filter assumes " + std::to_string(options.rate_hz) + " Hz (set --rate)");
+      summary.warnings.push_back(io::describe(trial.id) + ": timestamps imply " +
+                                 std::to_string(*rate) + " Hz but the filter assumes " +
+                                 std::to_string(options.rate_hz) + " Hz (set --rate)");
     const TrialJoints tj = trial_joints(trial, boresight, filter, options.device_to_source);
     summary.gimbal_lock_samples += tj.gimbal_lock_samples;
 

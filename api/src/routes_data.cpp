@@ -9,7 +9,6 @@
 #include <handlab/api/rest.h>
 
 #include <charconv>
-#include <map>
 #include <numbers>
 #include <sstream>
 
@@ -263,19 +262,7 @@ void Router::add_data_routes() {
          options.device_to_source = analysis::Quat(dc[0], dc[1], dc[2], dc[3]).normalized();
          const auto boresight = session_boresight(c.db, session->id);
 
-         // The newest done attempt of each (movement, repetition).
-         std::map<std::pair<std::string, int>, storage::Trial> newest;
-         for (storage::Page page{0, 1000};;) {
-           const auto trials = storage::list_trials(c.db, {session->id, {}, {}, "done"}, page);
-           if (trials.empty()) break;
-           page.after_id = trials.back().id;
-           for (const auto& t : trials) {
-             auto [it, added] = newest.try_emplace({t.movement, t.repetition}, t);
-             if (!added && t.attempt > it->second.attempt) it->second = t;
-           }
-         }
-         std::vector<storage::Trial> ordered;
-         for (auto& [key, t] : newest) ordered.push_back(t);
+         std::vector<storage::Trial> ordered = accepted_trials(c.db, session->id);
          std::sort(ordered.begin(), ordered.end(), [](auto& a, auto& b) { return a.id < b.id; });
          io::Recording recording;
          for (const auto& t : ordered) {

@@ -39,11 +39,6 @@ struct TrialBuilder {
   }
 };
 
-std::string trial_name(const TrialId& id) {
-  return "participant " + id.participant + ", movement " + id.movement + ", trial " +
-         std::to_string(id.trial);
-}
-
 class Reader {
  public:
   // sink: when set, each trial is handed over as soon as a row of another trial follows it.
@@ -149,7 +144,7 @@ class Reader {
     }
     current_ = &builders_[it->second];
     if (current_->closed)
-      fail(columns_[0], "the rows of " + trial_name(current_->id) + " (from line " +
+      fail(columns_[0], "the rows of " + describe(current_->id) + " (from line " +
                             std::to_string(current_->first_line) +
                             ") must be contiguous when streaming; this row comes after another "
                             "trial's");
@@ -160,7 +155,7 @@ class Reader {
     const long long frame = integer(3, 0, std::numeric_limits<std::uint32_t>::max());
     if (frame > static_cast<long long>(b.rows) + kMaxFrameLead)
       fail(columns_[3], "frame " + std::to_string(frame) + " is far beyond the " +
-                            std::to_string(b.rows) + " rows of " + trial_name(b.id) +
+                            std::to_string(b.rows) + " rows of " + describe(b.id) +
                             " read so far (frames run from 0 without gaps)");
     const auto f = static_cast<std::size_t>(frame);
     b.reserve_frame(f, has_position_);
@@ -174,8 +169,8 @@ class Reader {
     const std::size_t slot = f * kStations + static_cast<std::size_t>(station - 1);
     if (b.line[slot] != 0)
       fail(columns_[q0 - (recording_.layout == CsvLayout::long_form ? 1 : 0)],
-           std::string("duplicate row: ") + trial_name(b.id) + ", frame " + std::to_string(f) +
-               ", " + what + " already given on line " + std::to_string(b.line[slot]));
+           std::string("duplicate row: ") + describe(b.id) + ", frame " + std::to_string(f) + ", " +
+               what + " already given on line " + std::to_string(b.line[slot]));
     const analysis::Quat raw(number(q0), number(q0 + 1), number(q0 + 2), number(q0 + 3));
     if (!analysis::checked_unit(raw))
       fail(columns_[q0], "quaternion (" + std::string(what) + ") has norm " +
@@ -224,13 +219,13 @@ class Reader {
         for (int s = 0; s < kStations; ++s) any = std::max(any, lines[s]);
         if (any == 0)
           throw InputError(source_, b.first_line, "frame",
-                           trial_name(b.id) + ": frame " + std::to_string(f) +
+                           describe(b.id) + ": frame " + std::to_string(f) +
                                " has no rows (frames must run from 0 to " + std::to_string(n - 1) +
                                " without gaps)");
         for (int s = 0; s < kStations; ++s)
           if (lines[s] == 0)
             throw InputError(source_, any, "station",
-                             trial_name(b.id) + ", frame " + std::to_string(f) + ": station " +
+                             describe(b.id) + ", frame " + std::to_string(f) + ": station " +
                                  std::to_string(s + 1) + " is missing");
       }
       TrialSamples t;
@@ -267,6 +262,11 @@ class Reader {
 };
 
 }  // namespace
+
+std::string describe(const TrialId& id) {
+  return "participant " + id.participant + ", movement " + id.movement + ", trial " +
+         std::to_string(id.trial);
+}
 
 Recording read_recording_csv(std::istream& in, const std::string& source) {
   return Reader(in, source, nullptr).read();

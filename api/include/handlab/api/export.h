@@ -16,6 +16,10 @@ struct ExportSelection {
   std::optional<std::string> participant_code;
 };
 
+// The newest attempt with status "done" of each (movement, repetition) of a session, in the order
+// the first of them was recorded.
+std::vector<storage::Trial> accepted_trials(storage::Database& db, storage::Id session);
+
 // Per session, the newest attempt with status "done" of each (movement, repetition), in the
 // order recorded. Samples are written with the shortest representation that reads back to the
 // same double, so export → import gives identical samples. Long CSV carries px,py,pz when every

@@ -18,6 +18,9 @@ struct TrialId {
   bool operator==(const TrialId&) const = default;
 };
 
+// "participant P01, movement P1, trial 1": how messages name a trial.
+std::string describe(const TrialId& id);
+
 // One trial's raw samples, complete: frames 0..n−1, every frame with all 16 stations.
 struct TrialSamples {
   TrialId id;
