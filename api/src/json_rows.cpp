@@ -55,7 +55,13 @@ nlohmann::json to_json(const storage::Trial& t) {
           {"nominal_rate_hz", or_null(t.nominal_rate_hz)},
           {"measured_rate_hz", or_null(t.measured_rate_hz)},
           {"frame_count", t.frame_count},
-          {"dropped_frames", t.dropped_frames}};
+          {"dropped_frames", t.dropped_frames},
+          {"resync_events", t.resync_events},
+          {"device_errors", t.device_errors},
+          {"clock_offset_s", or_null(t.clock_offset_s)},
+          {"clock_drift_ppm", or_null(t.clock_drift_ppm)},
+          {"station_counts", or_null(t.station_counts)},
+          {"acquisition", t.acquisition}};
 }
 
 nlohmann::json to_json(const storage::AuditEntry& a) {

@@ -58,7 +58,31 @@ Session session_row(const Statement& s) {
 
 constexpr const char* kTrialColumns =
     "id, session_id, movement, repetition, attempt, status, started_at, ended_at, "
-    "nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames";
+    "nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames, resync_events, "
+    "device_errors, clock_offset_s, clock_drift_ppm, station_counts, acquisition";
+
+std::optional<std::string> counts_text(const std::optional<std::array<std::int64_t, 16>>& c) {
+  if (!c) return std::nullopt;
+  std::string t = "[";
+  for (std::size_t i = 0; i < c->size(); ++i) t += (i ? "," : "") + std::to_string((*c)[i]);
+  return t + "]";
+}
+
+std::optional<std::array<std::int64_t, 16>> counts_of(const std::optional<std::string>& text) {
+  if (!text) return std::nullopt;
+  std::array<std::int64_t, 16> c{};
+  const char* p = text->c_str();
+  for (auto& v : c) {
+    while (*p == '[' || *p == ',' || *p == ' ') ++p;
+    char* end = nullptr;
+    v = std::strtoll(p, &end, 10);
+    if (end == p)
+      throw StorageError("a trial's station_counts is not 16 integers: " + *text, 11,
+                         11);  // SQLITE_CORRUPT
+    p = end;
+  }
+  return c;
+}
 Trial trial_row(const Statement& s) {
   return {s.int64(0),
           s.int64(1),
@@ -71,7 +95,13 @@ Trial trial_row(const Statement& s) {
           s.opt_real(8),
           s.opt_real(9),
           s.int64(10),
-          s.int64(11)};
+          s.int64(11),
+          s.int64(12),
+          s.int64(13),
+          s.opt_real(14),
+          s.opt_real(15),
+          counts_of(s.opt_text(16)),
+          s.text(17)};
 }
 
 template <class Row, class Read>
@@ -295,8 +325,8 @@ std::optional<Boresight> latest_boresight(Database& db, Id session_id, int stage
 Id insert_trial(Database& db, const Trial& t) {
   db.statement(
         "INSERT INTO trials (session_id, movement, repetition, attempt, status, started_at, "
-        "ended_at, nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames) "
-        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)")
+        "ended_at, nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames, acquisition) "
+        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)")
       .bind(1, t.session_id)
       .bind(2, t.movement)
       .bind(3, t.repetition)
@@ -308,6 +338,7 @@ Id insert_trial(Database& db, const Trial& t) {
       .bind(9, t.measured_rate_hz)
       .bind(10, t.frame_count)
       .bind(11, t.dropped_frames)
+      .bind(12, t.acquisition)
       .run();
   return sqlite3_last_insert_rowid(db.handle());
 }
@@ -325,7 +356,9 @@ int next_attempt(Database& db, Id session_id, const std::string& movement, int r
 bool update_trial(Database& db, const Trial& t) {
   db.statement(
         "UPDATE trials SET status = ?2, started_at = ?3, ended_at = ?4, nominal_rate_hz = ?5, "
-        "measured_rate_hz = ?6, frame_count = ?7, dropped_frames = ?8 WHERE id = ?1")
+        "measured_rate_hz = ?6, frame_count = ?7, dropped_frames = ?8, resync_events = ?9, "
+        "device_errors = ?10, clock_offset_s = ?11, clock_drift_ppm = ?12, station_counts = ?13, "
+        "acquisition = ?14 WHERE id = ?1")
       .bind(1, t.id)
       .bind(2, t.status)
       .bind(3, t.started_at)
@@ -334,6 +367,12 @@ bool update_trial(Database& db, const Trial& t) {
       .bind(6, t.measured_rate_hz)
       .bind(7, t.frame_count)
       .bind(8, t.dropped_frames)
+      .bind(9, t.resync_events)
+      .bind(10, t.device_errors)
+      .bind(11, t.clock_offset_s)
+      .bind(12, t.clock_drift_ppm)
+      .bind(13, counts_text(t.station_counts))
+      .bind(14, t.acquisition)
       .run();
   return changed(db);
 }
@@ -438,6 +477,37 @@ SampleChunk read_samples(Database& db, Id trial_id) {
     if (!s.is_null(5)) append(out.positions, s.blob(5));
   }
   return out;
+}
+
+// ---- trackers ----
+
+void upsert_tracker(Database& db, const TrackerRow& t) {
+  db.statement(
+        "INSERT INTO trackers (name, config, updated_at) VALUES (?1, ?2, ?3) ON CONFLICT (name) "
+        "DO UPDATE SET config = excluded.config, updated_at = excluded.updated_at")
+      .bind(1, t.name)
+      .bind(2, t.config)
+      .bind(3, now_utc())
+      .run();
+}
+
+namespace {
+TrackerRow tracker_row(const Statement& s) { return {s.text(0), s.text(1), s.text(2)}; }
+}  // namespace
+
+std::optional<TrackerRow> find_tracker(Database& db, const std::string& name) {
+  auto& s = db.statement("SELECT name, config, updated_at FROM trackers WHERE name = ?1");
+  return one<TrackerRow>(s.bind(1, name), tracker_row);
+}
+
+std::vector<TrackerRow> list_trackers(Database& db) {
+  return all<TrackerRow>(
+      db.statement("SELECT name, config, updated_at FROM trackers ORDER BY name"), tracker_row);
+}
+
+bool delete_tracker(Database& db, const std::string& name) {
+  db.statement("DELETE FROM trackers WHERE name = ?1").bind(1, name).run();
+  return changed(db);
 }
 
 // ---- tokens ----

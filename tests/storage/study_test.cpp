@@ -147,6 +147,40 @@ TEST_F(Study, RepeatsAreNewAttempts) {
   EXPECT_THROW(update_trial(db, t), StorageError);
 }
 
+TEST_F(Study, TrialAcquisitionStatisticsRoundTrip) {
+  Trial t = *find_trial(db, trial(session(participant("P01"))));
+  EXPECT_FALSE(t.station_counts.has_value());
+  EXPECT_FALSE(t.clock_offset_s.has_value());
+  t.status = "done";
+  t.resync_events = 3;
+  t.device_errors = 2;
+  t.clock_offset_s = -12.5;
+  t.clock_drift_ppm = 41.25;
+  t.station_counts = std::array<std::int64_t, 16>{};
+  for (std::size_t s = 0; s < 16; ++s) (*t.station_counts)[s] = 500 - static_cast<int>(s);
+  t.acquisition = "liberty at 240 Hz, decimated to 100 Hz";
+  ASSERT_TRUE(update_trial(db, t));
+  const Trial back = *find_trial(db, t.id);
+  EXPECT_EQ(back.resync_events, 3);
+  EXPECT_EQ(back.device_errors, 2);
+  EXPECT_EQ(back.clock_offset_s, -12.5);
+  EXPECT_EQ(back.clock_drift_ppm, 41.25);
+  EXPECT_EQ(back.station_counts, t.station_counts);
+  EXPECT_EQ(back.acquisition, t.acquisition);
+}
+
+TEST_F(Study, TrackersAreNamedConfigurations) {
+  ASSERT_EQ(list_trackers(db).size(), 1u);  // the built-in simulated tracker
+  EXPECT_EQ(find_tracker(db, "simulated")->config, R"({"kind":"simulated"})");
+  upsert_tracker(db, {"rig-a", R"({"kind":"liberty","device":"/dev/ttyUSB0"})", ""});
+  upsert_tracker(db, {"rig-a", R"({"kind":"liberty","device":"/dev/ttyUSB1"})", ""});
+  EXPECT_EQ(find_tracker(db, "rig-a")->config, R"({"kind":"liberty","device":"/dev/ttyUSB1"})");
+  EXPECT_EQ(list_trackers(db).size(), 2u);
+  EXPECT_TRUE(delete_tracker(db, "rig-a"));
+  EXPECT_FALSE(delete_tracker(db, "rig-a"));
+  EXPECT_FALSE(find_tracker(db, "rig-a").has_value());
+}
+
 TEST_F(Study, SamplesRoundTripExactlyAcrossChunks) {
   const Id t = trial(session(participant("P01")));
   const SampleChunk a = chunk(0, 10, 1, true), b = chunk(10, 490, 2, true);

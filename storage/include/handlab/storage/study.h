@@ -103,6 +103,12 @@ struct Trial {
   std::optional<double> nominal_rate_hz, measured_rate_hz;
   std::int64_t frame_count = 0;
   std::int64_t dropped_frames = 0;
+  std::int64_t resync_events = 0;
+  std::int64_t device_errors = 0;
+  std::optional<double> clock_offset_s;   // device − host time at the first frame
+  std::optional<double> clock_drift_ppm;  // device clock rate against the host's
+  std::optional<std::array<std::int64_t, 16>> station_counts;  // frames each station reported
+  std::string acquisition;  // what the recorder did (source, device rate, decimation)
 };
 struct TrialFilter {
   std::optional<Id> session_id;
@@ -113,7 +119,7 @@ struct TrialFilter {
 Id insert_trial(Database& db, const Trial& t);
 // The next attempt number for a (session, movement, repetition): 1 + the highest so far.
 int next_attempt(Database& db, Id session_id, const std::string& movement, int repetition);
-bool update_trial(Database& db, const Trial& t);  // status, times, rates, counts
+bool update_trial(Database& db, const Trial& t);  // everything but the identity
 // After a crash: every trial still "recording" becomes "interrupted", its frame count the frames
 // it had stored. Returns how many.
 int mark_interrupted_trials(Database& db);
@@ -133,6 +139,17 @@ struct SampleChunk {
 void append_samples(Database& db, Id trial_id, const SampleChunk& chunk);
 // All of a trial's samples in frame order, as one chunk.
 SampleChunk read_samples(Database& db, Id trial_id);
+
+// ---- trackers: named configurations a session records from ----
+struct TrackerRow {
+  std::string name;
+  std::string config;  // JSON, schemas/tracker.schema.json
+  std::string updated_at;
+};
+void upsert_tracker(Database& db, const TrackerRow& t);  // sets updated_at
+std::optional<TrackerRow> find_tracker(Database& db, const std::string& name);
+std::vector<TrackerRow> list_trackers(Database& db);
+bool delete_tracker(Database& db, const std::string& name);
 
 // ---- tokens ----
 struct Token {
