@@ -7,6 +7,9 @@ add_library(handlab_server
   src/acquisition/emulate_command.cpp
   src/acquisition/liberty_driver.cpp
   src/acquisition/simulated_tracker.cpp
+  src/acquisition/feed.cpp
+  src/acquisition/live_hub.cpp
+  src/acquisition/sources.cpp
   src/acquisition/recorder.cpp
   src/acquisition/record_command.cpp
   src/acquisition/session_acquisition.cpp

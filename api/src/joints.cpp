@@ -67,6 +67,23 @@ TrialJoints trial_joints(const io::TrialSamples& trial, const analysis::Boresigh
   return j;
 }
 
+// The session's boresight when both stages exist (SPEC §3: only then is it complete).
+std::optional<analysis::Boresight> session_boresight(storage::Database& db, storage::Id session) {
+  const auto stage1 = storage::latest_boresight(db, session, 1);
+  const auto stage2 = storage::latest_boresight(db, session, 2);
+  if (!stage1 || !stage2) return std::nullopt;
+  analysis::Boresight b;
+  for (int s = 0; s < analysis::kStations; ++s) {
+    const auto& from = analysis::in_boresight_stage(2, s + 1) ? *stage2 : *stage1;
+    b[static_cast<std::size_t>(s)] =
+        analysis::Quat(from.quaternions[static_cast<std::size_t>(s) * 4],
+                       from.quaternions[static_cast<std::size_t>(s) * 4 + 1],
+                       from.quaternions[static_cast<std::size_t>(s) * 4 + 2],
+                       from.quaternions[static_cast<std::size_t>(s) * 4 + 3]);
+  }
+  return b;
+}
+
 JointsSummary write_joints_csv(const io::Recording& recording, const analysis::Boresight& boresight,
                                const JointsOptions& options, const std::string& source,
                                std::ostream& out) {

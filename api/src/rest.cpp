@@ -61,7 +61,7 @@ std::string bearer(const std::string& authorization) {
 }  // namespace
 
 Response json_response(const nlohmann::json& body, int status) {
-  return {status, "application/json", body.dump(-1, ' ', false, kReplaceBadUtf8), {}};
+  return {status, "application/json", body.dump(-1, ' ', false, kReplaceBadUtf8), {}, {}};
 }
 
 Response problem(int status, const std::string& title, const std::string& detail,
@@ -69,7 +69,7 @@ Response problem(int status, const std::string& title, const std::string& detail
   nlohmann::json p{
       {"type", "about:blank"}, {"title", title}, {"status", status}, {"detail", detail}};
   if (!pointer.empty()) p["pointer"] = pointer;
-  return {status, "application/problem+json", p.dump(-1, ' ', false, kReplaceBadUtf8), {}};
+  return {status, "application/problem+json", p.dump(-1, ' ', false, kReplaceBadUtf8), {}, {}};
 }
 
 storage::Id Context::id(const std::string& param) const {
@@ -127,7 +127,7 @@ Router::Router(DatabaseProvider db, Acquisition* acquisition)
   add({"GET", "/api/v1/schemas/{name}", "one JSON Schema", Role::viewer, "", "", [](Context& c) {
          const auto text = schema_text(c.params.at("name"));
          if (!text) throw NotFound("no schema '" + c.params.at("name") + "'");
-         return Response{200, "application/schema+json", std::string(*text), {}};
+         return Response{200, "application/schema+json", std::string(*text), {}, {}};
        }});
   add_study_routes();
   add_data_routes();

@@ -6,6 +6,7 @@
 #include <handlab/api/import.h>
 #include <handlab/api/io/tar.h>
 #include <handlab/api/joints.h>
+#include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
 
 #include <charconv>
@@ -18,23 +19,6 @@ namespace handlab::api {
 namespace {
 
 using analysis::kStations;
-
-// The session's boresight when both stages exist (SPEC §3: only then is it complete).
-std::optional<analysis::Boresight> session_boresight(storage::Database& db, storage::Id session) {
-  const auto stage1 = storage::latest_boresight(db, session, 1);
-  const auto stage2 = storage::latest_boresight(db, session, 2);
-  if (!stage1 || !stage2) return std::nullopt;
-  analysis::Boresight b;
-  for (int s = 0; s < kStations; ++s) {
-    const auto& from = analysis::in_boresight_stage(2, s + 1) ? *stage2 : *stage1;
-    b[static_cast<std::size_t>(s)] =
-        analysis::Quat(from.quaternions[static_cast<std::size_t>(s) * 4],
-                       from.quaternions[static_cast<std::size_t>(s) * 4 + 1],
-                       from.quaternions[static_cast<std::size_t>(s) * 4 + 2],
-                       from.quaternions[static_cast<std::size_t>(s) * 4 + 3]);
-  }
-  return b;
-}
 
 bool flag(const Context& c, const std::string& name) {
   const auto v = c.query(name);
@@ -84,54 +68,79 @@ nlohmann::json boresight_json(const std::optional<storage::Boresight>& b) {
           {"quaternions", q}};
 }
 
+// One frame of a still window: a unit quaternion per station of the stage.
+using WindowFrame = std::array<analysis::Quat, kStations>;
+
 // SPEC §3: b_s = Markley mean of each of the stage's stations over the still window, refused
-// when a station moved more than max_motion_deg from its mean.
-std::array<double, 64> boresight_from_body(const nlohmann::json& body, int stage) {
+// (std::invalid_argument saying which station moved how far) when one moved more than
+// max_motion_deg from its mean.
+std::array<double, 64> boresight_from_window(const std::vector<WindowFrame>& frames, int stage,
+                                             double max_motion_deg) {
   std::array<double, 64> out{};
   for (int s = 0; s < kStations; ++s) out[static_cast<std::size_t>(s) * 4] = 1.0;
-  const auto store = [&](int s, const analysis::Quat& q) {
-    std::copy(q.data(), q.data() + 4, out.begin() + s * 4);
-  };
-  if (body.contains("quaternions")) {
-    const auto& qs = body.at("quaternions");
-    for (int s = 0; s < kStations; ++s) {
-      if (!analysis::in_boresight_stage(stage, s + 1)) continue;
-      const auto v = qs.at(static_cast<std::size_t>(s)).get<std::vector<double>>();
-      const auto q = analysis::checked_unit(analysis::Quat(v[0], v[1], v[2], v[3]));
-      if (!q)
-        throw InputError("request body", 0, "/quaternions/" + std::to_string(s),
-                         "station " + std::to_string(s + 1) + ": not a unit quaternion");
-      store(s, *q);
-    }
-    return out;
-  }
-  const auto& frames = body.at("samples");
-  const double max_motion = body.value("max_motion_deg", 2.0);
   analysis::Quats column(static_cast<Eigen::Index>(frames.size()), 4);
   for (int s = 0; s < kStations; ++s) {
     if (!analysis::in_boresight_stage(stage, s + 1)) continue;
-    for (std::size_t f = 0; f < frames.size(); ++f) {
-      const auto v = frames[f].at(static_cast<std::size_t>(s)).get<std::vector<double>>();
-      const auto q = analysis::checked_unit(analysis::Quat(v[0], v[1], v[2], v[3]));
-      if (!q)
-        throw InputError("request body", 0,
-                         "/samples/" + std::to_string(f) + "/" + std::to_string(s),
-                         "not a unit quaternion");
-      column.row(static_cast<Eigen::Index>(f)) = q->transpose();
-    }
+    for (std::size_t f = 0; f < frames.size(); ++f)
+      column.row(static_cast<Eigen::Index>(f)) = frames[f][static_cast<std::size_t>(s)].transpose();
     const auto mean = analysis::markley_mean(column);
     if (!mean)
-      throw InputError("request body", 0, "/samples",
-                       "station " + std::to_string(s + 1) + " has no unique mean");
+      throw std::invalid_argument("station " + std::to_string(s + 1) + " has no unique mean");
     const double moved = analysis::max_deviation(column, *mean) * 180.0 / std::numbers::pi;
-    if (moved > max_motion)
-      throw InputError("request body", 0, "/samples",
-                       "station " + std::to_string(s + 1) + " moved " + std::to_string(moved) +
-                           " deg during the window (at most " + std::to_string(max_motion) +
-                           " allowed): hold still and capture again");
-    store(s, *mean);
+    if (moved > max_motion_deg)
+      throw std::invalid_argument("station " + std::to_string(s + 1) + " moved " +
+                                  std::to_string(moved) + " deg during the window (at most " +
+                                  std::to_string(max_motion_deg) +
+                                  " allowed): hold still and capture again");
+    std::copy(mean->data(), mean->data() + 4, out.begin() + s * 4);
   }
   return out;
+}
+
+// The boresight of a POSTed body: averaged quaternions, or a window of samples.
+std::array<double, 64> boresight_from_body(const nlohmann::json& body, int stage) {
+  const auto unit = [](const nlohmann::json& v, const std::string& pointer) {
+    const auto q = analysis::checked_unit(analysis::Quat(v[0], v[1], v[2], v[3]));
+    if (!q) throw InputError("request body", 0, pointer, "not a unit quaternion");
+    return *q;
+  };
+  if (body.contains("quaternions")) {
+    std::array<double, 64> out{};
+    for (int s = 0; s < kStations; ++s) {
+      const auto& v = body.at("quaternions").at(static_cast<std::size_t>(s));
+      const analysis::Quat q = analysis::in_boresight_stage(stage, s + 1)
+                                   ? unit(v, "/quaternions/" + std::to_string(s))
+                                   : analysis::identity();
+      std::copy(q.data(), q.data() + 4, out.begin() + s * 4);
+    }
+    return out;
+  }
+  const auto& samples = body.at("samples");
+  std::vector<WindowFrame> frames(samples.size());
+  for (std::size_t f = 0; f < samples.size(); ++f)
+    for (int s = 0; s < kStations; ++s)
+      frames[f][static_cast<std::size_t>(s)] =
+          analysis::in_boresight_stage(stage, s + 1)
+              ? unit(samples[f].at(static_cast<std::size_t>(s)),
+                     "/samples/" + std::to_string(f) + "/" + std::to_string(s))
+              : analysis::identity();
+  try {
+    return boresight_from_window(frames, stage, body.value("max_motion_deg", 2.0));
+  } catch (const std::invalid_argument& e) {
+    throw InputError("request body", 0, "/samples", e.what());
+  }
+}
+
+// Stores a boresight stage and tells the session's live stream.
+Response store_boresight(Context& c, Acquisition* acquisition, storage::Boresight b) {
+  storage::Transaction tx(c.db);
+  const storage::Id id = storage::insert_boresight(c.db, b);
+  storage::audit(c.db, c.actor(), "create", "boresight", id,
+                 "session " + std::to_string(b.session_id) + " stage " + std::to_string(b.stage));
+  tx.commit();
+  const nlohmann::json j = boresight_json(storage::latest_boresight(c.db, b.session_id, b.stage));
+  if (acquisition) acquisition->notify(b.session_id, "boresight", j);
+  return json_response(j, 201);
 }
 
 std::string csv_name(const std::string& stem) {
@@ -151,39 +160,54 @@ void Router::add_data_routes() {
              {{"stage1", boresight_json(b1)}, {"stage2", boresight_json(b2)}, {"ready", b1 && b2}});
        }});
   add({"POST", "/api/v1/sessions/{id}/boresights",
-       "capture one boresight stage from a still window (or averaged quaternions)",
-       Role::experimenter, "application/json", "boresight.schema.json", [](Context& c) {
+       "store one boresight stage from a posted still window (or averaged quaternions)",
+       Role::experimenter, "application/json", "boresight.schema.json", [this](Context& c) {
          if (!storage::find_session(c.db, c.id())) throw NotFound("no session");
          storage::Boresight b;
          b.session_id = c.id();
          b.stage = c.body.at("stage").get<int>();
          b.window_s = c.body.value("window_s", 1.0);
          b.quaternions = boresight_from_body(c.body, b.stage);
-         storage::Transaction tx(c.db);
-         const storage::Id id = storage::insert_boresight(c.db, b);
-         storage::audit(
-             c.db, c.actor(), "create", "boresight", id,
-             "session " + std::to_string(b.session_id) + " stage " + std::to_string(b.stage));
-         tx.commit();
-         return json_response(boresight_json(storage::latest_boresight(c.db, c.id(), b.stage)),
-                              201);
+         return store_boresight(c, acquisition_, b);
        }});
-  add({"PATCH", "/api/v1/trials/{id}", "accept (done) or reject a recorded trial",
-       Role::experimenter, "application/json", "trial-update.schema.json", [](Context& c) {
-         auto t = storage::find_trial(c.db, c.id());
-         if (!t) throw NotFound("no trial");
-         if (t->status != "done" && t->status != "rejected")
-           throw Conflict("trial " + std::to_string(t->id) + " is " + t->status +
-                          "; only recorded trials are accepted or rejected");
-         const std::string from = t->status;
-         t->status = c.body.at("status").get<std::string>();
-         storage::Transaction tx(c.db);
-         storage::update_trial(c.db, *t);
-         storage::audit(c.db, c.actor(), "update", "trial", t->id, from + " -> " + t->status);
-         tx.commit();
-         return json_response(to_json(*storage::find_trial(c.db, t->id)));
+  add({"POST", "/api/v1/sessions/{id}/boresights/capture",
+       "capture one boresight stage from the session's tracker: a still window of the flat hand",
+       Role::experimenter, "application/json", "boresight-capture.schema.json", [this](Context& c) {
+         if (!acquisition_) throw Unavailable("acquisition is not available in this server");
+         const auto session = storage::find_session(c.db, c.id());
+         if (!session) throw NotFound("no session " + std::to_string(c.id()));
+         const auto protocol = storage::find_protocol(c.db, session->protocol_id);
+         const ProtocolSpec spec =
+             parse_protocol(nlohmann::json::parse(protocol->document), protocol->name);
+         storage::Boresight b;
+         b.session_id = session->id;
+         b.stage = c.body.at("stage").get<int>();
+         b.window_s = c.body.value("window_s", spec.boresight_window_s);
+         const std::string tracker = session->tracker.empty() ? "simulated" : session->tracker;
+         const auto captured =
+             acquisition_->capture(session->id, tracker, b.window_s, spec.rate_hz);
+         std::vector<WindowFrame> frames;
+         for (const auto& f : captured) {
+           WindowFrame w;
+           for (int s = 0; s < kStations; ++s) {
+             const auto i = static_cast<std::size_t>(s);
+             const auto q = analysis::checked_unit(f.q[i]);
+             if (analysis::in_boresight_stage(b.stage, s + 1) && (!f.present[i] || !q))
+               throw Conflict("station " + std::to_string(s + 1) + " gave no valid sample in " +
+                              "frame " + std::to_string(f.frame_counter) +
+                              " of the window: check the sensor and capture again");
+             w[i] = q.value_or(analysis::identity());
+           }
+           frames.push_back(w);
+         }
+         try {
+           b.quaternions =
+               boresight_from_window(frames, b.stage, c.body.value("max_motion_deg", 2.0));
+         } catch (const std::invalid_argument& e) {
+           throw Conflict(e.what());
+         }
+         return store_boresight(c, acquisition_, b);
        }});
-
   add({"GET", "/api/v1/trials/{id}/samples",
        "a trial's samples (?boresighted=true applies the session's boresight; ?format=csv)",
        Role::analyst, "", "", [](Context& c) {
@@ -224,7 +248,7 @@ void Router::add_data_routes() {
                }
                out += '\n';
              }
-           Response r{200, "text/csv", std::move(out), {}};
+           Response r{200, "text/csv", std::move(out), {}, {}};
            r.headers.emplace_back("Content-Disposition",
                                   csv_name("trial-" + std::to_string(trial->id) + "-samples"));
            return r;
@@ -275,7 +299,7 @@ void Router::add_data_routes() {
          if (format == "csv") {
            std::ostringstream csv;
            write_joints_csv(recording, b, options, source, csv);
-           Response r{200, "text/csv", csv.str(), {}};
+           Response r{200, "text/csv", csv.str(), {}, {}};
            r.headers.emplace_back("Content-Disposition",
                                   csv_name("session-" + std::to_string(session->id) + "-joints"));
            return r;
@@ -343,7 +367,7 @@ void Router::add_data_routes() {
            export_bids(c.db, selection, [&](const std::string& path, const std::string& content) {
              tar.add("bids/" + path, content);
            });
-           Response r{200, "application/x-tar", tar.finish(), {}};
+           Response r{200, "application/x-tar", tar.finish(), {}, {}};
            r.headers.emplace_back("Content-Disposition", "attachment; filename=\"bids.tar\"");
            return r;
          }
@@ -352,7 +376,7 @@ void Router::add_data_routes() {
          std::ostringstream out;
          export_csv(c.db, selection,
                     format == "long" ? io::CsvLayout::long_form : io::CsvLayout::wide_form, out);
-         Response r{200, "text/csv", out.str(), {}};
+         Response r{200, "text/csv", out.str(), {}, {}};
          r.headers.emplace_back("Content-Disposition", csv_name("export-" + format));
          return r;
        }});

@@ -1,58 +1,353 @@
-// Routes that drive acquisition: start and stop trials, the recorder's state.
+// Routes that drive acquisition: trackers, the session's plan, trials (start, stop, abort,
+// repeat, accept, reject), the live stream and the network source.
 #include <handlab/api/errors.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
 
+#include <cmath>
 #include <functional>
+#include <regex>
+
+#include "json_rows.h"
 
 namespace handlab::api {
 namespace {
+
+using nlohmann::json;
 
 Acquisition& available(Acquisition* a) {
   if (!a) throw Unavailable("acquisition is not available in this server");
   return *a;
 }
 
+json tracker_json(const TrackerInfo& t) {
+  return {{"name", t.name},
+          {"config", t.config},
+          {"state", t.state},
+          {"error", t.error},
+          {"session_id", t.session == 0 ? json() : json(t.session)},
+          {"status",
+           {{"connected", t.status.connected},
+            {"description", t.status.description},
+            {"rate_hz", t.status.rate_hz},
+            {"active_stations", t.status.active_stations},
+            {"frames", t.status.frames},
+            {"dropped_frames", t.status.dropped_frames},
+            {"resync_events", t.status.resync_events},
+            {"device_errors", t.status.device_errors},
+            {"damaged_records", t.status.damaged_records}}}};
+}
+
+std::string tracker_name(const Context& c) {
+  const std::string& name = c.params.at("name");
+  static const std::regex valid("[A-Za-z0-9_.-]{1,64}");
+  if (!std::regex_match(name, valid)) throw NotFound("no tracker '" + name + "'");
+  return name;
+}
+
+struct SessionSetup {
+  storage::Session session;
+  ProtocolSpec spec;
+  std::string tracker;  // the session's tracker name
+};
+
+SessionSetup setup(Context& c) {
+  const auto session = storage::find_session(c.db, c.id());
+  if (!session) throw NotFound("no session " + std::to_string(c.id()));
+  const auto protocol = storage::find_protocol(c.db, session->protocol_id);
+  return {*session, parse_protocol(json::parse(protocol->document), protocol->name),
+          session->tracker.empty() ? "simulated" : session->tracker};
+}
+
+// Every trial of a session, in id order.
+std::vector<storage::Trial> session_trials(storage::Database& db, storage::Id session) {
+  std::vector<storage::Trial> out;
+  for (storage::Page page{0, 1000};;) {
+    auto trials = storage::list_trials(db, {session, {}, {}, {}}, page);
+    if (trials.empty()) return out;
+    page.after_id = trials.back().id;
+    out.insert(out.end(), trials.begin(), trials.end());
+  }
+}
+
+// The protocol's trials in order, each with its attempts; the next one to record is the first
+// without a done attempt.
+json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
+  const auto trials = session_trials(c.db, s.session.id);
+  json items = json::array();
+  std::optional<json> next;
+  int done = 0, to_do = 0, repeats = 0;
+  for (const MovementSpec& m : s.spec.movements)
+    for (int rep = 1; rep <= m.trials; ++rep) {
+      json attempts = json::array();
+      std::string status = "to do";
+      for (const auto& t : trials) {
+        if (t.movement != m.id || t.repetition != rep) continue;
+        attempts.push_back({{"trial_id", t.id}, {"attempt", t.attempt}, {"status", t.status}});
+        if (t.status == "done")
+          status = "done";
+        else if (t.status == "recording" && status != "done")
+          status = "recording";
+      }
+      repeats += std::max(0, static_cast<int>(attempts.size()) - 1);
+      json item{{"movement", m.id},    {"name", m.name},          {"kind", m.kind},
+                {"repetition", rep},   {"seconds", m.duration_s}, {"status", status},
+                {"attempts", attempts}};
+      if (status == "done")
+        ++done;
+      else
+        ++to_do;
+      if (!next && status == "to do") next = item;
+      items.push_back(std::move(item));
+    }
+  const bool ready = storage::latest_boresight(c.db, s.session.id, 1) &&
+                     storage::latest_boresight(c.db, s.session.id, 2);
+  json recorder = nullptr;
+  if (acq) {
+    const RecorderState r = acq->state(s.session.id);
+    recorder = {{"recording", r.recording}, {"trial_id", r.trial_id}};
+  }
+  return {{"session_id", s.session.id},
+          {"protocol", s.spec.name},
+          {"tracker", s.tracker},
+          {"boresight_ready", ready},
+          {"recorder", recorder},
+          {"done", done},
+          {"to_do", to_do},
+          {"repeats", repeats},
+          {"next", next.value_or(json())},
+          {"trials", items}};
+}
+
+// Starts recording (movement, repetition) in the session: needs both boresight stages.
+// seconds = 0: the protocol's duration.
+Response start(Context& c, Acquisition& acq, const SessionSetup& s, const std::string& movement,
+               int repetition, double seconds = 0) {
+  const MovementSpec* m = s.spec.movement(movement);
+  if (!m)
+    throw InputError("request body", 0, "/movement",
+                     "movement '" + movement + "' is not in protocol '" + s.spec.name + "'");
+  if (!storage::latest_boresight(c.db, s.session.id, 1) ||
+      !storage::latest_boresight(c.db, s.session.id, 2))
+    throw Conflict("session " + std::to_string(s.session.id) +
+                   " has no complete boresight: capture stages 1 and 2 first");
+  TrialRequest r;
+  r.session = s.session.id;
+  r.tracker = s.tracker;
+  r.movement = movement;
+  r.repetition = repetition;
+  r.seconds = seconds > 0 ? seconds : m->duration_s;
+  r.rate_hz = s.spec.rate_hz;
+  r.target = m->target_deg.value_or(analysis::default_target(std::hash<std::string>{}(movement)));
+  const storage::Id trial = acq.start_trial(r);
+  storage::audit(c.db, c.actor(), "record", "trial", trial,
+                 movement + " repetition " + std::to_string(repetition));
+  Response res = json_response({{"trial_id", trial},
+                                {"movement", movement},
+                                {"repetition", repetition},
+                                {"status", "recording"}},
+                               202);
+  res.headers.emplace_back("Location", "/api/v1/trials/" + std::to_string(trial));
+  return res;
+}
+
+// Accept (done) a recorded or rejected trial, or reject one that is not recording. Idempotent.
+Response set_verdict(Context& c, Acquisition* acq, const std::string& to) {
+  auto t = storage::find_trial(c.db, c.id());
+  if (!t) throw NotFound("no trial " + std::to_string(c.id()));
+  const bool allowed = to == "done" ? t->status == "done" || t->status == "rejected"
+                                    : t->status != "recording" && t->status != "planned";
+  if (!allowed)
+    throw Conflict("trial " + std::to_string(t->id) + " is " + t->status + "; it cannot be " +
+                   (to == "done" ? "accepted" : "rejected"));
+  if (t->status != to) {
+    const std::string from = t->status;
+    t->status = to;
+    storage::Transaction tx(c.db);
+    storage::update_trial(c.db, *t);
+    storage::audit(c.db, c.actor(), "update", "trial", t->id, from + " -> " + to);
+    tx.commit();
+    if (acq) acq->notify(t->session_id, "trial", {{"trial_id", t->id}, {"status", to}});
+  }
+  return json_response(to_json(*storage::find_trial(c.db, t->id)));
+}
+
+// One NDJSON line: {"frame": N, "t": s, "q": [[w,x,y,z] | null × 16], "p": [[x,y,z] | null × 16]}.
+TrackerFrame parse_frame(const std::string& line, std::size_t number) {
+  const auto bad = [&](const std::string& field, const std::string& what) {
+    return InputError("stream", number, field, what);
+  };
+  json j;
+  try {
+    j = json::parse(line);
+  } catch (const json::parse_error& e) {
+    throw bad("", std::string("not JSON: ") + e.what());
+  }
+  if (!j.is_object()) throw bad("", "a frame is a JSON object");
+  TrackerFrame f;
+  const auto frame = j.find("frame");
+  if (frame == j.end() || !frame->is_number_unsigned() || frame->get<std::uint64_t>() > 0xFFFFFFFF)
+    throw bad("frame", "must be the frame counter, an integer 0..4294967295");
+  f.frame_counter = frame->get<std::uint32_t>();
+  const auto t = j.find("t");
+  if (t == j.end() || !t->is_number() || !std::isfinite(t->get<double>()))
+    throw bad("t", "must be the device time in seconds");
+  f.device_time_s = t->get<double>();
+  const auto q = j.find("q");
+  if (q == j.end() || !q->is_array() || q->size() != 16)
+    throw bad("q", "must be 16 quaternions [w, x, y, z] (null for a station without a sample)");
+  for (std::size_t s = 0; s < 16; ++s) {
+    const json& v = (*q)[s];
+    if (v.is_null()) continue;
+    const std::string field = "q/" + std::to_string(s);
+    if (!v.is_array() || v.size() != 4 || !std::all_of(v.begin(), v.end(), [](const json& x) {
+          return x.is_number() && std::isfinite(x.get<double>());
+        }))
+      throw bad(field, "must be [w, x, y, z] or null");
+    const analysis::Quat raw(v[0], v[1], v[2], v[3]);
+    if (!analysis::checked_unit(raw))
+      throw bad(field, "is not a unit quaternion (norm " + std::to_string(raw.norm()) + ")");
+    f.present[s] = true;
+    f.q[s] = raw;
+  }
+  if (const auto p = j.find("p"); p != j.end()) {
+    if (!p->is_array() || p->size() != 16) throw bad("p", "must be 16 positions [x, y, z] or null");
+    f.has_position = true;
+    for (std::size_t s = 0; s < 16; ++s) {
+      const json& v = (*p)[s];
+      if (v.is_null()) continue;
+      if (!v.is_array() || v.size() != 3 || !std::all_of(v.begin(), v.end(), [](const json& x) {
+            return x.is_number() && std::isfinite(x.get<double>());
+          }))
+        throw bad("p/" + std::to_string(s), "must be [x, y, z] in cm or null");
+      for (std::size_t k = 0; k < 3; ++k) f.position[s][k] = v[k];
+    }
+  }
+  return f;
+}
+
 }  // namespace
 
 void Router::add_recording_routes() {
+  // ---- trackers ----
+  add({"GET", "/api/v1/trackers", "the configured trackers with their state and counters",
+       Role::viewer, "", "", [this](Context&) {
+         json items = json::array();
+         for (const auto& t : available(acquisition_).trackers()) items.push_back(tracker_json(t));
+         return json_response({{"items", items}});
+       }});
+  add({"GET", "/api/v1/trackers/{name}", "one tracker's configuration, state and counters",
+       Role::viewer, "", "", [this](Context& c) {
+         return json_response(tracker_json(available(acquisition_).tracker(tracker_name(c))));
+       }});
+  add({"PUT", "/api/v1/trackers/{name}",
+       "configure a tracker (simulated, liberty, replay or network); a connected one reconnects",
+       Role::admin, "application/json", "tracker.schema.json", [this](Context& c) {
+         const std::string name = tracker_name(c);
+         const TrackerInfo t = available(acquisition_).configure_tracker(name, c.body);
+         storage::audit(c.db, c.actor(), "configure", "tracker", std::nullopt,
+                        name + ": " + c.body.dump());
+         return json_response(tracker_json(t));
+       }});
+  add({"DELETE", "/api/v1/trackers/{name}", "remove a tracker's configuration", Role::admin, "", "",
+       [this](Context& c) {
+         const std::string name = tracker_name(c);
+         if (name == "simulated") throw Conflict("the built-in simulated tracker stays");
+         available(acquisition_).disconnect(name);
+         if (!storage::delete_tracker(c.db, name)) throw NotFound("no tracker '" + name + "'");
+         storage::audit(c.db, c.actor(), "delete", "tracker", std::nullopt, name);
+         return Response{204, "", "", {}, {}};
+       }});
+  add({"POST", "/api/v1/trackers/{name}/connect",
+       "connect a tracker for a session (frames flow to its live stream; 503 with the device's "
+       "error)",
+       Role::experimenter, "application/json", "tracker-connect.schema.json", [this](Context& c) {
+         const std::string name = tracker_name(c);
+         return json_response(tracker_json(
+             available(acquisition_).connect(name, c.body.at("session").get<storage::Id>())));
+       }});
+  add({"POST", "/api/v1/trackers/{name}/disconnect", "close a tracker's connection",
+       Role::experimenter, "", "", [this](Context& c) {
+         const std::string name = tracker_name(c);
+         available(acquisition_).disconnect(name);
+         return json_response(tracker_json(available(acquisition_).tracker(name)));
+       }});
+
+  // ---- the session's plan and its trials ----
+  add({"GET", "/api/v1/sessions/{id}/plan",
+       "the protocol's trials in order with their attempts, progress and the next to record",
+       Role::viewer, "", "",
+       [this](Context& c) { return json_response(plan_json(c, setup(c), acquisition_)); }});
   add({"POST", "/api/v1/sessions/{id}/trials",
        "record a new attempt of a movement from the session's tracker (202; runs in the "
-       "background)",
+       "background; 409 before both boresight stages)",
        Role::experimenter, "application/json", "trial-start.schema.json", [this](Context& c) {
-         Acquisition& acq = available(acquisition_);
-         const auto session = storage::find_session(c.db, c.id());
-         if (!session) throw NotFound("no session " + std::to_string(c.id()));
-         const auto protocol = storage::find_protocol(c.db, session->protocol_id);
-         const ProtocolSpec spec =
-             parse_protocol(nlohmann::json::parse(protocol->document), protocol->name);
-         TrialRequest r;
-         r.session = session->id;
-         r.movement = c.body.at("movement").get<std::string>();
-         const MovementSpec* m = spec.movement(r.movement);
-         if (!m)
-           throw InputError("request body", 0, "/movement",
-                            "movement '" + r.movement + "' is not in protocol '" + spec.name + "'");
-         r.repetition = c.body.value("repetition", 1);
-         r.seconds = c.body.value("seconds", m->duration_s);
-         r.rate_hz = spec.rate_hz;
-         r.target =
-             m->target_deg.value_or(analysis::default_target(std::hash<std::string>{}(r.movement)));
-         const storage::Id trial = acq.start_trial(r);
-         storage::audit(c.db, c.actor(), "record", "trial", trial,
-                        r.movement + " repetition " + std::to_string(r.repetition));
-         Response res = json_response({{"trial_id", trial}, {"status", "recording"}}, 202);
-         res.headers.emplace_back("Location", "/api/v1/trials/" + std::to_string(trial));
-         return res;
+         const SessionSetup s = setup(c);
+         return start(c, available(acquisition_), s, c.body.at("movement").get<std::string>(),
+                      c.body.value("repetition", 1), c.body.value("seconds", 0.0));
+       }});
+  add({"POST", "/api/v1/sessions/{id}/trials/next",
+       "record the next trial of the plan (409 when the plan is complete)", Role::experimenter, "",
+       "", [this](Context& c) {
+         const SessionSetup s = setup(c);
+         const json plan = plan_json(c, s, acquisition_);
+         if (plan.at("next").is_null())
+           throw Conflict("every trial of session " + std::to_string(s.session.id) + " is done");
+         return start(c, available(acquisition_), s, plan["next"]["movement"],
+                      plan["next"]["repetition"]);
+       }});
+  add({"POST", "/api/v1/sessions/{id}/trials/repeat",
+       "reject the session's last trial and record it again as a new attempt", Role::experimenter,
+       "", "", [this](Context& c) {
+         const SessionSetup s = setup(c);
+         const auto trials = session_trials(c.db, s.session.id);
+         if (trials.empty())
+           throw Conflict("session " + std::to_string(s.session.id) + " has no trial to repeat");
+         storage::Trial last = trials.back();
+         if (last.status == "recording")
+           throw Conflict("trial " + std::to_string(last.id) + " is recording; stop it first");
+         if (last.status == "done") {
+           last.status = "rejected";
+           storage::Transaction tx(c.db);
+           storage::update_trial(c.db, last);
+           storage::audit(c.db, c.actor(), "update", "trial", last.id, "done -> rejected (repeat)");
+           tx.commit();
+         }
+         return start(c, available(acquisition_), s, last.movement, last.repetition);
        }});
   add({"POST", "/api/v1/sessions/{id}/trials/stop",
-       "stop the session's recording now (the trial ends interrupted)", Role::experimenter, "", "",
+       "end the session's recording now (the trial keeps its frames as interrupted)",
+       Role::experimenter, "", "", [this](Context& c) {
+         Acquisition& acq = available(acquisition_);
+         if (!storage::find_session(c.db, c.id())) throw NotFound("no session");
+         const storage::Id trial = acq.stop_trial(c.id());
+         storage::audit(c.db, c.actor(), "stop", "trial", trial);
+         return json_response(to_json(*storage::find_trial(c.db, trial)));
+       }});
+  add({"POST", "/api/v1/sessions/{id}/trials/abort",
+       "end the session's recording now and reject the trial", Role::experimenter, "", "",
        [this](Context& c) {
          Acquisition& acq = available(acquisition_);
          if (!storage::find_session(c.db, c.id())) throw NotFound("no session");
-         acq.stop_trial(c.id());
-         storage::audit(c.db, c.actor(), "stop", "session", c.id());
-         return json_response({{"stopped", true}});
+         const storage::Id trial = acq.stop_trial(c.id());
+         auto t = *storage::find_trial(c.db, trial);
+         t.status = "rejected";
+         storage::Transaction tx(c.db);
+         storage::update_trial(c.db, t);
+         storage::audit(c.db, c.actor(), "abort", "trial", trial);
+         tx.commit();
+         acq.notify(c.id(), "trial", {{"trial_id", trial}, {"status", "rejected"}});
+         return json_response(to_json(t));
+       }});
+  add({"POST", "/api/v1/trials/{id}/accept", "accept a recorded trial (idempotent)",
+       Role::experimenter, "", "",
+       [this](Context& c) { return set_verdict(c, acquisition_, "done"); }});
+  add({"POST", "/api/v1/trials/{id}/reject", "reject a recorded trial (idempotent)",
+       Role::experimenter, "", "",
+       [this](Context& c) { return set_verdict(c, acquisition_, "rejected"); }});
+  add({"PATCH", "/api/v1/trials/{id}", "accept (done) or reject a recorded trial",
+       Role::experimenter, "application/json", "trial-update.schema.json", [this](Context& c) {
+         return set_verdict(c, acquisition_, c.body.at("status").get<std::string>());
        }});
   add({"GET", "/api/v1/sessions/{id}/recorder", "what the session's recorder is doing",
        Role::viewer, "", "", [this](Context& c) {
@@ -61,6 +356,81 @@ void Router::add_recording_routes() {
          const RecorderState s = acq.state(c.id());
          return json_response(
              {{"recording", s.recording}, {"trial_id", s.trial_id}, {"tracker", s.tracker}});
+       }});
+
+  // ---- live ----
+  add({"GET", "/api/v1/sessions/{id}/live",
+       "Server-Sent Events: frame (display rate, with joint angles once boresighted), trial, "
+       "boresight, tracker and lagged events",
+       Role::viewer, "", "", [this](Context& c) {
+         const SessionSetup s = setup(c);
+         std::shared_ptr<LiveStream> stream = available(acquisition_).subscribe(s.session.id);
+         try {  // frames start flowing; a tracker that cannot connect says so in the stream
+           acquisition_->connect(s.tracker, s.session.id);
+         } catch (const std::exception&) {
+         }
+         Response r{200, "text/event-stream", "", {}, {}};
+         r.headers.emplace_back("Cache-Control", "no-store");
+         r.headers.emplace_back("X-Accel-Buffering", "no");
+         const json hello{{"session_id", s.session.id}, {"tracker", s.tracker}};
+         r.stream = [stream, hello](const Chunk& write) {
+           if (!write("event: hello\ndata: " + hello.dump() + "\n\n")) return;
+           while (stream->open()) {
+             const auto e = stream->next(std::chrono::milliseconds(1000));
+             if (!write(e ? *e : ": keep-alive\n\n")) return;
+           }
+         };
+         return r;
+       }});
+  add({"POST", "/api/v1/sessions/{id}/stream",
+       "frames from a network source as NDJSON, one per line: {\"frame\", \"t\", \"q\": 16 × "
+       "[w,x,y,z] | null, \"p\"?}; the session's tracker must be of kind network",
+       Role::experimenter, "application/x-ndjson", "", [this](Context& c) {
+         Acquisition& acq = available(acquisition_);
+         const SessionSetup s = setup(c);
+         std::size_t line_number = 0, accepted = 0;
+         std::string pending;
+         const auto take = [&](const std::string& line) {
+           ++line_number;
+           if (line.find_first_not_of(" \t\r") == std::string::npos) return;
+           acq.ingest(s.session.id, s.tracker, parse_frame(line, line_number));
+           ++accepted;
+         };
+         const auto answer = [&](int status, const std::string& title, const std::string& detail,
+                                 const std::string& field) {
+           Response r = problem(status, title, detail);
+           json p = json::parse(r.body);
+           p["line"] = line_number;
+           if (!field.empty()) p["field"] = field;
+           p["accepted_frames"] = accepted;
+           r.body = p.dump();
+           return r;
+         };
+         try {
+           const auto feed = [&](std::string_view piece) {
+             pending.append(piece);
+             std::size_t from = 0;
+             for (std::size_t nl; (nl = pending.find('\n', from)) != std::string::npos;
+                  from = nl + 1)
+               take(pending.substr(from, nl - from));
+             pending.erase(0, from);
+             return true;
+           };
+           if (c.request.body_reader) {
+             if (!c.request.body_reader(feed))
+               return answer(400, "Bad Request", "the upload was cut short", "");
+           } else {
+             feed(c.request.body);
+           }
+           if (!pending.empty()) take(pending);
+         } catch (const InputError& e) {
+           return answer(400, "Bad Request",
+                         "line " + std::to_string(e.line()) + ": " + e.message(), e.field());
+         } catch (const std::invalid_argument& e) {
+           return answer(400, "Bad Request",
+                         "line " + std::to_string(line_number) + ": " + e.what(), "frame");
+         }
+         return json_response({{"accepted_frames", accepted}});
        }});
 }
 

@@ -85,7 +85,7 @@ void Router::add_study_routes() {
          storage::delete_participant(c.db, p.id);
          storage::audit(c.db, c.actor(), "delete", "participant", p.id, p.code);
          tx.commit();
-         return Response{204, "application/json", "", {}};
+         return Response{204, "application/json", "", {}, {}};
        }});
 
   // ---- protocols ----
@@ -181,7 +181,7 @@ void Router::add_study_routes() {
          storage::audit(c.db, c.actor(), "delete", "session", s.id,
                         std::to_string(frames) + " frames");
          tx.commit();
-         return Response{204, "application/json", "", {}};
+         return Response{204, "application/json", "", {}, {}};
        }});
 
   // ---- trials ----

@@ -29,6 +29,7 @@ int version(std::span<char* const> argv, std::ostream& out, std::ostream&) {
 
 constexpr const char* kServeUsage =
     R"(usage: handlab serve [--db PATH] [--port N] [--bind ADDR] [--web DIR] [--threads N] [--max-body-mb N]
+                    [--display-hz HZ]
 
 Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pages.
 
@@ -37,7 +38,9 @@ Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pag
   --port N       TCP port; 0 picks a free one (default 8080)
   --bind ADDR    address to listen on (default 127.0.0.1; 0.0.0.0 for every interface)
   --web DIR      directory of the static web pages (default: the source tree's web/)
-  --threads N    request handler threads (default 8; each open live stream holds one)
+  --threads N    request handler threads (default 32; each open live stream holds one, and
+                 all but 4 may)
+  --display-hz HZ  frames per second on the live streams (default 25)
   --max-body-mb N  largest request body accepted, in MiB (default 512; larger get 413)
 
 Every /api route but /api/v1/version needs a bearer token (handlab token create).
@@ -46,13 +49,17 @@ SIGINT or SIGTERM.
 )";
 
 int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
-  const Args a =
-      parse_args(argv, {"--db", "--port", "--bind", "--web", "--threads", "--max-body-mb"}, {});
+  const Args a = parse_args(
+      argv, {"--db", "--port", "--bind", "--web", "--threads", "--max-body-mb", "--display-hz"},
+      {});
   if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
   HttpConfig config;
   config.bind = a.get("--bind", config.bind);
   config.port = a.integer("--port", config.port);
   config.threads = a.integer("--threads", config.threads);
+  config.display_hz = a.number("--display-hz", config.display_hz);
+  if (!(config.display_hz >= 1 && config.display_hz <= 240))
+    throw UsageError("--display-hz must be 1..240");
   config.web_dir = a.get("--web", HANDLAB_DEFAULT_WEB_DIR);
   if (config.port < 0 || config.port > 65535) throw UsageError("--port must be 0..65535");
   if (config.threads < 1 || config.threads > 256) throw UsageError("--threads must be 1..256");

@@ -37,7 +37,18 @@ std::string media_type(const std::string& content_type) {
 void send(httplib::Response& res, const api::Response& r) {
   res.status = r.status;
   for (const auto& [k, v] : r.headers) res.set_header(k, v);
-  if (r.status != 204) res.set_content(r.body, r.content_type);
+  if (r.stream) {
+    res.set_chunked_content_provider(
+        r.content_type, [stream = r.stream](size_t, httplib::DataSink& sink) {
+          stream([&sink](std::string_view piece) {
+            return sink.is_writable() && sink.write(piece.data(), piece.size());
+          });
+          sink.done();
+          return true;
+        });
+  } else if (r.status != 204) {
+    res.set_content(r.body, r.content_type);
+  }
 }
 
 }  // namespace
@@ -55,7 +66,9 @@ struct HttpServer::Impl {
 
   explicit Impl(HttpConfig c)
       : config(std::move(c)),
-        acquisition(config.db_path),
+        acquisition(config.db_path,
+                    {config.display_hz, static_cast<std::size_t>(std::max(1, config.threads - 4)),
+                     std::chrono::milliseconds(3000)}),
         router([path = config.db_path]() -> storage::Database& { return thread_connection(path); },
                &acquisition) {}
 
@@ -113,6 +126,19 @@ struct HttpServer::Impl {
       r.body_stream = &in;
       send(res, router.handle(r));
     });
+    // Network sources stream frames for as long as they run: each piece goes to the route as it
+    // arrives, nothing is spooled.
+    http.Post(R"(/api/v1/sessions/[^/]+/stream)",
+              [this, request_of](const httplib::Request& req, httplib::Response& res,
+                                 const httplib::ContentReader& reader) {
+                api::Request r = request_of(req);
+                r.body_reader = [&reader](const api::Chunk& sink) {
+                  return reader([&sink](const char* data, size_t n) {
+                    return sink(std::string_view(data, n));
+                  });
+                };
+                send(res, router.handle(r));
+              });
     for (const char* pattern : {R"(/api/.*)", "/healthz"}) {
       http.Get(pattern, to_router);
       http.Post(pattern, to_router);
@@ -189,6 +215,7 @@ void HttpServer::stop() {
     i.stop_requested = true;
     if (!i.serving) return;
   }
+  i.acquisition.close_streams();  // live streams end, so their handler threads can be joined
   // serve() has been entered: wait until its listen loop runs (or has ended), then stop it.
   while (!i.http.is_running()) {
     {

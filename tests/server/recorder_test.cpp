@@ -36,7 +36,7 @@ class Recording : public ::testing::Test {
 TEST_F(Recording, StoresEveryFrameInChunksAndRepeatsAreNewAttempts) {
   SimulatedTracker tracker(fast()), twin(fast());
   TrialRecorder recorder(db, tracker);
-  const TrialResult r = recorder.record(session, "P1", 1, 2.0, 100.0);
+  const TrialResult r = recorder.record({session, "P1", 1, 2.0, 100.0, "sim"});
   EXPECT_EQ(r.status, "done");
   EXPECT_EQ(r.frames, 200);
   EXPECT_EQ(r.dropped_frames, 0);
@@ -44,14 +44,22 @@ TEST_F(Recording, StoresEveryFrameInChunksAndRepeatsAreNewAttempts) {
   const auto t = storage::find_trial(db, r.trial_id);
   EXPECT_EQ(t->status, "done");
   EXPECT_EQ(t->frame_count, 200);
+  EXPECT_EQ(t->station_counts,
+            (std::array<std::int64_t, 16>{200, 200, 200, 200, 200, 200, 200, 200, 200, 200, 200,
+                                          200, 200, 200, 200, 200}));
+  // Unpaced, device time runs far ahead of the host's: the fit sees it.
+  ASSERT_TRUE(t->clock_drift_ppm.has_value());
+  EXPECT_GT(*t->clock_drift_ppm, 0.0);
+  EXPECT_TRUE(t->clock_offset_s.has_value());
   const storage::SampleChunk c = storage::read_samples(db, r.trial_id);
   ASSERT_EQ(c.frames(), 200u);
   const auto first = twin.next({});
   for (int k = 0; k < 4; ++k) EXPECT_EQ(c.quaternions[static_cast<std::size_t>(k)], first->q[0][k]);
   EXPECT_EQ(c.frame_counter[199], 199u);
 
-  EXPECT_EQ(
-      storage::find_trial(db, recorder.record(session, "P1", 1, 0.5, 100.0).trial_id)->attempt, 2);
+  EXPECT_EQ(storage::find_trial(db, recorder.record({session, "P1", 1, 0.5, 100.0, "sim"}).trial_id)
+                ->attempt,
+            2);
 }
 
 TEST_F(Recording, AbortLeavesAnInterruptedTrialWithItsFrames) {
@@ -62,7 +70,7 @@ TEST_F(Recording, AbortLeavesAnInterruptedTrialWithItsFrames) {
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
     recorder.abort();
   });
-  const TrialResult r = recorder.record(session, "O3", 2, 5.0, 100.0);
+  const TrialResult r = recorder.record({session, "O3", 2, 5.0, 100.0, "sim"});
   stopper.join();
   EXPECT_EQ(r.status, "interrupted");
   EXPECT_GT(r.frames, 10);
@@ -82,7 +90,11 @@ class DyingTracker : public api::TrackerSource {
   std::optional<api::TrackerFrame> next(std::chrono::milliseconds t) override {
     if (n_-- <= 0) throw std::runtime_error("device disconnected");
     auto f = inner_.next(t);
-    if (n_ == 5) f->frame_counter += 3;  // three frames lost on the way
+    if (n_ == 5) {  // three frames lost on the way, as a source reports them
+      f->frame_counter += 3;
+      f->dropped_before = 3;
+      f->error[4] = 'A';
+    }
     return f;
   }
   api::TrackerStatus status() const override { return inner_.status(); }
@@ -95,11 +107,16 @@ class DyingTracker : public api::TrackerSource {
 TEST_F(Recording, ADeviceThatDiesInterruptsTheTrialAndDropsAreCounted) {
   DyingTracker tracker(42);
   TrialRecorder recorder(db, tracker);
-  const TrialResult r = recorder.record(session, "P2", 1, 5.0, 100.0);
+  const TrialResult r = recorder.record({session, "P2", 1, 5.0, 100.0, "sim"});
   EXPECT_EQ(r.status, "interrupted");
   EXPECT_EQ(r.frames, 42);
   EXPECT_EQ(r.dropped_frames, 3);
-  EXPECT_EQ(storage::find_trial(db, r.trial_id)->dropped_frames, 3);
+  const auto t = storage::find_trial(db, r.trial_id);
+  EXPECT_EQ(t->dropped_frames, 3);
+  EXPECT_EQ(t->device_errors, 1);
+  ASSERT_TRUE(t->station_counts.has_value());
+  EXPECT_EQ((*t->station_counts)[0], 42);
+  EXPECT_EQ(t->acquisition, "sim");
 }
 
 // A real kill -9 in the middle of a trial: at most the chunk in progress is lost, and recovery

@@ -7,66 +7,13 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "running_server.h"
+#include "rest_fixture.h"
 #include "test_data.h"
 
 namespace handlab::server {
 namespace {
 
 using nlohmann::json;
-
-class Rest : public ::testing::Test {
- protected:
-  test::TempDir dir;
-  std::map<std::string, std::string> tokens;  // role → token
-  std::unique_ptr<test::RunningServer> server;
-  std::unique_ptr<httplib::Client> client;
-
-  void SetUp() override {
-    HttpConfig c;
-    c.db_path = (dir / "h.sqlite").string();
-    c.port = 0;
-    c.threads = 4;
-    c.max_body_bytes = 1 << 20;
-    {
-      storage::Database db = storage::Database::open(c.db_path);
-      for (const char* role : {"viewer", "analyst", "experimenter", "admin"}) {
-        tokens[role] = std::string("test-token-for-the-") + role + "-role-0123456789";
-        api::create_token(db, std::string(role) + "-bot", *api::role_from_string(role),
-                          tokens[role], "test");
-      }
-    }
-    server = std::make_unique<test::RunningServer>(c);
-    client = std::make_unique<httplib::Client>("127.0.0.1", server->port());
-  }
-
-  httplib::Headers auth(const std::string& role) {
-    return {{"Authorization", "Bearer " + tokens.at(role)}};
-  }
-  httplib::Result get(const std::string& path, const std::string& role = "admin") {
-    return client->Get(path, auth(role));
-  }
-  httplib::Result post(const std::string& path, const std::string& body,
-                       const std::string& role = "admin",
-                       const std::string& type = "application/json") {
-    return client->Post(path, auth(role), body, type);
-  }
-  json body(const httplib::Result& r) { return json::parse(r->body); }
-
-  json create_participant(const std::string& code) {
-    const auto r = post("/api/v1/participants", json{{"code", code}}.dump(), "experimenter");
-    EXPECT_EQ(r->status, 201) << r->body;
-    return body(r);
-  }
-  json import_fixture() {
-    const auto r =
-        post("/api/v1/imports",
-             test::read_file(test::data_path("vectors/pipeline_small/recording.long.csv")),
-             "experimenter", "text/csv");
-    EXPECT_EQ(r->status, 201) << r->body;
-    return body(r);
-  }
-};
 
 TEST_F(Rest, TokensAreRequiredExceptForHealthAndVersion) {
   EXPECT_EQ(client->Get("/healthz")->status, 200);
@@ -402,65 +349,6 @@ TEST_F(Rest, ImportOverTheBodyLimitIs413AndStoresNothing) {
   const auto r = post("/api/v1/imports", text, "experimenter", "text/csv");
   EXPECT_EQ(r->status, 413);
   EXPECT_TRUE(body(get("/api/v1/trials")).at("items").empty());
-}
-
-}  // namespace
-}  // namespace handlab::server
-
-namespace handlab::server {
-namespace {
-
-class RestRecording : public Rest {
- protected:
-  std::string session_url;
-  void SetUp() override {
-    Rest::SetUp();
-    const json p = create_participant("P01");
-    const auto s = post("/api/v1/sessions", json{{"participant_id", p.at("id")}}.dump());
-    session_url = "/api/v1/sessions/" + std::to_string(body(s).at("id").get<int>());
-  }
-  json wait_for_trial(int id, const std::string& status) {
-    json t;
-    for (int i = 0; i < 100; ++i) {
-      t = body(get("/api/v1/trials/" + std::to_string(id)));
-      if (t.at("status") == status) break;
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    return t;
-  }
-};
-
-TEST_F(RestRecording, RecordsATrialFromTheSimulatedTracker) {
-  const auto started =
-      post(session_url + "/trials", R"({"movement": "P1", "seconds": 0.3})", "experimenter");
-  ASSERT_EQ(started->status, 202) << started->body;
-  const int trial = body(started).at("trial_id");
-  EXPECT_EQ(post(session_url + "/trials", R"({"movement": "P2"})", "experimenter")->status, 409);
-  const json done = wait_for_trial(trial, "done");
-  EXPECT_EQ(done.at("status"), "done");
-  EXPECT_EQ(done.at("frame_count"), 30);  // 0.3 s at the protocol's 100 Hz
-  EXPECT_EQ(body(get("/api/v1/trials/" + std::to_string(trial) + "/samples")).at("frames"), 30);
-  EXPECT_FALSE(body(get(session_url + "/recorder")).at("recording").get<bool>());
-
-  // A repeat is a new attempt.
-  const int again =
-      body(post(session_url + "/trials", R"({"movement": "P1", "seconds": 0.1})")).at("trial_id");
-  EXPECT_EQ(wait_for_trial(again, "done").at("attempt"), 2);
-}
-
-TEST_F(RestRecording, StopInterruptsAndWrongCallsAreClear) {
-  EXPECT_EQ(post(session_url + "/trials", R"({"movement": "Z9"})")->status, 422);
-  EXPECT_EQ(post(session_url + "/trials", R"({"movement": "P1"})", "viewer")->status, 403);
-  EXPECT_EQ(post(session_url + "/trials/stop", "", "experimenter")->status, 409);  // idle
-  const int trial = body(post(session_url + "/trials", R"({"movement": "O1"})")).at("trial_id");
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  EXPECT_TRUE(body(get(session_url + "/recorder")).at("recording").get<bool>());
-  EXPECT_EQ(client->Delete(session_url + "?force=true", auth("admin"))->status, 409);  // recording
-  EXPECT_EQ(client->Post(session_url + "/trials/stop", auth("experimenter"))->status, 200);
-  const json t = body(get("/api/v1/trials/" + std::to_string(trial)));
-  EXPECT_EQ(t.at("status"), "interrupted");
-  EXPECT_GT(t.at("frame_count").get<int>(), 0);
-  EXPECT_LT(t.at("frame_count").get<int>(), 500);
 }
 
 }  // namespace

@@ -181,8 +181,10 @@ std::optional<api::TrackerFrame> LibertyDriver::next(std::chrono::milliseconds t
       return std::nullopt;
     }
     frame.host_time_s = host_seconds();
-    if (last_counter_ && frame.frame_counter > *last_counter_ + 1)
-      status_.dropped_frames += frame.frame_counter - *last_counter_ - 1;
+    if (last_counter_ && frame.frame_counter > *last_counter_ + 1) {
+      frame.dropped_before = frame.frame_counter - *last_counter_ - 1;
+      status_.dropped_frames += frame.dropped_before;
+    }
     last_counter_ = frame.frame_counter;
     ++status_.frames;
     return frame;
@@ -211,6 +213,7 @@ std::optional<api::TrackerFrame> LibertyDriver::next(std::chrono::milliseconds t
         const auto& q = *r.quaternion;
         pending_->q[s] = analysis::Quat(q[0], q[1], q[2], q[3]);
         pending_->position[s] = {(*r.position)[0], (*r.position)[1], (*r.position)[2]};
+        pending_->has_position = true;
         pending_->device_time_s = *r.timestamp_ms / 1000.0;
       }
       int have = 0;

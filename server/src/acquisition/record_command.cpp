@@ -45,7 +45,8 @@ int record_command(std::span<char* const> argv, std::ostream& out, std::ostream&
   tracker.set_target(analysis::default_target(std::hash<std::string>{}(movement)));
   out << "recording" << std::endl;  // for scripts and tests that wait for the start
   acquisition::TrialRecorder recorder(db, tracker);
-  const auto r = recorder.record(session, movement, repetition, seconds, o.rate_hz);
+  const auto r = recorder.record(
+      {session, movement, repetition, seconds, o.rate_hz, tracker.status().description});
   out << "trial " << r.trial_id << " " << r.status << ": " << r.frames << " frames, "
       << r.dropped_frames << " dropped, " << r.measured_rate_hz << " Hz\n";
   return kExitOk;

@@ -1,14 +1,21 @@
 #include <handlab/server/acquisition/recorder.h>
 
 #include <cmath>
+#include <optional>
 
 namespace handlab::server::acquisition {
 namespace {
 
-// Slope of device time against host time, as parts per million away from 1 (least squares).
-double drift_ppm(const std::vector<double>& device, const std::vector<double>& host) {
+// Least-squares line device = a + b · host: b as parts per million away from 1, and the offset
+// device − host at the first frame.
+struct ClockFit {
+  double drift_ppm = 0.0;
+  double offset_s = 0.0;
+};
+std::optional<ClockFit> fit_clock(const std::vector<double>& device,
+                                  const std::vector<double>& host) {
   const std::size_t n = device.size();
-  if (n < 3) return 0.0;
+  if (n < 3) return std::nullopt;
   double mh = 0, md = 0;
   for (std::size_t i = 0; i < n; ++i) mh += host[i], md += device[i];
   mh /= static_cast<double>(n);
@@ -18,7 +25,9 @@ double drift_ppm(const std::vector<double>& device, const std::vector<double>& h
     sxy += (host[i] - mh) * (device[i] - md);
     sxx += (host[i] - mh) * (host[i] - mh);
   }
-  return sxx > 0 ? (sxy / sxx - 1.0) * 1e6 : 0.0;
+  if (!(sxx > 0)) return std::nullopt;
+  const double b = sxy / sxx;
+  return ClockFit{(b - 1.0) * 1e6, md + b * (host.front() - mh) - host.front()};
 }
 
 }  // namespace
@@ -27,33 +36,35 @@ TrialRecorder::TrialRecorder(storage::Database& db, api::TrackerSource& source,
                              RecorderOptions options)
     : db_(db), source_(source), options_(options) {}
 
-TrialResult TrialRecorder::record(storage::Id session, const std::string& movement, int repetition,
-                                  double seconds, double nominal_rate_hz,
+TrialResult TrialRecorder::record(const TrialPlan& plan,
                                   const std::function<void(storage::Id)>& started) {
   abort_ = false;
   storage::Trial t;
-  t.session_id = session;
-  t.movement = movement;
-  t.repetition = repetition;
+  t.session_id = plan.session;
+  t.movement = plan.movement;
+  t.repetition = plan.repetition;
   t.status = "recording";
-  t.nominal_rate_hz = nominal_rate_hz;
+  t.nominal_rate_hz = plan.rate_hz;
   t.started_at = storage::now_utc();
+  t.acquisition = plan.acquisition;
   {
     storage::Transaction tx(db_);
-    t.attempt = storage::next_attempt(db_, session, movement, repetition);
+    t.attempt = storage::next_attempt(db_, plan.session, plan.movement, plan.repetition);
     t.id = storage::insert_trial(db_, t);
     tx.commit();
   }
   if (started) started(t.id);
 
-  const auto target = static_cast<std::int64_t>(std::llround(seconds * nominal_rate_hz));
+  const auto target = static_cast<std::int64_t>(std::llround(plan.seconds * plan.rate_hz));
   const auto chunk_frames =
-      std::max<std::size_t>(1, static_cast<std::size_t>(options_.chunk_s * nominal_rate_hz));
+      std::max<std::size_t>(1, static_cast<std::size_t>(options_.chunk_s * plan.rate_hz));
+  const api::TrackerStatus before = source_.status();
   TrialResult result;
   result.trial_id = t.id;
   storage::SampleChunk chunk;
   std::vector<double> device, host;
-  std::optional<std::uint32_t> first_counter, last_counter;
+  std::array<std::int64_t, 16> station_counts{};
+  std::optional<bool> positions;  // decided by the first frame
   const auto flush = [&] {
     if (chunk.frames() == 0) return;
     storage::Transaction tx(db_);
@@ -64,27 +75,41 @@ TrialResult TrialRecorder::record(storage::Id session, const std::string& moveme
     chunk.device_time.clear();
     chunk.host_time.clear();
     chunk.quaternions.clear();
+    chunk.positions.clear();
   };
   bool failed = false, storage_failed = false;
+  auto last_frame = std::chrono::steady_clock::now();
   while (result.frames < target && !abort_) {
     std::optional<api::TrackerFrame> f;
     try {
-      f = source_.next(std::chrono::milliseconds(500));
+      f = source_.next(std::chrono::milliseconds(100));
     } catch (const std::exception&) {
       failed = true;  // the device is gone: keep what we have
       break;
     }
-    if (!f) continue;
-    if (last_counter && f->frame_counter > *last_counter + 1)
-      result.dropped_frames += f->frame_counter - *last_counter - 1;
-    if (!first_counter) first_counter = f->frame_counter;
-    last_counter = f->frame_counter;
+    if (!f) {
+      if (std::chrono::steady_clock::now() - last_frame > options_.stall) {
+        failed = true;  // the device stopped answering
+        break;
+      }
+      continue;
+    }
+    last_frame = std::chrono::steady_clock::now();
+    if (result.frames > 0) result.dropped_frames += f->dropped_before;
+    if (!positions) positions = f->has_position;
     chunk.frame_counter.push_back(f->frame_counter);
     chunk.device_time.push_back(f->device_time_s);
     chunk.host_time.push_back(f->host_time_s);
-    for (std::size_t s = 0; s < 16; ++s)
+    for (std::size_t s = 0; s < 16; ++s) {
+      station_counts[s] += f->present[s];
+      t.device_errors += f->error[s] != 0;
       for (int k = 0; k < 4; ++k)
         chunk.quaternions.push_back(f->present[s] ? f->q[s][k] : std::nan(""));
+      if (*positions)
+        for (std::size_t k = 0; k < 3; ++k)
+          chunk.positions.push_back(f->present[s] && f->has_position ? f->position[s][k]
+                                                                     : std::nan(""));
+    }
     device.push_back(f->device_time_s);
     host.push_back(f->host_time_s);
     ++result.frames;
@@ -110,11 +135,18 @@ TrialResult TrialRecorder::record(storage::Id session, const std::string& moveme
   if (device.size() >= 2 && device.back() > device.front())
     result.measured_rate_hz =
         static_cast<double>(device.size() - 1) / (device.back() - device.front());
-  result.clock_drift_ppm = drift_ppm(device, host);
+  if (const auto clock = fit_clock(device, host)) {
+    result.clock_drift_ppm = clock->drift_ppm;
+    t.clock_drift_ppm = clock->drift_ppm;
+    t.clock_offset_s = clock->offset_s;
+  }
+  const api::TrackerStatus after = source_.status();
   t.status = result.status;
   t.ended_at = storage::now_utc();
   t.frame_count = result.frames;
   t.dropped_frames = result.dropped_frames;
+  t.resync_events = static_cast<std::int64_t>(after.resync_events - before.resync_events);
+  t.station_counts = station_counts;
   if (result.measured_rate_hz > 0) t.measured_rate_hz = result.measured_rate_hz;
   try {
     storage::Transaction tx(db_);

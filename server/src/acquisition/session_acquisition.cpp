@@ -1,98 +1,482 @@
+#include <handlab/analysis/hand_model.h>
+#include <handlab/api/joints.h>
 #include <handlab/api/rest.h>
+#include <handlab/server/acquisition/feed.h>
+#include <handlab/server/acquisition/liberty_driver.h>
+#include <handlab/server/acquisition/live_hub.h>
 #include <handlab/server/acquisition/recorder.h>
 #include <handlab/server/acquisition/session_acquisition.h>
 #include <handlab/server/acquisition/simulated_tracker.h>
+#include <handlab/server/acquisition/sources.h>
 
+#include <cmath>
 #include <future>
 #include <iostream>
+#include <numbers>
 #include <thread>
 
 namespace handlab::server::acquisition {
 
+using nlohmann::json;
+
+// A tracker in use: its feed, for one session at a time.
+struct SessionAcquisition::Slot {
+  std::string name;
+  std::string config_text;
+  storage::Id session = 0;
+  double rate_hz = 0;
+  std::shared_ptr<NetworkSource> network;  // kind network: where POSTed frames go
+  std::unique_ptr<Feed> feed;
+};
+
+// A trial being recorded.
 struct SessionAcquisition::Run {
   storage::Database db;
-  SimulatedTracker tracker;
+  std::shared_ptr<FeedQueue> queue;
+  Feed* feed;
   TrialRecorder recorder;
   std::thread thread;
-  std::atomic<bool> recording{false};
+  std::atomic<bool> recording{true};
   storage::Id trial_id = 0;
+  std::string tracker;
 
-  Run(const std::string& path, storage::Id session, double rate_hz)
-      : db(storage::Database::open(path)),
-        tracker([session, rate_hz] {
-          SimulatedTrackerOptions o;
-          o.seed = static_cast<std::uint64_t>(session);  // one simulated participant a session
-          o.rate_hz = rate_hz;
-          return o;
-        }()),
-        recorder(db, tracker) {}
+  Run(const std::string& path, Feed& f, const api::Cue& cue)
+      : db(storage::Database::open(path)), queue(f.attach(cue)), feed(&f), recorder(db, *queue) {}
   ~Run() {
     recorder.abort();
     if (thread.joinable()) thread.join();
   }
 };
 
-SessionAcquisition::SessionAcquisition(std::string db_path) : db_path_(std::move(db_path)) {}
+// A session's live stream and what its frame events need.
+struct SessionAcquisition::Live {
+  LiveHub hub;
+  std::mutex mutex;  // guards the rest
+  std::optional<analysis::Boresight> boresight;
+  analysis::Quat device_to_source = analysis::identity();
+  double period_s;
+  std::optional<double> last_s;  // device time of the last published frame
+
+  explicit Live(double display_hz) : period_s(1.0 / display_hz) {}
+
+  void frame(const api::TrackerFrame& f) {
+    if (hub.subscribers() == 0) return;
+    std::optional<analysis::Boresight> b;
+    analysis::Quat c;
+    {
+      std::lock_guard lock(mutex);
+      if (last_s && f.device_time_s < *last_s + period_s * 0.999 && f.device_time_s >= *last_s)
+        return;
+      last_s = f.device_time_s;
+      b = boresight;
+      c = device_to_source;
+    }
+    json q = json::array();
+    bool complete = true;
+    for (std::size_t s = 0; s < 16; ++s) {
+      complete = complete && f.present[s];
+      q.push_back(f.present[s] ? json{f.q[s][0], f.q[s][1], f.q[s][2], f.q[s][3]} : json());
+    }
+    json dof = nullptr;
+    if (b && complete) {  // joint angles need every station
+      api::io::TrialSamples one;
+      one.t = {f.device_time_s};
+      one.raw.resize(16, 4);
+      for (int s = 0; s < 16; ++s) one.raw.row(s) = f.q[static_cast<std::size_t>(s)].transpose();
+      try {
+        const api::TrialJoints j = api::trial_joints(one, *b, std::nullopt, c);
+        dof = json::object();
+        for (const auto& d : analysis::kDisplayDofTable)
+          dof[std::string(d.name)] =
+              j.euler(d.joint, static_cast<int>(d.axis)) * 180.0 / std::numbers::pi;
+      } catch (const std::exception&) {
+        dof = nullptr;  // a sample the kinematics refuse (not a unit quaternion)
+      }
+    }
+    hub.publish("frame", json{{"frame", f.frame_counter},
+                              {"t", f.device_time_s},
+                              {"dropped_before", f.dropped_before},
+                              {"q", std::move(q)},
+                              {"dof_deg", std::move(dof)}}
+                             .dump());
+  }
+};
+
+namespace {
+
+std::uint16_t preamble(const std::string& two) {
+  return static_cast<std::uint16_t>(static_cast<unsigned char>(two[0]) |
+                                    static_cast<unsigned char>(two[1]) << 8);
+}
+
+// The feed of a (schema-checked) configuration, delivering rate_hz.
+std::unique_ptr<Feed> make_feed(const std::string& name, const json& c, storage::Id session,
+                                double rate_hz, const std::string& db_path,
+                                std::shared_ptr<NetworkSource>& network) {
+  const std::string kind = c.at("kind").get<std::string>();
+  FeedOptions o;
+  o.rate_hz = rate_hz;
+  o.device_rate_hz = rate_hz;
+  SourceFactory factory;
+  if (kind == "simulated") {
+    SimulatedTrackerOptions s;
+    s.seed = c.value("seed", static_cast<std::uint64_t>(session));  // a participant a session
+    s.rate_hz = c.value("rate_hz", rate_hz);
+    s.speed = c.value("speed", 1.0);
+    o.device_rate_hz = s.rate_hz;
+    o.description = "simulated tracker '" + name + "' (seed " + std::to_string(s.seed) + ")";
+    factory = [s] { return std::make_shared<SimulatedTracker>(s); };
+  } else if (kind == "liberty") {
+    liberty::DriverOptions d;
+    d.device = c.at("device").get<std::string>();
+    d.baud = c.value("baud", 115200);
+    d.rate_hz = c.value("device_rate_hz", 240.0);
+    d.rate_command = d.rate_hz == 120.0 ? 3 : 4;
+    d.drain = std::chrono::milliseconds(c.value("drain_ms", 300));
+    d.reply = std::chrono::milliseconds(c.value("reply_ms", 1000));
+    if (c.contains("preambles")) {
+      d.codec.preambles.clear();
+      for (const auto& p : c.at("preambles")) d.codec.preambles.push_back(preamble(p));
+    }
+    o.device_rate_hz = d.rate_hz;
+    o.description = "liberty '" + name + "' on " + d.device;
+    factory = [d] { return std::make_shared<liberty::LibertyDriver>(d); };
+  } else if (kind == "replay") {
+    const auto from = c.at("session").get<storage::Id>();
+    const double speed = c.value("speed", 1.0);
+    o.description = "replay '" + name + "' of session " + std::to_string(from);
+    o.stall = std::chrono::milliseconds(0);  // idle between cues
+    factory = [db_path, from, speed] {
+      return std::make_shared<ReplaySource>(db_path, from, speed);
+    };
+  } else {  // network
+    o.device_rate_hz = c.value("rate_hz", rate_hz);
+    o.description = "network source '" + name + "'";
+    o.stall = std::chrono::milliseconds(0);  // the bridge sends when it has frames
+    network = std::make_shared<NetworkSource>(o.device_rate_hz);
+    factory = [network] { return network; };
+  }
+  return std::make_unique<Feed>(std::move(factory), o);
+}
+
+}  // namespace
+
+SessionAcquisition::SessionAcquisition(std::string db_path, AcquisitionOptions options)
+    : db_path_(std::move(db_path)),
+      options_(options),
+      db_(std::make_unique<storage::Database>(storage::Database::open(db_path_))) {}
 
 SessionAcquisition::~SessionAcquisition() {
   std::lock_guard lock(mutex_);
-  runs_.clear();
+  runs_.clear();  // joins the recordings before their feeds go
+  slots_.clear();
+  for (auto& [id, l] : lives_) l->hub.close();
+}
+
+void SessionAcquisition::close_streams() {
+  std::lock_guard lock(mutex_);
+  for (auto& [id, l] : lives_) l->hub.close();
+}
+
+bool SessionAcquisition::recording(storage::Id session) const {
+  const auto it = runs_.find(session);
+  return it != runs_.end() && it->second->recording;
+}
+
+double SessionAcquisition::protocol_rate(storage::Id session) {
+  const auto s = storage::find_session(*db_, session);
+  if (!s) throw api::NotFound("no session " + std::to_string(session));
+  const auto protocol = storage::find_protocol(*db_, s->protocol_id);
+  return json::parse(protocol->document).value("rate_hz", 100.0);
+}
+
+std::shared_ptr<SessionAcquisition::Live> SessionAcquisition::live(storage::Id session) {
+  auto& l = lives_[session];
+  if (!l) {
+    l = std::make_shared<Live>(options_.display_hz);
+    const auto s = storage::find_session(*db_, session);
+    std::lock_guard lock(l->mutex);
+    l->boresight = api::session_boresight(*db_, session);
+    if (s)
+      l->device_to_source = analysis::Quat(s->device_to_source[0], s->device_to_source[1],
+                                           s->device_to_source[2], s->device_to_source[3])
+                                .normalized();
+  }
+  return l;
+}
+
+SessionAcquisition::Slot& SessionAcquisition::slot_for(const std::string& name, storage::Id session,
+                                                       double rate_hz) {
+  const auto row = storage::find_tracker(*db_, name);
+  if (!row) throw api::NotFound("no tracker '" + name + "' is configured (GET /api/v1/trackers)");
+  const json config = json::parse(row->config);
+  const bool per_session = config.at("kind") == "simulated";
+  const std::string key = per_session ? name + "#" + std::to_string(session) : name;
+  auto& slot = slots_[key];
+  if (slot && slot->session != session && recording(slot->session))
+    throw api::Conflict("tracker '" + name + "' is recording for session " +
+                        std::to_string(slot->session));
+  if (!slot || slot->config_text != row->config || slot->rate_hz != rate_hz) {
+    if (slot && recording(slot->session))
+      throw api::Conflict("tracker '" + name + "' is recording at " +
+                          std::to_string(slot->rate_hz) + " Hz; stop it first");
+    slot.reset();  // closes the device before it is opened again
+    auto fresh = std::make_unique<Slot>();
+    fresh->name = name;
+    fresh->config_text = row->config;
+    fresh->rate_hz = rate_hz;
+    fresh->feed = make_feed(name, config, session, rate_hz, db_path_, fresh->network);
+    slot = std::move(fresh);
+    slot->session = 0;
+  }
+  if (slot->session != session) {
+    slot->session = session;
+    std::shared_ptr<Live> l = live(session);
+    slot->feed->listen([l](const api::TrackerFrame& f) { l->frame(f); });
+    slot->feed->watch([l, name](const std::string& state, const std::string& error) {
+      l->hub.publish("tracker", json{{"name", name}, {"state", state}, {"error", error}}.dump());
+    });
+  }
+  // Simulated trackers of other sessions that are idle are closed: one per session in use.
+  for (auto it = slots_.begin(); it != slots_.end();) {
+    Slot& s = *it->second;
+    const auto l = lives_.find(s.session);
+    const bool idle = per_session && s.name == name && s.session != session &&
+                      !recording(s.session) &&
+                      (l == lives_.end() || l->second->hub.subscribers() == 0);
+    it = idle ? slots_.erase(it) : std::next(it);
+  }
+  return *slots_.at(key);
+}
+
+SessionAcquisition::Slot& SessionAcquisition::connected_slot(const std::string& name,
+                                                             storage::Id session, double rate_hz,
+                                                             std::unique_lock<std::mutex>& lock) {
+  const auto until = std::chrono::steady_clock::now() + options_.connect_wait;
+  for (;;) {
+    Slot& slot = slot_for(name, session, rate_hz);
+    const std::string state = slot.feed->state();
+    if (state == "connected") return slot;
+    // A failed attempt is reported at once; a first connection is waited for.
+    if (state == "reconnecting" || std::chrono::steady_clock::now() >= until)
+      throw api::Unavailable("tracker '" + name + "' is not connected (" + state + ")" +
+                             (slot.feed->error().empty() ? "" : ": " + slot.feed->error()));
+    lock.unlock();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    lock.lock();
+  }
+}
+
+api::TrackerInfo SessionAcquisition::info(const std::string& name, const std::string& config) {
+  api::TrackerInfo i;
+  i.name = name;
+  i.config = json::parse(config);
+  i.state = "idle";
+  for (const auto& [key, slot] : slots_) {
+    if (slot->name != name) continue;
+    if (i.session != 0 && !recording(slot->session)) continue;  // prefer the one recording
+    i.session = slot->session;
+    i.state = slot->feed->state();
+    i.error = slot->feed->error();
+    i.status = slot->feed->status();
+  }
+  return i;
+}
+
+std::vector<api::TrackerInfo> SessionAcquisition::trackers() {
+  std::lock_guard lock(mutex_);
+  std::vector<api::TrackerInfo> out;
+  for (const auto& row : storage::list_trackers(*db_)) out.push_back(info(row.name, row.config));
+  return out;
+}
+
+api::TrackerInfo SessionAcquisition::tracker(const std::string& name) {
+  std::lock_guard lock(mutex_);
+  const auto row = storage::find_tracker(*db_, name);
+  if (!row) throw api::NotFound("no tracker '" + name + "'");
+  return info(row->name, row->config);
+}
+
+api::TrackerInfo SessionAcquisition::configure_tracker(const std::string& name,
+                                                       const json& config) {
+  std::lock_guard lock(mutex_);
+  std::vector<std::pair<storage::Id, double>> reconnect;
+  for (const auto& [key, slot] : slots_)
+    if (slot->name == name) {
+      if (recording(slot->session))
+        throw api::Conflict("tracker '" + name + "' is recording for session " +
+                            std::to_string(slot->session) + "; stop it first");
+      reconnect.emplace_back(slot->session, slot->rate_hz);
+    }
+  storage::upsert_tracker(*db_, {name, config.dump(), ""});
+  std::erase_if(slots_, [&](const auto& kv) { return kv.second->name == name; });
+  for (const auto& [session, rate] : reconnect) slot_for(name, session, rate);
+  return info(name, config.dump());
+}
+
+api::TrackerInfo SessionAcquisition::connect(const std::string& name, storage::Id session) {
+  std::unique_lock lock(mutex_);
+  connected_slot(name, session, protocol_rate(session), lock);
+  const auto row = storage::find_tracker(*db_, name);
+  return info(name, row->config);
+}
+
+void SessionAcquisition::disconnect(const std::string& name) {
+  std::lock_guard lock(mutex_);
+  if (!storage::find_tracker(*db_, name)) throw api::NotFound("no tracker '" + name + "'");
+  for (const auto& [key, slot] : slots_)
+    if (slot->name == name && recording(slot->session))
+      throw api::Conflict("tracker '" + name + "' is recording; stop it first");
+  std::erase_if(slots_, [&](const auto& kv) { return kv.second->name == name; });
+}
+
+std::vector<api::TrackerFrame> SessionAcquisition::capture(storage::Id session,
+                                                           const std::string& tracker,
+                                                           double seconds, double rate_hz) {
+  std::shared_ptr<FeedQueue> queue;
+  Feed* feed = nullptr;
+  {
+    std::unique_lock lock(mutex_);
+    if (recording(session))
+      throw api::Conflict("session " + std::to_string(session) + " is recording a trial");
+    Slot& slot = connected_slot(tracker, session, rate_hz, lock);
+    feed = slot.feed.get();
+    queue = feed->attach(api::Cue{std::string(api::kBoresightCue), 1, {}});  // flat hand, still
+  }
+  queue->wait_active(std::chrono::seconds(1));
+  const auto wanted = static_cast<std::size_t>(std::llround(seconds * rate_hz));
+  std::vector<api::TrackerFrame> frames;
+  const auto until = std::chrono::steady_clock::now() +
+                     std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                         std::chrono::duration<double>(seconds * 2 + 2));
+  std::string failure;
+  try {
+    while (frames.size() < wanted && std::chrono::steady_clock::now() < until)
+      if (auto f = queue->next(std::chrono::milliseconds(100))) frames.push_back(*f);
+  } catch (const std::exception& e) {
+    failure = e.what();
+  }
+  {
+    std::lock_guard lock(mutex_);  // the feed may have been closed meanwhile
+    if (std::any_of(slots_.begin(), slots_.end(),
+                    [&](const auto& kv) { return kv.second->feed.get() == feed; }))
+      feed->detach(queue);
+  }
+  if (frames.size() < wanted)
+    throw api::Unavailable("the tracker delivered " + std::to_string(frames.size()) + " of " +
+                           std::to_string(wanted) + " frames" +
+                           (failure.empty() ? "" : ": " + failure));
+  return frames;
 }
 
 storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
-  std::lock_guard lock(mutex_);
+  std::unique_lock lock(mutex_);
   if (const auto it = runs_.find(r.session); it != runs_.end()) {
     if (it->second->recording)
       throw api::Conflict("session " + std::to_string(r.session) + " is recording trial " +
                           std::to_string(it->second->trial_id) + "; stop it first");
     runs_.erase(it);  // joins the finished thread, closes its connection
   }
-  // A fresh tracker and connection per trial: the tracker runs at this trial's rate and is
-  // paced from now; nothing is inserted into runs_ unless it could be built.
-  auto run = std::make_unique<Run>(db_path_, r.session, r.rate_hz);
+  Slot& slot = connected_slot(r.tracker, r.session, r.rate_hz, lock);
+  auto run =
+      std::make_unique<Run>(db_path_, *slot.feed, api::Cue{r.movement, r.repetition, r.target});
   Run* the = run.get();
+  the->tracker = r.tracker;
   runs_.emplace(r.session, std::move(run));
-  the->tracker.set_target(r.target);
-  the->recording = true;
-  std::promise<storage::Id> started;
-  auto id = started.get_future();
-  the->thread = std::thread([the, r, &started] {
+  std::shared_ptr<Live> l = live(r.session);
+  const TrialPlan plan{r.session, r.movement, r.repetition,
+                       r.seconds, r.rate_hz,  slot.feed->describe()};
+  auto started = std::make_shared<std::promise<storage::Id>>();
+  auto id = started->get_future();
+  the->thread = std::thread([the, plan, l, started] {
     bool announced = false;
+    json event{{"movement", plan.movement}, {"repetition", plan.repetition}};
     try {
-      the->recorder.record(r.session, r.movement, r.repetition, r.seconds, r.rate_hz,
-                           [&](storage::Id trial) {
-                             the->trial_id = trial;
-                             announced = true;
-                             started.set_value(trial);
-                           });
+      const TrialResult result = the->recorder.record(plan, [&](storage::Id trial) {
+        the->trial_id = trial;
+        announced = true;
+        event["trial_id"] = trial;
+        event["status"] = "recording";
+        event["seconds"] = plan.seconds;
+        l->hub.publish("trial", event.dump());
+        started->set_value(trial);
+      });
+      event["status"] = result.status;
+      event["frames"] = result.frames;
+      event["dropped_frames"] = result.dropped_frames;
+      event["measured_rate_hz"] = result.measured_rate_hz;
+      l->hub.publish("trial", event.dump());
     } catch (const std::exception& e) {
-      std::cerr << "handlab: recording in session " << r.session << " failed: " << e.what() << '\n';
-      if (!announced) started.set_exception(std::current_exception());
+      std::cerr << "handlab: recording in session " << plan.session << " failed: " << e.what()
+                << '\n';
+      if (!announced) started->set_exception(std::current_exception());
     }
+    the->feed->detach(the->queue);
     the->recording = false;
   });
-  return id.get();  // the trial row exists when this returns
+  const auto queue = the->queue;
+  lock.unlock();
+  const storage::Id trial = id.get();           // the trial row exists when this returns
+  queue->wait_active(std::chrono::seconds(1));  // and frames from now on go to it
+  return trial;
 }
 
-void SessionAcquisition::stop_trial(storage::Id session) {
+storage::Id SessionAcquisition::stop_trial(storage::Id session) {
   std::lock_guard lock(mutex_);
   const auto it = runs_.find(session);
   if (it == runs_.end() || !it->second->recording)
     throw api::Conflict("session " + std::to_string(session) + " is not recording");
   it->second->recorder.abort();
   it->second->thread.join();
+  return it->second->trial_id;
 }
 
 api::RecorderState SessionAcquisition::state(storage::Id session) {
   std::lock_guard lock(mutex_);
   api::RecorderState s;
-  s.tracker = "HandLab simulated tracker";
   const auto it = runs_.find(session);
   if (it == runs_.end()) return s;
   s.recording = it->second->recording;
   s.trial_id = it->second->trial_id;
-  s.tracker = it->second->tracker.status().description;
+  s.tracker = it->second->tracker;
   return s;
+}
+
+std::unique_ptr<api::LiveStream> SessionAcquisition::subscribe(storage::Id session) {
+  std::lock_guard lock(mutex_);
+  std::size_t open = 0;
+  for (const auto& [id, l] : lives_) open += l->hub.subscribers();
+  if (open >= options_.max_subscribers)
+    throw api::Unavailable("too many live streams (" + std::to_string(open) + ")");
+  return live(session)->hub.subscribe();
+}
+
+void SessionAcquisition::ingest(storage::Id session, const std::string& tracker,
+                                const api::TrackerFrame& f) {
+  std::shared_ptr<NetworkSource> network;
+  {
+    std::unique_lock lock(mutex_);
+    const auto row = storage::find_tracker(*db_, tracker);
+    if (!row) throw api::NotFound("no tracker '" + tracker + "'");
+    const json config = json::parse(row->config);
+    if (config.at("kind") != "network")
+      throw api::Conflict("session " + std::to_string(session) + " records from tracker '" +
+                          tracker + "', which is not a network source");
+    network = connected_slot(tracker, session, protocol_rate(session), lock).network;
+  }
+  if (!network->push(f, std::chrono::milliseconds(2000)))
+    throw api::Unavailable("the recorder is 1000 frames behind; send more slowly");
+}
+
+void SessionAcquisition::notify(storage::Id session, const std::string& event, const json& data) {
+  std::lock_guard lock(mutex_);
+  const auto l = live(session);
+  if (event == "boresight") {
+    const auto b = api::session_boresight(*db_, session);
+    std::lock_guard live_lock(l->mutex);
+    l->boresight = b;
+  }
+  l->hub.publish(event, data.dump());
 }
 
 }  // namespace handlab::server::acquisition

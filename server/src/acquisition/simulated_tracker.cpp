@@ -1,5 +1,6 @@
 #include <handlab/server/acquisition/simulated_tracker.h>
 
+#include <stdexcept>
 #include <thread>
 
 namespace handlab::server::acquisition {
@@ -10,6 +11,7 @@ SimulatedTracker::SimulatedTracker(SimulatedTrackerOptions options)
       start_(Clock::now()) {
   status_.connected = true;
   status_.description = "HandLab simulated tracker (seed " + std::to_string(options_.seed) + ")";
+  if (!(options_.speed > 0)) throw std::invalid_argument("simulated tracker: speed must be > 0");
   status_.rate_hz = options_.rate_hz;
   status_.active_stations = 0xFFFF;
 }
@@ -19,19 +21,19 @@ void SimulatedTracker::set_target(const analysis::Posture& target) {
   target_ = target;
   movement_start_frame_ = frame_;
   // Frames are due from now on: an idle tracker does not owe a burst of past frames.
-  start_ = Clock::now() - std::chrono::duration_cast<Clock::duration>(
-                              std::chrono::duration<double>(frame_ / options_.rate_hz));
+  start_ = Clock::now() - std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
+                              frame_ / options_.rate_hz / options_.speed));
 }
 
 std::optional<api::TrackerFrame> SimulatedTracker::next(std::chrono::milliseconds timeout) {
-  const double period = 1.0 / options_.rate_hz;
+  const double period = 1.0 / options_.rate_hz, host_period = period / options_.speed;
   std::uint32_t frame;
   Clock::time_point due;
   {
     std::lock_guard lock(mutex_);
     frame = frame_;
     due = start_ + std::chrono::duration_cast<Clock::duration>(
-                       std::chrono::duration<double>(frame * period));
+                       std::chrono::duration<double>(frame * host_period));
   }
   if (options_.paced) {
     if (due > Clock::now() + timeout) {
@@ -55,7 +57,7 @@ std::optional<api::TrackerFrame> SimulatedTracker::next(std::chrono::millisecond
                                         options_.seed, frame);
   for (std::size_t s = 0; s < q.size(); ++s) {
     f.present[s] = true;
-    f.q[s] = q[s];
+    for (int k = 0; k < 4; ++k) f.q[s][k] = static_cast<float>(q[s][k]);
   }
   std::lock_guard lock(mutex_);
   frame_ = frame + 1;

@@ -2,37 +2,87 @@
 // What the REST API needs from acquisition; server/acquisition implements it (trackers,
 // threads), so api tests can run without devices.
 #include <handlab/analysis/simulator.h>
+#include <handlab/api/tracker.h>
 #include <handlab/storage/study.h>
 
+#include <chrono>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
+#include <vector>
 
 namespace handlab::api {
 
 struct RecorderState {
   bool recording = false;
   storage::Id trial_id = 0;  // the trial being (or last) recorded; 0 for none
-  std::string tracker;       // description of the session's tracker
+  std::string tracker;       // the session's tracker name
 };
 
 struct TrialRequest {
   storage::Id session = 0;
+  std::string tracker;  // name of the session's tracker
   std::string movement;
   int repetition = 1;
   double seconds = 5.0;
-  double rate_hz = 100.0;
-  analysis::Posture target{};  // what the simulated hand performs
+  double rate_hz = 100.0;      // the protocol's rate: frames are stored at this rate
+  analysis::Posture target{};  // what a simulated hand performs
+};
+
+// A configured tracker and what it is doing now.
+struct TrackerInfo {
+  std::string name;
+  nlohmann::json config;    // schemas/tracker.schema.json
+  std::string state;        // idle | connecting | connected | reconnecting | failed
+  std::string error;        // the last connection error, if any
+  storage::Id session = 0;  // the session it is attached to; 0 for none
+  TrackerStatus status;     // counters since the tracker was connected
+};
+
+// One subscriber of a session's live stream: Server-Sent-Events text, one event at a time.
+class LiveStream {
+ public:
+  virtual ~LiveStream() = default;
+  // The next event ("event: …\ndata: …\n\n"), or nullopt after `timeout` without one.
+  virtual std::optional<std::string> next(std::chrono::milliseconds timeout) = 0;
+  virtual bool open() const = 0;  // false once the server closes the stream
 };
 
 class Acquisition {
  public:
   virtual ~Acquisition() = default;
+
+  virtual std::vector<TrackerInfo> trackers() = 0;
+  // Throws NotFound (rest.h) for an unknown name.
+  virtual TrackerInfo tracker(const std::string& name) = 0;
+  // Stores a (schema-checked) configuration; a connected tracker reconnects with it. Throws
+  // Conflict while the tracker is recording.
+  virtual TrackerInfo configure_tracker(const std::string& name, const nlohmann::json& config) = 0;
+  // Connects for `session` (frames start flowing to its live stream). Throws Unavailable with
+  // the device's error, Conflict when another session is recording with it.
+  virtual TrackerInfo connect(const std::string& name, storage::Id session) = 0;
+  virtual void disconnect(const std::string& name) = 0;
+
+  // The frames of the next `seconds` from the session's tracker (a boresight window).
+  virtual std::vector<TrackerFrame> capture(storage::Id session, const std::string& tracker,
+                                            double seconds, double rate_hz) = 0;
   // Starts recording a new attempt in the background and returns its trial id. Throws
-  // Conflict (rest.h) while the session is already recording.
+  // Conflict while the session is already recording.
   virtual storage::Id start_trial(const TrialRequest& request) = 0;
-  // Stops the session's recording early: the trial ends "interrupted" with its frames.
-  // Throws Conflict when nothing is recording.
-  virtual void stop_trial(storage::Id session) = 0;
+  // Ends the session's recording now: the trial keeps its frames as "interrupted". Throws
+  // Conflict when nothing is recording. Returns the trial's id.
+  virtual storage::Id stop_trial(storage::Id session) = 0;
   virtual RecorderState state(storage::Id session) = 0;
+
+  // A new subscriber of the session's live stream. Throws Unavailable when there are too many.
+  virtual std::unique_ptr<LiveStream> subscribe(storage::Id session) = 0;
+  // A frame from a network source (POST …/stream) for the session's tracker, which must be of
+  // kind network (Conflict otherwise). Blocks while the recorder is more than a second behind.
+  virtual void ingest(storage::Id session, const std::string& tracker, const TrackerFrame& f) = 0;
+  // Tells the session's live subscribers that something happened (e.g. a trial was accepted).
+  virtual void notify(storage::Id session, const std::string& event,
+                      const nlohmann::json& data) = 0;
 };
 
 }  // namespace handlab::api

@@ -2,6 +2,7 @@
 // The `joints` use case: a recording in, the joint kinematics of every frame out (SPEC §1–4).
 #include <handlab/analysis/kinematics.h>
 #include <handlab/api/io/recording_csv.h>
+#include <handlab/storage/study.h>
 
 #include <optional>
 #include <ostream>
@@ -48,6 +49,9 @@ std::optional<analysis::Iir> joints_filter(const io::Recording& recording,
 TrialJoints trial_joints(const io::TrialSamples& trial, const analysis::Boresight& boresight,
                          const std::optional<analysis::Iir>& filter,
                          const analysis::Quat& device_to_source = analysis::identity());
+
+// A stored session's boresight (SPEC §3), when both stages have been captured.
+std::optional<analysis::Boresight> session_boresight(storage::Database& db, storage::Id session);
 
 // Writes one row per frame and joint: the TrialJoints of each trial, Euler angles in degrees.
 // The input is checked (joints_filter) before the first byte is written, so an InputError leaves

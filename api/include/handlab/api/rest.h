@@ -12,9 +12,13 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace handlab::api {
+
+// A streamed piece of a body, in either direction; returns false to stop (the peer went away).
+using Chunk = std::function<bool(std::string_view)>;
 
 struct Request {
   std::string method;  // GET, POST, PATCH, DELETE
@@ -25,6 +29,9 @@ struct Request {
   std::string body;
   // Large uploads (CSV imports) arrive here instead of in `body`, read as a stream.
   std::istream* body_stream = nullptr;
+  // Live uploads (NDJSON frames) arrive here: calls the sink with each piece as it comes;
+  // false when the upload ended early (cut off, over the limit, or the sink said stop).
+  std::function<bool(const Chunk& sink)> body_reader;
 };
 
 struct Response {
@@ -32,6 +39,9 @@ struct Response {
   std::string content_type = "application/json";
   std::string body;
   std::vector<std::pair<std::string, std::string>> headers;
+  // Set for a streamed answer (Server-Sent Events): the HTTP layer calls it after sending the
+  // headers; it writes pieces until it returns or `write` returns false.
+  std::function<void(const Chunk& write)> stream;
 };
 
 // Thrown by handlers; the router renders each as problem+json.

@@ -2,18 +2,21 @@
 // What acquisition needs from a tracker, whatever it is (Liberty driver, simulator, replay,
 // network bridge): a source of frames. Declared here, implemented in server/acquisition.
 #include <handlab/analysis/quaternion.h>
+#include <handlab/analysis/simulator.h>
 
 #include <array>
 #include <chrono>
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <string_view>
 
 namespace handlab::api {
 
 // One frame: every active station's sample with the same device frame counter.
 struct TrackerFrame {
   std::uint32_t frame_counter = 0;
+  std::uint32_t dropped_before = 0;      // device frames lost between the previous frame and this
   double device_time_s = 0.0;            // the device's timestamp
   double host_time_s = 0.0;              // steady clock when the frame was complete on the host
   std::array<bool, 16> present{};        // station s+1 reported in this frame
@@ -24,7 +27,19 @@ struct TrackerFrame {
     a.fill(analysis::identity());
     return a;
   }();
+  bool has_position = false;
   std::array<std::array<double, 3>, 16> position{};  // cm
+};
+
+inline constexpr std::string_view kBoresightCue = "boresight";
+
+// What the participant is asked to do next. A simulated hand performs it; a replay plays the
+// recording of it; a real tracker ignores it (the participant does it).
+struct Cue {
+  // `movement` of the cue before a boresight window: hold the flat start posture still.
+  std::string movement;
+  int repetition = 1;
+  analysis::Posture target{};  // joint angles of the movement's target posture
 };
 
 struct TrackerStatus {
@@ -46,6 +61,7 @@ class TrackerSource {
   // Throws std::runtime_error when the device is gone.
   virtual std::optional<TrackerFrame> next(std::chrono::milliseconds timeout) = 0;
   virtual TrackerStatus status() const = 0;
+  virtual void cue(const Cue&) {}
 };
 
 }  // namespace handlab::api

@@ -6,20 +6,31 @@
 #include <handlab/storage/study.h>
 
 #include <atomic>
+#include <chrono>
 #include <functional>
 #include <string>
 
 namespace handlab::server::acquisition {
 
 struct RecorderOptions {
-  double chunk_s = 0.1;  // ≤ 100 ms of frames per stored chunk
+  double chunk_s = 0.1;                   // ≤ 100 ms of frames per stored chunk
+  std::chrono::milliseconds stall{2500};  // no frame for this long: the device stopped answering
+};
+
+struct TrialPlan {
+  storage::Id session = 0;
+  std::string movement;
+  int repetition = 1;
+  double seconds = 5.0;
+  double rate_hz = 100.0;   // of the frames the source delivers
+  std::string acquisition;  // stored with the trial: what was done to get its frames
 };
 
 struct TrialResult {
   storage::Id trial_id = 0;
   std::string status;  // done | interrupted
   std::int64_t frames = 0;
-  std::int64_t dropped_frames = 0;  // frame-counter gaps
+  std::int64_t dropped_frames = 0;  // device frames lost (the source's dropped_before)
   double measured_rate_hz = 0.0;
   double clock_drift_ppm = 0.0;  // device clock against the host's (linear fit)
 };
@@ -28,13 +39,12 @@ class TrialRecorder {
  public:
   TrialRecorder(storage::Database& db, api::TrackerSource& source, RecorderOptions options = {});
 
-  // Records `seconds` of frames as a new attempt of (session, movement, repetition). Blocks
-  // until the time is up, abort() is called (from another thread), or the source fails; the
-  // last two leave the trial "interrupted" with the frames it has.
-  // `started` is called with the trial's id once its row exists.
-  TrialResult record(storage::Id session, const std::string& movement, int repetition,
-                     double seconds, double nominal_rate_hz,
-                     const std::function<void(storage::Id)>& started = {});
+  // Records plan.seconds of frames as a new attempt of (session, movement, repetition). Blocks
+  // until the frames are in, abort() is called (from another thread), or the source fails or
+  // stalls; the last three leave the trial "interrupted" with the frames it has. Stores the
+  // trial's statistics: rate, drops, resyncs, device errors, station counts, clock offset and
+  // drift. `started` is called with the trial's id once its row exists.
+  TrialResult record(const TrialPlan& plan, const std::function<void(storage::Id)>& started = {});
   void abort() { abort_ = true; }
 
  private:

@@ -1,6 +1,10 @@
 #pragma once
-// api::Acquisition for the server: one simulated tracker per session (the embedded default),
-// each trial recorded on its own thread with its own database connection.
+// api::Acquisition for the server. Trackers are named configurations in the database (kind
+// simulated, liberty, replay or network); a session records from the tracker it names. A tracker
+// in use is a Feed (one reading thread, reconnecting with back-off); a simulated tracker has one
+// feed per session (one simulated participant each), any other kind one feed shared by sessions
+// in turn. Each trial is recorded on its own thread with its own database connection; each
+// session has a live hub for its Server-Sent-Events subscribers.
 #include <handlab/api/acquisition.h>
 
 #include <map>
@@ -10,20 +14,55 @@
 
 namespace handlab::server::acquisition {
 
+struct AcquisitionOptions {
+  double display_hz = 25.0;                      // frames per second on the live streams
+  std::size_t max_subscribers = 24;              // live streams at once (each holds an HTTP thread)
+  std::chrono::milliseconds connect_wait{3000};  // how long a call waits for a connection
+};
+
 class SessionAcquisition final : public api::Acquisition {
  public:
-  explicit SessionAcquisition(std::string db_path);
+  SessionAcquisition(std::string db_path, AcquisitionOptions options = {});
   ~SessionAcquisition() override;  // stops every recording and waits for it
 
+  std::vector<api::TrackerInfo> trackers() override;
+  api::TrackerInfo tracker(const std::string& name) override;
+  api::TrackerInfo configure_tracker(const std::string& name,
+                                     const nlohmann::json& config) override;
+  api::TrackerInfo connect(const std::string& name, storage::Id session) override;
+  void disconnect(const std::string& name) override;
+
+  std::vector<api::TrackerFrame> capture(storage::Id session, const std::string& tracker,
+                                         double seconds, double rate_hz) override;
   storage::Id start_trial(const api::TrialRequest& request) override;
-  void stop_trial(storage::Id session) override;
+  storage::Id stop_trial(storage::Id session) override;
   api::RecorderState state(storage::Id session) override;
 
+  std::unique_ptr<api::LiveStream> subscribe(storage::Id session) override;
+  void ingest(storage::Id session, const std::string& tracker, const api::TrackerFrame& f) override;
+  void notify(storage::Id session, const std::string& event, const nlohmann::json& data) override;
+
+  void close_streams();  // ends every live stream (server shutdown)
+
  private:
+  struct Slot;
   struct Run;
+  struct Live;
+  Slot& slot_for(const std::string& name, storage::Id session, double rate_hz);  // mutex_ held
+  Slot& connected_slot(const std::string& name, storage::Id session, double rate_hz,
+                       std::unique_lock<std::mutex>& lock);
+  std::shared_ptr<Live> live(storage::Id session);                            // mutex_ held
+  double protocol_rate(storage::Id session);                                  // mutex_ held
+  bool recording(storage::Id session) const;                                  // mutex_ held
+  api::TrackerInfo info(const std::string& name, const std::string& config);  // mutex_ held
+
   std::string db_path_;
-  std::mutex mutex_;  // guards runs_
+  AcquisitionOptions options_;
+  std::mutex mutex_;  // guards everything below
+  std::unique_ptr<storage::Database> db_;
+  std::map<std::string, std::unique_ptr<Slot>> slots_;  // by tracker name (+ "#session")
   std::map<storage::Id, std::unique_ptr<Run>> runs_;
+  std::map<storage::Id, std::shared_ptr<Live>> lives_;
 };
 
 }  // namespace handlab::server::acquisition

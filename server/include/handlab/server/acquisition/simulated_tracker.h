@@ -2,7 +2,7 @@
 // The simulated tracker as an in-process TrackerSource: the simulator's hand (analysis/
 // simulator.h) sampled at the tracker's rate, paced by the steady clock. The default source of
 // a fresh install. Thread-compatible: one consumer calls next(); set_target() may be called from
-// another thread.
+// another thread. Values are rounded to float32, as a Liberty sends them.
 #include <handlab/analysis/simulator.h>
 #include <handlab/api/tracker.h>
 
@@ -15,7 +15,8 @@ struct SimulatedTrackerOptions {
   double rate_hz = 100.0;
   std::uint64_t seed = 1;
   analysis::SimulatorSettings motion;
-  bool paced = true;  // false: frames as fast as asked (replays, tests)
+  bool paced = true;   // false: frames as fast as asked (replays, tests)
+  double speed = 1.0;  // paced at rate × speed: device time runs `speed` times faster (demos)
 };
 
 class SimulatedTracker final : public api::TrackerSource {
@@ -27,6 +28,7 @@ class SimulatedTracker final : public api::TrackerSource {
 
   std::optional<api::TrackerFrame> next(std::chrono::milliseconds timeout) override;
   api::TrackerStatus status() const override;
+  void cue(const api::Cue& c) override { set_target(c.target); }
 
  private:
   using Clock = std::chrono::steady_clock;

@@ -1,0 +1,113 @@
+#pragma once
+// A connected tracker. One thread reads the source without pause (a Liberty in continuous mode
+// must be read whether or not anyone records), decimates it to the session's rate, and hands
+// every frame to the attached queues (lossless: the recorder, a boresight capture) and to one
+// live listener (which must not block). When the source fails or stalls, attached queues end
+// with that error and the feed reconnects with exponential back-off.
+#include <handlab/api/tracker.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace handlab::server::acquisition {
+
+using SourceFactory = std::function<std::shared_ptr<api::TrackerSource>()>;
+
+struct FeedOptions {
+  std::string description;        // e.g. "liberty /dev/ttyUSB0"
+  double device_rate_hz = 100.0;  // the source's frame rate
+  double rate_hz = 100.0;         // delivered: all frames when ≥ the device's, else decimated
+  std::chrono::milliseconds stall{2000};  // no frame for this long: the source has failed
+  std::chrono::milliseconds min_backoff{250}, max_backoff{8000};
+  std::size_t queue_capacity = 60 * 240;  // frames a queue holds before it drops the oldest
+};
+
+// Counters shared by a feed and its queues (a queue may outlive its feed).
+struct FeedCounters {
+  mutable std::mutex mutex;
+  api::TrackerStatus status;
+};
+
+// A lossless consumer of a feed's frames, as a TrackerSource.
+class FeedQueue final : public api::TrackerSource {
+ public:
+  FeedQueue(std::shared_ptr<const FeedCounters> counters, std::size_t capacity);
+  // Pending frames first; then nullopt on time-out, or std::runtime_error once the feed failed.
+  std::optional<api::TrackerFrame> next(std::chrono::milliseconds timeout) override;
+  api::TrackerStatus status() const override;
+
+  void push(const api::TrackerFrame& f);
+  void fail(const std::string& why);
+  void activate();  // the feed delivers to it from now on
+  // Waits until the feed delivers to this queue (or it failed); false on time-out.
+  bool wait_active(std::chrono::milliseconds timeout);
+
+ private:
+  std::shared_ptr<const FeedCounters> counters_;
+  std::size_t capacity_;
+  std::mutex mutex_;
+  std::condition_variable ready_;
+  std::deque<api::TrackerFrame> frames_;
+  std::string failure_;
+  bool active_ = false;
+};
+
+class Feed {
+ public:
+  Feed(SourceFactory factory, FeedOptions options);
+  ~Feed();  // stops the thread; attached queues fail
+  Feed(const Feed&) = delete;
+  Feed& operator=(const Feed&) = delete;
+
+  // A queue of the frames from now on. With a cue, the source gets the cue first (on the feed's
+  // thread), and the queue's first frame is the first the source made after it.
+  std::shared_ptr<FeedQueue> attach(std::optional<api::Cue> cue = std::nullopt);
+  void detach(const std::shared_ptr<FeedQueue>& q);
+  // Called on the feed's thread with every delivered frame; must return quickly.
+  void listen(std::function<void(const api::TrackerFrame&)> listener);
+  // Called on the feed's thread when the state changes (with the error, if any).
+  void watch(std::function<void(const std::string& state, const std::string& error)> watcher);
+
+  std::string state() const;  // connecting | connected | reconnecting
+  std::string error() const;  // the last failure
+  api::TrackerStatus status() const;
+  const FeedOptions& options() const { return options_; }
+  // What is done to the source's frames, for the trial's record.
+  std::string describe() const;
+
+ private:
+  void run();
+  void pump(api::TrackerSource& source);
+  void take_pending(api::TrackerSource& source);
+  void deliver(api::TrackerFrame& f);
+  void fail_queues(const std::string& why);
+  void set_state(const std::string& state, const std::string& error);
+
+  SourceFactory factory_;
+  FeedOptions options_;
+  std::shared_ptr<FeedCounters> counters_ = std::make_shared<FeedCounters>();
+  mutable std::mutex mutex_;  // guards everything below but the thread
+  std::condition_variable wake_;
+  bool stop_ = false;
+  std::string state_ = "connecting", error_;
+  std::vector<std::shared_ptr<FeedQueue>> queues_;
+  std::function<void(const api::TrackerFrame&)> listener_;
+  std::function<void(const std::string&, const std::string&)> watcher_;
+  std::optional<api::Cue> cue_;  // the last one, given again after a reconnect
+  std::vector<std::pair<std::optional<api::Cue>, std::shared_ptr<FeedQueue>>> pending_;
+  std::shared_ptr<api::TrackerSource> source_;  // while connected
+  // decimation state
+  std::optional<std::int64_t> last_slot_;
+  std::uint32_t dropped_since_kept_ = 0;
+  api::TrackerStatus base_;  // counters of earlier connections
+  std::thread thread_;
+};
+
+}  // namespace handlab::server::acquisition

@@ -1,0 +1,276 @@
+#include <handlab/server/acquisition/feed.h>
+
+#include <cmath>
+#include <sstream>
+
+namespace handlab::server::acquisition {
+
+FeedQueue::FeedQueue(std::shared_ptr<const FeedCounters> counters, std::size_t capacity)
+    : counters_(std::move(counters)), capacity_(std::max<std::size_t>(capacity, 1)) {}
+
+std::optional<api::TrackerFrame> FeedQueue::next(std::chrono::milliseconds timeout) {
+  std::unique_lock lock(mutex_);
+  ready_.wait_for(lock, timeout, [&] { return !frames_.empty() || !failure_.empty(); });
+  if (frames_.empty()) {
+    if (!failure_.empty()) throw std::runtime_error(failure_);
+    return std::nullopt;
+  }
+  api::TrackerFrame f = std::move(frames_.front());
+  frames_.pop_front();
+  return f;
+}
+
+api::TrackerStatus FeedQueue::status() const {
+  std::lock_guard lock(counters_->mutex);
+  return counters_->status;
+}
+
+void FeedQueue::push(const api::TrackerFrame& f) {
+  {
+    std::lock_guard lock(mutex_);
+    frames_.push_back(f);
+    if (frames_.size() > capacity_) {  // the consumer is a minute behind: lose the oldest
+      const std::uint32_t lost = frames_.front().dropped_before + 1;
+      frames_.pop_front();
+      frames_.front().dropped_before += lost;
+    }
+  }
+  ready_.notify_one();
+}
+
+void FeedQueue::fail(const std::string& why) {
+  {
+    std::lock_guard lock(mutex_);
+    if (failure_.empty()) failure_ = why;
+  }
+  ready_.notify_all();
+}
+
+void FeedQueue::activate() {
+  {
+    std::lock_guard lock(mutex_);
+    active_ = true;
+  }
+  ready_.notify_all();
+}
+
+bool FeedQueue::wait_active(std::chrono::milliseconds timeout) {
+  std::unique_lock lock(mutex_);
+  return ready_.wait_for(lock, timeout, [&] { return active_ || !failure_.empty(); });
+}
+
+Feed::Feed(SourceFactory factory, FeedOptions options)
+    : factory_(std::move(factory)), options_(std::move(options)) {
+  {
+    std::lock_guard lock(counters_->mutex);
+    counters_->status.description = options_.description;
+    counters_->status.rate_hz = options_.rate_hz;
+  }
+  thread_ = std::thread([this] { run(); });
+}
+
+Feed::~Feed() {
+  {
+    std::lock_guard lock(mutex_);
+    stop_ = true;
+  }
+  wake_.notify_all();
+  thread_.join();
+  fail_queues(options_.description + " was disconnected");
+}
+
+std::shared_ptr<FeedQueue> Feed::attach(std::optional<api::Cue> cue) {
+  auto q = std::make_shared<FeedQueue>(counters_, options_.queue_capacity);
+  std::lock_guard lock(mutex_);
+  pending_.emplace_back(std::move(cue), q);
+  return q;
+}
+
+void Feed::detach(const std::shared_ptr<FeedQueue>& q) {
+  std::lock_guard lock(mutex_);
+  std::erase(queues_, q);
+  std::erase_if(pending_, [&](const auto& p) { return p.second == q; });
+}
+
+void Feed::take_pending(api::TrackerSource& source) {
+  std::vector<std::pair<std::optional<api::Cue>, std::shared_ptr<FeedQueue>>> pending;
+  {
+    std::lock_guard lock(mutex_);
+    pending.swap(pending_);
+  }
+  for (auto& [cue, q] : pending) {
+    if (cue) {
+      source.cue(*cue);
+      std::lock_guard lock(mutex_);
+      cue_ = cue;
+    }
+  }
+  std::lock_guard lock(mutex_);
+  for (auto& [cue, q] : pending) {
+    q->activate();
+    queues_.push_back(std::move(q));
+  }
+}
+
+void Feed::listen(std::function<void(const api::TrackerFrame&)> listener) {
+  std::lock_guard lock(mutex_);
+  listener_ = std::move(listener);
+}
+
+void Feed::watch(std::function<void(const std::string&, const std::string&)> watcher) {
+  std::lock_guard lock(mutex_);
+  watcher_ = std::move(watcher);
+}
+
+void Feed::set_state(const std::string& state, const std::string& error) {
+  std::function<void(const std::string&, const std::string&)> watcher;
+  {
+    std::lock_guard lock(mutex_);
+    state_ = state;
+    if (!error.empty()) error_ = error;
+    watcher = watcher_;
+  }
+  if (watcher) watcher(state, error);
+}
+
+std::string Feed::state() const {
+  std::lock_guard lock(mutex_);
+  return state_;
+}
+
+std::string Feed::error() const {
+  std::lock_guard lock(mutex_);
+  return error_;
+}
+
+api::TrackerStatus Feed::status() const {
+  std::lock_guard lock(counters_->mutex);
+  return counters_->status;
+}
+
+std::string Feed::describe() const {
+  std::ostringstream s;
+  s << options_.description << " at " << options_.device_rate_hz << " Hz";
+  if (options_.rate_hz < options_.device_rate_hz)
+    s << ", decimated to " << options_.rate_hz
+      << " Hz (the first frame of each output period by frame counter)";
+  return s.str();
+}
+
+void Feed::fail_queues(const std::string& why) {
+  std::vector<std::shared_ptr<FeedQueue>> queues;
+  {
+    std::lock_guard lock(mutex_);
+    queues.swap(queues_);
+    for (auto& p : pending_) queues.push_back(p.second);
+    pending_.clear();
+  }
+  for (auto& q : queues) q->fail(why);
+}
+
+void Feed::run() {
+  auto backoff = options_.min_backoff;
+  for (;;) {
+    std::shared_ptr<api::TrackerSource> source;
+    std::string failure;
+    try {
+      source = factory_();
+    } catch (const std::exception& e) {
+      failure = e.what();
+    }
+    if (source) {
+      std::optional<api::Cue> cue;
+      {
+        std::lock_guard lock(mutex_);
+        if (stop_) return;
+        source_ = source;
+        cue = cue_;
+        last_slot_.reset();
+        dropped_since_kept_ = 0;
+      }
+      if (cue) source->cue(*cue);
+      set_state("connected", "");
+      backoff = options_.min_backoff;
+      try {
+        pump(*source);
+        return;  // stopped
+      } catch (const std::exception& e) {
+        failure = e.what();
+      }
+      const api::TrackerStatus st = source->status();
+      std::lock_guard lock(mutex_);
+      source_.reset();
+      base_.frames += st.frames;
+      base_.dropped_frames += st.dropped_frames;
+      base_.resync_events += st.resync_events;
+      base_.device_errors += st.device_errors;
+      base_.damaged_records += st.damaged_records;
+    }
+    source.reset();  // closes the device before the next attempt
+    fail_queues(options_.description + ": " + failure);
+    {
+      std::lock_guard counters(counters_->mutex);
+      counters_->status.connected = false;
+    }
+    set_state("reconnecting", failure);
+    {
+      std::unique_lock lock(mutex_);
+      if (wake_.wait_for(lock, backoff, [&] { return stop_; })) return;
+    }
+    backoff = std::min(backoff * 2, options_.max_backoff);
+    set_state("connecting", "");
+  }
+}
+
+void Feed::pump(api::TrackerSource& source) {
+  using Clock = std::chrono::steady_clock;
+  auto last_frame = Clock::now();
+  for (;;) {
+    {
+      std::lock_guard lock(mutex_);
+      if (stop_) return;
+    }
+    take_pending(source);
+    auto f = source.next(std::chrono::milliseconds(100));
+    const api::TrackerStatus st = source.status();
+    {
+      std::lock_guard lock(counters_->mutex);
+      api::TrackerStatus& s = counters_->status;
+      s.connected = true;
+      s.active_stations = st.active_stations;
+      s.frames = base_.frames + st.frames;
+      s.dropped_frames = base_.dropped_frames + st.dropped_frames;
+      s.resync_events = base_.resync_events + st.resync_events;
+      s.device_errors = base_.device_errors + st.device_errors;
+      s.damaged_records = base_.damaged_records + st.damaged_records;
+      if (s.description != st.description && !st.description.empty())
+        s.description = options_.description + " (" + st.description + ")";
+    }
+    if (!f) {
+      if (options_.stall.count() > 0 && Clock::now() - last_frame > options_.stall)
+        throw std::runtime_error("no frames for " + std::to_string(options_.stall.count()) + " ms");
+      continue;
+    }
+    last_frame = Clock::now();
+    deliver(*f);
+  }
+}
+
+void Feed::deliver(api::TrackerFrame& f) {
+  dropped_since_kept_ += f.dropped_before;
+  if (options_.rate_hz < options_.device_rate_hz) {
+    // Frame c belongs to output period floor(c · out / in); the first frame of each period is
+    // kept, so 240 → 100 Hz keeps 5 frames of every 12 (spacing 3, 2, 3, 2, 2 …).
+    const auto slot = static_cast<std::int64_t>(
+        std::floor(f.frame_counter * options_.rate_hz / options_.device_rate_hz));
+    if (last_slot_ && slot <= *last_slot_) return;
+    last_slot_ = slot;
+  }
+  f.dropped_before = dropped_since_kept_;
+  dropped_since_kept_ = 0;
+  std::lock_guard lock(mutex_);
+  for (auto& q : queues_) q->push(f);
+  if (listener_) listener_(f);
+}
+
+}  // namespace handlab::server::acquisition

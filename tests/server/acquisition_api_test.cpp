@@ -1,0 +1,406 @@
+// Acquisition through the REST API, as the browser and scripts drive it: trackers, boresight
+// capture, the trial state machine, the live stream, the network source, replay, and the real
+// Liberty driver against the emulator's pseudo-terminal.
+#include <gtest/gtest.h>
+#include <handlab/server/acquisition/simulated_tracker.h>
+
+#include <sstream>
+#include <thread>
+
+#include "child_process.h"
+#include "rest_fixture.h"
+
+namespace handlab::server {
+namespace {
+
+class Lab : public Rest {
+ protected:
+  void configure(HttpConfig& c) override { c.threads = 8; }
+
+  httplib::Result put(const std::string& path, const json& body) {
+    return client->Put(path, auth("admin"), body.dump(), "application/json");
+  }
+  // A new participant's session recording from `tracker` ("" for the built-in simulator).
+  std::string new_session(const std::string& code, const std::string& tracker = "") {
+    const json p = create_participant(code);
+    json s{{"participant_id", p.at("id")}};
+    if (!tracker.empty()) s["tracker"] = tracker;
+    const auto r = post("/api/v1/sessions", s.dump());
+    EXPECT_EQ(r->status, 201) << r->body;
+    return "/api/v1/sessions/" + std::to_string(body(r).at("id").get<int>());
+  }
+  // Both stages; a hand that moved is asked to hold still and captured again, as an operator
+  // would (the emulator's hand moves to its posture in its first second).
+  void capture_boresight(const std::string& session) {
+    for (int stage : {1, 2}) {
+      const auto capture = [&] {
+        return post(session + "/boresights/capture", json{{"stage", stage}}.dump(), "experimenter");
+      };
+      auto r = capture();
+      for (int attempt = 1;
+           attempt < 5 && r->status == 409 && r->body.find("hold still") != std::string::npos;
+           ++attempt)
+        r = capture();
+      ASSERT_EQ(r->status, 201) << r->body;
+    }
+  }
+  json start(const std::string& session, const json& request) {
+    const auto r = post(session + "/trials", request.dump(), "experimenter");
+    EXPECT_EQ(r->status, 202) << r->body;
+    return body(r);
+  }
+  // The trial once it is no longer recording.
+  json finished(int trial) {
+    json t;
+    for (int i = 0; i < 1000; ++i) {
+      t = body(get("/api/v1/trials/" + std::to_string(trial)));
+      if (t.at("status") != "recording") break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return t;
+  }
+  json samples(int trial) {
+    return body(get("/api/v1/trials/" + std::to_string(trial) + "/samples"));
+  }
+};
+
+TEST_F(Lab, TrialsNeedBothBoresightStagesThenRecordRepeatAndTakeVerdicts) {
+  const std::string s = new_session("P01");
+  EXPECT_EQ(post(s + "/trials", R"({"movement": "P1"})", "experimenter")->status, 409);
+  EXPECT_FALSE(body(get(s + "/plan")).at("boresight_ready").get<bool>());
+  capture_boresight(s);
+  const json plan = body(get(s + "/plan"));
+  EXPECT_TRUE(plan.at("boresight_ready").get<bool>());
+  EXPECT_EQ(plan.at("to_do"), 108);
+  EXPECT_EQ(plan.at("next").at("movement"), "P1");
+
+  const int trial = start(s, {{"movement", "P1"}, {"seconds", 0.3}}).at("trial_id");
+  EXPECT_EQ(post(s + "/trials", R"({"movement": "P2"})", "experimenter")->status, 409);
+  const json done = finished(trial);
+  EXPECT_EQ(done.at("status"), "done");
+  EXPECT_EQ(done.at("frame_count"), 30);  // 0.3 s at the protocol's 100 Hz
+  EXPECT_EQ(done.at("dropped_frames"), 0);
+  EXPECT_EQ(done.at("station_counts"), json(std::vector<int>(16, 30)));
+  EXPECT_NE(done.at("acquisition").get<std::string>().find("simulated"), std::string::npos);
+  EXPECT_FALSE(done.at("clock_offset_s").is_null());
+  EXPECT_EQ(samples(trial).at("frames"), 30);
+
+  // Repeat: the last trial is rejected and recorded again as a new attempt.
+  const auto repeat = post(s + "/trials/repeat", "", "experimenter");
+  ASSERT_EQ(repeat->status, 202) << repeat->body;
+  const json again = finished(body(repeat).at("trial_id"));
+  EXPECT_EQ(again.at("attempt"), 2);
+  EXPECT_EQ(again.at("frame_count"), 500);  // the protocol's 5 s
+  EXPECT_EQ(body(get("/api/v1/trials/" + std::to_string(trial))).at("status"), "rejected");
+
+  // Verdicts are idempotent; wrong states are 409.
+  const std::string url = "/api/v1/trials/" + std::to_string(trial);
+  EXPECT_EQ(post(url + "/accept", "", "experimenter")->status, 200);
+  EXPECT_EQ(post(url + "/accept", "", "experimenter")->status, 200);
+  EXPECT_EQ(body(get(url)).at("status"), "done");
+  EXPECT_EQ(post(url + "/reject", "", "viewer")->status, 403);
+  const json after = body(get(s + "/plan"));
+  EXPECT_EQ(after.at("done"), 1);
+  EXPECT_EQ(after.at("repeats"), 1);
+  EXPECT_EQ(after.at("next").at("movement"), "P1");
+  EXPECT_EQ(after.at("next").at("repetition"), 2);
+}
+
+TEST_F(Lab, StopKeepsAnInterruptedTrialAndAbortRejectsIt) {
+  const std::string s = new_session("P01");
+  capture_boresight(s);
+  EXPECT_EQ(post(s + "/trials/stop", "", "experimenter")->status, 409);  // idle
+  EXPECT_EQ(post(s + "/trials/abort", "", "experimenter")->status, 409);
+  EXPECT_EQ(post(s + "/trials", R"({"movement": "Z9"})")->status, 422);
+  const int first = start(s, {{"movement", "O1"}}).at("trial_id");
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_TRUE(body(get(s + "/recorder")).at("recording").get<bool>());
+  EXPECT_EQ(client->Delete(s + "?force=true", auth("admin"))->status, 409);  // recording
+  EXPECT_EQ(post(s + "/boresights/capture", R"({"stage": 1})", "experimenter")->status, 409);
+  const auto stopped = post(s + "/trials/stop", "", "experimenter");
+  ASSERT_EQ(stopped->status, 200) << stopped->body;
+  EXPECT_EQ(body(stopped).at("status"), "interrupted");
+  EXPECT_GT(body(stopped).at("frame_count").get<int>(), 0);
+  EXPECT_LT(body(stopped).at("frame_count").get<int>(), 500);
+  EXPECT_EQ(post("/api/v1/trials/" + std::to_string(first) + "/accept", "", "experimenter")->status,
+            409);  // an interrupted trial cannot be accepted
+
+  const int second = start(s, {{"movement", "O1"}}).at("trial_id");
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  const auto aborted = post(s + "/trials/abort", "", "experimenter");
+  ASSERT_EQ(aborted->status, 200) << aborted->body;
+  EXPECT_EQ(body(get("/api/v1/trials/" + std::to_string(second))).at("status"), "rejected");
+}
+
+TEST_F(Lab, TrackersAreConfiguredByNameAndReportTheirDevicesErrors) {
+  const json list = body(get("/api/v1/trackers", "viewer"));
+  ASSERT_EQ(list.at("items").size(), 1u);
+  EXPECT_EQ(list["items"][0].at("name"), "simulated");
+  EXPECT_EQ(list["items"][0].at("state"), "idle");
+
+  const auto bad = put("/api/v1/trackers/rig", {{"kind", "liberty"}, {"device", "COM3"}});
+  EXPECT_EQ(bad->status, 422);
+  EXPECT_EQ(put("/api/v1/trackers/rig", {{"kind", "kinect"}})->status, 422);
+  EXPECT_EQ(
+      client->Put("/api/v1/trackers/rig", auth("experimenter"), "{}", "application/json")->status,
+      403);
+  const auto ok =
+      put("/api/v1/trackers/rig", {{"kind", "liberty"}, {"device", "/dev/nonexistent-liberty"}});
+  ASSERT_EQ(ok->status, 200) << ok->body;
+
+  const std::string s = new_session("P01", "rig");
+  const int id = std::stoi(s.substr(s.rfind('/') + 1));
+  const auto connect = post("/api/v1/trackers/rig/connect", json{{"session", id}}.dump());
+  EXPECT_EQ(connect->status, 503);
+  EXPECT_NE(connect->body.find("cannot open /dev/nonexistent-liberty"), std::string::npos)
+      << connect->body;
+  const json rig = body(get("/api/v1/trackers/rig"));
+  EXPECT_NE(rig.at("error").get<std::string>().find("cannot open"), std::string::npos);
+  EXPECT_EQ(post(s + "/boresights/capture", R"({"stage": 1})", "experimenter")->status, 503);
+  EXPECT_EQ(post("/api/v1/trackers/rig/disconnect", "", "experimenter")->status, 200);
+  EXPECT_EQ(body(get("/api/v1/trackers/rig")).at("state"), "idle");
+  EXPECT_EQ(client->Delete("/api/v1/trackers/simulated", auth("admin"))->status, 409);
+  EXPECT_EQ(client->Delete("/api/v1/trackers/rig", auth("admin"))->status, 204);
+  EXPECT_EQ(get("/api/v1/trackers/rig")->status, 404);
+}
+
+// The issue's "done when": a whole shenoy2022 session through the API (two-stage boresight,
+// 108 trials, with repeats), its data queryable at once. The simulated tracker runs 250 times
+// faster than real time, so 9 minutes of trials take a few seconds.
+TEST_F(Lab, AWholeShenoy2022SessionThroughTheApi) {
+  ASSERT_EQ(put("/api/v1/trackers/fast", {{"kind", "simulated"}, {"speed", 250}})->status, 200);
+  const std::string s = new_session("P01", "fast");
+  capture_boresight(s);
+  int recorded = 0;
+  for (;;) {
+    const auto r = post(s + "/trials/next", "", "experimenter");
+    if (r->status == 409) break;
+    ASSERT_EQ(r->status, 202) << r->body;
+    const json t = finished(body(r).at("trial_id"));
+    ASSERT_EQ(t.at("status"), "done") << t.dump();
+    ASSERT_EQ(t.at("frame_count"), 500);
+    ++recorded;
+    if (recorded % 40 == 0) {  // a trial not performed in time is repeated
+      const auto again = post(s + "/trials/repeat", "", "experimenter");
+      ASSERT_EQ(again->status, 202) << again->body;
+      ASSERT_EQ(finished(body(again).at("trial_id")).at("status"), "done");
+      ++recorded;
+    }
+  }
+  EXPECT_EQ(recorded, 110);
+  const json plan = body(get(s + "/plan"));
+  EXPECT_EQ(plan.at("done"), 108);
+  EXPECT_EQ(plan.at("to_do"), 0);
+  EXPECT_EQ(plan.at("repeats"), 2);
+  const json joints = body(get(s + "/joints", "analyst"));
+  ASSERT_EQ(joints.at("trials").size(), 108u);
+  EXPECT_TRUE(joints.at("boresight").get<bool>());
+  EXPECT_EQ(joints["trials"][0].at("dof_deg").at("I_MCP_flexion").size(), 500u);
+}
+
+// Reads a live stream on a client thread until `enough` says so.
+std::vector<std::pair<std::string, json>> read_live(
+    int port, const std::string& path, const std::string& token,
+    const std::function<bool(const std::vector<std::pair<std::string, json>>&)>& enough) {
+  httplib::Client c("127.0.0.1", port);
+  c.set_read_timeout(10);
+  std::vector<std::pair<std::string, json>> events;
+  std::string buffer;
+  c.Get(path, {{"Authorization", "Bearer " + token}}, [&](const char* data, size_t n) {
+    buffer.append(data, n);
+    for (std::size_t end; (end = buffer.find("\n\n")) != std::string::npos;) {
+      const std::string block = buffer.substr(0, end);
+      buffer.erase(0, end + 2);
+      if (block.rfind("event: ", 0) != 0) continue;  // a keep-alive comment
+      const auto nl = block.find('\n');
+      events.emplace_back(block.substr(7, nl - 7), json::parse(block.substr(nl + 7)));
+    }
+    return !enough(events);  // false: disconnect
+  });
+  return events;
+}
+
+TEST_F(Lab, LiveStreamsCarryFramesJointAnglesAndTrialEventsWithoutSlowingTheRecorder) {
+  const std::string s = new_session("P01");
+  capture_boresight(s);
+  // A subscriber that never reads: its socket fills up, the server must not care.
+  httplib::Client idle("127.0.0.1", server->port());
+  std::thread lagging([&] {
+    idle.set_read_timeout(1);
+    idle.Get(s + "/live", auth("viewer"), [](const char*, size_t) {
+      std::this_thread::sleep_for(std::chrono::seconds(3));
+      return false;
+    });
+  });
+  std::vector<std::pair<std::string, json>> events;
+  std::thread reader([&] {
+    events = read_live(server->port(), s + "/live", tokens["viewer"], [](const auto& e) {
+      return std::any_of(e.begin(), e.end(), [](const auto& ev) {
+        return ev.first == "trial" && ev.second.at("status") == "done";
+      });
+    });
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // both subscribed
+  const int trial = start(s, {{"movement", "P3"}, {"seconds", 1.0}}).at("trial_id");
+  reader.join();
+  lagging.join();
+  const json t = finished(trial);
+  EXPECT_EQ(t.at("frame_count"), 100);
+  EXPECT_EQ(t.at("dropped_frames"), 0);
+
+  ASSERT_FALSE(events.empty());
+  EXPECT_EQ(events.front().first, "hello");
+  int frames = 0;
+  bool started = false;
+  for (const auto& [name, data] : events) {
+    if (name == "trial" && data.at("status") == "recording") started = true;
+    if (name != "frame") continue;
+    ++frames;
+    ASSERT_EQ(data.at("q").size(), 16u);
+    EXPECT_EQ(data.at("dof_deg").size(), 21u);  // boresighted: the 21 display DoF
+  }
+  EXPECT_TRUE(started);
+  // 1 s of trial at the display rate of 25 Hz, plus what came before it.
+  EXPECT_GE(frames, 20);
+}
+
+TEST_F(Lab, ANetworkSourceRecordsPostedFramesAndNamesTheBadLine) {
+  ASSERT_EQ(put("/api/v1/trackers/glove", {{"kind", "network"}})->status, 200);
+  const std::string s = new_session("P01", "glove");
+  json identity = json::array();
+  for (int i = 0; i < 16; ++i) identity.push_back({1, 0, 0, 0});
+  for (int stage : {1, 2})
+    ASSERT_EQ(post(s + "/boresights", json{{"stage", stage}, {"quaternions", identity}}.dump(),
+                   "experimenter")
+                  ->status,
+              201);
+  const int trial = start(s, {{"movement", "P1"}, {"seconds", 0.5}}).at("trial_id");
+  std::ostringstream ndjson;
+  for (int f = 0; f < 60; ++f) {
+    if (f == 30) continue;  // lost by the bridge
+    json q = json::array();
+    const double a = 0.001 * f;
+    for (int st = 0; st < 16; ++st)
+      q.push_back(st == 8 && f < 5 ? json() : json{std::cos(a), std::sin(a), 0, 0});
+    ndjson << json{{"frame", f}, {"t", f / 100.0}, {"q", q}}.dump() << "\n";
+  }
+  const auto r = post(s + "/stream", ndjson.str(), "experimenter", "application/x-ndjson");
+  ASSERT_EQ(r->status, 200) << r->body;
+  EXPECT_EQ(body(r).at("accepted_frames"), 59);
+  const json t = finished(trial);
+  EXPECT_EQ(t.at("status"), "done");
+  EXPECT_EQ(t.at("frame_count"), 50);
+  EXPECT_EQ(t.at("dropped_frames"), 1);
+  EXPECT_EQ(t.at("station_counts")[8], 45);  // station 9 missing in the first 5 frames
+  const json stored = samples(trial);
+  EXPECT_EQ(stored.at("frames"), 50);
+
+  // A bad line: what and where, and the frames before it are kept.
+  const std::string lines =
+      json{{"frame", 100}, {"t", 1.0}, {"q", identity}}.dump() + "\n" +
+      json{{"frame", 101}, {"t", 1.01}, {"q", identity}}.dump() + "\n" +
+      R"({"frame": 102, "t": 1.02, "q": [[1,0,0,0],[1,0,0,0],[1,0,0,0],[1,0,0,0],[2,0,0,0]]})" +
+      "\n";
+  const auto bad = post(s + "/stream", lines, "experimenter", "application/x-ndjson");
+  EXPECT_EQ(bad->status, 400);
+  const json p = body(bad);
+  EXPECT_EQ(p.at("line"), 3);
+  EXPECT_EQ(p.at("field"), "q");  // 5 quaternions, not 16
+  EXPECT_EQ(p.at("accepted_frames"), 2);
+  const auto unit = post(s + "/stream",
+                         R"({"frame": 200, "t": 2, "q": [)" + std::string("[1,0,0,0],") +
+                             R"([0,0,0,2],[1,0,0,0],[1,0,0,0],[1,0,0,0],[1,0,0,0],[1,0,0,0],)"
+                             R"([1,0,0,0],[1,0,0,0],[1,0,0,0],[1,0,0,0],[1,0,0,0],[1,0,0,0],)"
+                             R"([1,0,0,0],[1,0,0,0],[1,0,0,0]]})",
+                         "experimenter", "application/x-ndjson");
+  EXPECT_EQ(unit->status, 400);
+  EXPECT_EQ(body(unit).at("field"), "q/1");
+  EXPECT_EQ(post(s + "/stream", "{}", "experimenter", "application/json")->status, 415);
+  const std::string other = new_session("P02");  // the simulator is not a network source
+  EXPECT_EQ(post(other + "/stream", lines, "experimenter", "application/x-ndjson")->status, 409);
+}
+
+TEST_F(Lab, AReplayedSessionGivesTheStoredSamplesBack) {
+  const std::string a = new_session("P01");
+  capture_boresight(a);
+  const int original = start(a, {{"movement", "P4"}, {"seconds", 0.5}}).at("trial_id");
+  ASSERT_EQ(finished(original).at("status"), "done");
+  const int a_id = std::stoi(a.substr(a.rfind('/') + 1));
+  ASSERT_EQ(
+      put("/api/v1/trackers/again", {{"kind", "replay"}, {"session", a_id}, {"speed", 4}})->status,
+      200);
+  const std::string b = new_session("P02", "again");
+  capture_boresight(b);  // the replayed session's own boresight, to rounding
+  const json qa = body(get(a + "/boresights")).at("stage1").at("quaternions");
+  const json qb = body(get(b + "/boresights")).at("stage1").at("quaternions");
+  ASSERT_EQ(qa.size(), qb.size());
+  for (std::size_t s = 0; s < qa.size(); ++s)
+    for (int k = 0; k < 4; ++k)
+      EXPECT_NEAR(qa[s]["q"][k].get<double>(), qb[s]["q"][k].get<double>(), 1e-12);
+  const int copy = start(b, {{"movement", "P4"}, {"seconds", 0.5}}).at("trial_id");
+  ASSERT_EQ(finished(copy).at("status"), "done");
+  EXPECT_EQ(samples(copy).at("quaternions"), samples(original).at("quaternions"));
+}
+
+// The real driver against the emulator: the same hand as the in-process simulator, over a
+// pseudo-terminal, decimated from 240 to 100 Hz on the host.
+TEST_F(Lab, TheLibertyDriverOverTheEmulatorGivesTheSimulatorsSamples) {
+  test::ChildProcess emulator({"emulate", "--seed", "5"});
+  ASSERT_EQ(put("/api/v1/trackers/liberty",
+                {{"kind", "liberty"}, {"device", emulator.first_line()}, {"drain_ms", 100}})
+                ->status,
+            200);
+  const std::string s = new_session("P01", "liberty");
+  capture_boresight(s);
+  const int trial = start(s, {{"movement", "P1"}, {"seconds", 1.0}}).at("trial_id");
+  const json t = finished(trial);
+  ASSERT_EQ(t.at("status"), "done") << t.dump();
+  EXPECT_EQ(t.at("frame_count"), 100);
+  EXPECT_EQ(t.at("dropped_frames"), 0);
+  EXPECT_EQ(t.at("resync_events"), 0);
+  EXPECT_NEAR(t.at("measured_rate_hz").get<double>(), 100.0, 1.0);
+  EXPECT_NE(t.at("acquisition").get<std::string>().find("240 Hz, decimated to 100 Hz"),
+            std::string::npos);
+
+  const json stored = samples(trial);
+  const auto counters = stored.at("frame_counter").get<std::vector<std::uint32_t>>();
+  const auto q = stored.at("quaternions");
+  acquisition::SimulatedTrackerOptions o;
+  o.seed = 5;
+  o.rate_hz = 240;
+  o.paced = false;
+  acquisition::SimulatedTracker twin(o);
+  twin.set_target(analysis::default_target(5));
+  std::size_t i = 0;
+  for (std::uint32_t c = 0; i < counters.size(); ++c) {
+    const auto f = twin.next({});
+    if (c != counters[i]) continue;
+    for (std::size_t st = 0; st < 16; ++st)
+      for (int k = 0; k < 4; ++k)
+        ASSERT_EQ(q[i][st][k].get<double>(), f->q[st][k]) << "frame " << c << " station " << st;
+    ++i;
+  }
+}
+
+TEST_F(Lab, ADisconnectedDeviceInterruptsTheTrialAndTheServerCarriesOn) {
+  test::ChildProcess emulator({"emulate", "--faults", "disconnect=4"});
+  ASSERT_EQ(put("/api/v1/trackers/liberty",
+                {{"kind", "liberty"}, {"device", emulator.first_line()}, {"drain_ms", 100}})
+                ->status,
+            200);
+  const std::string s = new_session("P01", "liberty");
+  capture_boresight(s);
+  const int trial = start(s, {{"movement", "P1"}}).at("trial_id");
+  const json t = finished(trial);
+  EXPECT_EQ(t.at("status"), "interrupted");
+  EXPECT_GT(t.at("frame_count").get<int>(), 0);
+  EXPECT_LT(t.at("frame_count").get<int>(), 500);
+  EXPECT_EQ(client->Get("/healthz")->status, 200);
+  const json tracker = body(get("/api/v1/trackers/liberty"));
+  EXPECT_NE(tracker.at("state"), "connected");
+  EXPECT_FALSE(tracker.at("error").get<std::string>().empty());
+  EXPECT_EQ(post(s + "/trials", R"({"movement": "P2"})", "experimenter")->status, 503);
+}
+
+}  // namespace
+}  // namespace handlab::server
