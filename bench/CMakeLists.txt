@@ -5,3 +5,7 @@ set_target_properties(kinematics_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMA
 add_executable(storage_bench storage_bench.cpp)
 target_link_libraries(storage_bench PRIVATE handlab_storage handlab_warnings)
 set_target_properties(storage_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+
+add_executable(acquisition_bench acquisition_bench.cpp)
+target_link_libraries(acquisition_bench PRIVATE handlab_server handlab_warnings)
+set_target_properties(acquisition_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)

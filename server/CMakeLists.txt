@@ -5,6 +5,7 @@ add_library(handlab_server
   src/acquisition/liberty_codec.cpp
   src/acquisition/liberty_emulator.cpp
   src/acquisition/emulate_command.cpp
+  src/acquisition/emulator_port.cpp
   src/acquisition/liberty_driver.cpp
   src/acquisition/simulated_tracker.cpp
   src/acquisition/feed.cpp

@@ -1,15 +1,7 @@
 // `handlab emulate`: the Liberty emulator on a pseudo-terminal, paced by the steady clock.
-#include <fcntl.h>
-#include <handlab/server/acquisition/liberty_emulator.h>
-#include <poll.h>
-#include <signal.h>
-#include <termios.h>
-#include <unistd.h>
+#include <handlab/server/acquisition/emulator_port.h>
 
-#include <atomic>
-#include <chrono>
 #include <csignal>
-#include <cstring>
 #include <stdexcept>
 
 #include "../command_impl.h"
@@ -17,8 +9,10 @@
 namespace handlab::server::detail {
 namespace {
 
-std::atomic<bool> g_stop{false};
-void on_signal(int) { g_stop = true; }
+liberty::EmulatorPort* g_port = nullptr;
+void on_signal(int) {
+  if (g_port) g_port->stop();
+}
 
 // "drop=0.01,corrupt=0.001,error=0.001,missing=5@2,stall=1@3,disconnect=10"
 liberty::Faults parse_faults(const std::string& spec) {
@@ -60,21 +54,6 @@ liberty::Faults parse_faults(const std::string& spec) {
   return f;
 }
 
-void write_all(int fd, const std::vector<std::uint8_t>& bytes) {
-  std::size_t done = 0;
-  while (done < bytes.size() && !g_stop) {
-    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
-    if (n > 0) {
-      done += static_cast<std::size_t>(n);
-    } else if (n < 0 && (errno == EAGAIN || errno == EINTR)) {
-      pollfd p{fd, POLLOUT, 0};
-      ::poll(&p, 1, 50);  // the host is not reading: wait, as a serial line would
-    } else {
-      return;
-    }
-  }
-}
-
 }  // namespace
 
 const char* const kEmulateUsage =
@@ -106,46 +85,16 @@ int emulate_command(std::span<char* const> argv, std::ostream& out, std::ostream
   o.faults = parse_faults(a.get("--faults", ""));
   o.target = analysis::default_target(o.seed);
 
-  const int master = posix_openpt(O_RDWR | O_NOCTTY);
-  if (master < 0 || grantpt(master) != 0 || unlockpt(master) != 0)
-    throw std::runtime_error(std::string("cannot create a pseudo-terminal: ") +
-                             std::strerror(errno));
-  const std::string path = ptsname(master);
-  // Keep the slave open in raw mode: no echo or line editing before a client sets its own, and
-  // no hang-up when a client closes.
-  const int slave = ::open(path.c_str(), O_RDWR | O_NOCTTY);
-  termios t{};
-  if (slave < 0 || tcgetattr(slave, &t) != 0) throw std::runtime_error("cannot open " + path);
-  cfmakeraw(&t);
-  tcsetattr(slave, TCSANOW, &t);
-  fcntl(master, F_SETFL, fcntl(master, F_GETFL) | O_NONBLOCK);
-
+  liberty::EmulatorPort port(o);
+  g_port = &port;
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
-  out << path << std::endl;
-  err << "handlab emulate: Liberty on " << path << ", " << o.rate_hz << " Hz, " << o.stations
+  out << port.path() << std::endl;
+  err << "handlab emulate: Liberty on " << port.path() << ", " << o.rate_hz << " Hz, " << o.stations
       << " stations\n";
-
-  liberty::LibertyEmulator device(o);
-  const auto t0 = std::chrono::steady_clock::now();
-  const auto now = [&] {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  };
-  std::vector<std::uint8_t> buf(4096);
-  while (!g_stop) {
-    pollfd p{master, POLLIN, 0};
-    ::poll(&p, 1, 2);  // wakes at least every 2 ms to keep the frame schedule
-    if (p.revents & POLLIN) {
-      const ssize_t n = ::read(master, buf.data(), buf.size());
-      if (n > 0)
-        write_all(master,
-                  device.receive(std::span(buf.data(), static_cast<std::size_t>(n)), now()));
-    }
-    write_all(master, device.advance(now()));
-  }
-  ::close(slave);
-  ::close(master);
-  err << "handlab emulate: stopped after " << device.frame_count() << " frames\n";
+  port.run();
+  g_port = nullptr;
+  err << "handlab emulate: stopped after " << port.frames() << " frames\n";
   return kExitOk;
 }
 

@@ -70,6 +70,7 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
     storage::Transaction tx(db_);
     storage::append_samples(db_, t.id, chunk);
     tx.commit();
+    if (options_.committed) options_.committed(chunk);
     chunk.first_frame += static_cast<std::int64_t>(chunk.frames());
     chunk.frame_counter.clear();
     chunk.device_time.clear();

@@ -15,6 +15,7 @@ namespace handlab::server::acquisition {
 struct RecorderOptions {
   double chunk_s = 0.1;                   // ≤ 100 ms of frames per stored chunk
   std::chrono::milliseconds stall{2500};  // no frame for this long: the device stopped answering
+  std::function<void(const storage::SampleChunk&)> committed;  // after each chunk's commit
 };
 
 struct TrialPlan {

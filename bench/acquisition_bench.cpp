@@ -1,0 +1,202 @@
+// Many Liberty trackers recording at once on this machine: N emulators (240 Hz × 16 stations,
+// each on its own pseudo-terminal) read by N real drivers through their feeds, N recorders
+// writing 100 ms chunks into one SQLite database. For N = 1, 2, 4, … it reports dropped frames,
+// the CPU time per frame of the host side (the emulators' own threads excluded) and the latency
+// from the emulator's write of a frame to the commit of the chunk that holds it.
+//   acquisition_bench [--seconds S] [--max N]     prints one JSON object per N, until frames drop
+#include <handlab/server/acquisition/emulator_port.h>
+#include <handlab/server/acquisition/feed.h>
+#include <handlab/server/acquisition/liberty_driver.h>
+#include <handlab/server/acquisition/recorder.h>
+#include <pthread.h>
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <atomic>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace {
+
+using namespace handlab;
+using Clock = std::chrono::steady_clock;
+
+double process_cpu_s() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+         static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec) * 1e-6;
+}
+
+double thread_cpu_s(std::thread& t) {
+  clockid_t id;
+  timespec ts{};
+  if (pthread_getcpuclockid(t.native_handle(), &id) != 0 || clock_gettime(id, &ts) != 0) return 0;
+  return static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec) * 1e-9;
+}
+
+std::int64_t ns(Clock::time_point t) {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
+}
+
+struct Tracker {
+  std::unique_ptr<server::liberty::EmulatorPort> port;
+  std::vector<std::atomic<std::int64_t>> written;  // by frame counter: when it went to the line
+  std::thread emulator;
+  std::unique_ptr<server::acquisition::Feed> feed;
+};
+
+struct Outcome {
+  int trackers = 0;
+  std::int64_t frames = 0, expected = 0, dropped = 0;
+  std::uint64_t resyncs = 0;
+  double host_cpu_us_per_frame = 0, p50_ms = 0, p99_ms = 0, max_ms = 0;
+};
+
+Outcome run(int n, double seconds, const std::filesystem::path& dir) {
+  const auto db_path = (dir / ("bench-" + std::to_string(n) + ".sqlite")).string();
+  std::filesystem::remove(db_path);
+  storage::Id session = 0;
+  {
+    storage::Database db = storage::Database::open(db_path);
+    storage::Participant p;
+    p.code = "B01";
+    storage::Session s;
+    s.participant_id = storage::insert_participant(db, p);
+    s.protocol_id = storage::insert_protocol(db, {0, "bench", 1, "{}", ""});
+    session = storage::insert_session(db, s);
+  }
+  const std::size_t capacity = static_cast<std::size_t>((seconds + 30) * 240);
+  std::vector<std::unique_ptr<Tracker>> trackers;
+  for (int i = 0; i < n; ++i) {
+    auto t = std::make_unique<Tracker>();
+    server::liberty::EmulatorOptions o;
+    o.seed = static_cast<std::uint64_t>(i + 1);
+    o.target = analysis::default_target(o.seed);
+    t->port = std::make_unique<server::liberty::EmulatorPort>(o);
+    t->written = std::vector<std::atomic<std::int64_t>>(capacity);
+    Tracker* raw = t.get();
+    t->emulator = std::thread([raw] {
+      std::uint32_t done = 0;
+      raw->port->run([raw, &done](std::uint32_t end, Clock::time_point at) {
+        for (; done < end && done < raw->written.size(); ++done)
+          raw->written[done].store(ns(at), std::memory_order_relaxed);
+      });
+    });
+    server::liberty::DriverOptions d;
+    d.device = t->port->path();
+    d.drain = std::chrono::milliseconds(100);
+    server::acquisition::FeedOptions f;
+    f.description = "liberty " + d.device;
+    f.device_rate_hz = f.rate_hz = 240;
+    t->feed = std::make_unique<server::acquisition::Feed>(
+        [d] { return std::make_shared<server::liberty::LibertyDriver>(d); }, f);
+    trackers.push_back(std::move(t));
+  }
+  for (auto& t : trackers)
+    while (t->feed->state() != "connected")
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+
+  std::vector<double> emulator_cpu0;
+  for (auto& t : trackers) emulator_cpu0.push_back(thread_cpu_s(t->emulator));
+  const double cpu0 = process_cpu_s();
+  std::vector<std::vector<double>> latencies(static_cast<std::size_t>(n));
+  std::vector<server::acquisition::TrialResult> results(static_cast<std::size_t>(n));
+  std::vector<std::thread> recorders;
+  std::mutex failure_mutex;
+  std::string failure;
+  for (int i = 0; i < n; ++i)
+    recorders.emplace_back([&, i] {
+      try {
+        Tracker& t = *trackers[static_cast<std::size_t>(i)];
+        auto& lat = latencies[static_cast<std::size_t>(i)];
+        storage::Database db = storage::Database::open(db_path);
+        const auto queue = t.feed->attach();
+        server::acquisition::RecorderOptions o;
+        o.committed = [&](const storage::SampleChunk& c) {
+          const std::int64_t now = ns(Clock::now());
+          for (const std::uint32_t counter : c.frame_counter)
+            if (counter < t.written.size() &&
+                t.written[counter].load(std::memory_order_relaxed) > 0)
+              lat.push_back(
+                  static_cast<double>(now - t.written[counter].load(std::memory_order_relaxed)) *
+                  1e-6);
+        };
+        server::acquisition::TrialRecorder recorder(db, *queue, o);
+        results[static_cast<std::size_t>(i)] =
+            recorder.record({session, "P1", i + 1, seconds, 240.0, "bench"});
+        t.feed->detach(queue);
+      } catch (const std::exception& e) {
+        std::lock_guard lock(failure_mutex);
+        failure = e.what();
+      }
+    });
+  for (auto& r : recorders) r.join();
+  if (!failure.empty()) std::cerr << n << " trackers: a recorder failed: " << failure << '\n';
+  const double cpu = process_cpu_s() - cpu0;
+  double emulator_cpu = 0;
+  for (std::size_t i = 0; i < trackers.size(); ++i)
+    emulator_cpu += thread_cpu_s(trackers[i]->emulator) - emulator_cpu0[i];
+
+  Outcome out;
+  out.trackers = n;
+  std::vector<double> all;
+  for (int i = 0; i < n; ++i) {
+    const auto& r = results[static_cast<std::size_t>(i)];
+    out.frames += r.frames;
+    out.expected += static_cast<std::int64_t>(std::llround(seconds * 240));
+    out.dropped += r.dropped_frames;
+    out.resyncs += trackers[static_cast<std::size_t>(i)]->feed->status().resync_events;
+    all.insert(all.end(), latencies[static_cast<std::size_t>(i)].begin(),
+               latencies[static_cast<std::size_t>(i)].end());
+  }
+  std::sort(all.begin(), all.end());
+  const auto pct = [&](double p) {
+    return all.empty() ? 0.0
+                       : all[static_cast<std::size_t>(p * static_cast<double>(all.size() - 1))];
+  };
+  out.p50_ms = pct(0.5);
+  out.p99_ms = pct(0.99);
+  out.max_ms = all.empty() ? 0.0 : all.back();
+  out.host_cpu_us_per_frame =
+      out.frames > 0 ? (cpu - emulator_cpu) / static_cast<double>(out.frames) * 1e6 : 0;
+
+  for (auto& t : trackers) {
+    t->feed.reset();  // the driver stops continuous output and closes
+    t->port->stop();
+    t->emulator.join();
+  }
+  std::filesystem::remove(db_path);
+  std::filesystem::remove(db_path + "-wal");
+  std::filesystem::remove(db_path + "-shm");
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  double seconds = 5;
+  int max = 64;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string a = argv[i];
+    if (a == "--seconds") seconds = std::stod(argv[i + 1]);
+    if (a == "--max") max = std::stoi(argv[i + 1]);
+  }
+  const auto dir = std::filesystem::temp_directory_path();
+  for (int n : {1, 2, 4, 8, 16, 24, 32, 48, 64, 96, 128}) {
+    if (n > max) break;
+    const Outcome o = run(n, seconds, dir);
+    std::cout << "{\"trackers\": " << o.trackers << ", \"frames\": " << o.frames
+              << ", \"expected\": " << o.expected << ", \"dropped\": " << o.dropped
+              << ", \"resyncs\": " << o.resyncs
+              << ", \"host_cpu_us_per_frame\": " << o.host_cpu_us_per_frame
+              << ", \"latency_ms\": {\"p50\": " << o.p50_ms << ", \"p99\": " << o.p99_ms
+              << ", \"max\": " << o.max_ms << "}}" << std::endl;
+    if (o.dropped > 0 || o.frames < o.expected) break;
+  }
+}
