@@ -365,9 +365,11 @@ void Router::add_recording_routes() {
        Role::viewer, "", "", [this](Context& c) {
          const SessionSetup s = setup(c);
          std::shared_ptr<LiveStream> stream = available(acquisition_).subscribe(s.session.id);
-         try {  // frames start flowing; a tracker that cannot connect says so in the stream
-           acquisition_->connect(s.tracker, s.session.id);
+         try {  // frames start flowing, unless the tracker serves another session now
+           const storage::Id user = acquisition_->tracker(s.tracker).session;
+           if (user == 0 || user == s.session.id) acquisition_->connect(s.tracker, s.session.id);
          } catch (const std::exception&) {
+           // a tracker that cannot connect says so with tracker events, and on /trackers
          }
          Response r{200, "text/event-stream", "", {}, {}};
          r.headers.emplace_back("Cache-Control", "no-store");
