@@ -5,7 +5,7 @@ set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.sche
     schemas/session.schema.json schemas/session-update.schema.json schemas/boresight.schema.json
     schemas/trial-update.schema.json schemas/trial-start.schema.json
     schemas/tracker.schema.json schemas/boresight-capture.schema.json
-    schemas/tracker-connect.schema.json
+    schemas/tracker-connect.schema.json schemas/session-run.schema.json
     api/protocols/shenoy2022.json)
 set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)
 list(TRANSFORM HANDLAB_EMBEDDED_FILES PREPEND ${CMAKE_SOURCE_DIR}/ OUTPUT_VARIABLE embedded_deps)

@@ -14,6 +14,7 @@ add_library(handlab_server
   src/acquisition/recorder.cpp
   src/acquisition/record_command.cpp
   src/acquisition/session_acquisition.cpp
+  src/acquisition/session_runner.cpp
   src/http.cpp)
 target_include_directories(handlab_server PUBLIC include)
 target_link_libraries(handlab_server PUBLIC handlab_api handlab_storage handlab_analysis PRIVATE PkgConfig::HTTPLIB

@@ -119,18 +119,19 @@ json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
           {"trials", items}};
 }
 
-// Starts recording (movement, repetition) in the session: needs both boresight stages.
-// seconds = 0: the protocol's duration.
-Response start(Context& c, Acquisition& acq, const SessionSetup& s, const std::string& movement,
-               int repetition, double seconds = 0) {
+void require_boresight(Context& c, storage::Id session) {
+  if (!storage::latest_boresight(c.db, session, 1) || !storage::latest_boresight(c.db, session, 2))
+    throw Conflict("session " + std::to_string(session) +
+                   " has no complete boresight: capture stages 1 and 2 first");
+}
+
+// What recording (movement, repetition) of the session means. seconds = 0: the protocol's.
+TrialRequest trial_request(const SessionSetup& s, const std::string& movement, int repetition,
+                           double seconds = 0) {
   const MovementSpec* m = s.spec.movement(movement);
   if (!m)
     throw InputError("request body", 0, "/movement",
                      "movement '" + movement + "' is not in protocol '" + s.spec.name + "'");
-  if (!storage::latest_boresight(c.db, s.session.id, 1) ||
-      !storage::latest_boresight(c.db, s.session.id, 2))
-    throw Conflict("session " + std::to_string(s.session.id) +
-                   " has no complete boresight: capture stages 1 and 2 first");
   TrialRequest r;
   r.session = s.session.id;
   r.tracker = s.tracker;
@@ -139,12 +140,18 @@ Response start(Context& c, Acquisition& acq, const SessionSetup& s, const std::s
   r.seconds = seconds > 0 ? seconds : m->duration_s;
   r.rate_hz = s.spec.rate_hz;
   r.target = m->target_deg.value_or(analysis::default_target(std::hash<std::string>{}(movement)));
+  return r;
+}
+
+// Starts recording a trial of the session: needs both boresight stages.
+Response start(Context& c, Acquisition& acq, const TrialRequest& r) {
+  require_boresight(c, r.session);
   const storage::Id trial = acq.start_trial(r);
   storage::audit(c.db, c.actor(), "record", "trial", trial,
-                 movement + " repetition " + std::to_string(repetition));
+                 r.movement + " repetition " + std::to_string(r.repetition));
   Response res = json_response({{"trial_id", trial},
-                                {"movement", movement},
-                                {"repetition", repetition},
+                                {"movement", r.movement},
+                                {"repetition", r.repetition},
                                 {"status", "recording"}},
                                202);
   res.headers.emplace_back("Location", "/api/v1/trials/" + std::to_string(trial));
@@ -283,8 +290,9 @@ void Router::add_recording_routes() {
        "background; 409 before both boresight stages)",
        Role::experimenter, "application/json", "trial-start.schema.json", [this](Context& c) {
          const SessionSetup s = setup(c);
-         return start(c, available(acquisition_), s, c.body.at("movement").get<std::string>(),
-                      c.body.value("repetition", 1), c.body.value("seconds", 0.0));
+         return start(c, available(acquisition_),
+                      trial_request(s, c.body.at("movement").get<std::string>(),
+                                    c.body.value("repetition", 1), c.body.value("seconds", 0.0)));
        }});
   add({"POST", "/api/v1/sessions/{id}/trials/next",
        "record the next trial of the plan (409 when the plan is complete)", Role::experimenter, "",
@@ -293,8 +301,8 @@ void Router::add_recording_routes() {
          const json plan = plan_json(c, s, acquisition_);
          if (plan.at("next").is_null())
            throw Conflict("every trial of session " + std::to_string(s.session.id) + " is done");
-         return start(c, available(acquisition_), s, plan["next"]["movement"],
-                      plan["next"]["repetition"]);
+         return start(c, available(acquisition_),
+                      trial_request(s, plan["next"]["movement"], plan["next"]["repetition"]));
        }});
   add({"POST", "/api/v1/sessions/{id}/trials/repeat",
        "reject the session's last trial and record it again as a new attempt", Role::experimenter,
@@ -313,7 +321,7 @@ void Router::add_recording_routes() {
            storage::audit(c.db, c.actor(), "update", "trial", last.id, "done -> rejected (repeat)");
            tx.commit();
          }
-         return start(c, available(acquisition_), s, last.movement, last.repetition);
+         return start(c, available(acquisition_), trial_request(s, last.movement, last.repetition));
        }});
   add({"POST", "/api/v1/sessions/{id}/trials/stop",
        "end the session's recording now (the trial keeps its frames as interrupted)",
@@ -356,6 +364,42 @@ void Router::add_recording_routes() {
          const RecorderState s = acq.state(c.id());
          return json_response(
              {{"recording", s.recording}, {"trial_id", s.trial_id}, {"tracker", s.tracker}});
+       }});
+
+  // ---- the plan run by itself ----
+  add({"POST", "/api/v1/sessions/{id}/run",
+       "record the plan's remaining trials one after another: a cue with a countdown of rest_s "
+       "(default 3) on the live stream, then the trial; an interrupted trial pauses the run",
+       Role::experimenter, "application/json", "session-run.schema.json", [this](Context& c) {
+         Acquisition& acq = available(acquisition_);
+         const SessionSetup s = setup(c);
+         require_boresight(c, s.session.id);
+         std::vector<TrialRequest> plan;
+         const json all = plan_json(c, s, acquisition_);
+         for (const auto& item : all.at("trials"))
+           if (item.at("status") == "to do")
+             plan.push_back(trial_request(s, item.at("movement"), item.at("repetition")));
+         const json state =
+             acq.start_run(s.session.id, std::move(plan), c.body.value("rest_s", 3.0));
+         storage::audit(c.db, c.actor(), "run", "session", s.session.id);
+         return json_response(state, 202);
+       }});
+  for (const std::string action : {"pause", "resume", "abort"})
+    add({"POST", "/api/v1/sessions/{id}/run/" + action,
+         action == "pause"    ? "pause the run after the trial being recorded"
+         : action == "resume" ? "go on with the run (an interrupted trial is recorded again)"
+                              : "end the run now (the trial being recorded is rejected)",
+         Role::experimenter, "", "", [this, action](Context& c) {
+           Acquisition& acq = available(acquisition_);
+           const SessionSetup s = setup(c);
+           const json state = acq.control_run(s.session.id, action);
+           storage::audit(c.db, c.actor(), action, "session", s.session.id);
+           return json_response(state);
+         }});
+  add({"GET", "/api/v1/sessions/{id}/run", "the state of the session's run", Role::viewer, "", "",
+       [this](Context& c) {
+         const SessionSetup s = setup(c);
+         return json_response(available(acquisition_).run_state(s.session.id));
        }});
 
   // ---- live ----

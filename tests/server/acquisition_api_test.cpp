@@ -198,6 +198,56 @@ TEST_F(Lab, AWholeShenoy2022SessionThroughTheApi) {
   EXPECT_EQ(joints["trials"][0].at("dof_deg").at("I_MCP_flexion").size(), 500u);
 }
 
+TEST_F(Lab, ARunRecordsThePlanByItselfAndPausesResumesAndAborts) {
+  ASSERT_EQ(put("/api/v1/trackers/fast", {{"kind", "simulated"}, {"speed", 250}})->status, 200);
+  const std::string s = new_session("P01", "fast");
+  EXPECT_EQ(post(s + "/run", "{}", "experimenter")->status, 409);  // no boresight yet
+  capture_boresight(s);
+  EXPECT_EQ(body(get(s + "/run")).at("state"), "none");
+  EXPECT_EQ(post(s + "/run/pause", "", "experimenter")->status, 409);  // nothing running
+  const auto started = post(s + "/run", R"({"rest_s": 0})", "experimenter");
+  ASSERT_EQ(started->status, 202) << started->body;
+  EXPECT_EQ(body(started).at("total"), 108);
+  EXPECT_EQ(post(s + "/run", "{}", "experimenter")->status, 409);
+  const auto wait_for = [&](const std::string& state) {
+    json r;
+    for (int i = 0; i < 2000; ++i) {
+      r = body(get(s + "/run"));
+      if (r.at("state") == state) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    return r;
+  };
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  ASSERT_EQ(post(s + "/run/pause", "", "experimenter")->status, 200);
+  const json paused = wait_for("paused");
+  ASSERT_EQ(paused.at("state"), "paused");
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_EQ(body(get(s + "/run")).at("index"), paused.at("index"));  // nothing recorded meanwhile
+  EXPECT_FALSE(body(get(s + "/recorder")).at("recording").get<bool>());
+  ASSERT_EQ(post(s + "/run/resume", "", "experimenter")->status, 200);
+  const json finished = wait_for("finished");
+  ASSERT_EQ(finished.at("state"), "finished") << finished.dump();
+  EXPECT_EQ(finished.at("index"), 108);
+  const json plan = body(get(s + "/plan"));
+  EXPECT_EQ(plan.at("done"), 108);
+  EXPECT_EQ(plan.at("repeats"), 0);
+
+  // Abort ends the trial being recorded (rejected) and the run.
+  const std::string other = new_session("P02");
+  capture_boresight(other);
+  ASSERT_EQ(post(other + "/run", R"({"rest_s": 0})", "experimenter")->status, 202);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // into the first 5 s trial
+  ASSERT_EQ(post(other + "/run/abort", "", "experimenter")->status, 200);
+  json aborted;
+  for (int i = 0; i < 400 && (aborted = body(get(other + "/run"))).at("state") != "aborted"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_EQ(aborted.at("state"), "aborted");
+  EXPECT_EQ(body(get("/api/v1/trials/" + std::to_string(aborted.at("last_trial_id").get<int>())))
+                .at("status"),
+            "rejected");
+}
+
 // Reads a live stream on a client thread until `enough` says so.
 std::vector<std::pair<std::string, json>> read_live(
     int port, const std::string& path, const std::string& token,

@@ -167,6 +167,10 @@ SessionAcquisition::SessionAcquisition(std::string db_path, AcquisitionOptions o
       db_(std::make_unique<storage::Database>(storage::Database::open(db_path_))) {}
 
 SessionAcquisition::~SessionAcquisition() {
+  {
+    std::lock_guard lock(runners_mutex_);
+    runners_.clear();  // joins them while they can still call in
+  }
   std::lock_guard lock(mutex_);
   runs_.clear();  // joins the recordings before their feeds go
   slots_.clear();
@@ -477,6 +481,45 @@ void SessionAcquisition::notify(storage::Id session, const std::string& event, c
     l->boresight = b;
   }
   l->hub.publish(event, data.dump());
+}
+
+json SessionAcquisition::start_run(storage::Id session, std::vector<api::TrialRequest> plan,
+                                   double rest_s) {
+  std::unique_ptr<SessionRunner> finished;  // destroyed (joined) after the lock is released
+  std::lock_guard lock(runners_mutex_);
+  if (auto it = runners_.find(session); it != runners_.end()) {
+    if (!it->second->finished())
+      throw api::Conflict("session " + std::to_string(session) + " is running its plan");
+    finished = std::move(it->second);
+    runners_.erase(it);
+  }
+  if (state(session).recording)
+    throw api::Conflict("session " + std::to_string(session) + " is recording a trial");
+  if (plan.empty())
+    throw api::Conflict("every trial of session " + std::to_string(session) + " is done");
+  auto& r = runners_[session];
+  r = std::make_unique<SessionRunner>(*this, db_path_, std::move(plan), rest_s);
+  return r->state();
+}
+
+json SessionAcquisition::control_run(storage::Id session, const std::string& action) {
+  std::lock_guard lock(runners_mutex_);
+  const auto it = runners_.find(session);
+  if (it == runners_.end() || it->second->finished())
+    throw api::Conflict("session " + std::to_string(session) + " has no run going");
+  if (action == "pause")
+    it->second->pause();
+  else if (action == "resume")
+    it->second->resume();
+  else
+    it->second->abort();
+  return it->second->state();
+}
+
+json SessionAcquisition::run_state(storage::Id session) {
+  std::lock_guard lock(runners_mutex_);
+  const auto it = runners_.find(session);
+  return it == runners_.end() ? json{{"state", "none"}} : it->second->state();
 }
 
 }  // namespace handlab::server::acquisition

@@ -80,6 +80,14 @@ class Acquisition {
   // A frame from a network source (POST …/stream) for the session's tracker, which must be of
   // kind network (Conflict otherwise). Blocks while the recorder is more than a second behind.
   virtual void ingest(storage::Id session, const std::string& tracker, const TrackerFrame& f) = 0;
+  // Records `plan` one trial after another in the background: a cue with a countdown of
+  // rest_s, then the trial. Throws Conflict while the session records or runs.
+  virtual nlohmann::json start_run(storage::Id session, std::vector<TrialRequest> plan,
+                                   double rest_s) = 0;
+  // pause | resume | abort; Conflict when the session has no run going.
+  virtual nlohmann::json control_run(storage::Id session, const std::string& action) = 0;
+  virtual nlohmann::json run_state(storage::Id session) = 0;  // {"state": "none"} without one
+
   // Tells the session's live subscribers that something happened (e.g. a trial was accepted).
   virtual void notify(storage::Id session, const std::string& event,
                       const nlohmann::json& data) = 0;

@@ -6,6 +6,7 @@
 // in turn. Each trial is recorded on its own thread with its own database connection; each
 // session has a live hub for its Server-Sent-Events subscribers.
 #include <handlab/api/acquisition.h>
+#include <handlab/server/acquisition/session_runner.h>
 
 #include <map>
 #include <memory>
@@ -41,6 +42,10 @@ class SessionAcquisition final : public api::Acquisition {
   std::unique_ptr<api::LiveStream> subscribe(storage::Id session) override;
   void ingest(storage::Id session, const std::string& tracker, const api::TrackerFrame& f) override;
   void notify(storage::Id session, const std::string& event, const nlohmann::json& data) override;
+  nlohmann::json start_run(storage::Id session, std::vector<api::TrialRequest> plan,
+                           double rest_s) override;
+  nlohmann::json control_run(storage::Id session, const std::string& action) override;
+  nlohmann::json run_state(storage::Id session) override;
 
   void close_streams();  // ends every live stream (server shutdown)
 
@@ -63,6 +68,10 @@ class SessionAcquisition final : public api::Acquisition {
   std::map<std::string, std::unique_ptr<Slot>> slots_;  // by tracker name (+ "#session")
   std::map<storage::Id, std::unique_ptr<Run>> runs_;
   std::map<storage::Id, std::shared_ptr<Live>> lives_;
+  // Session runners call into this object from their threads: they are kept under their own
+  // mutex, never taken while mutex_ is held, and joined without mutex_.
+  std::mutex runners_mutex_;
+  std::map<storage::Id, std::unique_ptr<SessionRunner>> runners_;
 };
 
 }  // namespace handlab::server::acquisition

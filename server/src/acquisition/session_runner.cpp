@@ -1,0 +1,142 @@
+#include <handlab/api/rest.h>
+#include <handlab/server/acquisition/session_runner.h>
+
+namespace handlab::server::acquisition {
+
+using nlohmann::json;
+
+SessionRunner::SessionRunner(api::Acquisition& acquisition, std::string db_path,
+                             std::vector<api::TrialRequest> plan, double rest_s)
+    : acquisition_(acquisition),
+      db_path_(std::move(db_path)),
+      plan_(std::move(plan)),
+      rest_s_(rest_s),
+      thread_([this] { run(); }) {}
+
+SessionRunner::~SessionRunner() {
+  abort();
+  thread_.join();
+}
+
+void SessionRunner::pause() {
+  std::lock_guard lock(mutex_);
+  pause_ = true;
+  changed_.notify_all();
+}
+
+void SessionRunner::resume() {
+  {
+    std::lock_guard lock(mutex_);
+    pause_ = false;
+    changed_.notify_all();
+    if (state_ != "paused") return;
+  }
+  announce("running");
+}
+
+void SessionRunner::abort() {
+  std::lock_guard lock(mutex_);
+  abort_ = true;
+  changed_.notify_all();
+}
+
+bool SessionRunner::finished() const {
+  std::lock_guard lock(mutex_);
+  return state_ == "finished" || state_ == "aborted" || state_ == "failed";
+}
+
+json SessionRunner::state() const {
+  std::lock_guard lock(mutex_);
+  json next = nullptr;
+  if (index_ < plan_.size())
+    next = {{"movement", plan_[index_].movement}, {"repetition", plan_[index_].repetition}};
+  return {{"state", state_}, {"error", error_},
+          {"index", index_}, {"total", plan_.size()},
+          {"next", next},    {"last_trial_id", last_trial_ == 0 ? json() : json(last_trial_)}};
+}
+
+void SessionRunner::announce(const std::string& state) {
+  json e;
+  {
+    std::lock_guard lock(mutex_);
+    state_ = state;
+    e = {{"state", state_}, {"index", index_}, {"total", plan_.size()}};
+    if (!error_.empty()) e["error"] = error_;
+  }
+  acquisition_.notify(plan_.empty() ? 0 : plan_[0].session, "run", e);
+}
+
+bool SessionRunner::wait_unless_stopped(std::chrono::duration<double> d) {
+  std::unique_lock lock(mutex_);
+  return !changed_.wait_for(lock, d, [&] { return abort_; });
+}
+
+void SessionRunner::run() {
+  const storage::Id session = plan_.empty() ? 0 : plan_[0].session;
+  storage::Database db = storage::Database::open(db_path_);
+  for (;;) {
+    bool pause = false;
+    {
+      std::lock_guard lock(mutex_);
+      if (index_ >= plan_.size()) break;
+      pause = pause_ && !abort_;
+    }
+    if (pause) {
+      announce("paused");
+      std::unique_lock lock(mutex_);
+      changed_.wait(lock, [&] { return !pause_ || abort_; });
+    }
+    {
+      std::lock_guard lock(mutex_);
+      if (abort_) break;
+    }
+    const api::TrialRequest& r = plan_[index_];
+    acquisition_.notify(session, "cue",
+                        {{"movement", r.movement},
+                         {"repetition", r.repetition},
+                         {"seconds", r.seconds},
+                         {"starts_in_s", rest_s_}});
+    if (!wait_unless_stopped(std::chrono::duration<double>(rest_s_))) continue;
+    storage::Id trial = 0;
+    try {
+      trial = acquisition_.start_trial(r);
+    } catch (const std::exception& e) {
+      {
+        std::lock_guard lock(mutex_);
+        error_ = e.what();
+      }
+      return announce("failed");
+    }
+    {
+      std::lock_guard lock(mutex_);
+      last_trial_ = trial;
+    }
+    // Wait for the trial to end; abort ends it now and rejects it.
+    while (acquisition_.state(session).recording) {
+      if (!wait_unless_stopped(std::chrono::milliseconds(20))) {
+        try {
+          acquisition_.stop_trial(session);
+        } catch (const api::Conflict&) {
+          // it ended meanwhile
+        }
+        if (auto t = storage::find_trial(db, trial)) {
+          t->status = "rejected";
+          storage::update_trial(db, *t);
+        }
+        break;
+      }
+    }
+    const auto t = storage::find_trial(db, trial);
+    std::lock_guard lock(mutex_);
+    if (t && t->status == "done")
+      ++index_;
+    else if (!abort_)
+      pause_ = true;  // interrupted: the operator decides; resuming records it again
+  }
+  std::unique_lock lock(mutex_);
+  const bool aborted = abort_ && index_ < plan_.size();
+  lock.unlock();
+  announce(aborted ? "aborted" : "finished");
+}
+
+}  // namespace handlab::server::acquisition
