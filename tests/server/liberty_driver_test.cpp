@@ -47,6 +47,32 @@ TEST(LibertyDriver, DiscoversConfiguresAndReadsBitExactFrames) {
   EXPECT_EQ(driver.status().resync_events, 0u);
 }
 
+TEST(LibertyDriver, ReadsAsciiRecordsToTheirFourDecimals) {
+  test::ChildProcess emulator({"emulate", "--seed", "6"});
+  DriverOptions o = options_for(emulator.first_line());
+  o.ascii = true;
+  LibertyDriver driver(o);
+  EmulatorOptions e;
+  e.seed = 6;
+  e.target = analysis::default_target(6);
+  const LibertyEmulator twin(e);
+  std::optional<std::uint32_t> last;
+  for (int i = 0; i < 60; ++i) {
+    const auto frame = driver.next(std::chrono::milliseconds(1000));
+    ASSERT_TRUE(frame) << "frame " << i;
+    if (last) {
+      EXPECT_EQ(frame->frame_counter, *last + 1);
+    }
+    last = frame->frame_counter;
+    const auto truth = twin.truth(frame->frame_counter);
+    for (std::size_t s = 0; s < 16; ++s) {
+      ASSERT_TRUE(frame->present[s]);
+      for (int k = 0; k < 4; ++k) ASSERT_NEAR(frame->q[s][k], truth[s][k], 5.1e-5);
+    }
+  }
+  EXPECT_EQ(driver.status().dropped_frames, 0u);
+}
+
 TEST(LibertyDriver, CountsDroppedFramesResyncsAndDeviceErrors) {
   test::ChildProcess emulator({"emulate", "--faults", "drop=0.05,corrupt=0.002,error=0.002"});
   LibertyDriver driver(options_for(emulator.first_line()));

@@ -113,6 +113,10 @@ LibertyDriver::LibertyDriver(DriverOptions options) : options_(std::move(options
   }
   status_.rate_hz = options_.rate_hz;
   status_.connected = true;
+  if (options_.ascii) {  // discovery was binary (the ASCII ^U reply is unverified)
+    send("F0\r");
+    ascii_ = true;
+  }
   send("C\r");
 }
 
@@ -163,8 +167,26 @@ std::size_t LibertyDriver::read_some(std::chrono::milliseconds timeout) {
     throw std::runtime_error(options_.device + ": read failed: " + std::strerror(errno));
   }
   if (n <= 0) return 0;
-  decoder_.feed(std::span(buf, static_cast<std::size_t>(n)), records_);
-  status_.resync_events = decoder_.resync_events();
+  if (!ascii_) {
+    decoder_.feed(std::span(buf, static_cast<std::size_t>(n)), records_);
+    status_.resync_events = decoder_.resync_events();
+    return static_cast<std::size_t>(n);
+  }
+  for (ssize_t i = 0; i < n; ++i) {  // CR LF ends a record line
+    const char c = static_cast<char>(buf[i]);
+    if (c != '\n') {
+      line_ += c;
+      continue;
+    }
+    if (!line_.empty() && line_.back() == '\r') line_.pop_back();
+    if (auto r = parse_ascii(line_, kDriverItems)) {
+      r->command = kCommandContinuous;
+      records_.push_back(std::move(*r));
+    } else if (!line_.empty()) {
+      ++status_.resync_events;  // a line that is not a record: skipped
+    }
+    line_.clear();
+  }
   return static_cast<std::size_t>(n);
 }
 

@@ -134,6 +134,7 @@ std::unique_ptr<Feed> make_feed(const std::string& name, const json& c, storage:
     d.rate_command = d.rate_hz == 120.0 ? 3 : 4;
     d.drain = std::chrono::milliseconds(c.value("drain_ms", 300));
     d.reply = std::chrono::milliseconds(c.value("reply_ms", 1000));
+    d.ascii = c.value("format", "binary") == "ascii";
     if (c.contains("preambles")) {
       d.codec.preambles.clear();
       for (const auto& p : c.at("preambles")) d.codec.preambles.push_back(preamble(p));

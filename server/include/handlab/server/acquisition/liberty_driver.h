@@ -19,6 +19,7 @@ struct DriverOptions {
   std::chrono::milliseconds drain{300};   // mode hygiene: input discarded after P
   std::chrono::milliseconds reply{1000};  // waiting for ^U / ^V replies
   Config codec;                           // accepted preambles etc.; items are set by the driver
+  bool ascii = false;  // F0 output: text records (4 decimals), for links that mangle binary
 };
 
 class LibertyDriver final : public api::TrackerSource {
@@ -42,6 +43,8 @@ class LibertyDriver final : public api::TrackerSource {
   int fd_ = -1;
   Decoder decoder_;
   std::vector<Record> records_;  // decoded, not yet grouped
+  bool ascii_ = false;           // in F0 output
+  std::string line_;             // ASCII mode: the record line being received
   std::size_t consumed_ = 0;
   std::optional<api::TrackerFrame> pending_;  // the frame being assembled
   std::optional<std::uint32_t> last_counter_;
