@@ -4,6 +4,7 @@ add_library(handlab_analysis
   src/average.cpp
   src/filter.cpp
   src/kinematics.cpp
-  src/simulator.cpp)
+  src/simulator.cpp
+  src/pca.cpp)
 target_include_directories(handlab_analysis PUBLIC include)
 target_link_libraries(handlab_analysis PUBLIC Eigen3::Eigen PRIVATE handlab_warnings)
