@@ -6,6 +6,7 @@ set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.sche
     schemas/trial-update.schema.json schemas/trial-start.schema.json
     schemas/tracker.schema.json schemas/boresight-capture.schema.json
     schemas/tracker-connect.schema.json schemas/session-run.schema.json
+    schemas/jobs/pca.schema.json
     api/protocols/shenoy2022.json)
 set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)
 list(TRANSFORM HANDLAB_EMBEDDED_FILES PREPEND ${CMAKE_SOURCE_DIR}/ OUTPUT_VARIABLE embedded_deps)
@@ -35,9 +36,12 @@ add_library(handlab_api
   src/io/csv.cpp
   src/io/recording_csv.cpp
   src/io/boresight_csv.cpp
+  src/io/gzip.cpp
+  src/jobs.cpp
+  src/pca_job.cpp
   ${embedded_cpp})
 target_include_directories(handlab_api PUBLIC include
                            PRIVATE src ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_include_directories(handlab_api SYSTEM PRIVATE /usr/local/include)  # valijson headers
 target_link_libraries(handlab_api PUBLIC handlab_analysis handlab_storage nlohmann_json::nlohmann_json
-                      PRIVATE OpenSSL::Crypto handlab_warnings)
+                      PRIVATE OpenSSL::Crypto ZLIB::ZLIB handlab_warnings)

@@ -2,6 +2,7 @@ add_library(handlab_server
   src/cli.cpp
   src/commands.cpp
   src/data_commands.cpp
+  src/job_command.cpp
   src/acquisition/liberty_codec.cpp
   src/acquisition/liberty_emulator.cpp
   src/acquisition/emulate_command.cpp

@@ -173,6 +173,8 @@ const Command kCommands[] = {
      detail::emulate_command},
     {"record", "record one trial from the simulated tracker", detail::kRecordUsage,
      detail::record_command},
+    {"job", "run an analysis job on a recording file or stored sessions", detail::kJobUsage,
+     detail::job_command},
     {"version", "print the version and build id", "usage: handlab version\n", version},
 };
 

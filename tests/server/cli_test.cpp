@@ -35,7 +35,7 @@ const std::string kLong = test::data_path("vectors/pipeline_small/recording.long
 
 TEST(Cli, EveryCommandHasHelp) {
   for (const char* c :
-       {"serve", "joints", "import", "export", "token", "emulate", "record", "version"}) {
+       {"serve", "joints", "import", "export", "token", "emulate", "record", "job", "version"}) {
     const CliRun r = handlab(std::string(c) + " --help");
     EXPECT_EQ(r.code, 0) << c;
     EXPECT_NE(r.out.find("usage: handlab " + std::string(c)), std::string::npos) << c;
@@ -169,6 +169,82 @@ TEST(CliData, TokenIsPrintedAloneOnTheLastLine) {
   EXPECT_EQ(last.size(), 3u + 64u);
   EXPECT_EQ(last.substr(0, 3), "hl_");
   EXPECT_EQ(handlab("token create --role root --db " + quote((dir / "h.sqlite").string())).code, 2);
+}
+
+// The issue's "done when": a PCA job on a recording HandLab has never seen gives the reference
+// pipeline's explained variance and reconstruction RMSE (scikit-learn, SPEC §9: 1e-6).
+TEST(CliJob, PcaOnTheReferenceStudyMatchesScikitLearn) {
+  test::TempDir out;
+  const CliRun r =
+      handlab("job run pca --csv " +
+              quote(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()) +
+              " --params '{\"by\": \"both\", \"groups\": [\"combined\"]}' --out " +
+              quote(out.path().string()));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto result = nlohmann::json::parse(test::read_file(out / "result.json"));
+  const auto oracle = test::load_json("reference-2p/reference-2p.oracle.json");
+  EXPECT_EQ(result.at("job"), "pca");
+  EXPECT_EQ(result.at("params").at("filter_hz"), 5.0);  // the SPEC default, filled in
+  EXPECT_EQ(result.at("provenance").at("inputs").size(), 216u);
+  EXPECT_EQ(result.at("provenance").at("samples_sha256").get<std::string>().size(), 64u);
+  ASSERT_EQ(result.at("results").size(), 3u);  // P01, P02, all
+  for (const auto& res : result.at("results")) {
+    const std::string who = res.at("participant");
+    SCOPED_TRACE(who);
+    const auto& ref = who == "all" ? oracle.at("pca_pooled").at("pca")
+                                   : oracle.at("pca_per_participant")
+                                         .at(std::to_string(std::stoi(who.substr(1)) - 1))
+                                         .at("pca");
+    const auto evr = res.at("explained_variance_ratio");
+    ASSERT_EQ(evr.size(), 45u);
+    for (std::size_t i = 0; i < 45; ++i)
+      EXPECT_NEAR(evr[i].get<double>(), ref.at("explained_variance_ratio")[i].get<double>(), 1e-6);
+    const auto rmse = res.at("reconstruction_rmse_deg");
+    ASSERT_EQ(rmse.size(), ref.at("reconstruction").size());
+    for (std::size_t k = 0; k < rmse.size(); ++k)
+      EXPECT_NEAR(rmse[k].get<double>(), ref.at("reconstruction")[k].at("rmse_deg").get<double>(),
+                  1e-6);
+    EXPECT_NEAR(res.at("cumulative")[44].get<double>(), 1.0, 1e-12);
+    EXPECT_EQ(res.at("eigenpostures").size(), 4u);
+  }
+}
+
+TEST(CliJob, StoredSessionsGiveTheOraclesPerParticipantPca) {
+  test::TempDir dir;
+  const std::string db = (dir / "h.sqlite").string();
+  ASSERT_EQ(handlab("import " + quote(kLong) + " --db " + quote(db)).code, 0);
+  const auto oracle = test::load_json("vectors/pipeline_small/oracle_steps.json");
+  for (const char* code : {"P01", "P02"}) {
+    const CliRun r = handlab("job run pca --db " + quote(db) + " --participant " + code +
+                             " --params '{\"groups\": [\"combined\"]}' --json");
+    ASSERT_EQ(r.code, 0) << r.err;
+    const auto res = nlohmann::json::parse(r.out).at("results").at(0);
+    const auto& ref = oracle.at("pca_per_participant").at(code == std::string("P01") ? "0" : "1");
+    for (std::size_t i = 0; i < 45; ++i)
+      EXPECT_NEAR(res.at("explained_variance_ratio")[i].get<double>(),
+                  ref.at("pca").at("explained_variance_ratio")[i].get<double>(), 1e-6);
+    EXPECT_EQ(res.at("n_samples"), ref.at("pca_input").size());
+  }
+}
+
+TEST(CliJob, BadParametersAndInputSayWhatAndWhere) {
+  test::TempDir out;
+  CliRun r = handlab("job run pca --csv " + quote(kLong) + " --params '{\"max_k\": 0}' --out " +
+                     quote(out.path().string()));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("/max_k"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out / "result.json"));
+  r = handlab("job run pca --csv " + quote(kLong) + " --params '{\"by\": ' --json");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("not JSON"), std::string::npos) << r.err;
+  test::write_file(out / "bad.csv",
+                   "participant,movement,trial,frame,t,station,qw,qx,qy,qz\n"
+                   "P01,P1,1,0,0.0,1,2,0,0,0\n");
+  r = handlab("job run pca --csv " + quote((out / "bad.csv").string()) + " --json");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find(":2:"), std::string::npos) << r.err;  // the line at fault
+  EXPECT_EQ(handlab("job run nonsense --csv " + quote(kLong) + " --json").code, 2);
+  EXPECT_EQ(handlab("job run pca --json").code, 2);  // no input
 }
 
 }  // namespace

@@ -1,0 +1,69 @@
+#pragma once
+// Analysis jobs (SPEC §5, §10): one function per job type, the same code whether a job was
+// started over REST, from the command line on a database, or on a CSV file. A job reads its
+// trials, reports progress, stops when cancelled, and returns its result document.
+#include <handlab/analysis/kinematics.h>
+#include <handlab/api/io/recording_csv.h>
+#include <handlab/storage/study.h>
+
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace handlab::api {
+
+// A trial with what its joint kinematics need.
+struct JobTrial {
+  io::TrialSamples samples;
+  std::string kind = "other";  // the movement's kind: posture | grasp | other
+  analysis::Boresight boresight = analysis::identity_boresight();
+  analysis::Quat device_to_source = analysis::identity();
+  double rate_hz = 100.0;
+  std::int64_t trial_id = 0;  // stored trial, 0 for a file
+};
+
+struct JobInput {
+  std::vector<JobTrial> trials;
+  std::string source;  // for messages and provenance, e.g. a file name or "session 3"
+};
+
+// Thrown out of a job that saw cancelled() become true.
+struct JobCancelled : std::runtime_error {
+  JobCancelled() : std::runtime_error("cancelled") {}
+};
+
+struct JobControl {
+  std::function<void(double fraction, const std::string& message)> progress = [](double,
+                                                                                 const auto&) {};
+  std::function<bool()> cancelled = [] { return false; };
+  void check() const {
+    if (cancelled()) throw JobCancelled();
+  }
+};
+
+// A recording file's trials (movement kinds from the default protocol; one boresight).
+JobInput job_input(const io::Recording& recording, const analysis::Boresight& boresight,
+                   double rate_hz, const std::string& source);
+// The accepted trials of stored sessions, each with its session's boresight, rotation C,
+// protocol rate and movement kinds. Throws NotFound-like InputError for an unknown session.
+JobInput job_input(storage::Database& db, const std::vector<std::int64_t>& sessions);
+
+// The job types, for listings and validation: "pca", …
+std::vector<std::string> job_types();
+
+// Runs a job on checked parameters (schemas/jobs/TYPE.schema.json; validate_job_params).
+// Returns {job, params (defaults filled in), figures, …the type's fields}; the caller adds
+// provenance. Throws InputError for input the job cannot use, JobCancelled.
+nlohmann::json run_job(const std::string& type, const nlohmann::json& params, const JobInput& input,
+                       const JobControl& control = {});
+
+// Checks parameters against the type's schema; throws InputError (source "params") with the
+// JSON pointer, or NotFound-like std::invalid_argument for an unknown type.
+void validate_job_params(const std::string& type, const nlohmann::json& params);
+
+// Provenance of a result: inputs (trial ids or ids in the file), SHA-256 of their samples,
+// HandLab version and build.
+nlohmann::json job_provenance(const JobInput& input);
+
+}  // namespace handlab::api

@@ -1,0 +1,27 @@
+#include <handlab/api/errors.h>
+#include <handlab/api/io/gzip.h>
+#include <zlib.h>
+
+#include <memory>
+
+namespace handlab::api::io {
+
+std::string read_gzip_file(const std::string& path) {
+  const std::unique_ptr<gzFile_s, int (*)(gzFile)> f(gzopen(path.c_str(), "rb"), gzclose);
+  if (!f) throw InputError(path, 0, "", "cannot open the file");
+  gzbuffer(f.get(), 1 << 17);
+  std::string out;
+  char buf[1 << 16];
+  for (;;) {
+    const int n = gzread(f.get(), buf, sizeof buf);
+    if (n < 0) {
+      int code = 0;
+      throw InputError(path, 0, "", std::string("not valid gzip: ") + gzerror(f.get(), &code));
+    }
+    if (n == 0) break;
+    out.append(buf, static_cast<std::size_t>(n));
+  }
+  return out;
+}
+
+}  // namespace handlab::api::io

@@ -1,0 +1,150 @@
+#include <handlab/api/errors.h>
+#include <handlab/api/export.h>
+#include <handlab/api/jobs.h>
+#include <handlab/api/joints.h>
+#include <handlab/api/protocols.h>
+#include <handlab/api/schema.h>
+#include <handlab/api/version.h>
+#include <openssl/evp.h>
+
+#include <map>
+#include <memory>
+#include <stdexcept>
+
+namespace handlab::api {
+
+nlohmann::json run_pca_job(const nlohmann::json& params, const JobInput& input,
+                           const JobControl& control);  // pca_job.cpp
+
+namespace {
+
+struct JobType {
+  const char* name;
+  nlohmann::json (*run)(const nlohmann::json&, const JobInput&, const JobControl&);
+};
+constexpr JobType kJobTypes[] = {{"pca", run_pca_job}};
+
+const JobType& job_type(const std::string& type) {
+  for (const auto& t : kJobTypes)
+    if (type == t.name) return t;
+  throw std::invalid_argument("unknown job type '" + type + "'");
+}
+
+}  // namespace
+
+namespace {
+
+std::map<std::string, std::string> movement_kinds(const ProtocolSpec& spec) {
+  std::map<std::string, std::string> kinds;
+  for (const auto& m : spec.movements) kinds[m.id] = m.kind;
+  return kinds;
+}
+
+std::string kind_of(const std::map<std::string, std::string>& kinds, const std::string& m) {
+  const auto it = kinds.find(m);
+  return it == kinds.end() ? "other" : it->second;
+}
+
+}  // namespace
+
+JobInput job_input(const io::Recording& recording, const analysis::Boresight& boresight,
+                   double rate_hz, const std::string& source) {
+  const auto kinds = movement_kinds(
+      parse_protocol(nlohmann::json::parse(*embedded_file("shenoy2022.json")), kDefaultProtocol));
+  JobInput in;
+  in.source = source;
+  for (const auto& t : recording.trials) {
+    JobTrial j;
+    j.samples = t;
+    j.kind = kind_of(kinds, t.id.movement);
+    j.boresight = boresight;
+    j.rate_hz = rate_hz;
+    in.trials.push_back(std::move(j));
+  }
+  return in;
+}
+
+JobInput job_input(storage::Database& db, const std::vector<std::int64_t>& sessions) {
+  JobInput in;
+  for (const storage::Id id : sessions) {
+    const auto session = storage::find_session(db, id);
+    if (!session) throw InputError("sessions", 0, "", "no session " + std::to_string(id));
+    const auto protocol = storage::find_protocol(db, session->protocol_id);
+    const ProtocolSpec spec =
+        parse_protocol(nlohmann::json::parse(protocol->document), protocol->name);
+    const auto kinds = movement_kinds(spec);
+    const std::string code = storage::find_participant(db, session->participant_id)->code;
+    const auto boresight = session_boresight(db, id).value_or(analysis::identity_boresight());
+    const auto& c = session->device_to_source;
+    for (const auto& t : accepted_trials(db, id)) {
+      const storage::SampleChunk chunk = storage::read_samples(db, t.id);
+      JobTrial j;
+      j.samples.id = {code, t.movement, t.repetition};
+      j.samples.t = chunk.device_time;
+      j.samples.raw = Eigen::Map<const analysis::Quats>(
+          chunk.quaternions.data(), static_cast<Eigen::Index>(chunk.frames()) * 16, 4);
+      j.kind = kind_of(kinds, t.movement);
+      j.boresight = boresight;
+      j.device_to_source = analysis::Quat(c[0], c[1], c[2], c[3]).normalized();
+      j.rate_hz = t.nominal_rate_hz.value_or(spec.rate_hz);
+      j.trial_id = t.id;
+      in.trials.push_back(std::move(j));
+    }
+    in.source += (in.source.empty() ? "session " : ", ") + std::to_string(id);
+  }
+  return in;
+}
+
+std::vector<std::string> job_types() {
+  std::vector<std::string> out;
+  for (const auto& t : kJobTypes) out.emplace_back(t.name);
+  return out;
+}
+
+void validate_job_params(const std::string& type, const nlohmann::json& params) {
+  job_type(type);
+  validate_or_throw("jobs." + type + ".schema.json", params, "params");
+}
+
+nlohmann::json run_job(const std::string& type, const nlohmann::json& params, const JobInput& input,
+                       const JobControl& control) {
+  const JobType& t = job_type(type);
+  validate_job_params(type, params);
+  if (input.trials.empty()) throw InputError(input.source, 0, "", "the job has no trials");
+  return t.run(params, input, control);
+}
+
+nlohmann::json job_provenance(const JobInput& input) {
+  const std::unique_ptr<EVP_MD_CTX, void (*)(EVP_MD_CTX*)> ctx(EVP_MD_CTX_new(), EVP_MD_CTX_free);
+  EVP_DigestInit_ex(ctx.get(), EVP_sha256(), nullptr);
+  nlohmann::json trials = nlohmann::json::array();
+  for (const auto& t : input.trials) {
+    const std::string id = t.samples.id.participant + "/" + t.samples.id.movement + "/" +
+                           std::to_string(t.samples.id.trial);
+    EVP_DigestUpdate(ctx.get(), id.data(), id.size() + 1);  // with its NUL: unambiguous
+    EVP_DigestUpdate(ctx.get(), t.samples.raw.data(),
+                     static_cast<std::size_t>(t.samples.raw.size()) * sizeof(double));
+    EVP_DigestUpdate(ctx.get(), t.boresight.data(), sizeof t.boresight);
+    nlohmann::json j{{"participant", t.samples.id.participant},
+                     {"movement", t.samples.id.movement},
+                     {"trial", t.samples.id.trial},
+                     {"frames", t.samples.frames()}};
+    if (t.trial_id != 0) j["trial_id"] = t.trial_id;
+    trials.push_back(std::move(j));
+  }
+  unsigned char digest[EVP_MAX_MD_SIZE];
+  unsigned int n = 0;
+  EVP_DigestFinal_ex(ctx.get(), digest, &n);
+  std::string hex;
+  for (unsigned int i = 0; i < n; ++i) {
+    static constexpr char kHex[] = "0123456789abcdef";
+    hex += kHex[digest[i] >> 4];
+    hex += kHex[digest[i] & 15];
+  }
+  return {{"source", input.source},
+          {"inputs", std::move(trials)},
+          {"samples_sha256", hex},
+          {"version", version_string()}};
+}
+
+}  // namespace handlab::api

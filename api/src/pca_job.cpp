@@ -1,0 +1,147 @@
+// The `pca` job (SPEC §5, result names §10): per participant and/or pooled, per task group,
+// PCA on the exponential maps of the (filtered) joint quaternions.
+#include <handlab/analysis/pca.h>
+#include <handlab/analysis/rotation.h>
+#include <handlab/api/errors.h>
+#include <handlab/api/jobs.h>
+#include <handlab/api/joints.h>
+
+#include <map>
+#include <numbers>
+
+namespace handlab::api {
+namespace {
+
+using analysis::kJoints;
+using nlohmann::json;
+constexpr double kDeg = 180.0 / std::numbers::pi;
+
+// The 21 display DoF (SPEC §1) of one posture given as joint quaternions, degrees.
+json posture_deg(const std::array<analysis::Quat, kJoints>& joints) {
+  json out = json::object();
+  for (const auto& d : analysis::kDisplayDofTable) {
+    const auto e = analysis::euler_xzy(joints[static_cast<std::size_t>(d.joint)]);
+    const double angle = d.axis == analysis::EulerAxis::roll  ? e.roll
+                         : d.axis == analysis::EulerAxis::yaw ? e.yaw
+                                                              : e.pitch;
+    out[std::string(d.name)] = angle * kDeg;
+  }
+  return out;
+}
+
+std::vector<double> to_vector(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
+
+bool in_group(const std::string& group, const std::string& kind) {
+  return group == "combined" || (group == "postures" && kind == "posture") ||
+         (group == "grasps" && kind == "grasp");
+}
+
+}  // namespace
+
+json run_pca_job(const json& given, const JobInput& input, const JobControl& control) {
+  json params{
+      {"filter_hz", 5.0}, {"by", "participant"}, {"groups", {"combined", "postures", "grasps"}},
+      {"max_k", 6},       {"eigenpostures", 4},  {"eigenposture_c", 2.0}};
+  params.update(given);
+  const auto max_k = params.at("max_k").get<Eigen::Index>();
+  const auto n_eigen = params.at("eigenpostures").get<Eigen::Index>();
+  const double c = params.at("eigenposture_c").get<double>();
+
+  // Joint quaternions of every trial, filtered per trial (SPEC §4).
+  std::vector<analysis::Quats> joints(input.trials.size());
+  for (std::size_t i = 0; i < input.trials.size(); ++i) {
+    control.check();
+    const JobTrial& t = input.trials[i];
+    std::optional<analysis::Iir> filter;
+    if (!params.at("filter_hz").is_null()) {
+      io::Recording one;
+      one.trials.push_back(t.samples);
+      JointsOptions o;
+      o.filter_hz = params.at("filter_hz").get<double>();
+      o.rate_hz = t.rate_hz;
+      filter = joints_filter(one, o, input.source);
+    }
+    joints[i] = trial_joints(t.samples, t.boresight, filter, t.device_to_source).q;
+    control.progress(0.5 * static_cast<double>(i + 1) / static_cast<double>(joints.size()),
+                     "joint angles of " + io::describe(t.samples.id));
+  }
+
+  // The sets to decompose: (participant or "all") × group.
+  std::vector<std::string> participants;
+  const std::string by = params.at("by");
+  if (by != "pooled")
+    for (const auto& t : input.trials)
+      if (std::find(participants.begin(), participants.end(), t.samples.id.participant) ==
+          participants.end())
+        participants.push_back(t.samples.id.participant);
+  if (by != "participant") participants.push_back("all");
+  const auto groups = params.at("groups").get<std::vector<std::string>>();
+
+  json results = json::array();
+  const double sets = static_cast<double>(participants.size() * groups.size());
+  int done = 0;
+  for (const std::string& who : participants)
+    for (const std::string& group : groups) {
+      control.check();
+      Eigen::Index rows = 0;
+      for (std::size_t i = 0; i < input.trials.size(); ++i)
+        if ((who == "all" || input.trials[i].samples.id.participant == who) &&
+            in_group(group, input.trials[i].kind))
+          rows += joints[i].rows();
+      if (rows / kJoints < 2) continue;  // e.g. no grasps in this recording
+      analysis::Quats q(rows, 4);
+      Eigen::Index at = 0;
+      for (std::size_t i = 0; i < input.trials.size(); ++i)
+        if ((who == "all" || input.trials[i].samples.id.participant == who) &&
+            in_group(group, input.trials[i].kind)) {
+          q.middleRows(at, joints[i].rows()) = joints[i];
+          at += joints[i].rows();
+        }
+      analysis::ExpmapFeatures f;
+      try {
+        f = analysis::expmap_features(q);
+      } catch (const std::invalid_argument& e) {
+        throw InputError(input.source, 0, "",
+                         "participant " + who + ", " + group + ": " + e.what());
+      }
+      const analysis::Pca pca = analysis::fit_pca(f.x);
+      std::vector<double> rmse;
+      for (Eigen::Index k = 1; k <= std::min<Eigen::Index>(max_k, f.x.cols()); ++k) {
+        control.check();
+        rmse.push_back(analysis::angle_rmse_deg(
+            q, analysis::joints_from_features(f.mu, analysis::reconstruct(pca, f.x, k))));
+      }
+      Eigen::VectorXd cumulative = pca.explained_variance_ratio;
+      for (Eigen::Index i = 1; i < cumulative.size(); ++i) cumulative[i] += cumulative[i - 1];
+      json components = json::array();
+      for (Eigen::Index i = 0; i < pca.components.rows(); ++i)
+        components.push_back(std::vector<double>(
+            pca.components.row(i).data(), pca.components.row(i).data() + pca.components.cols()));
+      json eigenpostures = json::array();
+      for (Eigen::Index i = 0; i < std::min<Eigen::Index>(n_eigen, pca.components.rows()); ++i)
+        eigenpostures.push_back(
+            {{"pc", i + 1},
+             {"plus_deg", posture_deg(analysis::eigenposture(f, pca, i, c))},
+             {"minus_deg", posture_deg(analysis::eigenposture(f, pca, i, -c))}});
+      results.push_back({{"participant", who},
+                         {"group", group},
+                         {"n_samples", pca.n_samples},
+                         {"eigenvalues", to_vector(pca.explained_variance)},
+                         {"explained_variance_ratio", to_vector(pca.explained_variance_ratio)},
+                         {"cumulative", to_vector(cumulative)},
+                         {"reconstruction_rmse_deg", rmse},
+                         {"components", std::move(components)},
+                         {"mean_posture_deg", posture_deg(f.mu)},
+                         {"eigenpostures", std::move(eigenpostures)},
+                         {"hemisphere_flips", f.hemisphere_flips}});
+      control.progress(0.5 + 0.5 * ++done / sets, "PCA of " + who + ", " + group);
+    }
+  if (results.empty())
+    throw InputError(input.source, 0, "", "no participant and group had 2 or more frames");
+  return {{"job", "pca"},
+          {"params", params},
+          {"figures", json::array()},
+          {"results", std::move(results)}};
+}
+
+}  // namespace handlab::api

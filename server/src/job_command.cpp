@@ -1,0 +1,133 @@
+// `handlab job run TYPE`: an analysis job on a recording file or on stored sessions, with no
+// server: for scripts, cron lines and CI pipelines.
+#include <handlab/api/errors.h>
+#include <handlab/api/io/boresight_csv.h>
+#include <handlab/api/io/gzip.h>
+#include <handlab/api/jobs.h>
+#include <handlab/api/rest.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "command_impl.h"
+
+namespace handlab::server::detail {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string read_text(const std::string& path) {
+  if (path.ends_with(".gz")) return api::io::read_gzip_file(path);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw api::InputError(path, 0, "", "cannot open the file");
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+nlohmann::json parse_params(const Args& a) {
+  if (a.has("--params") && a.has("--params-file"))
+    throw UsageError("give --params or --params-file, not both");
+  const std::string source = a.has("--params-file") ? a.get("--params-file", "") : "--params";
+  const std::string text = a.has("--params-file") ? read_text(source) : a.get("--params", "{}");
+  try {
+    return nlohmann::json::parse(text);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw api::InputError(source, 0, "", std::string("not JSON: ") + e.what());
+  }
+}
+
+}  // namespace
+
+const char* const kJobUsage =
+    R"(usage: handlab job run TYPE (--csv FILE | --db DB (--session ID[,ID...] | --participant CODE))
+                        [--boresight B.csv] [--rate HZ] [--params JSON | --params-file F]
+                        [--out DIR] [--json]
+
+Runs an analysis job without a server. TYPE is one of: pca.
+
+  --csv FILE        a recording in the long or wide CSV of SPEC §8 (FILE.gz is read as gzip)
+  --boresight B.csv with --csv: the boresight (station,qw,qx,qy,qz; default identity)
+  --rate HZ         with --csv: the sample rate (default 100)
+  --db DB           stored sessions: the accepted trials of --session IDs, or of every session
+                    of --participant CODE, each with its own boresight
+  --params JSON     the job's parameters (schemas/jobs/TYPE.schema.json; defaults from SPEC)
+  --out DIR         writes DIR/result.json (the directory is created)
+  --json            prints the result document on standard output
+
+Bad input or parameters stop with what and where, exit code 2, and nothing written.
+)";
+
+int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
+  const Args a = parse_args(argv,
+                            {"--csv", "--db", "--session", "--participant", "--boresight", "--rate",
+                             "--params", "--params-file", "--out"},
+                            {"--json"});
+  if (a.positional.size() != 2 || a.positional[0] != "run")
+    throw UsageError("expected: handlab job run TYPE ...");
+  const std::string type = a.positional[1];
+  const auto types = api::job_types();
+  if (std::find(types.begin(), types.end(), type) == types.end())
+    throw UsageError("unknown job type '" + type + "'");
+  if (a.has("--csv") == a.has("--db")) throw UsageError("give --csv FILE or --db DB");
+  if (!a.has("--out") && !a.has("--json")) throw UsageError("give --out DIR, --json or both");
+  try {
+    const nlohmann::json params = parse_params(a);
+    api::validate_job_params(type, params);
+    api::JobInput input;
+    std::optional<storage::Database> db;
+    if (a.has("--csv")) {
+      const std::string path = a.get("--csv", "");
+      std::istringstream text(read_text(path));
+      const auto recording = api::io::read_recording_csv(text, path);
+      analysis::Boresight b = analysis::identity_boresight();
+      if (a.has("--boresight")) {
+        std::istringstream bs(read_text(a.get("--boresight", "")));
+        b = api::io::read_boresight_csv(bs, a.get("--boresight", ""));
+      }
+      input = api::job_input(recording, b, a.number("--rate", 100.0), path);
+    } else {
+      db = storage::Database::open(a.get("--db", ""));
+      std::vector<std::int64_t> sessions;
+      if (a.has("--session")) {
+        std::istringstream list(a.get("--session", ""));
+        for (std::string id; std::getline(list, id, ',');) sessions.push_back(std::stoll(id));
+      } else if (a.has("--participant")) {
+        const auto p = storage::find_participant_by_code(*db, a.get("--participant", ""));
+        if (!p) throw UsageError("no participant " + a.get("--participant", ""));
+        for (const auto& s : storage::list_sessions(*db, p->id, {0, 1000}))
+          sessions.push_back(s.id);
+      } else {
+        throw UsageError("with --db give --session or --participant");
+      }
+      input = api::job_input(*db, sessions);
+    }
+    const auto started = std::chrono::system_clock::now();
+    api::JobControl control;
+    control.progress = [&err](double fraction, const std::string& message) {
+      err << "handlab job: " << static_cast<int>(fraction * 100) << "% " << message << '\n';
+    };
+    nlohmann::json result = api::run_job(type, params, input, control);
+    nlohmann::json provenance = api::job_provenance(input);
+    provenance["started_at"] = storage::now_utc();
+    provenance["seconds"] =
+        std::chrono::duration<double>(std::chrono::system_clock::now() - started).count();
+    result["provenance"] = std::move(provenance);
+    if (a.has("--out")) {
+      const fs::path dir = a.get("--out", "");
+      fs::create_directories(dir);
+      AtomicFile file((dir / "result.json").string());
+      file.stream() << result.dump(1) << '\n';
+      file.commit();
+    }
+    if (a.has("--json")) out << result.dump() << '\n';
+    return kExitOk;
+  } catch (const api::InputError& e) {
+    err << "handlab job: " << e.what() << '\n';
+    return kExitBadInput;
+  }
+}
+
+}  // namespace handlab::server::detail
