@@ -9,3 +9,7 @@ set_target_properties(storage_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_
 add_executable(acquisition_bench acquisition_bench.cpp)
 target_link_libraries(acquisition_bench PRIVATE handlab_server handlab_warnings)
 set_target_properties(acquisition_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+
+add_executable(pca_bench pca_bench.cpp)
+target_link_libraries(pca_bench PRIVATE handlab_api handlab_warnings)
+set_target_properties(pca_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)

@@ -92,6 +92,36 @@ double angle_rmse_deg(const Quats& q, const Quats& q_hat, std::array<double, kJo
   return std::sqrt(total / (frames * kJoints)) * kDeg;
 }
 
+std::vector<double> reconstruction_rmse_deg(const Quats& q, const ExpmapFeatures& f, const Pca& p,
+                                            Eigen::Index max_k) {
+  const Eigen::Index n = f.x.rows();
+  max_k = std::min(max_k, p.components.rows());
+  // a = conj(qᵢⱼ) ⊗ μⱼ, so that θ(q, μ ⊗ exp(r)) = |log(a ⊗ exp(r))|.
+  Quats a(n * kJoints, 4);
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (int j = 0; j < kJoints; ++j)
+      a.row(i * kJoints + j) =
+          mul(conj(q.row(i * kJoints + j).transpose()), f.mu[static_cast<std::size_t>(j)])
+              .transpose();
+  const RowMatrix scores =
+      (f.x.rowwise() - p.mean.transpose()) * p.components.topRows(max_k).transpose();
+  RowMatrix r = p.mean.transpose().replicate(n, 1);
+  std::vector<double> out;
+  for (Eigen::Index k = 0; k < max_k; ++k) {
+    r.noalias() += scores.col(k) * p.components.row(k);
+    double sum = 0;
+    for (Eigen::Index i = 0; i < n; ++i)
+      for (int j = 0; j < kJoints; ++j) {
+        const Quat e = exp(Vec3(r(i, 3 * j), r(i, 3 * j + 1), r(i, 3 * j + 2)));
+        const Quat c = mul(a.row(i * kJoints + j).transpose(), e);
+        const double angle = 2.0 * std::atan2(c.tail<3>().norm(), std::abs(c[0]));
+        sum += angle * angle;
+      }
+    out.push_back(std::sqrt(sum / static_cast<double>(n * kJoints)) * 180.0 / std::numbers::pi);
+  }
+  return out;
+}
+
 std::array<Quat, kJoints> eigenposture(const ExpmapFeatures& f, const Pca& p, Eigen::Index i,
                                        double c) {
   const double sigma = std::sqrt(p.explained_variance[i]);

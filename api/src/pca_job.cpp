@@ -105,12 +105,8 @@ json run_pca_job(const json& given, const JobInput& input, const JobControl& con
                          "participant " + who + ", " + group + ": " + e.what());
       }
       const analysis::Pca pca = analysis::fit_pca(f.x);
-      std::vector<double> rmse;
-      for (Eigen::Index k = 1; k <= std::min<Eigen::Index>(max_k, f.x.cols()); ++k) {
-        control.check();
-        rmse.push_back(analysis::angle_rmse_deg(
-            q, analysis::joints_from_features(f.mu, analysis::reconstruct(pca, f.x, k))));
-      }
+      control.check();
+      const std::vector<double> rmse = analysis::reconstruction_rmse_deg(q, f, pca, max_k);
       Eigen::VectorXd cumulative = pca.explained_variance_ratio;
       for (Eigen::Index i = 1; i < cumulative.size(); ++i) cumulative[i] += cumulative[i - 1];
       json components = json::array();

@@ -95,12 +95,15 @@ TEST(Pca, ExpmapPcaPerParticipantMatchesTheOracle) {
                   .cwiseAbs()
                   .maxCoeff(),
               1e-6);
+    const auto fused = reconstruction_rmse_deg(joints, f, pca, 6);
+    ASSERT_EQ(fused.size(), ref.at("reconstruction").size());
     for (const auto& rec : ref.at("reconstruction")) {
       const auto k = rec.at("k").get<Eigen::Index>();
       std::array<double, kJoints> per_joint{};
       const double rmse =
           angle_rmse_deg(joints, joints_from_features(f.mu, reconstruct(pca, f.x, k)), &per_joint);
       EXPECT_NEAR(rmse, rec.at("rmse_deg").get<double>(), 1e-6) << "k = " << k;
+      EXPECT_NEAR(fused[static_cast<std::size_t>(k - 1)], rec.at("rmse_deg").get<double>(), 1e-6);
       for (int j = 0; j < kJoints; ++j)
         EXPECT_NEAR(per_joint[static_cast<std::size_t>(j)],
                     rec.at("per_joint_rmse_deg").at(static_cast<std::size_t>(j)).get<double>(),

@@ -43,6 +43,12 @@ RowMatrix reconstruct(const Pca& p, const RowMatrix& x, Eigen::Index k);
 double angle_rmse_deg(const Quats& q, const Quats& q_hat,
                       std::array<double, kJoints>* per_joint = nullptr);
 
+// Eq. 6 of the reconstruction with k = 1..max_k components, degrees, without materialising
+// the reconstructed quaternions: the scores once, then one rank-one update per k. `q` are the
+// quaternions the features were made from (f = expmap_features(q)).
+std::vector<double> reconstruction_rmse_deg(const Quats& q, const ExpmapFeatures& f, const Pca& p,
+                                            Eigen::Index max_k);
+
 // Eigenposture of PC i (eq. 9–10): μⱼ ⊗ exp(c·σᵢ·eᵢⱼ) per joint, c = ±2 by default; σᵢ is the
 // square root of the PC's explained variance.
 std::array<Quat, kJoints> eigenposture(const ExpmapFeatures& f, const Pca& p, Eigen::Index i,
