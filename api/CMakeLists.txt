@@ -6,7 +6,7 @@ set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.sche
     schemas/trial-update.schema.json schemas/trial-start.schema.json
     schemas/tracker.schema.json schemas/boresight-capture.schema.json
     schemas/tracker-connect.schema.json schemas/session-run.schema.json
-    schemas/jobs/pca.schema.json
+    schemas/job-request.schema.json schemas/jobs/pca.schema.json
     api/protocols/shenoy2022.json)
 set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)
 list(TRANSFORM HANDLAB_EMBEDDED_FILES PREPEND ${CMAKE_SOURCE_DIR}/ OUTPUT_VARIABLE embedded_deps)
@@ -31,6 +31,7 @@ add_library(handlab_api
   src/routes_study.cpp
   src/routes_data.cpp
   src/routes_recording.cpp
+  src/routes_jobs.cpp
   src/json_rows.cpp
   src/io/tar.cpp
   src/io/csv.cpp

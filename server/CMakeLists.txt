@@ -3,6 +3,7 @@ add_library(handlab_server
   src/commands.cpp
   src/data_commands.cpp
   src/job_command.cpp
+  src/job_runner.cpp
   src/acquisition/liberty_codec.cpp
   src/acquisition/liberty_emulator.cpp
   src/acquisition/emulate_command.cpp

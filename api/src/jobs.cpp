@@ -114,17 +114,53 @@ nlohmann::json run_job(const std::string& type, const nlohmann::json& params, co
   return t.run(params, input, control);
 }
 
+namespace {
+
+// Incremental SHA-256 as lower-case hex.
+class Sha256 {
+ public:
+  Sha256() : ctx_(EVP_MD_CTX_new(), EVP_MD_CTX_free) {
+    EVP_DigestInit_ex(ctx_.get(), EVP_sha256(), nullptr);
+  }
+  void update(const void* data, std::size_t n) { EVP_DigestUpdate(ctx_.get(), data, n); }
+  void update(const std::string& s) { update(s.data(), s.size() + 1); }  // with its NUL
+  std::string hex() {
+    unsigned char digest[EVP_MAX_MD_SIZE];
+    unsigned int n = 0;
+    EVP_DigestFinal_ex(ctx_.get(), digest, &n);
+    static constexpr char kHex[] = "0123456789abcdef";
+    std::string out;
+    for (unsigned int i = 0; i < n; ++i) {
+      out += kHex[digest[i] >> 4];
+      out += kHex[digest[i] & 15];
+    }
+    return out;
+  }
+
+ private:
+  std::unique_ptr<EVP_MD_CTX, void (*)(EVP_MD_CTX*)> ctx_;
+};
+
+}  // namespace
+
+std::string job_request_key(const std::string& type, const nlohmann::json& params,
+                            const nlohmann::json& inputs) {
+  Sha256 h;
+  h.update(type);
+  h.update(params.dump());  // nlohmann sorts object keys: equal documents, equal text
+  h.update(inputs.dump());
+  return h.hex();
+}
+
 nlohmann::json job_provenance(const JobInput& input) {
-  const std::unique_ptr<EVP_MD_CTX, void (*)(EVP_MD_CTX*)> ctx(EVP_MD_CTX_new(), EVP_MD_CTX_free);
-  EVP_DigestInit_ex(ctx.get(), EVP_sha256(), nullptr);
+  Sha256 h;
   nlohmann::json trials = nlohmann::json::array();
   for (const auto& t : input.trials) {
-    const std::string id = t.samples.id.participant + "/" + t.samples.id.movement + "/" +
-                           std::to_string(t.samples.id.trial);
-    EVP_DigestUpdate(ctx.get(), id.data(), id.size() + 1);  // with its NUL: unambiguous
-    EVP_DigestUpdate(ctx.get(), t.samples.raw.data(),
-                     static_cast<std::size_t>(t.samples.raw.size()) * sizeof(double));
-    EVP_DigestUpdate(ctx.get(), t.boresight.data(), sizeof t.boresight);
+    h.update(t.samples.id.participant + "/" + t.samples.id.movement + "/" +
+             std::to_string(t.samples.id.trial));
+    h.update(t.samples.raw.data(), static_cast<std::size_t>(t.samples.raw.size()) * sizeof(double));
+    h.update(t.boresight.data(), sizeof t.boresight);
+    h.update(t.device_to_source.data(), sizeof(double) * 4);
     nlohmann::json j{{"participant", t.samples.id.participant},
                      {"movement", t.samples.id.movement},
                      {"trial", t.samples.id.trial},
@@ -132,18 +168,9 @@ nlohmann::json job_provenance(const JobInput& input) {
     if (t.trial_id != 0) j["trial_id"] = t.trial_id;
     trials.push_back(std::move(j));
   }
-  unsigned char digest[EVP_MAX_MD_SIZE];
-  unsigned int n = 0;
-  EVP_DigestFinal_ex(ctx.get(), digest, &n);
-  std::string hex;
-  for (unsigned int i = 0; i < n; ++i) {
-    static constexpr char kHex[] = "0123456789abcdef";
-    hex += kHex[digest[i] >> 4];
-    hex += kHex[digest[i] & 15];
-  }
   return {{"source", input.source},
           {"inputs", std::move(trials)},
-          {"samples_sha256", hex},
+          {"samples_sha256", h.hex()},
           {"version", version_string()}};
 }
 

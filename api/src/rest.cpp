@@ -109,8 +109,8 @@ storage::Page Context::page() const {
   return p;
 }
 
-Router::Router(DatabaseProvider db, Acquisition* acquisition)
-    : db_(std::move(db)), acquisition_(acquisition) {
+Router::Router(DatabaseProvider db, Acquisition* acquisition, JobScheduler* jobs)
+    : db_(std::move(db)), acquisition_(acquisition), jobs_(jobs) {
   add({"GET", "/healthz", "liveness and database health", std::nullopt, "", "", [](Context& c) {
          const bool ok = c.db.healthy();
          return json_response(health_json(ok), ok ? 200 : 503);
@@ -132,6 +132,7 @@ Router::Router(DatabaseProvider db, Acquisition* acquisition)
   add_study_routes();
   add_data_routes();
   add_recording_routes();
+  add_job_routes();
 }
 
 Response Router::handle(const Request& request) const {

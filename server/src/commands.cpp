@@ -29,7 +29,7 @@ int version(std::span<char* const> argv, std::ostream& out, std::ostream&) {
 
 constexpr const char* kServeUsage =
     R"(usage: handlab serve [--db PATH] [--port N] [--bind ADDR] [--web DIR] [--threads N] [--max-body-mb N]
-                    [--display-hz HZ]
+                    [--display-hz HZ] [--job-workers N]
 
 Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pages.
 
@@ -41,6 +41,7 @@ Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pag
   --threads N    request handler threads (default 32; each open live stream holds one, and
                  all but 4 may)
   --display-hz HZ  frames per second on the live streams (default 25)
+  --job-workers N  analysis jobs run at once (default 1)
   --max-body-mb N  largest request body accepted, in MiB (default 512; larger get 413)
 
 Every /api route but /api/v1/version needs a bearer token (handlab token create).
@@ -49,15 +50,19 @@ SIGINT or SIGTERM.
 )";
 
 int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
-  const Args a = parse_args(
-      argv, {"--db", "--port", "--bind", "--web", "--threads", "--max-body-mb", "--display-hz"},
-      {});
+  const Args a = parse_args(argv,
+                            {"--db", "--port", "--bind", "--web", "--threads", "--max-body-mb",
+                             "--display-hz", "--job-workers"},
+                            {});
   if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
   HttpConfig config;
   config.bind = a.get("--bind", config.bind);
   config.port = a.integer("--port", config.port);
   config.threads = a.integer("--threads", config.threads);
   config.display_hz = a.number("--display-hz", config.display_hz);
+  config.job_workers = a.integer("--job-workers", config.job_workers);
+  if (config.job_workers < 1 || config.job_workers > 64)
+    throw UsageError("--job-workers must be 1..64");
   if (!(config.display_hz >= 1 && config.display_hz <= 240))
     throw UsageError("--display-hz must be 1..240");
   config.web_dir = a.get("--web", HANDLAB_DEFAULT_WEB_DIR);

@@ -3,11 +3,13 @@
 #include <handlab/api/errors.h>
 #include <handlab/api/export.h>
 #include <handlab/api/import.h>
+#include <handlab/api/io/gzip.h>
 #include <sys/random.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include "command_impl.h"
 
@@ -80,7 +82,7 @@ std::string random_token() {
 const char* const kImportUsage =
     R"(usage: handlab import FILE --db PATH [--protocol NAME] [--rate HZ]
 
-Imports a recording (long or wide CSV, SPEC §8) into the database: participants are found by
+Imports a recording (long or wide CSV, SPEC §8; FILE.gz is read as gzip) into the database: participants are found by
 code or created, each gets a new session, each trial a new attempt. Atomic: a file with one bad
 line imports nothing, and the message names the line and field (exit code 2).
 
@@ -97,10 +99,18 @@ int import_command(std::span<char* const> argv, std::ostream& out, std::ostream&
   options.rate_hz = a.number("--rate", 0.0);
   storage::Database db = open_db(a);
   const std::string& file = a.positional[0];
-  std::ifstream in(file, std::ios::binary);
   try {
-    if (!in) throw api::InputError(file, 0, "", "cannot open the file");
-    const api::ImportSummary s = api::import_recording(db, in, file, options);
+    std::ifstream plain;
+    std::istringstream unpacked;
+    std::istream* in = &plain;
+    if (file.ends_with(".gz")) {
+      unpacked.str(api::io::read_gzip_file(file));
+      in = &unpacked;
+    } else {
+      plain.open(file, std::ios::binary);
+      if (!plain) throw api::InputError(file, 0, "", "cannot open the file");
+    }
+    const api::ImportSummary s = api::import_recording(db, *in, file, options);
     out << "imported " << s.trials << " trials (" << s.frames << " frames) into "
         << s.session_ids.size() << " new session(s):";
     for (const auto id : s.session_ids) out << ' ' << id;

@@ -2,6 +2,7 @@
 #include <handlab/api/rest.h>
 #include <handlab/server/acquisition/session_acquisition.h>
 #include <handlab/server/http.h>
+#include <handlab/server/job_runner.h>
 #include <handlab/storage/database.h>
 #include <handlab/storage/study.h>
 #include <httplib.h>
@@ -56,6 +57,7 @@ void send(httplib::Response& res, const api::Response& r) {
 struct HttpServer::Impl {
   HttpConfig config;
   acquisition::SessionAcquisition acquisition;
+  JobRunner jobs;
   api::Router router;
   httplib::Server http;
   int port = -1;
@@ -69,8 +71,9 @@ struct HttpServer::Impl {
         acquisition(config.db_path,
                     {config.display_hz, static_cast<std::size_t>(std::max(1, config.threads - 4)),
                      std::chrono::milliseconds(3000)}),
+        jobs(config.db_path, {config.job_workers, 3, std::chrono::milliseconds(1000)}),
         router([path = config.db_path]() -> storage::Database& { return thread_connection(path); },
-               &acquisition) {}
+               &acquisition, &jobs) {}
 
   void routes() {
     // SO_REUSEADDR only: httplib's default adds SO_REUSEPORT, which would let a second server

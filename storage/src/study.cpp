@@ -510,6 +510,170 @@ bool delete_tracker(Database& db, const std::string& name) {
   return changed(db);
 }
 
+// ---- analysis jobs ----
+
+namespace {
+
+constexpr const char* kJobColumns =
+    "id, type, params, inputs, request_key, status, progress, message, attempts, time_limit_s, "
+    "cancel_requested, error, result, samples_sha256, created_by, created_at, started_at, "
+    "ended_at";
+Job job_row(const Statement& s) {
+  Job j;
+  j.id = s.int64(0);
+  j.type = s.text(1);
+  j.params = s.text(2);
+  j.inputs = s.text(3);
+  j.request_key = s.text(4);
+  j.status = s.text(5);
+  j.progress = s.real(6);
+  j.message = s.text(7);
+  j.attempts = static_cast<int>(s.int64(8));
+  j.time_limit_s = s.opt_real(9);
+  j.cancel_requested = s.int64(10) != 0;
+  j.error = s.opt_text(11);
+  j.result = s.opt_text(12);
+  j.samples_sha256 = s.opt_text(13);
+  j.created_by = s.text(14);
+  j.created_at = s.text(15);
+  j.started_at = s.opt_text(16);
+  j.ended_at = s.opt_text(17);
+  return j;
+}
+
+}  // namespace
+
+Id insert_job(Database& db, const Job& j) {
+  db.statement(
+        "INSERT INTO jobs (type, params, inputs, request_key, status, time_limit_s, created_by, "
+        "created_at) VALUES (?1, ?2, ?3, ?4, 'queued', ?5, ?6, ?7)")
+      .bind(1, j.type)
+      .bind(2, j.params)
+      .bind(3, j.inputs)
+      .bind(4, j.request_key)
+      .bind(5, j.time_limit_s)
+      .bind(6, j.created_by)
+      .bind(7, now_utc())
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+std::optional<Job> find_job(Database& db, Id id) {
+  auto& s = db.statement(select(kJobColumns, "FROM jobs WHERE id = ?1"));
+  return one<Job>(s.bind(1, id), job_row);
+}
+
+std::vector<Job> list_jobs(Database& db, const JobFilter& f, Page page) {
+  auto& s = db.statement(select(kJobColumns,
+                                "FROM jobs WHERE id > ?1 AND (?3 IS NULL OR status = ?3) AND "
+                                "(?4 IS NULL OR type = ?4) ORDER BY id LIMIT ?2"));
+  s.bind(1, page.after_id).bind(2, page.limit).bind(3, f.status).bind(4, f.type);
+  return all<Job>(s, job_row);
+}
+
+std::optional<Job> claim_job(Database& db) {
+  auto& s = db.statement(
+      "UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = ?1, "
+      "progress = 0, message = '' WHERE id = (SELECT id FROM jobs WHERE status = 'queued' "
+      "ORDER BY id LIMIT 1) RETURNING id");
+  s.bind(1, now_utc());
+  const bool claimed = s.step();
+  const Id id = claimed ? s.int64(0) : 0;
+  s.reset();
+  if (!claimed) return std::nullopt;
+  return find_job(db, id);
+}
+
+void set_job_progress(Database& db, Id id, double progress, const std::string& message) {
+  db.statement("UPDATE jobs SET progress = ?2, message = ?3 WHERE id = ?1 AND status = 'running'")
+      .bind(1, id)
+      .bind(2, progress)
+      .bind(3, message)
+      .run();
+}
+
+void finish_job(Database& db, const Job& j) {
+  db.statement(
+        "UPDATE jobs SET status = ?2, progress = ?3, message = ?4, error = ?5, result = ?6, "
+        "samples_sha256 = ?7, ended_at = ?8 WHERE id = ?1")
+      .bind(1, j.id)
+      .bind(2, j.status)
+      .bind(3, j.progress)
+      .bind(4, j.message)
+      .bind(5, j.error)
+      .bind(6, j.result)
+      .bind(7, j.samples_sha256)
+      .bind(8, now_utc())
+      .run();
+}
+
+bool request_job_cancel(Database& db, Id id) {
+  db.statement(
+        "UPDATE jobs SET status = CASE status WHEN 'queued' THEN 'cancelled' ELSE status END, "
+        "ended_at = CASE status WHEN 'queued' THEN ?2 ELSE ended_at END, cancel_requested = 1 "
+        "WHERE id = ?1 AND status IN ('queued', 'running')")
+      .bind(1, id)
+      .bind(2, now_utc())
+      .run();
+  return changed(db);
+}
+
+bool job_cancel_requested(Database& db, Id id) {
+  auto& s = db.statement("SELECT cancel_requested FROM jobs WHERE id = ?1");
+  s.bind(1, id);
+  const bool yes = s.step() && s.int64(0) != 0;
+  s.reset();
+  return yes;
+}
+
+int requeue_running_jobs(Database& db, int max_attempts) {
+  db.statement(
+        "UPDATE jobs SET status = 'failed', ended_at = ?2, error = 'the server stopped while the "
+        "job ran, ' || attempts || ' times' WHERE status = 'running' AND attempts >= ?1")
+      .bind(1, max_attempts)
+      .bind(2, now_utc())
+      .run();
+  db.statement(
+        "UPDATE jobs SET status = CASE cancel_requested WHEN 1 THEN 'cancelled' ELSE 'queued' "
+        "END, message = 'requeued after a restart' WHERE status = 'running'")
+      .run();
+  return sqlite3_changes(db.handle());
+}
+
+std::optional<Job> find_result(Database& db, const std::string& request_key,
+                               const std::string& samples_sha256) {
+  auto& s = db.statement(select(kJobColumns,
+                                "FROM jobs WHERE request_key = ?1 AND samples_sha256 = ?2 AND "
+                                "status = 'succeeded' ORDER BY id DESC LIMIT 1"));
+  s.bind(1, request_key).bind(2, samples_sha256);
+  return one<Job>(s, job_row);
+}
+
+void put_job_figure(Database& db, Id job, const std::string& name, const std::string& svg,
+                    const std::string& data) {
+  db.statement(
+        "INSERT OR REPLACE INTO job_figures (job_id, name, svg, data) VALUES (?1, ?2, ?3, ?4)")
+      .bind(1, job)
+      .bind(2, name)
+      .bind(3, svg)
+      .bind(4, data)
+      .run();
+}
+
+std::vector<std::string> job_figure_names(Database& db, Id job) {
+  auto& s = db.statement("SELECT name FROM job_figures WHERE job_id = ?1 ORDER BY name");
+  s.bind(1, job);
+  return all<std::string>(s, [](const Statement& r) { return r.text(0); });
+}
+
+std::optional<JobFigure> find_job_figure(Database& db, Id job, const std::string& name) {
+  auto& s = db.statement("SELECT name, svg, data FROM job_figures WHERE job_id = ?1 AND name = ?2");
+  s.bind(1, job).bind(2, name);
+  return one<JobFigure>(s, [](const Statement& r) {
+    return JobFigure{r.text(0), r.text(1), r.text(2)};
+  });
+}
+
 // ---- tokens ----
 
 Id insert_token(Database& db, const Token& t) {

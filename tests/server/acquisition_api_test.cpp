@@ -44,6 +44,15 @@ class Lab : public Rest {
       ASSERT_EQ(r->status, 201) << r->body;
     }
   }
+  // A boresighted session recording from a Liberty on `device` (the emulator's pty).
+  std::string liberty_session(const std::string& device) {
+    const auto r = put("/api/v1/trackers/liberty",
+                       {{"kind", "liberty"}, {"device", device}, {"drain_ms", 100}});
+    EXPECT_EQ(r->status, 200) << r->body;
+    const std::string s = new_session("P01", "liberty");
+    capture_boresight(s);
+    return s;
+  }
   json start(const std::string& session, const json& request) {
     const auto r = post(session + "/trials", request.dump(), "experimenter");
     EXPECT_EQ(r->status, 202) << r->body;
@@ -396,12 +405,7 @@ TEST_F(Lab, AReplayedSessionGivesTheStoredSamplesBack) {
 // pseudo-terminal, decimated from 240 to 100 Hz on the host.
 TEST_F(Lab, TheLibertyDriverOverTheEmulatorGivesTheSimulatorsSamples) {
   test::ChildProcess emulator({"emulate", "--seed", "5"});
-  ASSERT_EQ(put("/api/v1/trackers/liberty",
-                {{"kind", "liberty"}, {"device", emulator.first_line()}, {"drain_ms", 100}})
-                ->status,
-            200);
-  const std::string s = new_session("P01", "liberty");
-  capture_boresight(s);
+  const std::string s = liberty_session(emulator.first_line());
   const int trial = start(s, {{"movement", "P1"}, {"seconds", 1.0}}).at("trial_id");
   const json t = finished(trial);
   ASSERT_EQ(t.at("status"), "done") << t.dump();
@@ -434,12 +438,7 @@ TEST_F(Lab, TheLibertyDriverOverTheEmulatorGivesTheSimulatorsSamples) {
 
 TEST_F(Lab, ADisconnectedDeviceInterruptsTheTrialAndTheServerCarriesOn) {
   test::ChildProcess emulator({"emulate", "--faults", "disconnect=4"});
-  ASSERT_EQ(put("/api/v1/trackers/liberty",
-                {{"kind", "liberty"}, {"device", emulator.first_line()}, {"drain_ms", 100}})
-                ->status,
-            200);
-  const std::string s = new_session("P01", "liberty");
-  capture_boresight(s);
+  const std::string s = liberty_session(emulator.first_line());
   const int trial = start(s, {{"movement", "P1"}}).at("trial_id");
   const json t = finished(trial);
   EXPECT_EQ(t.at("status"), "interrupted");

@@ -181,6 +181,51 @@ TEST_F(Study, TrackersAreNamedConfigurations) {
   EXPECT_FALSE(find_tracker(db, "rig-a").has_value());
 }
 
+TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
+  Job j;
+  j.type = "pca";
+  j.params = "{}";
+  j.inputs = R"({"sessions":[1]})";
+  j.request_key = "k";
+  const Id first = insert_job(db, j), second = insert_job(db, j), third = insert_job(db, j);
+  EXPECT_TRUE(request_job_cancel(db, third));  // queued: cancelled at once
+  EXPECT_EQ(find_job(db, third)->status, "cancelled");
+  EXPECT_FALSE(request_job_cancel(db, third));
+
+  auto a = claim_job(db);
+  ASSERT_TRUE(a);
+  EXPECT_EQ(a->id, first);
+  EXPECT_EQ(a->status, "running");
+  EXPECT_EQ(a->attempts, 1);
+  auto b = claim_job(db);
+  ASSERT_TRUE(b);
+  EXPECT_EQ(b->id, second);
+  EXPECT_FALSE(claim_job(db).has_value());  // nothing else queued
+
+  set_job_progress(db, first, 0.5, "half");
+  EXPECT_EQ(find_job(db, first)->message, "half");
+  a->status = "succeeded";
+  a->result = R"({"job":"pca"})";
+  a->samples_sha256 = "abc";
+  finish_job(db, *a);
+  EXPECT_EQ(find_result(db, "k", "abc")->id, first);
+  EXPECT_FALSE(find_result(db, "k", "other samples").has_value());
+
+  // The server dies while `second` runs: it is queued again, and fails after max attempts.
+  EXPECT_EQ(requeue_running_jobs(db, 2), 1);
+  EXPECT_EQ(find_job(db, second)->status, "queued");
+  EXPECT_EQ(claim_job(db)->attempts, 2);
+  EXPECT_EQ(requeue_running_jobs(db, 2), 0);
+  const auto failed = find_job(db, second);
+  EXPECT_EQ(failed->status, "failed");
+  EXPECT_NE(failed->error->find("2 times"), std::string::npos);
+  EXPECT_EQ(list_jobs(db, {"succeeded", std::nullopt}, {}).size(), 1u);
+
+  put_job_figure(db, first, "scree", "<svg/>", "{}");
+  EXPECT_EQ(job_figure_names(db, first), std::vector<std::string>{"scree"});
+  EXPECT_EQ(find_job_figure(db, first, "scree")->svg, "<svg/>");
+}
+
 TEST_F(Study, SamplesRoundTripExactlyAcrossChunks) {
   const Id t = trial(session(participant("P01")));
   const SampleChunk a = chunk(0, 10, 1, true), b = chunk(10, 490, 2, true);

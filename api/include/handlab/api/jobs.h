@@ -62,6 +62,17 @@ nlohmann::json run_job(const std::string& type, const nlohmann::json& params, co
 // JSON pointer, or NotFound-like std::invalid_argument for an unknown type.
 void validate_job_params(const std::string& type, const nlohmann::json& params);
 
+// Identifies a request: SHA-256 of its type, parameters and inputs.
+std::string job_request_key(const std::string& type, const nlohmann::json& params,
+                            const nlohmann::json& inputs);
+
+// Wakes the job workers (a job was queued or asked to stop). Implemented by server/.
+class JobScheduler {
+ public:
+  virtual ~JobScheduler() = default;
+  virtual void notify() = 0;
+};
+
 // Provenance of a result: inputs (trial ids or ids in the file), SHA-256 of their samples,
 // HandLab version and build.
 nlohmann::json job_provenance(const JobInput& input);

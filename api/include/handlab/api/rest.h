@@ -4,6 +4,7 @@
 // Independent of any HTTP library: server/http.cpp adapts requests and responses.
 #include <handlab/api/acquisition.h>
 #include <handlab/api/auth.h>
+#include <handlab/api/jobs.h>
 #include <handlab/storage/database.h>
 
 #include <functional>
@@ -85,8 +86,10 @@ using DatabaseProvider = std::function<storage::Database&()>;
 
 class Router {
  public:
-  // acquisition may be null: its routes then answer 503.
-  explicit Router(DatabaseProvider db, Acquisition* acquisition = nullptr);
+  // acquisition and jobs may be null: acquisition routes then answer 503, and queued jobs wait
+  // for workers to look.
+  explicit Router(DatabaseProvider db, Acquisition* acquisition = nullptr,
+                  JobScheduler* jobs = nullptr);
   // Never throws: every failure becomes a problem+json response.
   Response handle(const Request& request) const;
   const std::vector<Route>& routes() const { return routes_; }
@@ -98,8 +101,10 @@ class Router {
   void add_study_routes();
   void add_data_routes();
   void add_recording_routes();
+  void add_job_routes();
   DatabaseProvider db_;
   Acquisition* acquisition_;
+  JobScheduler* jobs_;
   std::vector<Route> routes_;
 };
 

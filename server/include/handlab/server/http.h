@@ -12,6 +12,7 @@ struct HttpConfig {
   int port = 8080;           // 0: any free port (see HttpServer::port)
   int threads = 32;          // request handler pool; each open live stream holds one thread
   double display_hz = 25.0;  // frames per second on the live streams
+  int job_workers = 1;       // analysis jobs run at once
   std::string web_dir;       // static files served at /, empty for none
   std::size_t max_body_bytes = 512u << 20;  // larger request bodies get 413
 };

@@ -151,6 +151,54 @@ std::optional<TrackerRow> find_tracker(Database& db, const std::string& name);
 std::vector<TrackerRow> list_trackers(Database& db);
 bool delete_tracker(Database& db, const std::string& name);
 
+// ---- analysis jobs ----
+struct Job {
+  Id id = 0;
+  std::string type;
+  std::string params;  // JSON
+  std::string inputs;  // JSON
+  std::string request_key;
+  std::string status = "queued";  // queued | running | succeeded | failed | cancelled
+  double progress = 0.0;
+  std::string message;
+  int attempts = 0;
+  std::optional<double> time_limit_s;
+  bool cancel_requested = false;
+  std::optional<std::string> error, result, samples_sha256;
+  std::string created_by, created_at;
+  std::optional<std::string> started_at, ended_at;
+};
+struct JobFilter {
+  std::optional<std::string> status;
+  std::optional<std::string> type;
+};
+Id insert_job(Database& db, const Job& j);  // queued, created now
+std::optional<Job> find_job(Database& db, Id id);
+std::vector<Job> list_jobs(Database& db, const JobFilter& filter, Page page);
+// The oldest queued job, now running (attempts + 1, started now); nullopt when none waits.
+// Atomic across connections.
+std::optional<Job> claim_job(Database& db);
+void set_job_progress(Database& db, Id id, double progress, const std::string& message);
+// Ends a running job: succeeded (result, samples hash) or failed/cancelled (error).
+void finish_job(Database& db, const Job& j);
+// Asks a queued or running job to stop; a queued one is cancelled at once. False when the job
+// had already ended.
+bool request_job_cancel(Database& db, Id id);
+bool job_cancel_requested(Database& db, Id id);
+// After a crash: running jobs go back to the queue, or fail once they were started max_attempts
+// times. Returns how many were re-queued.
+int requeue_running_jobs(Database& db, int max_attempts);
+// A succeeded job of the same request on the same samples, if any (the newest).
+std::optional<Job> find_result(Database& db, const std::string& request_key,
+                               const std::string& samples_sha256);
+void put_job_figure(Database& db, Id job, const std::string& name, const std::string& svg,
+                    const std::string& data);
+struct JobFigure {
+  std::string name, svg, data;
+};
+std::vector<std::string> job_figure_names(Database& db, Id job);
+std::optional<JobFigure> find_job_figure(Database& db, Id job, const std::string& name);
+
 // ---- tokens ----
 struct Token {
   Id id = 0;

@@ -1,0 +1,163 @@
+// Routes of the analysis jobs: start, list, watch, cancel, fetch results and figures.
+#include <handlab/api/errors.h>
+#include <handlab/api/jobs.h>
+#include <handlab/api/rest.h>
+
+#include <thread>
+
+namespace handlab::api {
+namespace {
+
+using nlohmann::json;
+
+template <class T>
+json or_null(const std::optional<T>& v) {
+  return v ? json(*v) : json(nullptr);
+}
+
+json job_json(storage::Database& db, const storage::Job& j, bool with_result) {
+  json out{{"id", j.id},
+           {"type", j.type},
+           {"params", json::parse(j.params)},
+           {"inputs", json::parse(j.inputs)},
+           {"status", j.status},
+           {"progress", j.progress},
+           {"message", j.message},
+           {"attempts", j.attempts},
+           {"time_limit_s", or_null(j.time_limit_s)},
+           {"error", or_null(j.error)},
+           {"created_by", j.created_by},
+           {"created_at", j.created_at},
+           {"started_at", or_null(j.started_at)},
+           {"ended_at", or_null(j.ended_at)},
+           {"figures", storage::job_figure_names(db, j.id)}};
+  if (with_result) out["result"] = j.result ? json::parse(*j.result) : json(nullptr);
+  return out;
+}
+
+storage::Job existing(Context& c) {
+  auto j = storage::find_job(c.db, c.id());
+  if (!j) throw NotFound("no job " + std::to_string(c.id()));
+  return *j;
+}
+
+bool ended(const std::string& status) {
+  return status == "succeeded" || status == "failed" || status == "cancelled";
+}
+
+}  // namespace
+
+void Router::add_job_routes() {
+  add({"GET", "/api/v1/job-types", "the analysis job types and their parameter schemas",
+       Role::viewer, "", "", [](Context&) {
+         json items = json::array();
+         for (const auto& t : job_types())
+           items.push_back({{"type", t}, {"params_schema", "jobs." + t + ".schema.json"}});
+         return json_response({{"items", items}});
+       }});
+  add({"POST", "/api/v1/jobs",
+       "queue an analysis job over sessions' accepted trials (202); an identical request on "
+       "unchanged samples is answered from the stored result",
+       Role::analyst, "application/json", "job-request.schema.json", [this](Context& c) {
+         const std::string type = c.body.at("type");
+         const auto types = job_types();
+         if (std::find(types.begin(), types.end(), type) == types.end())
+           throw InputError("request body", 0, "/type", "unknown job type '" + type + "'");
+         const json params = c.body.value("params", json::object());
+         try {
+           validate_job_params(type, params);
+         } catch (const InputError& e) {
+           throw InputError("request body", 0, "/params" + e.field(), e.message());
+         }
+         std::vector<storage::Id> sessions;
+         if (c.body.contains("sessions"))
+           for (std::size_t i = 0; i < c.body["sessions"].size(); ++i) {
+             const auto id = c.body["sessions"][i].get<storage::Id>();
+             if (!storage::find_session(c.db, id))
+               throw InputError("request body", 0, "/sessions/" + std::to_string(i),
+                                "no session " + std::to_string(id));
+             sessions.push_back(id);
+           }
+         if (c.body.contains("participants"))
+           for (std::size_t i = 0; i < c.body["participants"].size(); ++i) {
+             const std::string code = c.body["participants"][i];
+             const auto p = storage::find_participant_by_code(c.db, code);
+             if (!p)
+               throw InputError("request body", 0, "/participants/" + std::to_string(i),
+                                "no participant " + code);
+             for (const auto& s : storage::list_sessions(c.db, p->id, {0, 1000}))
+               if (std::find(sessions.begin(), sessions.end(), s.id) == sessions.end())
+                 sessions.push_back(s.id);
+           }
+         if (sessions.empty())
+           throw InputError("request body", 0, "/sessions", "the job needs sessions to read");
+         std::sort(sessions.begin(), sessions.end());
+         storage::Job j;
+         j.type = type;
+         j.params = params.dump();
+         j.inputs = json{{"sessions", sessions}}.dump();
+         j.request_key = job_request_key(type, params, json::parse(j.inputs));
+         if (c.body.contains("time_limit_s")) j.time_limit_s = c.body["time_limit_s"].get<double>();
+         j.created_by = c.actor();
+         storage::Transaction tx(c.db);
+         const storage::Id id = storage::insert_job(c.db, j);
+         storage::audit(c.db, c.actor(), "create", "job", id, type);
+         tx.commit();
+         if (jobs_) jobs_->notify();
+         Response r = json_response(job_json(c.db, *storage::find_job(c.db, id), false), 202);
+         r.headers.emplace_back("Location", "/api/v1/jobs/" + std::to_string(id));
+         return r;
+       }});
+  add({"GET", "/api/v1/jobs", "list jobs (?status, ?type)", Role::viewer, "", "", [](Context& c) {
+         json items = json::array();
+         const auto jobs = storage::list_jobs(c.db, {c.query("status"), c.query("type")}, c.page());
+         for (const auto& j : jobs) items.push_back(job_json(c.db, j, false));
+         return json_response(
+             {{"items", items},
+              {"next_after", jobs.size() == static_cast<std::size_t>(c.page().limit)
+                                 ? json(jobs.back().id)
+                                 : json(nullptr)}});
+       }});
+  add({"GET", "/api/v1/jobs/{id}", "one job with its result document", Role::viewer, "", "",
+       [](Context& c) { return json_response(job_json(c.db, existing(c), true)); }});
+  add({"POST", "/api/v1/jobs/{id}/cancel", "stop a queued or running job (409 once it has ended)",
+       Role::analyst, "", "", [this](Context& c) {
+         const storage::Job j = existing(c);
+         if (!storage::request_job_cancel(c.db, j.id))
+           throw Conflict("job " + std::to_string(j.id) + " has already " +
+                          (j.status == "succeeded" ? "succeeded" : "ended: " + j.status));
+         storage::audit(c.db, c.actor(), "cancel", "job", j.id);
+         if (jobs_) jobs_->notify();
+         return json_response(job_json(c.db, *storage::find_job(c.db, j.id), false));
+       }});
+  add({"GET", "/api/v1/jobs/{id}/events",
+       "Server-Sent Events: progress of the job until it ends (then an end event)", Role::viewer,
+       "", "", [this](Context& c) {
+         const storage::Id id = existing(c).id;
+         Response r{200, "text/event-stream", "", {}, {}};
+         r.headers.emplace_back("Cache-Control", "no-store");
+         // The producer runs on this handler thread: the thread's connection stays valid.
+         storage::Database* db = &c.db;
+         r.stream = [db, id](const Chunk& write) {
+           std::string last;
+           for (int tick = 1;; ++tick) {
+             const auto j = storage::find_job(*db, id);
+             if (!j) return;
+             const json e{
+                 {"status", j->status}, {"progress", j->progress}, {"message", j->message}};
+             const std::string text = e.dump();
+             if (text != last && !write("event: progress\ndata: " + text + "\n\n")) return;
+             last = text;
+             if (ended(j->status)) {
+               write("event: end\ndata: " + text + "\n\n");
+               return;
+             }
+             if (tick % 25 == 0 && !write(": keep-alive\n\n")) return;  // a gone client ends it
+             std::this_thread::sleep_for(std::chrono::milliseconds(200));
+           }
+         };
+         return r;
+       }});
+}
+
+}  // namespace handlab::api

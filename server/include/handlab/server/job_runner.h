@@ -1,0 +1,45 @@
+#pragma once
+// The job workers: threads that take queued jobs from the database, run them (api/jobs.h) with
+// progress, cancellation and a time limit, and store the result with its provenance. Jobs live
+// in SQLite, so a restart loses none: what was running is queued again (or failed after
+// max_attempts). An identical request on unchanged samples is answered from the stored result.
+#include <handlab/api/jobs.h>
+
+#include <atomic>
+#include <condition_variable>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace handlab::server {
+
+struct JobRunnerOptions {
+  int workers = 1;
+  int max_attempts = 3;  // starts of one job before a restart fails it
+  std::chrono::milliseconds poll{1000};
+};
+
+class JobRunner final : public api::JobScheduler {
+ public:
+  JobRunner(std::string db_path, JobRunnerOptions options = {});
+  ~JobRunner() override;  // stops the workers; a job they were running is queued again
+  JobRunner(const JobRunner&) = delete;
+  JobRunner& operator=(const JobRunner&) = delete;
+
+  void notify() override;
+
+ private:
+  void work();
+  void run(storage::Database& db, storage::Job job);
+
+  std::string db_path_;
+  JobRunnerOptions options_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  bool pending_ = false;  // notify() since a worker last looked
+  std::atomic<bool> stop_{false};
+  std::vector<std::thread> workers_;
+};
+
+}  // namespace handlab::server

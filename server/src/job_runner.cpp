@@ -1,0 +1,131 @@
+#include <handlab/api/errors.h>
+#include <handlab/server/job_runner.h>
+
+#include <iostream>
+
+namespace handlab::server {
+
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+JobRunner::JobRunner(std::string db_path, JobRunnerOptions options)
+    : db_path_(std::move(db_path)), options_(options) {
+  {
+    storage::Database db = storage::Database::open(db_path_);
+    if (const int n = storage::requeue_running_jobs(db, options_.max_attempts); n > 0)
+      std::cerr << "handlab: " << n << " job(s) left running by a stop are queued again\n";
+  }
+  for (int i = 0; i < std::max(1, options_.workers); ++i) workers_.emplace_back([this] { work(); });
+}
+
+JobRunner::~JobRunner() {
+  {
+    std::lock_guard lock(mutex_);
+    stop_ = true;
+  }
+  wake_.notify_all();
+  for (auto& w : workers_) w.join();
+}
+
+void JobRunner::notify() {
+  {
+    std::lock_guard lock(mutex_);
+    pending_ = true;
+  }
+  wake_.notify_all();
+}
+
+void JobRunner::work() {
+  storage::Database db = storage::Database::open(db_path_);
+  while (!stop_) {
+    std::optional<storage::Job> job;
+    try {
+      job = storage::claim_job(db);
+    } catch (const storage::StorageError& e) {  // busy: try again shortly
+      std::cerr << "handlab: job queue: " << e.what() << '\n';
+    }
+    if (!job) {
+      std::unique_lock lock(mutex_);
+      wake_.wait_for(lock, options_.poll, [&] { return stop_ || pending_; });
+      pending_ = false;
+      continue;
+    }
+    run(db, std::move(*job));
+  }
+}
+
+void JobRunner::run(storage::Database& db, storage::Job job) {
+  const auto started = Clock::now();
+  const std::string started_at = storage::now_utc();
+  bool timed_out = false;
+  auto last_check = started;
+  bool cancel = false;
+  api::JobControl control;
+  control.cancelled = [&] {
+    if (stop_) return true;
+    const auto now = Clock::now();
+    if (job.time_limit_s &&
+        std::chrono::duration<double>(now - started).count() > *job.time_limit_s)
+      return timed_out = true;
+    if (now - last_check > std::chrono::milliseconds(200)) {  // the database, now and then
+      last_check = now;
+      cancel = storage::job_cancel_requested(db, job.id);
+    }
+    return cancel;
+  };
+  auto last_progress = started;
+  control.progress = [&](double fraction, const std::string& message) {
+    const auto now = Clock::now();
+    if (now - last_progress < std::chrono::milliseconds(200) && fraction < 1.0) return;
+    last_progress = now;
+    storage::set_job_progress(db, job.id, fraction, message);
+  };
+  try {
+    const json inputs = json::parse(job.inputs);
+    const api::JobInput input =
+        api::job_input(db, inputs.at("sessions").get<std::vector<std::int64_t>>());
+    json provenance = api::job_provenance(input);
+    const std::string hash = provenance.at("samples_sha256");
+    json result;
+    if (const auto cached = storage::find_result(db, job.request_key, hash)) {
+      result = json::parse(*cached->result);
+      result["provenance"]["cached_from_job"] = cached->id;
+      for (const auto& name : storage::job_figure_names(db, cached->id)) {
+        const auto f = storage::find_job_figure(db, cached->id, name);
+        storage::put_job_figure(db, job.id, f->name, f->svg, f->data);
+      }
+    } else {
+      result = api::run_job(job.type, json::parse(job.params), input, control);
+      provenance["job_id"] = job.id;
+      provenance["attempt"] = job.attempts;
+      provenance["started_at"] = started_at;
+      provenance["ended_at"] = storage::now_utc();
+      result["provenance"] = std::move(provenance);
+    }
+    job.status = "succeeded";
+    job.progress = 1.0;
+    job.message = "done";
+    job.result = result.dump();
+    job.samples_sha256 = hash;
+  } catch (const api::JobCancelled&) {
+    if (stop_) {
+      job.status = "queued";  // the server is stopping: another start will run it
+      job.message = "queued again: the server stopped";
+    } else {
+      job.status = timed_out ? "failed" : "cancelled";
+      job.error = timed_out
+                      ? "the time limit of " + std::to_string(*job.time_limit_s) + " s was exceeded"
+                      : "cancelled on request";
+    }
+  } catch (const std::exception& e) {
+    job.status = "failed";
+    job.error = e.what();
+  }
+  try {
+    storage::finish_job(db, job);
+  } catch (const storage::StorageError& e) {
+    std::cerr << "handlab: job " << job.id << ": cannot store its end: " << e.what() << '\n';
+  }
+}
+
+}  // namespace handlab::server

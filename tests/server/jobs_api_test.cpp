@@ -1,0 +1,188 @@
+// Analysis jobs through the REST API: validation, results equal to the reference, answers from
+// the stored result, cancellation, progress events, and a server killed in the middle of a job.
+#include <gtest/gtest.h>
+#include <handlab/api/import.h>
+#include <handlab/api/io/gzip.h>
+#include <handlab/api/jobs.h>
+
+#include <sstream>
+#include <thread>
+
+#include "child_process.h"
+#include "rest_fixture.h"
+
+namespace handlab::server {
+namespace {
+
+class Jobs : public Rest {
+ protected:
+  // A finished job (polled).
+  json finished(int id) {
+    json j;
+    for (int i = 0; i < 3000; ++i) {
+      j = body(get("/api/v1/jobs/" + std::to_string(id)));
+      const std::string s = j.at("status");
+      if (s == "succeeded" || s == "failed" || s == "cancelled") break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return j;
+  }
+  int submit(const json& request) {
+    const auto r = post("/api/v1/jobs", request.dump(), "analyst");
+    EXPECT_EQ(r->status, 202) << r->body;
+    return body(r).at("id");
+  }
+};
+
+TEST_F(Jobs, RequestsAreCheckedAndSayWhere) {
+  import_fixture();
+  EXPECT_EQ(body(get("/api/v1/job-types")).at("items")[0].at("type"), "pca");
+  auto r = post("/api/v1/jobs", R"({"type": "pca", "sessions": [1], "params": {"max_k": 0}})",
+                "analyst");
+  EXPECT_EQ(r->status, 422);
+  EXPECT_EQ(body(r).at("pointer"), "/params/max_k");
+  r = post("/api/v1/jobs", R"({"type": "pca", "sessions": [1, 99]})", "analyst");
+  EXPECT_EQ(r->status, 422);
+  EXPECT_EQ(body(r).at("pointer"), "/sessions/1");
+  r = post("/api/v1/jobs", R"({"type": "magic", "sessions": [1]})", "analyst");
+  EXPECT_EQ(body(r).at("pointer"), "/type");
+  EXPECT_EQ(post("/api/v1/jobs", R"({"type": "pca"})", "analyst")->status, 422);  // no input
+  EXPECT_EQ(post("/api/v1/jobs", R"({"type": "pca", "sessions": [1]})", "viewer")->status, 403);
+  EXPECT_TRUE(body(get("/api/v1/jobs")).at("items").empty());  // nothing was queued
+}
+
+TEST_F(Jobs, APcaJobGivesTheReferenceAndAnIdenticalRequestTheStoredResult) {
+  import_fixture();
+  const auto oracle = test::load_json("vectors/pipeline_small/oracle_steps.json");
+  const json request{
+      {"type", "pca"}, {"participants", {"P01"}}, {"params", {{"groups", {"combined"}}}}};
+  const int id = submit(request);
+  const json done = finished(id);
+  ASSERT_EQ(done.at("status"), "succeeded") << done.dump();
+  EXPECT_EQ(done.at("progress"), 1.0);
+  const json& result = done.at("result");
+  EXPECT_EQ(result.at("params").at("max_k"), 6);
+  const auto evr = result.at("results")[0].at("explained_variance_ratio");
+  const auto ref =
+      oracle.at("pca_per_participant").at("0").at("pca").at("explained_variance_ratio");
+  for (std::size_t i = 0; i < 45; ++i)
+    EXPECT_NEAR(evr[i].get<double>(), ref[i].get<double>(), 1e-6);
+  const json& provenance = result.at("provenance");
+  EXPECT_EQ(provenance.at("job_id"), id);
+  EXPECT_EQ(provenance.at("inputs").size(), 2u);  // P01's two trials, by trial id
+  EXPECT_TRUE(provenance.at("inputs")[0].contains("trial_id"));
+  EXPECT_FALSE(provenance.at("started_at").is_null());
+
+  const json again = finished(submit(request));
+  ASSERT_EQ(again.at("status"), "succeeded");
+  EXPECT_EQ(again.at("result").at("provenance").at("cached_from_job"), id);
+  EXPECT_EQ(again.at("result").at("results"), result.at("results"));
+
+  // The progress stream of an ended job: its last state, then the end.
+  const auto events = get("/api/v1/jobs/" + std::to_string(id) + "/events");
+  EXPECT_NE(events->body.find("event: end\ndata: {\"message\":\"done\""), std::string::npos)
+      << events->body;
+  EXPECT_EQ(post("/api/v1/jobs/" + std::to_string(id) + "/cancel", "", "analyst")->status, 409);
+  EXPECT_EQ(body(get("/api/v1/jobs?status=succeeded")).at("items").size(), 2u);
+}
+
+TEST_F(Jobs, AJobOnBadDataFailsWithTheReason) {
+  import_fixture();
+  // Valid parameters the data cannot take: a 60 Hz low-pass of 100 Hz samples.
+  const int id = submit({{"type", "pca"}, {"sessions", {1}}, {"params", {{"filter_hz", 60}}}});
+  const json j = finished(id);
+  EXPECT_EQ(j.at("status"), "failed");
+  EXPECT_NE(j.at("error").get<std::string>().find("Nyquist"), std::string::npos) << j.dump();
+}
+
+TEST_F(Jobs, RunningJobsStopWhenCancelledOrOutOfTime) {
+  {
+    storage::Database db = storage::Database::open((dir / "h.sqlite").string());
+    std::istringstream text(
+        api::io::read_gzip_file(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()));
+    api::import_recording(db, text, "reference-2p", {});
+  }
+  const json request{
+      {"type", "pca"}, {"participants", {"P01", "P02"}}, {"params", {{"by", "both"}}}};
+  const int id = submit(request);
+  const std::string url = "/api/v1/jobs/" + std::to_string(id);
+  for (int i = 0; i < 2000 && body(get(url)).at("status") != "running"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  ASSERT_EQ(post(url + "/cancel", "", "analyst")->status, 200);
+  const json cancelled = finished(id);
+  EXPECT_EQ(cancelled.at("status"), "cancelled");
+  EXPECT_TRUE(cancelled.at("result").is_null());
+
+  json limited = request;
+  limited["time_limit_s"] = 0.05;
+  const json out_of_time = finished(submit(limited));
+  EXPECT_EQ(out_of_time.at("status"), "failed");
+  EXPECT_NE(out_of_time.at("error").get<std::string>().find("time limit"), std::string::npos);
+}
+
+// The issue's "done when": the same job through the API survives a server restart mid-run.
+TEST(JobsRestart, AJobRunningWhenTheServerIsKilledRunsAgainAfterTheRestart) {
+  test::TempDir dir;
+  const std::string db = (dir / "h.sqlite").string();
+  const std::string token = "test-token-for-the-analyst-role-0123456789";
+  {
+    storage::Database d = storage::Database::open(db);
+    api::create_token(d, "analyst-bot", api::Role::analyst, token, "test");
+  }
+  {
+    test::ChildProcess import(
+        {"import", test::data_path("reference-2p/reference-2p.wide.csv.gz").string(), "--db", db});
+    ASSERT_EQ(import.first_line().rfind("imported 216 trials", 0), 0u) << import.first_line();
+    ASSERT_EQ(import.stop(0), 0);
+  }
+  const auto port_of = [](const std::string& line) {
+    const auto colon = line.rfind(':', line.find(" (database"));
+    return std::stoi(line.substr(colon + 1));
+  };
+  const httplib::Headers auth{{"Authorization", "Bearer " + token}};
+  auto server = std::make_unique<test::ChildProcess>(
+      std::vector<std::string>{"serve", "--db", db, "--port", "0"});
+  httplib::Client client("127.0.0.1", port_of(server->first_line()));
+  const auto r = client.Post("/api/v1/jobs", auth,
+                             R"({"type": "pca", "participants": ["P01", "P02"],
+                                 "params": {"by": "both"}})",
+                             "application/json");
+  ASSERT_EQ(r->status, 202) << r->body;
+  const int id = nlohmann::json::parse(r->body).at("id");
+  const std::string url = "/api/v1/jobs/" + std::to_string(id);
+  std::string status;
+  for (int i = 0; i < 2000 && status != "running"; ++i) {
+    status = nlohmann::json::parse(client.Get(url, auth)->body).at("status");
+    if (status != "running") std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  ASSERT_EQ(status, "running");
+  server->stop(SIGKILL);  // mid-run
+
+  server = std::make_unique<test::ChildProcess>(
+      std::vector<std::string>{"serve", "--db", db, "--port", "0"});
+  httplib::Client again("127.0.0.1", port_of(server->first_line()));
+  nlohmann::json job;
+  for (int i = 0; i < 6000; ++i) {
+    job = nlohmann::json::parse(again.Get(url, auth)->body);
+    if (job.at("status") == "succeeded" || job.at("status") == "failed") break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(job.at("status"), "succeeded") << job.dump().substr(0, 500);
+  EXPECT_EQ(job.at("attempts"), 2);
+  const auto oracle = test::load_json("reference-2p/reference-2p.oracle.json");
+  for (const auto& res : job.at("result").at("results")) {
+    if (res.at("group") != "combined") continue;
+    const std::string who = res.at("participant");
+    const auto& ref = who == "all" ? oracle.at("pca_pooled").at("pca")
+                                   : oracle.at("pca_per_participant")
+                                         .at(std::to_string(std::stoi(who.substr(1)) - 1))
+                                         .at("pca");
+    for (std::size_t k = 0; k < 6; ++k)
+      EXPECT_NEAR(res.at("reconstruction_rmse_deg")[k].get<double>(),
+                  ref.at("reconstruction")[k].at("rmse_deg").get<double>(), 1e-6)
+          << who;
+  }
+}
+
+}  // namespace
+}  // namespace handlab::server
