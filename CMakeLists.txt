@@ -28,6 +28,7 @@ find_package(PkgConfig REQUIRED)
 # Debian's cpp-httplib is a compiled library; its .pc file carries the OpenSSL/zlib/Brotli defines
 # the library was built with, which our translation units must match.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(RSVG REQUIRED IMPORTED_TARGET librsvg-2.0 cairo)  # figures: SVG → PNG, PDF
 
 # Warnings: an INTERFACE target linked PRIVATE by every target of ours.
 add_library(handlab_warnings INTERFACE)

@@ -7,6 +7,7 @@ set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.sche
     schemas/tracker.schema.json schemas/boresight-capture.schema.json
     schemas/tracker-connect.schema.json schemas/session-run.schema.json
     schemas/job-request.schema.json schemas/jobs/pca.schema.json
+    schemas/jobs/joint-angles.schema.json
     api/protocols/shenoy2022.json)
 set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)
 list(TRANSFORM HANDLAB_EMBEDDED_FILES PREPEND ${CMAKE_SOURCE_DIR}/ OUTPUT_VARIABLE embedded_deps)
@@ -38,11 +39,14 @@ add_library(handlab_api
   src/io/recording_csv.cpp
   src/io/boresight_csv.cpp
   src/io/gzip.cpp
-  src/jobs.cpp
-  src/pca_job.cpp
+  src/jobs/jobs.cpp
+  src/jobs/pca.cpp
+  src/jobs/joint_angles.cpp
+  src/figures/svg.cpp
+  src/figures/raster.cpp
   ${embedded_cpp})
 target_include_directories(handlab_api PUBLIC include
                            PRIVATE src ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_include_directories(handlab_api SYSTEM PRIVATE /usr/local/include)  # valijson headers
 target_link_libraries(handlab_api PUBLIC handlab_analysis handlab_storage nlohmann_json::nlohmann_json
-                      PRIVATE OpenSSL::Crypto ZLIB::ZLIB handlab_warnings)
+                      PRIVATE OpenSSL::Crypto ZLIB::ZLIB PkgConfig::RSVG handlab_warnings)

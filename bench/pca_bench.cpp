@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
     nlohmann::json result;
     for (int i = 0; i < 3; ++i) {
       const auto t0 = std::chrono::steady_clock::now();
-      result = api::run_job("pca", params, *input);
+      result = api::run_job("pca", params, *input).result;
       best = std::min(best,
                       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     }

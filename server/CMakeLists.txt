@@ -2,8 +2,8 @@ add_library(handlab_server
   src/cli.cpp
   src/commands.cpp
   src/data_commands.cpp
-  src/job_command.cpp
-  src/job_runner.cpp
+  src/jobs/job_command.cpp
+  src/jobs/job_runner.cpp
   src/acquisition/liberty_codec.cpp
   src/acquisition/liberty_emulator.cpp
   src/acquisition/emulate_command.cpp

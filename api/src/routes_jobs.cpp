@@ -130,6 +130,31 @@ void Router::add_job_routes() {
          if (jobs_) jobs_->notify();
          return json_response(job_json(c.db, *storage::find_job(c.db, j.id), false));
        }});
+  add({"GET", "/api/v1/jobs/{id}/figures/{file}",
+       "a figure of the job as NAME.svg, NAME.png, NAME.pdf, or NAME.json (the data it was drawn "
+       "from)",
+       Role::viewer, "", "", [](Context& c) {
+         const storage::Job j = existing(c);
+         const std::string& file = c.params.at("file");
+         const auto dot = file.rfind('.');
+         const std::string name = file.substr(0, dot),
+                           ext = dot == file.npos ? "" : file.substr(dot);
+         const auto f = storage::find_job_figure(c.db, j.id, name);
+         if (!f) throw NotFound("job " + std::to_string(j.id) + " has no figure '" + name + "'");
+         Response r;
+         if (ext == ".svg")
+           r = {200, "image/svg+xml", f->svg, {}, {}};
+         else if (ext == ".png")
+           r = {200, "image/png", figures::svg_to_png(f->svg), {}, {}};
+         else if (ext == ".pdf")
+           r = {200, "application/pdf", figures::svg_to_pdf(f->svg), {}, {}};
+         else if (ext == ".json")
+           r = {200, "application/json", f->data, {}, {}};
+         else
+           throw NotFound("figures come as .svg, .png, .pdf or .json");
+         r.headers.emplace_back("Cache-Control", "private, max-age=31536000, immutable");
+         return r;
+       }});
   add({"GET", "/api/v1/jobs/{id}/events",
        "Server-Sent Events: progress of the job until it ends (then an end event)", Role::viewer,
        "", "", [this](Context& c) {

@@ -1,5 +1,6 @@
 // The `handlab` executable as a user runs it: exit codes, messages, files left behind.
 #include <gtest/gtest.h>
+#include <handlab/analysis/hand_model.h>
 #include <sys/wait.h>
 
 #include <filesystem>
@@ -207,6 +208,20 @@ TEST(CliJob, PcaOnTheReferenceStudyMatchesScikitLearn) {
     EXPECT_NEAR(res.at("cumulative")[44].get<double>(), 1.0, 1e-12);
     EXPECT_EQ(res.at("eigenpostures").size(), 4u);
   }
+  // The figures, each as SVG, PNG, PDF and the data it was drawn from.
+  EXPECT_EQ(result.at("figures"), (nlohmann::json{"scree", "rmse_vs_k"}));
+  for (const std::string name : {"scree", "rmse_vs_k"}) {
+    const std::string svg = test::read_file(out / (name + ".svg"));
+    EXPECT_NE(svg.find("<g class=\"series\" data-label=\"combined\""), std::string::npos);
+    EXPECT_EQ(test::read_file(out / (name + ".png")).substr(1, 3), "PNG");
+    EXPECT_EQ(test::read_file(out / (name + ".pdf")).substr(0, 5), "%PDF-");
+    const auto data = nlohmann::json::parse(test::read_file(out / (name + ".json")));
+    ASSERT_EQ(data.at("series").size(), 1u);  // one group asked for
+  }
+  const auto scree = nlohmann::json::parse(test::read_file(out / "scree.json"));
+  const auto& pooled = oracle.at("pca_pooled").at("pca").at("explained_variance_ratio");
+  for (std::size_t i = 0; i < 10; ++i)  // the figure shows the pooled PCA
+    EXPECT_NEAR(scree.at("series")[0].at("y")[i].get<double>(), pooled[i].get<double>(), 1e-6);
 }
 
 TEST(CliJob, StoredSessionsGiveTheOraclesPerParticipantPca) {
@@ -225,6 +240,42 @@ TEST(CliJob, StoredSessionsGiveTheOraclesPerParticipantPca) {
                   ref.at("pca").at("explained_variance_ratio")[i].get<double>(), 1e-6);
     EXPECT_EQ(res.at("n_samples"), ref.at("pca_input").size());
   }
+}
+
+TEST(CliJob, JointAnglesRangeOfMotionIsTheOraclesAngles) {
+  test::TempDir out;
+  const CliRun r = handlab("job run joint-angles --csv " + quote(kLong) + " --out " +
+                           quote(out.path().string()) + " --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto result = nlohmann::json::parse(r.out);
+  // The oracle's filtered Euler angles (XZY, degrees), frames × 15 joints × (roll, yaw, pitch).
+  const auto oracle = test::load_json("vectors/pipeline_small/oracle_steps.json");
+  const auto& euler = oracle.at("steps").at("euler_xzy_deg");
+  for (const auto& dof : analysis::kDisplayDofTable) {
+    SCOPED_TRACE(std::string(dof.name));
+    double lo = 1e300, hi = -1e300, sum = 0;
+    for (const auto& frame : euler) {
+      const double v = frame.at(static_cast<std::size_t>(dof.joint))
+                           .at(static_cast<std::size_t>(dof.axis))
+                           .get<double>();
+      lo = std::min(lo, v), hi = std::max(hi, v), sum += v;
+    }
+    const auto& rom = result.at("rom").at(std::string(dof.name));
+    EXPECT_NEAR(rom.at("min").get<double>(), lo, 1e-9);
+    EXPECT_NEAR(rom.at("max").get<double>(), hi, 1e-9);
+    EXPECT_NEAR(rom.at("mean").get<double>(), sum / static_cast<double>(euler.size()), 1e-9);
+    EXPECT_LE(rom.at("q1").get<double>(), rom.at("median").get<double>());
+    EXPECT_LE(rom.at("median").get<double>(), rom.at("q3").get<double>());
+  }
+  EXPECT_EQ(result.at("rom_by_participant").size(), 2u);
+  EXPECT_EQ(result.at("figures").size(), 6u);  // a time-series figure per digit and the box plot
+  const std::string box = test::read_file(out / "rom.svg");
+  int boxes = 0;
+  for (auto at = box.find("<g class=\"box\""); at != std::string::npos;
+       at = box.find("<g class=\"box\"", at + 1))
+    ++boxes;
+  EXPECT_EQ(boxes, 42);  // 21 DoF × 2 participants
+  EXPECT_EQ(test::read_file(out / "timeseries_thumb.png").substr(1, 3), "PNG");
 }
 
 TEST(CliJob, BadParametersAndInputSayWhatAndWhere) {

@@ -36,7 +36,9 @@ class Jobs : public Rest {
 
 TEST_F(Jobs, RequestsAreCheckedAndSayWhere) {
   import_fixture();
-  EXPECT_EQ(body(get("/api/v1/job-types")).at("items")[0].at("type"), "pca");
+  const json types = body(get("/api/v1/job-types")).at("items");
+  EXPECT_EQ(types.size(), 2u);
+  EXPECT_EQ(types[1].at("params_schema"), "jobs.pca.schema.json");
   auto r = post("/api/v1/jobs", R"({"type": "pca", "sessions": [1], "params": {"max_k": 0}})",
                 "analyst");
   EXPECT_EQ(r->status, 422);
@@ -77,6 +79,18 @@ TEST_F(Jobs, APcaJobGivesTheReferenceAndAnIdenticalRequestTheStoredResult) {
   ASSERT_EQ(again.at("status"), "succeeded");
   EXPECT_EQ(again.at("result").at("provenance").at("cached_from_job"), id);
   EXPECT_EQ(again.at("result").at("results"), result.at("results"));
+
+  // Its figures, drawn on the server.
+  EXPECT_EQ(done.at("figures"), (json{"rmse_vs_k", "scree"}));
+  const std::string figure = "/api/v1/jobs/" + std::to_string(id) + "/figures/scree";
+  const auto svg = get(figure + ".svg", "viewer");
+  EXPECT_EQ(svg->status, 200);
+  EXPECT_EQ(svg->get_header_value("Content-Type"), "image/svg+xml");
+  EXPECT_NE(svg->body.find("data-label=\"combined\""), std::string::npos);
+  EXPECT_EQ(get(figure + ".png")->body.substr(1, 3), "PNG");
+  EXPECT_EQ(body(get(figure + ".json")).at("series").size(), 1u);
+  EXPECT_EQ(get(figure + ".gif")->status, 404);
+  EXPECT_EQ(get("/api/v1/jobs/" + std::to_string(id) + "/figures/nothing.svg")->status, 404);
 
   // The progress stream of an ended job: its last state, then the end.
   const auto events = get("/api/v1/jobs/" + std::to_string(id) + "/events");

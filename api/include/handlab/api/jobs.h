@@ -3,6 +3,7 @@
 // started over REST, from the command line on a database, or on a CSV file. A job reads its
 // trials, reports progress, stops when cancelled, and returns its result document.
 #include <handlab/analysis/kinematics.h>
+#include <handlab/api/figures/figure.h>
 #include <handlab/api/io/recording_csv.h>
 #include <handlab/storage/study.h>
 
@@ -52,11 +53,15 @@ JobInput job_input(storage::Database& db, const std::vector<std::int64_t>& sessi
 // The job types, for listings and validation: "pca", …
 std::vector<std::string> job_types();
 
-// Runs a job on checked parameters (schemas/jobs/TYPE.schema.json; validate_job_params).
-// Returns {job, params (defaults filled in), figures, …the type's fields}; the caller adds
-// provenance. Throws InputError for input the job cannot use, JobCancelled.
-nlohmann::json run_job(const std::string& type, const nlohmann::json& params, const JobInput& input,
-                       const JobControl& control = {});
+struct JobOutput {
+  nlohmann::json result;  // {job, params (defaults filled in), figures (names), …}
+  std::vector<figures::Figure> figures;
+};
+
+// Runs a job on checked parameters (schemas/jobs/TYPE.schema.json; validate_job_params). The
+// caller adds provenance. Throws InputError for input the job cannot use, JobCancelled.
+JobOutput run_job(const std::string& type, const nlohmann::json& params, const JobInput& input,
+                  const JobControl& control = {});
 
 // Checks parameters against the type's schema; throws InputError (source "params") with the
 // JSON pointer, or NotFound-like std::invalid_argument for an unknown type.

@@ -11,7 +11,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "command_impl.h"
+#include "../command_impl.h"
 
 namespace handlab::server::detail {
 namespace {
@@ -46,7 +46,7 @@ const char* const kJobUsage =
                         [--boresight B.csv] [--rate HZ] [--params JSON | --params-file F]
                         [--out DIR] [--json]
 
-Runs an analysis job without a server. TYPE is one of: pca.
+Runs an analysis job without a server. TYPE is joint-angles or pca.
 
   --csv FILE        a recording in the long or wide CSV of SPEC §8 (FILE.gz is read as gzip)
   --boresight B.csv with --csv: the boresight (station,qw,qx,qy,qz; default identity)
@@ -54,7 +54,8 @@ Runs an analysis job without a server. TYPE is one of: pca.
   --db DB           stored sessions: the accepted trials of --session IDs, or of every session
                     of --participant CODE, each with its own boresight
   --params JSON     the job's parameters (schemas/jobs/TYPE.schema.json; defaults from SPEC)
-  --out DIR         writes DIR/result.json (the directory is created)
+  --out DIR         writes DIR/result.json and each figure as NAME.svg, .png, .pdf and .json
+                    (its data); the directory is created
   --json            prints the result document on standard output
 
 Bad input or parameters stop with what and where, exit code 2, and nothing written.
@@ -109,7 +110,8 @@ int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& er
     control.progress = [&err](double fraction, const std::string& message) {
       err << "handlab job: " << static_cast<int>(fraction * 100) << "% " << message << '\n';
     };
-    nlohmann::json result = api::run_job(type, params, input, control);
+    api::JobOutput output = api::run_job(type, params, input, control);
+    nlohmann::json& result = output.result;
     nlohmann::json provenance = api::job_provenance(input);
     provenance["started_at"] = storage::now_utc();
     provenance["seconds"] =
@@ -118,9 +120,19 @@ int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& er
     if (a.has("--out")) {
       const fs::path dir = a.get("--out", "");
       fs::create_directories(dir);
-      AtomicFile file((dir / "result.json").string());
-      file.stream() << result.dump(1) << '\n';
-      file.commit();
+      const auto write = [&](const std::string& name, const std::string& content) {
+        AtomicFile file((dir / name).string());
+        file.stream() << content;
+        file.commit();
+      };
+      for (const auto& f : output.figures) {  // NAME.svg, .png, .pdf and the data as NAME.json
+        const std::string svg = api::figures::to_svg(f);
+        write(f.name + ".svg", svg);
+        write(f.name + ".png", api::figures::svg_to_png(svg));
+        write(f.name + ".pdf", api::figures::svg_to_pdf(svg));
+        write(f.name + ".json", api::figures::to_json(f).dump(1) + "\n");
+      }
+      write("result.json", result.dump(1) + "\n");
     }
     if (a.has("--json")) out << result.dump() << '\n';
     return kExitOk;

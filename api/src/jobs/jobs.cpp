@@ -11,18 +11,22 @@
 #include <memory>
 #include <stdexcept>
 
+#include "common.h"
+
 namespace handlab::api {
 
-nlohmann::json run_pca_job(const nlohmann::json& params, const JobInput& input,
-                           const JobControl& control);  // pca_job.cpp
+JobOutput run_pca_job(const nlohmann::json& params, const JobInput& input,
+                      const JobControl& control);  // jobs/pca.cpp
+JobOutput run_joint_angles_job(const nlohmann::json& params, const JobInput& input,
+                               const JobControl& control);  // jobs/joint_angles.cpp
 
 namespace {
 
 struct JobType {
   const char* name;
-  nlohmann::json (*run)(const nlohmann::json&, const JobInput&, const JobControl&);
+  JobOutput (*run)(const nlohmann::json&, const JobInput&, const JobControl&);
 };
-constexpr JobType kJobTypes[] = {{"pca", run_pca_job}};
+constexpr JobType kJobTypes[] = {{"joint-angles", run_joint_angles_job}, {"pca", run_pca_job}};
 
 const JobType& job_type(const std::string& type) {
   for (const auto& t : kJobTypes)
@@ -95,6 +99,37 @@ JobInput job_input(storage::Database& db, const std::vector<std::int64_t>& sessi
   return in;
 }
 
+namespace detail {
+
+std::optional<double> filter_param(const nlohmann::json& params) {
+  const auto it = params.find("filter_hz");
+  return it == params.end() || it->is_null() ? std::nullopt : std::optional(it->get<double>());
+}
+
+std::vector<analysis::Quats> job_joints(const JobInput& input, std::optional<double> filter_hz,
+                                        const JobControl& control, double share) {
+  std::vector<analysis::Quats> joints(input.trials.size());
+  for (std::size_t i = 0; i < input.trials.size(); ++i) {
+    control.check();
+    const JobTrial& t = input.trials[i];
+    std::optional<analysis::Iir> filter;
+    if (filter_hz) {
+      io::Recording one;
+      one.trials.push_back(t.samples);
+      JointsOptions o;
+      o.filter_hz = filter_hz;
+      o.rate_hz = t.rate_hz;
+      filter = joints_filter(one, o, input.source);
+    }
+    joints[i] = trial_joints(t.samples, t.boresight, filter, t.device_to_source).q;
+    control.progress(share * static_cast<double>(i + 1) / static_cast<double>(joints.size()),
+                     "joint angles of " + io::describe(t.samples.id));
+  }
+  return joints;
+}
+
+}  // namespace detail
+
 std::vector<std::string> job_types() {
   std::vector<std::string> out;
   for (const auto& t : kJobTypes) out.emplace_back(t.name);
@@ -106,12 +141,15 @@ void validate_job_params(const std::string& type, const nlohmann::json& params) 
   validate_or_throw("jobs." + type + ".schema.json", params, "params");
 }
 
-nlohmann::json run_job(const std::string& type, const nlohmann::json& params, const JobInput& input,
-                       const JobControl& control) {
+JobOutput run_job(const std::string& type, const nlohmann::json& params, const JobInput& input,
+                  const JobControl& control) {
   const JobType& t = job_type(type);
   validate_job_params(type, params);
   if (input.trials.empty()) throw InputError(input.source, 0, "", "the job has no trials");
-  return t.run(params, input, control);
+  JobOutput out = t.run(params, input, control);
+  out.result["figures"] = nlohmann::json::array();
+  for (const auto& f : out.figures) out.result["figures"].push_back(f.name);
+  return out;
 }
 
 namespace {

@@ -95,7 +95,11 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
         storage::put_job_figure(db, job.id, f->name, f->svg, f->data);
       }
     } else {
-      result = api::run_job(job.type, json::parse(job.params), input, control);
+      api::JobOutput output = api::run_job(job.type, json::parse(job.params), input, control);
+      result = std::move(output.result);
+      for (const auto& f : output.figures)
+        storage::put_job_figure(db, job.id, f.name, api::figures::to_svg(f),
+                                api::figures::to_json(f).dump());
       provenance["job_id"] = job.id;
       provenance["attempt"] = job.attempts;
       provenance["started_at"] = started_at;

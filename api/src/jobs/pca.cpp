@@ -9,6 +9,8 @@
 #include <map>
 #include <numbers>
 
+#include "common.h"
+
 namespace handlab::api {
 namespace {
 
@@ -38,7 +40,50 @@ bool in_group(const std::string& group, const std::string& kind) {
 
 }  // namespace
 
-json run_pca_job(const json& given, const JobInput& input, const JobControl& control) {
+// Fig. 11 and the PCA part of Fig. 13: per task group, the explained variance of the first
+// components and the reconstruction RMSE against k, of the pooled PCA when there is one, else
+// averaged over participants.
+std::vector<figures::Figure> pca_figures(const json& results,
+                                         const std::vector<std::string>& groups) {
+  figures::Figure scree, rmse;
+  scree.name = "scree";
+  scree.title = "Explained variance per principal component";
+  scree.x = {"principal component", 1, 10, false, true};
+  scree.y = {"explained variance ratio", std::nullopt, std::nullopt, true, false};
+  rmse.name = "rmse_vs_k";
+  rmse.title = "Reconstruction error with k components";
+  rmse.x = {"components kept (k)", std::nullopt, std::nullopt, false, true};
+  rmse.y = {"reconstruction RMSE (deg)", 0.0, std::nullopt, false, false};
+  bool pooled = false;
+  for (const auto& r : results) pooled = pooled || r.at("participant") == "all";
+  for (const std::string& group : groups) {
+    std::vector<double> evr(10, 0.0), err;
+    int n = 0;
+    for (const auto& r : results) {
+      if (r.at("group") != group || (pooled != (r.at("participant") == "all"))) continue;
+      const auto e = r.at("explained_variance_ratio").get<std::vector<double>>();
+      const auto k = r.at("reconstruction_rmse_deg").get<std::vector<double>>();
+      for (std::size_t i = 0; i < evr.size() && i < e.size(); ++i) evr[i] += e[i];
+      if (err.empty()) err.assign(k.size(), 0.0);
+      for (std::size_t i = 0; i < err.size() && i < k.size(); ++i) err[i] += k[i];
+      ++n;
+    }
+    if (n == 0) continue;
+    for (auto& v : evr) v /= n;
+    for (auto& v : err) v /= n;
+    std::vector<double> pcs(evr.size()), ks(err.size());
+    for (std::size_t i = 0; i < pcs.size(); ++i) pcs[i] = static_cast<double>(i + 1);
+    for (std::size_t i = 0; i < ks.size(); ++i) ks[i] = static_cast<double>(i + 1);
+    scree.series.push_back({group, pcs, evr, figures::Mark::line_points});
+    rmse.series.push_back({group, ks, err, figures::Mark::line_points});
+  }
+  const std::string who = pooled ? " (pooled)" : " (mean over participants)";
+  scree.title += who;
+  rmse.title += who;
+  return {scree, rmse};
+}
+
+JobOutput run_pca_job(const json& given, const JobInput& input, const JobControl& control) {
   json params{
       {"filter_hz", 5.0}, {"by", "participant"}, {"groups", {"combined", "postures", "grasps"}},
       {"max_k", 6},       {"eigenpostures", 4},  {"eigenposture_c", 2.0}};
@@ -47,24 +92,8 @@ json run_pca_job(const json& given, const JobInput& input, const JobControl& con
   const auto n_eigen = params.at("eigenpostures").get<Eigen::Index>();
   const double c = params.at("eigenposture_c").get<double>();
 
-  // Joint quaternions of every trial, filtered per trial (SPEC §4).
-  std::vector<analysis::Quats> joints(input.trials.size());
-  for (std::size_t i = 0; i < input.trials.size(); ++i) {
-    control.check();
-    const JobTrial& t = input.trials[i];
-    std::optional<analysis::Iir> filter;
-    if (!params.at("filter_hz").is_null()) {
-      io::Recording one;
-      one.trials.push_back(t.samples);
-      JointsOptions o;
-      o.filter_hz = params.at("filter_hz").get<double>();
-      o.rate_hz = t.rate_hz;
-      filter = joints_filter(one, o, input.source);
-    }
-    joints[i] = trial_joints(t.samples, t.boresight, filter, t.device_to_source).q;
-    control.progress(0.5 * static_cast<double>(i + 1) / static_cast<double>(joints.size()),
-                     "joint angles of " + io::describe(t.samples.id));
-  }
+  const std::vector<analysis::Quats> joints =
+      detail::job_joints(input, detail::filter_param(params), control, 0.5);
 
   // The sets to decompose: (participant or "all") × group.
   std::vector<std::string> participants;
@@ -134,10 +163,10 @@ json run_pca_job(const json& given, const JobInput& input, const JobControl& con
     }
   if (results.empty())
     throw InputError(input.source, 0, "", "no participant and group had 2 or more frames");
-  return {{"job", "pca"},
-          {"params", params},
-          {"figures", json::array()},
-          {"results", std::move(results)}};
+  JobOutput out;
+  out.figures = pca_figures(results, groups);
+  out.result = {{"job", "pca"}, {"params", params}, {"results", std::move(results)}};
+  return out;
 }
 
 }  // namespace handlab::api

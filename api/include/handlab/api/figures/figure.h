@@ -1,0 +1,59 @@
+#pragma once
+// Figures: one model (data + styling) that renders to SVG on the server, to PNG and PDF through
+// librsvg + cairo, and to JSON for the browser to draw the same thing. Kinds: "xy" (lines and
+// points over a numeric or log axis) and "box" (box plots over categories).
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace handlab::api::figures {
+
+enum class Mark { line, points, line_points };
+
+struct Series {
+  std::string label;
+  std::vector<double> x, y;
+  Mark mark = Mark::line_points;
+};
+
+// One box: whiskers at the most extreme data within 1.5 IQR of the quartiles, outliers beyond.
+struct Box {
+  std::string category;  // e.g. a DoF name
+  std::string group;     // e.g. a participant; boxes of a category sit side by side by group
+  double low = 0, q1 = 0, median = 0, q3 = 0, high = 0;
+  std::vector<double> outliers;  // at most the 20 most extreme on each side
+  std::size_t outlier_count = 0;
+};
+
+struct Axis {
+  std::string label;  // with its unit, e.g. "angle (deg)"
+  std::optional<double> min, max;
+  bool log = false;
+  bool integer_ticks = false;  // e.g. component numbers
+};
+
+struct Figure {
+  std::string name;  // file stem, e.g. "scree"
+  std::string kind = "xy";
+  std::string title;
+  Axis x, y;
+  std::vector<Series> series;  // xy
+  std::vector<Box> boxes;      // box
+  double width = 720, height = 440;
+};
+
+// The Okabe–Ito palette (colour-blind safe), in series order.
+const std::vector<std::string>& palette();
+
+nlohmann::json to_json(const Figure& f);
+std::string to_svg(const Figure& f);
+// Rasterised at `scale` × the SVG's size (librsvg + cairo). Throws std::runtime_error when the
+// SVG does not parse.
+std::string svg_to_png(const std::string& svg, double scale = 2.0);
+std::string svg_to_pdf(const std::string& svg);
+
+// Quartiles (linear interpolation, as numpy's default) and Tukey whiskers of `values`.
+Box box_of(std::vector<double> values, std::string category, std::string group);
+
+}  // namespace handlab::api::figures

@@ -1,0 +1,81 @@
+// SVG → PNG and PDF with librsvg and cairo (Debian's librsvg2-dev).
+#include <cairo-pdf.h>
+#include <cairo.h>
+#include <handlab/api/figures/figure.h>
+#include <librsvg/rsvg.h>
+
+#include <memory>
+#include <stdexcept>
+
+namespace handlab::api::figures {
+namespace {
+
+struct Handle {
+  RsvgHandle* h = nullptr;
+  double width = 0, height = 0;
+  explicit Handle(const std::string& svg) {
+    GError* error = nullptr;
+    h = rsvg_handle_new_from_data(reinterpret_cast<const guint8*>(svg.data()), svg.size(), &error);
+    if (!h) {
+      const std::string why = error ? error->message : "unknown error";
+      if (error) g_error_free(error);
+      throw std::runtime_error("the SVG does not parse: " + why);
+    }
+    gboolean has_w = false, has_h = false, has_box = false;
+    RsvgLength w{}, hh{};
+    RsvgRectangle box{};
+    rsvg_handle_get_intrinsic_dimensions(h, &has_w, &w, &has_h, &hh, &has_box, &box);
+    width = has_w ? w.length : box.width;
+    height = has_h ? hh.length : box.height;
+    if (!(width > 0 && height > 0)) throw std::runtime_error("the SVG has no size");
+  }
+  ~Handle() { g_object_unref(h); }
+  void render(cairo_t* cr) const {
+    GError* error = nullptr;
+    const RsvgRectangle viewport{0, 0, width, height};
+    if (!rsvg_handle_render_document(h, cr, &viewport, &error)) {
+      const std::string why = error ? error->message : "unknown error";
+      if (error) g_error_free(error);
+      throw std::runtime_error("the SVG does not render: " + why);
+    }
+  }
+};
+
+cairo_status_t append(void* out, const unsigned char* data, unsigned int n) {
+  static_cast<std::string*>(out)->append(reinterpret_cast<const char*>(data), n);
+  return CAIRO_STATUS_SUCCESS;
+}
+
+}  // namespace
+
+std::string svg_to_png(const std::string& svg, double scale) {
+  const Handle h(svg);
+  const std::unique_ptr<cairo_surface_t, void (*)(cairo_surface_t*)> surface(
+      cairo_image_surface_create(CAIRO_FORMAT_ARGB32, static_cast<int>(h.width * scale + 0.5),
+                                 static_cast<int>(h.height * scale + 0.5)),
+      cairo_surface_destroy);
+  const std::unique_ptr<cairo_t, void (*)(cairo_t*)> cr(cairo_create(surface.get()), cairo_destroy);
+  cairo_scale(cr.get(), scale, scale);
+  h.render(cr.get());
+  std::string png;
+  if (cairo_surface_write_to_png_stream(surface.get(), append, &png) != CAIRO_STATUS_SUCCESS)
+    throw std::runtime_error("PNG encoding failed");
+  return png;
+}
+
+std::string svg_to_pdf(const std::string& svg) {
+  const Handle h(svg);
+  std::string pdf;
+  {
+    const std::unique_ptr<cairo_surface_t, void (*)(cairo_surface_t*)> surface(
+        cairo_pdf_surface_create_for_stream(append, &pdf, h.width, h.height),
+        cairo_surface_destroy);
+    const std::unique_ptr<cairo_t, void (*)(cairo_t*)> cr(cairo_create(surface.get()),
+                                                          cairo_destroy);
+    h.render(cr.get());
+    cairo_surface_finish(surface.get());
+  }
+  return pdf;
+}
+
+}  // namespace handlab::api::figures

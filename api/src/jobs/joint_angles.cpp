@@ -1,0 +1,155 @@
+// The `joint-angles` job (SPEC §1–2, §4; result names §10): the 21 display DoF of every trial,
+// their range of motion over the inputs and per participant, a trial's time series (paper
+// Fig. 9, one figure per digit) and the range of motion as box plots (Fig. 10).
+#include <handlab/analysis/rotation.h>
+#include <handlab/api/errors.h>
+#include <handlab/api/jobs.h>
+
+#include <cmath>
+#include <map>
+#include <numbers>
+
+#include "common.h"
+
+namespace handlab::api {
+namespace {
+
+using analysis::kDisplayDofs;
+using analysis::kJoints;
+using nlohmann::json;
+
+// The 21 display DoF of each frame, degrees: dof[d][frame].
+std::array<std::vector<double>, kDisplayDofs> dof_series(const analysis::Quats& joints) {
+  analysis::Vec3s euler;
+  analysis::euler_xzy(joints, euler);  // (roll, yaw, pitch) rows
+  const Eigen::Index frames = joints.rows() / kJoints;
+  std::array<std::vector<double>, kDisplayDofs> out;
+  for (int d = 0; d < kDisplayDofs; ++d) {
+    const auto& dof = analysis::kDisplayDofTable[static_cast<std::size_t>(d)];
+    auto& s = out[static_cast<std::size_t>(d)];
+    s.resize(static_cast<std::size_t>(frames));
+    for (Eigen::Index f = 0; f < frames; ++f)
+      s[static_cast<std::size_t>(f)] =
+          euler(f * kJoints + dof.joint, static_cast<int>(dof.axis)) * 180.0 / std::numbers::pi;
+  }
+  return out;
+}
+
+// SPEC §10: min, q1, median, q3, max (numpy's linear quartiles), mean, sd (population).
+json rom_stats(const std::vector<double>& v) {
+  const figures::Box b = figures::box_of(v, "", "");
+  double mean = 0;
+  for (double x : v) mean += x;
+  mean /= static_cast<double>(v.size());
+  double ss = 0;
+  for (double x : v) ss += (x - mean) * (x - mean);
+  return {{"min", *std::min_element(v.begin(), v.end())},
+          {"q1", b.q1},
+          {"median", b.median},
+          {"q3", b.q3},
+          {"max", *std::max_element(v.begin(), v.end())},
+          {"mean", mean},
+          {"sd", std::sqrt(ss / static_cast<double>(v.size()))}};
+}
+
+// The digits' DoF for the time-series figures, in kDisplayDofTable order.
+constexpr std::pair<const char*, const char*> kDigits[] = {
+    {"thumb", "T_"}, {"index", "I_"}, {"middle", "M_"}, {"ring", "R_"}, {"little", "L_"}};
+
+}  // namespace
+
+JobOutput run_joint_angles_job(const json& given, const JobInput& input,
+                               const JobControl& control) {
+  json params{{"filter_hz", 5.0}, {"include_series", false}};
+  params.update(given);
+  const std::vector<analysis::Quats> joints =
+      detail::job_joints(input, detail::filter_param(params), control, 0.8);
+
+  std::size_t example = 0;
+  if (params.contains("example_trial")) {
+    const auto& e = params.at("example_trial");
+    const io::TrialId want{e.at("participant"), e.at("movement"), e.at("trial")};
+    const auto it = std::find_if(input.trials.begin(), input.trials.end(),
+                                 [&](const JobTrial& t) { return t.samples.id == want; });
+    if (it == input.trials.end())
+      throw InputError("params", 0, "/example_trial", io::describe(want) + " is not in the input");
+    example = static_cast<std::size_t>(it - input.trials.begin());
+  }
+
+  std::array<std::vector<double>, kDisplayDofs> all;
+  std::map<std::string, std::array<std::vector<double>, kDisplayDofs>> by_participant;
+  json trials = json::array();
+  std::array<std::vector<double>, kDisplayDofs> example_series;
+  for (std::size_t i = 0; i < input.trials.size(); ++i) {
+    control.check();
+    const auto& id = input.trials[i].samples.id;
+    const auto series = dof_series(joints[i]);
+    auto& mine = by_participant[id.participant];
+    for (std::size_t d = 0; d < series.size(); ++d) {
+      all[d].insert(all[d].end(), series[d].begin(), series[d].end());
+      mine[d].insert(mine[d].end(), series[d].begin(), series[d].end());
+    }
+    json t{{"participant", id.participant},
+           {"movement", id.movement},
+           {"trial", id.trial},
+           {"frames", series[0].size()}};
+    if (params.at("include_series").get<bool>()) {
+      json dof = json::object();
+      for (std::size_t d = 0; d < series.size(); ++d)
+        dof[std::string(analysis::kDisplayDofTable[d].name)] = series[d];
+      t["t"] = input.trials[i].samples.t;
+      t["dof_deg"] = std::move(dof);
+    }
+    trials.push_back(std::move(t));
+    if (i == example) example_series = series;
+  }
+  control.progress(0.9, "range of motion");
+
+  json rom = json::object(), rom_by_participant = json::object();
+  for (std::size_t d = 0; d < all.size(); ++d) {
+    const std::string name(analysis::kDisplayDofTable[d].name);
+    rom[name] = rom_stats(all[d]);
+    for (const auto& [who, dofs] : by_participant)
+      rom_by_participant[who][name] = rom_stats(dofs[d]);
+  }
+
+  JobOutput out;
+  const JobTrial& ex = input.trials[example];
+  const double rate = ex.rate_hz;
+  for (const auto& [digit, prefix] : kDigits) {
+    figures::Figure f;
+    f.name = std::string("timeseries_") + digit;
+    f.title = "Joint angles of the " + std::string(digit) + ", " + io::describe(ex.samples.id);
+    f.x = {"time (s)", 0.0, std::nullopt, false, false};
+    f.y = {"angle (deg)", std::nullopt, std::nullopt, false, false};
+    for (std::size_t d = 0; d < example_series.size(); ++d) {
+      const std::string name(analysis::kDisplayDofTable[d].name);
+      if (name.rfind(prefix, 0) != 0) continue;
+      std::vector<double> t(example_series[d].size());
+      for (std::size_t k = 0; k < t.size(); ++k)
+        t[k] = k < ex.samples.t.size() ? ex.samples.t[k] : static_cast<double>(k) / rate;
+      f.series.push_back({name, std::move(t), example_series[d], figures::Mark::line});
+    }
+    out.figures.push_back(std::move(f));
+  }
+  figures::Figure box;
+  box.name = "rom";
+  box.kind = "box";
+  box.title = "Range of motion of the 21 DoF";
+  box.y = {"angle (deg)", std::nullopt, std::nullopt, false, false};
+  box.width = 900;
+  box.height = 480;
+  for (const auto& [who, dofs] : by_participant)
+    for (std::size_t d = 0; d < dofs.size(); ++d)
+      box.boxes.push_back(
+          figures::box_of(dofs[d], std::string(analysis::kDisplayDofTable[d].name), who));
+  out.figures.push_back(std::move(box));
+  out.result = {{"job", "joint-angles"},
+                {"params", params},
+                {"rom", std::move(rom)},
+                {"rom_by_participant", std::move(rom_by_participant)},
+                {"trials", std::move(trials)}};
+  return out;
+}
+
+}  // namespace handlab::api

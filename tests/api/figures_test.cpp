@@ -1,0 +1,83 @@
+// The figure module: SVG that a real parser (librsvg's) accepts, with the series drawn as asked;
+// PNG and PDF from it; box-plot statistics as numpy computes them.
+#include <gtest/gtest.h>
+#include <handlab/api/figures/figure.h>
+
+namespace handlab::api::figures {
+namespace {
+
+int count(const std::string& text, const std::string& what) {
+  int n = 0;
+  for (auto at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+std::uint32_t be32(const std::string& s, std::size_t at) {
+  return static_cast<std::uint32_t>(static_cast<unsigned char>(s[at])) << 24 |
+         static_cast<std::uint32_t>(static_cast<unsigned char>(s[at + 1])) << 16 |
+         static_cast<std::uint32_t>(static_cast<unsigned char>(s[at + 2])) << 8 |
+         static_cast<std::uint32_t>(static_cast<unsigned char>(s[at + 3]));
+}
+
+Figure two_series() {
+  Figure f;
+  f.name = "t";
+  f.title = "Errors <&> \"quotes\"";  // must be escaped
+  f.x = {"k", std::nullopt, std::nullopt, false, true};
+  f.y = {"RMSE (deg)", std::nullopt, std::nullopt, true, false};
+  f.series.push_back({"a", {1, 2, 3}, {10, 1, 0.1}, Mark::line_points});
+  f.series.push_back(
+      {"b & c", {1, 2, 3, 4}, {5, 0.5, 0.05, -1}, Mark::line});  // −1: off a log axis
+  return f;
+}
+
+TEST(Figures, SvgParsesAndDrawsEverySeries) {
+  const Figure f = two_series();
+  const std::string svg = to_svg(f);
+  EXPECT_EQ(count(svg, "<g class=\"series\""), 2);
+  EXPECT_NE(svg.find("data-label=\"b &amp; c\" data-points=\"4\""), std::string::npos);
+  EXPECT_NE(svg.find("Errors &lt;&amp;&gt; &quot;quotes&quot;"), std::string::npos);
+  EXPECT_EQ(count(svg, "<circle"), 3);  // points of the first series only
+  EXPECT_EQ(count(svg, "<polyline"), 2);
+  const std::string png = svg_to_png(svg, 2.0);  // librsvg parses the XML or throws
+  ASSERT_GT(png.size(), 24u);
+  EXPECT_EQ(png.substr(1, 3), "PNG");
+  EXPECT_EQ(be32(png, 16), static_cast<std::uint32_t>(f.width * 2));
+  EXPECT_EQ(be32(png, 20), static_cast<std::uint32_t>(f.height * 2));
+  EXPECT_EQ(svg_to_pdf(svg).substr(0, 5), "%PDF-");
+  EXPECT_THROW(svg_to_png("<svg><g></svg>"), std::runtime_error);  // not well-formed
+
+  const nlohmann::json j = to_json(f);
+  EXPECT_EQ(j.at("series").size(), 2u);
+  EXPECT_EQ(j.at("series")[1].at("y")[3], -1);
+  EXPECT_EQ(j.at("palette")[0], palette()[0]);
+}
+
+TEST(Figures, BoxStatisticsAreNumpysQuartilesWithTukeyWhiskers) {
+  // numpy.percentile(v, [25, 50, 75]) of 1..9, 100 is 3.25, 5.5, 7.75; 1.5 IQR reaches 14.5.
+  const Box b = box_of({9, 1, 2, 3, 4, 5, 6, 7, 8, 100}, "T_MCP_flexion", "P01");
+  EXPECT_DOUBLE_EQ(b.q1, 3.25);
+  EXPECT_DOUBLE_EQ(b.median, 5.5);
+  EXPECT_DOUBLE_EQ(b.q3, 7.75);
+  EXPECT_EQ(b.low, 1);
+  EXPECT_EQ(b.high, 9);
+  EXPECT_EQ(b.outliers, std::vector<double>{100});
+  EXPECT_EQ(b.outlier_count, 1u);
+  std::vector<double> many(1000, 0.0);
+  for (int i = 0; i < 100; ++i) many.push_back(50.0 + i);  // 100 far above
+  const Box capped = box_of(many, "x", "y");
+  EXPECT_EQ(capped.outlier_count, 100u);
+  ASSERT_EQ(capped.outliers.size(), 20u);  // the most extreme
+  EXPECT_EQ(capped.outliers.back(), 149.0);
+
+  Figure f;
+  f.kind = "box";
+  f.name = "rom";
+  f.boxes = {b, box_of({1, 2, 3}, "T_MCP_flexion", "P02"), box_of({4, 5}, "T_IP_flexion", "P01")};
+  const std::string svg = to_svg(f);
+  EXPECT_EQ(count(svg, "<g class=\"box\""), 3);
+  EXPECT_NO_THROW(svg_to_png(svg, 1.0));
+}
+
+}  // namespace
+}  // namespace handlab::api::figures
