@@ -7,7 +7,7 @@ set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.sche
     schemas/tracker.schema.json schemas/boresight-capture.schema.json
     schemas/tracker-connect.schema.json schemas/session-run.schema.json
     schemas/job-request.schema.json schemas/jobs/pca.schema.json
-    schemas/jobs/joint-angles.schema.json
+    schemas/jobs/joint-angles.schema.json schemas/jobs/validation.schema.json
     api/protocols/shenoy2022.json)
 set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)
 list(TRANSFORM HANDLAB_EMBEDDED_FILES PREPEND ${CMAKE_SOURCE_DIR}/ OUTPUT_VARIABLE embedded_deps)
@@ -42,6 +42,7 @@ add_library(handlab_api
   src/jobs/jobs.cpp
   src/jobs/pca.cpp
   src/jobs/joint_angles.cpp
+  src/jobs/validation.cpp
   src/figures/svg.cpp
   src/figures/raster.cpp
   ${embedded_cpp})

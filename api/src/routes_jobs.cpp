@@ -30,7 +30,8 @@ json job_json(storage::Database& db, const storage::Job& j, bool with_result) {
            {"created_at", j.created_at},
            {"started_at", or_null(j.started_at)},
            {"ended_at", or_null(j.ended_at)},
-           {"figures", storage::job_figure_names(db, j.id)}};
+           {"figures", storage::job_figure_names(db, j.id)},
+           {"tables", storage::job_table_names(db, j.id)}};
   if (with_result) out["result"] = j.result ? json::parse(*j.result) : json(nullptr);
   return out;
 }
@@ -153,6 +154,18 @@ void Router::add_job_routes() {
          else
            throw NotFound("figures come as .svg, .png, .pdf or .json");
          r.headers.emplace_back("Cache-Control", "private, max-age=31536000, immutable");
+         return r;
+       }});
+  add({"GET", "/api/v1/jobs/{id}/tables/{file}", "a table of the job as NAME.csv", Role::viewer, "",
+       "", [](Context& c) {
+         const storage::Job j = existing(c);
+         const std::string& file = c.params.at("file");
+         const auto csv = file.ends_with(".csv")
+                              ? storage::find_job_table(c.db, j.id, file.substr(0, file.size() - 4))
+                              : std::nullopt;
+         if (!csv) throw NotFound("job " + std::to_string(j.id) + " has no table '" + file + "'");
+         Response r{200, "text/csv", *csv, {}, {}};
+         r.headers.emplace_back("Content-Disposition", "attachment; filename=\"" + file + "\"");
          return r;
        }});
   add({"GET", "/api/v1/jobs/{id}/events",

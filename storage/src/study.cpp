@@ -674,6 +674,26 @@ std::optional<JobFigure> find_job_figure(Database& db, Id job, const std::string
   });
 }
 
+void put_job_table(Database& db, Id job, const std::string& name, const std::string& csv) {
+  db.statement("INSERT OR REPLACE INTO job_tables (job_id, name, csv) VALUES (?1, ?2, ?3)")
+      .bind(1, job)
+      .bind(2, name)
+      .bind(3, csv)
+      .run();
+}
+
+std::vector<std::string> job_table_names(Database& db, Id job) {
+  auto& s = db.statement("SELECT name FROM job_tables WHERE job_id = ?1 ORDER BY name");
+  s.bind(1, job);
+  return all<std::string>(s, [](const Statement& r) { return r.text(0); });
+}
+
+std::optional<std::string> find_job_table(Database& db, Id job, const std::string& name) {
+  auto& s = db.statement("SELECT csv FROM job_tables WHERE job_id = ?1 AND name = ?2");
+  s.bind(1, job).bind(2, name);
+  return one<std::string>(s, [](const Statement& r) { return r.text(0); });
+}
+
 // ---- tokens ----
 
 Id insert_token(Database& db, const Token& t) {

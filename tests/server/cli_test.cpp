@@ -1,9 +1,15 @@
 // The `handlab` executable as a user runs it: exit codes, messages, files left behind.
 #include <gtest/gtest.h>
 #include <handlab/analysis/hand_model.h>
+#include <handlab/analysis/rotation.h>
+#include <handlab/analysis/simulator.h>
 #include <sys/wait.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <filesystem>
+#include <numbers>
+#include <random>
 
 #include "test_data.h"
 
@@ -276,6 +282,78 @@ TEST(CliJob, JointAnglesRangeOfMotionIsTheOraclesAngles) {
     ++boxes;
   EXPECT_EQ(boxes, 42);  // 21 DoF × 2 participants
   EXPECT_EQ(test::read_file(out / "timeseries_thumb.png").substr(1, 3), "PNG");
+}
+
+// A jig recording made by forward kinematics (SPEC §1: sensors on the segments, no boresight)
+// at known angles, with sensor noise of `noise_deg` per sample.
+std::string jig_recording(double noise_deg) {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> n(0.0, noise_deg * std::numbers::pi / 180.0 / std::sqrt(3.0));
+  std::string csv = "participant,movement,trial,frame,t,station,qw,qx,qy,qz\n";
+  const std::pair<const char*, analysis::Posture> fixtures[] = {{"J1",
+                                                                 [] {
+                                                                   analysis::Posture p{};
+                                                                   p[5] = 30;  // I_MCP_flexion
+                                                                   p[7] = 45;  // I_PIP_flexion
+                                                                   return p;
+                                                                 }()},
+                                                                {"J2",
+                                                                 [] {
+                                                                   analysis::Posture p{};
+                                                                   p[1] = -10;  // T_CMC_abduction
+                                                                   p[10] = 5;   // M_MCP_abduction
+                                                                   return p;
+                                                                 }()},
+                                                                {"P1", analysis::Posture{}}};
+  const analysis::Quat placement = analysis::from_euler_xzy(0.1, -0.2, 0.3);
+  for (const auto& [movement, posture] : fixtures) {
+    const auto segments = analysis::segment_orientations(posture, placement);
+    for (int f = 0; f < 50; ++f)
+      for (int s = 0; s < 16; ++s) {
+        const analysis::Quat q =
+            analysis::mul(segments[static_cast<std::size_t>(s)],
+                          analysis::exp(analysis::Vec3(n(rng), n(rng), n(rng))));
+        char row[200];
+        std::snprintf(row, sizeof row, "P01,%s,1,%d,%.2f,%d,%.12f,%.12f,%.12f,%.12f\n", movement, f,
+                      f / 100.0, s + 1, q[0], q[1], q[2], q[3]);
+        csv += row;
+      }
+  }
+  return csv;
+}
+
+TEST(CliJob, ValidationMeasuresTheSetAnglesOfAJig) {
+  test::TempDir dir;
+  const std::string params =
+      R"('{"fixtures": [{"movement": "J1", "set_deg": {"I_MCP_flexion": 30, "I_PIP_flexion": 45}},)"
+      R"( {"movement": "J2", "set_deg": {"T_CMC_abduction": -10, "M_MCP_abduction": 5}}],)"
+      R"( "window": {"from_s": 0.1}}')";
+  for (const double noise : {0.0, 0.5}) {
+    SCOPED_TRACE(noise);
+    test::write_file(dir / "jig.csv", jig_recording(noise));
+    const CliRun r =
+        handlab("job run validation --csv " + quote((dir / "jig.csv").string()) + " --params " +
+                params + " --out " + quote((dir / "out").string()) + " --json");
+    ASSERT_EQ(r.code, 0) << r.err;
+    const auto result = nlohmann::json::parse(r.out);
+    ASSERT_EQ(result.at("rows").size(), 4u);  // P1 is not a fixture
+    for (const auto& row : result.at("rows"))
+      EXPECT_NEAR(row.at("measured_deg").get<double>(), row.at("set_deg").get<double>(),
+                  noise == 0 ? 1e-9 : 0.2)
+          << row.dump();
+    EXPECT_LT(result.at("max_abs_error_deg").get<double>(), noise == 0 ? 1e-9 : 0.2);
+    const std::string table = test::read_file(dir / "out" / "validation.csv");
+    EXPECT_EQ(table.substr(0, table.find('\n')),
+              "participant,movement,trial,dof,set_deg,measured_deg,error_deg");
+    EXPECT_EQ(std::count(table.begin(), table.end(), '\n'), 5);
+    EXPECT_EQ(test::read_file(dir / "out" / "validation.png").substr(1, 3), "PNG");
+  }
+  const CliRun bad = handlab(
+      "job run validation --csv " + quote((dir / "jig.csv").string()) +
+      R"( --params '{"fixtures": [{"movement": "J1", "set_deg": {"I_MCP_twist": 3}}]}' --json)");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("/fixtures/0/set_deg/I_MCP_twist"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("not one of the 21 DoF"), std::string::npos) << bad.err;
 }
 
 TEST(CliJob, BadParametersAndInputSayWhatAndWhere) {

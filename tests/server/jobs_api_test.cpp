@@ -37,8 +37,9 @@ class Jobs : public Rest {
 TEST_F(Jobs, RequestsAreCheckedAndSayWhere) {
   import_fixture();
   const json types = body(get("/api/v1/job-types")).at("items");
-  EXPECT_EQ(types.size(), 2u);
+  ASSERT_EQ(types.size(), 3u);
   EXPECT_EQ(types[1].at("params_schema"), "jobs.pca.schema.json");
+  EXPECT_EQ(get("/api/v1/schemas/jobs.validation.schema.json")->status, 200);
   auto r = post("/api/v1/jobs", R"({"type": "pca", "sessions": [1], "params": {"max_k": 0}})",
                 "analyst");
   EXPECT_EQ(r->status, 422);
@@ -98,6 +99,23 @@ TEST_F(Jobs, APcaJobGivesTheReferenceAndAnIdenticalRequestTheStoredResult) {
       << events->body;
   EXPECT_EQ(post("/api/v1/jobs/" + std::to_string(id) + "/cancel", "", "analyst")->status, 409);
   EXPECT_EQ(body(get("/api/v1/jobs?status=succeeded")).at("items").size(), 2u);
+}
+
+TEST_F(Jobs, TablesAreServedAsCsv) {
+  import_fixture();
+  const int id = submit(
+      {{"type", "validation"},
+       {"sessions", {1}},
+       {"params", {{"fixtures", {{{"movement", "P1"}, {"set_deg", {{"I_MCP_flexion", 0}}}}}}}}});
+  const json j = finished(id);
+  ASSERT_EQ(j.at("status"), "succeeded") << j.dump();
+  EXPECT_EQ(j.at("tables"), (json{"validation"}));
+  const auto csv = get("/api/v1/jobs/" + std::to_string(id) + "/tables/validation.csv", "viewer");
+  EXPECT_EQ(csv->status, 200);
+  EXPECT_EQ(csv->get_header_value("Content-Type"), "text/csv");
+  EXPECT_EQ(csv->body.rfind("participant,movement,trial,dof,set_deg,measured_deg,error_deg\n", 0),
+            0u);
+  EXPECT_EQ(get("/api/v1/jobs/" + std::to_string(id) + "/tables/other.csv")->status, 404);
 }
 
 TEST_F(Jobs, AJobOnBadDataFailsWithTheReason) {

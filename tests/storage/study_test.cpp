@@ -224,6 +224,10 @@ TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
   put_job_figure(db, first, "scree", "<svg/>", "{}");
   EXPECT_EQ(job_figure_names(db, first), std::vector<std::string>{"scree"});
   EXPECT_EQ(find_job_figure(db, first, "scree")->svg, "<svg/>");
+  put_job_table(db, first, "validation", "a,b\n1,2\n");
+  EXPECT_EQ(job_table_names(db, first), std::vector<std::string>{"validation"});
+  EXPECT_EQ(find_job_table(db, first, "validation"), "a,b\n1,2\n");
+  EXPECT_FALSE(find_job_table(db, first, "other").has_value());
 }
 
 TEST_F(Study, SamplesRoundTripExactlyAcrossChunks) {

@@ -19,6 +19,8 @@ JobOutput run_pca_job(const nlohmann::json& params, const JobInput& input,
                       const JobControl& control);  // jobs/pca.cpp
 JobOutput run_joint_angles_job(const nlohmann::json& params, const JobInput& input,
                                const JobControl& control);  // jobs/joint_angles.cpp
+JobOutput run_validation_job(const nlohmann::json& params, const JobInput& input,
+                             const JobControl& control);  // jobs/validation.cpp
 
 namespace {
 
@@ -26,7 +28,9 @@ struct JobType {
   const char* name;
   JobOutput (*run)(const nlohmann::json&, const JobInput&, const JobControl&);
 };
-constexpr JobType kJobTypes[] = {{"joint-angles", run_joint_angles_job}, {"pca", run_pca_job}};
+constexpr JobType kJobTypes[] = {{"joint-angles", run_joint_angles_job},
+                                 {"pca", run_pca_job},
+                                 {"validation", run_validation_job}};
 
 const JobType& job_type(const std::string& type) {
   for (const auto& t : kJobTypes)
@@ -149,6 +153,8 @@ JobOutput run_job(const std::string& type, const nlohmann::json& params, const J
   JobOutput out = t.run(params, input, control);
   out.result["figures"] = nlohmann::json::array();
   for (const auto& f : out.figures) out.result["figures"].push_back(f.name);
+  out.result["tables"] = nlohmann::json::array();
+  for (const auto& [name, csv] : out.tables) out.result["tables"].push_back(name);
   return out;
 }
 

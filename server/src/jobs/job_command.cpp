@@ -46,7 +46,8 @@ const char* const kJobUsage =
                         [--boresight B.csv] [--rate HZ] [--params JSON | --params-file F]
                         [--out DIR] [--json]
 
-Runs an analysis job without a server. TYPE is joint-angles or pca.
+Runs an analysis job without a server. TYPE is joint-angles, pca or
+validation.
 
   --csv FILE        a recording in the long or wide CSV of SPEC §8 (FILE.gz is read as gzip)
   --boresight B.csv with --csv: the boresight (station,qw,qx,qy,qz; default identity)
@@ -54,8 +55,8 @@ Runs an analysis job without a server. TYPE is joint-angles or pca.
   --db DB           stored sessions: the accepted trials of --session IDs, or of every session
                     of --participant CODE, each with its own boresight
   --params JSON     the job's parameters (schemas/jobs/TYPE.schema.json; defaults from SPEC)
-  --out DIR         writes DIR/result.json and each figure as NAME.svg, .png, .pdf and .json
-                    (its data); the directory is created
+  --out DIR         writes DIR/result.json, each figure as NAME.svg, .png, .pdf and .json
+                    (its data), and each table as NAME.csv; the directory is created
   --json            prints the result document on standard output
 
 Bad input or parameters stop with what and where, exit code 2, and nothing written.
@@ -132,6 +133,7 @@ int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& er
         write(f.name + ".pdf", api::figures::svg_to_pdf(svg));
         write(f.name + ".json", api::figures::to_json(f).dump(1) + "\n");
       }
+      for (const auto& [name, csv] : output.tables) write(name + ".csv", csv);
       write("result.json", result.dump(1) + "\n");
     }
     if (a.has("--json")) out << result.dump() << '\n';

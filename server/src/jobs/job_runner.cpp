@@ -94,12 +94,15 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
         const auto f = storage::find_job_figure(db, cached->id, name);
         storage::put_job_figure(db, job.id, f->name, f->svg, f->data);
       }
+      for (const auto& name : storage::job_table_names(db, cached->id))
+        storage::put_job_table(db, job.id, name, *storage::find_job_table(db, cached->id, name));
     } else {
       api::JobOutput output = api::run_job(job.type, json::parse(job.params), input, control);
       result = std::move(output.result);
       for (const auto& f : output.figures)
         storage::put_job_figure(db, job.id, f.name, api::figures::to_svg(f),
                                 api::figures::to_json(f).dump());
+      for (const auto& [name, csv] : output.tables) storage::put_job_table(db, job.id, name, csv);
       provenance["job_id"] = job.id;
       provenance["attempt"] = job.attempts;
       provenance["started_at"] = started_at;

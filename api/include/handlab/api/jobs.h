@@ -54,8 +54,9 @@ JobInput job_input(storage::Database& db, const std::vector<std::int64_t>& sessi
 std::vector<std::string> job_types();
 
 struct JobOutput {
-  nlohmann::json result;  // {job, params (defaults filled in), figures (names), …}
+  nlohmann::json result;  // {job, params (defaults filled in), figures, tables (names), …}
   std::vector<figures::Figure> figures;
+  std::vector<std::pair<std::string, std::string>> tables;  // name → CSV text
 };
 
 // Runs a job on checked parameters (schemas/jobs/TYPE.schema.json; validate_job_params). The

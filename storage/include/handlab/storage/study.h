@@ -198,6 +198,9 @@ struct JobFigure {
 };
 std::vector<std::string> job_figure_names(Database& db, Id job);
 std::optional<JobFigure> find_job_figure(Database& db, Id job, const std::string& name);
+void put_job_table(Database& db, Id job, const std::string& name, const std::string& csv);
+std::vector<std::string> job_table_names(Database& db, Id job);
+std::optional<std::string> find_job_table(Database& db, Id job, const std::string& name);
 
 // ---- tokens ----
 struct Token {
