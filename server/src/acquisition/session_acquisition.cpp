@@ -377,10 +377,14 @@ std::vector<api::TrackerFrame> SessionAcquisition::capture(storage::Id session,
 storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
   std::unique_lock lock(mutex_);
   if (const auto it = runs_.find(r.session); it != runs_.end()) {
-    if (it->second->recording)
-      throw api::Conflict("session " + std::to_string(r.session) + " is recording trial " +
-                          std::to_string(it->second->trial_id) + "; stop it first");
-    runs_.erase(it);  // joins the finished thread, closes its connection
+    if (it->second->recording) {
+      // Its trial may be stored already, with the thread wrapping up: then it is done.
+      const auto t = storage::find_trial(*db_, it->second->trial_id);
+      if (!t || t->status == "recording")
+        throw api::Conflict("session " + std::to_string(r.session) + " is recording trial " +
+                            std::to_string(it->second->trial_id) + "; stop it first");
+    }
+    runs_.erase(it);  // joins the thread, closes its connection
   }
   Slot& slot = connected_slot(r.tracker, r.session, r.rate_hz, lock);
   auto run =
