@@ -45,6 +45,7 @@ add_library(handlab_api
   src/jobs/validation.cpp
   src/figures/svg.cpp
   src/figures/raster.cpp
+  src/figures/hand.cpp
   ${embedded_cpp})
 target_include_directories(handlab_api PUBLIC include
                            PRIVATE src ${CMAKE_CURRENT_BINARY_DIR}/generated)

@@ -79,5 +79,31 @@ TEST(Figures, BoxStatisticsAreNumpysQuartilesWithTukeyWhiskers) {
   EXPECT_NO_THROW(svg_to_png(svg, 1.0));
 }
 
+TEST(Figures, TheHandDrawingFollowsTheModelsAxes) {
+  // Flat hand: every digit straight along +X from its base (SPEC §1: fingers along +X).
+  const auto flat = hand_points({});
+  const auto& index_pp = flat[4];
+  EXPECT_NEAR(index_pp[3] - index_pp[0], 4.6, 1e-12);
+  EXPECT_NEAR(index_pp[5], 0.0, 1e-12);
+  // I_MCP flexed 90° (display DoF J6): flexion is towards the palm, which faces −Z.
+  std::array<double, 21> fist{};
+  fist[5] = 90;
+  const auto bent = hand_points(fist);
+  EXPECT_NEAR(bent[4][3], bent[4][0], 1e-9);
+  EXPECT_NEAR(bent[4][5] - bent[4][2], -4.6, 1e-9);
+  EXPECT_NEAR(bent[5][0], bent[4][3], 1e-9);  // the next phalanx starts at its end
+
+  Figure f;
+  f.kind = "hand";
+  f.name = "pose";
+  f.hands = {{"mean", {}}, {"+c·σ", fist}, {"−c·σ", {}}};
+  const std::string svg = to_svg(f);
+  EXPECT_EQ(count(svg, "<g class=\"hand\""), 6);  // 3 hands × (dorsal, radial)
+  EXPECT_NO_THROW(svg_to_png(svg, 1.0));
+  const auto j = to_json(f);
+  EXPECT_EQ(j.at("hands")[1].at("posture_deg")[5], 90);
+  EXPECT_EQ(j.at("bones").size(), 16u);
+}
+
 }  // namespace
 }  // namespace handlab::api::figures

@@ -215,7 +215,11 @@ TEST(CliJob, PcaOnTheReferenceStudyMatchesScikitLearn) {
     EXPECT_EQ(res.at("eigenpostures").size(), 4u);
   }
   // The figures, each as SVG, PNG, PDF and the data it was drawn from.
-  EXPECT_EQ(result.at("figures"), (nlohmann::json{"scree", "rmse_vs_k"}));
+  EXPECT_EQ(result.at("figures"),
+            (nlohmann::json{"scree", "rmse_vs_k", "eigenposture_1", "eigenposture_2",
+                            "eigenposture_3", "eigenposture_4"}));
+  EXPECT_NE(test::read_file(out / "eigenposture_1.svg").find("<g class=\"hand\""),
+            std::string::npos);
   for (const std::string name : {"scree", "rmse_vs_k"}) {
     const std::string svg = test::read_file(out / (name + ".svg"));
     EXPECT_NE(svg.find("<g class=\"series\" data-label=\"combined\""), std::string::npos);

@@ -82,7 +82,8 @@ TEST_F(Jobs, APcaJobGivesTheReferenceAndAnIdenticalRequestTheStoredResult) {
   EXPECT_EQ(again.at("result").at("results"), result.at("results"));
 
   // Its figures, drawn on the server.
-  EXPECT_EQ(done.at("figures"), (json{"rmse_vs_k", "scree"}));
+  EXPECT_EQ(done.at("figures"), (json{"eigenposture_1", "eigenposture_2", "eigenposture_3",
+                                      "eigenposture_4", "rmse_vs_k", "scree"}));
   const std::string figure = "/api/v1/jobs/" + std::to_string(id) + "/figures/scree";
   const auto svg = get(figure + ".svg", "viewer");
   EXPECT_EQ(svg->status, 200);

@@ -260,6 +260,88 @@ std::string box_svg(const Figure& f) {
   return svg.finish();
 }
 
+// Two views side by side: dorsal (looking down −Z: +X up the page, +Y, the thumb side, to the
+// left) and radial (from +Y: +X to the right, +Z up). Each hand is its digits as polylines.
+std::string hand_svg(const Figure& f) {
+  struct View {
+    const char* name;
+    int right, up;  // source axes on screen, with sign: 1 = X, 2 = Y, 3 = Z
+  };
+  const View views[] = {{"dorsal view", -2, 1}, {"radial view", 1, 3}};
+  std::vector<std::vector<std::array<double, 6>>> points;
+  for (const auto& h : f.hands) points.push_back(hand_points(h.posture_deg));
+  const auto coord = [](const std::array<double, 6>& seg, int axis, bool end) {
+    const double v = seg[static_cast<std::size_t>(std::abs(axis) - 1 + (end ? 3 : 0))];
+    return axis < 0 ? -v : v;
+  };
+  Svg svg(f.width, f.height);
+  svg.text(f.width / 2, 26, f.title, 15, "middle", " font-weight=\"bold\"");
+  const double panel = (f.width - 24) / 2, top = 50,
+               bottom = f.height - (f.hands.size() > 1 ? 50 : 20);
+  const std::vector<std::vector<int>> digits{{1},        {2, 3, 4},    {5, 6, 7},
+                                             {8, 9, 10}, {11, 12, 13}, {14, 15, 16}};
+  for (std::size_t v = 0; v < 2; ++v) {
+    double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+    for (const auto& hand : points)
+      for (const auto& seg : hand)
+        for (bool end : {false, true}) {
+          x0 = std::min(x0, coord(seg, views[v].right, end)),
+          x1 = std::max(x1, coord(seg, views[v].right, end));
+          y0 = std::min(y0, coord(seg, views[v].up, end)),
+          y1 = std::max(y1, coord(seg, views[v].up, end));
+        }
+    const double left = 12 + panel * static_cast<double>(v) + 10, width = panel - 20;
+    const double scale =
+        std::min(width / std::max(1.0, x1 - x0), (bottom - top - 20) / std::max(1.0, y1 - y0));
+    const double cx = left + width / 2 - scale * (x0 + x1) / 2,
+                 cy = top + 20 + (bottom - top - 20) / 2 + scale * (y0 + y1) / 2;
+    svg.text(left + width / 2, top + 4, views[v].name, 13, "middle");
+    for (std::size_t h = 0; h < points.size(); ++h) {
+      const std::string colour =
+          f.hands[h].label == "mean" ? "#7f7f7f" : palette()[h % palette().size()];
+      auto& out = svg.raw();
+      out << "<g class=\"hand\" data-label=\"" << escape(f.hands[h].label) << "\" data-view=\""
+          << views[v].name << "\">\n";
+      for (const auto& digit : digits) {
+        std::string line;
+        const auto& first = points[h][static_cast<std::size_t>(digit[0] - 1)];
+        line += num(cx + scale * coord(first, views[v].right, false)) + "," +
+                num(cy - scale * coord(first, views[v].up, false)) + " ";
+        for (int st : digit) {
+          const auto& seg = points[h][static_cast<std::size_t>(st - 1)];
+          line += num(cx + scale * coord(seg, views[v].right, true)) + "," +
+                  num(cy - scale * coord(seg, views[v].up, true)) + " ";
+        }
+        out << "<polyline fill=\"none\" stroke=\"" << colour
+            << "\" stroke-width=\"3\" stroke-linecap=\"round\" stroke-linejoin=\"round\" points=\""
+            << line << "\"/>\n";
+      }
+      // The palm: wrist, the digits' bases, wrist.
+      std::string palm;
+      for (int st : {1, 2, 5, 8, 11, 14, 1}) {
+        const auto& seg = points[h][static_cast<std::size_t>(st - 1)];
+        palm += num(cx + scale * coord(seg, views[v].right, false)) + "," +
+                num(cy - scale * coord(seg, views[v].up, false)) + " ";
+      }
+      out << "<polyline fill=\"none\" stroke=\"" << colour
+          << "\" stroke-width=\"1.5\" stroke-linejoin=\"round\" points=\"" << palm << "\"/>\n";
+      out << "</g>\n";
+    }
+  }
+  if (f.hands.size() > 1) {
+    std::vector<std::string> labels;
+    for (const auto& h : f.hands) labels.push_back(h.label);
+    double x = 24;
+    for (std::size_t i = 0; i < labels.size(); ++i) {
+      const std::string colour = labels[i] == "mean" ? "#7f7f7f" : palette()[i % palette().size()];
+      svg.line(x, f.height - 22, x + 22, f.height - 22, colour, 3);
+      svg.text(x + 28, f.height - 18, labels[i], 12, "start");
+      x += 40 + 8.0 * static_cast<double>(labels[i].size());
+    }
+  }
+  return svg.finish();
+}
+
 }  // namespace
 
 const std::vector<std::string>& palette() {
@@ -268,7 +350,11 @@ const std::vector<std::string>& palette() {
   return p;
 }
 
-std::string to_svg(const Figure& f) { return f.kind == "box" ? box_svg(f) : xy_svg(f); }
+std::string to_svg(const Figure& f) {
+  if (f.kind == "box") return box_svg(f);
+  if (f.kind == "hand") return hand_svg(f);
+  return xy_svg(f);
+}
 
 nlohmann::json to_json(const Figure& f) {
   const auto axis = [](const Axis& a) {
@@ -292,10 +378,22 @@ nlohmann::json to_json(const Figure& f) {
   nlohmann::json j{{"name", f.name},     {"kind", f.kind},      {"title", f.title},
                    {"x", axis(f.x)},     {"y", axis(f.y)},      {"width", f.width},
                    {"height", f.height}, {"palette", palette()}};
-  if (f.kind == "box")
+  if (f.kind == "box") {
     j["boxes"] = std::move(boxes);
-  else
+  } else if (f.kind == "hand") {
+    nlohmann::json hands = nlohmann::json::array(), bones = nlohmann::json::array();
+    for (const auto& h : f.hands)
+      hands.push_back({{"label", h.label}, {"posture_deg", h.posture_deg}});
+    for (const auto& b : hand_bones())
+      bones.push_back({{"station", b.station},
+                       {"parent", b.parent},
+                       {"base_cm", {b.base[0], b.base[1], b.base[2]}},
+                       {"length_cm", b.length}});
+    j["hands"] = std::move(hands);
+    j["bones"] = std::move(bones);
+  } else {
     j["series"] = std::move(series);
+  }
   return j;
 }
 

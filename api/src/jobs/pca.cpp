@@ -80,7 +80,31 @@ std::vector<figures::Figure> pca_figures(const json& results,
   const std::string who = pooled ? " (pooled)" : " (mean over participants)";
   scree.title += who;
   rmse.title += who;
-  return {scree, rmse};
+  std::vector<figures::Figure> out{scree, rmse};
+  // Fig. 12: the eigenpostures of the pooled (else the first) combined PCA, ±c·σ about the mean.
+  const auto source = std::find_if(results.begin(), results.end(), [&](const json& r) {
+    return r.at("group") == "combined" && (!pooled || r.at("participant") == "all");
+  });
+  if (source != results.end())
+    for (const auto& e : source->at("eigenpostures")) {
+      const auto posture = [](const json& dofs) {
+        std::array<double, 21> p{};
+        for (std::size_t d = 0; d < p.size(); ++d)
+          p[d] = dofs.at(std::string(analysis::kDisplayDofTable[d].name)).get<double>();
+        return p;
+      };
+      figures::Figure f;
+      f.name = "eigenposture_" + std::to_string(e.at("pc").get<int>());
+      f.kind = "hand";
+      f.title = "PC " + std::to_string(e.at("pc").get<int>()) + " of " +
+                source->at("participant").get<std::string>() + ": mean posture ± c·σ";
+      f.hands = {{"mean", posture(source->at("mean_posture_deg"))},
+                 {"+c·σ", posture(e.at("plus_deg"))},
+                 {"−c·σ", posture(e.at("minus_deg"))}};
+      f.height = 380;
+      out.push_back(std::move(f));
+    }
+  return out;
 }
 
 JobOutput run_pca_job(const json& given, const JobInput& input, const JobControl& control) {

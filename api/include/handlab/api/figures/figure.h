@@ -1,7 +1,9 @@
 #pragma once
 // Figures: one model (data + styling) that renders to SVG on the server, to PNG and PDF through
 // librsvg + cairo, and to JSON for the browser to draw the same thing. Kinds: "xy" (lines and
-// points over a numeric or log axis) and "box" (box plots over categories).
+// points over a numeric or log axis), "box" (box plots over categories) and "hand" (the 21-DoF
+// skeleton of SPEC §1 seen from the dorsal and the radial side, postures overlaid).
+#include <array>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -26,6 +28,24 @@ struct Box {
   std::size_t outlier_count = 0;
 };
 
+// A posture to draw: the 21 display DoF in degrees (SPEC §1), e.g. an eigenposture.
+struct Hand {
+  std::string label;
+  std::array<double, 21> posture_deg{};
+};
+
+// Nominal bone geometry of the drawing (cm, fingers along +X, thumb side +Y): per station, the
+// joint it hangs from and its length. Shared with the browser through to_json.
+struct Bone {
+  int station;     // the segment (SPEC §1 station number)
+  int parent;      // the station it hangs from (0: the REF segment's origin)
+  double base[3];  // offset from the parent's end (or from REF's origin), cm
+  double length;   // along the segment's +X, cm
+};
+const std::vector<Bone>& hand_bones();
+// Joint positions (cm) of a posture: per station, the segment's start and end, REF at origin.
+std::vector<std::array<double, 6>> hand_points(const std::array<double, 21>& posture_deg);
+
 struct Axis {
   std::string label;  // with its unit, e.g. "angle (deg)"
   std::optional<double> min, max;
@@ -40,6 +60,7 @@ struct Figure {
   Axis x, y;
   std::vector<Series> series;  // xy
   std::vector<Box> boxes;      // box
+  std::vector<Hand> hands;     // hand
   double width = 720, height = 440;
 };
 
