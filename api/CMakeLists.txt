@@ -6,7 +6,7 @@ set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.sche
     schemas/trial-update.schema.json schemas/trial-start.schema.json
     schemas/tracker.schema.json schemas/boresight-capture.schema.json
     schemas/tracker-connect.schema.json schemas/session-run.schema.json
-    schemas/job-request.schema.json schemas/jobs/pca.schema.json
+    schemas/job-request.schema.json schemas/pipeline.schema.json schemas/jobs/pca.schema.json
     schemas/jobs/joint-angles.schema.json schemas/jobs/validation.schema.json
     api/protocols/shenoy2022.json)
 set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)
@@ -43,6 +43,7 @@ add_library(handlab_api
   src/jobs/pca.cpp
   src/jobs/joint_angles.cpp
   src/jobs/validation.cpp
+  src/jobs/pipelines.cpp
   src/figures/svg.cpp
   src/figures/raster.cpp
   src/figures/hand.cpp

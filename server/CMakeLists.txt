@@ -4,6 +4,7 @@ add_library(handlab_server
   src/data_commands.cpp
   src/jobs/job_command.cpp
   src/jobs/job_runner.cpp
+  src/jobs/pipeline_command.cpp
   src/acquisition/liberty_codec.cpp
   src/acquisition/liberty_emulator.cpp
   src/acquisition/emulate_command.cpp

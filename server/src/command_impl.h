@@ -16,12 +16,14 @@ extern const char* const kTokenUsage;
 extern const char* const kEmulateUsage;
 extern const char* const kRecordUsage;
 extern const char* const kJobUsage;
+extern const char* const kPipelineUsage;
 int import_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int export_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int token_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int emulate_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int record_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int job_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
+int pipeline_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 
 // A file replaced only on success: written beside the target, renamed over it by commit().
 class AtomicFile {

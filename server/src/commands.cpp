@@ -180,6 +180,8 @@ const Command kCommands[] = {
      detail::record_command},
     {"job", "run an analysis job on a recording file or stored sessions", detail::kJobUsage,
      detail::job_command},
+    {"pipeline", "run a pipeline of jobs over stored sessions, skipping unchanged steps",
+     detail::kPipelineUsage, detail::pipeline_command},
     {"version", "print the version and build id", "usage: handlab version\n", version},
 };
 

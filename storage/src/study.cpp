@@ -545,15 +545,25 @@ Job job_row(const Statement& s) {
 
 Id insert_job(Database& db, const Job& j) {
   db.statement(
-        "INSERT INTO jobs (type, params, inputs, request_key, status, time_limit_s, created_by, "
-        "created_at) VALUES (?1, ?2, ?3, ?4, 'queued', ?5, ?6, ?7)")
+        "INSERT INTO jobs (type, params, inputs, request_key, status, progress, message, attempts, "
+        "time_limit_s, error, result, samples_sha256, created_by, created_at, started_at, "
+        "ended_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)")
       .bind(1, j.type)
       .bind(2, j.params)
       .bind(3, j.inputs)
       .bind(4, j.request_key)
-      .bind(5, j.time_limit_s)
-      .bind(6, j.created_by)
-      .bind(7, now_utc())
+      .bind(5, j.status)
+      .bind(6, j.progress)
+      .bind(7, j.message)
+      .bind(8, j.attempts)
+      .bind(9, j.time_limit_s)
+      .bind(10, j.error)
+      .bind(11, j.result)
+      .bind(12, j.samples_sha256)
+      .bind(13, j.created_by)
+      .bind(14, now_utc())
+      .bind(15, j.started_at)
+      .bind(16, j.ended_at)
       .run();
   return sqlite3_last_insert_rowid(db.handle());
 }

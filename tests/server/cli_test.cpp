@@ -41,8 +41,8 @@ CliRun handlab(const std::string& args) {
 const std::string kLong = test::data_path("vectors/pipeline_small/recording.long.csv").string();
 
 TEST(Cli, EveryCommandHasHelp) {
-  for (const char* c :
-       {"serve", "joints", "import", "export", "token", "emulate", "record", "job", "version"}) {
+  for (const char* c : {"serve", "joints", "import", "export", "token", "emulate", "record", "job",
+                        "pipeline", "version"}) {
     const CliRun r = handlab(std::string(c) + " --help");
     EXPECT_EQ(r.code, 0) << c;
     EXPECT_NE(r.out.find("usage: handlab " + std::string(c)), std::string::npos) << c;
@@ -358,6 +358,53 @@ TEST(CliJob, ValidationMeasuresTheSetAnglesOfAJig) {
   EXPECT_EQ(bad.code, 2);
   EXPECT_NE(bad.err.find("/fixtures/0/set_deg/I_MCP_twist"), std::string::npos) << bad.err;
   EXPECT_NE(bad.err.find("not one of the 21 DoF"), std::string::npos) << bad.err;
+}
+
+TEST(CliPipeline, RunsStepsInOrderAndSkipsWhatHasNotChanged) {
+  test::TempDir dir;
+  const std::string db = (dir / "h.sqlite").string();
+  ASSERT_EQ(handlab("import " + quote(kLong) + " --db " + quote(db)).code, 0);  // sessions 1, 2
+  const auto pipeline = [&](const std::string& pca_params) {
+    test::write_file(dir / "p.json",
+                     R"({"name": "paper", "version": 1, "steps": [
+                          {"id": "pca", "job": "pca", "params": )" +
+                         pca_params + R"(, "after": ["angles"]},
+                          {"id": "angles", "job": "joint-angles"}]})");
+    return "pipeline run " + quote((dir / "p.json").string()) + " --db " + quote(db);
+  };
+  const std::string groups = R"({"groups": ["combined"]})";
+  CliRun r = handlab(pipeline(groups) + " --session 1 --out " + quote((dir / "out").string()));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(
+      r.out,
+      "step angles (joint-angles): ran as job 1\nstep pca (pca): ran as job 2\n");  // in order
+  EXPECT_TRUE(fs::exists(dir / "out" / "pca" / "scree.png"));
+  EXPECT_TRUE(fs::exists(dir / "out" / "angles" / "rom.svg"));
+  const auto stored = nlohmann::json::parse(test::read_file(dir / "out" / "pca" / "result.json"));
+  EXPECT_EQ(stored.at("provenance").at("pipeline").at("step"), "pca");
+
+  r = handlab(pipeline(groups) + " --session 1");
+  EXPECT_EQ(r.out,
+            "step angles (joint-angles): unchanged since job 1, skipped\n"
+            "step pca (pca): unchanged since job 2, skipped\n");
+  r = handlab(pipeline(R"({"groups": ["postures"]})") + " --session 1");  // new parameters
+  EXPECT_NE(r.out.find("step pca (pca): ran as job 3"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("angles (joint-angles): unchanged"), std::string::npos) << r.out;
+  r = handlab(pipeline(groups) + " --session 1,2");  // other inputs
+  EXPECT_NE(r.out.find("step angles (joint-angles): ran as job 4"), std::string::npos) << r.out;
+
+  test::write_file(dir / "bad.json", R"({"name": "x", "version": 1, "steps": [
+      {"id": "a", "job": "pca", "after": ["b"]}, {"id": "b", "job": "pca", "after": ["a"]}]})");
+  r = handlab("pipeline run " + quote((dir / "bad.json").string()) + " --db " + quote(db) +
+              " --session 1");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("cycle"), std::string::npos) << r.err;
+  test::write_file(dir / "bad.json", R"({"name": "x", "version": 1, "steps": [
+      {"id": "a", "job": "pca", "params": {"max_k": 99}}]})");
+  r = handlab("pipeline run " + quote((dir / "bad.json").string()) + " --db " + quote(db) +
+              " --session 1");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("/steps/0/params/max_k"), std::string::npos) << r.err;
 }
 
 TEST(CliJob, BadParametersAndInputSayWhatAndWhere) {

@@ -172,7 +172,9 @@ struct JobFilter {
   std::optional<std::string> status;
   std::optional<std::string> type;
 };
-Id insert_job(Database& db, const Job& j);  // queued, created now
+// Stored as given (a new job is "queued"; one run elsewhere may be stored "succeeded" with its
+// result); created now.
+Id insert_job(Database& db, const Job& j);
 std::optional<Job> find_job(Database& db, Id id);
 std::vector<Job> list_jobs(Database& db, const JobFilter& filter, Page page);
 // The oldest queued job, now running (attempts + 1, started now); nullopt when none waits.

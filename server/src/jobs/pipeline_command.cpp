@@ -1,0 +1,141 @@
+// `handlab pipeline run FILE`: a pipeline's jobs in order over stored sessions, each result kept
+// in the database; a step whose parameters and input samples are unchanged since its stored
+// result is skipped.
+#include <handlab/api/errors.h>
+#include <handlab/api/figures/figure.h>
+#include <handlab/api/jobs.h>
+#include <handlab/api/pipelines.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "../command_impl.h"
+
+namespace handlab::server::detail {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// A stored job's result, figures and tables into `dir`.
+void write_stored(storage::Database& db, storage::Id job, const fs::path& dir) {
+  fs::create_directories(dir);
+  const auto write = [&](const std::string& name, const std::string& content) {
+    AtomicFile file((dir / name).string());
+    file.stream() << content;
+    file.commit();
+  };
+  for (const auto& name : storage::job_figure_names(db, job)) {
+    const auto f = storage::find_job_figure(db, job, name);
+    write(name + ".svg", f->svg);
+    write(name + ".png", api::figures::svg_to_png(f->svg));
+    write(name + ".json", f->data);
+  }
+  for (const auto& name : storage::job_table_names(db, job))
+    write(name + ".csv", *storage::find_job_table(db, job, name));
+  write("result.json", json::parse(*storage::find_job(db, job)->result).dump(1) + "\n");
+}
+
+}  // namespace
+
+const char* const kPipelineUsage =
+    R"(usage: handlab pipeline run FILE --db DB (--session ID[,ID...] | --participant CODE)
+                             [--out DIR] [--force]
+
+Runs a pipeline (schemas/pipeline.schema.json: named, versioned steps, each a job with its
+parameters and the steps it comes after) over the accepted trials of the sessions. Each result
+is stored in the database like a job of the server's; a step whose parameters and input samples
+are unchanged since its stored result is skipped (--force runs it anyway).
+
+  --out DIR   writes DIR/STEP/result.json, its figures (.svg, .png, .json) and tables (.csv)
+)";
+
+int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
+  const Args a = parse_args(argv, {"--db", "--session", "--participant", "--out"}, {"--force"});
+  if (a.positional.size() != 2 || a.positional[0] != "run")
+    throw UsageError("expected: handlab pipeline run FILE ...");
+  if (!a.has("--db")) throw UsageError("--db is required");
+  const std::string file = a.positional[1];
+  try {
+    std::ifstream in(file, std::ios::binary);
+    if (!in) throw api::InputError(file, 0, "", "cannot open the file");
+    json doc;
+    try {
+      doc = json::parse(in);
+    } catch (const json::parse_error& e) {
+      throw api::InputError(file, 0, "", std::string("not JSON: ") + e.what());
+    }
+    const api::Pipeline pipeline = api::parse_pipeline(doc, file);
+    storage::Database db = storage::Database::open(a.get("--db", ""));
+    std::vector<std::int64_t> sessions;
+    if (a.has("--session")) {
+      std::istringstream list(a.get("--session", ""));
+      for (std::string id; std::getline(list, id, ',');) sessions.push_back(std::stoll(id));
+    } else if (a.has("--participant")) {
+      const auto p = storage::find_participant_by_code(db, a.get("--participant", ""));
+      if (!p) throw UsageError("no participant " + a.get("--participant", ""));
+      for (const auto& s : storage::list_sessions(db, p->id, {0, 1000})) sessions.push_back(s.id);
+    } else {
+      throw UsageError("give --session or --participant");
+    }
+    std::sort(sessions.begin(), sessions.end());
+    const api::JobInput input = api::job_input(db, sessions);
+    json provenance = api::job_provenance(input);
+    const std::string hash = provenance.at("samples_sha256");
+    const json inputs{{"sessions", sessions}};
+    for (const auto& step : pipeline.steps) {
+      const std::string key = api::job_request_key(step.job, step.params, inputs);
+      storage::Id id = 0;
+      if (const auto stored = storage::find_result(db, key, hash); stored && !a.has("--force")) {
+        id = stored->id;
+        out << "step " << step.id << " (" << step.job << "): unchanged since job " << id
+            << ", skipped\n";
+      } else {
+        api::JobControl control;
+        control.progress = [&](double f, const std::string& m) {
+          err << "handlab pipeline: " << step.id << ": " << static_cast<int>(f * 100) << "% " << m
+              << '\n';
+        };
+        const std::string started = storage::now_utc();
+        api::JobOutput o = api::run_job(step.job, step.params, input, control);
+        json p = provenance;
+        p["pipeline"] = {{"name", pipeline.name}, {"version", pipeline.version}, {"step", step.id}};
+        p["started_at"] = started;
+        p["ended_at"] = storage::now_utc();
+        o.result["provenance"] = std::move(p);
+        storage::Job j;
+        j.type = step.job;
+        j.params = step.params.dump();
+        j.inputs = inputs.dump();
+        j.request_key = key;
+        j.status = "succeeded";
+        j.progress = 1.0;
+        j.message = "done";
+        j.attempts = 1;
+        j.result = o.result.dump();
+        j.samples_sha256 = hash;
+        j.created_by = "pipeline " + pipeline.name;
+        j.started_at = started;
+        j.ended_at = storage::now_utc();
+        storage::Transaction tx(db);
+        id = storage::insert_job(db, j);
+        for (const auto& f : o.figures)
+          storage::put_job_figure(db, id, f.name, api::figures::to_svg(f),
+                                  api::figures::to_json(f).dump());
+        for (const auto& [name, csv] : o.tables) storage::put_job_table(db, id, name, csv);
+        storage::audit(db, "cli", "run", "job", id,
+                       "pipeline " + pipeline.name + " step " + step.id);
+        tx.commit();
+        out << "step " << step.id << " (" << step.job << "): ran as job " << id << '\n';
+      }
+      if (a.has("--out")) write_stored(db, id, fs::path(a.get("--out", "")) / step.id);
+    }
+    return kExitOk;
+  } catch (const api::InputError& e) {
+    err << "handlab pipeline: " << e.what() << '\n';
+    return kExitBadInput;
+  }
+}
+
+}  // namespace handlab::server::detail
