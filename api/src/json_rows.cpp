@@ -1,14 +1,6 @@
 #include "json_rows.h"
 
 namespace handlab::api {
-namespace {
-
-template <class T>
-nlohmann::json or_null(const std::optional<T>& v) {
-  return v ? nlohmann::json(*v) : nlohmann::json(nullptr);
-}
-
-}  // namespace
 
 nlohmann::json to_json(const storage::Participant& p) {
   return {{"id", p.id},

@@ -6,6 +6,11 @@
 
 namespace handlab::api {
 
+template <class T>
+nlohmann::json or_null(const std::optional<T>& v) {
+  return v ? nlohmann::json(*v) : nlohmann::json(nullptr);
+}
+
 nlohmann::json to_json(const storage::Participant& p);
 nlohmann::json to_json(const storage::Protocol& p);
 nlohmann::json to_json(const storage::Session& s);

@@ -5,15 +5,12 @@
 
 #include <thread>
 
+#include "json_rows.h"
+
 namespace handlab::api {
 namespace {
 
 using nlohmann::json;
-
-template <class T>
-json or_null(const std::optional<T>& v) {
-  return v ? json(*v) : json(nullptr);
-}
 
 json job_json(storage::Database& db, const storage::Job& j, bool with_result) {
   json out{{"id", j.id},

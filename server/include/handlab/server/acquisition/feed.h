@@ -78,7 +78,6 @@ class Feed {
   std::string state() const;  // connecting | connected | reconnecting
   std::string error() const;  // the last failure
   api::TrackerStatus status() const;
-  const FeedOptions& options() const { return options_; }
   // What is done to the source's frames, for the trial's record.
   std::string describe() const;
 
