@@ -230,9 +230,13 @@ SessionAcquisition::Slot& SessionAcquisition::slot_for(const std::string& name, 
     fresh->name = name;
     fresh->config_text = row->config;
     fresh->rate_hz = rate_hz;
-    fresh->feed = make_feed(name, config, session, rate_hz, db_path_, fresh->network);
+    try {
+      fresh->feed = make_feed(name, config, session, rate_hz, db_path_, fresh->network);
+    } catch (...) {
+      slots_.erase(key);  // no empty slot is left behind
+      throw;
+    }
     slot = std::move(fresh);
-    slot->session = 0;
   }
   if (slot->session != session) {
     slot->session = session;
