@@ -6,7 +6,8 @@ set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.sche
     schemas/trial-update.schema.json schemas/trial-start.schema.json
     schemas/tracker.schema.json schemas/boresight-capture.schema.json
     schemas/tracker-connect.schema.json schemas/session-run.schema.json
-    schemas/job-request.schema.json schemas/pipeline.schema.json schemas/jobs/pca.schema.json
+    schemas/job-request.schema.json schemas/pipeline.schema.json
+    schemas/pipeline-run.schema.json schemas/jobs/pca.schema.json
     schemas/jobs/joint-angles.schema.json schemas/jobs/validation.schema.json
     api/protocols/shenoy2022.json)
 set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)

@@ -1,6 +1,7 @@
 // Routes of the analysis jobs: start, list, watch, cancel, fetch results and figures.
 #include <handlab/api/errors.h>
 #include <handlab/api/jobs.h>
+#include <handlab/api/pipelines.h>
 #include <handlab/api/rest.h>
 
 #include <thread>
@@ -43,6 +44,51 @@ bool ended(const std::string& status) {
   return status == "succeeded" || status == "failed" || status == "cancelled";
 }
 
+// The sessions a request names: "sessions" ids and every session of the "participants" codes,
+// sorted; InputError with the pointer of a name that does not exist.
+std::vector<storage::Id> requested_sessions(Context& c) {
+  std::vector<storage::Id> sessions;
+  if (c.body.contains("sessions"))
+    for (std::size_t i = 0; i < c.body["sessions"].size(); ++i) {
+      const auto id = c.body["sessions"][i].get<storage::Id>();
+      if (!storage::find_session(c.db, id))
+        throw InputError("request body", 0, "/sessions/" + std::to_string(i),
+                         "no session " + std::to_string(id));
+      sessions.push_back(id);
+    }
+  if (c.body.contains("participants"))
+    for (std::size_t i = 0; i < c.body["participants"].size(); ++i) {
+      const std::string code = c.body["participants"][i];
+      const auto p = storage::find_participant_by_code(c.db, code);
+      if (!p)
+        throw InputError("request body", 0, "/participants/" + std::to_string(i),
+                         "no participant " + code);
+      for (const auto& s : storage::list_sessions(c.db, p->id, {0, 1000}))
+        if (std::find(sessions.begin(), sessions.end(), s.id) == sessions.end())
+          sessions.push_back(s.id);
+    }
+  if (sessions.empty())
+    throw InputError("request body", 0, "/sessions", "the job needs sessions to read");
+  std::sort(sessions.begin(), sessions.end());
+  return sessions;
+}
+
+// Queues a job (the caller holds the transaction).
+storage::Id queue_job(Context& c, const std::string& type, const json& params,
+                      const std::vector<storage::Id>& sessions, std::optional<double> time_limit_s,
+                      const std::string& detail) {
+  storage::Job j;
+  j.type = type;
+  j.params = params.dump();
+  j.inputs = json{{"sessions", sessions}}.dump();
+  j.request_key = job_request_key(type, params, json::parse(j.inputs));
+  j.time_limit_s = time_limit_s;
+  j.created_by = c.actor();
+  const storage::Id id = storage::insert_job(c.db, j);
+  storage::audit(c.db, c.actor(), "create", "job", id, detail);
+  return id;
+}
+
 }  // namespace
 
 void Router::add_job_routes() {
@@ -67,44 +113,42 @@ void Router::add_job_routes() {
          } catch (const InputError& e) {
            throw InputError("request body", 0, "/params" + e.field(), e.message());
          }
-         std::vector<storage::Id> sessions;
-         if (c.body.contains("sessions"))
-           for (std::size_t i = 0; i < c.body["sessions"].size(); ++i) {
-             const auto id = c.body["sessions"][i].get<storage::Id>();
-             if (!storage::find_session(c.db, id))
-               throw InputError("request body", 0, "/sessions/" + std::to_string(i),
-                                "no session " + std::to_string(id));
-             sessions.push_back(id);
-           }
-         if (c.body.contains("participants"))
-           for (std::size_t i = 0; i < c.body["participants"].size(); ++i) {
-             const std::string code = c.body["participants"][i];
-             const auto p = storage::find_participant_by_code(c.db, code);
-             if (!p)
-               throw InputError("request body", 0, "/participants/" + std::to_string(i),
-                                "no participant " + code);
-             for (const auto& s : storage::list_sessions(c.db, p->id, {0, 1000}))
-               if (std::find(sessions.begin(), sessions.end(), s.id) == sessions.end())
-                 sessions.push_back(s.id);
-           }
-         if (sessions.empty())
-           throw InputError("request body", 0, "/sessions", "the job needs sessions to read");
-         std::sort(sessions.begin(), sessions.end());
-         storage::Job j;
-         j.type = type;
-         j.params = params.dump();
-         j.inputs = json{{"sessions", sessions}}.dump();
-         j.request_key = job_request_key(type, params, json::parse(j.inputs));
-         if (c.body.contains("time_limit_s")) j.time_limit_s = c.body["time_limit_s"].get<double>();
-         j.created_by = c.actor();
+         const std::vector<storage::Id> sessions = requested_sessions(c);
+         std::optional<double> limit;
+         if (c.body.contains("time_limit_s")) limit = c.body["time_limit_s"].get<double>();
          storage::Transaction tx(c.db);
-         const storage::Id id = storage::insert_job(c.db, j);
-         storage::audit(c.db, c.actor(), "create", "job", id, type);
+         const storage::Id id = queue_job(c, type, params, sessions, limit, type);
          tx.commit();
          if (jobs_) jobs_->notify();
          Response r = json_response(job_json(c.db, *storage::find_job(c.db, id), false), 202);
          r.headers.emplace_back("Location", "/api/v1/jobs/" + std::to_string(id));
          return r;
+       }});
+  add({"POST", "/api/v1/pipeline-runs",
+       "queue a pipeline's steps as jobs over sessions, in prerequisite order (202); steps whose "
+       "parameters and samples are unchanged are answered from their stored results",
+       Role::analyst, "application/json", "pipeline-run.schema.json", [this](Context& c) {
+         Pipeline pipeline;
+         try {
+           pipeline = parse_pipeline(c.body.at("pipeline"), "request body");
+         } catch (const InputError& e) {
+           throw InputError("request body", 0, "/pipeline" + e.field(), e.message());
+         }
+         const std::vector<storage::Id> sessions = requested_sessions(c);
+         json steps = json::array();
+         storage::Transaction tx(c.db);
+         for (const auto& step : pipeline.steps)
+           steps.push_back({{"step", step.id},
+                            {"job_id", queue_job(c, step.job, step.params, sessions, std::nullopt,
+                                                 step.job + " (pipeline " + pipeline.name +
+                                                     " step " + step.id + ")")}});
+         tx.commit();
+         if (jobs_) jobs_->notify();
+         return json_response({{"pipeline", pipeline.name},
+                               {"version", pipeline.version},
+                               {"sessions", sessions},
+                               {"jobs", std::move(steps)}},
+                              202);
        }});
   add({"GET", "/api/v1/jobs", "list jobs (?status, ?type)", Role::viewer, "", "", [](Context& c) {
          json items = json::array();

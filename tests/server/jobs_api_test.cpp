@@ -102,6 +102,34 @@ TEST_F(Jobs, APcaJobGivesTheReferenceAndAnIdenticalRequestTheStoredResult) {
   EXPECT_EQ(body(get("/api/v1/jobs?status=succeeded")).at("items").size(), 2u);
 }
 
+TEST_F(Jobs, APipelineQueuesItsStepsInOrderAndUnchangedStepsComeFromStore) {
+  import_fixture();
+  const json run{{"participants", {"P01"}},
+                 {"pipeline",
+                  {{"name", "paper"},
+                   {"version", 1},
+                   {"steps",
+                    {{{"id", "pca"}, {"job", "pca"}, {"after", {"angles"}}},
+                     {{"id", "angles"}, {"job", "joint-angles"}}}}}}};
+  const auto first = post("/api/v1/pipeline-runs", run.dump(), "analyst");
+  ASSERT_EQ(first->status, 202) << first->body;
+  const json jobs = body(first).at("jobs");
+  ASSERT_EQ(jobs.size(), 2u);
+  EXPECT_EQ(jobs[0].at("step"), "angles");  // the prerequisite first
+  for (const auto& j : jobs) EXPECT_EQ(finished(j.at("job_id")).at("status"), "succeeded");
+  const json again = body(post("/api/v1/pipeline-runs", run.dump(), "analyst")).at("jobs");
+  for (std::size_t i = 0; i < again.size(); ++i)
+    EXPECT_EQ(finished(again[i].at("job_id")).at("result").at("provenance").at("cached_from_job"),
+              jobs[i].at("job_id"));
+
+  json cycle = run;
+  cycle["pipeline"]["steps"][1]["after"] = {"pca"};
+  const auto bad = post("/api/v1/pipeline-runs", cycle.dump(), "analyst");
+  EXPECT_EQ(bad->status, 422);
+  EXPECT_EQ(body(bad).at("pointer").get<std::string>().rfind("/pipeline/steps/", 0), 0u)
+      << bad->body;
+}
+
 TEST_F(Jobs, TablesAreServedAsCsv) {
   import_fixture();
   const int id = submit(
