@@ -84,6 +84,20 @@ std::optional<analysis::Boresight> session_boresight(storage::Database& db, stor
   return b;
 }
 
+std::array<std::vector<double>, analysis::kDisplayDofs> display_dofs_deg(
+    const analysis::Vec3s& euler) {
+  const Eigen::Index frames = euler.rows() / kJoints;
+  std::array<std::vector<double>, analysis::kDisplayDofs> out;
+  for (std::size_t d = 0; d < out.size(); ++d) {
+    const auto& dof = analysis::kDisplayDofTable[d];
+    out[d].resize(static_cast<std::size_t>(frames));
+    for (Eigen::Index f = 0; f < frames; ++f)  // columns roll, yaw, pitch = EulerAxis order
+      out[d][static_cast<std::size_t>(f)] =
+          euler(f * kJoints + dof.joint, static_cast<int>(dof.axis)) * kDeg;
+  }
+  return out;
+}
+
 JointsSummary write_joints_csv(const io::Recording& recording, const analysis::Boresight& boresight,
                                const JointsOptions& options, const std::string& source,
                                std::ostream& out) {

@@ -310,15 +310,10 @@ void Router::add_data_routes() {
          for (std::size_t i = 0; i < ordered.size(); ++i) {
            const TrialJoints j =
                trial_joints(recording.trials[i], b, filter, options.device_to_source);
+           auto series = display_dofs_deg(j.euler);
            nlohmann::json dofs = nlohmann::json::object();
-           for (const auto& d : analysis::kDisplayDofTable) {
-             const int k = static_cast<int>(d.axis);  // roll, yaw, pitch = Euler columns 0, 1, 2
-             std::vector<double> series(static_cast<std::size_t>(recording.trials[i].frames()));
-             for (std::size_t f = 0; f < series.size(); ++f)
-               series[f] = j.euler(static_cast<Eigen::Index>(f) * analysis::kJoints + d.joint, k) *
-                           180.0 / std::numbers::pi;
-             dofs[std::string(d.name)] = std::move(series);
-           }
+           for (std::size_t d = 0; d < series.size(); ++d)
+             dofs[std::string(analysis::kDisplayDofTable[d].name)] = std::move(series[d]);
            trials.push_back({{"trial_id", ordered[i].id},
                              {"movement", ordered[i].movement},
                              {"repetition", ordered[i].repetition},

@@ -4,6 +4,7 @@
 #include <handlab/analysis/rotation.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/jobs.h>
+#include <handlab/api/joints.h>
 
 #include <cmath>
 #include <map>
@@ -21,18 +22,8 @@ using nlohmann::json;
 // The 21 display DoF of each frame, degrees: dof[d][frame].
 std::array<std::vector<double>, kDisplayDofs> dof_series(const analysis::Quats& joints) {
   analysis::Vec3s euler;
-  analysis::euler_xzy(joints, euler);  // (roll, yaw, pitch) rows
-  const Eigen::Index frames = joints.rows() / kJoints;
-  std::array<std::vector<double>, kDisplayDofs> out;
-  for (int d = 0; d < kDisplayDofs; ++d) {
-    const auto& dof = analysis::kDisplayDofTable[static_cast<std::size_t>(d)];
-    auto& s = out[static_cast<std::size_t>(d)];
-    s.resize(static_cast<std::size_t>(frames));
-    for (Eigen::Index f = 0; f < frames; ++f)
-      s[static_cast<std::size_t>(f)] =
-          euler(f * kJoints + dof.joint, static_cast<int>(dof.axis)) * 180.0 / std::numbers::pi;
-  }
-  return out;
+  analysis::euler_xzy(joints, euler);
+  return display_dofs_deg(euler);
 }
 
 // SPEC §10: min, q1, median, q3, max (numpy's linear quartiles), mean, sd (population).

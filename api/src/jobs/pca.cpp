@@ -16,18 +16,17 @@ namespace {
 
 using analysis::kJoints;
 using nlohmann::json;
-constexpr double kDeg = 180.0 / std::numbers::pi;
 
 // The 21 display DoF (SPEC §1) of one posture given as joint quaternions, degrees.
 json posture_deg(const std::array<analysis::Quat, kJoints>& joints) {
+  analysis::Quats q(kJoints, 4);
+  for (int j = 0; j < kJoints; ++j) q.row(j) = joints[static_cast<std::size_t>(j)].transpose();
+  analysis::Vec3s euler;
+  analysis::euler_xzy(q, euler);
+  const auto dofs = display_dofs_deg(euler);
   json out = json::object();
-  for (const auto& d : analysis::kDisplayDofTable) {
-    const auto e = analysis::euler_xzy(joints[static_cast<std::size_t>(d.joint)]);
-    const double angle = d.axis == analysis::EulerAxis::roll  ? e.roll
-                         : d.axis == analysis::EulerAxis::yaw ? e.yaw
-                                                              : e.pitch;
-    out[std::string(d.name)] = angle * kDeg;
-  }
+  for (std::size_t d = 0; d < dofs.size(); ++d)
+    out[std::string(analysis::kDisplayDofTable[d].name)] = dofs[d][0];
   return out;
 }
 

@@ -6,6 +6,7 @@
 #include <handlab/api/errors.h>
 #include <handlab/api/io/csv.h>
 #include <handlab/api/jobs.h>
+#include <handlab/api/joints.h>
 
 #include <cmath>
 #include <numbers>
@@ -55,7 +56,7 @@ JobOutput run_validation_job(const json& given, const JobInput& input, const Job
     if (frames.empty())
       throw InputError(input.source, t.first_line, "t",
                        io::describe(t.id) + " has no frame in the still window");
-    std::array<analysis::EulerXZY, kJoints> mean_euler;
+    analysis::Quats means(kJoints, 4);
     analysis::Quats column(static_cast<Eigen::Index>(frames.size()), 4);
     for (int j = 0; j < kJoints; ++j) {
       for (std::size_t k = 0; k < frames.size(); ++k)
@@ -66,15 +67,13 @@ JobOutput run_validation_job(const json& given, const JobInput& input, const Job
                          io::describe(t.id) + ": joint " +
                              std::string(analysis::kJointTable[static_cast<std::size_t>(j)].name) +
                              " has no unique mean over the window");
-      mean_euler[static_cast<std::size_t>(j)] = analysis::euler_xzy(*mu);
+      means.row(j) = mu->transpose();
     }
+    analysis::Vec3s euler;
+    analysis::euler_xzy(means, euler);
+    const auto mean_dofs = display_dofs_deg(euler);
     for (const auto& [name, set] : (*fixture)["set_deg"].items()) {
-      const auto& dof = analysis::kDisplayDofTable[static_cast<std::size_t>(*dof_index(name))];
-      const auto& e = mean_euler[static_cast<std::size_t>(dof.joint)];
-      const double m = (dof.axis == analysis::EulerAxis::roll  ? e.roll
-                        : dof.axis == analysis::EulerAxis::yaw ? e.yaw
-                                                               : e.pitch) *
-                       180.0 / std::numbers::pi;
+      const double m = mean_dofs[static_cast<std::size_t>(*dof_index(name))][0];
       const double s = set.get<double>(), error = m - s;
       worst = std::max(worst, std::abs(error));
       rows.push_back({{"participant", t.id.participant},

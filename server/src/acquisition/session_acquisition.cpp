@@ -84,11 +84,10 @@ struct SessionAcquisition::Live {
       one.raw.resize(16, 4);
       for (int s = 0; s < 16; ++s) one.raw.row(s) = f.q[static_cast<std::size_t>(s)].transpose();
       try {
-        const api::TrialJoints j = api::trial_joints(one, *b, std::nullopt, c);
+        const auto dofs = api::display_dofs_deg(api::trial_joints(one, *b, std::nullopt, c).euler);
         dof = json::object();
-        for (const auto& d : analysis::kDisplayDofTable)
-          dof[std::string(d.name)] =
-              j.euler(d.joint, static_cast<int>(d.axis)) * 180.0 / std::numbers::pi;
+        for (std::size_t d = 0; d < dofs.size(); ++d)
+          dof[std::string(analysis::kDisplayDofTable[d].name)] = dofs[d][0];
       } catch (const std::exception&) {
         dof = nullptr;  // a sample the kinematics refuse (not a unit quaternion)
       }

@@ -50,6 +50,11 @@ TrialJoints trial_joints(const io::TrialSamples& trial, const analysis::Boresigh
                          const std::optional<analysis::Iir>& filter,
                          const analysis::Quat& device_to_source = analysis::identity());
 
+// The 21 display DoF (SPEC §1) of Euler rows (frames × 15 joints, (roll, yaw, pitch) in rad), in
+// degrees: out[d][frame], d in kDisplayDofTable order.
+std::array<std::vector<double>, analysis::kDisplayDofs> display_dofs_deg(
+    const analysis::Vec3s& euler);
+
 // A stored session's boresight (SPEC §3), when both stages have been captured.
 std::optional<analysis::Boresight> session_boresight(storage::Database& db, storage::Id session);
 
