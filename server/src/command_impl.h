@@ -1,10 +1,14 @@
 #pragma once
 // Internal: the subcommands, one function each (registered in commands.cpp).
 #include <handlab/server/cli.h>
+#include <handlab/storage/study.h>
 
+#include <filesystem>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <ostream>
 #include <span>
+#include <vector>
 
 namespace handlab::server::detail {
 
@@ -39,6 +43,14 @@ class AtomicFile {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// The sessions of --session ID[,ID...] or of every session of --participant CODE, sorted.
+std::vector<std::int64_t> requested_sessions(const Args& a, storage::Database& db);
+// A job's result.json, each figure as NAME.svg, .png, .pdf and .json (its data), and each table
+// as NAME.csv, into `dir` (created), each file replaced only when complete.
+void write_job_files(const std::filesystem::path& dir, const nlohmann::json& result,
+                     const std::vector<storage::JobFigure>& figures,
+                     const std::vector<std::pair<std::string, std::string>>& tables);
 
 // 32 bytes from the kernel's CSPRNG as 64 hex digits, prefixed "hl_".
 std::string random_token();

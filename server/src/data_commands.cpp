@@ -100,16 +100,7 @@ int import_command(std::span<char* const> argv, std::ostream& out, std::ostream&
   storage::Database db = open_db(a);
   const std::string& file = a.positional[0];
   try {
-    std::ifstream plain;
-    std::istringstream unpacked;
-    std::istream* in = &plain;
-    if (file.ends_with(".gz")) {
-      unpacked.str(api::io::read_gzip_file(file));
-      in = &unpacked;
-    } else {
-      plain.open(file, std::ios::binary);
-      if (!plain) throw api::InputError(file, 0, "", "cannot open the file");
-    }
+    const auto in = api::io::open_input(file);
     const api::ImportSummary s = api::import_recording(db, *in, file, options);
     out << "imported " << s.trials << " trials (" << s.frames << " frames) into "
         << s.session_ids.size() << " new session(s):";

@@ -2,7 +2,9 @@
 #include <handlab/api/io/gzip.h>
 #include <zlib.h>
 
+#include <fstream>
 #include <memory>
+#include <sstream>
 
 namespace handlab::api::io {
 
@@ -22,6 +24,13 @@ std::string read_gzip_file(const std::string& path) {
     out.append(buf, static_cast<std::size_t>(n));
   }
   return out;
+}
+
+std::unique_ptr<std::istream> open_input(const std::string& path) {
+  if (path.ends_with(".gz")) return std::make_unique<std::istringstream>(read_gzip_file(path));
+  auto in = std::make_unique<std::ifstream>(path, std::ios::binary);
+  if (!*in) throw InputError(path, 0, "", "cannot open the file");
+  return in;
 }
 
 }  // namespace handlab::api::io

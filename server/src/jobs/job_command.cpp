@@ -8,7 +8,6 @@
 
 #include <chrono>
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 
 #include "../command_impl.h"
@@ -18,28 +17,54 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string read_text(const std::string& path) {
-  if (path.ends_with(".gz")) return api::io::read_gzip_file(path);
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw api::InputError(path, 0, "", "cannot open the file");
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 nlohmann::json parse_params(const Args& a) {
   if (a.has("--params") && a.has("--params-file"))
     throw UsageError("give --params or --params-file, not both");
   const std::string source = a.has("--params-file") ? a.get("--params-file", "") : "--params";
-  const std::string text = a.has("--params-file") ? read_text(source) : a.get("--params", "{}");
   try {
-    return nlohmann::json::parse(text);
+    return a.has("--params-file") ? nlohmann::json::parse(*api::io::open_input(source))
+                                  : nlohmann::json::parse(a.get("--params", "{}"));
   } catch (const nlohmann::json::parse_error& e) {
     throw api::InputError(source, 0, "", std::string("not JSON: ") + e.what());
   }
 }
 
 }  // namespace
+
+std::vector<std::int64_t> requested_sessions(const Args& a, storage::Database& db) {
+  std::vector<std::int64_t> sessions;
+  if (a.has("--session")) {
+    std::istringstream list(a.get("--session", ""));
+    for (std::string id; std::getline(list, id, ',');) sessions.push_back(std::stoll(id));
+  } else if (a.has("--participant")) {
+    const auto p = storage::find_participant_by_code(db, a.get("--participant", ""));
+    if (!p) throw UsageError("no participant " + a.get("--participant", ""));
+    for (const auto& s : storage::list_sessions(db, p->id, {0, 1000})) sessions.push_back(s.id);
+  } else {
+    throw UsageError("with --db give --session or --participant");
+  }
+  std::sort(sessions.begin(), sessions.end());
+  return sessions;
+}
+
+void write_job_files(const std::filesystem::path& dir, const nlohmann::json& result,
+                     const std::vector<storage::JobFigure>& figures,
+                     const std::vector<std::pair<std::string, std::string>>& tables) {
+  fs::create_directories(dir);
+  const auto write = [&](const std::string& name, const std::string& content) {
+    AtomicFile file((dir / name).string());
+    file.stream() << content;
+    file.commit();
+  };
+  for (const auto& f : figures) {
+    write(f.name + ".svg", f.svg);
+    write(f.name + ".png", api::figures::svg_to_png(f.svg));
+    write(f.name + ".pdf", api::figures::svg_to_pdf(f.svg));
+    write(f.name + ".json", f.data);
+  }
+  for (const auto& [name, csv] : tables) write(name + ".csv", csv);
+  write("result.json", result.dump(1) + "\n");
+}
 
 const char* const kJobUsage =
     R"(usage: handlab job run TYPE (--csv FILE | --db DB (--session ID[,ID...] | --participant CODE))
@@ -82,28 +107,16 @@ int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& er
     std::optional<storage::Database> db;
     if (a.has("--csv")) {
       const std::string path = a.get("--csv", "");
-      std::istringstream text(read_text(path));
-      const auto recording = api::io::read_recording_csv(text, path);
+      const auto recording = api::io::read_recording_csv(*api::io::open_input(path), path);
       analysis::Boresight b = analysis::identity_boresight();
       if (a.has("--boresight")) {
-        std::istringstream bs(read_text(a.get("--boresight", "")));
-        b = api::io::read_boresight_csv(bs, a.get("--boresight", ""));
+        b = api::io::read_boresight_csv(*api::io::open_input(a.get("--boresight", "")),
+                                        a.get("--boresight", ""));
       }
       input = api::job_input(recording, b, a.number("--rate", 100.0), path);
     } else {
       db = storage::Database::open(a.get("--db", ""));
-      std::vector<std::int64_t> sessions;
-      if (a.has("--session")) {
-        std::istringstream list(a.get("--session", ""));
-        for (std::string id; std::getline(list, id, ',');) sessions.push_back(std::stoll(id));
-      } else if (a.has("--participant")) {
-        const auto p = storage::find_participant_by_code(*db, a.get("--participant", ""));
-        if (!p) throw UsageError("no participant " + a.get("--participant", ""));
-        for (const auto& s : storage::list_sessions(*db, p->id, {0, 1000}))
-          sessions.push_back(s.id);
-      } else {
-        throw UsageError("with --db give --session or --participant");
-      }
+      const auto sessions = requested_sessions(a, *db);
       input = api::job_input(*db, sessions);
     }
     const auto started = std::chrono::system_clock::now();
@@ -119,22 +132,11 @@ int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& er
         std::chrono::duration<double>(std::chrono::system_clock::now() - started).count();
     result["provenance"] = std::move(provenance);
     if (a.has("--out")) {
-      const fs::path dir = a.get("--out", "");
-      fs::create_directories(dir);
-      const auto write = [&](const std::string& name, const std::string& content) {
-        AtomicFile file((dir / name).string());
-        file.stream() << content;
-        file.commit();
-      };
-      for (const auto& f : output.figures) {  // NAME.svg, .png, .pdf and the data as NAME.json
-        const std::string svg = api::figures::to_svg(f);
-        write(f.name + ".svg", svg);
-        write(f.name + ".png", api::figures::svg_to_png(svg));
-        write(f.name + ".pdf", api::figures::svg_to_pdf(svg));
-        write(f.name + ".json", api::figures::to_json(f).dump(1) + "\n");
-      }
-      for (const auto& [name, csv] : output.tables) write(name + ".csv", csv);
-      write("result.json", result.dump(1) + "\n");
+      std::vector<storage::JobFigure> figures;
+      for (const auto& f : output.figures)
+        figures.push_back(
+            {f.name, api::figures::to_svg(f), api::figures::to_json(f).dump(1) + "\n"});
+      write_job_files(a.get("--out", ""), result, figures, output.tables);
     }
     if (a.has("--json")) out << result.dump() << '\n';
     return kExitOk;

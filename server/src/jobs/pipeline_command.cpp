@@ -3,12 +3,11 @@
 // result is skipped.
 #include <handlab/api/errors.h>
 #include <handlab/api/figures/figure.h>
+#include <handlab/api/io/gzip.h>
 #include <handlab/api/jobs.h>
 #include <handlab/api/pipelines.h>
 
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include "../command_impl.h"
 
@@ -20,21 +19,13 @@ using nlohmann::json;
 
 // A stored job's result, figures and tables into `dir`.
 void write_stored(storage::Database& db, storage::Id job, const fs::path& dir) {
-  fs::create_directories(dir);
-  const auto write = [&](const std::string& name, const std::string& content) {
-    AtomicFile file((dir / name).string());
-    file.stream() << content;
-    file.commit();
-  };
-  for (const auto& name : storage::job_figure_names(db, job)) {
-    const auto f = storage::find_job_figure(db, job, name);
-    write(name + ".svg", f->svg);
-    write(name + ".png", api::figures::svg_to_png(f->svg));
-    write(name + ".json", f->data);
-  }
+  std::vector<storage::JobFigure> figures;
+  for (const auto& name : storage::job_figure_names(db, job))
+    figures.push_back(*storage::find_job_figure(db, job, name));
+  std::vector<std::pair<std::string, std::string>> tables;
   for (const auto& name : storage::job_table_names(db, job))
-    write(name + ".csv", *storage::find_job_table(db, job, name));
-  write("result.json", json::parse(*storage::find_job(db, job)->result).dump(1) + "\n");
+    tables.emplace_back(name, *storage::find_job_table(db, job, name));
+  write_job_files(dir, json::parse(*storage::find_job(db, job)->result), figures, tables);
 }
 
 }  // namespace
@@ -48,7 +39,7 @@ parameters and the steps it comes after) over the accepted trials of the session
 is stored in the database like a job of the server's; a step whose parameters and input samples
 are unchanged since its stored result is skipped (--force runs it anyway).
 
-  --out DIR   writes DIR/STEP/result.json, its figures (.svg, .png, .json) and tables (.csv)
+  --out DIR   writes DIR/STEP/result.json, its figures (.svg, .png, .pdf, .json) and tables (.csv)
 )";
 
 int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
@@ -58,28 +49,16 @@ int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostrea
   if (!a.has("--db")) throw UsageError("--db is required");
   const std::string file = a.positional[1];
   try {
-    std::ifstream in(file, std::ios::binary);
-    if (!in) throw api::InputError(file, 0, "", "cannot open the file");
+    const auto in = api::io::open_input(file);
     json doc;
     try {
-      doc = json::parse(in);
+      doc = json::parse(*in);
     } catch (const json::parse_error& e) {
       throw api::InputError(file, 0, "", std::string("not JSON: ") + e.what());
     }
     const api::Pipeline pipeline = api::parse_pipeline(doc, file);
     storage::Database db = storage::Database::open(a.get("--db", ""));
-    std::vector<std::int64_t> sessions;
-    if (a.has("--session")) {
-      std::istringstream list(a.get("--session", ""));
-      for (std::string id; std::getline(list, id, ',');) sessions.push_back(std::stoll(id));
-    } else if (a.has("--participant")) {
-      const auto p = storage::find_participant_by_code(db, a.get("--participant", ""));
-      if (!p) throw UsageError("no participant " + a.get("--participant", ""));
-      for (const auto& s : storage::list_sessions(db, p->id, {0, 1000})) sessions.push_back(s.id);
-    } else {
-      throw UsageError("give --session or --participant");
-    }
-    std::sort(sessions.begin(), sessions.end());
+    const auto sessions = requested_sessions(a, db);
     const api::JobInput input = api::job_input(db, sessions);
     json provenance = api::job_provenance(input);
     const std::string hash = provenance.at("samples_sha256");
