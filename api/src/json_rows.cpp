@@ -62,4 +62,14 @@ nlohmann::json to_json(const storage::AuditEntry& a) {
           {"detail", a.detail}};
 }
 
+nlohmann::json to_json(const storage::PipelineRow& p) {
+  return {{"id", p.id},
+          {"name", p.name},
+          {"version", p.version},
+          {"run_on", p.run_on},
+          {"document", nlohmann::json::parse(p.document)},
+          {"created_by", p.created_by},
+          {"created_at", p.created_at}};
+}
+
 }  // namespace handlab::api

@@ -55,4 +55,23 @@ storage::Id ensure_default_protocol(storage::Database& db) {
   return id;
 }
 
+bool session_plan_complete(storage::Database& db, storage::Id session) {
+  const auto s = storage::find_session(db, session);
+  if (!s) return false;
+  const auto protocol = storage::find_protocol(db, s->protocol_id);
+  const ProtocolSpec spec =
+      parse_protocol(nlohmann::json::parse(protocol->document), protocol->name);
+  std::set<std::pair<std::string, int>> done;
+  for (storage::Page page{0, 1000};;) {
+    const auto trials = storage::list_trials(db, {session, {}, {}, "done"}, page);
+    if (trials.empty()) break;
+    page.after_id = trials.back().id;
+    for (const auto& t : trials) done.emplace(t.movement, t.repetition);
+  }
+  for (const MovementSpec& m : spec.movements)
+    for (int rep = 1; rep <= m.trials; ++rep)
+      if (!done.count({m.id, rep})) return false;
+  return true;
+}
+
 }  // namespace handlab::api

@@ -73,20 +73,20 @@ std::vector<storage::Id> requested_sessions(Context& c) {
   return sessions;
 }
 
-// Queues a job (the caller holds the transaction).
-storage::Id queue_job(Context& c, const std::string& type, const json& params,
-                      const std::vector<storage::Id>& sessions, std::optional<double> time_limit_s,
-                      const std::string& detail) {
-  storage::Job j;
-  j.type = type;
-  j.params = params.dump();
-  j.inputs = json{{"sessions", sessions}}.dump();
-  j.request_key = job_request_key(type, params, json::parse(j.inputs));
-  j.time_limit_s = time_limit_s;
-  j.created_by = c.actor();
-  const storage::Id id = storage::insert_job(c.db, j);
-  storage::audit(c.db, c.actor(), "create", "job", id, detail);
-  return id;
+// The pipeline a run names: a document, the id of a stored version or a stored name (newest).
+std::pair<Pipeline, std::optional<storage::Id>> requested_pipeline(Context& c) {
+  const json& p = c.body.at("pipeline");
+  if (p.is_object()) {
+    try {
+      return {parse_pipeline(p, "request body"), std::nullopt};
+    } catch (const InputError& e) {
+      throw InputError("request body", 0, "/pipeline" + e.field(), e.message());
+    }
+  }
+  const auto row = p.is_string() ? storage::find_latest_pipeline(c.db, p.get<std::string>())
+                                 : storage::find_pipeline(c.db, p.get<storage::Id>());
+  if (!row) throw InputError("request body", 0, "/pipeline", "no stored pipeline " + p.dump());
+  return {parse_pipeline(json::parse(row->document), row->name), row->id};
 }
 
 }  // namespace
@@ -117,38 +117,78 @@ void Router::add_job_routes() {
          std::optional<double> limit;
          if (c.body.contains("time_limit_s")) limit = c.body["time_limit_s"].get<double>();
          storage::Transaction tx(c.db);
-         const storage::Id id = queue_job(c, type, params, sessions, limit, type);
+         const storage::Id id = queue_job(c.db, type, params, sessions, limit, c.actor(), type);
          tx.commit();
          if (jobs_) jobs_->notify();
          Response r = json_response(job_json(c.db, *storage::find_job(c.db, id), false), 202);
          r.headers.emplace_back("Location", "/api/v1/jobs/" + std::to_string(id));
          return r;
        }});
+  add({"GET", "/api/v1/pipelines", "list stored pipelines (every version)", Role::viewer, "", "",
+       [](Context& c) {
+         return json_response(page_json(storage::list_pipelines(c.db, c.page()), c.page()));
+       }});
+  add({"POST", "/api/v1/pipelines",
+       "store a pipeline version (201; 200 when this version is stored with the same document; "
+       "409 for a version that is stored with another document or older than the newest)",
+       Role::analyst, "application/json", "pipeline.schema.json", [](Context& c) {
+         const Pipeline p = parse_pipeline(c.body, "request body");
+         storage::Transaction tx(c.db);
+         if (const auto same = storage::find_pipeline_version(c.db, p.name, p.version)) {
+           if (json::parse(same->document) != c.body)
+             throw Conflict("pipeline " + p.name + " v" + std::to_string(p.version) +
+                            " is stored with another document: give it a new version");
+           return json_response(to_json(*same));
+         }
+         const auto latest = storage::find_latest_pipeline(c.db, p.name);
+         if (latest && latest->version > p.version)
+           throw Conflict("pipeline " + p.name + " is at v" + std::to_string(latest->version) +
+                          "; a new version must be higher");
+         const storage::Id id = storage::insert_pipeline(
+             c.db, {0, p.name, p.version, c.body.dump(), p.run_on, c.actor(), ""});
+         storage::audit(c.db, c.actor(), "create", "pipeline", id,
+                        p.name + " v" + std::to_string(p.version));
+         tx.commit();
+         return json_response(to_json(*storage::find_pipeline(c.db, id)), 201);
+       }});
+  add({"GET", "/api/v1/pipelines/{id}", "one stored pipeline version", Role::viewer, "", "",
+       [](Context& c) {
+         const auto p = storage::find_pipeline(c.db, c.id());
+         if (!p) throw NotFound("no pipeline " + std::to_string(c.id()));
+         return json_response(to_json(*p));
+       }});
   add({"POST", "/api/v1/pipeline-runs",
        "queue a pipeline's steps as jobs over sessions, in prerequisite order (202); steps whose "
        "parameters and samples are unchanged are answered from their stored results",
        Role::analyst, "application/json", "pipeline-run.schema.json", [this](Context& c) {
-         Pipeline pipeline;
-         try {
-           pipeline = parse_pipeline(c.body.at("pipeline"), "request body");
-         } catch (const InputError& e) {
-           throw InputError("request body", 0, "/pipeline" + e.field(), e.message());
-         }
+         const auto [pipeline, stored] = requested_pipeline(c);
          const std::vector<storage::Id> sessions = requested_sessions(c);
-         json steps = json::array();
          storage::Transaction tx(c.db);
-         for (const auto& step : pipeline.steps)
-           steps.push_back({{"step", step.id},
-                            {"job_id", queue_job(c, step.job, step.params, sessions, std::nullopt,
-                                                 step.job + " (pipeline " + pipeline.name +
-                                                     " step " + step.id + ")")}});
+         const storage::Id run = queue_pipeline_run(c.db, pipeline, stored, sessions, c.actor());
          tx.commit();
          if (jobs_) jobs_->notify();
-         return json_response({{"pipeline", pipeline.name},
-                               {"version", pipeline.version},
-                               {"sessions", sessions},
-                               {"jobs", std::move(steps)}},
-                              202);
+         Response r =
+             json_response(pipeline_run_json(c.db, *storage::find_pipeline_run(c.db, run)), 202);
+         r.headers.emplace_back("Location", "/api/v1/pipeline-runs/" + std::to_string(run));
+         return r;
+       }});
+  add({"GET", "/api/v1/pipeline-runs",
+       "list pipeline runs, by hand and on session completion (?pipeline=ID)", Role::viewer, "", "",
+       [](Context& c) {
+         const auto runs = storage::list_pipeline_runs(c.db, c.query_id("pipeline"), c.page());
+         json items = json::array();
+         for (const auto& r : runs) items.push_back(pipeline_run_json(c.db, r));
+         return json_response(
+             {{"items", items},
+              {"next_after", runs.size() == static_cast<std::size_t>(c.page().limit)
+                                 ? json(runs.back().id)
+                                 : json(nullptr)}});
+       }});
+  add({"GET", "/api/v1/pipeline-runs/{id}", "one pipeline run with the status of its jobs",
+       Role::viewer, "", "", [](Context& c) {
+         const auto r = storage::find_pipeline_run(c.db, c.id());
+         if (!r) throw NotFound("no pipeline run " + std::to_string(c.id()));
+         return json_response(pipeline_run_json(c.db, *r));
        }});
   add({"GET", "/api/v1/jobs", "list jobs (?status, ?type)", Role::viewer, "", "", [](Context& c) {
          json items = json::array();

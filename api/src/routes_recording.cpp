@@ -1,6 +1,7 @@
 // Routes that drive acquisition: trackers, the session's plan, trials (start, stop, abort,
 // repeat, accept, reject), the live stream and the network source.
 #include <handlab/api/errors.h>
+#include <handlab/api/pipelines.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
 
@@ -159,7 +160,9 @@ Response start(Context& c, Acquisition& acq, const TrialRequest& r) {
 }
 
 // Accept (done) a recorded or rejected trial, or reject one that is not recording. Idempotent.
-Response set_verdict(Context& c, Acquisition* acq, const std::string& to) {
+// An accepted trial may complete the session's plan: the pipelines that run on completion are
+// queued then.
+Response set_verdict(Context& c, Acquisition* acq, JobScheduler* jobs, const std::string& to) {
   auto t = storage::find_trial(c.db, c.id());
   if (!t) throw NotFound("no trial " + std::to_string(c.id()));
   const bool allowed = to == "done" ? t->status == "done" || t->status == "rejected"
@@ -175,6 +178,8 @@ Response set_verdict(Context& c, Acquisition* acq, const std::string& to) {
     storage::audit(c.db, c.actor(), "update", "trial", t->id, from + " -> " + to);
     tx.commit();
     if (acq) acq->notify(t->session_id, "trial", {{"trial_id", t->id}, {"status", to}});
+    if (to == "done" && !run_completion_pipelines(c.db, t->session_id, c.actor()).empty() && jobs)
+      jobs->notify();
   }
   return json_response(to_json(*storage::find_trial(c.db, t->id)));
 }
@@ -349,13 +354,13 @@ void Router::add_recording_routes() {
        }});
   add({"POST", "/api/v1/trials/{id}/accept", "accept a recorded trial (idempotent)",
        Role::experimenter, "", "",
-       [this](Context& c) { return set_verdict(c, acquisition_, "done"); }});
+       [this](Context& c) { return set_verdict(c, acquisition_, jobs_, "done"); }});
   add({"POST", "/api/v1/trials/{id}/reject", "reject a recorded trial (idempotent)",
        Role::experimenter, "", "",
-       [this](Context& c) { return set_verdict(c, acquisition_, "rejected"); }});
+       [this](Context& c) { return set_verdict(c, acquisition_, jobs_, "rejected"); }});
   add({"PATCH", "/api/v1/trials/{id}", "accept (done) or reject a recorded trial",
        Role::experimenter, "application/json", "trial-update.schema.json", [this](Context& c) {
-         return set_verdict(c, acquisition_, c.body.at("status").get<std::string>());
+         return set_verdict(c, acquisition_, jobs_, c.body.at("status").get<std::string>());
        }});
   add({"GET", "/api/v1/sessions/{id}/recorder", "what the session's recorder is doing",
        Role::viewer, "", "", [this](Context& c) {

@@ -1,3 +1,4 @@
+#include <handlab/api/pipelines.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
 #include <handlab/server/acquisition/session_acquisition.h>
@@ -56,8 +57,8 @@ void send(httplib::Response& res, const api::Response& r) {
 
 struct HttpServer::Impl {
   HttpConfig config;
+  JobRunner jobs;  // before acquisition: recording threads queue pipeline jobs until it stops
   acquisition::SessionAcquisition acquisition;
-  JobRunner jobs;
   api::Router router;
   httplib::Server http;
   int port = -1;
@@ -68,12 +69,25 @@ struct HttpServer::Impl {
 
   explicit Impl(HttpConfig c)
       : config(std::move(c)),
+        jobs(config.db_path, {config.job_workers, 3, std::chrono::milliseconds(1000)}),
         acquisition(config.db_path,
                     {config.display_hz, static_cast<std::size_t>(std::max(1, config.threads - 4)),
-                     std::chrono::milliseconds(3000)}),
-        jobs(config.db_path, {config.job_workers, 3, std::chrono::milliseconds(1000)}),
+                     std::chrono::milliseconds(3000),
+                     [this](storage::Id session) { session_completed(session); }}),
         router([path = config.db_path]() -> storage::Database& { return thread_connection(path); },
                &acquisition, &jobs) {}
+
+  // A trial was stored done: the session may be complete, and pipelines run on that.
+  void session_completed(storage::Id session) {
+    try {
+      if (!api::run_completion_pipelines(thread_connection(config.db_path), session, "recorder")
+               .empty())
+        jobs.notify();
+    } catch (const std::exception& e) {
+      std::cerr << "handlab: pipelines on completion of session " << session << ": " << e.what()
+                << '\n';
+    }
+  }
 
   void routes() {
     // SO_REUSEADDR only: httplib's default adds SO_REUSEPORT, which would let a second server

@@ -72,6 +72,10 @@ std::optional<double> Statement::opt_real(int col) const {
   if (is_null(col)) return std::nullopt;
   return real(col);
 }
+std::optional<std::int64_t> Statement::opt_int64(int col) const {
+  if (is_null(col)) return std::nullopt;
+  return int64(col);
+}
 std::span<const std::byte> Statement::blob(int col) const {
   const auto* p = static_cast<const std::byte*>(sqlite3_column_blob(stmt_, col));
   return {p, static_cast<std::size_t>(sqlite3_column_bytes(stmt_, col))};

@@ -45,6 +45,7 @@ class Statement {
   std::string text(int col) const;
   std::optional<std::string> opt_text(int col) const;
   std::optional<double> opt_real(int col) const;
+  std::optional<std::int64_t> opt_int64(int col) const;
   bool is_null(int col) const;
   std::span<const std::byte> blob(int col) const;
 

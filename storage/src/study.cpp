@@ -704,6 +704,113 @@ std::optional<std::string> find_job_table(Database& db, Id job, const std::strin
   return one<std::string>(s, [](const Statement& r) { return r.text(0); });
 }
 
+// ---- pipelines ----
+
+namespace {
+
+constexpr const char* kPipelineColumns =
+    "id, name, version, document, run_on, created_by, created_at";
+PipelineRow pipeline_row(const Statement& s) {
+  return {s.int64(0), s.text(1), static_cast<int>(s.int64(2)), s.text(3), s.text(4),
+          s.text(5),  s.text(6)};
+}
+
+constexpr const char* kPipelineRunColumns =
+    "id, pipeline_id, name, version, trigger, completed_session, sessions, jobs, created_by, "
+    "created_at";
+PipelineRun pipeline_run_row(const Statement& s) {
+  return {s.int64(0), s.opt_int64(1), s.text(2), static_cast<int>(s.int64(3)),
+          s.text(4),  s.opt_int64(5), s.text(6), s.text(7),
+          s.text(8),  s.text(9)};
+}
+
+}  // namespace
+
+Id insert_pipeline(Database& db, const PipelineRow& p) {
+  db.statement(
+        "INSERT INTO pipelines (name, version, document, run_on, created_by, created_at) "
+        "VALUES (?1, ?2, ?3, ?4, ?5, ?6)")
+      .bind(1, p.name)
+      .bind(2, p.version)
+      .bind(3, p.document)
+      .bind(4, p.run_on)
+      .bind(5, p.created_by)
+      .bind(6, now_utc())
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+std::optional<PipelineRow> find_pipeline(Database& db, Id id) {
+  auto& s = db.statement(select(kPipelineColumns, "FROM pipelines WHERE id = ?1"));
+  return one<PipelineRow>(s.bind(1, id), pipeline_row);
+}
+
+std::optional<PipelineRow> find_pipeline_version(Database& db, const std::string& name,
+                                                 int version) {
+  auto& s =
+      db.statement(select(kPipelineColumns, "FROM pipelines WHERE name = ?1 AND version = ?2"));
+  return one<PipelineRow>(s.bind(1, name).bind(2, version), pipeline_row);
+}
+
+std::optional<PipelineRow> find_latest_pipeline(Database& db, const std::string& name) {
+  auto& s = db.statement(
+      select(kPipelineColumns, "FROM pipelines WHERE name = ?1 ORDER BY version DESC LIMIT 1"));
+  return one<PipelineRow>(s.bind(1, name), pipeline_row);
+}
+
+std::vector<PipelineRow> list_pipelines(Database& db, Page page) {
+  auto& s =
+      db.statement(select(kPipelineColumns, "FROM pipelines WHERE id > ?1 ORDER BY id LIMIT ?2"));
+  return all<PipelineRow>(s.bind(1, page.after_id).bind(2, page.limit), pipeline_row);
+}
+
+std::vector<PipelineRow> latest_pipelines_run_on(Database& db, const std::string& run_on) {
+  auto& s = db.statement(select(kPipelineColumns,
+                                "FROM pipelines p WHERE run_on = ?1 AND version = (SELECT "
+                                "MAX(version) FROM pipelines WHERE name = p.name) ORDER BY id"));
+  return all<PipelineRow>(s.bind(1, run_on), pipeline_row);
+}
+
+Id insert_pipeline_run(Database& db, const PipelineRun& r) {
+  db.statement(
+        "INSERT INTO pipeline_runs (pipeline_id, name, version, trigger, completed_session, "
+        "sessions, jobs, created_by, created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)")
+      .bind(1, r.pipeline_id)
+      .bind(2, r.name)
+      .bind(3, r.version)
+      .bind(4, r.trigger)
+      .bind(5, r.completed_session)
+      .bind(6, r.sessions)
+      .bind(7, r.jobs)
+      .bind(8, r.created_by)
+      .bind(9, now_utc())
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+std::optional<PipelineRun> find_pipeline_run(Database& db, Id id) {
+  auto& s = db.statement(select(kPipelineRunColumns, "FROM pipeline_runs WHERE id = ?1"));
+  return one<PipelineRun>(s.bind(1, id), pipeline_run_row);
+}
+
+std::vector<PipelineRun> list_pipeline_runs(Database& db, std::optional<Id> pipeline_id,
+                                            Page page) {
+  auto& s = db.statement(select(kPipelineRunColumns,
+                                "FROM pipeline_runs WHERE id > ?1 AND (?2 IS NULL OR "
+                                "pipeline_id = ?2) ORDER BY id LIMIT ?3"));
+  return all<PipelineRun>(s.bind(1, page.after_id).bind(2, pipeline_id).bind(3, page.limit),
+                          pipeline_run_row);
+}
+
+bool pipeline_ran_on_completion(Database& db, Id pipeline_id, Id session) {
+  auto& s = db.statement(
+      "SELECT 1 FROM pipeline_runs WHERE trigger = 'session-completed' AND pipeline_id = ?1 AND "
+      "completed_session = ?2");
+  const bool ran = s.bind(1, pipeline_id).bind(2, session).step();
+  s.reset();
+  return ran;
+}
+
 // ---- tokens ----
 
 Id insert_token(Database& db, const Token& t) {

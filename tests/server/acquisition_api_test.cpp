@@ -207,6 +207,79 @@ TEST_F(Lab, AWholeShenoy2022SessionThroughTheApi) {
   EXPECT_EQ(joints["trials"][0].at("dof_deg").at("I_MCP_flexion").size(), 500u);
 }
 
+// Issue 5's automated runs: a stored pipeline that runs on "session-completed" is queued once,
+// when the last planned trial is accepted, over the completed session.
+TEST_F(Lab, AStoredPipelineRunsByItselfWhenTheSessionsPlanIsComplete) {
+  const json pipeline{{"name", "angles"},
+                      {"version", 1},
+                      {"run_on", "session-completed"},
+                      {"steps", {{{"id", "angles"}, {"job", "joint-angles"}}}}};
+  const auto stored = post("/api/v1/pipelines", pipeline.dump(), "analyst");
+  ASSERT_EQ(stored->status, 201) << stored->body;
+  EXPECT_EQ(post("/api/v1/pipelines", pipeline.dump(), "analyst")->status, 200);  // same again
+  json changed = pipeline;
+  changed["steps"][0]["params"] = {{"filter_hz", 6}};
+  EXPECT_EQ(post("/api/v1/pipelines", changed.dump(), "analyst")->status, 409);  // same version
+  const json protocol{{"name", "short"},
+                      {"rate_hz", 100},
+                      {"trials_per_movement", 1},
+                      {"trial_duration_s", 0.3},
+                      {"movements",
+                       {{{"id", "P1"}, {"name", "flat hand"}, {"kind", "posture"}},
+                        {{"id", "G1"}, {"name", "power grasp"}, {"kind", "grasp"}}}}};
+  const auto pr = post("/api/v1/protocols", protocol.dump(), "experimenter");
+  ASSERT_EQ(pr->status, 201) << pr->body;
+  const json p = create_participant("P07");
+  const auto sr =
+      post("/api/v1/sessions",
+           json{{"participant_id", p.at("id")}, {"protocol_id", body(pr).at("id")}}.dump());
+  ASSERT_EQ(sr->status, 201) << sr->body;
+  const int session = body(sr).at("id");
+  const std::string s = "/api/v1/sessions/" + std::to_string(session);
+  capture_boresight(s);
+  const auto runs = [&] { return body(get("/api/v1/pipeline-runs")).at("items"); };
+
+  const int first = start(s, {{"movement", "P1"}}).at("trial_id");
+  ASSERT_EQ(finished(first).at("status"), "done");
+  EXPECT_TRUE(runs().empty());  // one planned trial is still to do
+  const int second = body(post(s + "/trials/next", "", "experimenter")).at("trial_id");
+  ASSERT_EQ(finished(second).at("status"), "done");
+  json all;
+  for (int i = 0; i < 300 && (all = runs()).empty(); ++i)  // queued by the recording thread
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_EQ(all.size(), 1u);
+  EXPECT_EQ(all[0].at("trigger"), "session-completed");
+  EXPECT_EQ(all[0].at("completed_session"), session);
+  EXPECT_EQ(all[0].at("sessions"), json{session});
+  EXPECT_EQ(all[0].at("pipeline_id"), body(stored).at("id"));
+  const int job = all[0].at("jobs")[0].at("job_id");
+  json j;
+  for (int i = 0; i < 1000; ++i) {
+    j = body(get("/api/v1/jobs/" + std::to_string(job)));
+    if (j.at("status") != "queued" && j.at("status") != "running") break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_EQ(j.at("status"), "succeeded") << j.dump();
+  EXPECT_EQ(j.at("result").at("trials").size(), 2u);
+
+  // Rejecting and accepting again completes the plan again, but the pipeline ran already.
+  const std::string t = "/api/v1/trials/" + std::to_string(second);
+  ASSERT_EQ(post(t + "/reject", "", "experimenter")->status, 200);
+  ASSERT_EQ(post(t + "/accept", "", "experimenter")->status, 200);
+  EXPECT_EQ(runs().size(), 1u);
+
+  // A stored pipeline runs by hand by name; an unknown name says where.
+  const auto by_name =
+      post("/api/v1/pipeline-runs", json{{"pipeline", "angles"}, {"sessions", {session}}}.dump(),
+           "analyst");
+  ASSERT_EQ(by_name->status, 202) << by_name->body;
+  EXPECT_EQ(body(by_name).at("trigger"), "manual");
+  const auto unknown = post("/api/v1/pipeline-runs",
+                            json{{"pipeline", "nope"}, {"sessions", {session}}}.dump(), "analyst");
+  EXPECT_EQ(unknown->status, 422);
+  EXPECT_EQ(body(unknown).at("pointer"), "/pipeline");
+}
+
 TEST_F(Lab, ARunRecordsThePlanByItselfAndPausesResumesAndAborts) {
   ASSERT_EQ(put("/api/v1/trackers/fast", {{"kind", "simulated"}, {"speed", 250}})->status, 200);
   const std::string s = new_session("P01", "fast");

@@ -196,6 +196,22 @@ std::string job_request_key(const std::string& type, const nlohmann::json& param
   return h.hex();
 }
 
+storage::Id queue_job(storage::Database& db, const std::string& type, const nlohmann::json& params,
+                      const std::vector<storage::Id>& sessions, std::optional<double> time_limit_s,
+                      const std::string& actor, const std::string& detail) {
+  storage::Job j;
+  j.type = type;
+  j.params = params.dump();
+  const nlohmann::json inputs{{"sessions", sessions}};
+  j.inputs = inputs.dump();
+  j.request_key = job_request_key(type, params, inputs);
+  j.time_limit_s = time_limit_s;
+  j.created_by = actor;
+  const storage::Id id = storage::insert_job(db, j);
+  storage::audit(db, actor, "create", "job", id, detail);
+  return id;
+}
+
 nlohmann::json job_provenance(const JobInput& input) {
   Sha256 h;
   nlohmann::json trials = nlohmann::json::array();

@@ -1,9 +1,12 @@
 #include <handlab/api/errors.h>
 #include <handlab/api/jobs.h>
 #include <handlab/api/pipelines.h>
+#include <handlab/api/protocols.h>
 #include <handlab/api/schema.h>
 
 #include <map>
+
+#include "../json_rows.h"
 
 namespace handlab::api {
 
@@ -12,6 +15,8 @@ Pipeline parse_pipeline(const nlohmann::json& doc, const std::string& source) {
   Pipeline p;
   p.name = doc.at("name");
   p.version = doc.at("version");
+  p.run_on = doc.value("run_on", "manual");
+  p.completion_inputs = doc.value("completion_inputs", "session");
   std::vector<PipelineStep> steps;
   std::map<std::string, std::size_t> index;
   const auto types = job_types();
@@ -57,6 +62,73 @@ Pipeline parse_pipeline(const nlohmann::json& doc, const std::string& source) {
     }
   }
   return p;
+}
+
+storage::Id queue_pipeline_run(storage::Database& db, const Pipeline& pipeline,
+                               std::optional<storage::Id> pipeline_id,
+                               const std::vector<storage::Id>& sessions, const std::string& actor,
+                               std::optional<storage::Id> completed_session) {
+  nlohmann::json jobs = nlohmann::json::array();
+  for (const auto& step : pipeline.steps)
+    jobs.push_back(
+        {{"step", step.id},
+         {"job_id", queue_job(db, step.job, step.params, sessions, std::nullopt, actor,
+                              step.job + " (pipeline " + pipeline.name + " v" +
+                                  std::to_string(pipeline.version) + " step " + step.id + ")")}});
+  storage::PipelineRun run;
+  run.pipeline_id = pipeline_id;
+  run.name = pipeline.name;
+  run.version = pipeline.version;
+  run.trigger = completed_session ? "session-completed" : "manual";
+  run.completed_session = completed_session;
+  run.sessions = nlohmann::json(sessions).dump();
+  run.jobs = jobs.dump();
+  run.created_by = actor;
+  return storage::insert_pipeline_run(db, run);
+}
+
+std::vector<storage::Id> run_completion_pipelines(storage::Database& db, storage::Id session,
+                                                  const std::string& actor) {
+  std::vector<storage::Id> runs;
+  storage::Transaction tx(db);
+  const auto stored = storage::latest_pipelines_run_on(db, "session-completed");
+  if (stored.empty() || !session_plan_complete(db, session)) return runs;
+  for (const auto& row : stored) {
+    if (storage::pipeline_ran_on_completion(db, row.id, session)) continue;
+    const Pipeline p = parse_pipeline(nlohmann::json::parse(row.document), row.name);
+    std::vector<storage::Id> sessions{session};
+    if (p.completion_inputs == "participant") {
+      sessions.clear();
+      const auto s = storage::find_session(db, session);
+      for (storage::Page page{0, 1000};;) {
+        const auto list = storage::list_sessions(db, s->participant_id, page);
+        if (list.empty()) break;
+        page.after_id = list.back().id;
+        for (const auto& x : list) sessions.push_back(x.id);
+      }
+    }
+    runs.push_back(queue_pipeline_run(db, p, row.id, sessions, actor, session));
+  }
+  tx.commit();
+  return runs;
+}
+
+nlohmann::json pipeline_run_json(storage::Database& db, const storage::PipelineRun& run) {
+  nlohmann::json jobs = nlohmann::json::parse(run.jobs);
+  for (auto& j : jobs) {
+    const auto job = storage::find_job(db, j.at("job_id").get<storage::Id>());
+    j["status"] = job ? job->status : "deleted";
+  }
+  return {{"id", run.id},
+          {"pipeline_id", or_null(run.pipeline_id)},
+          {"pipeline", run.name},
+          {"version", run.version},
+          {"trigger", run.trigger},
+          {"completed_session", or_null(run.completed_session)},
+          {"sessions", nlohmann::json::parse(run.sessions)},
+          {"jobs", std::move(jobs)},
+          {"created_by", run.created_by},
+          {"created_at", run.created_at}};
 }
 
 }  // namespace handlab::api

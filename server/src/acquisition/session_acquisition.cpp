@@ -400,7 +400,7 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
                        r.seconds, r.rate_hz,  slot.feed->describe()};
   auto started = std::make_shared<std::promise<storage::Id>>();
   auto id = started->get_future();
-  the->thread = std::thread([the, plan, l, started] {
+  the->thread = std::thread([the, plan, l, started, done = options_.trial_done] {
     bool announced = false;
     json event{{"movement", plan.movement}, {"repetition", plan.repetition}};
     try {
@@ -418,6 +418,7 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
       event["dropped_frames"] = result.dropped_frames;
       event["measured_rate_hz"] = result.measured_rate_hz;
       l->hub.publish("trial", event.dump());
+      if (done && result.status == "done") done(plan.session);
     } catch (const std::exception& e) {
       std::cerr << "handlab: recording in session " << plan.session << " failed: " << e.what()
                 << '\n';

@@ -72,6 +72,12 @@ void validate_job_params(const std::string& type, const nlohmann::json& params);
 std::string job_request_key(const std::string& type, const nlohmann::json& params,
                             const nlohmann::json& inputs);
 
+// Queues a job over the sessions' accepted trials (the caller holds a transaction) and audits it
+// with `detail`; returns its id.
+storage::Id queue_job(storage::Database& db, const std::string& type, const nlohmann::json& params,
+                      const std::vector<storage::Id>& sessions, std::optional<double> time_limit_s,
+                      const std::string& actor, const std::string& detail);
+
 // Wakes the job workers (a job was queued or asked to stop). Implemented by server/.
 class JobScheduler {
  public:

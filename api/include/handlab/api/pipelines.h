@@ -1,6 +1,9 @@
 #pragma once
 // Pipelines: a named, versioned list of jobs with prerequisites (schemas/pipeline.schema.json).
+#include <handlab/storage/study.h>
+
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -16,11 +19,30 @@ struct PipelineStep {
 struct Pipeline {
   std::string name;
   int version = 1;
+  std::string run_on = "manual";  // manual | session-completed
+  // What a run on session completion reads: the "session" or every session of its "participant".
+  std::string completion_inputs = "session";
   std::vector<PipelineStep> steps;  // in an order that runs every step after its prerequisites
 };
 
 // Checks the document (schema, known job types with valid parameters, unique step ids, known and
 // acyclic prerequisites) and orders its steps. Throws InputError (source) with the JSON pointer.
 Pipeline parse_pipeline(const nlohmann::json& doc, const std::string& source);
+
+// Queues the pipeline's steps as jobs over the sessions, in order, and records the run (the
+// caller holds a transaction). Returns the run's id.
+storage::Id queue_pipeline_run(storage::Database& db, const Pipeline& pipeline,
+                               std::optional<storage::Id> pipeline_id,
+                               const std::vector<storage::Id>& sessions, const std::string& actor,
+                               std::optional<storage::Id> completed_session = std::nullopt);
+
+// After a trial of the session has been accepted: once the session's plan is complete, runs
+// every stored pipeline whose newest version runs on "session-completed", once per session and
+// pipeline version. Returns the runs queued (none most of the time). Holds its own transaction.
+std::vector<storage::Id> run_completion_pipelines(storage::Database& db, storage::Id session,
+                                                  const std::string& actor);
+
+// A stored run with the status of each of its jobs.
+nlohmann::json pipeline_run_json(storage::Database& db, const storage::PipelineRun& run);
 
 }  // namespace handlab::api

@@ -37,4 +37,7 @@ ProtocolSpec parse_protocol(const nlohmann::json& doc, const std::string& source
 // of its latest version.
 storage::Id ensure_default_protocol(storage::Database& db);
 
+// Whether every trial the session's protocol plans has an accepted (done) attempt.
+bool session_plan_complete(storage::Database& db, storage::Id session);
+
 }  // namespace handlab::api

@@ -204,6 +204,41 @@ void put_job_table(Database& db, Id job, const std::string& name, const std::str
 std::vector<std::string> job_table_names(Database& db, Id job);
 std::optional<std::string> find_job_table(Database& db, Id job, const std::string& name);
 
+// ---- pipelines ----
+struct PipelineRow {
+  Id id = 0;
+  std::string name;
+  int version = 1;
+  std::string document;           // JSON, schemas/pipeline.schema.json
+  std::string run_on = "manual";  // manual | session-completed
+  std::string created_by, created_at;
+};
+Id insert_pipeline(Database& db, const PipelineRow& p);
+std::optional<PipelineRow> find_pipeline(Database& db, Id id);
+std::optional<PipelineRow> find_pipeline_version(Database& db, const std::string& name,
+                                                 int version);
+std::optional<PipelineRow> find_latest_pipeline(Database& db, const std::string& name);
+std::vector<PipelineRow> list_pipelines(Database& db, Page page);  // every version
+// The newest version of each pipeline whose newest version runs on `run_on`.
+std::vector<PipelineRow> latest_pipelines_run_on(Database& db, const std::string& run_on);
+
+struct PipelineRun {
+  Id id = 0;
+  std::optional<Id> pipeline_id;  // nullopt: the document came with the run
+  std::string name;
+  int version = 1;
+  std::string trigger = "manual";  // manual | session-completed
+  std::optional<Id> completed_session;
+  std::string sessions;  // JSON [id, ...]
+  std::string jobs;      // JSON [{"step", "job_id"}, ...]
+  std::string created_by, created_at;
+};
+Id insert_pipeline_run(Database& db, const PipelineRun& r);
+std::optional<PipelineRun> find_pipeline_run(Database& db, Id id);
+std::vector<PipelineRun> list_pipeline_runs(Database& db, std::optional<Id> pipeline_id, Page page);
+// Whether the pipeline has run on the completion of the session.
+bool pipeline_ran_on_completion(Database& db, Id pipeline_id, Id session);
+
 // ---- tokens ----
 struct Token {
   Id id = 0;

@@ -8,6 +8,7 @@
 #include <handlab/api/acquisition.h>
 #include <handlab/server/acquisition/session_runner.h>
 
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -19,6 +20,8 @@ struct AcquisitionOptions {
   double display_hz = 25.0;                      // frames per second on the live streams
   std::size_t max_subscribers = 24;              // live streams at once (each holds an HTTP thread)
   std::chrono::milliseconds connect_wait{3000};  // how long a call waits for a connection
+  // Called on the recording thread after a trial of the session has been stored done.
+  std::function<void(storage::Id session)> trial_done;
 };
 
 class SessionAcquisition final : public api::Acquisition {
