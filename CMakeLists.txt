@@ -24,6 +24,7 @@ find_package(SQLite3 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(OpenSSL REQUIRED)  # libcrypto: SHA-256 of access tokens and of job inputs
 find_package(ZLIB REQUIRED)     # gzip-compressed recordings
+find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 # Debian's cpp-httplib is a compiled library; its .pc file carries the OpenSSL/zlib/Brotli defines
 # the library was built with, which our translation units must match.

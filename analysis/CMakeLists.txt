@@ -5,6 +5,7 @@ add_library(handlab_analysis
   src/filter.cpp
   src/kinematics.cpp
   src/simulator.cpp
-  src/pca.cpp)
+  src/pca.cpp
+  src/forest.cpp)
 target_include_directories(handlab_analysis PUBLIC include)
-target_link_libraries(handlab_analysis PUBLIC Eigen3::Eigen PRIVATE handlab_warnings)
+target_link_libraries(handlab_analysis PUBLIC Eigen3::Eigen Threads::Threads PRIVATE handlab_warnings)
