@@ -60,7 +60,8 @@ Coded code_features(const FeatureMatrix& x, int max_bins, int threads) {
     const auto col = x.col(f);
     std::vector<float> v(col.data(), col.data() + c.n);
     if (!std::all_of(v.begin(), v.end(), [](float a) { return std::isfinite(a); }))
-      throw std::invalid_argument("feature " + std::to_string(f) + " has a value that is not finite");
+      throw std::invalid_argument("feature " + std::to_string(f) +
+                                  " has a value that is not finite");
     std::sort(v.begin(), v.end());
     std::vector<float> distinct;
     std::unique_copy(v.begin(), v.end(), std::back_inserter(distinct));
@@ -81,8 +82,8 @@ Coded code_features(const FeatureMatrix& x, int max_bins, int threads) {
       lo[b] = *std::upper_bound(v.begin(), v.end(), hi[b - 1]);
     std::uint8_t* out = c.code.data() + static_cast<std::size_t>(f) * static_cast<std::size_t>(c.n);
     for (Eigen::Index i = 0; i < c.n; ++i)
-      out[i] = static_cast<std::uint8_t>(std::lower_bound(hi.begin(), hi.end(), col[i]) -
-                                         hi.begin());
+      out[i] =
+          static_cast<std::uint8_t>(std::lower_bound(hi.begin(), hi.end(), col[i]) - hi.begin());
   });
   return c;
 }
@@ -199,8 +200,7 @@ class TreeBuilder {
     bool found = false;
     for (std::size_t i = 0; i < candidates_.size(); ++i) {
       if (visited >= max_features_ && found) break;
-      const std::size_t j =
-          i + rng.below(static_cast<std::uint32_t>(candidates_.size() - i));
+      const std::size_t j = i + rng.below(static_cast<std::uint32_t>(candidates_.size() - i));
       std::swap(candidates_[i], candidates_[j]);
       const int f = candidates_[i];
       ++visited;
@@ -278,8 +278,9 @@ class TreeBuilder {
       best.proxy = best_proxy;
       best.feature = f;
       best.bin = best_bin;
-      best.threshold = midpoint(c_.hi[static_cast<std::size_t>(f)][static_cast<std::size_t>(best_bin)],
-                                c_.lo[static_cast<std::size_t>(f)][static_cast<std::size_t>(best_next)]);
+      best.threshold =
+          midpoint(c_.hi[static_cast<std::size_t>(f)][static_cast<std::size_t>(best_bin)],
+                   c_.lo[static_cast<std::size_t>(f)][static_cast<std::size_t>(best_next)]);
     }
     return true;
   }
@@ -369,9 +370,9 @@ Eigen::MatrixXd RandomForest::predict_proba(const FeatureMatrix& x) const {
       const float* v = rows.row(i).data();
       const DecisionTree::Node* node = tree.nodes.data();
       while (node->feature >= 0)
-        node = tree.nodes.data() + (static_cast<double>(v[node->feature]) <= node->threshold
-                                        ? node->left
-                                        : node->right);
+        node =
+            tree.nodes.data() +
+            (static_cast<double>(v[node->feature]) <= node->threshold ? node->left : node->right);
       for (int m = node->left; m < node->right; ++m) {
         const auto& [k, fraction] = tree.leaf_mass[static_cast<std::size_t>(m)];
         proba(i, k) += fraction;
@@ -383,7 +384,8 @@ Eigen::MatrixXd RandomForest::predict_proba(const FeatureMatrix& x) const {
 std::vector<int> RandomForest::predict(const FeatureMatrix& x) const {
   const Eigen::MatrixXd proba = predict_proba(x);
   std::vector<int> out(static_cast<std::size_t>(x.rows()));
-  for (Eigen::Index i = 0; i < proba.rows(); ++i) proba.row(i).maxCoeff(&out[static_cast<std::size_t>(i)]);
+  for (Eigen::Index i = 0; i < proba.rows(); ++i)
+    proba.row(i).maxCoeff(&out[static_cast<std::size_t>(i)]);
   return out;
 }
 

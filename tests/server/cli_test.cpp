@@ -234,6 +234,43 @@ TEST(CliJob, PcaOnTheReferenceStudyMatchesScikitLearn) {
     EXPECT_NEAR(scree.at("series")[0].at("y")[i].get<double>(), pooled[i].get<double>(), 1e-6);
 }
 
+// Issue 6: the forest's accuracy within 1 point of scikit-learn's on the held-out trials, its
+// five most important joints the same, importances summing to 1, and a seed that reproduces it.
+TEST(CliJob, JointRankingOnTheReferenceStudyAgreesWithScikitLearn) {
+  const auto run = [](const test::TempDir& out) {
+    const CliRun r =
+        handlab("job run joint-ranking --csv " +
+                quote(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()) +
+                " --out " + quote(out.path().string()));
+    EXPECT_EQ(r.code, 0) << r.err;
+    return nlohmann::json::parse(test::read_file(out / "result.json"));
+  };
+  test::TempDir out, again;
+  const auto result = run(out);
+  const auto oracle = test::load_json("reference-2p/reference-2p.oracle.json");
+  const auto& reference = oracle.at("random_forest");
+  EXPECT_EQ(result.at("split").at("train_rows"), reference.at("train_rows"));
+  for (const auto& r : reference.at("runs")) {
+    EXPECT_NEAR(result.at("accuracy").get<double>(), r.at("test_accuracy").get<double>(), 0.01);
+    auto ours = result.at("ranking").get<std::vector<std::string>>();
+    auto theirs = r.at("joint_ranking").get<std::vector<std::string>>();
+    ours.resize(5);
+    theirs.resize(5);
+    std::sort(ours.begin(), ours.end());
+    std::sort(theirs.begin(), theirs.end());
+    EXPECT_EQ(ours, theirs);
+  }
+  ASSERT_EQ(result.at("feature_importance").size(), 45u);
+  double sum = 0;
+  for (const auto& [joint, v] : result.at("joint_importance").items()) sum += v.get<double>();
+  EXPECT_NEAR(sum, 1.0, 1e-9);
+  EXPECT_EQ(result.at("figures"), nlohmann::json{"joint_importance"});
+  const std::string svg = test::read_file(out / "joint_importance.svg");
+  EXPECT_NE(svg.find("data-category=\"" + result.at("ranking")[0].get<std::string>() + "\""),
+            std::string::npos);
+  EXPECT_EQ(run(again).at("feature_importance"), result.at("feature_importance"));  // bit for bit
+}
+
 TEST(CliJob, StoredSessionsGiveTheOraclesPerParticipantPca) {
   test::TempDir dir;
   const std::string db = (dir / "h.sqlite").string();

@@ -37,9 +37,10 @@ class Jobs : public Rest {
 TEST_F(Jobs, RequestsAreCheckedAndSayWhere) {
   import_fixture();
   const json types = body(get("/api/v1/job-types")).at("items");
-  ASSERT_EQ(types.size(), 3u);
-  EXPECT_EQ(types[1].at("params_schema"), "jobs.pca.schema.json");
-  EXPECT_EQ(get("/api/v1/schemas/jobs.validation.schema.json")->status, 200);
+  ASSERT_EQ(types.size(), api::job_types().size());
+  for (const auto& t : types)  // every type's parameter schema is served
+    EXPECT_EQ(get("/api/v1/schemas/" + t.at("params_schema").get<std::string>())->status, 200)
+        << t.dump();
   auto r = post("/api/v1/jobs", R"({"type": "pca", "sessions": [1], "params": {"max_k": 0}})",
                 "analyst");
   EXPECT_EQ(r->status, 422);

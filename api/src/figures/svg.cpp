@@ -260,6 +260,116 @@ std::string box_svg(const Figure& f) {
   return svg.finish();
 }
 
+// Bars over categories, one colour per series; slots and labels as the box plots'.
+std::string bar_svg(const Figure& f) {
+  std::vector<double> ys{0.0};
+  for (const auto& s : f.series) ys.insert(ys.end(), s.y.begin(), s.y.end());
+  const bool with_legend = f.series.size() > 1;
+  const Frame p{72, f.width - (with_legend ? 150.0 : 24.0), 44, f.height - 120};
+  const auto [y0, y1] = range(ys, f.y, false);
+  const Scale y{y0, y1 + (y1 - y0) * 0.05, p.bottom, p.top, false};
+  Svg svg(f.width, f.height);
+  draw_axes(svg, f, p, y, false, nullptr);
+  const double slot =
+      (p.right - p.left) / std::max<double>(1, static_cast<double>(f.categories.size()));
+  const double w = slot * 0.8 / std::max<double>(1, static_cast<double>(f.series.size()));
+  for (std::size_t c = 0; c < f.categories.size(); ++c) {
+    const double cx = p.left + slot * (static_cast<double>(c) + 0.5);
+    svg.text(cx, p.bottom + 14, f.categories[c], 11, "end",
+             " transform=\"rotate(-45 " + num(cx) + " " + num(p.bottom + 14) + ")\"");
+  }
+  std::vector<std::string> labels;
+  for (std::size_t i = 0; i < f.series.size(); ++i) {
+    const Series& s = f.series[i];
+    labels.push_back(s.label);
+    auto& out = svg.raw();
+    out << "<g class=\"series\" data-label=\"" << escape(s.label) << "\" fill=\""
+        << palette()[i % palette().size()] << "\">\n";
+    for (std::size_t c = 0; c < s.y.size() && c < f.categories.size(); ++c) {
+      const double top = y(std::max(s.y[c], 0.0)), base = y(std::min(s.y[c], 0.0));
+      out << "<rect x=\""
+          << num(p.left + slot * (static_cast<double>(c) + 0.1) + w * static_cast<double>(i))
+          << "\" y=\"" << num(top) << "\" width=\"" << num(w * 0.9) << "\" height=\""
+          << num(std::max(0.5, base - top)) << "\" data-category=\"" << escape(f.categories[c])
+          << "\" data-value=\"" << s.y[c] << "\"/>\n";
+    }
+    out << "</g>\n";
+  }
+  if (with_legend) legend(svg, labels, p.right + 16, p.top + 8);
+  return svg.finish();
+}
+
+// Viridis at t in [0, 1] (perceptually uniform, colour-blind safe), from five of its stops.
+std::string viridis(double t) {
+  static constexpr double stops[5][3] = {
+      {68, 1, 84}, {59, 82, 139}, {33, 145, 140}, {94, 201, 98}, {253, 231, 37}};
+  t = std::clamp(std::isfinite(t) ? t : 0.0, 0.0, 1.0) * 4.0;
+  const int i = std::min(3, static_cast<int>(t));
+  const double u = t - i;
+  char buf[8];
+  std::snprintf(buf, sizeof buf, "#%02x%02x%02x",
+                static_cast<int>(std::lround(stops[i][0] + u * (stops[i + 1][0] - stops[i][0]))),
+                static_cast<int>(std::lround(stops[i][1] + u * (stops[i + 1][1] - stops[i][1]))),
+                static_cast<int>(std::lround(stops[i][2] + u * (stops[i + 1][2] - stops[i][2]))));
+  return buf;
+}
+
+// A value per row × category: the cell coloured on viridis between the smallest and largest
+// value, its value written in it; a colour bar on the right.
+std::string heatmap_svg(const Figure& f) {
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (const auto& r : f.cells)
+    for (double v : r)
+      if (std::isfinite(v)) lo = std::min(lo, v), hi = std::max(hi, v);
+  if (!std::isfinite(lo)) lo = 0, hi = 1;
+  if (hi <= lo) hi = lo + 1;
+  const Frame p{110, f.width - 90, 44, f.height - 110};
+  Svg svg(f.width, f.height);
+  svg.text((p.left + p.right) / 2, 26, f.title, 15, "middle", " font-weight=\"bold\"");
+  const double cw =
+      (p.right - p.left) / std::max<double>(1, static_cast<double>(f.categories.size()));
+  const double ch = (p.bottom - p.top) / std::max<double>(1, static_cast<double>(f.rows.size()));
+  const int font = static_cast<int>(std::clamp(std::min(cw / 3.2, ch * 0.6), 6.0, 12.0));
+  auto& out = svg.raw();
+  for (std::size_t r = 0; r < f.rows.size(); ++r) {
+    const double top = p.top + ch * static_cast<double>(r);
+    svg.text(p.left - 6, top + ch / 2 + 4, f.rows[r], std::min(12, font + 2), "end");
+    for (std::size_t c = 0; c < f.categories.size(); ++c) {
+      const double v = r < f.cells.size() && c < f.cells[r].size() ? f.cells[r][c] : NAN;
+      const double left = p.left + cw * static_cast<double>(c);
+      const double t = (v - lo) / (hi - lo);
+      out << "<rect x=\"" << num(left) << "\" y=\"" << num(top) << "\" width=\"" << num(cw)
+          << "\" height=\"" << num(ch) << "\" fill=\""
+          << (std::isfinite(v) ? viridis(t) : "#ffffff") << "\" data-row=\"" << escape(f.rows[r])
+          << "\" data-category=\"" << escape(f.categories[c]) << "\" data-value=\"" << v
+          << "\"/>\n";
+      if (std::isfinite(v) && font >= 7) {
+        char buf[16];
+        std::snprintf(buf, sizeof buf, "%.1f", v);
+        svg.text(left + cw / 2, top + ch / 2 + font / 3.0, buf, font, "middle",
+                 t > 0.6 ? " fill=\"black\"" : " fill=\"white\"");
+      }
+    }
+  }
+  for (std::size_t c = 0; c < f.categories.size(); ++c) {
+    const double cx = p.left + cw * (static_cast<double>(c) + 0.5);
+    svg.text(cx, p.bottom + 14, f.categories[c], 11, "end",
+             " transform=\"rotate(-45 " + num(cx) + " " + num(p.bottom + 14) + ")\"");
+  }
+  svg.text((p.left + p.right) / 2, f.height - 12, f.x.label, 14, "middle");
+  svg.text(18, (p.top + p.bottom) / 2, f.y.label, 14, "middle",
+           " transform=\"rotate(-90 18 " + num((p.top + p.bottom) / 2) + ")\"");
+  for (int i = 0; i < 50; ++i) {  // colour bar, largest at the top
+    const double top = p.top + (p.bottom - p.top) * i / 50.0;
+    out << "<rect x=\"" << num(p.right + 16) << "\" y=\"" << num(top) << "\" width=\"14\" height=\""
+        << num((p.bottom - p.top) / 50.0 + 0.5) << "\" fill=\"" << viridis(1.0 - i / 50.0)
+        << "\"/>\n";
+  }
+  svg.text(p.right + 34, p.top + 10, tick_label(hi), 11, "start");
+  svg.text(p.right + 34, p.bottom, tick_label(lo), 11, "start");
+  return svg.finish();
+}
+
 // Two views side by side: dorsal (looking down −Z: +X up the page, +Y, the thumb side, to the
 // left) and radial (from +Y: +X to the right, +Z up). Each hand is its digits as polylines.
 std::string hand_svg(const Figure& f) {
@@ -353,6 +463,8 @@ const std::vector<std::string>& palette() {
 std::string to_svg(const Figure& f) {
   if (f.kind == "box") return box_svg(f);
   if (f.kind == "hand") return hand_svg(f);
+  if (f.kind == "bar") return bar_svg(f);
+  if (f.kind == "heatmap") return heatmap_svg(f);
   return xy_svg(f);
 }
 
@@ -380,6 +492,10 @@ nlohmann::json to_json(const Figure& f) {
                    {"height", f.height}, {"palette", palette()}};
   if (f.kind == "box") {
     j["boxes"] = std::move(boxes);
+  } else if (f.kind == "heatmap") {
+    j["categories"] = f.categories;
+    j["rows"] = f.rows;
+    j["cells"] = f.cells;
   } else if (f.kind == "hand") {
     nlohmann::json hands = nlohmann::json::array(), bones = nlohmann::json::array();
     for (const auto& h : f.hands)
@@ -393,6 +509,7 @@ nlohmann::json to_json(const Figure& f) {
     j["bones"] = std::move(bones);
   } else {
     j["series"] = std::move(series);
+    if (f.kind == "bar") j["categories"] = f.categories;
   }
   return j;
 }

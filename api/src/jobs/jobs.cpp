@@ -21,6 +21,8 @@ JobOutput run_joint_angles_job(const nlohmann::json& params, const JobInput& inp
                                const JobControl& control);  // jobs/joint_angles.cpp
 JobOutput run_validation_job(const nlohmann::json& params, const JobInput& input,
                              const JobControl& control);  // jobs/validation.cpp
+JobOutput run_joint_ranking_job(const nlohmann::json& params, const JobInput& input,
+                                const JobControl& control);  // jobs/joint_ranking.cpp
 
 namespace {
 
@@ -29,6 +31,7 @@ struct JobType {
   JobOutput (*run)(const nlohmann::json&, const JobInput&, const JobControl&);
 };
 constexpr JobType kJobTypes[] = {{"joint-angles", run_joint_angles_job},
+                                 {"joint-ranking", run_joint_ranking_job},
                                  {"pca", run_pca_job},
                                  {"validation", run_validation_job}};
 

@@ -31,8 +31,8 @@ struct ForestOptions {
 
 struct DecisionTree {
   struct Node {
-    int feature = -1;  // -1: a leaf
-    double threshold = 0.0;  // x ≤ threshold goes left
+    int feature = -1;         // -1: a leaf
+    double threshold = 0.0;   // x ≤ threshold goes left
     int left = 0, right = 0;  // children; for a leaf, its class fractions [left, right)
     double weight = 0.0;      // weighted samples reaching the node (bootstrap counts)
     double impurity = 0.0;    // Gini

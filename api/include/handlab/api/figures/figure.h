@@ -1,8 +1,10 @@
 #pragma once
 // Figures: one model (data + styling) that renders to SVG on the server, to PNG and PDF through
 // librsvg + cairo, and to JSON for the browser to draw the same thing. Kinds: "xy" (lines and
-// points over a numeric or log axis), "box" (box plots over categories) and "hand" (the 21-DoF
-// skeleton of SPEC §1 seen from the dorsal and the radial side, postures overlaid).
+// points over a numeric or log axis), "box" (box plots over categories), "bar" (bars over
+// categories, a series' bars side by side), "heatmap" (a value per row × category, coloured
+// and written in its cell) and "hand" (the 21-DoF skeleton of SPEC §1 seen from the dorsal and
+// the radial side, postures overlaid).
 #include <array>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -58,9 +60,12 @@ struct Figure {
   std::string kind = "xy";
   std::string title;
   Axis x, y;
-  std::vector<Series> series;  // xy
-  std::vector<Box> boxes;      // box
-  std::vector<Hand> hands;     // hand
+  std::vector<Series> series;              // xy; bar: y per category (x unused)
+  std::vector<Box> boxes;                  // box
+  std::vector<std::string> categories;     // bar and heatmap: along x
+  std::vector<std::string> rows;           // heatmap: along y, top down
+  std::vector<std::vector<double>> cells;  // heatmap: cells[row][category]
+  std::vector<Hand> hands;                 // hand
   double width = 720, height = 440;
 };
 
