@@ -6,6 +6,7 @@ add_library(handlab_analysis
   src/kinematics.cpp
   src/simulator.cpp
   src/pca.cpp
-  src/forest.cpp)
+  src/forest.cpp
+  src/network.cpp)
 target_include_directories(handlab_analysis PUBLIC include)
 target_link_libraries(handlab_analysis PUBLIC Eigen3::Eigen Threads::Threads PRIVATE handlab_warnings)

@@ -13,3 +13,7 @@ set_target_properties(acquisition_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CM
 add_executable(pca_bench pca_bench.cpp)
 target_link_libraries(pca_bench PRIVATE handlab_api handlab_warnings)
 set_target_properties(pca_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+
+add_executable(learning_bench learning_bench.cpp)
+target_link_libraries(learning_bench PRIVATE handlab_api handlab_analysis handlab_warnings)
+set_target_properties(learning_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)

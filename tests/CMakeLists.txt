@@ -21,6 +21,7 @@ handlab_test(analysis_tests
   SOURCES analysis/quaternion_test.cpp analysis/rotation_test.cpp analysis/average_test.cpp
           analysis/filter_test.cpp analysis/kinematics_test.cpp analysis/pipeline_small_test.cpp
           analysis/simulator_test.cpp analysis/pca_test.cpp analysis/forest_test.cpp
+          analysis/network_test.cpp
   LIBS handlab_analysis)
 
 handlab_test(api_tests

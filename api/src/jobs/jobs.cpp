@@ -113,6 +113,8 @@ std::optional<double> filter_param(const nlohmann::json& params) {
   return it == params.end() || it->is_null() ? std::nullopt : std::optional(it->get<double>());
 }
 
+}  // namespace detail
+
 std::vector<analysis::Quats> job_joints(const JobInput& input, std::optional<double> filter_hz,
                                         const JobControl& control, double share) {
   std::vector<analysis::Quats> joints(input.trials.size());
@@ -134,8 +136,6 @@ std::vector<analysis::Quats> job_joints(const JobInput& input, std::optional<dou
   }
   return joints;
 }
-
-}  // namespace detail
 
 std::vector<std::string> job_types() {
   std::vector<std::string> out;

@@ -54,7 +54,7 @@ JobOutput run_joint_angles_job(const json& given, const JobInput& input,
   json params{{"filter_hz", 5.0}, {"include_series", false}};
   params.update(given);
   const std::vector<analysis::Quats> joints =
-      detail::job_joints(input, detail::filter_param(params), control, 0.8);
+      job_joints(input, detail::filter_param(params), control, 0.8);
 
   std::size_t example = 0;
   if (params.contains("example_trial")) {

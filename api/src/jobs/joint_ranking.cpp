@@ -21,9 +21,9 @@ JobOutput run_joint_ranking_job(const json& given, const JobInput& input,
   params.update(given);
   const auto seed = params.at("seed").get<std::uint64_t>();
   const std::vector<analysis::Quats> joints =
-      detail::job_joints(input, detail::filter_param(params), control, 0.2);
-  const detail::LearningSet set =
-      detail::learning_set(input, joints, params.at("split"), params.at("test_fraction"), seed);
+      job_joints(input, detail::filter_param(params), control, 0.2);
+  const LearningSet set =
+      learning_set(input, joints, params.at("split"), params.at("test_fraction"), seed);
 
   const std::size_t n_test = set.test_rows(), n_train = set.test.size() - n_test;
   analysis::FeatureMatrix train(static_cast<Eigen::Index>(n_train), set.x.cols()),

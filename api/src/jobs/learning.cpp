@@ -9,7 +9,7 @@
 
 #include "common.h"
 
-namespace handlab::api::detail {
+namespace handlab::api {
 
 LearningSet learning_set(const JobInput& input, const std::vector<analysis::Quats>& joints,
                          const std::string& split, double test_fraction, std::uint64_t seed) {
@@ -78,8 +78,12 @@ LearningSet learning_set(const JobInput& input, const std::vector<analysis::Quat
   return s;
 }
 
+namespace detail {
+
 int learning_threads() {
   return static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 2u));
 }
 
-}  // namespace handlab::api::detail
+}  // namespace detail
+
+}  // namespace handlab::api

@@ -116,7 +116,7 @@ JobOutput run_pca_job(const json& given, const JobInput& input, const JobControl
   const double c = params.at("eigenposture_c").get<double>();
 
   const std::vector<analysis::Quats> joints =
-      detail::job_joints(input, detail::filter_param(params), control, 0.5);
+      job_joints(input, detail::filter_param(params), control, 0.5);
 
   // The sets to decompose: (participant or "all") × group.
   std::vector<std::string> participants;

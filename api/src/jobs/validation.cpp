@@ -37,7 +37,7 @@ JobOutput run_validation_job(const json& given, const JobInput& input, const Job
       if (!dof_index(name))
         throw InputError("params", 0, "/fixtures/" + std::to_string(i) + "/set_deg/" + name,
                          "'" + name + "' is not one of the 21 DoF");
-  const auto joints = detail::job_joints(input, detail::filter_param(params), control, 0.8);
+  const auto joints = job_joints(input, detail::filter_param(params), control, 0.8);
 
   json rows = json::array();
   double worst = 0;

@@ -1,0 +1,122 @@
+// The learned models on paper-size data, for bench/run to set beside scikit-learn (and PyTorch)
+// doing the same on the same matrices.
+//   learning_bench DIR   simulates a paper-size study (untimed: 4 participants × 36 movements ×
+//                        3 trials × 5 s at 100 Hz = 216 000 frames, each movement a posture held
+//                        by every participant in their own way), makes the exponential maps of
+//                        its 5 Hz filtered joints as the learned jobs do, and writes them to
+//                        DIR/learn/ for the reference script; then times the random forest (100
+//                        trees, both cores) on every row, and its accuracy fitted on the trial
+//                        split. Prints JSON.
+#include <handlab/analysis/forest.h>
+#include <handlab/analysis/simulator.h>
+#include <handlab/api/jobs.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
+namespace {
+
+using namespace handlab;
+
+template <class T>
+void write(const std::filesystem::path& path, const std::vector<T>& v) {
+  std::ofstream out(path, std::ios::binary);
+  out.write(reinterpret_cast<const char*>(v.data()),
+            static_cast<std::streamsize>(v.size() * sizeof(T)));
+}
+
+// The study, as a job's input: movements P1..P26 and O1..O10, each a target posture of its own.
+api::JobInput simulated_study() {
+  constexpr int kParticipants = 4, kMovements = 36, kTrials = 3, kFrames = 500;
+  const analysis::SimulatorSettings settings;
+  api::JobInput in;
+  in.source = "simulated study";
+  for (int p = 0; p < kParticipants; ++p) {
+    const auto who = analysis::simulated_participant(analysis::mix_seed(100 + p), settings);
+    for (int m = 0; m < kMovements; ++m) {
+      const auto target = analysis::default_target(analysis::mix_seed(7 + m));
+      for (int t = 1; t <= kTrials; ++t) {
+        api::JobTrial trial;
+        char code[8];
+        std::snprintf(code, sizeof code, "P%02d", p + 1);
+        trial.samples.id = {code,
+                            m < 26 ? "P" + std::to_string(m + 1) : "O" + std::to_string(m - 25), t};
+        trial.samples.raw.resize(kFrames * analysis::kStations, 4);
+        const std::uint64_t seed = analysis::mix_seed((p * 100 + m) * 10 + t);
+        for (int f = 0; f < kFrames; ++f) {
+          const double time = f / 100.0;
+          trial.samples.t.push_back(time);
+          const auto frame = analysis::sensor_frame(target, who, settings, time, seed, f);
+          for (int s = 0; s < analysis::kStations; ++s)
+            trial.samples.raw.row(f * analysis::kStations + s) =
+                frame[static_cast<std::size_t>(s)].transpose();
+        }
+        in.trials.push_back(std::move(trial));
+      }
+    }
+  }
+  return in;
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 2) {
+    std::cerr << "usage: learning_bench DIR\n";
+    return 2;
+  }
+  const std::filesystem::path dir = argv[1];
+  const api::JobInput input = simulated_study();
+  const auto joints = api::job_joints(input, 5.0, {}, 1.0);
+  const api::LearningSet set = api::learning_set(input, joints, "trial", 0.2, 0);
+
+  const auto n = set.x.rows();
+  const analysis::FeatureMatrix x = set.x.cast<float>();
+  std::filesystem::create_directories(dir / "learn");
+  {
+    const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rows = x;
+    write(dir / "learn" / "x.f32", std::vector<float>(rows.data(), rows.data() + rows.size()));
+  }
+  std::vector<std::int32_t> y(set.movement.begin(), set.movement.end());
+  std::vector<std::uint8_t> test(set.test.begin(), set.test.end());
+  write(dir / "learn" / "y.i32", y);
+  write(dir / "learn" / "test.u8", test);
+
+  analysis::ForestOptions o;  // 100 trees, √45 features per split, seed 0
+  o.threads = 2;
+  const int classes = static_cast<int>(set.movements.size());
+  auto t0 = std::chrono::steady_clock::now();
+  const auto all = analysis::RandomForest::fit(x, set.movement, classes, o);
+  const double fit_seconds = seconds_since(t0);
+
+  std::vector<Eigen::Index> train_rows, test_rows;
+  std::vector<int> y_train, y_test;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    (set.test[static_cast<std::size_t>(i)] ? test_rows : train_rows).push_back(i);
+    (set.test[static_cast<std::size_t>(i)] ? y_test : y_train)
+        .push_back(set.movement[static_cast<std::size_t>(i)]);
+  }
+  const analysis::FeatureMatrix x_train = x(train_rows, Eigen::all),
+                                x_test = x(test_rows, Eigen::all);
+  t0 = std::chrono::steady_clock::now();
+  const auto split = analysis::RandomForest::fit(x_train, y_train, classes, o);
+  const double split_seconds = seconds_since(t0);
+  std::size_t nodes = 0;
+  for (const auto& t : all.trees()) nodes += t.nodes.size();
+  std::cout << nlohmann::json{{"rows", n},
+                              {"forest",
+                               {{"fit_seconds", fit_seconds},
+                                {"nodes", nodes},
+                                {"split_fit_seconds", split_seconds},
+                                {"train_rows", train_rows.size()},
+                                {"test_rows", test_rows.size()},
+                                {"accuracy", analysis::accuracy(y_test, split.predict(x_test))}}}}
+                   .dump()
+            << '\n';
+}
