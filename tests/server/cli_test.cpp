@@ -271,6 +271,75 @@ TEST(CliJob, JointRankingOnTheReferenceStudyAgreesWithScikitLearn) {
   EXPECT_EQ(run(again).at("feature_importance"), result.at("feature_importance"));  // bit for bit
 }
 
+// Issue 6: the paper's six joints predict the other nine within 10 % of scikit-learn's
+// MLPRegressor's test RMSE, on its 8 stations.
+TEST(CliJob, SensorReductionOnTheReferenceStudyIsAsGoodAsScikitLearn) {
+  const auto oracle = test::load_json("reference-2p/reference-2p.oracle.json");
+  const nlohmann::json* reference = nullptr;
+  for (const auto& n : oracle.at("sensor_net"))
+    if (n.at("inputs").size() == 6 && n.at("split").get<std::string>().rfind("trial", 0) == 0)
+      reference = &n;
+  ASSERT_NE(reference, nullptr);
+  test::TempDir out;
+  const nlohmann::json params{{"input_joints", reference->at("inputs")}};
+  const CliRun r =
+      handlab("job run sensor-reduction --csv " +
+              quote(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()) +
+              " --params " + quote(params.dump()) + " --out " + quote(out.path().string()));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto result = nlohmann::json::parse(test::read_file(out / "result.json"));
+  EXPECT_EQ(result.at("predicted_joints"), reference->at("outputs"));
+  EXPECT_EQ(result.at("split").at("train_rows"), reference->at("train_rows"));
+  EXPECT_LT(result.at("test_rmse_deg").get<double>(),
+            1.1 * reference->at("rmse_deg").get<double>());
+  std::vector<int> stations;
+  for (const auto& s : reference->at("sensors"))
+    stations.push_back(s.get<int>() + 1);  // 0-based there
+  EXPECT_EQ(result.at("stations"), nlohmann::json(stations));
+  EXPECT_NEAR(result.at("vaf_percent").get<double>(), reference->at("vaf_total").get<double>(),
+              2.0);
+  EXPECT_EQ(result.at("rmse_by_movement_joint").size(), 36u);
+  EXPECT_EQ(result.at("model").at("layers").size(), 2u);
+  const std::string heat = test::read_file(out / "rmse_by_movement_joint.svg");
+  EXPECT_NE(heat.find("data-row=\"P1\" data-category=\"T_CMC\""), std::string::npos);
+  EXPECT_EQ(test::read_file(out / "rmse_by_combination.png").substr(1, 3), "PNG");
+}
+
+// The search: each candidate added to the top joints in turn, the best kept, then extended by
+// the joints its stations already measure.
+TEST(CliJob, SensorReductionSearchKeepsTheBestCombination) {
+  test::TempDir out;
+  const nlohmann::json params{{"ranking", {"I_MCP", "M_MCP", "T_IP", "L_PIP", "R_MCP", "I_PIP"}},
+                              {"top_joints", 3},
+                              {"candidates", 2},
+                              {"epochs", 15}};
+  const CliRun r =
+      handlab("job run sensor-reduction --csv " +
+              quote(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()) +
+              " --params " + quote(params.dump()) + " --out " + quote(out.path().string()));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto result = nlohmann::json::parse(test::read_file(out / "result.json"));
+  const auto& c = result.at("combinations");
+  ASSERT_GE(c.size(), 2u);
+  EXPECT_EQ(c[0].at("input_joints"), (nlohmann::json{"I_MCP", "M_MCP", "T_IP", "L_PIP"}));
+  EXPECT_EQ(c[1].at("input_joints"), (nlohmann::json{"I_MCP", "M_MCP", "T_IP", "R_MCP"}));
+  const double best =
+      std::min(c[0].at("test_rmse_deg").get<double>(), c[1].at("test_rmse_deg").get<double>());
+  if (c.size() == 2) {
+    EXPECT_EQ(result.at("test_rmse_deg").get<double>(), best);
+  }
+  for (const auto& j : result.at("input_joints"))  // a chosen layout's joints use its stations only
+    EXPECT_EQ(
+        std::count(result.at("predicted_joints").begin(), result.at("predicted_joints").end(), j),
+        0);
+  const CliRun bad =
+      handlab("job run sensor-reduction --csv " +
+              quote(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()) +
+              " --json --params '{\"input_joints\": [\"I_MCP\", \"X_Y\"]}'");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("/input_joints/1"), std::string::npos) << bad.err;
+}
+
 TEST(CliJob, StoredSessionsGiveTheOraclesPerParticipantPca) {
   test::TempDir dir;
   const std::string db = (dir / "h.sqlite").string();

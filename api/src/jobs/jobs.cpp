@@ -23,6 +23,8 @@ JobOutput run_validation_job(const nlohmann::json& params, const JobInput& input
                              const JobControl& control);  // jobs/validation.cpp
 JobOutput run_joint_ranking_job(const nlohmann::json& params, const JobInput& input,
                                 const JobControl& control);  // jobs/joint_ranking.cpp
+JobOutput run_sensor_reduction_job(const nlohmann::json& params, const JobInput& input,
+                                   const JobControl& control);  // jobs/sensor_reduction.cpp
 
 namespace {
 
@@ -33,6 +35,7 @@ struct JobType {
 constexpr JobType kJobTypes[] = {{"joint-angles", run_joint_angles_job},
                                  {"joint-ranking", run_joint_ranking_job},
                                  {"pca", run_pca_job},
+                                 {"sensor-reduction", run_sensor_reduction_job},
                                  {"validation", run_validation_job}};
 
 const JobType& job_type(const std::string& type) {
