@@ -234,14 +234,19 @@ TEST(CliJob, PcaOnTheReferenceStudyMatchesScikitLearn) {
     EXPECT_NEAR(scree.at("series")[0].at("y")[i].get<double>(), pooled[i].get<double>(), 1e-6);
 }
 
+// `handlab job run TYPE` on the shared reference study.
+CliRun reference_job(const std::string& type, const nlohmann::json& params,
+                     const std::string& more) {
+  return handlab("job run " + type + " --csv " +
+                 quote(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()) +
+                 (params.empty() ? "" : " --params " + quote(params.dump())) + " " + more);
+}
+
 // Issue 6: the forest's accuracy within 1 point of scikit-learn's on the held-out trials, its
 // five most important joints the same, importances summing to 1, and a seed that reproduces it.
 TEST(CliJob, JointRankingOnTheReferenceStudyAgreesWithScikitLearn) {
   const auto run = [](const test::TempDir& out) {
-    const CliRun r =
-        handlab("job run joint-ranking --csv " +
-                quote(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()) +
-                " --out " + quote(out.path().string()));
+    const CliRun r = reference_job("joint-ranking", {}, "--out " + quote(out.path().string()));
     EXPECT_EQ(r.code, 0) << r.err;
     return nlohmann::json::parse(test::read_file(out / "result.json"));
   };
@@ -282,10 +287,7 @@ TEST(CliJob, SensorReductionOnTheReferenceStudyIsAsGoodAsScikitLearn) {
   ASSERT_NE(reference, nullptr);
   test::TempDir out;
   const nlohmann::json params{{"input_joints", reference->at("inputs")}};
-  const CliRun r =
-      handlab("job run sensor-reduction --csv " +
-              quote(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()) +
-              " --params " + quote(params.dump()) + " --out " + quote(out.path().string()));
+  const CliRun r = reference_job("sensor-reduction", params, "--out " + quote(out.path().string()));
   ASSERT_EQ(r.code, 0) << r.err;
   const auto result = nlohmann::json::parse(test::read_file(out / "result.json"));
   EXPECT_EQ(result.at("predicted_joints"), reference->at("outputs"));
@@ -313,10 +315,7 @@ TEST(CliJob, SensorReductionSearchKeepsTheBestCombination) {
                               {"top_joints", 3},
                               {"candidates", 2},
                               {"epochs", 15}};
-  const CliRun r =
-      handlab("job run sensor-reduction --csv " +
-              quote(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()) +
-              " --params " + quote(params.dump()) + " --out " + quote(out.path().string()));
+  const CliRun r = reference_job("sensor-reduction", params, "--out " + quote(out.path().string()));
   ASSERT_EQ(r.code, 0) << r.err;
   const auto result = nlohmann::json::parse(test::read_file(out / "result.json"));
   const auto& c = result.at("combinations");
@@ -333,9 +332,7 @@ TEST(CliJob, SensorReductionSearchKeepsTheBestCombination) {
         std::count(result.at("predicted_joints").begin(), result.at("predicted_joints").end(), j),
         0);
   const CliRun bad =
-      handlab("job run sensor-reduction --csv " +
-              quote(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()) +
-              " --json --params '{\"input_joints\": [\"I_MCP\", \"X_Y\"]}'");
+      reference_job("sensor-reduction", {{"input_joints", {"I_MCP", "X_Y"}}}, "--json");
   EXPECT_EQ(bad.code, 2);
   EXPECT_NE(bad.err.find("/input_joints/1"), std::string::npos) << bad.err;
 }
