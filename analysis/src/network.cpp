@@ -116,10 +116,11 @@ namespace {
 
 // Forward and backward over rows [begin, end) of a batch of n: the data part of the loss
 // (½·Σ‖ŷ − y‖² / n) and its gradient, added to g.
-template <class Net, class M, class G>
-double backprop(const Net& net, const M& x, const M& y, Eigen::Index begin, Eigen::Index end,
+template <class Net, class X, class G>
+double backprop(const Net& net, const X& x, const X& y, Eigen::Index begin, Eigen::Index end,
                 double n, G& g) {
-  using S = typename M::Scalar;
+  using S = typename X::Scalar;
+  using M = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;
   const auto& layers = net.layers();
   std::vector<M> a(layers.size() + 1);
   a[0] = x.middleRows(begin, end - begin);
@@ -208,7 +209,10 @@ TrainingCurve BasicNetwork<S>::fit(const Matrix& x, const Matrix& y, const Train
   zero_like(*this, v);
   zero_like(*this, g[0]);
   zero_like(*this, g[1]);
-  Matrix xb, yb;
+  // Rows are gathered into batches from row-major copies: one contiguous read per sample.
+  using Rows = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  const Rows xr = x, yr = y;
+  Rows xb, yb;
   double half_loss[2] = {0, 0};
   Eigen::Index split = 0, batch_rows = 0;
   // The second half of each batch runs on a worker between two barrier phases.
@@ -250,17 +254,21 @@ TrainingCurve BasicNetwork<S>::fit(const Matrix& x, const Matrix& y, const Train
       double total = 0;
       for (std::size_t start = 0; start < rows.size(); start += static_cast<std::size_t>(o.batch)) {
         const std::size_t end = std::min(rows.size(), start + static_cast<std::size_t>(o.batch));
-        const std::vector<Eigen::Index> pick(rows.begin() + static_cast<std::ptrdiff_t>(start),
-                                             rows.begin() + static_cast<std::ptrdiff_t>(end));
-        xb = x(pick, Eigen::all);
-        yb = y(pick, Eigen::all);
-        batch_rows = xb.rows();
+        batch_rows = static_cast<Eigen::Index>(end - start);
+        xb.resize(batch_rows, xr.cols());
+        yb.resize(batch_rows, yr.cols());
+        for (Eigen::Index i = 0; i < batch_rows; ++i) {
+          xb.row(i) = xr.row(rows[start + static_cast<std::size_t>(i)]);
+          yb.row(i) = yr.row(rows[start + static_cast<std::size_t>(i)]);
+        }
         const double n = static_cast<double>(batch_rows);
         for (int h = 0; h < 2; ++h) zero_like(*this, g[h]);
-        split = parallel && batch_rows >= 32 ? batch_rows / 2 : batch_rows;
-        if (parallel) sync.arrive_and_wait();
+        // Halves of a small batch are not worth a hand-over between threads.
+        const bool both = parallel && batch_rows >= 64;
+        split = both ? batch_rows / 2 : batch_rows;
+        if (both) sync.arrive_and_wait();
         half_loss[0] = backprop(*this, xb, yb, 0, split, n, g[0]);
-        if (parallel) {
+        if (both) {
           sync.arrive_and_wait();
           if (worker_error) std::rethrow_exception(worker_error);
         } else {
