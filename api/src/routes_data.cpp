@@ -1,6 +1,7 @@
 // Routes of the recorded data: samples, joint angles, imports and exports.
 #include <handlab/analysis/average.h>
 #include <handlab/analysis/hand_model.h>
+#include <handlab/analysis/rotation.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/export.h>
 #include <handlab/api/import.h>
@@ -321,6 +322,19 @@ void Router::add_data_routes() {
                              {"t", recording.trials[i].t},
                              {"gimbal_lock_samples", j.gimbal_lock_samples},
                              {"dof_deg", std::move(dofs)}});
+           // Reduced-sensor mode: the whole hand as the session's model predicted it (unfiltered).
+           if (const auto p = storage::find_trial_prediction(c.db, ordered[i].id)) {
+             const analysis::Quats q = Eigen::Map<const analysis::Quats>(
+                 p->joints.data(), static_cast<Eigen::Index>(p->joints.size() / 4), 4);
+             analysis::Vec3s euler;
+             analysis::euler_xzy(q, euler);
+             auto predicted = display_dofs_deg(euler);
+             nlohmann::json pd = nlohmann::json::object();
+             for (std::size_t d = 0; d < predicted.size(); ++d)
+               pd[std::string(analysis::kDisplayDofTable[d].name)] = std::move(predicted[d]);
+             trials.back()["predicted_dof_deg"] = std::move(pd);
+             trials.back()["model_job_id"] = p->job_id;
+           }
          }
          return json_response({{"session_id", session->id},
                                {"boresight", boresight.has_value()},

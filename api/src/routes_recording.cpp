@@ -3,6 +3,7 @@
 #include <handlab/api/errors.h>
 #include <handlab/api/pipelines.h>
 #include <handlab/api/protocols.h>
+#include <handlab/api/reduced.h>
 #include <handlab/api/rest.h>
 
 #include <cmath>
@@ -184,6 +185,25 @@ Response set_verdict(Context& c, Acquisition* acq, JobScheduler* jobs, const std
   return json_response(to_json(*storage::find_trial(c.db, t->id)));
 }
 
+// The session's model: its job, layout and joints, or {"job_id": null}.
+json model_json(storage::Database& db, storage::Id session) {
+  const auto attached = storage::find_session_model(db, session);
+  if (!attached) return {{"session_id", session}, {"job_id", nullptr}};
+  const ReducedSensorModel m = load_reduced_model(db, attached->job_id);
+  json inputs = json::array(), outputs = json::array();
+  for (const int j : m.inputs)
+    inputs.push_back(analysis::kJointTable[static_cast<std::size_t>(j)].name);
+  for (const int j : m.outputs)
+    outputs.push_back(analysis::kJointTable[static_cast<std::size_t>(j)].name);
+  return {{"session_id", session},
+          {"job_id", attached->job_id},
+          {"stations", m.stations},
+          {"input_joints", inputs},
+          {"predicted_joints", outputs},
+          {"attached_by", attached->attached_by},
+          {"attached_at", attached->attached_at}};
+}
+
 // One NDJSON line: {"frame": N, "t": s, "q": [[w,x,y,z] | null × 16], "p": [[x,y,z] | null × 16]}.
 TrackerFrame parse_frame(const std::string& line, std::size_t number) {
   const auto bad = [&](const std::string& field, const std::string& what) {
@@ -361,6 +381,42 @@ void Router::add_recording_routes() {
   add({"PATCH", "/api/v1/trials/{id}", "accept (done) or reject a recorded trial",
        Role::experimenter, "application/json", "trial-update.schema.json", [this](Context& c) {
          return set_verdict(c, acquisition_, jobs_, c.body.at("status").get<std::string>());
+       }});
+  // ---- reduced-sensor mode ----
+  add({"PUT", "/api/v1/sessions/{id}/model",
+       "attach a succeeded sensor-reduction job's network: the live stream and every trial "
+       "recorded from then on carry the whole hand it predicts from the layout's stations",
+       Role::experimenter, "application/json", "session-model.schema.json", [this](Context& c) {
+         const auto session = storage::find_session(c.db, c.id());
+         if (!session) throw NotFound("no session " + std::to_string(c.id()));
+         const storage::Id job = c.body.at("job_id");
+         ReducedSensorModel model;
+         try {
+           model = load_reduced_model(c.db, job);
+         } catch (const NotFound& e) {
+           throw InputError("request body", 0, "/job_id", e.what());
+         }
+         storage::Transaction tx(c.db);
+         storage::set_session_model(c.db, session->id, job, c.actor());
+         storage::audit(c.db, c.actor(), "update", "session", session->id,
+                        "model of job " + std::to_string(job));
+         tx.commit();
+         if (acquisition_) acquisition_->notify(session->id, "model", {{"job_id", job}});
+         return json_response(model_json(c.db, session->id));
+       }});
+  add({"GET", "/api/v1/sessions/{id}/model", "the sensor-reduction model attached to the session",
+       Role::viewer, "", "", [](Context& c) {
+         if (!storage::find_session(c.db, c.id()))
+           throw NotFound("no session " + std::to_string(c.id()));
+         return json_response(model_json(c.db, c.id()));
+       }});
+  add({"DELETE", "/api/v1/sessions/{id}/model", "detach the session's sensor-reduction model",
+       Role::experimenter, "", "", [this](Context& c) {
+         if (!storage::clear_session_model(c.db, c.id()))
+           throw NotFound("session " + std::to_string(c.id()) + " has no model attached");
+         storage::audit(c.db, c.actor(), "update", "session", c.id(), "model detached");
+         if (acquisition_) acquisition_->notify(c.id(), "model", {{"job_id", nullptr}});
+         return Response{204, "", "", {}, {}};
        }});
   add({"GET", "/api/v1/sessions/{id}/recorder", "what the session's recorder is doing",
        Role::viewer, "", "", [this](Context& c) {

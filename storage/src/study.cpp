@@ -274,6 +274,12 @@ std::vector<Session> list_sessions(Database& db, std::optional<Id> participant_i
 
 bool delete_session(Database& db, Id id) {
   db.statement(
+        "DELETE FROM trial_predictions WHERE trial_id IN (SELECT id FROM trials WHERE session_id = "
+        "?1)")
+      .bind(1, id)
+      .run();
+  db.statement("DELETE FROM session_models WHERE session_id = ?1").bind(1, id).run();
+  db.statement(
         "DELETE FROM sample_chunks WHERE trial_id IN (SELECT id FROM trials WHERE session_id = ?1)")
       .bind(1, id)
       .run();
@@ -809,6 +815,52 @@ bool pipeline_ran_on_completion(Database& db, Id pipeline_id, Id session) {
   const bool ran = s.bind(1, pipeline_id).bind(2, session).step();
   s.reset();
   return ran;
+}
+
+// ---- reduced-sensor mode ----
+
+void set_session_model(Database& db, Id session, Id job, const std::string& actor) {
+  db.statement(
+        "INSERT OR REPLACE INTO session_models (session_id, job_id, attached_by, attached_at) "
+        "VALUES (?1, ?2, ?3, ?4)")
+      .bind(1, session)
+      .bind(2, job)
+      .bind(3, actor)
+      .bind(4, now_utc())
+      .run();
+}
+
+bool clear_session_model(Database& db, Id session) {
+  db.statement("DELETE FROM session_models WHERE session_id = ?1").bind(1, session).run();
+  return changed(db);
+}
+
+std::optional<SessionModel> find_session_model(Database& db, Id session) {
+  auto& s = db.statement(
+      "SELECT session_id, job_id, attached_by, attached_at FROM session_models WHERE session_id = "
+      "?1");
+  return one<SessionModel>(s.bind(1, session), [](const Statement& r) {
+    return SessionModel{r.int64(0), r.int64(1), r.text(2), r.text(3)};
+  });
+}
+
+void put_trial_prediction(Database& db, Id trial, Id job, const std::vector<double>& joints) {
+  db.statement(
+        "INSERT OR REPLACE INTO trial_predictions (trial_id, job_id, joints) VALUES (?1, ?2, ?3)")
+      .bind(1, trial)
+      .bind(2, job)
+      .bind_blob(3, detail::bytes(std::span<const double>(joints)))
+      .run();
+}
+
+std::optional<TrialPrediction> find_trial_prediction(Database& db, Id trial) {
+  auto& s = db.statement("SELECT job_id, joints FROM trial_predictions WHERE trial_id = ?1");
+  return one<TrialPrediction>(s.bind(1, trial), [](const Statement& r) {
+    const auto b = r.blob(1);
+    std::vector<double> v(b.size() / sizeof(double));
+    std::memcpy(v.data(), b.data(), v.size() * sizeof(double));
+    return TrialPrediction{r.int64(0), std::move(v)};
+  });
 }
 
 // ---- tokens ----

@@ -2,6 +2,9 @@
 // capture, the trial state machine, the live stream, the network source, replay, and the real
 // Liberty driver against the emulator's pseudo-terminal.
 #include <gtest/gtest.h>
+#include <handlab/analysis/simulator.h>
+#include <handlab/api/import.h>
+#include <handlab/api/io/gzip.h>
 #include <handlab/server/acquisition/simulated_tracker.h>
 
 #include <sstream>
@@ -450,6 +453,100 @@ TEST_F(Lab, ANetworkSourceRecordsPostedFramesAndNamesTheBadLine) {
   EXPECT_EQ(post(s + "/stream", "{}", "experimenter", "application/json")->status, 415);
   const std::string other = new_session("P02");  // the simulator is not a network source
   EXPECT_EQ(post(other + "/stream", lines, "experimenter", "application/x-ndjson")->status, 409);
+}
+
+// Issue 6's reduced-sensor mode: a sensor-reduction network trained on the reference study,
+// attached to a session whose glove sends only the layout's 8 stations; the live stream and the
+// stored trial carry the whole hand it predicts.
+TEST_F(Lab, AnAttachedSensorReductionModelPredictsTheWholeHandFromTheLayoutsStations) {
+  {
+    storage::Database db = storage::Database::open((dir / "h.sqlite").string());
+    std::istringstream text(
+        api::io::read_gzip_file(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()));
+    api::import_recording(db, text, "reference-2p", {});
+  }
+  const json six{"T_IP", "I_MCP", "I_PIP", "M_MCP", "L_MCP", "L_PIP"};
+  const auto queued = post("/api/v1/jobs",
+                           json{{"type", "sensor-reduction"},
+                                {"participants", {"P01", "P02"}},
+                                {"params", {{"input_joints", six}, {"epochs", 10}}}}
+                               .dump(),
+                           "analyst");
+  ASSERT_EQ(queued->status, 202) << queued->body;
+  const int job = body(queued).at("id");
+  for (int i = 0;
+       i < 3000 && body(get("/api/v1/jobs/" + std::to_string(job))).at("status") != "succeeded";
+       ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+
+  ASSERT_EQ(put("/api/v1/trackers/glove", {{"kind", "network"}})->status, 200);
+  const std::string s = new_session("P09", "glove");
+  json identity = json::array();
+  for (int i = 0; i < 16; ++i) identity.push_back({1, 0, 0, 0});
+  for (int stage : {1, 2})
+    ASSERT_EQ(post(s + "/boresights", json{{"stage", stage}, {"quaternions", identity}}.dump(),
+                   "experimenter")
+                  ->status,
+              201);
+  EXPECT_EQ(client
+                ->Put(s + "/model", auth("experimenter"), json{{"job_id", 999}}.dump(),
+                      "application/json")
+                ->status,
+            422);
+  const auto attached = client->Put(s + "/model", auth("experimenter"),
+                                    json{{"job_id", job}}.dump(), "application/json");
+  ASSERT_EQ(attached->status, 200) << attached->body;
+  const std::vector<int> layout{1, 3, 4, 5, 6, 8, 14, 15};
+  EXPECT_EQ(body(attached).at("stations"), json(layout));
+  EXPECT_EQ(body(get(s + "/model")).at("job_id"), job);
+
+  std::vector<std::pair<std::string, json>> events;
+  std::thread reader([&] {
+    events = read_live(server->port(), s + "/live", tokens["viewer"], [](const auto& e) {
+      return std::any_of(e.begin(), e.end(), [](const auto& ev) {
+        return ev.first == "trial" && ev.second.at("status") == "done";
+      });
+    });
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const int trial = start(s, {{"movement", "P5"}, {"seconds", 0.5}}).at("trial_id");
+  const analysis::SimulatorSettings settings;
+  const auto who = analysis::simulated_participant(5, settings);
+  const auto target = analysis::default_target(11);
+  std::ostringstream ndjson;
+  for (int f = 0; f < 50; ++f) {
+    const auto frame = analysis::sensor_frame(target, who, settings, f / 100.0, 3, f);
+    json q = json::array();
+    for (int st = 1; st <= 16; ++st) {
+      const auto& v = frame[static_cast<std::size_t>(st - 1)];
+      q.push_back(std::count(layout.begin(), layout.end(), st) ? json{v[0], v[1], v[2], v[3]}
+                                                               : json());
+    }
+    ndjson << json{{"frame", f}, {"t", f / 100.0}, {"q", q}}.dump() << "\n";
+  }
+  ASSERT_EQ(post(s + "/stream", ndjson.str(), "experimenter", "application/x-ndjson")->status, 200);
+  reader.join();
+  EXPECT_EQ(finished(trial).at("status"), "done");
+  int predicted = 0;
+  for (const auto& [name, data] : events) {
+    if (name == "trial" && data.at("status") == "done") {
+      EXPECT_TRUE(data.at("predicted").get<bool>());
+    }
+    if (name != "frame") continue;
+    EXPECT_TRUE(data.at("dof_deg").is_null());  // 8 of 16 stations: nothing measured whole
+    ASSERT_EQ(data.at("predicted_dof_deg").size(), 21u);
+    for (const auto& [dof, v] : data.at("predicted_dof_deg").items())
+      EXPECT_TRUE(v.is_number()) << dof;
+    ++predicted;
+  }
+  EXPECT_GT(predicted, 0);
+  const json joints = body(get(s + "/joints", "analyst"));
+  ASSERT_EQ(joints.at("trials").size(), 1u);
+  EXPECT_EQ(joints["trials"][0].at("model_job_id"), job);
+  EXPECT_EQ(joints["trials"][0].at("predicted_dof_deg").at("I_MCP_flexion").size(), 50u);
+
+  EXPECT_EQ(client->Delete(s + "/model", auth("experimenter"))->status, 204);
+  EXPECT_TRUE(body(get(s + "/model")).at("job_id").is_null());
 }
 
 TEST_F(Lab, AReplayedSessionGivesTheStoredSamplesBack) {

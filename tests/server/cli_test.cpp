@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <numbers>
 #include <random>
 
@@ -335,6 +336,38 @@ TEST(CliJob, SensorReductionSearchKeepsTheBestCombination) {
       reference_job("sensor-reduction", {{"input_joints", {"I_MCP", "X_Y"}}}, "--json");
   EXPECT_EQ(bad.code, 2);
   EXPECT_NE(bad.err.find("/input_joints/1"), std::string::npos) << bad.err;
+}
+
+// Issue 6: autoencoders per participant, scored on the held-out trials. A linear autoencoder
+// cannot beat PCA (the best rank-k linear map) on its own training frames; the deep one beats
+// the linear one at a small bottleneck (the paper's Fig. 13).
+TEST(CliJob, AutoencodersAreScoredBesidePca) {
+  test::TempDir out;
+  const nlohmann::json params{{"k", {2}}, {"epochs", 20}, {"keep_models", true}};
+  const CliRun r = reference_job("autoencoder", params, "--out " + quote(out.path().string()));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto result = nlohmann::json::parse(test::read_file(out / "result.json"));
+  ASSERT_EQ(result.at("results").size(), 8u);  // 2 participants × 2 representations × 2 kinds
+  std::map<std::string, double> train, test;
+  for (const auto& e : result.at("results")) {
+    const std::string key = e.at("participant").get<std::string>() + " " +
+                            e.at("representation").get<std::string>() + " " +
+                            e.at("architecture").get<std::string>();
+    train[key] = e.at("train_rmse_deg");
+    test[key] = e.at("test_rmse_deg");
+    EXPECT_EQ(e.at("epochs"), 20);
+    EXPECT_EQ(e.at("k"), 2);
+  }
+  for (const auto& p : result.at("pca")) {
+    const std::string who = p.at("participant");
+    EXPECT_GT(train.at(who + " expmap linear"), 0.98 * p.at("train_rmse_deg").get<double>());
+    EXPECT_LT(test.at(who + " expmap deep"), test.at(who + " expmap linear"));
+    EXPECT_LT(test.at(who + " quaternion deep"), test.at(who + " quaternion linear"));
+  }
+  EXPECT_EQ(result.at("models").size(), 8u);
+  EXPECT_EQ(result.at("models").at("P01/quaternion/deep/2").at("layers").size(), 6u);
+  const auto fig = nlohmann::json::parse(test::read_file(out / "rmse_vs_k.json"));
+  EXPECT_EQ(fig.at("series").size(), 5u);  // PCA and four autoencoders
 }
 
 TEST(CliJob, StoredSessionsGiveTheOraclesPerParticipantPca) {

@@ -23,6 +23,8 @@ JobOutput run_validation_job(const nlohmann::json& params, const JobInput& input
                              const JobControl& control);  // jobs/validation.cpp
 JobOutput run_joint_ranking_job(const nlohmann::json& params, const JobInput& input,
                                 const JobControl& control);  // jobs/joint_ranking.cpp
+JobOutput run_autoencoder_job(const nlohmann::json& params, const JobInput& input,
+                              const JobControl& control);  // jobs/autoencoder.cpp
 JobOutput run_sensor_reduction_job(const nlohmann::json& params, const JobInput& input,
                                    const JobControl& control);  // jobs/sensor_reduction.cpp
 
@@ -32,11 +34,10 @@ struct JobType {
   const char* name;
   JobOutput (*run)(const nlohmann::json&, const JobInput&, const JobControl&);
 };
-constexpr JobType kJobTypes[] = {{"joint-angles", run_joint_angles_job},
-                                 {"joint-ranking", run_joint_ranking_job},
-                                 {"pca", run_pca_job},
-                                 {"sensor-reduction", run_sensor_reduction_job},
-                                 {"validation", run_validation_job}};
+constexpr JobType kJobTypes[] = {
+    {"autoencoder", run_autoencoder_job},           {"joint-angles", run_joint_angles_job},
+    {"joint-ranking", run_joint_ranking_job},       {"pca", run_pca_job},
+    {"sensor-reduction", run_sensor_reduction_job}, {"validation", run_validation_job}};
 
 const JobType& job_type(const std::string& type) {
   for (const auto& t : kJobTypes)

@@ -1,5 +1,7 @@
 #include <handlab/analysis/hand_model.h>
+#include <handlab/analysis/rotation.h>
 #include <handlab/api/joints.h>
+#include <handlab/api/reduced.h>
 #include <handlab/api/rest.h>
 #include <handlab/server/acquisition/feed.h>
 #include <handlab/server/acquisition/liberty_driver.h>
@@ -54,6 +56,7 @@ struct SessionAcquisition::Live {
   std::mutex mutex;  // guards the rest
   std::optional<analysis::Boresight> boresight;
   analysis::Quat device_to_source = analysis::identity();
+  std::shared_ptr<const api::ReducedSensorModel> model;  // reduced-sensor mode
   double period_s;
   std::optional<double> last_s;  // device time of the last published frame
 
@@ -63,6 +66,7 @@ struct SessionAcquisition::Live {
     if (hub.subscribers() == 0) return;
     std::optional<analysis::Boresight> b;
     analysis::Quat c;
+    std::shared_ptr<const api::ReducedSensorModel> m;
     {
       std::lock_guard lock(mutex);
       if (last_s && f.device_time_s < *last_s + period_s * 0.999 && f.device_time_s >= *last_s)
@@ -70,6 +74,7 @@ struct SessionAcquisition::Live {
       last_s = f.device_time_s;
       b = boresight;
       c = device_to_source;
+      m = model;
     }
     json q = json::array();
     bool complete = true;
@@ -77,27 +82,44 @@ struct SessionAcquisition::Live {
       complete = complete && f.present[s];
       q.push_back(f.present[s] ? json{f.q[s][0], f.q[s][1], f.q[s][2], f.q[s][3]} : json());
     }
-    json dof = nullptr;
-    if (b && complete) {  // joint angles need every station
-      api::io::TrialSamples one;
-      one.t = {f.device_time_s};
-      one.raw.resize(16, 4);
-      for (int s = 0; s < 16; ++s) one.raw.row(s) = f.q[static_cast<std::size_t>(s)].transpose();
-      try {
-        const auto dofs = api::display_dofs_deg(api::trial_joints(one, *b, std::nullopt, c).euler);
-        dof = json::object();
-        for (std::size_t d = 0; d < dofs.size(); ++d)
-          dof[std::string(analysis::kDisplayDofTable[d].name)] = dofs[d][0];
-      } catch (const std::exception&) {
-        dof = nullptr;  // a sample the kinematics refuse (not a unit quaternion)
-      }
+    const auto dofs_json = [](const analysis::Quats& joints) {
+      analysis::Vec3s euler;
+      analysis::euler_xzy(joints, euler);
+      const auto dofs = api::display_dofs_deg(euler);
+      json out = json::object();
+      for (std::size_t d = 0; d < dofs.size(); ++d)
+        out[std::string(analysis::kDisplayDofTable[d].name)] = dofs[d][0];
+      return out;
+    };
+    json dof = nullptr, predicted = nullptr;
+    analysis::Quats raw(16, 4);
+    for (int s = 0; s < 16; ++s) {
+      const auto i = static_cast<std::size_t>(s);
+      const analysis::Quat v =
+          f.present[i] ? analysis::Quat(f.q[i]) : analysis::Quat::Constant(std::nan(""));
+      raw.row(s) = v.transpose();
     }
-    hub.publish("frame", json{{"frame", f.frame_counter},
-                              {"t", f.device_time_s},
-                              {"dropped_before", f.dropped_before},
-                              {"q", std::move(q)},
-                              {"dof_deg", std::move(dof)}}
-                             .dump());
+    try {
+      if (b && complete) {  // measured joint angles need every station
+        api::io::TrialSamples one;
+        one.t = {f.device_time_s};
+        one.raw = raw;
+        dof = dofs_json(api::trial_joints(one, *b, std::nullopt, c).q);
+      }
+      if (b && m) {
+        const analysis::Quats joints = api::predict_joints(*m, raw, *b, c);
+        if (joints.allFinite()) predicted = dofs_json(joints);
+      }
+    } catch (const std::exception&) {
+      // a sample the kinematics refuse (not a unit quaternion): no angles in this event
+    }
+    json event{{"frame", f.frame_counter},
+               {"t", f.device_time_s},
+               {"dropped_before", f.dropped_before},
+               {"q", std::move(q)},
+               {"dof_deg", std::move(dof)}};
+    if (m) event["predicted_dof_deg"] = std::move(predicted);
+    hub.publish("frame", event.dump());
   }
 };
 
@@ -201,6 +223,7 @@ std::shared_ptr<SessionAcquisition::Live> SessionAcquisition::live(storage::Id s
     const auto s = storage::find_session(*db_, session);
     std::lock_guard lock(l->mutex);
     l->boresight = api::session_boresight(*db_, session);
+    l->model = api::attached_model(*db_, session);
     if (s)
       l->device_to_source = analysis::Quat(s->device_to_source[0], s->device_to_source[1],
                                            s->device_to_source[2], s->device_to_source[3])
@@ -417,6 +440,12 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
       event["frames"] = result.frames;
       event["dropped_frames"] = result.dropped_frames;
       event["measured_rate_hz"] = result.measured_rate_hz;
+      if (result.status == "done") try {  // reduced-sensor mode: the whole hand stored beside it
+          event["predicted"] = api::store_trial_prediction(the->db, result.trial_id);
+        } catch (const std::exception& e) {
+          std::cerr << "handlab: prediction of trial " << result.trial_id << ": " << e.what()
+                    << '\n';
+        }
       l->hub.publish("trial", event.dump());
       if (done && result.status == "done") done(plan.session);
     } catch (const std::exception& e) {
@@ -488,6 +517,10 @@ void SessionAcquisition::notify(storage::Id session, const std::string& event, c
     const auto b = api::session_boresight(*db_, session);
     std::lock_guard live_lock(l->mutex);
     l->boresight = b;
+  } else if (event == "model") {
+    auto m = api::attached_model(*db_, session);
+    std::lock_guard live_lock(l->mutex);
+    l->model = std::move(m);
   }
   l->hub.publish(event, data.dump());
 }

@@ -239,6 +239,22 @@ std::vector<PipelineRun> list_pipeline_runs(Database& db, std::optional<Id> pipe
 // Whether the pipeline has run on the completion of the session.
 bool pipeline_ran_on_completion(Database& db, Id pipeline_id, Id session);
 
+// ---- reduced-sensor mode ----
+struct SessionModel {
+  Id session_id = 0, job_id = 0;
+  std::string attached_by, attached_at;
+};
+void set_session_model(Database& db, Id session, Id job, const std::string& actor);
+bool clear_session_model(Database& db, Id session);
+std::optional<SessionModel> find_session_model(Database& db, Id session);
+// frames × 15 × 4 values (the model's joint quaternions); replaces the trial's earlier one.
+void put_trial_prediction(Database& db, Id trial, Id job, const std::vector<double>& joints);
+struct TrialPrediction {
+  Id job_id = 0;
+  std::vector<double> joints;
+};
+std::optional<TrialPrediction> find_trial_prediction(Database& db, Id trial);
+
 // ---- tokens ----
 struct Token {
   Id id = 0;
