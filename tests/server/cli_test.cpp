@@ -312,10 +312,13 @@ TEST(CliJob, SensorReductionOnTheReferenceStudyIsAsGoodAsScikitLearn) {
 // the joints its stations already measure.
 TEST(CliJob, SensorReductionSearchKeepsTheBestCombination) {
   test::TempDir out;
-  const nlohmann::json params{{"ranking", {"I_MCP", "M_MCP", "T_IP", "L_PIP", "R_MCP", "I_PIP"}},
-                              {"top_joints", 3},
-                              {"candidates", 2},
-                              {"epochs", 15}};
+  const nlohmann::json params{
+      {"ranking", {"I_MCP", "M_MCP", "T_IP", "L_PIP", "R_MCP", "I_PIP"}},
+      {"top_joints", 3},
+      {"candidates", 2},
+      {"epochs", 15},
+      {"sweep",
+       {{"activations", {"sigmoid", "linear"}}, {"learning_rates", {0.001, 0.05}}, {"epochs", 5}}}};
   const CliRun r = reference_job("sensor-reduction", params, "--out " + quote(out.path().string()));
   ASSERT_EQ(r.code, 0) << r.err;
   const auto result = nlohmann::json::parse(test::read_file(out / "result.json"));
@@ -332,6 +335,17 @@ TEST(CliJob, SensorReductionSearchKeepsTheBestCombination) {
     EXPECT_EQ(
         std::count(result.at("predicted_joints").begin(), result.at("predicted_joints").end(), j),
         0);
+  // Fig. 15: a test VAF per epoch for each activation and learning rate; the larger rate
+  // converges faster (the paper's finding).
+  const auto& sweeps = result.at("sweeps");
+  ASSERT_EQ(sweeps.at("activations").size(), 2u);
+  ASSERT_EQ(sweeps.at("learning_rates").size(), 2u);
+  for (const auto& curve : sweeps.at("activations"))
+    EXPECT_EQ(curve.at("test_vaf_percent").size(), 5u);
+  EXPECT_GT(sweeps.at("learning_rates")[1].at("test_vaf_percent")[4].get<double>(),
+            sweeps.at("learning_rates")[0].at("test_vaf_percent")[4].get<double>());
+  const auto fig = nlohmann::json::parse(test::read_file(out / "vaf_by_learning_rate.json"));
+  EXPECT_EQ(fig.at("series").size(), 2u);
   const CliRun bad =
       reference_job("sensor-reduction", {{"input_joints", {"I_MCP", "X_Y"}}}, "--json");
   EXPECT_EQ(bad.code, 2);

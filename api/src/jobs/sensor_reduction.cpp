@@ -61,8 +61,9 @@ Eigen::MatrixXd angle_errors_deg(const Eigen::MatrixXd& y, const Eigen::MatrixXd
 
 double rms(const Eigen::MatrixXd& e) { return std::sqrt(e.array().square().mean()); }
 
+// With test_vaf, the test VAF (eq. 8, total) after every epoch (the sweeps' curves).
 Fit fit_network(const LearningSet& set, const std::vector<int>& inputs, const json& params,
-                const JobControl& control) {
+                const JobControl& control, std::vector<double>* test_vaf = nullptr) {
   Fit f;
   f.inputs = inputs;
   for (int j = 0; j < kJoints; ++j)
@@ -92,10 +93,15 @@ Fit fit_network(const LearningSet& set, const std::vector<int>& inputs, const js
   o.l2 = params.at("l2");
   o.seed = params.at("seed");
   o.threads = detail::learning_threads();
-  f.curve = f.net.fit(x_train, y_train, o, [&](int, double) { control.check(); });
+  f.y_test = set.x(test, out);
+  f.curve = f.net.fit(x_train, y_train, o, [&](int, double) {
+    control.check();
+    if (test_vaf)
+      test_vaf->push_back(
+          analysis::variance_accounted_for(f.y_test, f.net.predict(x_test).cast<double>()).total);
+  });
   f.train_rmse =
       rms(angle_errors_deg(y_train.cast<double>(), f.net.predict(x_train).cast<double>()));
-  f.y_test = set.x(test, out);
   f.y_hat = f.net.predict(x_test).cast<double>();
   f.test_rmse = rms(angle_errors_deg(f.y_test, f.y_hat));
   return f;
@@ -188,6 +194,41 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
     combinations.push_back(
         {{"input_joints", names(best.inputs)}, {"test_rmse_deg", best.test_rmse}});
 
+  // Fig. 15: test VAF after each epoch, per activation (at the sweep's first learning rate) and
+  // per learning rate (with the job's activation), for the chosen inputs.
+  json sweeps = nullptr;
+  if (params.contains("sweep")) {
+    const json& sw = params.at("sweep");
+    const auto activations =
+        sw.value("activations",
+                 std::vector<std::string>{"sigmoid", "tanh", "relu", "linear", "exponential"});
+    const auto rates = sw.value("learning_rates", std::vector<double>{0.001, 0.01, 0.025, 0.05});
+    json base = params;
+    base["epochs"] = sw.value("epochs", 100);
+    sweeps = {{"epochs", base["epochs"]},
+              {"activations", json::array()},
+              {"learning_rates", json::array()}};
+    const auto curve = [&](const std::string& group, const std::string& label, json p) {
+      control.progress(0.9, "sweep: " + label);
+      std::vector<double> vaf;
+      fit_network(set, best.inputs, p, control, &vaf);
+      sweeps[group].push_back({{"activation", p["activation"]},
+                               {"learning_rate", p["learning_rate"]},
+                               {"test_vaf_percent", vaf}});
+    };
+    for (const auto& a : activations) {
+      json p = base;
+      p["activation"] = a;
+      p["learning_rate"] = rates.front();
+      curve("activations", a, p);
+    }
+    for (const double lr : rates) {
+      json p = base;
+      p["learning_rate"] = lr;
+      curve("learning_rates", "learning rate " + std::to_string(lr), p);
+    }
+  }
+
   // Per movement × predicted joint, over the test rows.
   const Eigen::MatrixXd errors = angle_errors_deg(best.y_test, best.y_hat);
   std::vector<int> test_movement;
@@ -244,10 +285,31 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
   bars.series.push_back(std::move(s));
   bars.height = 520;
 
-  const analysis::Vaf vaf = analysis::variance_accounted_for(best.y_test, best.y_hat);
-  const std::set<int> stations = stations_of(best.inputs);
   JobOutput out;
-  out.figures = {std::move(bars), std::move(heat)};
+  const analysis::Vaf vaf = analysis::variance_accounted_for(best.y_test, best.y_hat);
+  if (!sweeps.is_null())
+    for (const auto& [group, key, title] :
+         {std::tuple{"activations", "activation", "activation functions"},
+          std::tuple{"learning_rates", "learning_rate", "learning rates"}}) {
+      figures::Figure fig;
+      fig.name = std::string("vaf_by_") + key;
+      fig.title = std::string("Test VAF of the network for different ") + title;
+      fig.x = {"epoch", std::nullopt, std::nullopt, false, true};
+      fig.y = {"test VAF (%)", std::nullopt, 100.0, false, false};
+      for (const auto& c : sweeps.at(group)) {
+        figures::Series line{
+            c.at(key).is_string() ? c.at(key).get<std::string>() : c.at(key).dump(),
+            {},
+            c.at("test_vaf_percent").get<std::vector<double>>(),
+            figures::Mark::line};
+        for (std::size_t e = 0; e < line.y.size(); ++e)
+          line.x.push_back(static_cast<double>(e + 1));
+        fig.series.push_back(std::move(line));
+      }
+      out.figures.push_back(std::move(fig));
+    }
+  const std::set<int> stations = stations_of(best.inputs);
+  out.figures.insert(out.figures.begin(), {std::move(bars), std::move(heat)});
   out.result = {{"job", "sensor-reduction"},
                 {"params", params},
                 {"input_joints", names(best.inputs)},
@@ -262,6 +324,7 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
                 {"split", set.split},
                 {"training", {{"loss", best.curve.loss}, {"epochs", best.curve.loss.size()}}},
                 {"model", best.net.to_json()}};
+  if (!sweeps.is_null()) out.result["sweeps"] = std::move(sweeps);
   control.progress(1.0, "done");
   return out;
 }
