@@ -322,6 +322,7 @@ TrainingCurve BasicNetwork<S>::fit(const Matrix& x, const Matrix& y, const Train
     weights = std::move(best_w);
     biases = std::move(best_b);
   }
+  training = curve;
   return curve;
 }
 
@@ -336,7 +337,14 @@ nlohmann::json BasicNetwork<S>::to_json() const {
          {"weights", std::vector<double>(w.data(), w.data() + w.size())},
          {"biases", std::vector<double>(biases[l].data(), biases[l].data() + biases[l].size())}});
   }
-  return {{"inputs", inputs_}, {"layers", std::move(layers)}, {"seed", seed}};
+  return {{"inputs", inputs_},
+          {"layers", std::move(layers)},
+          {"seed", seed},
+          {"normalisation", "none"},
+          {"training",
+           {{"loss", training.loss},
+            {"validation_mse", training.validation_mse},
+            {"best_epoch", training.best_epoch}}}};
 }
 
 template <class S>
@@ -344,6 +352,11 @@ BasicNetwork<S> BasicNetwork<S>::from_json(const nlohmann::json& j) {
   BasicNetwork<S> net;
   net.inputs_ = j.at("inputs");
   net.seed = j.value("seed", std::uint64_t{0});
+  if (j.contains("training")) {
+    const auto& t = j.at("training");
+    net.training = {t.value("loss", std::vector<double>{}),
+                    t.value("validation_mse", std::vector<double>{}), t.value("best_epoch", 0)};
+  }
   int fan_in = net.inputs_;
   for (const auto& l : j.at("layers")) {
     const LayerSpec spec{l.at("units").get<int>(), activation_from(l.at("activation"))};

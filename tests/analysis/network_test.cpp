@@ -108,10 +108,16 @@ TEST(Network, ASeedAndAThreadCountReproduceTheNetworkBitForBit) {
 }
 
 TEST(Network, JsonRoundTripsAndBadShapesAreRefused) {
-  const Net net(3, {{4, Activation::relu}, {2, Activation::exponential}}, 1);
-  const Net back = Net::from_json(net.to_json());
+  Net net(3, {{4, Activation::relu}, {2, Activation::exponential}}, 1);
   const Net::Matrix x = random_matrix(5, 3, 3);
+  TrainOptions o;
+  o.epochs = 2;
+  o.batch = 2;
+  net.fit(x, random_matrix(5, 2, 4).cwiseAbs(), o);
+  const Net back = Net::from_json(net.to_json());
   EXPECT_EQ(net.predict(x), back.predict(x));
+  EXPECT_EQ(back.to_json(), net.to_json());  // with its seed and training curve
+  EXPECT_EQ(back.training.loss.size(), 2u);
   EXPECT_THROW(net.predict(random_matrix(5, 2, 3)), std::invalid_argument);
   nlohmann::json bad = net.to_json();
   bad["layers"][0]["units"] = 5;

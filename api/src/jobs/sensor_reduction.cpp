@@ -322,7 +322,7 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
                 {"combinations", std::move(combinations)},
                 {"rmse_by_movement_joint", std::move(by_movement)},
                 {"split", set.split},
-                {"training", {{"loss", best.curve.loss}, {"epochs", best.curve.loss.size()}}},
+                {"epochs", best.curve.loss.size()},
                 {"model", best.net.to_json()}};
   if (!sweeps.is_null()) out.result["sweeps"] = std::move(sweeps);
   control.progress(1.0, "done");

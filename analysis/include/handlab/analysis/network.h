@@ -71,12 +71,15 @@ class BasicNetwork {
   TrainingCurve fit(const Matrix& x, const Matrix& y, const TrainOptions& options,
                     const std::function<void(int, double)>& epoch_done = {});
 
-  nlohmann::json to_json() const;  // architecture and weights (W: inputs × units, row-major)
+  // Architecture, weights (W: inputs × units, row-major), seed, normalisation (none: the
+  // inputs go in as given) and the last fit's training curve.
+  nlohmann::json to_json() const;
   static BasicNetwork from_json(const nlohmann::json& j);
 
   std::vector<Matrix> weights;  // layer l: (units of l − 1) × (units of l)
   std::vector<Vector> biases;
   std::uint64_t seed = 0;
+  TrainingCurve training;  // of the last fit
 
  private:
   int inputs_ = 0;
