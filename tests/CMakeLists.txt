@@ -41,3 +41,14 @@ handlab_test(server_tests
   LIBS handlab_server PkgConfig::HTTPLIB)
 target_compile_definitions(server_tests PRIVATE HANDLAB_BINARY="$<TARGET_FILE:handlab>")
 add_dependencies(server_tests handlab)
+
+# The browser front end (web/): its unit tests and the browser test in Debian's Chromium
+# (scripts/setup --test installs both), in the plain build only.
+if(NOT HANDLAB_SANITIZE)
+  find_program(HANDLAB_NODE node REQUIRED)
+  add_test(NAME web.unit COMMAND ${HANDLAB_NODE} --test ${CMAKE_SOURCE_DIR}/web/tests/unit/)
+  add_test(NAME web.browser
+           COMMAND ${HANDLAB_NODE} ${CMAKE_SOURCE_DIR}/web/tests/e2e.mjs $<TARGET_FILE:handlab>)
+  set_tests_properties(web.browser PROPERTIES TIMEOUT 300
+                       ENVIRONMENT HANDLAB_ARTIFACTS=${CMAKE_BINARY_DIR}/test-artifacts)
+endif()

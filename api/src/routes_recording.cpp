@@ -1,6 +1,7 @@
 // Routes that drive acquisition: trackers, the session's plan, trials (start, stop, abort,
 // repeat, accept, reject), the live stream and the network source.
 #include <handlab/api/errors.h>
+#include <handlab/api/figures/figure.h>
 #include <handlab/api/pipelines.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/reduced.h>
@@ -72,6 +73,19 @@ std::vector<storage::Trial> session_trials(storage::Database& db, storage::Id se
   }
 }
 
+// The posture a movement asks for: the protocol's target angles, else a plausible one drawn from
+// its id (the simulated hand performs it).
+analysis::Posture target_of(const MovementSpec& m) {
+  return m.target_deg.value_or(analysis::default_target(std::hash<std::string>{}(m.id)));
+}
+
+json target_json(const analysis::Posture& p) {
+  json out = json::object();
+  for (std::size_t d = 0; d < p.size(); ++d)
+    out[std::string(analysis::kDisplayDofTable[d].name)] = p[d];
+  return out;
+}
+
 // The protocol's trials in order, each with its attempts; the next one to record is the first
 // without a done attempt.
 json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
@@ -92,9 +106,10 @@ json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
           status = "recording";
       }
       repeats += std::max(0, static_cast<int>(attempts.size()) - 1);
-      json item{{"movement", m.id},    {"name", m.name},          {"kind", m.kind},
-                {"repetition", rep},   {"seconds", m.duration_s}, {"status", status},
-                {"attempts", attempts}};
+      json item{{"movement", m.id},        {"name", m.name},
+                {"kind", m.kind},          {"repetition", rep},
+                {"seconds", m.duration_s}, {"status", status},
+                {"attempts", attempts},    {"target_deg", target_json(target_of(m))}};
       if (status == "done")
         ++done;
       else
@@ -141,7 +156,7 @@ TrialRequest trial_request(const SessionSetup& s, const std::string& movement, i
   r.repetition = repetition;
   r.seconds = seconds > 0 ? seconds : m->duration_s;
   r.rate_hz = s.spec.rate_hz;
-  r.target = m->target_deg.value_or(analysis::default_target(std::hash<std::string>{}(movement)));
+  r.target = target_of(*m);
   return r;
 }
 
@@ -381,6 +396,16 @@ void Router::add_recording_routes() {
   add({"PATCH", "/api/v1/trials/{id}", "accept (done) or reject a recorded trial",
        Role::experimenter, "application/json", "trial-update.schema.json", [this](Context& c) {
          return set_verdict(c, acquisition_, jobs_, c.body.at("status").get<std::string>());
+       }});
+  add({"POST", "/api/v1/hand-points",
+       "joint positions (cm) of a posture of the 21 display DoF, as the figures and the browser "
+       "draw the hand: per station, its segment's start and end",
+       Role::viewer, "application/json", "hand-points.schema.json", [](Context& c) {
+         std::array<double, 21> posture{};
+         const json& given = c.body.at("posture_deg");
+         for (std::size_t d = 0; d < posture.size(); ++d)
+           posture[d] = given.value(std::string(analysis::kDisplayDofTable[d].name), 0.0);
+         return json_response({{"points_cm", figures::hand_points(posture)}});
        }});
   // ---- reduced-sensor mode ----
   add({"PUT", "/api/v1/sessions/{id}/model",

@@ -163,8 +163,28 @@ struct HttpServer::Impl {
       http.Patch(pattern, to_router);
       http.Delete(pattern, to_router);
     }
-    if (!config.web_dir.empty() && !http.set_mount_point("/", config.web_dir))
-      throw std::runtime_error("web directory " + config.web_dir + " does not exist");
+    // The browser front end: files only from this origin (no inline script or style, no
+    // framing), revalidated on every load so a new build is picked up at once.
+    if (!config.web_dir.empty()) {
+      const httplib::Headers headers{
+          {"Content-Security-Policy",
+           "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data: blob:; "
+           "connect-src 'self'; object-src 'none'; base-uri 'none'; form-action 'self'; "
+           "frame-ancestors 'none'"},
+          {"X-Content-Type-Options", "nosniff"},
+          {"Referrer-Policy", "no-referrer"},
+          {"Cache-Control", "no-cache"}};
+      for (const auto& [ext, mime] : {std::pair{"html", "text/html; charset=utf-8"},
+                                      {"js", "text/javascript; charset=utf-8"},
+                                      {"mjs", "text/javascript; charset=utf-8"},
+                                      {"css", "text/css; charset=utf-8"},
+                                      {"svg", "image/svg+xml"},
+                                      {"json", "application/json"},
+                                      {"png", "image/png"}})
+        http.set_file_extension_and_mimetype_mapping(ext, mime);
+      if (!http.set_mount_point("/", config.web_dir, headers))
+        throw std::runtime_error("web directory " + config.web_dir + " does not exist");
+    }
 
     http.set_error_handler([](const httplib::Request& req, httplib::Response& res) {
       if (!res.body.empty()) return;

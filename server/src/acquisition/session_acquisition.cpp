@@ -1,5 +1,6 @@
 #include <handlab/analysis/hand_model.h>
 #include <handlab/analysis/rotation.h>
+#include <handlab/api/figures/figure.h>
 #include <handlab/api/joints.h>
 #include <handlab/api/reduced.h>
 #include <handlab/api/rest.h>
@@ -82,16 +83,20 @@ struct SessionAcquisition::Live {
       complete = complete && f.present[s];
       q.push_back(f.present[s] ? json{f.q[s][0], f.q[s][1], f.q[s][2], f.q[s][3]} : json());
     }
-    const auto dofs_json = [](const analysis::Quats& joints) {
+    // The 21 DoF (degrees) of one frame's joints, and the hand drawn from them (cm).
+    const auto angles = [](const analysis::Quats& joints, json& dof, json& points) {
       analysis::Vec3s euler;
       analysis::euler_xzy(joints, euler);
       const auto dofs = api::display_dofs_deg(euler);
-      json out = json::object();
-      for (std::size_t d = 0; d < dofs.size(); ++d)
-        out[std::string(analysis::kDisplayDofTable[d].name)] = dofs[d][0];
-      return out;
+      std::array<double, analysis::kDisplayDofs> posture{};
+      dof = json::object();
+      for (std::size_t d = 0; d < dofs.size(); ++d) {
+        posture[d] = dofs[d][0];
+        dof[std::string(analysis::kDisplayDofTable[d].name)] = dofs[d][0];
+      }
+      points = api::figures::hand_points(posture);
     };
-    json dof = nullptr, predicted = nullptr;
+    json dof = nullptr, points = nullptr, predicted = nullptr, predicted_points = nullptr;
     analysis::Quats raw(16, 4);
     for (int s = 0; s < 16; ++s) {
       const auto i = static_cast<std::size_t>(s);
@@ -104,21 +109,22 @@ struct SessionAcquisition::Live {
         api::io::TrialSamples one;
         one.t = {f.device_time_s};
         one.raw = raw;
-        dof = dofs_json(api::trial_joints(one, *b, std::nullopt, c).q);
+        angles(api::trial_joints(one, *b, std::nullopt, c).q, dof, points);
       }
       if (b && m) {
         const analysis::Quats joints = api::predict_joints(*m, raw, *b, c);
-        if (joints.allFinite()) predicted = dofs_json(joints);
+        if (joints.allFinite()) angles(joints, predicted, predicted_points);
       }
     } catch (const std::exception&) {
       // a sample the kinematics refuse (not a unit quaternion): no angles in this event
     }
-    json event{{"frame", f.frame_counter},
-               {"t", f.device_time_s},
-               {"dropped_before", f.dropped_before},
-               {"q", std::move(q)},
-               {"dof_deg", std::move(dof)}};
-    if (m) event["predicted_dof_deg"] = std::move(predicted);
+    json event{{"frame", f.frame_counter},           {"t", f.device_time_s},
+               {"dropped_before", f.dropped_before}, {"q", std::move(q)},
+               {"dof_deg", std::move(dof)},          {"points_cm", std::move(points)}};
+    if (m) {
+      event["predicted_dof_deg"] = std::move(predicted);
+      event["predicted_points_cm"] = std::move(predicted_points);
+    }
     hub.publish("frame", event.dump());
   }
 };

@@ -1,3 +1,4 @@
+#include <handlab/analysis/hand_model.h>
 #include <handlab/api/rest.h>
 #include <handlab/server/acquisition/session_runner.h>
 
@@ -91,11 +92,15 @@ void SessionRunner::run() {
       if (abort_) break;
     }
     const api::TrialRequest& r = plan_[index_];
+    nlohmann::json target = nlohmann::json::object();  // the posture to show the participant
+    for (std::size_t d = 0; d < r.target.size(); ++d)
+      target[std::string(analysis::kDisplayDofTable[d].name)] = r.target[d];
     acquisition_.notify(session, "cue",
                         {{"movement", r.movement},
                          {"repetition", r.repetition},
                          {"seconds", r.seconds},
-                         {"starts_in_s", rest_s_}});
+                         {"starts_in_s", rest_s_},
+                         {"target_deg", std::move(target)}});
     if (!wait_unless_stopped(std::chrono::duration<double>(rest_s_))) continue;
     storage::Id trial = 0;
     try {

@@ -1,0 +1,395 @@
+// The operator console: participants, sessions, the session runner with its live hand, and
+// analysis jobs. A hash route per page; every API error is shown beside the control it came from.
+import { api, ApiError, blobUrl, clearError, showError, token, authHeaders } from './api.js';
+import { HandView } from './hand3d.js';
+import { readEvents } from './sse.js';
+import { StripChart } from './strip.js';
+
+const main = document.getElementById('main');
+let leave = () => {};  // what the current page stops when another one opens (streams, timers)
+
+// ---- small DOM helpers ----
+function el(tag, attrs = {}, ...children) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (k === 'on') Object.entries(v).forEach(([ev, f]) => e.addEventListener(ev, f));
+    else if (k === 'text') e.textContent = v;
+    else if (v !== false && v !== undefined && v !== null) e.setAttribute(k, v === true ? '' : v);
+  }
+  e.append(...children);
+  return e;
+}
+const errorBox = () => el('p', { class: 'error', role: 'alert', hidden: true });
+
+// Runs an action, showing its error in `box`; returns its result or undefined.
+async function attempt(box, action) {
+  clearError(box);
+  try {
+    return await action();
+  } catch (e) {
+    showError(box, e instanceof ApiError ? e : { title: 'Error', detail: e.message });
+    return undefined;
+  }
+}
+
+async function all(path) {  // every page of a list
+  const items = [];
+  for (let after = 0; ;) {
+    const page = await api('GET', `${path}${path.includes('?') ? '&' : '?'}after=${after}&limit=500`);
+    items.push(...page.items);
+    if (page.next_after == null) return items;
+    after = page.next_after;
+  }
+}
+
+// ---- login ----
+function showLogin() {
+  document.getElementById('nav').hidden = true;
+  const box = errorBox();
+  const input = el('input', { id: 'token', type: 'password', autocomplete: 'off', required: true, minlength: 32 });
+  const form = el('form', { id: 'login', class: 'card' },
+    el('h2', { text: 'Log in' }),
+    el('p', { text: 'Paste an access token (handlab token create --role experimenter --db …). It is kept in this tab only.' }),
+    el('label', {}, 'Token ', input), el('button', { type: 'submit', class: 'primary', text: 'Log in' }), box);
+  form.addEventListener('submit', async (e) => {
+    e.preventDefault();
+    token.set(input.value.trim());
+    const ok = await attempt(box, () => api('GET', '/api/v1/participants?limit=1'));
+    if (ok) route();
+    else token.clear();
+  });
+  main.replaceChildren(form);
+  input.focus();
+}
+
+// ---- participants ----
+async function participantsPage() {
+  const box = errorBox();
+  const list = el('tbody');
+  const code = el('input', { name: 'code', required: true, placeholder: 'P01' });
+  const hand = el('select', { name: 'handedness' }, ...['right', 'left', 'ambidextrous'].map((h) => el('option', { text: h })));
+  const refresh = async () => {
+    const items = await attempt(box, () => all('/api/v1/participants'));
+    if (!items) return;
+    list.replaceChildren(...items.map((p) => el('tr', {},
+      el('td', { text: p.code }), el('td', { text: p.handedness ?? '' }),
+      el('td', {}, el('button', { type: 'button', text: 'New session', on: { click: () => newSession(p.id) } })))));
+  };
+  const form = el('form', { class: 'card' }, el('h2', { text: 'New participant' }),
+    el('label', {}, 'Code ', code), el('label', {}, 'Handedness ', hand),
+    el('button', { type: 'submit', class: 'primary', text: 'Create' }), box);
+  form.addEventListener('submit', async (e) => {
+    e.preventDefault();
+    if (await attempt(box, () => api('POST', '/api/v1/participants', { code: code.value, handedness: hand.value }))) {
+      code.value = '';
+      refresh();
+    }
+  });
+  main.replaceChildren(el('h2', { text: 'Participants' }), form,
+    el('table', {}, el('thead', {}, el('tr', {}, el('th', { text: 'Code' }), el('th', { text: 'Hand' }), el('th'))), list));
+  await refresh();
+}
+
+async function newSession(participantId, box = errorBox()) {
+  const s = await attempt(box, () => api('POST', '/api/v1/sessions', { participant_id: participantId }));
+  if (s) location.hash = `#/session/${s.id}`;
+  else main.append(box);
+}
+
+// ---- sessions ----
+async function sessionsPage() {
+  const box = errorBox();
+  const [sessions, participants] = (await attempt(box, () =>
+    Promise.all([all('/api/v1/sessions'), all('/api/v1/participants')]))) ?? [[], []];
+  const code = new Map(participants.map((p) => [p.id, p.code]));
+  const who = el('select', { 'aria-label': 'participant' }, ...participants.map((p) => el('option', { value: p.id, text: p.code })));
+  main.replaceChildren(el('h2', { text: 'Sessions' }),
+    el('div', { class: 'controls' }, who,
+      el('button', { type: 'button', class: 'primary', text: 'New session', on: { click: () => newSession(Number(who.value), box) } })),
+    box,
+    el('table', {}, el('thead', {}, el('tr', {}, ...['Session', 'Participant', 'Tracker', 'Created'].map((t) => el('th', { text: t })))),
+      el('tbody', {}, ...sessions.map((s) => el('tr', {},
+        el('td', {}, el('a', { href: `#/session/${s.id}`, text: `Session ${s.id}` })),
+        el('td', { text: code.get(s.participant_id) ?? '' }), el('td', { text: s.tracker || 'simulated' }),
+        el('td', { text: s.created_at }))))));
+}
+
+// ---- the session runner ----
+const FINGERS = { thumb: 'T_', index: 'I_', middle: 'M_', ring: 'R_', little: 'L_' };
+
+async function sessionPage(id) {
+  const base = `/api/v1/sessions/${id}`;
+  const box = errorBox();
+  const trackerLine = el('p', { class: 'tracker', 'aria-live': 'polite' });
+  const boresightLine = el('p');
+  const countdown = el('div', { class: 'countdown', 'aria-live': 'assertive' });
+  const quality = el('p', { class: 'quality', 'aria-live': 'polite' });
+  const progress = el('p', { class: 'progress' });
+  const planList = el('ol', { class: 'plan' });
+  const frameLine = el('p', { class: 'muted frames', text: 'no live frames yet' });
+  const handBox = el('div', { class: 'hand', 'data-frames-drawn': '0' });
+  const chartBox = el('div', { class: 'chart' });
+  const finger = el('select', { 'aria-label': 'finger for the strip chart' }, ...Object.keys(FINGERS).map((f) => el('option', { text: f })));
+  let plan = null;
+  let lastTrial = null;
+
+  const button = (text, key, action, cls = '') => el('button', {
+    type: 'button', class: `big ${cls}`, 'aria-keyshortcuts': key, text: `${text} `,
+    on: { click: () => attempt(box, action).then(refresh) },
+  }, el('kbd', { text: key }));
+  const start = button('Start next', 'N', () => api('POST', `${base}/trials/next`), 'primary');
+  const stop = button('Stop', 'S', () => api('POST', `${base}/trials/stop`));
+  const accept = button('Accept', 'A', () => lastTrial && api('POST', `/api/v1/trials/${lastTrial}/accept`));
+  const repeat = button('Repeat', 'R', () => api('POST', `${base}/trials/repeat`));
+  const capture = (stage) => el('button', {
+    type: 'button', class: 'big', text: `Capture stage ${stage}`,
+    on: { click: () => attempt(box, () => api('POST', `${base}/boresights/capture`, { stage })).then(refresh) },
+  });
+
+  async function refresh() {
+    plan = await attempt(box, () => api('GET', `${base}/plan`));
+    if (!plan) return;
+    boresightLine.textContent = plan.boresight_ready
+      ? 'Boresight: both stages captured.'
+      : 'Boresight: hold the hand flat on the jig and still, capture stage 1 (REF and fingers), then stage 2 (thumb).';
+    progress.textContent = `${plan.done} done, ${plan.to_do} to do, ${plan.repeats} repeats`;
+    start.disabled = !plan.boresight_ready || plan.recorder?.recording || !plan.next;
+    stop.disabled = !plan.recorder?.recording;
+    planList.replaceChildren(...plan.trials.map((t) => el('li', { class: `status-${t.status.replace(' ', '-')}` },
+      `${t.movement} ${t.name}, trial ${t.repetition}: ${t.status}${t.attempts.length > 1 ? ` (${t.attempts.length} attempts)` : ''}`)));
+    const tr = await attempt(box, () => api('GET', `/api/v1/trackers/${plan.tracker}`));
+    if (tr) {
+      const st = tr.status;
+      let stations = 0;  // a bit per active station
+      for (let m = st.active_stations; m; m >>>= 1) stations += m & 1;
+      trackerLine.textContent = `Tracker ${tr.name}: ${tr.state}, ${st.rate_hz.toFixed(0)} Hz, ` +
+        `${stations} stations, ${st.dropped_frames} dropped, ${st.resync_events} resyncs` +
+        `${tr.error ? ` (${tr.error})` : ''}`;
+    }
+  }
+
+  main.replaceChildren(el('h2', { text: `Session ${id}` }),
+    el('div', { class: 'grid' },
+      el('section', {},
+        trackerLine, el('h3', { text: 'Boresight' }), boresightLine,
+        el('div', { class: 'controls' }, capture(1), capture(2)),
+        el('h3', { text: 'Trials' }), progress,
+        el('div', { class: 'controls' }, start, stop, accept, repeat),
+        el('p', {}, el('button', { type: 'button', text: 'Open the participant cue screen',
+          on: { click: () => window.open(`cue.html#${id}`, 'handlab-cue') } })),
+        countdown, quality, box, planList),
+      el('section', { 'aria-label': 'live view' }, handBox, frameLine,
+        el('label', {}, 'Strip chart of the ', finger), chartBox)));
+
+  const hand = new HandView(handBox);
+  const chart = new StripChart(chartBox);
+  const dofsOf = (name) => Object.keys(lastDofs ?? {}).filter((d) => d.startsWith(FINGERS[name]));
+  let lastDofs = null;
+  finger.addEventListener('change', () => chart.reset(dofsOf(finger.value)));
+  const keys = (e) => {
+    if (e.target.closest('input, select, textarea') || e.ctrlKey || e.metaKey || e.altKey) return;
+    const b = { n: start, s: stop, a: accept, r: repeat }[e.key.toLowerCase()];
+    if (b && !b.disabled) { e.preventDefault(); b.click(); }
+  };
+  document.addEventListener('keydown', keys);
+
+  let frames = 0;
+  let ticker = null;
+  const controller = new AbortController();
+  const onEvent = ({ event, data }) => {
+    if (event === 'frame') {
+      frames += 1;
+      frameLine.textContent = `live: frame ${data.frame} at ${data.t.toFixed(2)} s (${frames} received)`;
+      handBox.dataset.liveFrames = String(frames);
+      hand.setHand('measured', data.points_cm);
+      hand.setHand('predicted', data.predicted_points_cm ?? null);
+      const dofs = data.dof_deg ?? data.predicted_dof_deg;
+      if (dofs) {
+        if (!lastDofs) chart.reset(Object.keys(dofs).filter((d) => d.startsWith(FINGERS[finger.value])));
+        lastDofs = dofs;
+        chart.push(data.t, dofs);
+      }
+    } else if (event === 'trial') {
+      if (data.status === 'recording') {
+        lastTrial = data.trial_id;
+        clearInterval(ticker);
+        const ends = performance.now() + data.seconds * 1000;
+        ticker = setInterval(() => {
+          const left = (ends - performance.now()) / 1000;
+          countdown.textContent = left > 0 ? `Recording ${data.movement}: ${left.toFixed(1)} s` : '';
+        }, 100);
+      } else {
+        clearInterval(ticker);
+        countdown.textContent = '';
+        quality.textContent = `Trial ${data.trial_id} ${data.status}: ${data.frames} frames at ` +
+          `${Number(data.measured_rate_hz).toFixed(1)} Hz, ${data.dropped_frames} dropped.`;
+      }
+      refresh();
+    } else if (event === 'cue') {
+      countdown.textContent = `Next: ${data.movement} in ${data.starts_in_s} s`;
+    } else if (event === 'boresight' || event === 'run') {
+      refresh();
+    } else if (event === 'tracker') {
+      refresh();
+    }
+  };
+  (async () => {  // the live stream, reconnecting while the page is open
+    while (!controller.signal.aborted) {
+      try {
+        await readEvents(`${base}/live`, authHeaders(), onEvent, controller.signal);
+      } catch (e) {
+        if (controller.signal.aborted) return;
+        frameLine.textContent = `live stream lost (${e.message}); reconnecting…`;
+      }
+      await new Promise((r) => setTimeout(r, 1000));
+    }
+  })();
+  const poll = setInterval(refresh, 3000);
+  leave = () => {
+    controller.abort();
+    clearInterval(poll);
+    clearInterval(ticker);
+    document.removeEventListener('keydown', keys);
+  };
+  await refresh();
+}
+
+// ---- results ----
+// A form for a job type's parameters, from its JSON Schema: simple fields as inputs, the rest
+// as JSON. Returns [element, read()].
+function paramsForm(schema) {
+  const fields = [];
+  const rows = Object.entries(schema.properties ?? {}).map(([name, p]) => {
+    let input;
+    const type = Array.isArray(p.type) ? p.type.find((t) => t !== 'null') : p.type;
+    if (p.enum) input = el('select', {}, ...p.enum.map((v) => el('option', { value: JSON.stringify(v), text: String(v), selected: v === p.default })));
+    else if (type === 'boolean') input = el('input', { type: 'checkbox', checked: p.default === true });
+    else if (type === 'number' || type === 'integer') input = el('input', { type: 'number', step: type === 'integer' ? 1 : 'any', value: p.default ?? '' });
+    else input = el('textarea', { rows: 2, placeholder: p.default !== undefined ? JSON.stringify(p.default) : 'JSON' });
+    fields.push([name, p, input, type]);
+    return el('label', {}, `${name} `, input, p.description ? el('span', { class: 'muted', text: ` ${p.description}` }) : '');
+  });
+  const read = () => {
+    const out = {};
+    for (const [name, p, input, type] of fields) {
+      if (input.tagName === 'SELECT') {
+        const v = JSON.parse(input.value);
+        if (v !== p.default) out[name] = v;
+      } else if (input.type === 'checkbox') {
+        if (input.checked !== (p.default === true)) out[name] = input.checked;
+      } else if (input.type === 'number') {
+        if (input.value !== '' && Number(input.value) !== p.default) out[name] = Number(input.value);
+      } else if (input.value.trim()) {
+        out[name] = type === 'string' ? input.value.trim() : JSON.parse(input.value);
+      }
+    }
+    return out;
+  };
+  return [el('fieldset', {}, el('legend', { text: 'Parameters' }), ...rows), read];
+}
+
+async function resultsPage() {
+  const box = errorBox();
+  const [types, sessions, jobs] = (await attempt(box, () => Promise.all([
+    api('GET', '/api/v1/job-types'), all('/api/v1/sessions'), api('GET', '/api/v1/jobs?limit=50')]))) ?? [{ items: [] }, [], { items: [] }];
+  const type = el('select', { 'aria-label': 'job type' }, ...types.items.map((t) => el('option', { value: t.type, text: t.type })));
+  const picks = el('select', { multiple: true, size: 5, 'aria-label': 'sessions to analyse' },
+    ...sessions.map((s) => el('option', { value: s.id, text: `Session ${s.id}`, selected: true })));
+  const formSlot = el('div');
+  let read = () => ({});
+  const loadForm = async () => {
+    const t = types.items.find((x) => x.type === type.value);
+    const schema = t && await attempt(box, () => api('GET', `/api/v1/schemas/${t.params_schema}`));
+    if (!schema) return;
+    let form;
+    [form, read] = paramsForm(schema);
+    formSlot.replaceChildren(form);
+  };
+  type.addEventListener('change', loadForm);
+  const submit = el('button', { type: 'button', class: 'primary', text: 'Start job', on: { click: async () => {
+    const params = await attempt(box, async () => read());
+    if (!params) return;
+    const job = await attempt(box, () => api('POST', '/api/v1/jobs', {
+      type: type.value, params, sessions: [...picks.selectedOptions].map((o) => Number(o.value)) }));
+    if (job) location.hash = `#/job/${job.id}`;
+  } } });
+  main.replaceChildren(el('h2', { text: 'Results' }),
+    el('section', { class: 'card' }, el('h3', { text: 'New analysis' }),
+      el('label', {}, 'Job ', type), el('label', {}, 'Sessions ', picks), formSlot, submit, box),
+    el('h3', { text: 'Jobs' }),
+    el('table', {}, el('tbody', {}, ...jobs.items.map((j) => el('tr', {},
+      el('td', {}, el('a', { href: `#/job/${j.id}`, text: `Job ${j.id}` })), el('td', { text: j.type }),
+      el('td', { text: j.status }), el('td', { text: j.created_at }))))));
+  await loadForm();
+}
+
+async function jobPage(id) {
+  const url = `/api/v1/jobs/${id}`;
+  const box = errorBox();
+  const state = el('p', { class: 'job-status', 'aria-live': 'polite' });
+  const bar = el('progress', { max: 1, value: 0 });
+  const figures = el('div', { class: 'figures' });
+  const downloads = el('p');
+  const cancel = el('button', { type: 'button', text: 'Cancel', on: { click: () => attempt(box, () => api('POST', `${url}/cancel`)) } });
+  main.replaceChildren(el('h2', { text: `Job ${id}` }), state, bar, el('div', { class: 'controls' }, cancel), box, downloads, figures);
+  const show = async () => {
+    const job = await attempt(box, () => api('GET', url));
+    if (!job) return;
+    state.textContent = `${job.type}: ${job.status}${job.message ? ` (${job.message})` : ''}${job.error ? `: ${job.error}` : ''}`;
+    bar.value = job.progress;
+    cancel.disabled = !['queued', 'running'].includes(job.status);
+    if (job.status !== 'succeeded') return;
+    const link = async (label, path, name) => {
+      const a = el('a', { href: '#', text: label, download: name });
+      a.addEventListener('click', async (e) => {
+        if (a.dataset.ready) return;
+        e.preventDefault();
+        const href = await attempt(box, () => blobUrl(path));
+        if (href) { a.href = href; a.dataset.ready = '1'; a.click(); }
+      });
+      return a;
+    };
+    downloads.replaceChildren('Download: ', await link('result.json', url, `job-${id}.json`),
+      ...(await Promise.all(job.tables.map((t) => link(` ${t}.csv`, `${url}/tables/${t}.csv`, `${t}.csv`)))));
+    figures.replaceChildren(...await Promise.all(job.figures.map(async (f) => {
+      const img = el('img', { alt: `figure ${f}`, 'data-figure': f });
+      attempt(box, () => blobUrl(`${url}/figures/${f}.svg`)).then((src) => { if (src) img.src = src; });
+      return el('figure', {}, img, el('figcaption', { text: f }));
+    })));
+  };
+  const controller = new AbortController();
+  leave = () => controller.abort();
+  await show();
+  readEvents(`${url}/events`, authHeaders(), ({ event, data }) => {
+    state.textContent = `${data.status}${data.message ? ` (${data.message})` : ''}`;
+    bar.value = data.progress;
+    if (event === 'end') show();
+  }, controller.signal).catch(() => {});
+}
+
+// ---- routing ----
+async function route() {
+  leave();
+  leave = () => {};
+  if (!token.get()) return showLogin();
+  document.getElementById('nav').hidden = false;
+  const [, page, id] = location.hash.split('/');
+  for (const a of document.querySelectorAll('nav a'))
+    a.toggleAttribute('aria-current', a.getAttribute('href') === `#/${page}`);
+  try {
+    if (page === 'session' && id) await sessionPage(Number(id));
+    else if (page === 'sessions') await sessionsPage();
+    else if (page === 'results') await resultsPage();
+    else if (page === 'job' && id) await jobPage(Number(id));
+    else await participantsPage();
+  } catch (e) {
+    if (e instanceof ApiError && e.status === 401) { token.clear(); showLogin(); } else throw e;
+  }
+}
+
+document.getElementById('logout').addEventListener('click', () => { token.clear(); location.hash = ''; route(); });
+window.addEventListener('hashchange', route);
+api('GET', '/api/v1/version').then((v) => {
+  document.getElementById('status').textContent = `HandLab ${v.version} (${v.commit})`;
+}).catch(() => {});
+route();

@@ -1,0 +1,63 @@
+// The participant's cue screen (a second window, no controls): the movement's name, its target
+// posture drawn by the same hand, the trial number and a countdown, all from the session's live
+// events. The session id comes after the '#'; the token from the console that opened it.
+import { api, authHeaders, token } from './api.js';
+import { HandView } from './hand3d.js';
+import { readEvents } from './sse.js';
+
+const session = Number(location.hash.slice(1));
+const movement = document.getElementById('movement');
+const trial = document.getElementById('trial');
+const countdown = document.getElementById('countdown');
+const hand = new HandView(document.getElementById('hand'));
+let ticker = null;
+
+function count(seconds, label) {
+  clearInterval(ticker);
+  const ends = performance.now() + seconds * 1000;
+  const tick = () => {
+    const left = (ends - performance.now()) / 1000;
+    countdown.textContent = left > 0 ? `${label} ${Math.ceil(left)}` : '';
+    if (left <= 0) clearInterval(ticker);
+  };
+  tick();
+  ticker = setInterval(tick, 100);
+}
+
+// Shows a movement of the plan: its name, trial number and target posture.
+async function show(id, repetition) {
+  const plan = await api('GET', `/api/v1/sessions/${session}/plan`);
+  const item = plan.trials.find((t) => t.movement === id && t.repetition === repetition) ??
+    plan.trials.find((t) => t.movement === id);
+  if (!item) return;
+  movement.textContent = item.name;
+  trial.textContent = `${item.movement}, trial ${repetition} of ${plan.trials.filter((t) => t.movement === id).length}`;
+  const { points_cm: points } = await api('POST', '/api/v1/hand-points', { posture_deg: item.target_deg });
+  hand.setHand('target', points);
+}
+
+async function listen() {
+  if (!token.get() || !session) {
+    movement.textContent = 'Open this screen from the operator console.';
+    return;
+  }
+  for (;;) {
+    try {
+      await readEvents(`/api/v1/sessions/${session}/live`, authHeaders(), ({ event, data }) => {
+        if (event === 'cue') {
+          show(data.movement, data.repetition);
+          count(data.starts_in_s, 'Get ready:');
+        } else if (event === 'trial' && data.status === 'recording') {
+          show(data.movement, data.repetition);
+          count(data.seconds, 'Hold:');
+        } else if (event === 'trial') {
+          countdown.textContent = data.status === 'done' ? 'Thank you' : '';
+        }
+      });
+    } catch {
+      // the server went away: try again
+    }
+    await new Promise((r) => setTimeout(r, 1000));
+  }
+}
+listen();

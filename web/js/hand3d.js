@@ -1,0 +1,180 @@
+// The 21-DoF hand (SPEC §1) drawn from its joint positions, as the server computes them
+// (points_cm: per station, its segment's start and end). Three.js when WebGL is there, orbitable
+// with the mouse or the arrow keys; otherwise a flat dorsal view on a 2D canvas.
+import * as THREE from '../vendor/three.module.js';
+
+const COLOURS = [0x0072b2, 0xd55e00, 0x009e73, 0xcc79a7];  // Okabe–Ito
+const SPACING_CM = 14;  // hands side by side along the view's x
+
+export class HandView {
+  constructor(container) {
+    this.container = container;
+    this.hands = new Map();  // label → {index, points}
+    this.framesDrawn = 0;
+    try {
+      this.renderer = new THREE.WebGLRenderer({ antialias: true });
+      this.renderer.setPixelRatio(Math.min(2, window.devicePixelRatio || 1));
+    } catch {
+      this.renderer = null;
+    }
+    if (this.renderer) this.initGl();
+    else this.init2d();
+    this.resize();
+    new ResizeObserver(() => this.resize()).observe(container);
+  }
+
+  initGl() {
+    this.container.append(this.renderer.domElement);
+    this.scene = new THREE.Scene();
+    this.scene.background = new THREE.Color(0xffffff);
+    this.scene.add(new THREE.AmbientLight(0xffffff, 0.6));
+    const sun = new THREE.DirectionalLight(0xffffff, 0.9);
+    sun.position.set(10, -10, 30);
+    this.scene.add(sun);
+    this.camera = new THREE.PerspectiveCamera(40, 1, 1, 500);
+    this.orbit = { theta: -Math.PI / 2, phi: 0.8, radius: 24 };
+    const el = this.renderer.domElement;
+    el.tabIndex = 0;
+    el.setAttribute('aria-label', 'hand view: drag or use the arrow keys to turn it, + and - to zoom');
+    let drag = null;
+    el.addEventListener('pointerdown', (e) => { drag = [e.clientX, e.clientY]; el.setPointerCapture(e.pointerId); });
+    el.addEventListener('pointerup', () => { drag = null; });
+    el.addEventListener('pointermove', (e) => {
+      if (!drag) return;
+      this.turn((e.clientX - drag[0]) * 0.01, (e.clientY - drag[1]) * 0.01);
+      drag = [e.clientX, e.clientY];
+    });
+    el.addEventListener('wheel', (e) => { e.preventDefault(); this.zoom(e.deltaY > 0 ? 1.1 : 0.9); }, { passive: false });
+    el.addEventListener('keydown', (e) => {
+      const keys = { ArrowLeft: [-0.1, 0], ArrowRight: [0.1, 0], ArrowUp: [0, -0.1], ArrowDown: [0, 0.1] };
+      if (keys[e.key]) { this.turn(...keys[e.key]); e.preventDefault(); }
+      if (e.key === '+') this.zoom(0.9);
+      if (e.key === '-') this.zoom(1.1);
+    });
+    this.bone = new THREE.CylinderGeometry(0.45, 0.45, 1, 10);
+    this.joint = new THREE.SphereGeometry(0.6, 12, 8);
+  }
+
+  init2d() {
+    this.canvas = document.createElement('canvas');
+    this.canvas.setAttribute('role', 'img');
+    this.canvas.setAttribute('aria-label', 'hand, dorsal view');
+    this.container.append(this.canvas);
+  }
+
+  turn(dTheta, dPhi) {
+    this.orbit.theta += dTheta;
+    this.orbit.phi = Math.min(Math.PI - 0.05, Math.max(0.05, this.orbit.phi + dPhi));
+    this.draw();
+  }
+
+  zoom(f) {
+    this.orbit.radius = Math.min(200, Math.max(10, this.orbit.radius * f));
+    this.draw();
+  }
+
+  resize() {
+    const w = this.container.clientWidth || 400;
+    const h = this.container.clientHeight || 300;
+    if (this.renderer) {
+      this.renderer.setSize(w, h);
+      this.camera.aspect = w / h;
+      this.camera.updateProjectionMatrix();
+    } else {
+      this.canvas.width = w;
+      this.canvas.height = h;
+    }
+    this.draw();
+  }
+
+  // Shows (or updates) one hand; points null removes it.
+  setHand(label, points) {
+    if (!points) {
+      const h = this.hands.get(label);
+      if (h && h.group) this.scene.remove(h.group);
+      this.hands.delete(label);
+    } else {
+      let h = this.hands.get(label);
+      if (!h) {
+        h = { index: this.hands.size, points };
+        this.hands.set(label, h);
+        if (this.renderer) this.buildGl(h);
+      }
+      h.points = points;
+    }
+    this.draw();
+  }
+
+  buildGl(h) {
+    const material = new THREE.MeshLambertMaterial({ color: COLOURS[h.index % COLOURS.length] });
+    h.group = new THREE.Group();
+    h.bones = [];
+    h.joints = [];
+    for (let s = 0; s < 16; ++s) {
+      const bone = new THREE.Mesh(this.bone, material);
+      const joint = new THREE.Mesh(this.joint, material);
+      h.group.add(bone, joint);
+      h.bones.push(bone);
+      h.joints.push(joint);
+    }
+    this.scene.add(h.group);
+  }
+
+  // Draws at the next animation frame, once however many updates came before it.
+  draw() {
+    if (this.pending) return;
+    this.pending = true;
+    requestAnimationFrame(() => {
+      this.pending = false;
+      if (this.renderer) this.drawGl();
+      else this.draw2d();
+      this.framesDrawn += 1;
+      this.container.dataset.framesDrawn = String(this.framesDrawn);
+    });
+  }
+
+  drawGl() {
+    const up = new THREE.Vector3(0, 1, 0);
+    for (const h of this.hands.values()) {
+      h.group.position.set(0, -SPACING_CM * h.index, 0);
+      h.points.forEach((p, s) => {
+        const a = new THREE.Vector3(p[0], p[1], p[2]);
+        const b = new THREE.Vector3(p[3], p[4], p[5]);
+        const along = b.clone().sub(a);
+        const bone = h.bones[s];
+        bone.position.copy(a.clone().add(b).multiplyScalar(0.5));
+        bone.scale.set(1, Math.max(along.length(), 0.01), 1);
+        bone.quaternion.setFromUnitVectors(up, along.normalize());
+        h.joints[s].position.copy(b);
+      });
+    }
+    const { theta, phi, radius } = this.orbit;
+    const centre = new THREE.Vector3(7, -SPACING_CM * (this.hands.size - 1) / 2, -2);
+    this.camera.position.set(
+      centre.x + radius * Math.sin(phi) * Math.cos(theta),
+      centre.y + radius * Math.sin(phi) * Math.sin(theta),
+      centre.z + radius * Math.cos(phi));
+    this.camera.up.set(0, 0, 1);
+    this.camera.lookAt(centre);
+    this.renderer.render(this.scene, this.camera);
+  }
+
+  draw2d() {
+    const g = this.canvas.getContext('2d');
+    const { width, height } = this.canvas;
+    g.fillStyle = '#fff';
+    g.fillRect(0, 0, width, height);
+    const scale = Math.min(width / (16 * Math.max(1, this.hands.size)), height / 18);
+    for (const h of this.hands.values()) {
+      const ox = (h.index + 0.5) * width / Math.max(1, this.hands.size);
+      g.strokeStyle = `#${COLOURS[h.index % COLOURS.length].toString(16).padStart(6, '0')}`;
+      g.lineWidth = 3;
+      for (const p of h.points) {  // dorsal: fingers (+x) up the page, thumb (+y) to the left
+        g.beginPath();
+        g.moveTo(ox - p[1] * scale, height - 10 - p[0] * scale);
+        g.lineTo(ox - p[4] * scale, height - 10 - p[3] * scale);
+        g.stroke();
+      }
+    }
+  }
+}

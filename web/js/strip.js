@@ -1,0 +1,36 @@
+// Live joint-angle strip charts (uPlot): the last 10 s of the chosen DoF against device time.
+import uPlot from '../vendor/uPlot.esm.js';
+
+const WINDOW_S = 10;
+const COLOURS = ['#0072b2', '#d55e00', '#009e73', '#cc79a7', '#e69f00', '#56b4e9'];
+
+export class StripChart {
+  constructor(container) {
+    this.container = container;
+    this.plot = null;
+    this.dofs = [];
+  }
+
+  // Starts over with these DoF names.
+  reset(dofs) {
+    this.dofs = dofs;
+    this.data = [[], ...dofs.map(() => [])];
+    if (this.plot) this.plot.destroy();
+    this.plot = new uPlot({
+      width: this.container.clientWidth || 500,
+      height: 220,
+      scales: { x: { time: false } },
+      axes: [{ label: 'device time (s)' }, { label: 'angle (deg)' }],
+      series: [{ label: 't (s)' }, ...dofs.map((d, i) => ({ label: d, stroke: COLOURS[i % COLOURS.length], width: 2 }))],
+    }, this.data, this.container);
+  }
+
+  push(t, dofDeg) {
+    if (!this.plot) return;
+    this.data[0].push(t);
+    this.dofs.forEach((d, i) => this.data[i + 1].push(dofDeg[d] ?? null));
+    while (this.data[0].length > 1 && this.data[0][0] < t - WINDOW_S) this.data.forEach((s) => s.shift());
+    if (this.data[0].length > 1 && t < this.data[0][this.data[0].length - 2]) this.reset(this.dofs);  // a new trial's clock
+    this.plot.setData(this.data);
+  }
+}
