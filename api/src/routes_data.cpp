@@ -4,6 +4,7 @@
 #include <handlab/analysis/rotation.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/export.h>
+#include <handlab/api/figures/figure.h>
 #include <handlab/api/import.h>
 #include <handlab/api/io/tar.h>
 #include <handlab/api/joints.h>
@@ -341,6 +342,57 @@ void Router::add_data_routes() {
                                {"filter_hz", options.filter_hz ? nlohmann::json(*options.filter_hz)
                                                                : nlohmann::json(nullptr)},
                                {"trials", std::move(trials)}});
+       }});
+
+  add({"GET", "/api/v1/trials/{id}/motion",
+       "a trial for replay: per frame the 21 DoF (deg) and the hand's joint positions (cm), "
+       "measured and, in reduced-sensor mode, predicted (?filter_hz)",
+       Role::viewer, "", "", [](Context& c) {
+         const auto t = storage::find_trial(c.db, c.id());
+         if (!t) throw NotFound("no trial " + std::to_string(c.id()));
+         const auto session = storage::find_session(c.db, t->session_id);
+         const std::string code = storage::find_participant(c.db, session->participant_id)->code;
+         const io::TrialSamples samples = trial_samples(c.db, *t, code);
+         // Per DoF its series, and per frame the 16 segments' start and end.
+         const auto motion = [](const analysis::Quats& joints) {
+           analysis::Vec3s euler;
+           analysis::euler_xzy(joints, euler);
+           const auto dofs = display_dofs_deg(euler);
+           nlohmann::json dof = nlohmann::json::object(), points = nlohmann::json::array();
+           for (std::size_t d = 0; d < dofs.size(); ++d)
+             dof[std::string(analysis::kDisplayDofTable[d].name)] = dofs[d];
+           for (std::size_t f = 0; f < (dofs.empty() ? 0 : dofs[0].size()); ++f) {
+             std::array<double, analysis::kDisplayDofs> posture{};
+             for (std::size_t d = 0; d < dofs.size(); ++d) posture[d] = dofs[d][f];
+             points.push_back(figures::hand_points(posture));
+           }
+           return nlohmann::json{{"dof_deg", std::move(dof)}, {"points_cm", std::move(points)}};
+         };
+         nlohmann::json out{{"trial_id", t->id},       {"session_id", t->session_id},
+                            {"movement", t->movement}, {"repetition", t->repetition},
+                            {"attempt", t->attempt},   {"status", t->status},
+                            {"t", samples.t},          {"measured", nullptr}};
+         if (samples.raw.allFinite()) {  // a reduced layout measures only some joints
+           JointsOptions options;
+           options.filter_hz = number(c, "filter_hz");
+           options.rate_hz = t->nominal_rate_hz.value_or(options.rate_hz);
+           io::Recording one;
+           one.trials.push_back(samples);
+           const auto filter = joints_filter(one, options, "trial " + std::to_string(t->id));
+           const auto& dc = session->device_to_source;
+           out["measured"] = motion(
+               trial_joints(
+                   samples,
+                   session_boresight(c.db, t->session_id).value_or(analysis::identity_boresight()),
+                   filter, analysis::Quat(dc[0], dc[1], dc[2], dc[3]).normalized())
+                   .q);
+         }
+         if (const auto p = storage::find_trial_prediction(c.db, t->id)) {
+           out["predicted"] = motion(Eigen::Map<const analysis::Quats>(
+               p->joints.data(), static_cast<Eigen::Index>(p->joints.size() / 4), 4));
+           out["model_job_id"] = p->job_id;
+         }
+         return json_response(out);
        }});
 
   add({"POST", "/api/v1/imports",

@@ -3,7 +3,7 @@
 import { api, ApiError, blobUrl, clearError, showError, token, authHeaders } from './api.js';
 import { HandView } from './hand3d.js';
 import { readEvents } from './sse.js';
-import { StripChart } from './strip.js';
+import { StripChart, TrialChart } from './strip.js';
 
 const main = document.getElementById('main');
 let leave = () => {};  // what the current page stops when another one opens (streams, timers)
@@ -72,8 +72,31 @@ async function participantsPage() {
     const items = await attempt(box, () => all('/api/v1/participants'));
     if (!items) return;
     list.replaceChildren(...items.map((p) => el('tr', {},
-      el('td', { text: p.code }), el('td', { text: p.handedness ?? '' }),
-      el('td', {}, el('button', { type: 'button', text: 'New session', on: { click: () => newSession(p.id) } })))));
+      el('td', { text: p.code }), el('td', { text: p.handedness ?? '' }), el('td', { text: p.age_range ?? '' }),
+      el('td', { text: p.notes }),
+      el('td', {}, el('button', { type: 'button', text: 'Edit', 'aria-label': `edit ${p.code}`, on: { click: () => edit(p) } }), ' ',
+        el('button', { type: 'button', text: 'New session', on: { click: () => newSession(p.id) } })))));
+  };
+  // Edits a participant in place of the creation form's fields; PUT replaces the record.
+  const edit = (p) => {
+    const age = el('input', { name: 'age_range', value: p.age_range ?? '', placeholder: '20-29' });
+    const notes = el('input', { name: 'notes', value: p.notes ?? '' });
+    const which = el('select', { name: 'handedness' }, ...['right', 'left', 'ambidextrous'].map((h) => el('option', { text: h, selected: h === p.handedness })));
+    const editBox = errorBox();
+    const form = el('form', { class: 'card edit' }, el('h3', { text: `Edit ${p.code}` }),
+      el('label', {}, 'Handedness ', which), el('label', {}, 'Age range ', age), el('label', {}, 'Notes ', notes),
+      el('button', { type: 'submit', class: 'primary', text: 'Save' }), editBox);
+    form.addEventListener('submit', async (e) => {
+      e.preventDefault();
+      const record = { code: p.code, handedness: which.value, age_range: age.value || null, notes: notes.value };
+      if (await attempt(editBox, () => api('PUT', `/api/v1/participants/${p.id}`, record))) {
+        form.remove();
+        refresh();
+      }
+    });
+    main.querySelector('form.edit')?.remove();
+    main.append(form);
+    which.focus();
   };
   const form = el('form', { class: 'card' }, el('h2', { text: 'New participant' }),
     el('label', {}, 'Code ', code), el('label', {}, 'Handedness ', hand),
@@ -86,12 +109,14 @@ async function participantsPage() {
     }
   });
   main.replaceChildren(el('h2', { text: 'Participants' }), form,
-    el('table', {}, el('thead', {}, el('tr', {}, el('th', { text: 'Code' }), el('th', { text: 'Hand' }), el('th'))), list));
+    el('table', {}, el('thead', {}, el('tr', {}, ...['Code', 'Hand', 'Age', 'Notes', ''].map((t) => el('th', { text: t })))), list));
   await refresh();
 }
 
-async function newSession(participantId, box = errorBox()) {
-  const s = await attempt(box, () => api('POST', '/api/v1/sessions', { participant_id: participantId }));
+async function newSession(participantId, box = errorBox(), protocolId = undefined) {
+  const body = { participant_id: participantId };
+  if (protocolId) body.protocol_id = protocolId;
+  const s = await attempt(box, () => api('POST', '/api/v1/sessions', body));
   if (s) location.hash = `#/session/${s.id}`;
   else main.append(box);
 }
@@ -99,13 +124,16 @@ async function newSession(participantId, box = errorBox()) {
 // ---- sessions ----
 async function sessionsPage() {
   const box = errorBox();
-  const [sessions, participants] = (await attempt(box, () =>
-    Promise.all([all('/api/v1/sessions'), all('/api/v1/participants')]))) ?? [[], []];
+  const [sessions, participants, protocols] = (await attempt(box, () =>
+    Promise.all([all('/api/v1/sessions'), all('/api/v1/participants'), all('/api/v1/protocols')]))) ?? [[], [], []];
+  const protocol = el('select', { 'aria-label': 'protocol' },
+    ...protocols.map((p) => el('option', { value: p.id, text: `${p.name} v${p.version}` })));
   const code = new Map(participants.map((p) => [p.id, p.code]));
   const who = el('select', { 'aria-label': 'participant' }, ...participants.map((p) => el('option', { value: p.id, text: p.code })));
   main.replaceChildren(el('h2', { text: 'Sessions' }),
-    el('div', { class: 'controls' }, who,
-      el('button', { type: 'button', class: 'primary', text: 'New session', on: { click: () => newSession(Number(who.value), box) } })),
+    el('div', { class: 'controls' }, who, protocol,
+      el('button', { type: 'button', class: 'primary', text: 'New session',
+        on: { click: () => newSession(Number(who.value), box, Number(protocol.value)) } })),
     box,
     el('table', {}, el('thead', {}, el('tr', {}, ...['Session', 'Participant', 'Tracker', 'Created'].map((t) => el('th', { text: t })))),
       el('tbody', {}, ...sessions.map((s) => el('tr', {},
@@ -156,7 +184,9 @@ async function sessionPage(id) {
     start.disabled = !plan.boresight_ready || plan.recorder?.recording || !plan.next;
     stop.disabled = !plan.recorder?.recording;
     planList.replaceChildren(...plan.trials.map((t) => el('li', { class: `status-${t.status.replace(' ', '-')}` },
-      `${t.movement} ${t.name}, trial ${t.repetition}: ${t.status}${t.attempts.length > 1 ? ` (${t.attempts.length} attempts)` : ''}`)));
+      `${t.movement} ${t.name}, trial ${t.repetition}: ${t.status}${t.attempts.length > 1 ? ` (${t.attempts.length} attempts)` : ''} `,
+      ...t.attempts.filter((a) => a.status !== 'recording').map((a) =>
+        el('a', { href: `#/trial/${a.trial_id}`, text: `replay ${a.attempt}`, 'aria-label': `replay attempt ${a.attempt} of ${t.movement} trial ${t.repetition}` })))));
     const tr = await attempt(box, () => api('GET', `/api/v1/trackers/${plan.tracker}`));
     if (tr) {
       const st = tr.status;
@@ -252,6 +282,115 @@ async function sessionPage(id) {
     document.removeEventListener('keydown', keys);
   };
   await refresh();
+}
+
+// ---- protocols ----
+async function protocolsPage() {
+  const box = errorBox();
+  const protocols = (await attempt(box, () => all('/api/v1/protocols'))) ?? [];
+  const text = el('textarea', { rows: 18, 'aria-label': 'protocol document (JSON)', spellcheck: 'false' });
+  const saveBox = errorBox();
+  const saved = el('p', { class: 'ok', 'aria-live': 'polite' });
+  const open = (p) => {
+    text.value = JSON.stringify(p.document, null, 2);
+    text.focus();
+  };
+  const save = el('button', { type: 'button', class: 'primary', text: 'Save as a new version', on: { click: async () => {
+    saved.textContent = '';
+    let doc;
+    try {
+      doc = JSON.parse(text.value);
+    } catch (e) {
+      showError(saveBox, { title: 'Not JSON', detail: e.message });
+      return;
+    }
+    const p = await attempt(saveBox, () => api('POST', '/api/v1/protocols', doc));
+    if (p) { saved.textContent = `Saved ${p.name} v${p.version}.`; protocolsPage(); }
+  } } });
+  main.replaceChildren(el('h2', { text: 'Protocols' }), box,
+    el('table', {}, el('tbody', {}, ...protocols.map((p) => el('tr', {},
+      el('td', { text: `${p.name} v${p.version}` }),
+      el('td', { text: `${p.document.movements.length} movements × ${p.document.trials_per_movement} trials of ${p.document.trial_duration_s} s` }),
+      el('td', {}, el('button', { type: 'button', text: 'Open', 'aria-label': `open ${p.name} v${p.version}`, on: { click: () => open(p) } })))))),
+    el('section', { class: 'card' }, el('h3', { text: 'Edit (checked against protocol.schema.json)' }),
+      el('p', { class: 'muted', text: 'Open a protocol (the default is shenoy2022), change it, and save it: a new name starts at v1, an existing one gets its next version.' }),
+      text, el('div', { class: 'controls' }, save), saveBox, saved));
+  if (protocols.length) open(protocols.find((p) => p.name === 'shenoy2022') ?? protocols[0]);
+}
+
+// ---- replay ----
+async function trialPage(id) {
+  const box = errorBox();
+  const motion = await attempt(box, () => api('GET', `/api/v1/trials/${id}/motion?filter_hz=5`));
+  if (!motion) { main.replaceChildren(box); return; }
+  const handBox = el('div', { class: 'hand', 'data-frames-drawn': '0' });
+  const chartBox = el('div');
+  const n = motion.t.length;
+  const t0 = motion.t[0] ?? 0;
+  motion.t = motion.t.map((t) => t - t0);  // seconds from the trial's first frame
+  const scrub = el('input', { type: 'range', min: 0, max: Math.max(0, n - 1), value: 0, 'aria-label': 'frame' });
+  const play = el('button', { type: 'button', class: 'big', 'aria-keyshortcuts': 'Space', text: 'Play' });
+  const speed = el('select', { 'aria-label': 'speed' }, ...[0.25, 0.5, 1, 2].map((v) => el('option', { value: v, text: `${v}×`, selected: v === 1 })));
+  const other = el('input', { type: 'number', min: 1, placeholder: 'trial id', 'aria-label': 'compare with trial' });
+  const time = el('span', { class: 'time' });
+  const finger = el('select', { 'aria-label': 'finger' }, ...Object.keys(FINGERS).map((f) => el('option', { text: f })));
+  const sources = [['measured', motion.measured], ['predicted', motion.predicted]].filter(([, m]) => m);
+  let chart = null;
+  const drawChart = () => {
+    chart?.destroy();
+    const m = sources[0]?.[1];
+    if (m) chart = new TrialChart(chartBox, motion.t, m.dof_deg, Object.keys(m.dof_deg).filter((d) => d.startsWith(FINGERS[finger.value])));
+  };
+  finger.addEventListener('change', drawChart);
+  main.replaceChildren(el('h2', { text: `Trial ${id}: ${motion.movement}, trial ${motion.repetition}, attempt ${motion.attempt} (${motion.status})` }),
+    el('p', {}, el('a', { href: `#/session/${motion.session_id}`, text: `back to session ${motion.session_id}` })), box,
+    el('div', { class: 'controls' }, play, speed, scrub, time), handBox,
+    el('div', { class: 'controls' }, el('label', {}, 'Beside trial ', other), el('label', {}, 'Chart of the ', finger)), chartBox);
+  const hand = new HandView(handBox);
+  let compare = null;
+  let frame = 0;
+  const show = (f) => {
+    frame = Math.max(0, Math.min(n - 1, f));
+    scrub.value = frame;
+    const t = motion.t[frame];
+    time.textContent = `${t.toFixed(2)} s of ${motion.t[n - 1].toFixed(2)} s`;
+    for (const [label, m] of sources) hand.setHand(label, m.points_cm[frame]);
+    if (compare?.measured) hand.setHand(`trial ${compare.trial_id}`, compare.measured.points_cm[Math.min(frame, compare.t.length - 1)]);
+    chart?.mark(t);
+  };
+  other.addEventListener('change', async () => {
+    compare = other.value ? await attempt(box, () => api('GET', `/api/v1/trials/${other.value}/motion?filter_hz=5`)) : null;
+    if (compare) compare.t = compare.t.map((t) => t - (compare.t[0] ?? 0));
+    if (!compare) for (const label of [...hand.hands.keys()]) if (label.startsWith('trial ')) hand.setHand(label, null);
+    show(frame);
+  });
+  let timer = null;
+  scrub.addEventListener('input', () => {
+    if (timer) toggle();  // scrubbing pauses
+    show(Number(scrub.value));
+  });
+  const toggle = () => {
+    if (timer) { clearInterval(timer); timer = null; play.textContent = 'Play'; return; }
+    if (frame >= n - 1) frame = 0;
+    play.textContent = 'Pause';
+    const started = performance.now();
+    const from = motion.t[frame];
+    timer = setInterval(() => {
+      const t = from + (performance.now() - started) / 1000 * Number(speed.value);
+      let f = frame;
+      while (f < n - 1 && motion.t[f + 1] <= t) ++f;
+      show(f);
+      if (f >= n - 1) toggle();
+    }, 40);
+  };
+  play.addEventListener('click', toggle);
+  const keys = (e) => {
+    if (e.key === ' ' && !e.target.closest('input, select, textarea, button')) { e.preventDefault(); toggle(); }
+  };
+  document.addEventListener('keydown', keys);
+  leave = () => { clearInterval(timer); document.removeEventListener('keydown', keys); };
+  drawChart();
+  show(0);
 }
 
 // ---- results ----
@@ -380,6 +519,8 @@ async function route() {
     if (page === 'session' && id) await sessionPage(Number(id));
     else if (page === 'sessions') await sessionsPage();
     else if (page === 'results') await resultsPage();
+    else if (page === 'protocols') await protocolsPage();
+    else if (page === 'trial' && id) await trialPage(Number(id));
     else if (page === 'job' && id) await jobPage(Number(id));
     else await participantsPage();
   } catch (e) {

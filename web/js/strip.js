@@ -34,3 +34,25 @@ export class StripChart {
     this.plot.setData(this.data);
   }
 }
+
+// A whole trial's joint angles against time, with a cursor that follows the replay.
+export class TrialChart {
+  constructor(container, t, dofDeg, dofs) {
+    this.plot = new uPlot({
+      width: container.clientWidth || 500,
+      height: 240,
+      scales: { x: { time: false } },
+      cursor: { drag: { x: false, y: false } },
+      axes: [{ label: 'time (s)' }, { label: 'angle (deg)' }],
+      series: [{ label: 't (s)' }, ...dofs.map((d, i) => ({ label: d, stroke: COLOURS[i % COLOURS.length], width: 2 }))],
+    }, [t, ...dofs.map((d) => dofDeg[d])], container);
+  }
+
+  mark(t) {
+    this.plot.setCursor({ left: this.plot.valToPos(t, 'x'), top: 10 });
+  }
+
+  destroy() {
+    this.plot.destroy();
+  }
+}

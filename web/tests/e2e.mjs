@@ -90,7 +90,28 @@ try {
   await page.locator('form.card .error').filter({ hasText: '/code' }).waitFor();
   await page.fill('input[name=code]', 'P01');
   await page.click('form.card button[type=submit]');
-  await page.getByRole('cell', { name: 'P01' }).waitFor();
+  await page.getByRole('cell', { name: 'P01', exact: true }).waitFor();
+  // Edit it: a bad age range is refused with its field, a good one is kept.
+  await page.getByRole('button', { name: 'edit P01' }).click();
+  await page.fill('form.edit input[name=age_range]', 'twenty');
+  await page.click('form.edit button[type=submit]');
+  await page.locator('form.edit .error').filter({ hasText: '/age_range' }).waitFor();
+  await page.fill('form.edit input[name=age_range]', '20-29');
+  await page.click('form.edit button[type=submit]');
+  await page.getByRole('cell', { name: '20-29' }).waitFor();
+
+  // Protocols: the default opens for editing; a broken one is refused where it is broken.
+  await page.click('nav a[href="#/protocols"]');
+  await page.getByRole('heading', { name: 'Protocols' }).waitFor();
+  const doc = JSON.parse(await page.locator('textarea').inputValue());
+  check(doc.name === 'shenoy2022' && doc.movements.length === 36, 'the default protocol is shown');
+  doc.name = 'short';
+  doc.trials_per_movement = 0;
+  await page.fill('textarea', JSON.stringify(doc));
+  await page.getByRole('button', { name: 'Save as a new version' }).click();
+  await page.locator('section .error').filter({ hasText: '/trials_per_movement' }).waitFor();
+  await page.click('nav a[href="#/participants"]');
+  await page.getByRole('cell', { name: 'P01', exact: true }).waitFor();
   await page.getByRole('button', { name: 'New session' }).click();
   await page.getByRole('heading', { name: /^Session \d+$/ }).waitFor();
 
@@ -131,6 +152,20 @@ try {
   check(Number(await page.locator('.hand').getAttribute('data-frames-drawn')) > 10, 'the hand was drawn');
   check((await progress.textContent()).includes('1 repeats'), 'the repeat is counted');
   await page.screenshot({ path: path.join(artifacts, 'console.png') });
+
+  // Replay of the repeated trial's first attempt, beside its second.
+  const sessionUrl = page.url();
+  await page.getByRole('link', { name: 'replay attempt 1 of P1 trial 2' }).click();
+  await page.getByRole('heading', { name: /^Trial \d+: P1, trial 2, attempt 1 \(rejected\)$/ }).waitFor();
+  const start = await page.locator('span.time').textContent();
+  await page.getByRole('button', { name: 'Play' }).click();
+  await page.waitForFunction((s) => document.querySelector('span.time').textContent !== s, start);
+  await page.getByRole('button', { name: 'Pause' }).click();
+  await page.locator('input[aria-label=frame]').fill('250');
+  await page.locator('span.time').filter({ hasText: /^2\.50 s of 4\.99 s$/ }).waitFor();
+  await page.screenshot({ path: path.join(artifacts, 'replay.png') });
+  await page.goto(sessionUrl);
+  await page.getByRole('heading', { name: /^Session \d+$/ }).waitFor();
 
   // The cue screen, in its own window.
   const [cue] = await Promise.all([
