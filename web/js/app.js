@@ -42,6 +42,20 @@ async function all(path) {  // every page of a list
   }
 }
 
+// A link that fetches `path` with the token and saves it as `name`.
+function download(label, path, name, box) {
+  const a = el('a', { href: '#', download: name, text: label, class: 'download' });
+  a.addEventListener('click', async (e) => {
+    e.preventDefault();
+    const href = await attempt(box, () => blobUrl(path));
+    if (!href) return;
+    const save = el('a', { href, download: name });
+    save.click();
+    setTimeout(() => URL.revokeObjectURL(href), 10000);
+  });
+  return el('span', {}, a, ' ');
+}
+
 // ---- login ----
 function showLogin() {
   document.getElementById('nav').hidden = true;
@@ -207,6 +221,9 @@ async function sessionPage(id) {
         el('div', { class: 'controls' }, start, stop, accept, repeat),
         el('p', {}, el('button', { type: 'button', text: 'Open the participant cue screen',
           on: { click: () => window.open(`cue.html#${id}`, 'handlab-cue') } })),
+        el('p', { class: 'downloads' }, 'Export the accepted trials: ',
+          ...[['long', 'long CSV', 'csv'], ['wide', 'wide CSV', 'csv'], ['bids', 'Motion-BIDS', 'tar']].map(([format, label, ext]) =>
+            download(label, `/api/v1/exports?session=${id}&format=${format}`, `session-${id}-${format}.${ext}`, box))),
         countdown, quality, box, planList),
       el('section', { 'aria-label': 'live view' }, handBox, frameLine,
         el('label', {}, 'Strip chart of the ', finger), chartBox)));
@@ -431,15 +448,16 @@ async function resultsPage() {
   const box = errorBox();
   const [types, sessions, jobs] = (await attempt(box, () => Promise.all([
     api('GET', '/api/v1/job-types'), all('/api/v1/sessions'), api('GET', '/api/v1/jobs?limit=50')]))) ?? [{ items: [] }, [], { items: [] }];
-  const type = el('select', { 'aria-label': 'job type' }, ...types.items.map((t) => el('option', { value: t.type, text: t.type })));
+  const type = el('select', { 'aria-label': 'job type' }, ...types.items.map((t) => el('option', { value: t.type, text: t.type, selected: t.type === 'pca' })));
   const picks = el('select', { multiple: true, size: 5, 'aria-label': 'sessions to analyse' },
     ...sessions.map((s) => el('option', { value: s.id, text: `Session ${s.id}`, selected: true })));
   const formSlot = el('div');
   let read = () => ({});
   const loadForm = async () => {
-    const t = types.items.find((x) => x.type === type.value);
+    const wanted = type.value;
+    const t = types.items.find((x) => x.type === wanted);
     const schema = t && await attempt(box, () => api('GET', `/api/v1/schemas/${t.params_schema}`));
-    if (!schema) return;
+    if (!schema || type.value !== wanted) return;  // another type was chosen meanwhile
     let form;
     [form, read] = paramsForm(schema);
     formSlot.replaceChildren(form);
@@ -478,18 +496,8 @@ async function jobPage(id) {
     bar.value = job.progress;
     cancel.disabled = !['queued', 'running'].includes(job.status);
     if (job.status !== 'succeeded') return;
-    const link = async (label, path, name) => {
-      const a = el('a', { href: '#', text: label, download: name });
-      a.addEventListener('click', async (e) => {
-        if (a.dataset.ready) return;
-        e.preventDefault();
-        const href = await attempt(box, () => blobUrl(path));
-        if (href) { a.href = href; a.dataset.ready = '1'; a.click(); }
-      });
-      return a;
-    };
-    downloads.replaceChildren('Download: ', await link('result.json', url, `job-${id}.json`),
-      ...(await Promise.all(job.tables.map((t) => link(` ${t}.csv`, `${url}/tables/${t}.csv`, `${t}.csv`)))));
+    downloads.replaceChildren('Download: ', download('result.json', url, `job-${id}.json`, box),
+      ...job.tables.map((t) => download(`${t}.csv`, `${url}/tables/${t}.csv`, `${t}.csv`, box)));
     figures.replaceChildren(...await Promise.all(job.figures.map(async (f) => {
       const img = el('img', { alt: `figure ${f}`, 'data-figure': f });
       attempt(box, () => blobUrl(`${url}/figures/${f}.svg`)).then((src) => { if (src) img.src = src; });

@@ -152,6 +152,8 @@ try {
   check(Number(await page.locator('.hand').getAttribute('data-frames-drawn')) > 10, 'the hand was drawn');
   check((await progress.textContent()).includes('1 repeats'), 'the repeat is counted');
   await page.screenshot({ path: path.join(artifacts, 'console.png') });
+  const [bids] = await Promise.all([page.waitForEvent('download'), page.getByRole('link', { name: 'Motion-BIDS' }).click()]);
+  check(bids.suggestedFilename().endsWith('-bids.tar'), `the BIDS export downloads (${bids.suggestedFilename()})`);
 
   // Replay of the repeated trial's first attempt, beside its second.
   const sessionUrl = page.url();
