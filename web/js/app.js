@@ -2,6 +2,7 @@
 // analysis jobs. A hash route per page; every API error is shown beside the control it came from.
 import { api, ApiError, blobUrl, clearError, showError, token, authHeaders } from './api.js';
 import { HandView } from './hand3d.js';
+import { frameAt, valueOf, widgetOf } from './params.js';
 import { readEvents } from './sse.js';
 import { StripChart, TrialChart } from './strip.js';
 
@@ -394,8 +395,7 @@ async function trialPage(id) {
     const from = motion.t[frame];
     timer = setInterval(() => {
       const t = from + (performance.now() - started) / 1000 * Number(speed.value);
-      let f = frame;
-      while (f < n - 1 && motion.t[f + 1] <= t) ++f;
+      const f = frameAt(motion.t, t, frame);
       show(f);
       if (f >= n - 1) toggle();
     }, 40);
@@ -414,34 +414,21 @@ async function trialPage(id) {
 // A form for a job type's parameters, from its JSON Schema: simple fields as inputs, the rest
 // as JSON. Returns [element, read()].
 function paramsForm(schema) {
-  const fields = [];
-  const rows = Object.entries(schema.properties ?? {}).map(([name, p]) => {
+  const fields = Object.entries(schema.properties ?? {}).map(([name, p]) => {
     let input;
-    const type = Array.isArray(p.type) ? p.type.find((t) => t !== 'null') : p.type;
-    if (p.enum) input = el('select', {}, ...p.enum.map((v) => el('option', { value: JSON.stringify(v), text: String(v), selected: v === p.default })));
-    else if (type === 'boolean') input = el('input', { type: 'checkbox', checked: p.default === true });
-    else if (type === 'number' || type === 'integer') input = el('input', { type: 'number', step: type === 'integer' ? 1 : 'any', value: p.default ?? '' });
+    const widget = widgetOf(p);
+    if (widget === 'select') input = el('select', {}, ...p.enum.map((v) => el('option', { value: JSON.stringify(v), text: String(v), selected: v === p.default })));
+    else if (widget === 'checkbox') input = el('input', { type: 'checkbox', checked: p.default === true });
+    else if (widget === 'number') input = el('input', { type: 'number', step: p.type === 'integer' ? 1 : 'any', value: p.default ?? '' });
     else input = el('textarea', { rows: 2, placeholder: p.default !== undefined ? JSON.stringify(p.default) : 'JSON' });
-    fields.push([name, p, input, type]);
-    return el('label', {}, `${name} `, input, p.description ? el('span', { class: 'muted', text: ` ${p.description}` }) : '');
+    return { name, p, input };
   });
-  const read = () => {
-    const out = {};
-    for (const [name, p, input, type] of fields) {
-      if (input.tagName === 'SELECT') {
-        const v = JSON.parse(input.value);
-        if (v !== p.default) out[name] = v;
-      } else if (input.type === 'checkbox') {
-        if (input.checked !== (p.default === true)) out[name] = input.checked;
-      } else if (input.type === 'number') {
-        if (input.value !== '' && Number(input.value) !== p.default) out[name] = Number(input.value);
-      } else if (input.value.trim()) {
-        out[name] = type === 'string' ? input.value.trim() : JSON.parse(input.value);
-      }
-    }
-    return out;
-  };
-  return [el('fieldset', {}, el('legend', { text: 'Parameters' }), ...rows), read];
+  const read = () => Object.fromEntries(fields
+    .map(({ name, p, input }) => [name, valueOf(name, p, input.type === 'checkbox' ? input.checked : input.value)])
+    .filter(([, v]) => v !== undefined));
+  return [el('fieldset', {}, el('legend', { text: 'Parameters' }),
+    ...fields.map(({ name, p, input }) => el('label', {}, `${name} `, input,
+      p.description ? el('span', { class: 'muted', text: ` ${p.description}` }) : ''))), read];
 }
 
 async function resultsPage() {
