@@ -47,6 +47,24 @@ class Lab : public Rest {
       ASSERT_EQ(r->status, 201) << r->body;
     }
   }
+  static json identity_quaternions() {
+    json q = json::array();
+    for (int i = 0; i < 16; ++i) q.push_back({1, 0, 0, 0});
+    return q;
+  }
+  // A new participant's session recording from the network tracker "glove", its boresight
+  // stages posted as identity rotations.
+  std::string glove_session(const std::string& code) {
+    EXPECT_EQ(put("/api/v1/trackers/glove", {{"kind", "network"}})->status, 200);
+    const std::string s = new_session(code, "glove");
+    for (int stage : {1, 2})
+      EXPECT_EQ(post(s + "/boresights",
+                     json{{"stage", stage}, {"quaternions", identity_quaternions()}}.dump(),
+                     "experimenter")
+                    ->status,
+                201);
+    return s;
+  }
   // A boresighted session recording from a Liberty on `device` (the emulator's pty).
   std::string liberty_session(const std::string& device) {
     const auto r = put("/api/v1/trackers/liberty",
@@ -400,15 +418,8 @@ TEST_F(Lab, LiveStreamsCarryFramesJointAnglesAndTrialEventsWithoutSlowingTheReco
 }
 
 TEST_F(Lab, ANetworkSourceRecordsPostedFramesAndNamesTheBadLine) {
-  ASSERT_EQ(put("/api/v1/trackers/glove", {{"kind", "network"}})->status, 200);
-  const std::string s = new_session("P01", "glove");
-  json identity = json::array();
-  for (int i = 0; i < 16; ++i) identity.push_back({1, 0, 0, 0});
-  for (int stage : {1, 2})
-    ASSERT_EQ(post(s + "/boresights", json{{"stage", stage}, {"quaternions", identity}}.dump(),
-                   "experimenter")
-                  ->status,
-              201);
+  const std::string s = glove_session("P01");
+  const json identity = identity_quaternions();
   const int trial = start(s, {{"movement", "P1"}, {"seconds", 0.5}}).at("trial_id");
   std::ostringstream ndjson;
   for (int f = 0; f < 60; ++f) {
@@ -479,15 +490,7 @@ TEST_F(Lab, AnAttachedSensorReductionModelPredictsTheWholeHandFromTheLayoutsStat
        ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
 
-  ASSERT_EQ(put("/api/v1/trackers/glove", {{"kind", "network"}})->status, 200);
-  const std::string s = new_session("P09", "glove");
-  json identity = json::array();
-  for (int i = 0; i < 16; ++i) identity.push_back({1, 0, 0, 0});
-  for (int stage : {1, 2})
-    ASSERT_EQ(post(s + "/boresights", json{{"stage", stage}, {"quaternions", identity}}.dump(),
-                   "experimenter")
-                  ->status,
-              201);
+  const std::string s = glove_session("P09");
   EXPECT_EQ(client
                 ->Put(s + "/model", auth("experimenter"), json{{"job_id", 999}}.dump(),
                       "application/json")
