@@ -149,7 +149,9 @@ export class HandView {
       });
     }
     const { theta, phi, radius } = this.orbit;
-    const centre = new THREE.Vector3(7, -SPACING_CM * (this.hands.size - 1) / 2, -2);
+    const box = new THREE.Box3();  // look at the middle of what is drawn
+    for (const h of this.hands.values()) box.expandByObject(h.group);
+    const centre = box.isEmpty() ? new THREE.Vector3(7, 0, 0) : box.getCenter(new THREE.Vector3());
     this.camera.position.set(
       centre.x + radius * Math.sin(phi) * Math.cos(theta),
       centre.y + radius * Math.sin(phi) * Math.sin(theta),
