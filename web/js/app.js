@@ -162,7 +162,8 @@ const FINGERS = { thumb: 'T_', index: 'I_', middle: 'M_', ring: 'R_', little: 'L
 
 async function sessionPage(id) {
   const base = `/api/v1/sessions/${id}`;
-  const box = errorBox();
+  const box = errorBox();         // the controls' errors
+  const refreshBox = errorBox();  // the page's own reads (a refresh must not wipe an action's error)
   const trackerLine = el('p', { class: 'tracker', 'aria-live': 'polite' });
   const boresightLine = el('p');
   const countdown = el('div', { class: 'countdown', 'aria-live': 'assertive' });
@@ -190,7 +191,7 @@ async function sessionPage(id) {
   });
 
   async function refresh() {
-    plan = await attempt(box, () => api('GET', `${base}/plan`));
+    plan = await attempt(refreshBox, () => api('GET', `${base}/plan`));
     if (!plan) return;
     boresightLine.textContent = plan.boresight_ready
       ? 'Boresight: both stages captured.'
@@ -202,7 +203,7 @@ async function sessionPage(id) {
       `${t.movement} ${t.name}, trial ${t.repetition}: ${t.status}${t.attempts.length > 1 ? ` (${t.attempts.length} attempts)` : ''} `,
       ...t.attempts.filter((a) => a.status !== 'recording').map((a) =>
         el('a', { href: `#/trial/${a.trial_id}`, text: `replay ${a.attempt}`, 'aria-label': `replay attempt ${a.attempt} of ${t.movement} trial ${t.repetition}` })))));
-    const tr = await attempt(box, () => api('GET', `/api/v1/trackers/${plan.tracker}`));
+    const tr = await attempt(refreshBox, () => api('GET', `/api/v1/trackers/${plan.tracker}`));
     if (tr) {
       const st = tr.status;
       let stations = 0;  // a bit per active station
@@ -225,7 +226,7 @@ async function sessionPage(id) {
         el('p', { class: 'downloads' }, 'Export the accepted trials: ',
           ...[['long', 'long CSV', 'csv'], ['wide', 'wide CSV', 'csv'], ['bids', 'Motion-BIDS', 'tar']].map(([format, label, ext]) =>
             download(label, `/api/v1/exports?session=${id}&format=${format}`, `session-${id}-${format}.${ext}`, box))),
-        countdown, quality, box, planList),
+        countdown, quality, box, refreshBox, planList),
       el('section', { 'aria-label': 'live view' }, handBox, frameLine,
         el('label', {}, 'Strip chart of the ', finger), chartBox)));
 

@@ -180,6 +180,19 @@ try {
   await cue.screenshot({ path: path.join(artifacts, 'cue.png') });
   await cue.close();
 
+  // A tracker that cannot connect: the runner says why, beside the control, and stays usable.
+  const headers = { Authorization: `Bearer ${token}`, 'Content-Type': 'application/json' };
+  await fetch(`${base}/api/v1/trackers/desk`, {
+    method: 'PUT', headers, body: JSON.stringify({ kind: 'liberty', device: '/dev/handlab-no-such-device' }) });
+  const other = await (await fetch(`${base}/api/v1/sessions`, {
+    method: 'POST', headers, body: JSON.stringify({ participant_id: 1, tracker: 'desk' }) })).json();
+  await page.goto(`${base}/#/session/${other.id}`);
+  await page.getByRole('button', { name: 'Capture stage 1' }).click();
+  await page.locator('section .error').filter({ hasText: 'Service Unavailable' }).waitFor();
+  await page.locator('p.tracker').filter({ hasText: /Tracker desk: (error|reconnecting|connecting)/ }).waitFor();
+  await page.screenshot({ path: path.join(artifacts, 'tracker-down.png') });
+  check(await page.getByRole('button', { name: 'Capture stage 2' }).isEnabled(), 'the runner stays usable');
+
   // A pca job over the session, and its figure.
   await page.goto(base + '/#/results');
   await page.getByRole('heading', { name: 'New analysis' }).waitFor();
