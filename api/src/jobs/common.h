@@ -2,10 +2,7 @@
 // Internal: what the job types share.
 #include <handlab/api/jobs.h>
 
-#include <algorithm>
 #include <optional>
-#include <string>
-#include <vector>
 
 namespace handlab::api::detail {
 
