@@ -202,7 +202,7 @@ async function sessionPage(id) {
     planList.replaceChildren(...plan.trials.map((t) => el('li', { class: `status-${t.status.replace(' ', '-')}` },
       `${t.movement} ${t.name}, trial ${t.repetition}: ${t.status}${t.attempts.length > 1 ? ` (${t.attempts.length} attempts)` : ''} `,
       ...t.attempts.filter((a) => a.status !== 'recording').map((a) =>
-        el('a', { href: `#/trial/${a.trial_id}`, text: `replay ${a.attempt}`, 'aria-label': `replay attempt ${a.attempt} of ${t.movement} trial ${t.repetition}` })))));
+        el('a', { href: `#/trial/${a.trial_id}`, text: `replay ${a.attempt} `, 'aria-label': `replay attempt ${a.attempt} of ${t.movement} trial ${t.repetition}` })))));
     const tr = await attempt(refreshBox, () => api('GET', `/api/v1/trackers/${plan.tracker}`));
     if (tr) {
       const st = tr.status;

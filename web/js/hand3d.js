@@ -11,6 +11,9 @@ export class HandView {
     this.container = container;
     this.hands = new Map();  // label → {index, points}
     this.framesDrawn = 0;
+    this.legend = document.createElement('p');
+    this.legend.className = 'legend';
+    container.after(this.legend);
     try {
       this.renderer = new THREE.WebGLRenderer({ antialias: true });
       this.renderer.setPixelRatio(Math.min(2, window.devicePixelRatio || 1));
@@ -130,6 +133,13 @@ export class HandView {
       else this.draw2d();
       this.framesDrawn += 1;
       this.container.dataset.framesDrawn = String(this.framesDrawn);
+      this.container.dataset.hands = [...this.hands.keys()].join(' ');
+      this.legend.replaceChildren(...[...this.hands].map(([label, h]) => {
+        const item = document.createElement('span');
+        item.textContent = `■ ${label} `;
+        item.style.color = `#${COLOURS[h.index % COLOURS.length].toString(16).padStart(6, '0')}`;
+        return item;
+      }));
     });
   }
 
@@ -152,10 +162,13 @@ export class HandView {
     const box = new THREE.Box3();  // look at the middle of what is drawn
     for (const h of this.hands.values()) box.expandByObject(h.group);
     const centre = box.isEmpty() ? new THREE.Vector3(7, 0, 0) : box.getCenter(new THREE.Vector3());
+    // Far enough for everything drawn to fit, however the user zoomed.
+    const fit = box.isEmpty() ? 0 : box.getSize(new THREE.Vector3()).length() * 1.2;
+    const distance = Math.max(radius, fit * (this.orbit.radius / 24));
     this.camera.position.set(
-      centre.x + radius * Math.sin(phi) * Math.cos(theta),
-      centre.y + radius * Math.sin(phi) * Math.sin(theta),
-      centre.z + radius * Math.cos(phi));
+      centre.x + distance * Math.sin(phi) * Math.cos(theta),
+      centre.y + distance * Math.sin(phi) * Math.sin(theta),
+      centre.z + distance * Math.cos(phi));
     this.camera.up.set(0, 0, 1);
     this.camera.lookAt(centre);
     this.renderer.render(this.scene, this.camera);

@@ -5,10 +5,11 @@
 // figure. Screenshots go to $HANDLAB_ARTIFACTS (default build/test-artifacts).
 //   node web/tests/e2e.mjs HANDLAB_BINARY
 import { execFileSync, spawn } from 'node:child_process';
-import { mkdirSync, mkdtempSync, rmSync } from 'node:fs';
+import { mkdirSync, mkdtempSync, readFileSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
+import { gunzipSync } from 'node:zlib';
 
 import { chromium } from 'playwright-core';
 
@@ -55,6 +56,19 @@ try {
   });
   check(put.ok, `configure the simulated tracker: ${put.status}`);
 
+  // The reference study (participants P01, P02) and a sensor-reduction network trained on it,
+  // for the reduced-sensor view later.
+  const headers = { Authorization: `Bearer ${token}`, 'Content-Type': 'application/json' };
+  const study = gunzipSync(readFileSync(path.resolve(web, '..', 'tests', 'data', 'reference-2p', 'reference-2p.wide.csv.gz')));
+  const imported = await fetch(`${base}/api/v1/imports`, {
+    method: 'POST', headers: { Authorization: `Bearer ${token}`, 'Content-Type': 'text/csv' }, body: study });
+  check(imported.ok, `import the reference study: ${imported.status} ${await imported.text()}`);
+  const six = ['T_IP', 'I_MCP', 'I_PIP', 'M_MCP', 'L_MCP', 'L_PIP'];
+  const reduction = await (await fetch(`${base}/api/v1/jobs`, {
+    method: 'POST', headers,
+    body: JSON.stringify({ type: 'sensor-reduction', participants: ['P01', 'P02'], params: { input_joints: six, epochs: 5 } }),
+  })).json();
+
   const context = await browser.newContext({ viewport: { width: 1400, height: 1000 } });
   const page = await context.newPage();
   const consoleErrors = [];
@@ -88,11 +102,11 @@ try {
   await page.fill('input[name=code]', 'not a code!');
   await page.click('form.card button[type=submit]');
   await page.locator('form.card .error').filter({ hasText: '/code' }).waitFor();
-  await page.fill('input[name=code]', 'P01');
+  await page.fill('input[name=code]', 'S01');
   await page.click('form.card button[type=submit]');
-  await page.getByRole('cell', { name: 'P01', exact: true }).waitFor();
+  await page.getByRole('cell', { name: 'S01', exact: true }).waitFor();
   // Edit it: a bad age range is refused with its field, a good one is kept.
-  await page.getByRole('button', { name: 'edit P01' }).click();
+  await page.getByRole('button', { name: 'edit S01' }).click();
   await page.fill('form.edit input[name=age_range]', 'twenty');
   await page.click('form.edit button[type=submit]');
   await page.locator('form.edit .error').filter({ hasText: '/age_range' }).waitFor();
@@ -111,8 +125,8 @@ try {
   await page.getByRole('button', { name: 'Save as a new version' }).click();
   await page.locator('section .error').filter({ hasText: '/trials_per_movement' }).waitFor();
   await page.click('nav a[href="#/participants"]');
-  await page.getByRole('cell', { name: 'P01', exact: true }).waitFor();
-  await page.getByRole('button', { name: 'New session' }).click();
+  await page.getByRole('cell', { name: 'S01', exact: true }).waitFor();
+  await page.getByRole('row', { name: /^S01/ }).getByRole('button', { name: 'New session' }).click();
   await page.getByRole('heading', { name: /^Session \d+$/ }).waitFor();
 
   // Two-stage boresight: the simulated hand settles in its first second; capture again while
@@ -152,6 +166,20 @@ try {
   check(Number(await page.locator('.hand').getAttribute('data-frames-drawn')) > 10, 'the hand was drawn');
   check((await progress.textContent()).includes('1 repeats'), 'the repeat is counted');
   await page.screenshot({ path: path.join(artifacts, 'console.png') });
+  // Reduced-sensor mode: with the network attached, the predicted hand is drawn beside.
+  const sessionId = Number(page.url().split('/').pop());
+  for (let i = 0; ; ++i) {
+    const job = await (await fetch(`${base}/api/v1/jobs/${reduction.id}`, { headers })).json();
+    if (job.status === 'succeeded') break;
+    check(i < 600 && !['failed', 'cancelled'].includes(job.status), `the sensor-reduction job succeeds (${job.status} ${job.error})`);
+    await new Promise((r) => setTimeout(r, 100));
+  }
+  const attach = await fetch(`${base}/api/v1/sessions/${sessionId}/model`, {
+    method: 'PUT', headers, body: JSON.stringify({ job_id: reduction.id }) });
+  check(attach.ok, `attach the model: ${attach.status}`);
+  await page.waitForFunction(() => document.querySelector('.hand').dataset.hands === 'measured predicted');
+  await page.screenshot({ path: path.join(artifacts, 'predicted.png') });
+
   const [bids] = await Promise.all([page.waitForEvent('download'), page.getByRole('link', { name: 'Motion-BIDS' }).click()]);
   check(bids.suggestedFilename().endsWith('-bids.tar'), `the BIDS export downloads (${bids.suggestedFilename()})`);
 
@@ -181,11 +209,10 @@ try {
   await cue.close();
 
   // A tracker that cannot connect: the runner says why, beside the control, and stays usable.
-  const headers = { Authorization: `Bearer ${token}`, 'Content-Type': 'application/json' };
   await fetch(`${base}/api/v1/trackers/desk`, {
     method: 'PUT', headers, body: JSON.stringify({ kind: 'liberty', device: '/dev/handlab-no-such-device' }) });
   const other = await (await fetch(`${base}/api/v1/sessions`, {
-    method: 'POST', headers, body: JSON.stringify({ participant_id: 1, tracker: 'desk' }) })).json();
+    method: 'POST', headers, body: JSON.stringify({ participant_id: 3, tracker: 'desk' }) })).json();
   await page.goto(`${base}/#/session/${other.id}`);
   await page.getByRole('button', { name: 'Capture stage 1' }).click();
   await page.locator('section .error').filter({ hasText: 'Service Unavailable' }).waitFor();
