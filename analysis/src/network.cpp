@@ -267,13 +267,16 @@ TrainingCurve BasicNetwork<S>::fit(const Matrix& x, const Matrix& y, const Train
         const bool both = parallel && batch_rows >= 64;
         split = both ? batch_rows / 2 : batch_rows;
         if (both) sync.arrive_and_wait();
-        half_loss[0] = backprop(*this, xb, yb, 0, split, n, g[0]);
-        if (both) {
-          sync.arrive_and_wait();
-          if (worker_error) std::rethrow_exception(worker_error);
-        } else {
-          half_loss[1] = 0;
+        std::exception_ptr mine;  // the worker's half is awaited before anything is rethrown
+        try {
+          half_loss[0] = backprop(*this, xb, yb, 0, split, n, g[0]);
+        } catch (...) {
+          mine = std::current_exception();
         }
+        if (both) sync.arrive_and_wait();
+        if (mine) std::rethrow_exception(mine);
+        if (worker_error) std::rethrow_exception(worker_error);
+        if (!both) half_loss[1] = 0;
         total += (half_loss[0] + half_loss[1] + l2_term(*this, o.l2, n)) * n;
         ++step;
         const double c1 = 1.0 - std::pow(o.beta1, step), c2 = 1.0 - std::pow(o.beta2, step);

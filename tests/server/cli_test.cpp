@@ -302,6 +302,17 @@ TEST(CliJob, SensorReductionOnTheReferenceStudyIsAsGoodAsScikitLearn) {
   EXPECT_NEAR(result.at("vaf_percent").get<double>(), reference->at("vaf_total").get<double>(),
               2.0);
   EXPECT_EQ(result.at("rmse_by_movement_joint").size(), 36u);
+  double sq = 0;  // every joint has as many test frames: the total is the RMS of the joints'
+  for (const auto& [joint, rmse] : result.at("rmse_by_joint").items())
+    sq += rmse.get<double>() * rmse.get<double>();
+  EXPECT_EQ(result.at("rmse_by_joint").size(), 9u);
+  EXPECT_NEAR(std::sqrt(sq / 9), result.at("test_rmse_deg").get<double>(), 1e-9);
+  for (std::size_t k = 0; k < reference->at("outputs").size(); ++k) {  // no joint much worse
+    const std::string joint = reference->at("outputs")[k];
+    EXPECT_LT(result.at("rmse_by_joint").at(joint).get<double>(),
+              1.2 * reference->at("per_joint_rmse_deg")[k].get<double>())
+        << joint;
+  }
   EXPECT_EQ(result.at("model").at("layers").size(), 2u);
   const std::string heat = test::read_file(out / "rmse_by_movement_joint.svg");
   EXPECT_NE(heat.find("data-row=\"P1\" data-category=\"T_CMC\""), std::string::npos);

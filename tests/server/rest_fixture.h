@@ -40,6 +40,9 @@ class Rest : public ::testing::Test {
     configure(c);
     server = std::make_unique<test::RunningServer>(c);
     client = std::make_unique<httplib::Client>("127.0.0.1", server->port());
+    // A whole session's joints under the sanitizers on a loaded machine takes more than the
+    // default 5 s: a slow answer is not a wrong one.
+    client->set_read_timeout(120);
   }
 
   httplib::Headers auth(const std::string& role) {

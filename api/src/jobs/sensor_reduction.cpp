@@ -234,7 +234,10 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
   std::vector<int> test_movement;
   for (std::size_t i = 0; i < set.test.size(); ++i)
     if (set.test[i]) test_movement.push_back(set.movement[i]);
-  json by_movement = json::object();
+  json by_movement = json::object(), by_joint = json::object();
+  for (std::size_t k = 0; k < best.outputs.size(); ++k)
+    by_joint[joint_name(best.outputs[k])] =
+        std::sqrt(errors.col(static_cast<Eigen::Index>(k)).array().square().mean());
   figures::Figure heat;
   heat.name = "rmse_by_movement_joint";
   heat.kind = "heatmap";
@@ -321,6 +324,7 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
                 {"vaf_per_column_percent", vaf.per_column},
                 {"combinations", std::move(combinations)},
                 {"rmse_by_movement_joint", std::move(by_movement)},
+                {"rmse_by_joint", by_joint},
                 {"split", set.split},
                 {"epochs", best.curve.loss.size()},
                 {"model", best.net.to_json()}};
