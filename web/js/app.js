@@ -8,6 +8,8 @@ import { StripChart, TrialChart } from './strip.js';
 
 const main = document.getElementById('main');
 let leave = () => {};  // what the current page stops when another one opens (streams, timers)
+let routeId = 0;  // which navigation is current: a page still loading for an older one gives up
+const current = () => { const id = routeId; return () => id === routeId; };
 
 // ---- small DOM helpers ----
 function el(tag, attrs = {}, ...children) {
@@ -139,8 +141,10 @@ async function newSession(participantId, box = errorBox(), protocolId = undefine
 // ---- sessions ----
 async function sessionsPage() {
   const box = errorBox();
+  const mine = current();
   const [sessions, participants, protocols] = (await attempt(box, () =>
     Promise.all([all('/api/v1/sessions'), all('/api/v1/participants'), all('/api/v1/protocols')]))) ?? [[], [], []];
+  if (!mine()) return;
   const protocol = el('select', { 'aria-label': 'protocol' },
     ...protocols.map((p) => el('option', { value: p.id, text: `${p.name} v${p.version}` })));
   const code = new Map(participants.map((p) => [p.id, p.code]));
@@ -237,6 +241,7 @@ async function sessionPage(id) {
   finger.addEventListener('change', () => chart.reset(dofsOf(finger.value)));
   const keys = (e) => {
     if (e.target.closest('input, select, textarea') || e.ctrlKey || e.metaKey || e.altKey) return;
+    if (!handBox.isConnected) return;  // this page is no longer shown
     const b = { n: start, s: stop, a: accept, r: repeat }[e.key.toLowerCase()];
     if (b && !b.disabled) { e.preventDefault(); b.click(); }
   };
@@ -299,6 +304,7 @@ async function sessionPage(id) {
     clearInterval(poll);
     clearInterval(ticker);
     document.removeEventListener('keydown', keys);
+    hand.dispose();
   };
   await refresh();
 }
@@ -306,7 +312,9 @@ async function sessionPage(id) {
 // ---- protocols ----
 async function protocolsPage() {
   const box = errorBox();
+  const mine = current();
   const protocols = (await attempt(box, () => all('/api/v1/protocols'))) ?? [];
+  if (!mine()) return;
   const text = el('textarea', { rows: 18, 'aria-label': 'protocol document (JSON)', spellcheck: 'false' });
   const saveBox = errorBox();
   const saved = el('p', { class: 'ok', 'aria-live': 'polite' });
@@ -340,8 +348,14 @@ async function protocolsPage() {
 // ---- replay ----
 async function trialPage(id) {
   const box = errorBox();
+  const mine = current();
   const motion = await attempt(box, () => api('GET', `/api/v1/trials/${id}/motion?filter_hz=5`));
-  if (!motion) { main.replaceChildren(box); return; }
+  if (!mine()) return;
+  if (!motion || motion.t.length === 0) {
+    if (motion) showError(box, { title: 'Nothing to replay', detail: `trial ${id} has no frames` });
+    main.replaceChildren(box);
+    return;
+  }
   const handBox = el('div', { class: 'hand', 'data-frames-drawn': '0' });
   const chartBox = el('div');
   const n = motion.t.length;
@@ -378,9 +392,9 @@ async function trialPage(id) {
     chart?.mark(t);
   };
   other.addEventListener('change', async () => {
+    for (const label of [...hand.hands.keys()]) if (label.startsWith('trial ')) hand.setHand(label, null);
     compare = other.value ? await attempt(box, () => api('GET', `/api/v1/trials/${other.value}/motion?filter_hz=5`)) : null;
     if (compare) compare.t = compare.t.map((t) => t - (compare.t[0] ?? 0));
-    if (!compare) for (const label of [...hand.hands.keys()]) if (label.startsWith('trial ')) hand.setHand(label, null);
     show(frame);
   });
   let timer = null;
@@ -406,7 +420,7 @@ async function trialPage(id) {
     if (e.key === ' ' && !e.target.closest('input, select, textarea, button')) { e.preventDefault(); toggle(); }
   };
   document.addEventListener('keydown', keys);
-  leave = () => { clearInterval(timer); document.removeEventListener('keydown', keys); };
+  leave = () => { clearInterval(timer); document.removeEventListener('keydown', keys); hand.dispose(); };
   drawChart();
   show(0);
 }
@@ -434,8 +448,10 @@ function paramsForm(schema) {
 
 async function resultsPage() {
   const box = errorBox();
+  const mine = current();
   const [types, sessions, jobs] = (await attempt(box, () => Promise.all([
     api('GET', '/api/v1/job-types'), all('/api/v1/sessions'), api('GET', '/api/v1/jobs?limit=50')]))) ?? [{ items: [] }, [], { items: [] }];
+  if (!mine()) return;
   const type = el('select', { 'aria-label': 'job type' }, ...types.items.map((t) => el('option', { value: t.type, text: t.type, selected: t.type === 'pca' })));
   const picks = el('select', { multiple: true, size: 5, 'aria-label': 'sessions to analyse' },
     ...sessions.map((s) => el('option', { value: s.id, text: `Session ${s.id}`, selected: true })));
@@ -477,9 +493,10 @@ async function jobPage(id) {
   const downloads = el('p');
   const cancel = el('button', { type: 'button', text: 'Cancel', on: { click: () => attempt(box, () => api('POST', `${url}/cancel`)) } });
   main.replaceChildren(el('h2', { text: `Job ${id}` }), state, bar, el('div', { class: 'controls' }, cancel), box, downloads, figures);
+  const mine = current();
   const show = async () => {
     const job = await attempt(box, () => api('GET', url));
-    if (!job) return;
+    if (!job || !mine()) return;
     state.textContent = `${job.type}: ${job.status}${job.message ? ` (${job.message})` : ''}${job.error ? `: ${job.error}` : ''}`;
     bar.value = job.progress;
     cancel.disabled = !['queued', 'running'].includes(job.status);
@@ -506,6 +523,7 @@ async function jobPage(id) {
 async function route() {
   leave();
   leave = () => {};
+  routeId += 1;
   if (!token.get()) return showLogin();
   document.getElementById('nav').hidden = false;
   const [, page, id] = location.hash.split('/');

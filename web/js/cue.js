@@ -6,6 +6,7 @@ import { HandView } from './hand3d.js';
 import { readEvents } from './sse.js';
 
 const session = Number(location.hash.slice(1));
+window.addEventListener('hashchange', () => location.reload());  // the console reused this window
 const movement = document.getElementById('movement');
 const trial = document.getElementById('trial');
 const countdown = document.getElementById('countdown');

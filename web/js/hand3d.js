@@ -10,6 +10,7 @@ export class HandView {
   constructor(container) {
     this.container = container;
     this.hands = new Map();  // label → {index, points}
+    this.slots = new Map();  // label → its place and colour, kept when it comes back
     this.framesDrawn = 0;
     this.legend = document.createElement('p');
     this.legend.className = 'legend';
@@ -23,7 +24,20 @@ export class HandView {
     if (this.renderer) this.initGl();
     else this.init2d();
     this.resize();
-    new ResizeObserver(() => this.resize()).observe(container);
+    this.observer = new ResizeObserver(() => this.resize());
+    this.observer.observe(container);
+  }
+
+  // Frees the WebGL context (browsers keep only a few) when the page goes.
+  dispose() {
+    this.observer.disconnect();
+    for (const label of [...this.hands.keys()]) this.setHand(label, null);
+    if (this.renderer) {
+      this.bone.dispose();
+      this.joint.dispose();
+      this.renderer.dispose();
+      this.renderer.forceContextLoss();
+    }
   }
 
   initGl() {
@@ -94,12 +108,17 @@ export class HandView {
   setHand(label, points) {
     if (!points) {
       const h = this.hands.get(label);
-      if (h && h.group) this.scene.remove(h.group);
+      if (!h) return;
+      if (h.group) {
+        this.scene.remove(h.group);
+        h.material.dispose();
+      }
       this.hands.delete(label);
     } else {
       let h = this.hands.get(label);
       if (!h) {
-        h = { index: this.hands.size, points };
+        if (!this.slots.has(label)) this.slots.set(label, this.slots.size);
+        h = { index: this.slots.get(label), points };
         this.hands.set(label, h);
         if (this.renderer) this.buildGl(h);
       }
@@ -110,6 +129,7 @@ export class HandView {
 
   buildGl(h) {
     const material = new THREE.MeshLambertMaterial({ color: COLOURS[h.index % COLOURS.length] });
+    h.material = material;
     h.group = new THREE.Group();
     h.bones = [];
     h.joints = [];
@@ -179,9 +199,10 @@ export class HandView {
     const { width, height } = this.canvas;
     g.fillStyle = '#fff';
     g.fillRect(0, 0, width, height);
-    const scale = Math.min(width / (16 * Math.max(1, this.hands.size)), height / 18);
+    const places = Math.max(1, this.slots.size);
+    const scale = Math.min(width / (16 * places), height / 18);
     for (const h of this.hands.values()) {
-      const ox = (h.index + 0.5) * width / Math.max(1, this.hands.size);
+      const ox = (h.index + 0.5) * width / places;
       g.strokeStyle = `#${COLOURS[h.index % COLOURS.length].toString(16).padStart(6, '0')}`;
       g.lineWidth = 3;
       for (const p of h.points) {  // dorsal: fingers (+x) up the page, thumb (+y) to the left
