@@ -33,7 +33,7 @@ void parallel_for(int n, int threads, Body body) {
       }
     }
   };
-  std::vector<std::thread> pool;
+  std::vector<std::jthread> pool;  // joined even if starting one of them throws
   for (int t = 1; t < workers(n, threads); ++t) pool.emplace_back(work, t);
   work(0);
   for (auto& t : pool) t.join();

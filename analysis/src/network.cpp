@@ -215,7 +215,14 @@ TrainingCurve BasicNetwork<S>::fit(const Matrix& x, const Matrix& y, const Train
   Rows xb, yb;
   double half_loss[2] = {0, 0};
   Eigen::Index split = 0, batch_rows = 0;
-  // The second half of each batch runs on a worker between two barrier phases.
+  TrainingCurve curve;
+  std::vector<Matrix> best_w = weights;
+  std::vector<Vector> best_b = biases;
+  double best_val = std::numeric_limits<double>::infinity();
+  int since_best = 0, step = 0;
+
+  // The second half of each batch runs on a worker between two barrier phases; nothing that can
+  // throw comes between its start and the try that joins it.
   const bool parallel = o.threads > 1;
   bool stop = false;
   std::exception_ptr worker_error;
@@ -242,11 +249,6 @@ TrainingCurve BasicNetwork<S>::fit(const Matrix& x, const Matrix& y, const Train
     worker.join();
   };
 
-  TrainingCurve curve;
-  std::vector<Matrix> best_w = weights;
-  std::vector<Vector> best_b = biases;
-  double best_val = std::numeric_limits<double>::infinity();
-  int since_best = 0, step = 0;
   try {
     for (int epoch = 1; epoch <= o.epochs; ++epoch) {
       for (std::size_t i = rows.size(); i > 1; --i)

@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <functional>
+#include <iostream>
 #include <regex>
 
 #include "json_rows.h"
@@ -194,8 +195,13 @@ Response set_verdict(Context& c, Acquisition* acq, JobScheduler* jobs, const std
     storage::audit(c.db, c.actor(), "update", "trial", t->id, from + " -> " + to);
     tx.commit();
     if (acq) acq->notify(t->session_id, "trial", {{"trial_id", t->id}, {"status", to}});
-    if (to == "done" && !run_completion_pipelines(c.db, t->session_id, c.actor()).empty() && jobs)
-      jobs->notify();
+    if (to == "done") try {  // the verdict stands whatever the pipelines do
+        if (!run_completion_pipelines(c.db, t->session_id, c.actor()).empty() && jobs)
+          jobs->notify();
+      } catch (const std::exception& e) {
+        std::cerr << "handlab: pipelines on completion of session " << t->session_id << ": "
+                  << e.what() << '\n';
+      }
   }
   return json_response(to_json(*storage::find_trial(c.db, t->id)));
 }

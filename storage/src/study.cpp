@@ -279,6 +279,10 @@ bool delete_session(Database& db, Id id) {
       .bind(1, id)
       .run();
   db.statement("DELETE FROM session_models WHERE session_id = ?1").bind(1, id).run();
+  // Runs stay on record, but a new session that reuses the id has not been completed.
+  db.statement("UPDATE pipeline_runs SET completed_session = NULL WHERE completed_session = ?1")
+      .bind(1, id)
+      .run();
   db.statement(
         "DELETE FROM sample_chunks WHERE trial_id IN (SELECT id FROM trials WHERE session_id = ?1)")
       .bind(1, id)
@@ -722,12 +726,22 @@ PipelineRow pipeline_row(const Statement& s) {
 }
 
 constexpr const char* kPipelineRunColumns =
-    "id, pipeline_id, name, version, trigger, completed_session, sessions, jobs, created_by, "
-    "created_at";
+    "id, pipeline_id, name, version, trigger, completed_session, completion_key, sessions, jobs, "
+    "created_by, created_at";
 PipelineRun pipeline_run_row(const Statement& s) {
-  return {s.int64(0), s.opt_int64(1), s.text(2), static_cast<int>(s.int64(3)),
-          s.text(4),  s.opt_int64(5), s.text(6), s.text(7),
-          s.text(8),  s.text(9)};
+  PipelineRun r;
+  r.id = s.int64(0);
+  r.pipeline_id = s.opt_int64(1);
+  r.name = s.text(2);
+  r.version = static_cast<int>(s.int64(3));
+  r.trigger = s.text(4);
+  r.completed_session = s.opt_int64(5);
+  r.completion_key = s.opt_text(6);
+  r.sessions = s.text(7);
+  r.jobs = s.text(8);
+  r.created_by = s.text(9);
+  r.created_at = s.text(10);
+  return r;
 }
 
 }  // namespace
@@ -780,16 +794,18 @@ std::vector<PipelineRow> latest_pipelines_run_on(Database& db, const std::string
 Id insert_pipeline_run(Database& db, const PipelineRun& r) {
   db.statement(
         "INSERT INTO pipeline_runs (pipeline_id, name, version, trigger, completed_session, "
-        "sessions, jobs, created_by, created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)")
+        "completion_key, sessions, jobs, created_by, created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, "
+        "?7, ?8, ?9, ?10)")
       .bind(1, r.pipeline_id)
       .bind(2, r.name)
       .bind(3, r.version)
       .bind(4, r.trigger)
       .bind(5, r.completed_session)
-      .bind(6, r.sessions)
-      .bind(7, r.jobs)
-      .bind(8, r.created_by)
-      .bind(9, now_utc())
+      .bind(6, r.completion_key)
+      .bind(7, r.sessions)
+      .bind(8, r.jobs)
+      .bind(9, r.created_by)
+      .bind(10, now_utc())
       .run();
   return sqlite3_last_insert_rowid(db.handle());
 }
@@ -808,11 +824,11 @@ std::vector<PipelineRun> list_pipeline_runs(Database& db, std::optional<Id> pipe
                           pipeline_run_row);
 }
 
-bool pipeline_ran_on_completion(Database& db, Id pipeline_id, Id session) {
+bool pipeline_ran_on_completion(Database& db, Id pipeline_id, Id session, const std::string& key) {
   auto& s = db.statement(
       "SELECT 1 FROM pipeline_runs WHERE trigger = 'session-completed' AND pipeline_id = ?1 AND "
-      "completed_session = ?2");
-  const bool ran = s.bind(1, pipeline_id).bind(2, session).step();
+      "completed_session = ?2 AND completion_key = ?3");
+  const bool ran = s.bind(1, pipeline_id).bind(2, session).bind(3, key).step();
   s.reset();
   return ran;
 }

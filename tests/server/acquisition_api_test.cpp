@@ -283,11 +283,19 @@ TEST_F(Lab, AStoredPipelineRunsByItselfWhenTheSessionsPlanIsComplete) {
   EXPECT_EQ(j.at("status"), "succeeded") << j.dump();
   EXPECT_EQ(j.at("result").at("trials").size(), 2u);
 
-  // Rejecting and accepting again completes the plan again, but the pipeline ran already.
+  // Rejecting and accepting again completes the plan with the same trials: no second run.
   const std::string t = "/api/v1/trials/" + std::to_string(second);
   ASSERT_EQ(post(t + "/reject", "", "experimenter")->status, 200);
   ASSERT_EQ(post(t + "/accept", "", "experimenter")->status, 200);
   EXPECT_EQ(runs().size(), 1u);
+  // A repeat after completion replaces a trial: the pipeline runs again on the new set.
+  const auto again = post(s + "/trials/repeat", "", "experimenter");
+  ASSERT_EQ(again->status, 202) << again->body;
+  ASSERT_EQ(finished(body(again).at("trial_id")).at("status"), "done");
+  for (int i = 0; i < 300 && (all = runs()).size() < 2; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_EQ(all.size(), 2u);
+  EXPECT_EQ(all[1].at("completed_session"), session);
 
   // A stored pipeline runs by hand by name; an unknown name says where.
   const auto by_name =

@@ -67,7 +67,8 @@ Pipeline parse_pipeline(const nlohmann::json& doc, const std::string& source) {
 storage::Id queue_pipeline_run(storage::Database& db, const Pipeline& pipeline,
                                std::optional<storage::Id> pipeline_id,
                                const std::vector<storage::Id>& sessions, const std::string& actor,
-                               std::optional<storage::Id> completed_session) {
+                               std::optional<storage::Id> completed_session,
+                               std::optional<std::string> completion_key) {
   nlohmann::json jobs = nlohmann::json::array();
   for (const auto& step : pipeline.steps)
     jobs.push_back(
@@ -81,6 +82,7 @@ storage::Id queue_pipeline_run(storage::Database& db, const Pipeline& pipeline,
   run.version = pipeline.version;
   run.trigger = completed_session ? "session-completed" : "manual";
   run.completed_session = completed_session;
+  run.completion_key = std::move(completion_key);
   run.sessions = nlohmann::json(sessions).dump();
   run.jobs = jobs.dump();
   run.created_by = actor;
@@ -93,8 +95,15 @@ std::vector<storage::Id> run_completion_pipelines(storage::Database& db, storage
   storage::Transaction tx(db);
   const auto stored = storage::latest_pipelines_run_on(db, "session-completed");
   if (stored.empty() || !session_plan_complete(db, session)) return runs;
+  std::string key;  // the accepted trials, in id order
+  for (storage::Page page{0, 1000};;) {
+    const auto trials = storage::list_trials(db, {session, {}, {}, "done"}, page);
+    if (trials.empty()) break;
+    page.after_id = trials.back().id;
+    for (const auto& t : trials) key += (key.empty() ? "" : ",") + std::to_string(t.id);
+  }
   for (const auto& row : stored) {
-    if (storage::pipeline_ran_on_completion(db, row.id, session)) continue;
+    if (storage::pipeline_ran_on_completion(db, row.id, session, key)) continue;
     const Pipeline p = parse_pipeline(nlohmann::json::parse(row.document), row.name);
     std::vector<storage::Id> sessions{session};
     if (p.completion_inputs == "participant") {
@@ -107,7 +116,7 @@ std::vector<storage::Id> run_completion_pipelines(storage::Database& db, storage
         for (const auto& x : list) sessions.push_back(x.id);
       }
     }
-    runs.push_back(queue_pipeline_run(db, p, row.id, sessions, actor, session));
+    runs.push_back(queue_pipeline_run(db, p, row.id, sessions, actor, session, key));
   }
   tx.commit();
   return runs;

@@ -68,6 +68,9 @@ Fit fit_network(const LearningSet& set, const std::vector<int>& inputs, const js
   f.inputs = inputs;
   for (int j = 0; j < kJoints; ++j)
     if (std::find(inputs.begin(), inputs.end(), j) == inputs.end()) f.outputs.push_back(j);
+  if (f.outputs.empty())
+    throw InputError("params", 0, "/input_joints",
+                     "the inputs are every joint: nothing is left to predict");
   const auto columns = [](const std::vector<int>& joints) {
     std::vector<Eigen::Index> c;
     for (const int j : joints)

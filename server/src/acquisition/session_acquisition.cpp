@@ -104,20 +104,21 @@ struct SessionAcquisition::Live {
           f.present[i] ? analysis::Quat(f.q[i]) : analysis::Quat::Constant(std::nan(""));
       raw.row(s) = v.transpose();
     }
-    try {
-      if (b && complete) {  // measured joint angles need every station
+    // A sample the kinematics refuse (not a unit quaternion) leaves its angles out of the event.
+    if (b && complete) try {  // measured joint angles need every station
         api::io::TrialSamples one;
         one.t = {f.device_time_s};
         one.raw = raw;
         angles(api::trial_joints(one, *b, std::nullopt, c).q, dof, points);
+      } catch (const std::exception&) {
+        dof = points = nullptr;
       }
-      if (b && m) {
+    if (b && m) try {
         const analysis::Quats joints = api::predict_joints(*m, raw, *b, c);
         if (joints.allFinite()) angles(joints, predicted, predicted_points);
+      } catch (const std::exception&) {
+        predicted = predicted_points = nullptr;
       }
-    } catch (const std::exception&) {
-      // a sample the kinematics refuse (not a unit quaternion): no angles in this event
-    }
     json event{{"frame", f.frame_counter},           {"t", f.device_time_s},
                {"dropped_before", f.dropped_before}, {"q", std::move(q)},
                {"dof_deg", std::move(dof)},          {"points_cm", std::move(points)}};

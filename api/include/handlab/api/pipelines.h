@@ -34,11 +34,13 @@ Pipeline parse_pipeline(const nlohmann::json& doc, const std::string& source);
 storage::Id queue_pipeline_run(storage::Database& db, const Pipeline& pipeline,
                                std::optional<storage::Id> pipeline_id,
                                const std::vector<storage::Id>& sessions, const std::string& actor,
-                               std::optional<storage::Id> completed_session = std::nullopt);
+                               std::optional<storage::Id> completed_session = std::nullopt,
+                               std::optional<std::string> completion_key = std::nullopt);
 
 // After a trial of the session has been accepted: once the session's plan is complete, runs
-// every stored pipeline whose newest version runs on "session-completed", once per session and
-// pipeline version. Returns the runs queued (none most of the time). Holds its own transaction.
+// every stored pipeline whose newest version runs on "session-completed", once per pipeline
+// version and set of accepted trials (a trial repeated after completion runs it again). Returns
+// the runs queued (none most of the time). Holds its own transaction.
 std::vector<storage::Id> run_completion_pipelines(storage::Database& db, storage::Id session,
                                                   const std::string& actor);
 

@@ -229,15 +229,16 @@ struct PipelineRun {
   int version = 1;
   std::string trigger = "manual";  // manual | session-completed
   std::optional<Id> completed_session;
-  std::string sessions;  // JSON [id, ...]
-  std::string jobs;      // JSON [{"step", "job_id"}, ...]
+  std::optional<std::string> completion_key;  // the accepted trials the completion had
+  std::string sessions;                       // JSON [id, ...]
+  std::string jobs;                           // JSON [{"step", "job_id"}, ...]
   std::string created_by, created_at;
 };
 Id insert_pipeline_run(Database& db, const PipelineRun& r);
 std::optional<PipelineRun> find_pipeline_run(Database& db, Id id);
 std::vector<PipelineRun> list_pipeline_runs(Database& db, std::optional<Id> pipeline_id, Page page);
-// Whether the pipeline has run on the completion of the session.
-bool pipeline_ran_on_completion(Database& db, Id pipeline_id, Id session);
+// Whether the pipeline has run on this completion of the session (its accepted trials: key).
+bool pipeline_ran_on_completion(Database& db, Id pipeline_id, Id session, const std::string& key);
 
 // ---- reduced-sensor mode ----
 struct SessionModel {
