@@ -1,0 +1,367 @@
+// Analysis jobs with their figures and tables, pipelines and their runs, and the reduced-sensor
+// mode's models and predictions.
+#include <handlab/storage/study.h>
+
+#include "rows.h"
+
+namespace handlab::storage {
+
+using namespace detail;
+
+// ---- analysis jobs ----
+
+namespace {
+
+constexpr const char* kJobColumns =
+    "id, type, params, inputs, request_key, status, progress, message, attempts, time_limit_s, "
+    "cancel_requested, error, result, samples_sha256, created_by, created_at, started_at, "
+    "ended_at";
+Job job_row(const Statement& s) {
+  Job j;
+  j.id = s.int64(0);
+  j.type = s.text(1);
+  j.params = s.text(2);
+  j.inputs = s.text(3);
+  j.request_key = s.text(4);
+  j.status = s.text(5);
+  j.progress = s.real(6);
+  j.message = s.text(7);
+  j.attempts = static_cast<int>(s.int64(8));
+  j.time_limit_s = s.opt_real(9);
+  j.cancel_requested = s.int64(10) != 0;
+  j.error = s.opt_text(11);
+  j.result = s.opt_text(12);
+  j.samples_sha256 = s.opt_text(13);
+  j.created_by = s.text(14);
+  j.created_at = s.text(15);
+  j.started_at = s.opt_text(16);
+  j.ended_at = s.opt_text(17);
+  return j;
+}
+
+}  // namespace
+
+Id insert_job(Database& db, const Job& j) {
+  db.statement(
+        "INSERT INTO jobs (type, params, inputs, request_key, status, progress, message, attempts, "
+        "time_limit_s, error, result, samples_sha256, created_by, created_at, started_at, "
+        "ended_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)")
+      .bind(1, j.type)
+      .bind(2, j.params)
+      .bind(3, j.inputs)
+      .bind(4, j.request_key)
+      .bind(5, j.status)
+      .bind(6, j.progress)
+      .bind(7, j.message)
+      .bind(8, j.attempts)
+      .bind(9, j.time_limit_s)
+      .bind(10, j.error)
+      .bind(11, j.result)
+      .bind(12, j.samples_sha256)
+      .bind(13, j.created_by)
+      .bind(14, now_utc())
+      .bind(15, j.started_at)
+      .bind(16, j.ended_at)
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+std::optional<Job> find_job(Database& db, Id id) {
+  auto& s = db.statement(select(kJobColumns, "FROM jobs WHERE id = ?1"));
+  return one<Job>(s.bind(1, id), job_row);
+}
+
+std::vector<Job> list_jobs(Database& db, const JobFilter& f, Page page) {
+  auto& s = db.statement(select(kJobColumns,
+                                "FROM jobs WHERE id > ?1 AND (?3 IS NULL OR status = ?3) AND "
+                                "(?4 IS NULL OR type = ?4) ORDER BY id LIMIT ?2"));
+  s.bind(1, page.after_id).bind(2, page.limit).bind(3, f.status).bind(4, f.type);
+  return all<Job>(s, job_row);
+}
+
+std::optional<Job> claim_job(Database& db) {
+  auto& s = db.statement(
+      "UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = ?1, "
+      "progress = 0, message = '' WHERE id = (SELECT id FROM jobs WHERE status = 'queued' "
+      "ORDER BY id LIMIT 1) RETURNING id");
+  s.bind(1, now_utc());
+  const bool claimed = s.step();
+  const Id id = claimed ? s.int64(0) : 0;
+  s.reset();
+  if (!claimed) return std::nullopt;
+  return find_job(db, id);
+}
+
+void set_job_progress(Database& db, Id id, double progress, const std::string& message) {
+  db.statement("UPDATE jobs SET progress = ?2, message = ?3 WHERE id = ?1 AND status = 'running'")
+      .bind(1, id)
+      .bind(2, progress)
+      .bind(3, message)
+      .run();
+}
+
+void finish_job(Database& db, const Job& j) {
+  db.statement(
+        "UPDATE jobs SET status = ?2, progress = ?3, message = ?4, error = ?5, result = ?6, "
+        "samples_sha256 = ?7, ended_at = ?8 WHERE id = ?1")
+      .bind(1, j.id)
+      .bind(2, j.status)
+      .bind(3, j.progress)
+      .bind(4, j.message)
+      .bind(5, j.error)
+      .bind(6, j.result)
+      .bind(7, j.samples_sha256)
+      .bind(8, now_utc())
+      .run();
+}
+
+bool request_job_cancel(Database& db, Id id) {
+  db.statement(
+        "UPDATE jobs SET status = CASE status WHEN 'queued' THEN 'cancelled' ELSE status END, "
+        "ended_at = CASE status WHEN 'queued' THEN ?2 ELSE ended_at END, cancel_requested = 1 "
+        "WHERE id = ?1 AND status IN ('queued', 'running')")
+      .bind(1, id)
+      .bind(2, now_utc())
+      .run();
+  return changed(db);
+}
+
+bool job_cancel_requested(Database& db, Id id) {
+  auto& s = db.statement("SELECT cancel_requested FROM jobs WHERE id = ?1");
+  s.bind(1, id);
+  const bool yes = s.step() && s.int64(0) != 0;
+  s.reset();
+  return yes;
+}
+
+int requeue_running_jobs(Database& db, int max_attempts) {
+  db.statement(
+        "UPDATE jobs SET status = 'failed', ended_at = ?2, error = 'the server stopped while the "
+        "job ran, ' || attempts || ' times' WHERE status = 'running' AND attempts >= ?1")
+      .bind(1, max_attempts)
+      .bind(2, now_utc())
+      .run();
+  db.statement(
+        "UPDATE jobs SET status = CASE cancel_requested WHEN 1 THEN 'cancelled' ELSE 'queued' "
+        "END, message = 'requeued after a restart' WHERE status = 'running'")
+      .run();
+  return sqlite3_changes(db.handle());
+}
+
+std::optional<Job> find_result(Database& db, const std::string& request_key,
+                               const std::string& samples_sha256) {
+  auto& s = db.statement(select(kJobColumns,
+                                "FROM jobs WHERE request_key = ?1 AND samples_sha256 = ?2 AND "
+                                "status = 'succeeded' ORDER BY id DESC LIMIT 1"));
+  s.bind(1, request_key).bind(2, samples_sha256);
+  return one<Job>(s, job_row);
+}
+
+void put_job_figure(Database& db, Id job, const std::string& name, const std::string& svg,
+                    const std::string& data) {
+  db.statement(
+        "INSERT OR REPLACE INTO job_figures (job_id, name, svg, data) VALUES (?1, ?2, ?3, ?4)")
+      .bind(1, job)
+      .bind(2, name)
+      .bind(3, svg)
+      .bind(4, data)
+      .run();
+}
+
+std::vector<std::string> job_figure_names(Database& db, Id job) {
+  auto& s = db.statement("SELECT name FROM job_figures WHERE job_id = ?1 ORDER BY name");
+  s.bind(1, job);
+  return all<std::string>(s, [](const Statement& r) { return r.text(0); });
+}
+
+std::optional<JobFigure> find_job_figure(Database& db, Id job, const std::string& name) {
+  auto& s = db.statement("SELECT name, svg, data FROM job_figures WHERE job_id = ?1 AND name = ?2");
+  s.bind(1, job).bind(2, name);
+  return one<JobFigure>(s, [](const Statement& r) {
+    return JobFigure{r.text(0), r.text(1), r.text(2)};
+  });
+}
+
+void put_job_table(Database& db, Id job, const std::string& name, const std::string& csv) {
+  db.statement("INSERT OR REPLACE INTO job_tables (job_id, name, csv) VALUES (?1, ?2, ?3)")
+      .bind(1, job)
+      .bind(2, name)
+      .bind(3, csv)
+      .run();
+}
+
+std::vector<std::string> job_table_names(Database& db, Id job) {
+  auto& s = db.statement("SELECT name FROM job_tables WHERE job_id = ?1 ORDER BY name");
+  s.bind(1, job);
+  return all<std::string>(s, [](const Statement& r) { return r.text(0); });
+}
+
+std::optional<std::string> find_job_table(Database& db, Id job, const std::string& name) {
+  auto& s = db.statement("SELECT csv FROM job_tables WHERE job_id = ?1 AND name = ?2");
+  s.bind(1, job).bind(2, name);
+  return one<std::string>(s, [](const Statement& r) { return r.text(0); });
+}
+
+// ---- pipelines ----
+
+namespace {
+
+constexpr const char* kPipelineColumns =
+    "id, name, version, document, run_on, created_by, created_at";
+PipelineRow pipeline_row(const Statement& s) {
+  return {s.int64(0), s.text(1), static_cast<int>(s.int64(2)), s.text(3), s.text(4),
+          s.text(5),  s.text(6)};
+}
+
+constexpr const char* kPipelineRunColumns =
+    "id, pipeline_id, name, version, trigger, completed_session, completion_key, sessions, jobs, "
+    "created_by, created_at";
+PipelineRun pipeline_run_row(const Statement& s) {
+  PipelineRun r;
+  r.id = s.int64(0);
+  r.pipeline_id = s.opt_int64(1);
+  r.name = s.text(2);
+  r.version = static_cast<int>(s.int64(3));
+  r.trigger = s.text(4);
+  r.completed_session = s.opt_int64(5);
+  r.completion_key = s.opt_text(6);
+  r.sessions = s.text(7);
+  r.jobs = s.text(8);
+  r.created_by = s.text(9);
+  r.created_at = s.text(10);
+  return r;
+}
+
+}  // namespace
+
+Id insert_pipeline(Database& db, const PipelineRow& p) {
+  db.statement(
+        "INSERT INTO pipelines (name, version, document, run_on, created_by, created_at) "
+        "VALUES (?1, ?2, ?3, ?4, ?5, ?6)")
+      .bind(1, p.name)
+      .bind(2, p.version)
+      .bind(3, p.document)
+      .bind(4, p.run_on)
+      .bind(5, p.created_by)
+      .bind(6, now_utc())
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+std::optional<PipelineRow> find_pipeline(Database& db, Id id) {
+  auto& s = db.statement(select(kPipelineColumns, "FROM pipelines WHERE id = ?1"));
+  return one<PipelineRow>(s.bind(1, id), pipeline_row);
+}
+
+std::optional<PipelineRow> find_pipeline_version(Database& db, const std::string& name,
+                                                 int version) {
+  auto& s =
+      db.statement(select(kPipelineColumns, "FROM pipelines WHERE name = ?1 AND version = ?2"));
+  return one<PipelineRow>(s.bind(1, name).bind(2, version), pipeline_row);
+}
+
+std::optional<PipelineRow> find_latest_pipeline(Database& db, const std::string& name) {
+  auto& s = db.statement(
+      select(kPipelineColumns, "FROM pipelines WHERE name = ?1 ORDER BY version DESC LIMIT 1"));
+  return one<PipelineRow>(s.bind(1, name), pipeline_row);
+}
+
+std::vector<PipelineRow> list_pipelines(Database& db, Page page) {
+  auto& s =
+      db.statement(select(kPipelineColumns, "FROM pipelines WHERE id > ?1 ORDER BY id LIMIT ?2"));
+  return all<PipelineRow>(s.bind(1, page.after_id).bind(2, page.limit), pipeline_row);
+}
+
+std::vector<PipelineRow> latest_pipelines_run_on(Database& db, const std::string& run_on) {
+  auto& s = db.statement(select(kPipelineColumns,
+                                "FROM pipelines p WHERE run_on = ?1 AND version = (SELECT "
+                                "MAX(version) FROM pipelines WHERE name = p.name) ORDER BY id"));
+  return all<PipelineRow>(s.bind(1, run_on), pipeline_row);
+}
+
+Id insert_pipeline_run(Database& db, const PipelineRun& r) {
+  db.statement(
+        "INSERT INTO pipeline_runs (pipeline_id, name, version, trigger, completed_session, "
+        "completion_key, sessions, jobs, created_by, created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, "
+        "?7, ?8, ?9, ?10)")
+      .bind(1, r.pipeline_id)
+      .bind(2, r.name)
+      .bind(3, r.version)
+      .bind(4, r.trigger)
+      .bind(5, r.completed_session)
+      .bind(6, r.completion_key)
+      .bind(7, r.sessions)
+      .bind(8, r.jobs)
+      .bind(9, r.created_by)
+      .bind(10, now_utc())
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+std::optional<PipelineRun> find_pipeline_run(Database& db, Id id) {
+  auto& s = db.statement(select(kPipelineRunColumns, "FROM pipeline_runs WHERE id = ?1"));
+  return one<PipelineRun>(s.bind(1, id), pipeline_run_row);
+}
+
+std::vector<PipelineRun> list_pipeline_runs(Database& db, std::optional<Id> pipeline_id,
+                                            Page page) {
+  auto& s = db.statement(select(kPipelineRunColumns,
+                                "FROM pipeline_runs WHERE id > ?1 AND (?2 IS NULL OR "
+                                "pipeline_id = ?2) ORDER BY id LIMIT ?3"));
+  return all<PipelineRun>(s.bind(1, page.after_id).bind(2, pipeline_id).bind(3, page.limit),
+                          pipeline_run_row);
+}
+
+bool pipeline_ran_on_completion(Database& db, Id pipeline_id, Id session, const std::string& key) {
+  auto& s = db.statement(
+      "SELECT 1 FROM pipeline_runs WHERE trigger = 'session-completed' AND pipeline_id = ?1 AND "
+      "completed_session = ?2 AND completion_key = ?3");
+  const bool ran = s.bind(1, pipeline_id).bind(2, session).bind(3, key).step();
+  s.reset();
+  return ran;
+}
+
+// ---- reduced-sensor mode ----
+
+void set_session_model(Database& db, Id session, Id job, const std::string& actor) {
+  db.statement(
+        "INSERT OR REPLACE INTO session_models (session_id, job_id, attached_by, attached_at) "
+        "VALUES (?1, ?2, ?3, ?4)")
+      .bind(1, session)
+      .bind(2, job)
+      .bind(3, actor)
+      .bind(4, now_utc())
+      .run();
+}
+
+bool clear_session_model(Database& db, Id session) {
+  db.statement("DELETE FROM session_models WHERE session_id = ?1").bind(1, session).run();
+  return changed(db);
+}
+
+std::optional<SessionModel> find_session_model(Database& db, Id session) {
+  auto& s = db.statement(
+      "SELECT session_id, job_id, attached_by, attached_at FROM session_models WHERE session_id = "
+      "?1");
+  return one<SessionModel>(s.bind(1, session), [](const Statement& r) {
+    return SessionModel{r.int64(0), r.int64(1), r.text(2), r.text(3)};
+  });
+}
+
+void put_trial_prediction(Database& db, Id trial, Id job, const std::vector<double>& joints) {
+  db.statement(
+        "INSERT OR REPLACE INTO trial_predictions (trial_id, job_id, joints) VALUES (?1, ?2, ?3)")
+      .bind(1, trial)
+      .bind(2, job)
+      .bind_blob(3, as_blob(joints))
+      .run();
+}
+
+std::optional<TrialPrediction> find_trial_prediction(Database& db, Id trial) {
+  auto& s = db.statement("SELECT job_id, joints FROM trial_predictions WHERE trial_id = ?1");
+  return one<TrialPrediction>(s.bind(1, trial), [](const Statement& r) {
+    return TrialPrediction{r.int64(0), blob_array<double>(r, 1)};
+  });
+}
+
+}  // namespace handlab::storage
