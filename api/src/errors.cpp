@@ -15,11 +15,13 @@ std::string describe(const std::string& source, std::size_t line, const std::str
 
 }  // namespace
 
-InputError::InputError(std::string source, std::size_t line, std::string field, std::string message)
+InputError::InputError(std::string source, std::size_t line, std::string field, std::string message,
+                       std::vector<FieldProblem> problems)
     : std::runtime_error(describe(source, line, field, message)),
       source_(std::move(source)),
       line_(line),
       field_(std::move(field)),
-      message_(std::move(message)) {}
+      message_(std::move(message)),
+      problems_(std::move(problems)) {}
 
 }  // namespace handlab::api

@@ -195,7 +195,13 @@ Response Router::handle(const Request& request) const {
     Response r = problem(body ? 422 : 400, body ? "Invalid Request Body" : "Bad Request", e.what(),
                          body ? (e.field().empty() ? "/" : e.field()) : "");
     nlohmann::json p = nlohmann::json::parse(r.body);
-    if (!body) {
+    if (body) {  // each cause with its pointer (an extension member, RFC 9457 §3.2)
+      nlohmann::json errors = nlohmann::json::array();
+      for (const FieldProblem& f : e.problems())
+        errors.push_back({{"pointer", f.pointer}, {"detail", f.message}});
+      if (errors.empty()) errors.push_back({{"pointer", p["pointer"]}, {"detail", e.message()}});
+      p["errors"] = std::move(errors);
+    } else {
       p["source"] = e.source();
       if (e.line() > 0) p["line"] = e.line();
       if (!e.field().empty()) p["field"] = e.field();

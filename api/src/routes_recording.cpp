@@ -87,6 +87,17 @@ json target_json(const analysis::Posture& p) {
   return out;
 }
 
+json recorder_json(const RecorderState& r) {
+  json j{{"recording", r.recording}, {"trial_id", r.trial_id}, {"tracker", r.tracker}};
+  if (r.trial_id) {
+    j["movement"] = r.movement;
+    j["repetition"] = r.repetition;
+    j["seconds"] = r.seconds;
+    j["started_at_ms"] = r.started_at_ms;
+  }
+  return j;
+}
+
 // The protocol's trials in order, each with its attempts; the next one to record is the first
 // without a done attempt.
 json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
@@ -120,16 +131,12 @@ json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
     }
   const bool ready = storage::latest_boresight(c.db, s.session.id, 1) &&
                      storage::latest_boresight(c.db, s.session.id, 2);
-  json recorder = nullptr;
-  if (acq) {
-    const RecorderState r = acq->state(s.session.id);
-    recorder = {{"recording", r.recording}, {"trial_id", r.trial_id}};
-  }
   return {{"session_id", s.session.id},
           {"protocol", s.spec.name},
           {"tracker", s.tracker},
           {"boresight_ready", ready},
-          {"recorder", recorder},
+          {"recorder", acq ? recorder_json(acq->state(s.session.id)) : json()},
+          {"server_time_ms", unix_time_ms()},
           {"done", done},
           {"to_do", to_do},
           {"repeats", repeats},
@@ -453,9 +460,7 @@ void Router::add_recording_routes() {
        Role::viewer, "", "", [this](Context& c) {
          Acquisition& acq = available(acquisition_);
          if (!storage::find_session(c.db, c.id())) throw NotFound("no session");
-         const RecorderState s = acq.state(c.id());
-         return json_response(
-             {{"recording", s.recording}, {"trial_id", s.trial_id}, {"tracker", s.tracker}});
+         return json_response(recorder_json(acq.state(c.id())));
        }});
 
   // ---- the plan run by itself ----

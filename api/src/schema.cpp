@@ -1,6 +1,8 @@
 #include <handlab/api/errors.h>
 #include <handlab/api/schema.h>
 
+#include <algorithm>
+#include <cctype>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -40,6 +42,37 @@ std::string pointer(const std::vector<std::string>& context) {
     }
   }
   return p;
+}
+
+// valijson prints limits with std::to_string ("less than or equal to 180.000000"): the zeros
+// that say nothing go.
+std::string tidy(const std::string& message) {
+  std::string out;
+  for (std::size_t i = 0; i < message.size();) {
+    const bool starts_number =
+        std::isdigit(static_cast<unsigned char>(message[i])) &&
+        (i == 0 || !std::isalnum(static_cast<unsigned char>(message[i - 1])));
+    if (!starts_number) {
+      out += message[i++];
+      continue;
+    }
+    std::size_t end = i;
+    while (end < message.size() && std::isdigit(static_cast<unsigned char>(message[end]))) ++end;
+    std::string number = message.substr(i, end - i);
+    if (end + 1 < message.size() && message[end] == '.' &&
+        std::isdigit(static_cast<unsigned char>(message[end + 1]))) {
+      std::size_t frac = end + 1;
+      while (frac < message.size() && std::isdigit(static_cast<unsigned char>(message[frac])))
+        ++frac;
+      std::string digits = message.substr(end + 1, frac - end - 1);
+      while (!digits.empty() && digits.back() == '0') digits.pop_back();
+      if (!digits.empty()) number += "." + digits;
+      end = frac;
+    }
+    out += number;
+    i = end;
+  }
+  return out;
 }
 
 // Parsed schemas, built once per name; valijson schemas are read-only during validation.
@@ -86,7 +119,7 @@ std::vector<SchemaViolation> validate(std::string_view schema_name, const nlohma
   std::vector<SchemaViolation> out;
   if (validator.validate(schema, target, &results)) return out;
   valijson::ValidationResults::Error e;
-  while (results.popError(e)) out.push_back({pointer(e.context), e.description});
+  while (results.popError(e)) out.push_back({pointer(e.context), tidy(e.description)});
   // Deepest first reads best: the specific cause, then the enclosing "failed to validate" notes.
   std::stable_sort(out.begin(), out.end(), [](const auto& a, const auto& b) {
     return a.pointer.size() > b.pointer.size();
@@ -103,8 +136,19 @@ void validate_or_throw(std::string_view schema_name, const nlohmann::json& doc,
     if (!message.empty()) message += "; ";
     message += (v.pointer.empty() ? "(document)" : v.pointer) + ": " + v.message;
   }
+  // The causes, for a form to show beside each field: not the notes that only say a value
+  // below failed.
+  std::vector<FieldProblem> causes;
+  for (const auto& v : violations) {
+    const std::string below = v.pointer + "/";
+    const bool encloses = std::any_of(violations.begin(), violations.end(), [&](const auto& w) {
+      return w.pointer.compare(0, below.size(), below) == 0;
+    });
+    if (!encloses || v.message.rfind("Failed to validate", 0) != 0)
+      causes.push_back({v.pointer.empty() ? "/" : v.pointer, v.message});
+  }
   throw InputError(source, 0, violations.front().pointer.empty() ? "/" : violations.front().pointer,
-                   message);
+                   message, std::move(causes));
 }
 
 }  // namespace handlab::api

@@ -142,9 +142,21 @@ TEST_F(Lab, StopKeepsAnInterruptedTrialAndAbortRejectsIt) {
   EXPECT_EQ(post(s + "/trials/stop", "", "experimenter")->status, 409);  // idle
   EXPECT_EQ(post(s + "/trials/abort", "", "experimenter")->status, 409);
   EXPECT_EQ(post(s + "/trials", R"({"movement": "Z9"})")->status, 422);
+  const std::int64_t before_ms = api::unix_time_ms();
   const int first = start(s, {{"movement", "O1"}}).at("trial_id");
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  EXPECT_TRUE(body(get(s + "/recorder")).at("recording").get<bool>());
+  // What a cue screen opened now needs to count down the rest: what, since when, on whose clock.
+  const json recorder = body(get(s + "/recorder"));
+  EXPECT_TRUE(recorder.at("recording").get<bool>());
+  EXPECT_EQ(recorder.at("trial_id"), first);
+  EXPECT_EQ(recorder.at("movement"), "O1");
+  EXPECT_EQ(recorder.at("seconds"), 5.0);  // the protocol's
+  const json plan = body(get(s + "/plan"));
+  EXPECT_EQ(plan.at("recorder"), recorder);
+  const auto started_ms = recorder.at("started_at_ms").get<std::int64_t>();
+  EXPECT_LE(before_ms, started_ms);
+  EXPECT_LE(started_ms + 200, plan.at("server_time_ms").get<std::int64_t>());
+  EXPECT_LE(plan.at("server_time_ms").get<std::int64_t>(), api::unix_time_ms());
   EXPECT_EQ(client->Delete(s + "?force=true", auth("admin"))->status, 409);  // recording
   EXPECT_EQ(post(s + "/boresights/capture", R"({"stage": 1})", "experimenter")->status, 409);
   const auto stopped = post(s + "/trials/stop", "", "experimenter");
@@ -402,7 +414,9 @@ TEST_F(Lab, LiveStreamsCarryFramesJointAnglesAndTrialEventsWithoutSlowingTheReco
     });
   });
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // both subscribed
+  const std::int64_t before_ms = api::unix_time_ms();
   const int trial = start(s, {{"movement", "P3"}, {"seconds", 1.0}}).at("trial_id");
+  const std::int64_t after_ms = api::unix_time_ms();
   reader.join();
   lagging.join();
   const json t = finished(trial);
@@ -414,7 +428,13 @@ TEST_F(Lab, LiveStreamsCarryFramesJointAnglesAndTrialEventsWithoutSlowingTheReco
   int frames = 0;
   bool started = false;
   for (const auto& [name, data] : events) {
-    if (name == "trial" && data.at("status") == "recording") started = true;
+    if (name == "trial" && data.at("status") == "recording") {
+      started = true;
+      EXPECT_EQ(data.at("seconds"), 1.0);
+      const auto at = data.at("started_at_ms").get<std::int64_t>();
+      EXPECT_LE(before_ms, at);
+      EXPECT_LE(at, after_ms);
+    }
     if (name != "frame") continue;
     ++frames;
     ASSERT_EQ(data.at("q").size(), 16u);

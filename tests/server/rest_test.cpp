@@ -5,6 +5,8 @@
 #include <httplib.h>
 
 #include <nlohmann/json.hpp>
+#include <set>
+#include <string>
 #include <thread>
 
 #include "rest_fixture.h"
@@ -156,6 +158,32 @@ TEST_F(Rest, ProtocolsAreValidatedAndVersioned) {
   const auto r = post("/api/v1/protocols", bad.dump());
   EXPECT_EQ(r->status, 422);
   EXPECT_EQ(body(r).at("pointer"), "/movements/0/kind");
+  ASSERT_EQ(body(r).at("errors").size(), 1u);
+  EXPECT_EQ(body(r)["errors"][0].at("pointer"), "/movements/0/kind");
+
+  // Every cause is listed with its pointer, for a form to show beside its field; the notes
+  // that only say something below failed are not.
+  bad = doc;
+  bad["trials_per_movement"] = 0;
+  bad["movements"][0]["target_deg"] = {{"I_MCP_flexion", 400}};
+  bad["movements"].push_back({{"id", "B"}, {"name", "pinch"}, {"kind", "grasp"}, {"tempo", 1}});
+  const json several = body(post("/api/v1/protocols", bad.dump()));
+  std::set<std::string> where;
+  for (const json& e : several.at("errors")) {
+    where.insert(e.at("pointer").get<std::string>());
+    EXPECT_FALSE(e.at("detail").get<std::string>().empty());
+  }
+  EXPECT_NE(several.dump().find("greater than or equal to 1"), std::string::npos) << several.dump();
+  EXPECT_EQ(several.dump().find("1.000000"), std::string::npos) << several.dump();
+  EXPECT_EQ(where, (std::set<std::string>{"/trials_per_movement",
+                                          "/movements/0/target_deg/I_MCP_flexion", "/movements/1"}))
+      << several.dump();
+  // A check beyond the schema names its one field the same way.
+  bad = doc;
+  bad["movements"].push_back(bad["movements"][0]);
+  const json twice = body(post("/api/v1/protocols", bad.dump()));
+  EXPECT_EQ(twice.at("errors"), json::parse(R"([{"pointer": "/movements/1/id",
+      "detail": "movement id 'A' is used twice"}])"));
 }
 
 TEST_F(Rest, ImportListFetchSamplesJointsAndExport) {

@@ -22,6 +22,7 @@ export class ApiError extends Error {
     this.title = problem.title || `HTTP ${status}`;
     this.detail = problem.detail || '';
     this.where = problem.pointer || problem.field || '';
+    this.errors = problem.errors ?? [];  // a bad body's causes: [{pointer, detail}]
   }
 }
 
@@ -60,6 +61,17 @@ export function showError(where, error) {
   const title = document.createElement('strong');
   title.textContent = error.title || 'Error';
   where.append(title, ` ${error.detail || error.message}${error.where ? ` (at ${error.where})` : ''}`);
+}
+
+// Every page of a list.
+export async function all(path) {
+  const items = [];
+  for (let after = 0; ;) {
+    const page = await api('GET', `${path}${path.includes('?') ? '&' : '?'}after=${after}&limit=500`);
+    items.push(...page.items);
+    if (page.next_after == null) return items;
+    after = page.next_after;
+  }
 }
 
 export function clearError(where) {

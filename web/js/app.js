@@ -1,7 +1,10 @@
 // The operator console: participants, sessions, the session runner with its live hand, and
 // analysis jobs. A hash route per page; every API error is shown beside the control it came from.
-import { api, ApiError, blobUrl, clearError, showError, token, authHeaders } from './api.js';
+import { all, api, ApiError, blobUrl, showError, token, authHeaders } from './api.js';
+import { attempt, el, errorBox } from './dom.js';
+import { endsAtMs, ServerClock } from './clock.js';
 import { HandView } from './hand3d.js';
+import { protocolsPage } from './protocol-page.js';
 import { frameAt, valueOf, widgetOf } from './params.js';
 import { readEvents } from './sse.js';
 import { StripChart, TrialChart } from './strip.js';
@@ -10,40 +13,6 @@ const main = document.getElementById('main');
 let leave = () => {};  // what the current page stops when another one opens (streams, timers)
 let routeId = 0;  // which navigation is current: a page still loading for an older one gives up
 const current = () => { const id = routeId; return () => id === routeId; };
-
-// ---- small DOM helpers ----
-function el(tag, attrs = {}, ...children) {
-  const e = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (k === 'on') Object.entries(v).forEach(([ev, f]) => e.addEventListener(ev, f));
-    else if (k === 'text') e.textContent = v;
-    else if (v !== false && v !== undefined && v !== null) e.setAttribute(k, v === true ? '' : v);
-  }
-  e.append(...children);
-  return e;
-}
-const errorBox = () => el('p', { class: 'error', role: 'alert', hidden: true });
-
-// Runs an action, showing its error in `box`; returns its result or undefined.
-async function attempt(box, action) {
-  clearError(box);
-  try {
-    return await action();
-  } catch (e) {
-    showError(box, e instanceof ApiError ? e : { title: 'Error', detail: e.message });
-    return undefined;
-  }
-}
-
-async function all(path) {  // every page of a list
-  const items = [];
-  for (let after = 0; ;) {
-    const page = await api('GET', `${path}${path.includes('?') ? '&' : '?'}after=${after}&limit=500`);
-    items.push(...page.items);
-    if (page.next_after == null) return items;
-    after = page.next_after;
-  }
-}
 
 // A link that fetches `path` with the token and saves it as `name`.
 function download(label, path, name, box) {
@@ -126,7 +95,7 @@ async function participantsPage() {
     }
   });
   main.replaceChildren(el('h2', { text: 'Participants' }), form,
-    el('table', {}, el('thead', {}, el('tr', {}, ...['Code', 'Hand', 'Age', 'Notes', ''].map((t) => el('th', { text: t })))), list));
+    el('table', {}, el('thead', {}, el('tr', {}, ...['Code', 'Hand', 'Age', 'Notes', 'Actions'].map((t) => el('th', { text: t })))), list));
   await refresh();
 }
 
@@ -173,13 +142,14 @@ async function sessionPage(id) {
   const countdown = el('div', { class: 'countdown', 'aria-live': 'assertive' });
   const quality = el('p', { class: 'quality', 'aria-live': 'polite' });
   const progress = el('p', { class: 'progress' });
-  const planList = el('ol', { class: 'plan' });
+  const planList = el('ol', { class: 'plan', tabindex: 0, 'aria-label': 'the trials of the plan' });
   const frameLine = el('p', { class: 'muted frames', text: 'no live frames yet' });
   const handBox = el('div', { class: 'hand', 'data-frames-drawn': '0' });
   const chartBox = el('div', { class: 'chart' });
   const finger = el('select', { 'aria-label': 'finger for the strip chart' }, ...Object.keys(FINGERS).map((f) => el('option', { text: f })));
   let plan = null;
   let lastTrial = null;
+  const clock = new ServerClock();
 
   const button = (text, key, action, cls = '') => el('button', {
     type: 'button', class: `big ${cls}`, 'aria-keyshortcuts': key, text: `${text} `,
@@ -195,7 +165,7 @@ async function sessionPage(id) {
   });
 
   async function refresh() {
-    plan = await attempt(refreshBox, () => api('GET', `${base}/plan`));
+    plan = await attempt(refreshBox, () => clock.timed(() => api('GET', `${base}/plan`)));
     if (!plan) return;
     boresightLine.textContent = plan.boresight_ready
       ? 'Boresight: both stages captured.'
@@ -204,9 +174,9 @@ async function sessionPage(id) {
     start.disabled = !plan.boresight_ready || plan.recorder?.recording || !plan.next;
     stop.disabled = !plan.recorder?.recording;
     planList.replaceChildren(...plan.trials.map((t) => el('li', { class: `status-${t.status.replace(' ', '-')}` },
-      `${t.movement} ${t.name}, trial ${t.repetition}: ${t.status}${t.attempts.length > 1 ? ` (${t.attempts.length} attempts)` : ''} `,
-      ...t.attempts.filter((a) => a.status !== 'recording').map((a) =>
-        el('a', { href: `#/trial/${a.trial_id}`, text: `replay ${a.attempt} `, 'aria-label': `replay attempt ${a.attempt} of ${t.movement} trial ${t.repetition}` })))));
+      `${t.movement} ${t.name}, trial ${t.repetition}: ${t.status}${t.attempts.length > 1 ? ` (${t.attempts.length} attempts)` : ''}`,
+      ...t.attempts.filter((a) => a.status !== 'recording').flatMap((a) => [' ',
+        el('a', { href: `#/trial/${a.trial_id}`, text: `replay attempt ${a.attempt}`, 'aria-label': `replay attempt ${a.attempt} of ${t.movement} trial ${t.repetition}` })]))));
     const tr = await attempt(refreshBox, () => api('GET', `/api/v1/trackers/${plan.tracker}`));
     if (tr) {
       const st = tr.status;
@@ -267,9 +237,9 @@ async function sessionPage(id) {
       if (data.status === 'recording') {
         lastTrial = data.trial_id;
         clearInterval(ticker);
-        const ends = performance.now() + data.seconds * 1000;
+        const ends = endsAtMs(data);
         ticker = setInterval(() => {
-          const left = (ends - performance.now()) / 1000;
+          const left = clock.secondsUntil(ends);
           countdown.textContent = left > 0 ? `Recording ${data.movement}: ${left.toFixed(1)} s` : '';
         }, 100);
       } else {
@@ -280,7 +250,7 @@ async function sessionPage(id) {
       }
       refresh();
     } else if (event === 'cue') {
-      countdown.textContent = `Next: ${data.movement} in ${data.starts_in_s} s`;
+      countdown.textContent = `Next: ${data.movement} in ${Math.max(0, Math.ceil(clock.secondsUntil(data.starts_at_ms)))} s`;
     } else if (event === 'boresight' || event === 'run') {
       refresh();
     } else if (event === 'tracker') {
@@ -307,42 +277,6 @@ async function sessionPage(id) {
     hand.dispose();
   };
   await refresh();
-}
-
-// ---- protocols ----
-async function protocolsPage() {
-  const box = errorBox();
-  const mine = current();
-  const protocols = (await attempt(box, () => all('/api/v1/protocols'))) ?? [];
-  if (!mine()) return;
-  const text = el('textarea', { rows: 18, 'aria-label': 'protocol document (JSON)', spellcheck: 'false' });
-  const saveBox = errorBox();
-  const saved = el('p', { class: 'ok', 'aria-live': 'polite' });
-  const open = (p) => {
-    text.value = JSON.stringify(p.document, null, 2);
-    text.focus();
-  };
-  const save = el('button', { type: 'button', class: 'primary', text: 'Save as a new version', on: { click: async () => {
-    saved.textContent = '';
-    let doc;
-    try {
-      doc = JSON.parse(text.value);
-    } catch (e) {
-      showError(saveBox, { title: 'Not JSON', detail: e.message });
-      return;
-    }
-    const p = await attempt(saveBox, () => api('POST', '/api/v1/protocols', doc));
-    if (p) { saved.textContent = `Saved ${p.name} v${p.version}.`; protocolsPage(); }
-  } } });
-  main.replaceChildren(el('h2', { text: 'Protocols' }), box,
-    el('table', {}, el('tbody', {}, ...protocols.map((p) => el('tr', {},
-      el('td', { text: `${p.name} v${p.version}` }),
-      el('td', { text: `${p.document.movements.length} movements × ${p.document.trials_per_movement} trials of ${p.document.trial_duration_s} s` }),
-      el('td', {}, el('button', { type: 'button', text: 'Open', 'aria-label': `open ${p.name} v${p.version}`, on: { click: () => open(p) } })))))),
-    el('section', { class: 'card' }, el('h3', { text: 'Edit (checked against protocol.schema.json)' }),
-      el('p', { class: 'muted', text: 'Open a protocol (the default is shenoy2022), change it, and save it: a new name starts at v1, an existing one gets its next version.' }),
-      text, el('div', { class: 'controls' }, save), saveBox, saved));
-  if (protocols.length) open(protocols.find((p) => p.name === 'shenoy2022') ?? protocols[0]);
 }
 
 // ---- replay ----
@@ -492,7 +426,8 @@ async function jobPage(id) {
   const figures = el('div', { class: 'figures' });
   const downloads = el('p');
   const cancel = el('button', { type: 'button', text: 'Cancel', on: { click: () => attempt(box, () => api('POST', `${url}/cancel`)) } });
-  main.replaceChildren(el('h2', { text: `Job ${id}` }), state, bar, el('div', { class: 'controls' }, cancel), box, downloads, figures);
+  main.replaceChildren(el('h2', { text: `Job ${id}` }), el('p', {}, el('a', { href: '#/results', text: 'all jobs' })),
+    state, bar, el('div', { class: 'controls' }, cancel), box, downloads, figures);
   const mine = current();
   const show = async () => {
     const job = await attempt(box, () => api('GET', url));
@@ -533,7 +468,11 @@ async function route() {
     if (page === 'session' && id) await sessionPage(Number(id));
     else if (page === 'sessions') await sessionsPage();
     else if (page === 'results') await resultsPage();
-    else if (page === 'protocols') await protocolsPage();
+    else if (page === 'protocols') {
+      const mine = current();
+      const stop = await protocolsPage(main, mine);
+      if (mine()) leave = stop; else stop();
+    }
     else if (page === 'trial' && id) await trialPage(Number(id));
     else if (page === 'job' && id) await jobPage(Number(id));
     else await participantsPage();

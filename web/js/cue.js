@@ -2,6 +2,7 @@
 // posture drawn by the same hand, the trial number and a countdown, all from the session's live
 // events. The session id comes after the '#'; the token from the console that opened it.
 import { api, authHeaders, token } from './api.js';
+import { endsAtMs, ServerClock } from './clock.js';
 import { HandView } from './hand3d.js';
 import { readEvents } from './sse.js';
 
@@ -11,13 +12,14 @@ const movement = document.getElementById('movement');
 const trial = document.getElementById('trial');
 const countdown = document.getElementById('countdown');
 const hand = new HandView(document.getElementById('hand'));
+const clock = new ServerClock();
 let ticker = null;
 
-function count(seconds, label) {
+// Counts down to `endsMs` on the server's clock, in whole seconds.
+function count(endsMs, label) {
   clearInterval(ticker);
-  const ends = performance.now() + seconds * 1000;
   const tick = () => {
-    const left = (ends - performance.now()) / 1000;
+    const left = clock.secondsUntil(endsMs);
     countdown.textContent = left > 0 ? `${label} ${Math.ceil(left)}` : '';
     if (left <= 0) clearInterval(ticker);
   };
@@ -25,9 +27,11 @@ function count(seconds, label) {
   ticker = setInterval(tick, 100);
 }
 
+const readPlan = () => clock.timed(() => api('GET', `/api/v1/sessions/${session}/plan`));
+
 // Shows a movement of the plan: its name, trial number and target posture.
-async function show(id, repetition) {
-  const plan = await api('GET', `/api/v1/sessions/${session}/plan`);
+async function show(id, repetition, plan) {
+  plan ??= await readPlan();
   const item = plan.trials.find((t) => t.movement === id && t.repetition === repetition) ??
     plan.trials.find((t) => t.movement === id);
   if (!item) return;
@@ -44,14 +48,22 @@ async function listen() {
   }
   for (;;) {
     try {
+      // Opened (or back) in the middle of a trial: the rest of its countdown.
+      const plan = await readPlan();
+      const r = plan.recorder;
+      if (r?.recording && r.started_at_ms) {
+        show(r.movement, r.repetition, plan);
+        count(endsAtMs(r), 'Hold:');
+      }
       await readEvents(`/api/v1/sessions/${session}/live`, authHeaders(), ({ event, data }) => {
         if (event === 'cue') {
           show(data.movement, data.repetition);
-          count(data.starts_in_s, 'Get ready:');
+          count(data.starts_at_ms, 'Get ready:');
         } else if (event === 'trial' && data.status === 'recording') {
           show(data.movement, data.repetition);
-          count(data.seconds, 'Hold:');
-        } else if (event === 'trial') {
+          count(endsAtMs(data), 'Hold:');
+        } else if (event === 'trial') {  // it ended, whatever the countdown says
+          clearInterval(ticker);
           countdown.textContent = data.status === 'done' ? 'Thank you' : '';
         }
       });

@@ -25,6 +25,21 @@ function check(condition, what) {
   if (!condition) throw new Error(`check failed: ${what}`);
 }
 
+// An accessibility audit of what a page shows now, by axe-core (WCAG 2.1 A and AA, and axe's
+// best practices): every violation fails the test at its end, named with its page, rule and
+// where it is.
+const axeSource = readFileSync(path.resolve(web, 'node_modules', 'axe-core', 'axe.min.js'), 'utf8');
+const audited = [];
+const violations = [];
+async function audit(page, what) {
+  if (!(await page.evaluate(() => typeof window.axe !== 'undefined'))) await page.evaluate(axeSource);
+  const result = await page.evaluate(() => window.axe.run(document, {
+    runOnly: { type: 'tag', values: ['wcag2a', 'wcag2aa', 'wcag21a', 'wcag21aa', 'best-practice'] } }));
+  for (const v of result.violations)
+    violations.push(`${what}: ${v.id} (${v.impact}): ${v.help}; at ${v.nodes.slice(0, 3).map((n) => n.target.join(' ')).join(', ')}`);
+  audited.push(what);
+}
+
 const token = execFileSync(binary, ['token', 'create', '--role', 'admin', '--db', db, '--name', 'e2e'])
   .toString().trim().split('\n').pop();
 const server = spawn(binary, ['serve', '--db', db, '--port', '0', '--web', web], { stdio: ['ignore', 'pipe', 'pipe'] });
@@ -91,6 +106,7 @@ try {
   }
 
   // A wrong token is refused with the server's problem title, beside the form.
+  await audit(page, 'the login screen');
   await page.fill('#token', 'x'.repeat(40));
   await page.click('#login button[type=submit]');
   await page.locator('#login .error').filter({ hasText: 'Unauthorized' }).waitFor();
@@ -113,17 +129,36 @@ try {
   await page.fill('form.edit input[name=age_range]', '20-29');
   await page.click('form.edit button[type=submit]');
   await page.getByRole('cell', { name: '20-29' }).waitFor();
+  await audit(page, 'the participants page');
 
-  // Protocols: the default opens for editing; a broken one is refused where it is broken.
+  // Protocols: the default opens in a form built from the schema. A new version with two
+  // mistakes gets each one beside its field; fixed, it is saved.
   await page.click('nav a[href="#/protocols"]');
   await page.getByRole('heading', { name: 'Protocols' }).waitFor();
-  const doc = JSON.parse(await page.locator('textarea').inputValue());
-  check(doc.name === 'shenoy2022' && doc.movements.length === 36, 'the default protocol is shown');
-  doc.name = 'short';
-  doc.trials_per_movement = 0;
-  await page.fill('textarea', JSON.stringify(doc));
+  const field = (key) => page.locator(`fieldset.fields [data-key=${key}]`);
+  const name = field('name');
+  check(await name.inputValue() === 'shenoy2022', 'the default protocol is open');
+  check(await page.locator('table.movements tbody tr').count() === 36, 'its 36 movements are listed');
+  await name.fill('short');
+  await field('trials_per_movement').fill('0');
+  await page.getByRole('button', { name: 'target posture of P3' }).click();
+  await page.getByLabel('I_MCP_flexion of P3 (degrees)').fill('400');
+  await page.waitForFunction(() => document.querySelectorAll('.target .hand')[0]?.dataset.framesDrawn > 0);
+  await page.getByRole('button', { name: 'remove O10' }).click();
   await page.getByRole('button', { name: 'Save as a new version' }).click();
-  await page.locator('section .error').filter({ hasText: '/trials_per_movement' }).waitFor();
+  await page.locator('fieldset.fields [data-key=trials_per_movement][aria-invalid=true] + .field-error').filter({ hasText: 'greater than or equal to 1' }).waitFor();
+  await page.locator('input[data-angle=I_MCP_flexion][aria-invalid=true] + .field-error').filter({ hasText: 'less than or equal to 180' }).waitFor();
+  await page.locator('section .error').filter({ hasText: 'Invalid Request Body' }).waitFor();
+  await page.screenshot({ path: path.join(artifacts, 'protocol-errors.png'), fullPage: true });
+  await audit(page, 'the protocol editor showing problems');
+  await field('trials_per_movement').fill('1');
+  await page.locator('input[data-angle=I_MCP_flexion]').fill('40');
+  await page.getByRole('button', { name: 'Save as a new version' }).click();
+  await page.locator('p.ok').filter({ hasText: 'Saved short v1.' }).waitFor();
+  await page.getByRole('cell', { name: /35 movements × 1 trials/ }).waitFor();
+  await page.getByRole('button', { name: 'JSON' }).click();
+  const saved = JSON.parse(await page.locator('textarea[aria-label="protocol document (JSON)"]').inputValue());
+  check(saved.movements.length === 35 && saved.movements[2].target_deg.I_MCP_flexion === 40, 'the JSON view shows the saved version');
   await page.click('nav a[href="#/participants"]');
   await page.getByRole('cell', { name: 'S01', exact: true }).waitFor();
   await page.getByRole('row', { name: /^S01/ }).getByRole('button', { name: 'New session' }).click();
@@ -166,6 +201,7 @@ try {
   check(Number(await page.locator('.hand').getAttribute('data-frames-drawn')) > 10, 'the hand was drawn');
   check((await progress.textContent()).includes('1 repeats'), 'the repeat is counted');
   await page.screenshot({ path: path.join(artifacts, 'console.png') });
+  await audit(page, 'the session runner');
   // Reduced-sensor mode: with the network attached, the predicted hand is drawn beside.
   const sessionId = Number(page.url().split('/').pop());
   for (let i = 0; ; ++i) {
@@ -194,18 +230,29 @@ try {
   await page.locator('input[aria-label=frame]').fill('250');
   await page.locator('span.time').filter({ hasText: /^2\.50 s of 4\.99 s$/ }).waitFor();
   await page.screenshot({ path: path.join(artifacts, 'replay.png') });
+  await audit(page, 'the replay');
   await page.goto(sessionUrl);
   await page.getByRole('heading', { name: /^Session \d+$/ }).waitFor();
 
-  // The cue screen, in its own window.
+  // The cue screen, in its own window, opened in the middle of a (real-time) trial: it counts
+  // down the rest of it on the server's clock, then thanks the participant.
+  const realTime = await fetch(`${base}/api/v1/trackers/simulated`, {
+    method: 'PUT', headers, body: JSON.stringify({ kind: 'simulated', speed: 1 }) });
+  check(realTime.ok, `the simulated tracker in real time: ${realTime.status}`);
+  await page.waitForFunction(() => !document.querySelector('button[aria-keyshortcuts="N"]').disabled);
+  await page.getByRole('button', { name: /^Start next/ }).click();
+  await page.locator('.countdown').filter({ hasText: /^Recording / }).waitFor({ timeout: 20000 });
   const [cue] = await Promise.all([
     context.waitForEvent('page'),
     page.getByRole('button', { name: 'Open the participant cue screen' }).click(),
   ]);
   await cue.waitForLoadState();
-  await page.getByRole('button', { name: /^Start next/ }).click();
-  await cue.locator('#trial').filter({ hasText: 'trial' }).waitFor({ timeout: 20000 });
+  await cue.locator('#trial').filter({ hasText: /, trial \d of 3$/ }).waitFor({ timeout: 20000 });
+  const left = await cue.locator('#countdown').textContent();
+  check(/^Hold: [1-5]$/.test(left), `the cue screen counts down the trial under way (${left})`);
   await cue.screenshot({ path: path.join(artifacts, 'cue.png') });
+  await audit(cue, 'the cue screen');
+  await cue.locator('#countdown').filter({ hasText: 'Thank you' }).waitFor({ timeout: 20000 });
   await cue.close();
 
   // A tracker that cannot connect: the runner says why, beside the control, and stays usable.
@@ -218,13 +265,19 @@ try {
   await page.locator('section .error').filter({ hasText: 'Service Unavailable' }).waitFor();
   await page.locator('p.tracker').filter({ hasText: /Tracker desk: (error|reconnecting|connecting)/ }).waitFor();
   await page.screenshot({ path: path.join(artifacts, 'tracker-down.png') });
+  await audit(page, 'the session runner with its tracker down');
   check(await page.getByRole('button', { name: 'Capture stage 2' }).isEnabled(), 'the runner stays usable');
+
+  await page.click('nav a[href="#/sessions"]');
+  await page.getByRole('link', { name: `Session ${other.id}` }).waitFor();
+  await audit(page, 'the sessions page');
 
   // A pca job over the session, and its figure.
   await page.goto(base + '/#/results');
   await page.getByRole('heading', { name: 'New analysis' }).waitFor();
   await page.selectOption('select[aria-label="job type"]', 'pca');
   await page.locator('fieldset label').filter({ hasText: 'max_k' }).waitFor();
+  await audit(page, 'the results page');
   await page.getByRole('button', { name: 'Start job' }).click();
   await page.getByRole('heading', { name: /^Job \d+$/ }).waitFor();
   await page.locator('p.job-status').filter({ hasText: 'succeeded' }).waitFor({ timeout: 60000 });
@@ -235,8 +288,10 @@ try {
     return img && img.complete && img.naturalWidth > 0;
   });
   await page.screenshot({ path: path.join(artifacts, 'results.png'), fullPage: true });
+  await audit(page, 'a job\'s results');
+  check(violations.length === 0, `no accessibility violations:\n  ${violations.join('\n  ')}`);
   check(consoleErrors.length === 0, `no errors in the page's console: ${consoleErrors.join('; ')}`);
-  console.log(`browser test passed: ${frames} live frames; screenshots in ${artifacts}`);
+  console.log(`browser test passed: ${frames} live frames; ${audited.length} pages audited by axe-core; screenshots in ${artifacts}`);
 } catch (e) {
   failed = true;
   for (const p of browser.contexts().flatMap((c) => c.pages()))

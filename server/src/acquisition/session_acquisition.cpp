@@ -40,8 +40,10 @@ struct SessionAcquisition::Run {
   TrialRecorder recorder;
   std::thread thread;
   std::atomic<bool> recording{true};
-  storage::Id trial_id = 0;
+  std::atomic<storage::Id> trial_id = 0;
+  std::atomic<std::int64_t> started_at_ms = 0;  // unix_time_ms() when its trial row was stored
   std::string tracker;
+  api::TrialRequest request;
 
   Run(const std::string& path, Feed& f, const api::Cue& cue)
       : db(storage::Database::open(path)), queue(f.attach(cue)), feed(&f), recorder(db, *queue) {}
@@ -424,6 +426,7 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
       std::make_unique<Run>(db_path_, *slot.feed, api::Cue{r.movement, r.repetition, r.target});
   Run* the = run.get();
   the->tracker = r.tracker;
+  the->request = r;
   runs_.emplace(r.session, std::move(run));
   std::shared_ptr<Live> l = live(r.session);
   const TrialPlan plan{r.session, r.movement, r.repetition,
@@ -435,11 +438,13 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
     json event{{"movement", plan.movement}, {"repetition", plan.repetition}};
     try {
       const TrialResult result = the->recorder.record(plan, [&](storage::Id trial) {
+        the->started_at_ms = api::unix_time_ms();
         the->trial_id = trial;
         announced = true;
         event["trial_id"] = trial;
         event["status"] = "recording";
         event["seconds"] = plan.seconds;
+        event["started_at_ms"] = the->started_at_ms.load();
         l->hub.publish("trial", event.dump());
         started->set_value(trial);
       });
@@ -485,9 +490,14 @@ api::RecorderState SessionAcquisition::state(storage::Id session) {
   api::RecorderState s;
   const auto it = runs_.find(session);
   if (it == runs_.end()) return s;
-  s.recording = it->second->recording;
-  s.trial_id = it->second->trial_id;
-  s.tracker = it->second->tracker;
+  const Run& run = *it->second;
+  s.recording = run.recording;
+  s.trial_id = run.trial_id;
+  s.tracker = run.tracker;
+  s.movement = run.request.movement;
+  s.repetition = run.request.repetition;
+  s.seconds = run.request.seconds;
+  s.started_at_ms = run.started_at_ms;
   return s;
 }
 

@@ -2,6 +2,8 @@
 #include <handlab/api/rest.h>
 #include <handlab/server/acquisition/session_runner.h>
 
+#include <cmath>
+
 namespace handlab::server::acquisition {
 
 using nlohmann::json;
@@ -100,6 +102,7 @@ void SessionRunner::run() {
                          {"repetition", r.repetition},
                          {"seconds", r.seconds},
                          {"starts_in_s", rest_s_},
+                         {"starts_at_ms", api::unix_time_ms() + std::llround(rest_s_ * 1000)},
                          {"target_deg", std::move(target)}});
     if (!wait_unless_stopped(std::chrono::duration<double>(rest_s_))) continue;
     storage::Id trial = 0;

@@ -6,6 +6,7 @@
 #include <handlab/storage/study.h>
 
 #include <chrono>
+#include <cstdint>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -14,10 +15,23 @@
 
 namespace handlab::api {
 
+// Milliseconds since the Unix epoch on the server's clock: the times in live events, so that a
+// browser can count down in step with the recorder whatever its own clock says.
+inline std::int64_t unix_time_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
 struct RecorderState {
   bool recording = false;
   storage::Id trial_id = 0;  // the trial being (or last) recorded; 0 for none
   std::string tracker;       // the session's tracker name
+  // The trial being (or last) recorded, and when it started (unix_time_ms; 0 before it has).
+  std::string movement;
+  int repetition = 0;
+  double seconds = 0;
+  std::int64_t started_at_ms = 0;
 };
 
 struct TrialRequest {

@@ -4,22 +4,33 @@
 #include <cstddef>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace handlab::api {
 
+// One cause of a bad document: where (an RFC 6901 JSON pointer) and what is wrong there.
+struct FieldProblem {
+  std::string pointer;
+  std::string message;
+};
+
 class InputError : public std::runtime_error {
  public:
-  InputError(std::string source, std::size_t line, std::string field, std::string message);
+  InputError(std::string source, std::size_t line, std::string field, std::string message,
+             std::vector<FieldProblem> problems = {});
   const std::string& source() const { return source_; }
   std::size_t line() const { return line_; }
   const std::string& field() const { return field_; }
   const std::string& message() const { return message_; }
+  // Every cause when there are several (a document against its schema); else empty.
+  const std::vector<FieldProblem>& problems() const { return problems_; }
 
  private:
   std::string source_;
   std::size_t line_;
   std::string field_;
   std::string message_;
+  std::vector<FieldProblem> problems_;
 };
 
 }  // namespace handlab::api

@@ -1,0 +1,28 @@
+// Small DOM helpers shared by the pages.
+import { ApiError, clearError, showError } from './api.js';
+
+// An element with attributes (`on`: listeners, `text`: its text; false/null/undefined: left
+// out; true: present) and children.
+export function el(tag, attrs = {}, ...children) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (k === 'on') Object.entries(v).forEach(([ev, f]) => e.addEventListener(ev, f));
+    else if (k === 'text') e.textContent = v;
+    else if (v !== false && v !== undefined && v !== null) e.setAttribute(k, v === true ? '' : v);
+  }
+  e.append(...children);
+  return e;
+}
+
+export const errorBox = () => el('p', { class: 'error', role: 'alert', hidden: true });
+
+// Runs an action, showing its error in `box`; returns its result or undefined.
+export async function attempt(box, action) {
+  clearError(box);
+  try {
+    return await action();
+  } catch (e) {
+    showError(box, e instanceof ApiError ? e : { title: 'Error', detail: e.message });
+    return undefined;
+  }
+}
