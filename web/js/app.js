@@ -135,11 +135,15 @@ const FINGERS = { thumb: 'T_', index: 'I_', middle: 'M_', ring: 'R_', little: 'L
 
 async function sessionPage(id) {
   const base = `/api/v1/sessions/${id}`;
-  const box = errorBox();         // the controls' errors
-  const refreshBox = errorBox();  // the page's own reads (a refresh must not wipe an action's error)
-  const trackerLine = el('p', { class: 'tracker', 'aria-live': 'polite' });
+  // Each error beside the controls it came from; a refresh must not wipe an action's error.
+  const boresightBox = errorBox();
+  const trialBox = errorBox();
+  const exportBox = errorBox();
+  const refreshBox = errorBox();  // the page's own reads
+  const trackerLine = el('p', { class: 'tracker' });
+  const trackerNews = el('p', { class: 'sr-only', 'aria-live': 'polite' });
   const boresightLine = el('p');
-  const countdown = el('div', { class: 'countdown', 'aria-live': 'assertive' });
+  const countdown = el('div', { class: 'countdown', role: 'timer' });  // a timer is not read out at every tick
   const quality = el('p', { class: 'quality', 'aria-live': 'polite' });
   const progress = el('p', { class: 'progress' });
   const planList = el('ol', { class: 'plan', tabindex: 0, 'aria-label': 'the trials of the plan' });
@@ -153,7 +157,7 @@ async function sessionPage(id) {
 
   const button = (text, key, action, cls = '') => el('button', {
     type: 'button', class: `big ${cls}`, 'aria-keyshortcuts': key, text: `${text} `,
-    on: { click: () => attempt(box, action).then(refresh) },
+    on: { click: () => attempt(trialBox, action).then(refresh) },
   }, el('kbd', { text: key }));
   const start = button('Start next', 'N', () => api('POST', `${base}/trials/next`), 'primary');
   const stop = button('Stop', 'S', () => api('POST', `${base}/trials/stop`));
@@ -161,7 +165,7 @@ async function sessionPage(id) {
   const repeat = button('Repeat', 'R', () => api('POST', `${base}/trials/repeat`));
   const capture = (stage) => el('button', {
     type: 'button', class: 'big', text: `Capture stage ${stage}`,
-    on: { click: () => attempt(box, () => api('POST', `${base}/boresights/capture`, { stage })).then(refresh) },
+    on: { click: () => attempt(boresightBox, () => api('POST', `${base}/boresights/capture`, { stage })).then(refresh) },
   });
 
   async function refresh() {
@@ -182,25 +186,28 @@ async function sessionPage(id) {
       const st = tr.status;
       let stations = 0;  // a bit per active station
       for (let m = st.active_stations; m; m >>>= 1) stations += m & 1;
-      trackerLine.textContent = `Tracker ${tr.name}: ${tr.state}, ${st.rate_hz.toFixed(0)} Hz, ` +
-        `${stations} stations, ${st.dropped_frames} dropped, ${st.resync_events} resyncs` +
-        `${tr.error ? ` (${tr.error})` : ''}`;
+      trackerLine.replaceChildren(`Tracker ${tr.name}: `, el('span', { class: `state state-${tr.state}`, text: tr.state }),
+        ` ${st.rate_hz.toFixed(0)} Hz · ${stations} stations · ${st.dropped_frames} dropped · ${st.resync_events} resyncs`,
+        tr.error ? el('span', { class: 'tracker-error', text: ` (${tr.error})` }) : '');
+      // Said once per change, not at every poll.
+      const said = `Tracker ${tr.name} ${tr.state}${tr.error ? `: ${tr.error}` : ''}`;
+      if (trackerNews.textContent !== said) trackerNews.textContent = said;
     }
   }
 
   main.replaceChildren(el('h2', { text: `Session ${id}` }),
     el('div', { class: 'grid' },
       el('section', {},
-        trackerLine, el('h3', { text: 'Boresight' }), boresightLine,
-        el('div', { class: 'controls' }, capture(1), capture(2)),
+        trackerLine, trackerNews, refreshBox, el('h3', { text: 'Boresight' }), boresightLine,
+        el('div', { class: 'controls' }, capture(1), capture(2)), boresightBox,
         el('h3', { text: 'Trials' }), progress,
-        el('div', { class: 'controls' }, start, stop, accept, repeat),
+        el('div', { class: 'controls trial-controls' }, start, stop, accept, repeat), trialBox, countdown, quality,
         el('p', {}, el('button', { type: 'button', text: 'Open the participant cue screen',
           on: { click: () => window.open(`cue.html#${id}`, 'handlab-cue') } })),
         el('p', { class: 'downloads' }, 'Export the accepted trials: ',
           ...[['long', 'long CSV', 'csv'], ['wide', 'wide CSV', 'csv'], ['bids', 'Motion-BIDS', 'tar']].map(([format, label, ext]) =>
-            download(label, `/api/v1/exports?session=${id}&format=${format}`, `session-${id}-${format}.${ext}`, box))),
-        countdown, quality, box, refreshBox, planList),
+            download(label, `/api/v1/exports?session=${id}&format=${format}`, `session-${id}-${format}.${ext}`, exportBox))),
+        exportBox, planList),
       el('section', { 'aria-label': 'live view' }, handBox, frameLine,
         el('label', {}, 'Strip chart of the ', finger), chartBox)));
 
@@ -462,14 +469,16 @@ async function route() {
   if (!token.get()) return showLogin();
   document.getElementById('nav').hidden = false;
   const [, page, id] = location.hash.split('/');
-  for (const a of document.querySelectorAll('nav a'))
-    a.toggleAttribute('aria-current', a.getAttribute('href') === `#/${page}`);
+  for (const a of document.querySelectorAll('nav a')) {
+    if (a.getAttribute('href') === `#/${page || 'participants'}`) a.setAttribute('aria-current', 'page');
+    else a.removeAttribute('aria-current');
+  }
+  const mine = current();
   try {
     if (page === 'session' && id) await sessionPage(Number(id));
     else if (page === 'sessions') await sessionsPage();
     else if (page === 'results') await resultsPage();
     else if (page === 'protocols') {
-      const mine = current();
       const stop = await protocolsPage(main, mine);
       if (mine()) leave = stop; else stop();
     }
@@ -477,7 +486,17 @@ async function route() {
     else if (page === 'job' && id) await jobPage(Number(id));
     else await participantsPage();
   } catch (e) {
-    if (e instanceof ApiError && e.status === 401) { token.clear(); showLogin(); } else throw e;
+    if (e instanceof ApiError && e.status === 401) { token.clear(); showLogin(); return; }
+    throw e;
+  }
+  // The new page's name, in the title and for a screen reader: focus goes to its heading unless
+  // the page put it somewhere already.
+  const heading = mine() && main.querySelector('h2');
+  if (!heading) return;
+  document.title = `${heading.textContent} — HandLab`;
+  if (document.activeElement === document.body || document.activeElement?.closest('nav')) {
+    heading.tabIndex = -1;
+    heading.focus({ preventScroll: true });
   }
 }
 

@@ -170,9 +170,9 @@ try {
     for (let attempt = 0; ; ++attempt) {
       await page.getByRole('button', { name: `Capture stage ${stage}` }).click();
       await page.waitForTimeout(400);
-      const error = await page.locator('section .error').first();
-      if (!(await error.isVisible())) break;
-      check(attempt < 10, `boresight stage ${stage} captured (${await error.textContent()})`);
+      const error = page.locator('section .error:visible');
+      if ((await error.count()) === 0) break;
+      check(attempt < 10, `boresight stage ${stage} captured (${await error.first().textContent()})`);
     }
   }
   await page.getByText('Boresight: both stages captured.').waitFor();
@@ -262,7 +262,8 @@ try {
     method: 'POST', headers, body: JSON.stringify({ participant_id: 3, tracker: 'desk' }) })).json();
   await page.goto(`${base}/#/session/${other.id}`);
   await page.getByRole('button', { name: 'Capture stage 1' }).click();
-  await page.locator('section .error').filter({ hasText: 'Service Unavailable' }).waitFor();
+  // The refusal shows right under the capture buttons.
+  await page.locator('.controls:has(button:text("Capture stage 1")) + .error').filter({ hasText: 'Service Unavailable' }).waitFor();
   await page.locator('p.tracker').filter({ hasText: /Tracker desk: (error|reconnecting|connecting)/ }).waitFor();
   await page.screenshot({ path: path.join(artifacts, 'tracker-down.png') });
   await audit(page, 'the session runner with its tracker down');
