@@ -24,4 +24,13 @@ InputError::InputError(std::string source, std::size_t line, std::string field, 
       message_(std::move(message)),
       problems_(std::move(problems)) {}
 
+InputError InputError::within(std::string source, const std::string& prefix) const {
+  const auto under = [&](const std::string& pointer) {
+    return pointer.empty() || pointer == "/" ? prefix : prefix + pointer;
+  };
+  std::vector<FieldProblem> problems = problems_;
+  for (FieldProblem& f : problems) f.pointer = under(f.pointer);
+  return {std::move(source), line_, under(field_), message_, std::move(problems)};
+}
+
 }  // namespace handlab::api

@@ -80,7 +80,7 @@ std::pair<Pipeline, std::optional<storage::Id>> requested_pipeline(Context& c) {
     try {
       return {parse_pipeline(p, "request body"), std::nullopt};
     } catch (const InputError& e) {
-      throw InputError("request body", 0, "/pipeline" + e.field(), e.message());
+      throw e.within("request body", "/pipeline");
     }
   }
   const auto row = p.is_string() ? storage::find_latest_pipeline(c.db, p.get<std::string>())
@@ -111,7 +111,7 @@ void Router::add_job_routes() {
          try {
            validate_job_params(type, params);
          } catch (const InputError& e) {
-           throw InputError("request body", 0, "/params" + e.field(), e.message());
+           throw e.within("request body", "/params");
          }
          const std::vector<storage::Id> sessions = requested_sessions(c);
          std::optional<double> limit;

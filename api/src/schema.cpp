@@ -45,32 +45,24 @@ std::string pointer(const std::vector<std::string>& context) {
 }
 
 // valijson prints limits with std::to_string ("less than or equal to 180.000000"): the zeros
-// that say nothing go.
+// of those six-digit fractions that say nothing go ("180", "0.5").
 std::string tidy(const std::string& message) {
+  const auto digit = [&](std::size_t i) {
+    return i < message.size() && std::isdigit(static_cast<unsigned char>(message[i]));
+  };
   std::string out;
-  for (std::size_t i = 0; i < message.size();) {
-    const bool starts_number =
-        std::isdigit(static_cast<unsigned char>(message[i])) &&
-        (i == 0 || !std::isalnum(static_cast<unsigned char>(message[i - 1])));
-    if (!starts_number) {
-      out += message[i++];
-      continue;
-    }
-    std::size_t end = i;
-    while (end < message.size() && std::isdigit(static_cast<unsigned char>(message[end]))) ++end;
-    std::string number = message.substr(i, end - i);
-    if (end + 1 < message.size() && message[end] == '.' &&
-        std::isdigit(static_cast<unsigned char>(message[end + 1]))) {
-      std::size_t frac = end + 1;
-      while (frac < message.size() && std::isdigit(static_cast<unsigned char>(message[frac])))
-        ++frac;
-      std::string digits = message.substr(end + 1, frac - end - 1);
-      while (!digits.empty() && digits.back() == '0') digits.pop_back();
-      if (!digits.empty()) number += "." + digits;
-      end = frac;
-    }
-    out += number;
-    i = end;
+  for (std::size_t i = 0; i < message.size(); ++i) {
+    out += message[i];
+    // a '.' after a digit, then exactly six digits
+    if (message[i] != '.' || i == 0 || !digit(i - 1) || digit(i + 7)) continue;
+    std::size_t n = 0;
+    while (n < 6 && digit(i + 1 + n)) ++n;
+    if (n != 6) continue;
+    std::string frac = message.substr(i + 1, 6);
+    while (!frac.empty() && frac.back() == '0') frac.pop_back();
+    if (frac.empty()) out.pop_back();  // the '.' too
+    out += frac;
+    i += 6;
   }
   return out;
 }

@@ -5,6 +5,7 @@
 #include <handlab/api/io/gzip.h>
 #include <handlab/api/jobs.h>
 
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -45,6 +46,14 @@ TEST_F(Jobs, RequestsAreCheckedAndSayWhere) {
                 "analyst");
   EXPECT_EQ(r->status, 422);
   EXPECT_EQ(body(r).at("pointer"), "/params/max_k");
+  // The parameters' causes keep their place in the request; one about the parameters as a
+  // whole points at them, not below them.
+  r = post("/api/v1/jobs",
+           R"({"type": "pca", "sessions": [1], "params": {"max_k": 0, "tempo": 1}})", "analyst");
+  std::set<std::string> where;
+  const json causes = body(r).at("errors");
+  for (const json& e : causes) where.insert(e.at("pointer").get<std::string>());
+  EXPECT_EQ(where, (std::set<std::string>{"/params/max_k", "/params"})) << r->body;
   r = post("/api/v1/jobs", R"({"type": "pca", "sessions": [1, 99]})", "analyst");
   EXPECT_EQ(r->status, 422);
   EXPECT_EQ(body(r).at("pointer"), "/sessions/1");

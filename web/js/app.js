@@ -31,6 +31,7 @@ function download(label, path, name, box) {
 // ---- login ----
 function showLogin() {
   document.getElementById('nav').hidden = true;
+  document.title = 'Log in — HandLab';
   const box = errorBox();
   const input = el('input', { id: 'token', type: 'password', autocomplete: 'off', required: true, minlength: 32 });
   const form = el('form', { id: 'login', class: 'card' },
@@ -154,6 +155,25 @@ async function sessionPage(id) {
   let plan = null;
   let lastTrial = null;
   const clock = new ServerClock();
+  let ticker = null;
+  let counting = 0;  // the trial the countdown is for
+  // Counts down a trial being recorded (its recording event, or the recorder's state).
+  const countDown = (r) => {
+    if (counting === r.trial_id) return;
+    clearInterval(ticker);
+    counting = r.trial_id;
+    const ends = endsAtMs(r);
+    if (!Number.isFinite(ends)) return;
+    ticker = setInterval(() => {
+      const left = clock.secondsUntil(ends);
+      countdown.textContent = left > 0 ? `Recording ${r.movement}: ${left.toFixed(1)} s` : '';
+    }, 100);
+  };
+  const stopCount = () => {
+    clearInterval(ticker);
+    counting = 0;
+    countdown.textContent = '';
+  };
 
   const button = (text, key, action, cls = '') => el('button', {
     type: 'button', class: `big ${cls}`, 'aria-keyshortcuts': key, text: `${text} `,
@@ -177,6 +197,10 @@ async function sessionPage(id) {
     progress.textContent = `${plan.done} done, ${plan.to_do} to do, ${plan.repeats} repeats`;
     start.disabled = !plan.boresight_ready || plan.recorder?.recording || !plan.next;
     stop.disabled = !plan.recorder?.recording;
+    const r = plan.recorder;  // also when this page opened in the middle of a trial
+    if (r?.trial_id) lastTrial = r.trial_id;
+    if (r?.recording && r.started_at_ms) countDown(r);
+    else if (counting) stopCount();
     planList.replaceChildren(...plan.trials.map((t) => el('li', { class: `status-${t.status.replace(' ', '-')}` },
       `${t.movement} ${t.name}, trial ${t.repetition}: ${t.status}${t.attempts.length > 1 ? ` (${t.attempts.length} attempts)` : ''}`,
       ...t.attempts.filter((a) => a.status !== 'recording').flatMap((a) => [' ',
@@ -225,7 +249,6 @@ async function sessionPage(id) {
   document.addEventListener('keydown', keys);
 
   let frames = 0;
-  let ticker = null;
   const controller = new AbortController();
   const onEvent = ({ event, data }) => {
     if (event === 'frame') {
@@ -243,21 +266,18 @@ async function sessionPage(id) {
     } else if (event === 'trial') {
       if (data.status === 'recording') {
         lastTrial = data.trial_id;
-        clearInterval(ticker);
-        const ends = endsAtMs(data);
-        ticker = setInterval(() => {
-          const left = clock.secondsUntil(ends);
-          countdown.textContent = left > 0 ? `Recording ${data.movement}: ${left.toFixed(1)} s` : '';
-        }, 100);
+        countDown(data);
       } else {
-        clearInterval(ticker);
-        countdown.textContent = '';
-        quality.textContent = `Trial ${data.trial_id} ${data.status}: ${data.frames} frames at ` +
-          `${Number(data.measured_rate_hz).toFixed(1)} Hz, ${data.dropped_frames} dropped.`;
+        stopCount();
+        // The recorder's end of a trial says how it went; a verdict only what it is now.
+        quality.textContent = data.frames === undefined ? `Trial ${data.trial_id} ${data.status}.`
+          : `Trial ${data.trial_id} ${data.status}: ${data.frames} frames at ` +
+            `${Number(data.measured_rate_hz).toFixed(1)} Hz, ${data.dropped_frames} dropped.`;
       }
       refresh();
     } else if (event === 'cue') {
-      countdown.textContent = `Next: ${data.movement} in ${Math.max(0, Math.ceil(clock.secondsUntil(data.starts_at_ms)))} s`;
+      const left = clock.secondsUntil(data.starts_at_ms);
+      countdown.textContent = `Next: ${data.movement}${Number.isFinite(left) ? ` in ${Math.max(0, Math.ceil(left))} s` : ''}`;
     } else if (event === 'boresight' || event === 'run') {
       refresh();
     } else if (event === 'tracker') {
@@ -491,10 +511,10 @@ async function route() {
   }
   // The new page's name, in the title and for a screen reader: focus goes to its heading unless
   // the page put it somewhere already.
-  const heading = mine() && main.querySelector('h2');
-  if (!heading) return;
-  document.title = `${heading.textContent} — HandLab`;
-  if (document.activeElement === document.body || document.activeElement?.closest('nav')) {
+  if (!mine()) return;
+  const heading = main.querySelector('h2');
+  document.title = heading ? `${heading.textContent} — HandLab` : 'HandLab';
+  if (heading && (document.activeElement === document.body || document.activeElement?.closest('nav'))) {
     heading.tabIndex = -1;
     heading.focus({ preventScroll: true });
   }

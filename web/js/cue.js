@@ -18,6 +18,7 @@ let ticker = null;
 // Counts down to `endsMs` on the server's clock, in whole seconds.
 function count(endsMs, label) {
   clearInterval(ticker);
+  if (!Number.isFinite(endsMs)) return;
   const tick = () => {
     const left = clock.secondsUntil(endsMs);
     countdown.textContent = left > 0 ? `${label} ${Math.ceil(left)}` : '';
@@ -29,16 +30,31 @@ function count(endsMs, label) {
 
 const readPlan = () => clock.timed(() => api('GET', `/api/v1/sessions/${session}/plan`));
 
-// Shows a movement of the plan: its name, trial number and target posture.
+// Shows a movement of the plan: its name, trial number and target posture. A later call wins.
+let shown = 0;
 async function show(id, repetition, plan) {
+  const mine = ++shown;
   plan ??= await readPlan();
   const item = plan.trials.find((t) => t.movement === id && t.repetition === repetition) ??
     plan.trials.find((t) => t.movement === id);
-  if (!item) return;
+  if (!item || mine !== shown) return;
   movement.textContent = item.name;
   trial.textContent = `${item.movement}, trial ${repetition} of ${plan.trials.filter((t) => t.movement === id).length}`;
   const { points_cm: points } = await api('POST', '/api/v1/hand-points', { posture_deg: item.target_deg });
-  hand.setHand('target', points);
+  if (mine === shown) hand.setHand('target', points);
+}
+const showing = (...args) => show(...args).catch(() => {});  // the next event tries again
+
+// Opened (or back) in the middle of a trial: its movement and the rest of its countdown. Read
+// once the stream is open, so that nothing falls between the two.
+let events = 0;  // cue and trial events so far: a later one knows better than the plan read
+async function catchUp() {
+  const before = events;
+  const plan = await readPlan();
+  const r = plan.recorder;
+  if (!r?.recording || !r.started_at_ms || events !== before) return;
+  showing(r.movement, r.repetition, plan);
+  count(endsAtMs(r), 'Hold:');
 }
 
 async function listen() {
@@ -48,19 +64,15 @@ async function listen() {
   }
   for (;;) {
     try {
-      // Opened (or back) in the middle of a trial: the rest of its countdown.
-      const plan = await readPlan();
-      const r = plan.recorder;
-      if (r?.recording && r.started_at_ms) {
-        show(r.movement, r.repetition, plan);
-        count(endsAtMs(r), 'Hold:');
-      }
       await readEvents(`/api/v1/sessions/${session}/live`, authHeaders(), ({ event, data }) => {
-        if (event === 'cue') {
-          show(data.movement, data.repetition);
+        if (event === 'cue' || event === 'trial') events += 1;
+        if (event === 'hello') {
+          catchUp().catch(() => {});
+        } else if (event === 'cue') {
+          showing(data.movement, data.repetition);
           count(data.starts_at_ms, 'Get ready:');
         } else if (event === 'trial' && data.status === 'recording') {
-          show(data.movement, data.repetition);
+          showing(data.movement, data.repetition);
           count(endsAtMs(data), 'Hold:');
         } else if (event === 'trial') {  // it ended, whatever the countdown says
           clearInterval(ticker);

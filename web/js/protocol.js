@@ -27,12 +27,11 @@ export class FieldError extends Error {
 }
 
 // What a field's text means: undefined leaves it out of the document. A required text is sent
-// even when empty, so that the server names the field; a number that does not parse is refused
-// here (`bad`: the browser's own verdict on a number input).
-export function valueOfField(field, raw, pointer, bad = false) {
+// even when empty, so that the server names the field.
+export function valueOfField(field, raw, pointer) {
   const text = String(raw ?? '').trim();
   if (field.widget === 'number') {
-    if (bad || (text !== '' && !Number.isFinite(Number(text)))) throw new FieldError(pointer, 'is not a number');
+    if (text !== '' && !Number.isFinite(Number(text))) throw new FieldError(pointer, 'is not a number');
     if (text === '') {
       if (field.required) throw new FieldError(pointer, 'is required');
       return undefined;
@@ -65,14 +64,37 @@ export function documentOf(fields, values, movements) {
   return doc;
 }
 
-// The form's state from a document: every value as the text its input shows.
+// The form's state from a document: every value as the text its input shows. Throws FieldError
+// for what the form cannot show as it is (a field it does not have, a value of another type), so
+// that nothing is changed or lost on the way.
 export function formOf(fields, doc) {
-  const text = (v) => (v === undefined || v === null ? '' : String(v));
-  const values = Object.fromEntries(fields.protocol.map((f) => [f.key, text(doc[f.key])]));
-  const movements = (doc.movements ?? []).map((m) => ({
-    ...Object.fromEntries(fields.movement.map((f) => [f.key, text(m[f.key])])),
-    target_deg: Object.fromEntries(Object.entries(m.target_deg ?? {}).map(([k, v]) => [k, text(v)])),
-  }));
+  const isObject = (v) => typeof v === 'object' && v !== null && !Array.isArray(v);
+  const read = (list, object, at) => {
+    if (!isObject(object)) throw new FieldError(at || '/', 'is not an object');
+    const known = new Map(list.map((f) => [f.key, f]));
+    const out = {};
+    for (const [key, v] of Object.entries(object)) {
+      const f = known.get(key);
+      if (!f) throw new FieldError(`${at}/${key}`, 'is not a field of the form');
+      const fits = f.widget === 'number' ? typeof v === 'number'
+        : f.widget === 'select' ? f.spec.enum.includes(v) : typeof v === 'string';
+      if (!fits) throw new FieldError(`${at}/${key}`, `cannot be shown in the form: ${JSON.stringify(v)}`);
+    }
+    for (const f of list) out[f.key] = object[f.key] === undefined ? '' : String(object[f.key]);
+    return out;
+  };
+  const angles = fields.angles.map((key) => ({ key, widget: 'number' }));
+  if (!isObject(doc)) throw new FieldError('/', 'is not an object');
+  const { movements: list = [], ...rest } = doc;
+  const values = read(fields.protocol, rest, '');
+  if (!Array.isArray(list)) throw new FieldError('/movements', 'is not a list');
+  const movements = list.map((m, i) => {
+    if (!isObject(m)) throw new FieldError(`/movements/${i}`, 'is not an object');
+    const { target_deg: target = {}, ...own } = m;
+    const angleText = read(angles, target, `/movements/${i}/target_deg`);
+    return { ...read(fields.movement, own, `/movements/${i}`),
+      target_deg: Object.fromEntries(Object.entries(angleText).filter(([, v]) => v !== '')) };
+  });
   return { values, movements };
 }
 

@@ -141,24 +141,41 @@ try {
   check(await page.locator('table.movements tbody tr').count() === 36, 'its 36 movements are listed');
   await name.fill('short');
   await field('trials_per_movement').fill('0');
+  await page.getByRole('button', { name: 'target posture of P1', exact: true }).click();
+  await page.getByLabel('T_IP_flexion of P1 (degrees)', { exact: true }).fill('999');
   await page.getByRole('button', { name: 'target posture of P3' }).click();
   await page.getByLabel('I_MCP_flexion of P3 (degrees)').fill('400');
+  await page.getByLabel('M_MCP_flexion of P3 (degrees)').fill('-400');
   await page.waitForFunction(() => document.querySelectorAll('.target .hand')[0]?.dataset.framesDrawn > 0);
   await page.getByRole('button', { name: 'remove O10' }).click();
   await page.getByRole('button', { name: 'Save as a new version' }).click();
+  // Four causes, each beside its control (the angle of the movement whose posture is not open
+  // on its Target button), and a summary listing them.
   await page.locator('fieldset.fields [data-key=trials_per_movement][aria-invalid=true] + .field-error').filter({ hasText: 'greater than or equal to 1' }).waitFor();
-  await page.locator('input[data-angle=I_MCP_flexion][aria-invalid=true] + .field-error').filter({ hasText: 'less than or equal to 180' }).waitFor();
-  await page.locator('section .error').filter({ hasText: 'Invalid Request Body' }).waitFor();
+  await page.locator('section .error li').nth(3).waitFor();
+  check(await page.locator('.movements [aria-invalid=true], .target [aria-invalid=true]').count() === 3 &&
+    await page.locator('.field-error').count() === 4, 'every problem is marked beside its control');
+  check(await page.locator('.field-error').filter({ hasText: /less than or equal to 180|greater than or equal to -180/ }).count() === 3, 'the angles say their limits');
   await page.screenshot({ path: path.join(artifacts, 'protocol-errors.png'), fullPage: true });
   await audit(page, 'the protocol editor showing problems');
   await field('trials_per_movement').fill('1');
-  await page.locator('input[data-angle=I_MCP_flexion]').fill('40');
+  for (const [movement, angle, value] of [['P1', 'T_IP_flexion', '9'], ['P3', 'I_MCP_flexion', '40'], ['P3', 'M_MCP_flexion', '']]) {
+    if (!(await page.getByLabel(`${angle} of ${movement} (degrees)`).isVisible()))
+      await page.getByRole('button', { name: `target posture of ${movement}`, exact: true }).click();
+    await page.getByLabel(`${angle} of ${movement} (degrees)`).fill(value);
+  }
   await page.getByRole('button', { name: 'Save as a new version' }).click();
   await page.locator('p.ok').filter({ hasText: 'Saved short v1.' }).waitFor();
   await page.getByRole('cell', { name: /35 movements × 1 trials/ }).waitFor();
   await page.getByRole('button', { name: 'JSON' }).click();
   const saved = JSON.parse(await page.locator('textarea[aria-label="protocol document (JSON)"]').inputValue());
-  check(saved.movements.length === 35 && saved.movements[2].target_deg.I_MCP_flexion === 40, 'the JSON view shows the saved version');
+  check(saved.movements.length === 35 && saved.movements[2].target_deg.I_MCP_flexion === 40 &&
+    saved.movements[0].target_deg.T_IP_flexion === 9, 'the JSON view shows the saved version');
+  // A document the form cannot show stays in JSON, with the reason.
+  await page.locator('textarea[aria-label="protocol document (JSON)"]').fill(JSON.stringify({ ...saved, tempo: 1 }));
+  await page.getByRole('button', { name: 'Form' }).click();
+  await page.locator('section .error').filter({ hasText: '/tempo is not a field of the form' }).waitFor();
+  check(await page.getByRole('button', { name: 'JSON' }).getAttribute('aria-pressed') === 'true', 'the editor stays in JSON');
   await page.click('nav a[href="#/participants"]');
   await page.getByRole('cell', { name: 'S01', exact: true }).waitFor();
   await page.getByRole('row', { name: /^S01/ }).getByRole('button', { name: 'New session' }).click();

@@ -30,7 +30,7 @@ Pipeline parse_pipeline(const nlohmann::json& doc, const std::string& source) {
     try {
       validate_job_params(step.job, step.params);
     } catch (const InputError& e) {
-      throw InputError(source, 0, at + "/params" + e.field(), e.message());
+      throw e.within(source, at + "/params");
     }
     if (!index.emplace(step.id, i).second)
       throw InputError(source, 0, at + "/id", "step id '" + step.id + "' is used twice");

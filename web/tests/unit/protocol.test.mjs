@@ -46,11 +46,29 @@ test('numbers that do not parse are refused with the pointer of their field', ()
   const rate = fields.protocol.find((f) => f.key === 'rate_hz');
   assert.equal(valueOfField(rate, ' 240 ', '/rate_hz'), 240);
   assert.throws(() => valueOfField(rate, '', '/rate_hz'), (e) => e instanceof FieldError && e.pointer === '/rate_hz' && /required/.test(e.message));
-  assert.throws(() => valueOfField(rate, '12', '/rate_hz', true), /not a number/);
+  assert.throws(() => valueOfField(rate, '12 Hz', '/rate_hz'), /not a number/);
   const { values, movements } = formOf(fields, shenoy);
   movements[2].target_deg.M_PIP_flexion = 'ninety';
   assert.throws(() => documentOf(fields, values, movements),
     (e) => e instanceof FieldError && e.pointer === '/movements/2/target_deg/M_PIP_flexion');
+});
+
+test('a document the form cannot show as it is is refused, saying where', () => {
+  const refused = (doc, pointer) => assert.throws(() => formOf(fields, doc),
+    (e) => e instanceof FieldError && e.pointer === pointer, `${JSON.stringify(doc).slice(0, 60)} at ${pointer}`);
+  refused(null, '/');
+  refused([], '/');
+  refused({ ...shenoy, tempo: 1 }, '/tempo');
+  refused({ ...shenoy, rate_hz: [240] }, '/rate_hz');
+  refused({ ...shenoy, name: 7 }, '/name');
+  refused({ ...shenoy, movements: {} }, '/movements');
+  refused({ ...shenoy, movements: [null] }, '/movements/0');
+  refused({ ...shenoy, movements: [{ id: { x: 1 }, name: 'a', kind: 'posture' }] }, '/movements/0/id');
+  refused({ ...shenoy, movements: [{ id: 'A', name: 'a', kind: 'dance' }] }, '/movements/0/kind');
+  refused({ ...shenoy, movements: [{ id: 'A', name: 'a', kind: 'posture', trials: '3' }] }, '/movements/0/trials');
+  refused({ ...shenoy, movements: [{ id: 'A', name: 'a', kind: 'posture', target_deg: 'flat' }] }, '/movements/0/target_deg');
+  refused({ ...shenoy, movements: [{ id: 'A', name: 'a', kind: 'posture', target_deg: { wrist: 3 } }] }, '/movements/0/target_deg/wrist');
+  assert.deepEqual(formOf(fields, { movements: [] }).movements, []);
 });
 
 test('a pointer names a protocol field, a movement and its field or angle, or the whole document', () => {

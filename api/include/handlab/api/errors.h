@@ -24,6 +24,8 @@ class InputError : public std::runtime_error {
   const std::string& message() const { return message_; }
   // Every cause when there are several (a document against its schema); else empty.
   const std::vector<FieldProblem>& problems() const { return problems_; }
+  // The same error about a part of a larger document: `prefix` (a pointer) before each pointer.
+  InputError within(std::string source, const std::string& prefix) const;
 
  private:
   std::string source_;
