@@ -137,7 +137,9 @@ Database Database::open_at_version(const std::string& path, int version) {
   sqlite3_busy_timeout(raw, 5000);
   exec(raw, "PRAGMA foreign_keys = ON", "enable foreign keys");
   if (path != ":memory:") exec(raw, "PRAGMA journal_mode = WAL", "enable WAL");
-  exec(raw, "PRAGMA synchronous = NORMAL", "set synchronous");
+  // FULL: a commit is on disk when it returns, so a power cut or an OS crash keeps every stored
+  // chunk (NORMAL in WAL mode keeps them only through an application crash).
+  exec(raw, "PRAGMA synchronous = FULL", "set synchronous");
   migrate(db, version);
   return db;
 }

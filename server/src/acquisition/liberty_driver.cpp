@@ -31,6 +31,12 @@ speed_t baud_constant(int baud) {
       return B57600;
     case 115200:
       return B115200;
+    case 230400:
+      return B230400;
+    case 460800:
+      return B460800;
+    case 921600:
+      return B921600;
     default:
       throw std::runtime_error("unsupported baud rate " + std::to_string(baud));
   }
@@ -101,11 +107,9 @@ LibertyDriver::LibertyDriver(DriverOptions options) : options_(std::move(options
     }
     records_.clear();
     consumed_ = 0;
-    if (status_.active_stations == 0) {
-      ::close(fd_);
+    if (status_.active_stations == 0)  // the catch below closes fd_
       throw std::runtime_error(options_.device +
                                ": no station map reply to ^U (is a Liberty there?)");
-    }
   } catch (...) {
     ::close(fd_);
     fd_ = -1;
@@ -156,7 +160,8 @@ std::size_t LibertyDriver::read_some(std::chrono::milliseconds timeout) {
   pollfd p{fd_, POLLIN, 0};
   const int ready = ::poll(&p, 1, static_cast<int>(timeout.count()));
   if (ready <= 0) return 0;
-  if (p.revents & (POLLHUP | POLLERR) && !(p.revents & POLLIN)) {
+  const bool hangup = p.revents & (POLLHUP | POLLERR);
+  if (hangup && !(p.revents & POLLIN)) {
     status_.connected = false;
     throw std::runtime_error(options_.device + ": device disconnected");
   }
@@ -166,7 +171,12 @@ std::size_t LibertyDriver::read_some(std::chrono::milliseconds timeout) {
     status_.connected = false;
     throw std::runtime_error(options_.device + ": read failed: " + std::strerror(errno));
   }
-  if (n <= 0) return 0;
+  // A tty that poll calls readable but that reads nothing has hung up (a USB adapter unplugged).
+  if (n == 0 || (n < 0 && hangup)) {
+    status_.connected = false;
+    throw std::runtime_error(options_.device + ": device disconnected");
+  }
+  if (n < 0) return 0;
   if (!ascii_) {
     decoder_.feed(std::span(buf, static_cast<std::size_t>(n)), records_);
     status_.resync_events = decoder_.resync_events();

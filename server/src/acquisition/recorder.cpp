@@ -38,7 +38,6 @@ TrialRecorder::TrialRecorder(storage::Database& db, api::TrackerSource& source,
 
 TrialResult TrialRecorder::record(const TrialPlan& plan,
                                   const std::function<void(storage::Id)>& started) {
-  abort_ = false;
   storage::Trial t;
   t.session_id = plan.session;
   t.movement = plan.movement;

@@ -16,6 +16,7 @@
 #include <future>
 #include <iostream>
 #include <numbers>
+#include <sstream>
 #include <thread>
 
 namespace handlab::server::acquisition {
@@ -186,6 +187,13 @@ std::unique_ptr<Feed> make_feed(const std::string& name, const json& c, storage:
     o.stall = std::chrono::milliseconds(0);  // the bridge sends when it has frames
     network = std::make_shared<NetworkSource>(o.device_rate_hz);
     factory = [network] { return network; };
+  }
+  if (rate_hz > o.device_rate_hz) {  // the feed can keep fewer frames than come, not more
+    std::ostringstream why;
+    why << "tracker '" << name << "' delivers " << o.device_rate_hz
+        << " Hz, less than the protocol's " << rate_hz
+        << " Hz: lower the protocol's rate_hz or raise the tracker's rate";
+    throw api::Conflict(why.str());
   }
   return std::make_unique<Feed>(std::move(factory), o);
 }

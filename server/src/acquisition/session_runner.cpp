@@ -75,6 +75,22 @@ bool SessionRunner::wait_unless_stopped(std::chrono::duration<double> d) {
 }
 
 void SessionRunner::run() {
+  try {
+    run_plan();
+  } catch (const std::exception& e) {  // the database or the live stream failed under it
+    {
+      std::lock_guard lock(mutex_);
+      error_ = e.what();
+    }
+    try {
+      announce("failed");
+    } catch (const std::exception&) {
+      // state() still says so
+    }
+  }
+}
+
+void SessionRunner::run_plan() {
   const storage::Id session = plan_.empty() ? 0 : plan_[0].session;
   storage::Database db = storage::Database::open(db_path_);
   for (;;) {

@@ -46,6 +46,8 @@ class TrialRecorder {
   // trial's statistics: rate, drops, resyncs, device errors, station counts, clock offset and
   // drift. `started` is called with the trial's id once its row exists.
   TrialResult record(const TrialPlan& plan, const std::function<void(storage::Id)>& started = {});
+  // Ends the record under way, or the next one if it has not begun (a stop that comes before
+  // the recording thread gets going is not lost).
   void abort() { abort_ = true; }
 
  private:

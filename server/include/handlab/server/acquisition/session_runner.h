@@ -27,7 +27,8 @@ class SessionRunner {
   bool finished() const;
 
  private:
-  void run();
+  void run();  // the thread: run_plan(), whatever it throws ends the run "failed"
+  void run_plan();
   bool wait_unless_stopped(std::chrono::duration<double> d);  // false: aborted
   void announce(const std::string& state);  // sets it and tells the live stream; mutex_ free
 
