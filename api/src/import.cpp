@@ -4,6 +4,7 @@
 #include <handlab/api/protocols.h>
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 
 namespace handlab::api {
@@ -25,6 +26,9 @@ ImportSummary import_recording(storage::Database& db, std::istream& in, const st
     throw InputError("options", 0, "protocol", "no protocol named '" + options.protocol + "'");
   const ProtocolSpec spec =
       parse_protocol(nlohmann::json::parse(protocol->document), protocol->name);
+  if (!(options.rate_hz >= 0.0) || !std::isfinite(options.rate_hz))  // 0: the protocol's
+    throw InputError("options", 0, "rate",
+                     "must be a positive number of Hz, got " + std::to_string(options.rate_hz));
   const double rate = options.rate_hz > 0.0 ? options.rate_hz : spec.rate_hz;
   const std::size_t chunk_frames = std::max<std::size_t>(1, options.chunk_frames);
 

@@ -135,49 +135,65 @@ Router::Router(DatabaseProvider db, Acquisition* acquisition, JobScheduler* jobs
   add_job_routes();
 }
 
+std::variant<Router::Admitted, Response> Router::admit(const Request& request,
+                                                       storage::Database& db) const {
+  Admitted a;
+  bool path_known = false;
+  for (const Route& r : routes_) {
+    auto m = match(r.pattern, request.path);
+    if (!m) continue;
+    path_known = true;
+    if (r.method == request.method) {
+      a.route = &r;
+      a.params = std::move(*m);
+      break;
+    }
+  }
+  if (!a.route) {
+    if (path_known)
+      return problem(405, "Method Not Allowed", request.method + " is not allowed here");
+    return problem(404, "Not Found", "no resource at " + request.path);
+  }
+  a.principal = Principal{0, "anonymous", Role::viewer};
+  if (a.route->role) {
+    const auto who = authenticate(db, bearer(request.authorization));
+    if (!who) {
+      Response r = problem(401, "Unauthorized", "a valid bearer token is required");
+      r.headers.emplace_back("WWW-Authenticate", "Bearer");
+      return r;
+    }
+    if (!allows(who->role, *a.route->role))
+      return problem(403, "Forbidden",
+                     std::string("this needs the ") + to_string(*a.route->role) +
+                         " role; the token '" + who->name + "' is " + to_string(who->role));
+    a.principal = *who;
+  }
+  const std::string& type = a.route->request_type;
+  if (!type.empty() && request.content_type != type)
+    return problem(415, "Unsupported Media Type",
+                   "the body must be " + type + ", got '" + request.content_type + "'");
+  return a;
+}
+
+std::optional<Response> Router::refusal(const Request& request) const {
+  try {
+    auto admitted = admit(request, db_());
+    if (auto* r = std::get_if<Response>(&admitted)) return std::move(*r);
+    return std::nullopt;
+  } catch (const std::exception&) {
+    return std::nullopt;  // handle() says what went wrong
+  }
+}
+
 Response Router::handle(const Request& request) const {
   try {
-    const Route* route = nullptr;
-    std::map<std::string, std::string> params;
-    bool path_known = false;
-    for (const Route& r : routes_) {
-      auto m = match(r.pattern, request.path);
-      if (!m) continue;
-      path_known = true;
-      if (r.method == request.method) {
-        route = &r;
-        params = std::move(*m);
-        break;
-      }
-    }
-    if (!route) {
-      if (path_known)
-        return problem(405, "Method Not Allowed", request.method + " is not allowed here");
-      return problem(404, "Not Found", "no resource at " + request.path);
-    }
-
     storage::Database& db = db_();
-    Principal principal{0, "anonymous", Role::viewer};
-    if (route->role) {
-      const auto who = authenticate(db, bearer(request.authorization));
-      if (!who) {
-        Response r = problem(401, "Unauthorized", "a valid bearer token is required");
-        r.headers.emplace_back("WWW-Authenticate", "Bearer");
-        return r;
-      }
-      if (!allows(who->role, *route->role))
-        return problem(403, "Forbidden",
-                       std::string("this needs the ") + to_string(*route->role) +
-                           " role; the token '" + who->name + "' is " + to_string(who->role));
-      principal = *who;
-    }
+    auto admitted = admit(request, db);
+    if (auto* r = std::get_if<Response>(&admitted)) return std::move(*r);
+    auto& [route, params, principal] = std::get<Admitted>(admitted);
 
     Context context{request, db, principal, std::move(params), nullptr};
     if (!route->request_type.empty()) {
-      if (request.content_type != route->request_type)
-        return problem(
-            415, "Unsupported Media Type",
-            "the body must be " + route->request_type + ", got '" + request.content_type + "'");
       if (route->request_type == "application/json") {
         try {
           context.body = nlohmann::json::parse(request.body);

@@ -347,7 +347,7 @@ void Router::add_data_routes() {
   add({"GET", "/api/v1/trials/{id}/motion",
        "a trial for replay: per frame the 21 DoF (deg) and the hand's joint positions (cm), "
        "measured and, in reduced-sensor mode, predicted (?filter_hz)",
-       Role::viewer, "", "", [](Context& c) {
+       Role::analyst, "", "", [](Context& c) {
          const auto t = storage::find_trial(c.db, c.id());
          if (!t) throw NotFound("no trial " + std::to_string(c.id()));
          const auto session = storage::find_session(c.db, t->session_id);

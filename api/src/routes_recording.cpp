@@ -157,6 +157,10 @@ TrialRequest trial_request(const SessionSetup& s, const std::string& movement, i
   if (!m)
     throw InputError("request body", 0, "/movement",
                      "movement '" + movement + "' is not in protocol '" + s.spec.name + "'");
+  if (repetition < 1 || repetition > m->trials)
+    throw InputError("request body", 0, "/repetition",
+                     "movement '" + movement + "' has trials 1 to " + std::to_string(m->trials) +
+                         " in protocol '" + s.spec.name + "', not " + std::to_string(repetition));
   TrialRequest r;
   r.session = s.session.id;
   r.tracker = s.tracker;
@@ -502,13 +506,14 @@ void Router::add_recording_routes() {
   // ---- live ----
   add({"GET", "/api/v1/sessions/{id}/live",
        "Server-Sent Events: frame (display rate, with joint angles once boresighted), trial, "
-       "boresight, tracker and lagged events",
-       Role::viewer, "", "", [this](Context& c) {
+       "boresight, tracker and lagged events; an experimenter's stream connects the tracker",
+       Role::analyst, "", "", [this](Context& c) {
          const SessionSetup s = setup(c);
          std::shared_ptr<LiveStream> stream = available(acquisition_).subscribe(s.session.id);
          try {  // frames start flowing, unless the tracker serves another session now
            const storage::Id user = acquisition_->tracker(s.tracker).session;
-           if (user == 0 || user == s.session.id) acquisition_->connect(s.tracker, s.session.id);
+           if (allows(c.principal.role, Role::experimenter) && (user == 0 || user == s.session.id))
+             acquisition_->connect(s.tracker, s.session.id);
          } catch (const std::exception&) {
            // a tracker that cannot connect says so with tracker events, and on /trackers
          }

@@ -112,8 +112,25 @@ struct HttpServer::Impl {
       return r;
     };
     const auto to_router = [this, request_of](const httplib::Request& req, httplib::Response& res) {
+      send(res, router.handle(request_of(req)));
+    };
+    // A body is read only when the request says it has one: a bare `curl -X POST` sends neither
+    // a Content-Length nor chunks, and reading to the end would wait for the read timeout.
+    const auto with_body = [this, request_of](const httplib::Request& req, httplib::Response& res,
+                                              const httplib::ContentReader& reader) {
       api::Request r = request_of(req);
-      r.body = req.body;
+      const bool has_body =
+          req.has_header("Content-Length") ||
+          req.get_header_value("Transfer-Encoding").find("chunked") != std::string::npos;
+      if (has_body && !reader([&r](const char* data, size_t n) {
+            r.body.append(data, n);
+            return true;
+          })) {
+        if (res.status == 413)  // httplib stopped reading at the body limit
+          return send(res,
+                      api::problem(413, "Payload Too Large", "the request body is over the limit"));
+        return send(res, api::problem(400, "Bad Request", "the request body was cut short"));
+      }
       send(res, router.handle(r));
     };
     // Uploads are spooled to an unlinked temporary file and imported from there as a stream, so
@@ -121,6 +138,11 @@ struct HttpServer::Impl {
     http.Post("/api/v1/imports", [this, request_of](const httplib::Request& req,
                                                     httplib::Response& res,
                                                     const httplib::ContentReader& reader) {
+      // A wrong token or type is told before the upload is read and spooled.
+      if (auto refused = router.refusal(request_of(req))) {
+        refused->headers.emplace_back("Connection", "close");  // its body is left unread
+        return send(res, *refused);
+      }
       std::string path =
           (std::filesystem::temp_directory_path() / "handlab-upload-XXXXXX").string();
       const int fd = mkstemp(path.data());
@@ -158,10 +180,10 @@ struct HttpServer::Impl {
               });
     for (const char* pattern : {R"(/api/.*)", "/healthz"}) {
       http.Get(pattern, to_router);
-      http.Post(pattern, to_router);
-      http.Put(pattern, to_router);
-      http.Patch(pattern, to_router);
-      http.Delete(pattern, to_router);
+      http.Post(pattern, with_body);
+      http.Put(pattern, with_body);
+      http.Patch(pattern, with_body);
+      http.Delete(pattern, with_body);
     }
     // The browser front end: files only from this origin (no inline script or style, no
     // framing), revalidated on every load so a new build is picked up at once.

@@ -142,6 +142,9 @@ TEST_F(Lab, StopKeepsAnInterruptedTrialAndAbortRejectsIt) {
   EXPECT_EQ(post(s + "/trials/stop", "", "experimenter")->status, 409);  // idle
   EXPECT_EQ(post(s + "/trials/abort", "", "experimenter")->status, 409);
   EXPECT_EQ(post(s + "/trials", R"({"movement": "Z9"})")->status, 422);
+  const auto outside = post(s + "/trials", R"({"movement": "O1", "repetition": 77})");
+  EXPECT_EQ(outside->status, 422);  // the protocol has 3
+  EXPECT_EQ(body(outside).at("pointer"), "/repetition");
   const std::int64_t before_ms = api::unix_time_ms();
   const int first = start(s, {{"movement", "O1"}}).at("trial_id");
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
@@ -172,6 +175,16 @@ TEST_F(Lab, StopKeepsAnInterruptedTrialAndAbortRejectsIt) {
   const auto aborted = post(s + "/trials/abort", "", "experimenter");
   ASSERT_EQ(aborted->status, 200) << aborted->body;
   EXPECT_EQ(body(get("/api/v1/trials/" + std::to_string(second))).at("status"), "rejected");
+}
+
+TEST_F(Lab, ATrackerSlowerThanTheProtocolIsRefusedWithBothRates) {
+  ASSERT_EQ(put("/api/v1/trackers/slow", {{"kind", "simulated"}, {"rate_hz", 50}})->status, 200);
+  const std::string s = new_session("P01", "slow");
+  const auto r = post(s + "/boresights/capture", R"({"stage": 1})", "experimenter");
+  EXPECT_EQ(r->status, 409) << r->body;
+  const std::string detail = body(r).at("detail");
+  EXPECT_NE(detail.find("'slow' delivers 50 Hz"), std::string::npos) << detail;
+  EXPECT_NE(detail.find("protocol's 100 Hz"), std::string::npos) << detail;
 }
 
 TEST_F(Lab, TrackersAreConfiguredByNameAndReportTheirDevicesErrors) {
@@ -400,14 +413,14 @@ TEST_F(Lab, LiveStreamsCarryFramesJointAnglesAndTrialEventsWithoutSlowingTheReco
   httplib::Client idle("127.0.0.1", server->port());
   std::thread lagging([&] {
     idle.set_read_timeout(1);
-    idle.Get(s + "/live", auth("viewer"), [](const char*, size_t) {
+    idle.Get(s + "/live", auth("analyst"), [](const char*, size_t) {
       std::this_thread::sleep_for(std::chrono::seconds(3));
       return false;
     });
   });
   std::vector<std::pair<std::string, json>> events;
   std::thread reader([&] {
-    events = read_live(server->port(), s + "/live", tokens["viewer"], [](const auto& e) {
+    events = read_live(server->port(), s + "/live", tokens["analyst"], [](const auto& e) {
       return std::any_of(e.begin(), e.end(), [](const auto& ev) {
         return ev.first == "trial" && ev.second.at("status") == "done";
       });
@@ -422,6 +435,11 @@ TEST_F(Lab, LiveStreamsCarryFramesJointAnglesAndTrialEventsWithoutSlowingTheReco
   const json t = finished(trial);
   EXPECT_EQ(t.at("frame_count"), 100);
   EXPECT_EQ(t.at("dropped_frames"), 0);
+  // Quaternions and angles are data: a viewer reads neither the stream nor the replay.
+  EXPECT_EQ(get(s + "/live", "viewer")->status, 403);
+  const std::string motion = "/api/v1/trials/" + std::to_string(trial) + "/motion";
+  EXPECT_EQ(get(motion, "viewer")->status, 403);
+  EXPECT_EQ(get(motion, "analyst")->status, 200);
 
   ASSERT_FALSE(events.empty());
   EXPECT_EQ(events.front().first, "hello");
@@ -533,7 +551,7 @@ TEST_F(Lab, AnAttachedSensorReductionModelPredictsTheWholeHandFromTheLayoutsStat
 
   std::vector<std::pair<std::string, json>> events;
   std::thread reader([&] {
-    events = read_live(server->port(), s + "/live", tokens["viewer"], [](const auto& e) {
+    events = read_live(server->port(), s + "/live", tokens["analyst"], [](const auto& e) {
       return std::any_of(e.begin(), e.end(), [](const auto& ev) {
         return ev.first == "trial" && ev.second.at("status") == "done";
       });

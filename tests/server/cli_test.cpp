@@ -586,6 +586,12 @@ TEST(CliJob, BadParametersAndInputSayWhatAndWhere) {
   EXPECT_NE(r.err.find(":2:"), std::string::npos) << r.err;  // the line at fault
   EXPECT_EQ(handlab("job run nonsense --csv " + quote(kLong) + " --json").code, 2);
   EXPECT_EQ(handlab("job run pca --json").code, 2);  // no input
+  r = handlab("job run joint-angles --db " + quote((out / "h.sqlite").string()) +
+              " --session 1,abc --json");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--session needs session ids separated by commas, got 'abc'"),
+            std::string::npos)
+      << r.err;
 }
 
 }  // namespace

@@ -187,8 +187,14 @@ TEST_F(Rest, ProtocolsAreValidatedAndVersioned) {
 }
 
 TEST_F(Rest, ImportListFetchSamplesJointsAndExport) {
+  const auto negative =
+      post("/api/v1/imports?rate=-5",
+           test::read_file(test::data_path("vectors/pipeline_small/recording.long.csv")),
+           "experimenter", "text/csv");
+  EXPECT_EQ(negative->status, 400);
+  EXPECT_EQ(body(negative).at("field"), "rate");
   const json imported = import_fixture();
-  EXPECT_EQ(imported.at("trials"), 4);
+  EXPECT_EQ(imported.at("trials"), 4);  // the refused import stored nothing
   const int participant = body(get("/api/v1/participants")).at("items")[0].at("id");
   const json trials =
       body(get("/api/v1/trials?participant=" + std::to_string(participant), "viewer"));

@@ -6,6 +6,7 @@
 #include <handlab/api/jobs.h>
 #include <handlab/api/rest.h>
 
+#include <charconv>
 #include <chrono>
 #include <filesystem>
 #include <sstream>
@@ -35,7 +36,13 @@ std::vector<std::int64_t> requested_sessions(const Args& a, storage::Database& d
   std::vector<std::int64_t> sessions;
   if (a.has("--session")) {
     std::istringstream list(a.get("--session", ""));
-    for (std::string id; std::getline(list, id, ',');) sessions.push_back(std::stoll(id));
+    for (std::string id; std::getline(list, id, ',');) {
+      std::int64_t v = 0;
+      const auto [end, ec] = std::from_chars(id.data(), id.data() + id.size(), v);
+      if (ec != std::errc() || end != id.data() + id.size() || v < 1)
+        throw UsageError("--session needs session ids separated by commas, got '" + id + "'");
+      sessions.push_back(v);
+    }
   } else if (a.has("--participant")) {
     const auto p = storage::find_participant_by_code(db, a.get("--participant", ""));
     if (!p) throw UsageError("no participant " + a.get("--participant", ""));

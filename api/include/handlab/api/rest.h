@@ -14,6 +14,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <variant>
 #include <vector>
 
 namespace handlab::api {
@@ -92,11 +93,21 @@ class Router {
                   JobScheduler* jobs = nullptr);
   // Never throws: every failure becomes a problem+json response.
   Response handle(const Request& request) const;
+  // The answer a request gets before its body matters (no such route, no or too weak a token,
+  // the wrong content type), or nullopt: so an upload is refused before it is read.
+  std::optional<Response> refusal(const Request& request) const;
   const std::vector<Route>& routes() const { return routes_; }
   // The OpenAPI 3.0 document of routes().
   nlohmann::json openapi() const;
 
  private:
+  struct Admitted {
+    const Route* route = nullptr;
+    std::map<std::string, std::string> params;
+    Principal principal;
+  };
+  // Finds the route and checks the token and content type; a Response is the refusal.
+  std::variant<Admitted, Response> admit(const Request& request, storage::Database& db) const;
   void add(Route r) { routes_.push_back(std::move(r)); }
   void add_study_routes();
   void add_data_routes();
