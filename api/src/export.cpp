@@ -4,6 +4,7 @@
 #include <handlab/api/version.h>
 
 #include <charconv>
+#include <cmath>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -118,13 +119,14 @@ void export_csv(storage::Database& db, const ExportSelection& selection, io::Csv
     const auto& c = samples[i];
     const std::string prefix =
         t.participant + "," + t.trial.movement + "," + std::to_string(t.trial.repetition) + ",";
+    const double t0 = c.frames() ? c.device_time[0] : 0.0;  // t: seconds from trial start
     for (std::size_t f = 0; f < c.frames(); ++f) {
       const std::string frame =
           prefix + std::to_string(c.first_frame + static_cast<std::int64_t>(f)) + ",";
       if (layout == io::CsvLayout::long_form) {
         for (int s = 0; s < kStations; ++s) {
           buf += frame;
-          append_exact(buf, c.device_time[f]);
+          append_exact(buf, c.device_time[f] - t0);
           buf += ',' + std::to_string(s + 1);
           for (int k = 0; k < 4; ++k) {
             buf += ',';
@@ -141,7 +143,7 @@ void export_csv(storage::Database& db, const ExportSelection& selection, io::Csv
         }
       } else {
         buf += frame;
-        append_exact(buf, c.device_time[f]);
+        append_exact(buf, c.device_time[f] - t0);
         for (std::size_t k = 0; k < 64; ++k) {
           buf += ',';
           append_exact(buf, c.quaternions[f * 64 + k]);
@@ -203,7 +205,11 @@ void export_bids(storage::Database& db, const ExportSelection& selection, const 
     for (std::size_t f = 0; f < c.frames(); ++f) {
       for (std::size_t k = 0; k < 64; ++k) {
         if (k) tsv += '\t';
-        append_exact(tsv, c.quaternions[f * 64 + k]);
+        const double q = c.quaternions[f * 64 + k];
+        if (std::isfinite(q))
+          append_exact(tsv, q);
+        else
+          tsv += "n/a";  // BIDS's missing value: a station the tracker did not report
       }
       tsv += '\n';
     }

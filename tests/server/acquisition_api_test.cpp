@@ -114,6 +114,21 @@ TEST_F(Lab, TrialsNeedBothBoresightStagesThenRecordRepeatAndTakeVerdicts) {
   EXPECT_NE(done.at("acquisition").get<std::string>().find("simulated"), std::string::npos);
   EXPECT_FALSE(done.at("clock_offset_s").is_null());
   EXPECT_EQ(samples(trial).at("frames"), 30);
+  // Exported, its t counts from the trial's start (SPEC §8), not on the tracker's clock.
+  const auto csv = get("/api/v1/exports?format=long&session=" + s.substr(s.rfind('/') + 1));
+  ASSERT_EQ(csv->status, 200) << csv->body;
+  std::istringstream rows(csv->body);
+  std::string header, first, last;
+  std::getline(rows, header);
+  std::getline(rows, first);
+  for (std::string row; std::getline(rows, row);) last = row;
+  const auto t_of = [](const std::string& row) {  // participant,movement,trial,frame,t,…
+    std::size_t at = 0;
+    for (int comma = 0; comma < 4; ++comma) at = row.find(',', at) + 1;
+    return std::stod(row.substr(at, row.find(',', at) - at));
+  };
+  EXPECT_EQ(t_of(first), 0.0) << first;
+  EXPECT_NEAR(t_of(last), 0.29, 1e-6) << last;  // frame 29 at 100 Hz
 
   // Repeat: the last trial is rejected and recorded again as a new attempt.
   const auto repeat = post(s + "/trials/repeat", "", "experimenter");
@@ -486,6 +501,11 @@ TEST_F(Lab, ANetworkSourceRecordsPostedFramesAndNamesTheBadLine) {
   EXPECT_EQ(t.at("station_counts")[8], 45);  // station 9 missing in the first 5 frames
   const json stored = samples(trial);
   EXPECT_EQ(stored.at("frames"), 50);
+  // In Motion-BIDS the missing samples are BIDS's n/a, never "nan".
+  const auto bids = get("/api/v1/exports?format=bids&session=" + s.substr(s.rfind('/') + 1));
+  ASSERT_EQ(bids->status, 200);
+  EXPECT_NE(bids->body.find("\tn/a\t"), std::string::npos);
+  EXPECT_EQ(bids->body.find("nan"), std::string::npos);
 
   // A bad line: what and where, and the frames before it are kept.
   const std::string lines =
