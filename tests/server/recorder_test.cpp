@@ -3,6 +3,7 @@
 #include <handlab/server/acquisition/simulated_tracker.h>
 
 #include <cmath>
+#include <future>
 #include <thread>
 
 #include "child_process.h"
@@ -60,6 +61,34 @@ TEST_F(Recording, StoresEveryFrameInChunksAndRepeatsAreNewAttempts) {
   EXPECT_EQ(storage::find_trial(db, recorder.record({session, "P1", 1, 0.5, 100.0, "sim"}).trial_id)
                 ->attempt,
             2);
+}
+
+// An import (one long write transaction) while a trial records: the recorder keeps its frames
+// and stores them once the database is free, instead of ending the trial.
+TEST_F(Recording, AnotherWriterHoldingTheDatabaseDelaysTheTrialButLosesNothing) {
+  SimulatedTracker tracker(fast());
+  std::promise<void> locked;
+  std::thread importer;
+  RecorderOptions o;
+  o.committed = [&](const storage::SampleChunk&) {
+    if (importer.joinable()) return;
+    importer = std::thread([&] {  // longer than the 5 s busy timeout of one try
+      storage::Database other = storage::Database::open(path);
+      storage::Transaction tx(other);
+      locked.set_value();
+      std::this_thread::sleep_for(std::chrono::seconds(6));
+      tx.commit();
+    });
+    locked.get_future().wait();
+  };
+  TrialRecorder recorder(db, tracker, o);
+  const TrialResult r = recorder.record({session, "P1", 1, 1.0, 100.0, "sim"});
+  importer.join();
+  EXPECT_EQ(r.status, "done");
+  EXPECT_EQ(r.frames, 100);
+  const auto t = storage::find_trial(db, r.trial_id);
+  EXPECT_EQ(t->status, "done");
+  EXPECT_EQ(storage::read_samples(db, r.trial_id).frames(), 100u);
 }
 
 TEST_F(Recording, AbortLeavesAnInterruptedTrialWithItsFrames) {

@@ -77,6 +77,22 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
     chunk.quaternions.clear();
     chunk.positions.clear();
   };
+  // Stores the chunk; false while another writer holds the database (within busy_patience),
+  // so the frames stay in the chunk and the next try stores them all. Other failures throw.
+  std::optional<std::chrono::steady_clock::time_point> busy_since;
+  const auto store = [&] {
+    try {
+      flush();
+      busy_since.reset();
+      return true;
+    } catch (const storage::StorageError& e) {
+      const bool busy = e.code() == 5 || e.code() == 6;  // SQLITE_BUSY, SQLITE_LOCKED
+      const auto now = std::chrono::steady_clock::now();
+      if (!busy_since) busy_since = now;
+      if (!busy || now - *busy_since > options_.busy_patience) throw;
+      return false;
+    }
+  };
   bool failed = false, storage_failed = false;
   auto last_frame = std::chrono::steady_clock::now();
   while (result.frames < target && !abort_) {
@@ -115,7 +131,7 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
     ++result.frames;
     if (chunk.frames() >= chunk_frames) {
       try {
-        flush();
+        store();
       } catch (const storage::StorageError&) {
         failed = storage_failed = true;  // e.g. the session was deleted, or the disk is full
         break;
@@ -124,7 +140,8 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   }
   if (!storage_failed) {  // what a failed device delivered is still kept
     try {
-      flush();
+      while (!store()) {
+      }
     } catch (const storage::StorageError&) {
       failed = true;
     }
@@ -148,12 +165,16 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   t.resync_events = static_cast<std::int64_t>(after.resync_events - before.resync_events);
   t.station_counts = station_counts;
   if (result.measured_rate_hz > 0) t.measured_rate_hz = result.measured_rate_hz;
-  try {
-    storage::Transaction tx(db_);
-    storage::update_trial(db_, t);
-    tx.commit();
-  } catch (const storage::StorageError&) {
-    // Left "recording": mark_interrupted_trials settles it at the next start.
+  for (const auto until = std::chrono::steady_clock::now() + options_.busy_patience;;) {
+    try {
+      storage::Transaction tx(db_);
+      storage::update_trial(db_, t);
+      tx.commit();
+      break;
+    } catch (const storage::StorageError& e) {
+      if ((e.code() == 5 || e.code() == 6) && std::chrono::steady_clock::now() < until) continue;
+      break;  // left "recording": mark_interrupted_trials settles it at the next start
+    }
   }
   return result;
 }

@@ -16,6 +16,9 @@ struct RecorderOptions {
   double chunk_s = 0.1;                   // ≤ 100 ms of frames per stored chunk
   std::chrono::milliseconds stall{2500};  // no frame for this long: the device stopped answering
   std::function<void(const storage::SampleChunk&)> committed;  // after each chunk's commit
+  // How long the database may stay locked by another writer (an import, a big delete) before
+  // the trial gives up; meanwhile the frames wait in memory and each store is tried again.
+  std::chrono::seconds busy_patience{120};
 };
 
 struct TrialPlan {
