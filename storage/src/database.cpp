@@ -108,6 +108,8 @@ void migrate(Database& db, int target) {
   for (const auto& m : detail::migrations()) {
     if (m.number <= current || m.number > target) continue;
     Transaction tx(db);
+    // Another process opening the same old database may have applied it meanwhile.
+    if (user_version(raw) >= m.number) continue;
     exec(raw, std::string(m.sql).c_str(), "migration " + std::string(m.name));
     exec(raw, ("PRAGMA user_version = " + std::to_string(m.number)).c_str(), "set user_version");
     tx.commit();

@@ -25,16 +25,30 @@ std::span<const std::byte> as_blob(const std::vector<T>& v) {
 
 inline bool changed(Database& db) { return sqlite3_changes(db.handle()) > 0; }
 
+// Resets a statement when it goes out of scope, also by an exception: a statement left on a
+// row keeps its connection's read snapshot, which then stops seeing new data and holds back
+// the WAL's checkpoints.
+class Resetting {
+ public:
+  explicit Resetting(Statement& s) : s_(s) {}
+  ~Resetting() { s_.reset(); }
+  Resetting(const Resetting&) = delete;
+  Resetting& operator=(const Resetting&) = delete;
+
+ private:
+  Statement& s_;
+};
+
 template <class Row, class Read>
 std::optional<Row> one(Statement& s, Read read) {
+  const Resetting done(s);
   if (!s.step()) return std::nullopt;
-  Row r = read(s);
-  s.reset();
-  return r;
+  return read(s);
 }
 
 template <class Row, class Read>
 std::vector<Row> all(Statement& s, Read read) {
+  const Resetting done(s);
   std::vector<Row> rows;
   while (s.step()) rows.push_back(read(s));
   return rows;

@@ -409,6 +409,13 @@ void append_samples(Database& db, Id trial_id, const SampleChunk& c) {
 }
 
 SampleChunk read_samples(Database& db, Id trial_id) {
+  // One snapshot for the count and the rows: a chunk committed between the two (a trial being
+  // recorded) would not fit the count. A savepoint nests in a caller's transaction too.
+  db.statement("SAVEPOINT read_samples").run();
+  struct Release {
+    Database& db;
+    ~Release() { sqlite3_exec(db.handle(), "RELEASE read_samples", nullptr, nullptr, nullptr); }
+  } const release{db};
   auto& count = db.statement(
       "SELECT coalesce(sum(frame_count), 0), count(positions) FROM sample_chunks WHERE trial_id = "
       "?1");
@@ -434,6 +441,7 @@ SampleChunk read_samples(Database& db, Id trial_id) {
       "SELECT first_frame, frame_counter, device_time, host_time, quaternions, positions, "
       "frame_count FROM sample_chunks WHERE trial_id = ?1 ORDER BY first_frame");
   s.bind(1, trial_id);
+  const detail::Resetting done(s);  // before the snapshot is released
   bool first = true;
   while (s.step()) {
     if (first) out.first_frame = s.int64(0);

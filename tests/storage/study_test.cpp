@@ -260,6 +260,12 @@ TEST_F(Study, ADamagedSampleChunkIsAnErrorNotAnOverread) {
   } catch (const StorageError& e) {
     EXPECT_NE(std::string(e.what()).find("damaged"), std::string::npos);
   }
+  // Nothing is left open by the error: no transaction, no statement on a row (either would
+  // keep an old snapshot, blind to new data).
+  EXPECT_TRUE(sqlite3_get_autocommit(db.handle()));
+  for (sqlite3_stmt* st = sqlite3_next_stmt(db.handle(), nullptr); st;
+       st = sqlite3_next_stmt(db.handle(), st))
+    EXPECT_FALSE(sqlite3_stmt_busy(st)) << sqlite3_sql(st);
 }
 
 TEST_F(Study, DeletingASessionRemovesItsTrialsAndSamples) {
