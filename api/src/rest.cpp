@@ -3,6 +3,7 @@
 #include <handlab/api/schema.h>
 #include <handlab/api/version.h>
 
+#include <algorithm>
 #include <charconv>
 #include <iostream>
 
@@ -82,6 +83,15 @@ std::optional<std::string> Context::query(const std::string& name) const {
   const auto it = request.query.find(name);
   if (it == request.query.end()) return std::nullopt;
   return it->second;
+}
+
+std::optional<std::string> Context::query_one_of(const std::string& name,
+                                                 std::initializer_list<const char*> allowed) const {
+  const auto v = query(name);
+  if (!v || std::find(allowed.begin(), allowed.end(), *v) != allowed.end()) return v;
+  std::string list;
+  for (const char* a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
+  throw InputError("query", 0, name, "must be one of " + list + ", got '" + *v + "'");
 }
 
 std::optional<storage::Id> Context::query_id(const std::string& name) const {

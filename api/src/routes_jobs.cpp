@@ -192,7 +192,11 @@ void Router::add_job_routes() {
        }});
   add({"GET", "/api/v1/jobs", "list jobs (?status, ?type)", Role::viewer, "", "", [](Context& c) {
          json items = json::array();
-         const auto jobs = storage::list_jobs(c.db, {c.query("status"), c.query("type")}, c.page());
+         const auto jobs = storage::list_jobs(
+             c.db,
+             {c.query_one_of("status", {"queued", "running", "succeeded", "failed", "cancelled"}),
+              c.query("type")},
+             c.page());
          for (const auto& j : jobs) items.push_back(job_json(c.db, j, false));
          return json_response(
              {{"items", items},

@@ -201,6 +201,12 @@ TEST_F(Rest, ImportListFetchSamplesJointsAndExport) {
   ASSERT_EQ(trials.at("items").size(), 2u);
   const int trial = trials.at("items")[0].at("id");
   EXPECT_EQ(get("/api/v1/trials?status=done&movement=O2")->status, 200);
+  // A status no trial can have is a mistake, not an empty list.
+  const auto accepted = get("/api/v1/trials?status=accepted");
+  EXPECT_EQ(accepted->status, 400);
+  EXPECT_EQ(body(accepted).at("field"), "status");
+  EXPECT_NE(body(accepted).at("detail").get<std::string>().find("done"), std::string::npos);
+  EXPECT_EQ(get("/api/v1/jobs?status=finished")->status, 400);
   EXPECT_EQ(body(get("/api/v1/trials?movement=O2")).at("items").size(), 2u);
 
   const std::string samples = "/api/v1/trials/" + std::to_string(trial) + "/samples";

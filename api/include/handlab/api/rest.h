@@ -8,6 +8,7 @@
 #include <handlab/storage/database.h>
 
 #include <functional>
+#include <initializer_list>
 #include <istream>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -67,6 +68,9 @@ struct Context {
 
   storage::Id id(const std::string& param = "id") const;  // a numeric path parameter
   std::optional<std::string> query(const std::string& name) const;
+  // query(name), which must be one of `allowed` (an InputError naming them otherwise).
+  std::optional<std::string> query_one_of(const std::string& name,
+                                          std::initializer_list<const char*> allowed) const;
   std::optional<storage::Id> query_id(const std::string& name) const;
   storage::Page page() const;  // ?after=ID&limit=N (1..1000, default 100)
   const std::string& actor() const { return principal.name; }
