@@ -182,6 +182,12 @@ TEST_F(Lab, StopKeepsAnInterruptedTrialAndAbortRejectsIt) {
   EXPECT_EQ(body(stopped).at("status"), "interrupted");
   EXPECT_GT(body(stopped).at("frame_count").get<int>(), 0);
   EXPECT_LT(body(stopped).at("frame_count").get<int>(), 500);
+  // The ended recording is joined and let go; what it was is still said.
+  const json ended = body(get(s + "/recorder"));
+  EXPECT_FALSE(ended.at("recording").get<bool>());
+  EXPECT_EQ(ended.at("trial_id"), first);
+  EXPECT_EQ(ended.at("movement"), "O1");
+  EXPECT_EQ(ended.at("started_at_ms"), started_ms);
   EXPECT_EQ(post("/api/v1/trials/" + std::to_string(first) + "/accept", "", "experimenter")->status,
             409);  // an interrupted trial cannot be accepted
 

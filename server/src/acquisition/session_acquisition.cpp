@@ -46,6 +46,7 @@ struct SessionAcquisition::Run {
   std::string tracker;
   api::TrialRequest request;
 
+  api::RecorderState state() const;
   Run(const std::string& path, Feed& f, const api::Cue& cue)
       : db(storage::Database::open(path)), queue(f.attach(cue)), feed(&f), recorder(db, *queue) {}
   ~Run() {
@@ -419,6 +420,7 @@ std::vector<api::TrackerFrame> SessionAcquisition::capture(storage::Id session,
 
 storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
   std::unique_lock lock(mutex_);
+  sweep_ended_runs();
   if (const auto it = runs_.find(r.session); it != runs_.end()) {
     if (it->second->recording) {
       // Its trial may be stored already, with the thread wrapping up: then it is done.
@@ -493,20 +495,35 @@ storage::Id SessionAcquisition::stop_trial(storage::Id session) {
   return it->second->trial_id;
 }
 
+api::RecorderState SessionAcquisition::Run::state() const {
+  api::RecorderState s;
+  s.recording = recording;
+  s.trial_id = trial_id;
+  s.tracker = tracker;
+  s.movement = request.movement;
+  s.repetition = request.repetition;
+  s.seconds = request.seconds;
+  s.started_at_ms = started_at_ms;
+  return s;
+}
+
+void SessionAcquisition::sweep_ended_runs() {
+  for (auto it = runs_.begin(); it != runs_.end();) {
+    if (it->second->recording) {
+      ++it;
+      continue;
+    }
+    ended_[it->first] = it->second->state();
+    it = runs_.erase(it);  // its thread has ended: joined at once, its connection closed
+  }
+}
+
 api::RecorderState SessionAcquisition::state(storage::Id session) {
   std::lock_guard lock(mutex_);
-  api::RecorderState s;
-  const auto it = runs_.find(session);
-  if (it == runs_.end()) return s;
-  const Run& run = *it->second;
-  s.recording = run.recording;
-  s.trial_id = run.trial_id;
-  s.tracker = run.tracker;
-  s.movement = run.request.movement;
-  s.repetition = run.request.repetition;
-  s.seconds = run.request.seconds;
-  s.started_at_ms = run.started_at_ms;
-  return s;
+  sweep_ended_runs();
+  if (const auto it = runs_.find(session); it != runs_.end()) return it->second->state();
+  const auto it = ended_.find(session);
+  return it == ended_.end() ? api::RecorderState{} : it->second;
 }
 
 std::unique_ptr<api::LiveStream> SessionAcquisition::subscribe(storage::Id session) {

@@ -59,9 +59,12 @@ class SessionAcquisition final : public api::Acquisition {
   Slot& slot_for(const std::string& name, storage::Id session, double rate_hz);  // mutex_ held
   Slot& connected_slot(const std::string& name, storage::Id session, double rate_hz,
                        std::unique_lock<std::mutex>& lock);
-  std::shared_ptr<Live> live(storage::Id session);                            // mutex_ held
-  double protocol_rate(storage::Id session);                                  // mutex_ held
-  bool recording(storage::Id session) const;                                  // mutex_ held
+  std::shared_ptr<Live> live(storage::Id session);  // mutex_ held
+  double protocol_rate(storage::Id session);        // mutex_ held
+  bool recording(storage::Id session) const;        // mutex_ held
+  // Joins the recordings that have ended, keeping what state() says of them, so that past
+  // sessions hold no thread or database connection.
+  void sweep_ended_runs();                                                    // mutex_ held
   api::TrackerInfo info(const std::string& name, const std::string& config);  // mutex_ held
 
   std::string db_path_;
@@ -70,6 +73,7 @@ class SessionAcquisition final : public api::Acquisition {
   std::unique_ptr<storage::Database> db_;
   std::map<std::string, std::unique_ptr<Slot>> slots_;  // by tracker name (+ "#session")
   std::map<storage::Id, std::unique_ptr<Run>> runs_;
+  std::map<storage::Id, api::RecorderState> ended_;  // the last trial of a swept run
   std::map<storage::Id, std::shared_ptr<Live>> lives_;
   // Session runners call into this object from their threads: they are kept under their own
   // mutex, never taken while mutex_ is held, and joined without mutex_.
