@@ -242,7 +242,7 @@ Response Router::handle(const Request& request) const {
     return problem(503, "Service Unavailable", e.what());
   } catch (const storage::StorageError& e) {
     if (e.is_constraint()) return problem(409, "Conflict", "the change conflicts with stored data");
-    if (e.code() == 5 || e.code() == 6) {  // SQLITE_BUSY, SQLITE_LOCKED: another writer
+    if (e.is_busy()) {
       Response r = problem(503, "Service Unavailable", "the database is busy; try again");
       r.headers.emplace_back("Retry-After", "2");
       return r;

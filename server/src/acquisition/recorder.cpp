@@ -86,10 +86,9 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
       busy_since.reset();
       return true;
     } catch (const storage::StorageError& e) {
-      const bool busy = e.code() == 5 || e.code() == 6;  // SQLITE_BUSY, SQLITE_LOCKED
       const auto now = std::chrono::steady_clock::now();
       if (!busy_since) busy_since = now;
-      if (!busy || now - *busy_since > options_.busy_patience) throw;
+      if (!e.is_busy() || now - *busy_since > options_.busy_patience) throw;
       return false;
     }
   };
@@ -172,7 +171,7 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
       tx.commit();
       break;
     } catch (const storage::StorageError& e) {
-      if ((e.code() == 5 || e.code() == 6) && std::chrono::steady_clock::now() < until) continue;
+      if (e.is_busy() && std::chrono::steady_clock::now() < until) continue;
       break;  // left "recording": mark_interrupted_trials settles it at the next start
     }
   }

@@ -24,6 +24,8 @@ class StorageError : public std::runtime_error {
   int extended_code() const { return extended_code_; }
   // A UNIQUE, CHECK or FOREIGN KEY constraint refused the change: the caller's input is at fault.
   bool is_constraint() const { return code_ == 19; }  // SQLITE_CONSTRAINT
+  // Another writer holds the database: the same change may succeed when tried again.
+  bool is_busy() const { return code_ == 5 || code_ == 6; }  // SQLITE_BUSY, SQLITE_LOCKED
 
  private:
   int code_;
