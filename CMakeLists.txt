@@ -5,6 +5,8 @@ option(HANDLAB_WERROR "Treat compiler warnings as errors (CI)" OFF)
 option(HANDLAB_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(HANDLAB_TESTS "Build the tests" ON)
 option(HANDLAB_BENCH "Build the benchmarks" ON)
+option(HANDLAB_TSAN "Build with ThreadSanitizer" OFF)
+option(HANDLAB_FUZZ "Build the libFuzzer targets of tests/fuzz (clang; with ASan + UBSan)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -51,6 +53,23 @@ if(HANDLAB_SANITIZE)
   endif()
 endif()
 
+if(HANDLAB_TSAN)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")  # as for ASan above (GCC bug 105562)
+    target_compile_options(handlab_warnings INTERFACE -Wno-maybe-uninitialized)
+  endif()
+endif()
+
+if(HANDLAB_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "HANDLAB_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 # The build id stamped into the binary and into every result.
 execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
                 OUTPUT_VARIABLE HANDLAB_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE
@@ -70,4 +89,7 @@ if(HANDLAB_TESTS)
 endif()
 if(HANDLAB_BENCH)
   add_subdirectory(bench)
+endif()
+if(HANDLAB_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

@@ -22,11 +22,23 @@ add_custom_command(
   DEPENDS ${embedded_deps} ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
   VERBATIM)
 
-add_library(handlab_api
+# The readers of what clients send (CSV files, JSON Schemas and their validation): a library of
+# their own, so the fuzz targets (tests/fuzz) build them without the rest of api.
+add_library(handlab_api_io STATIC
   src/errors.cpp
+  src/schema.cpp
+  src/io/csv.cpp
+  src/io/recording_csv.cpp
+  src/io/boresight_csv.cpp
+  ${embedded_cpp})
+target_include_directories(handlab_api_io PUBLIC include)
+target_include_directories(handlab_api_io SYSTEM PRIVATE /usr/local/include)  # valijson headers
+target_link_libraries(handlab_api_io PUBLIC handlab_analysis nlohmann_json::nlohmann_json
+                      PRIVATE handlab_warnings)
+
+add_library(handlab_api
   src/version.cpp
   src/joints.cpp
-  src/schema.cpp
   src/protocols.cpp
   src/import.cpp
   src/export.cpp
@@ -38,9 +50,6 @@ add_library(handlab_api
   src/routes_jobs.cpp
   src/json_rows.cpp
   src/io/tar.cpp
-  src/io/csv.cpp
-  src/io/recording_csv.cpp
-  src/io/boresight_csv.cpp
   src/io/gzip.cpp
   src/jobs/jobs.cpp
   src/jobs/pca.cpp
@@ -54,10 +63,10 @@ add_library(handlab_api
   src/reduced.cpp
   src/figures/svg.cpp
   src/figures/raster.cpp
-  src/figures/hand.cpp
-  ${embedded_cpp})
+  src/figures/hand.cpp)
 target_include_directories(handlab_api PUBLIC include
                            PRIVATE src ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_include_directories(handlab_api SYSTEM PRIVATE /usr/local/include)  # valijson headers
-target_link_libraries(handlab_api PUBLIC handlab_analysis handlab_storage nlohmann_json::nlohmann_json
+target_link_libraries(handlab_api PUBLIC handlab_api_io handlab_analysis handlab_storage
+                      nlohmann_json::nlohmann_json
                       PRIVATE OpenSSL::Crypto ZLIB::ZLIB PkgConfig::RSVG handlab_warnings)

@@ -1,3 +1,8 @@
+# The Liberty codec is pure bytes ↔ records: a library of its own for the fuzz targets.
+add_library(handlab_liberty_codec STATIC src/acquisition/liberty_codec.cpp)
+target_include_directories(handlab_liberty_codec PUBLIC include)
+target_link_libraries(handlab_liberty_codec PRIVATE handlab_warnings)
+
 add_library(handlab_server
   src/cli.cpp
   src/commands.cpp
@@ -5,7 +10,6 @@ add_library(handlab_server
   src/jobs/job_command.cpp
   src/jobs/job_runner.cpp
   src/jobs/pipeline_command.cpp
-  src/acquisition/liberty_codec.cpp
   src/acquisition/liberty_emulator.cpp
   src/acquisition/emulate_command.cpp
   src/acquisition/emulator_port.cpp
@@ -20,7 +24,7 @@ add_library(handlab_server
   src/acquisition/session_runner.cpp
   src/http.cpp)
 target_include_directories(handlab_server PUBLIC include)
-target_link_libraries(handlab_server PUBLIC handlab_api handlab_storage handlab_analysis PRIVATE PkgConfig::HTTPLIB
+target_link_libraries(handlab_server PUBLIC handlab_liberty_codec handlab_api handlab_storage handlab_analysis PRIVATE PkgConfig::HTTPLIB
                       handlab_warnings)
 target_compile_definitions(handlab_server PRIVATE
                            HANDLAB_DEFAULT_WEB_DIR="${CMAKE_SOURCE_DIR}/web")
