@@ -13,16 +13,31 @@ std::string describe(const std::string& source, std::size_t line, const std::str
   return s.append(message);
 }
 
+std::vector<FieldProblem> cut(std::vector<FieldProblem> problems) {
+  for (FieldProblem& f : problems) {
+    f.pointer = excerpt(f.pointer);
+    f.message = excerpt(f.message, InputError::kMaxMessage);
+  }
+  return problems;
+}
+
 }  // namespace
+
+std::string excerpt(std::string_view value, std::size_t max) {
+  if (value.size() <= max) return std::string(value);
+  std::size_t n = max;
+  while (n > 0 && (static_cast<unsigned char>(value[n]) & 0xC0) == 0x80) --n;  // a continuation
+  return std::string(value.substr(0, n)) + "\u2026 (" + std::to_string(value.size()) + " bytes)";
+}
 
 InputError::InputError(std::string source, std::size_t line, std::string field, std::string message,
                        std::vector<FieldProblem> problems)
-    : std::runtime_error(describe(source, line, field, message)),
+    : std::runtime_error(describe(source, line, excerpt(field), excerpt(message, kMaxMessage))),
       source_(std::move(source)),
       line_(line),
-      field_(std::move(field)),
-      message_(std::move(message)),
-      problems_(std::move(problems)) {}
+      field_(excerpt(field)),
+      message_(excerpt(message, kMaxMessage)),
+      problems_(cut(std::move(problems))) {}
 
 InputError InputError::within(std::string source, const std::string& prefix) const {
   const auto under = [&](const std::string& pointer) {

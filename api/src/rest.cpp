@@ -67,8 +67,10 @@ Response json_response(const nlohmann::json& body, int status) {
 
 Response problem(int status, const std::string& title, const std::string& detail,
                  const std::string& pointer) {
-  nlohmann::json p{
-      {"type", "about:blank"}, {"title", title}, {"status", status}, {"detail", detail}};
+  nlohmann::json p{{"type", "about:blank"},
+                   {"title", title},
+                   {"status", status},
+                   {"detail", excerpt(detail, InputError::kMaxMessage)}};
   if (!pointer.empty()) p["pointer"] = pointer;
   return {status, "application/problem+json", p.dump(-1, ' ', false, kReplaceBadUtf8), {}, {}};
 }
@@ -206,9 +208,15 @@ Response Router::handle(const Request& request) const {
     if (!route->request_type.empty()) {
       if (route->request_type == "application/json") {
         try {
-          context.body = nlohmann::json::parse(request.body);
-        } catch (const nlohmann::json::parse_error& e) {
-          return problem(400, "Malformed JSON", e.what(), "");
+          context.body = parse_json(request.body, "request body");
+        } catch (const InputError& e) {
+          Response r = problem(400, "Malformed JSON", e.message(), e.field());
+          if (e.line() > 0) {
+            nlohmann::json p = nlohmann::json::parse(r.body);
+            p["line"] = e.line();
+            r.body = p.dump(-1, ' ', false, kReplaceBadUtf8);
+          }
+          return r;
         }
         if (!route->request_schema.empty())
           validate_or_throw(route->request_schema, context.body, "request body");

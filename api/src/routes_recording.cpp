@@ -6,6 +6,7 @@
 #include <handlab/api/protocols.h>
 #include <handlab/api/reduced.h>
 #include <handlab/api/rest.h>
+#include <handlab/api/schema.h>
 
 #include <cmath>
 #include <functional>
@@ -243,9 +244,9 @@ TrackerFrame parse_frame(const std::string& line, std::size_t number) {
   };
   json j;
   try {
-    j = json::parse(line);
-  } catch (const json::parse_error& e) {
-    throw bad("", std::string("not JSON: ") + e.what());
+    j = parse_json(line, "stream");
+  } catch (const InputError& e) {
+    throw bad(e.field(), "not JSON: " + e.message());
   }
   if (!j.is_object()) throw bad("", "a frame is a JSON object");
   TrackerFrame f;

@@ -67,6 +67,122 @@ std::string tidy(const std::string& message) {
   return out;
 }
 
+// The pointer of a value in a document being parsed: one entry per open container.
+class ParsePath {
+ public:
+  std::size_t depth() const { return levels_.size(); }
+  void open(bool array) { levels_.push_back({array, 0, {}}); }
+  void key(const std::string& k) { levels_.back().key = k; }
+  // A value (or a container, once closed) ended: an array moves on to its next index.
+  void value_done() {
+    if (!levels_.empty() && levels_.back().array) ++levels_.back().index;
+  }
+  void close() {
+    levels_.pop_back();
+    value_done();
+  }
+  // The pointer of the value that comes next (RFC 6901 escaping).
+  std::string pointer() const {
+    std::string p;
+    for (const Level& l : levels_) {
+      p += '/';
+      if (l.array) {
+        p += std::to_string(l.index);
+        continue;
+      }
+      for (const char c : l.key) p += c == '~' ? "~0" : c == '/' ? "~1" : std::string(1, c);
+    }
+    return p;
+  }
+
+ private:
+  struct Level {
+    bool array;
+    std::size_t index;
+    std::string key;
+  };
+  std::vector<Level> levels_;
+};
+
+// nlohmann's own tree builder behind a SAX pass that refuses a container deeper than
+// kMaxJsonDepth before it is built, and keeps the byte position of a number out of range (which
+// json::parse reports without one).
+class BoundedParser {
+ public:
+  using json = nlohmann::json;
+  explicit BoundedParser(json& root) : dom_(root, false) {}
+
+  bool null() { return done(dom_.null()); }
+  bool boolean(bool v) { return done(dom_.boolean(v)); }
+  bool number_integer(json::number_integer_t v) { return done(dom_.number_integer(v)); }
+  bool number_unsigned(json::number_unsigned_t v) { return done(dom_.number_unsigned(v)); }
+  bool number_float(json::number_float_t v, const json::string_t& s) {
+    return done(dom_.number_float(v, s));
+  }
+  bool string(json::string_t& v) { return done(dom_.string(v)); }
+  bool binary(json::binary_t& v) { return done(dom_.binary(v)); }
+  bool start_object(std::size_t n) { return open(false) && dom_.start_object(n); }
+  bool key(json::string_t& k) {
+    path_.key(k);
+    return dom_.key(k);
+  }
+  bool end_object() {
+    path_.close();
+    return dom_.end_object();
+  }
+  bool start_array(std::size_t n) { return open(true) && dom_.start_array(n); }
+  bool end_array() {
+    path_.close();
+    return dom_.end_array();
+  }
+  bool parse_error(std::size_t position, const std::string&, const json::exception& e) {
+    position_ = position;
+    std::string what = e.what();
+    what.erase(0, what.find("] ") + 2);  // the "[json.exception.parse_error.101] " id
+    error_ = std::move(what);
+    positioned_ = dynamic_cast<const json::parse_error*>(&e) != nullptr;
+    return false;
+  }
+
+  // After a failed parse: what went wrong, and where.
+  [[noreturn]] void fail(std::string_view text, const std::string& source) const {
+    if (!too_deep_.empty())
+      throw InputError(
+          source, 0, too_deep_,
+          "objects and arrays nest deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+    const std::string_view before = text.substr(0, std::min(position_, text.size()));
+    const std::size_t line =
+        1 + static_cast<std::size_t>(std::count(before.begin(), before.end(), '\n'));
+    const std::size_t nl = before.rfind('\n');
+    const std::size_t column = before.size() - (nl == std::string_view::npos ? 0 : nl + 1);
+    throw InputError(source, line, "",
+                     positioned_ ? error_
+                                 : "parse error at line " + std::to_string(line) + ", column " +
+                                       std::to_string(column) + ": " + error_);
+  }
+
+ private:
+  bool done(bool ok) {
+    path_.value_done();
+    return ok;
+  }
+  bool open(bool array) {
+    if (path_.depth() >= static_cast<std::size_t>(kMaxJsonDepth)) {
+      too_deep_ = path_.pointer();
+      return false;
+    }
+    path_.open(array);
+    return true;
+  }
+
+  nlohmann::detail::json_sax_dom_parser<json> dom_;
+  ParsePath path_;
+  std::string too_deep_;  // the pointer of the first container too deep
+  std::size_t position_ = 0;
+  std::string error_;
+  bool positioned_ = false;  // error_ says the line and column already
+};
+
 // Parsed schemas, built once per name; valijson schemas are read-only during validation.
 const valijson::Schema& parsed(std::string_view name) {
   static std::mutex mutex;
@@ -84,6 +200,13 @@ const valijson::Schema& parsed(std::string_view name) {
 }
 
 }  // namespace
+
+nlohmann::json parse_json(std::string_view text, const std::string& source) {
+  nlohmann::json root;
+  BoundedParser parser(root);
+  if (!nlohmann::json::sax_parse(text, &parser)) parser.fail(text, source);
+  return root;
+}
 
 std::vector<std::string_view> schema_names() {
   std::vector<std::string_view> names;
@@ -121,13 +244,20 @@ std::vector<SchemaViolation> validate(std::string_view schema_name, const nlohma
 
 void validate_or_throw(std::string_view schema_name, const nlohmann::json& doc,
                        const std::string& source) {
-  const auto violations = validate(schema_name, doc);
-  if (violations.empty()) return;
+  auto violations = validate(schema_name, doc);
+  const std::size_t total = violations.size();
+  if (total == 0) return;
+  // A huge array of bad items has as many violations: the first ones tell what is wrong, the
+  // message the first few of those.
+  constexpr std::size_t kMaxCauses = 100, kMaxInMessage = 10;
+  violations.resize(std::min(violations.size(), kMaxCauses));
   std::string message;
-  for (const auto& v : violations) {
+  for (std::size_t i = 0; i < std::min(violations.size(), kMaxInMessage); ++i) {
+    const SchemaViolation& v = violations[i];
     if (!message.empty()) message += "; ";
-    message += (v.pointer.empty() ? "(document)" : v.pointer) + ": " + v.message;
+    message += (v.pointer.empty() ? "(document)" : excerpt(v.pointer)) + ": " + v.message;
   }
+  if (total > kMaxInMessage) message += "; and " + std::to_string(total - kMaxInMessage) + " more";
   // The causes, for a form to show beside each field: not the notes that only say a value
   // below failed.
   std::vector<FieldProblem> causes;

@@ -157,6 +157,14 @@ INSTANTIATE_TEST_SUITE_P(
                 "frame", "far beyond"}),
     [](const ::testing::TestParamInfo<BadCase>& i) { return std::string(i.param.name); });
 
+TEST(RecordingCsv, AHugeBadFieldIsNotEchoedWhole) {
+  const std::string field(1 << 20, 'z');
+  const InputError e = error_of(with_line(kTwoFrames, 5, "P01,P1,1,0,0,4,1," + field + ",0,0"));
+  EXPECT_EQ(e.field(), "qx");
+  EXPECT_LT(std::string(e.what()).size(), 2 * kMaxShownValue);
+  EXPECT_NE(e.message().find("zzz\u2026 (1048576 bytes)"), std::string::npos);
+}
+
 TEST(RecordingCsv, WideErrorsNameTheStationColumn) {
   std::string text = test::read_file(test::data_path(kWide));
   // Line 3 (second frame): make station 5's qy non-numeric.

@@ -101,6 +101,60 @@ TEST_F(Rest, BadBodiesArePreciseProblems) {
   EXPECT_TRUE(body(get("/api/v1/participants")).at("items").empty());  // nothing stored
 }
 
+// Issue 13, item 1: a tree this deep overflowed the stack once built (destroyed, validated or
+// dumped); it is refused while parsed, with where.
+TEST_F(Rest, DeeplyNestedBodiesAreRefusedWhileParsed) {
+  std::string deep;
+  for (int i = 0; i < 100000; ++i) deep += R"({"a": )";
+  deep += "1" + std::string(100000, '}');
+  const auto refused = [&](const std::string& path, const std::string& before,
+                           const std::string& after, const std::string& pointer) {
+    const auto r = post(path, before + deep + after);
+    ASSERT_EQ(r->status, 400) << path << ": " << r->body.substr(0, 300);
+    const json p = body(r);
+    EXPECT_EQ(p.at("title"), "Malformed JSON");
+    EXPECT_EQ(p.at("pointer").get<std::string>().substr(0, pointer.size()), pointer);
+    EXPECT_NE(p.at("detail").get<std::string>().find("64"), std::string::npos) << p;
+    EXPECT_EQ(client->Get("/healthz")->status, 200);
+  };
+  refused("/api/v1/jobs", R"({"type": "pca", "params": )", "}", "/params/a/a");
+  const std::string step = R"({"name": "p", "version": 1, "steps": [{"id": "s", "job": "pca", )"
+                           R"("params": )";
+  refused("/api/v1/pipelines", step, "}]}", "/steps/0/params/a/a");
+  refused("/api/v1/pipeline-runs", R"({"pipeline": )" + step, "}]}}",
+          "/pipeline/steps/0/params/a/a");
+}
+
+// Issue 13, item 8: nlohmann refuses 1e999 with an exception that was a 500.
+TEST_F(Rest, ANumberBeyondADoubleIsMalformedJsonWithItsPosition) {
+  const auto r = post("/api/v1/participants", "{\"code\": \"P01\",\n \"hand_length_cm\": 1e999}");
+  ASSERT_EQ(r->status, 400) << r->body;
+  const json p = body(r);
+  EXPECT_EQ(p.at("title"), "Malformed JSON");
+  EXPECT_EQ(p.at("line"), 2);
+  EXPECT_NE(p.at("detail").get<std::string>().find("line 2, column"), std::string::npos) << p;
+  EXPECT_TRUE(body(get("/api/v1/participants")).at("items").empty());
+}
+
+// Issue 13, item 7: an error echoed the bad field whole.
+TEST_F(Rest, ProblemDetailsCutLongOffendingValues) {
+  std::string csv = "participant,movement,trial,frame,t,station,qw,qx,qy,qz\n";
+  csv += "P01,P1,1,0," + std::string(500000, '9') + "x,1,1,0,0,0\n";
+  const auto r = post("/api/v1/imports", csv, "experimenter", "text/csv");
+  ASSERT_EQ(r->status, 400) << r->body.substr(0, 300);
+  const json p = body(r);
+  EXPECT_EQ(p.at("line"), 2);
+  EXPECT_EQ(p.at("field"), "t");
+  EXPECT_LT(r->body.size(), 1500u);
+  EXPECT_NE(p.at("detail").get<std::string>().find("(500001 bytes)"), std::string::npos) << p;
+  // A key as long in a body: its pointer is cut too.
+  const auto points =
+      post("/api/v1/hand-points", json{{"posture_deg", {{std::string(300000, 'k'), "x"}}}}.dump(),
+           "viewer");
+  ASSERT_EQ(points->status, 422);
+  EXPECT_LT(points->body.size(), 3000u);
+}
+
 TEST_F(Rest, UnknownRoutesAndMethods) {
   EXPECT_EQ(get("/api/v1/nothing")->status, 404);
   EXPECT_EQ(get("/api/v1/participants/%FF%FE")->status, 404);  // not UTF-8: still a clean 404

@@ -32,7 +32,7 @@ analysis::Boresight read_boresight_csv(std::istream& in, const std::string& sour
     const auto station = parse_int(f[0]);
     if (!station || *station < 1 || *station > analysis::kStations)
       throw InputError(source, n, "station",
-                       "must be an integer 1..16, found '" + std::string(f[0]) + "'");
+                       "must be an integer 1..16, found '" + excerpt(f[0]) + "'");
     const auto s = static_cast<std::size_t>(*station - 1);
     if (seen[s])
       throw InputError(source, n, "station",
@@ -44,7 +44,7 @@ analysis::Boresight read_boresight_csv(std::istream& in, const std::string& sour
       if (!v)
         throw InputError(
             source, n, std::string(kColumns[static_cast<std::size_t>(k + 1)]),
-            "not a finite number: '" + std::string(f[static_cast<std::size_t>(k + 1)]) + "'");
+            "not a finite number: '" + excerpt(f[static_cast<std::size_t>(k + 1)]) + "'");
       q[k] = *v;
     }
     const auto unit = analysis::checked_unit(q);

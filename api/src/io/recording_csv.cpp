@@ -91,21 +91,22 @@ class Reader {
                               " of the header)");
       if (columns_[i] != expected[i])
         fail(columns_[i], "column " + std::to_string(i + 1) + " must be '" + expected[i] +
-                              "', found '" + columns_[i] + "'");
+                              "', found '" + excerpt(columns_[i]) + "'");
     }
     if (columns_.size() > expected.size())
-      fail(columns_[expected.size()], "unexpected column '" + columns_[expected.size()] + "'");
+      fail(columns_[expected.size()],
+           "unexpected column '" + excerpt(columns_[expected.size()]) + "'");
   }
 
   double number(std::size_t i) const {
     const auto v = parse_double(fields_[i]);
-    if (!v) fail(columns_[i], "not a finite number: '" + std::string(fields_[i]) + "'");
+    if (!v) fail(columns_[i], "not a finite number: '" + excerpt(fields_[i]) + "'");
     return *v;
   }
 
   long long integer(std::size_t i, long long lo, long long hi) const {
     const auto v = parse_int(fields_[i]);
-    if (!v) fail(columns_[i], "not an integer: '" + std::string(fields_[i]) + "'");
+    if (!v) fail(columns_[i], "not an integer: '" + excerpt(fields_[i]) + "'");
     if (*v < lo || *v > hi)
       fail(columns_[i], "must be " + std::to_string(lo) + ".." + std::to_string(hi) + ", found " +
                             std::to_string(*v));
@@ -120,8 +121,8 @@ class Reader {
     if (f.size() > max) fail(columns_[i], "is longer than " + std::to_string(max) + " characters");
     for (const char c : f)
       if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || (dash && c == '-')))
-        fail(columns_[i], "'" + std::string(f) + "' may only hold letters, digits, '_'" +
-                              (dash ? " and '-'" : ""));
+        fail(columns_[i],
+             "'" + excerpt(f) + "' may only hold letters, digits, '_'" + (dash ? " and '-'" : ""));
     return f;
   }
 

@@ -4,9 +4,16 @@
 #include <cstddef>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace handlab::api {
+
+// A value as error messages show it: whole up to `max` bytes, else its first `max` bytes (not
+// splitting a UTF-8 character), an ellipsis and its length ("abc… (52428800 bytes)"), so a
+// 50 MiB field does not become a 50 MiB error.
+inline constexpr std::size_t kMaxShownValue = 200;
+std::string excerpt(std::string_view value, std::size_t max = kMaxShownValue);
 
 // One cause of a bad document: where (an RFC 6901 JSON pointer) and what is wrong there.
 struct FieldProblem {
@@ -14,8 +21,11 @@ struct FieldProblem {
   std::string message;
 };
 
+// The field, message and each problem are cut with excerpt() (messages to kMaxMessage bytes), so
+// an error never holds much more than its explanation.
 class InputError : public std::runtime_error {
  public:
+  static constexpr std::size_t kMaxMessage = 4000;
   InputError(std::string source, std::size_t line, std::string field, std::string message,
              std::vector<FieldProblem> problems = {});
   const std::string& source() const { return source_; }

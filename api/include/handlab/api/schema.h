@@ -9,6 +9,16 @@
 
 namespace handlab::api {
 
+// How deep objects and arrays may nest in JSON from a client.
+inline constexpr int kMaxJsonDepth = 64;
+
+// JSON from a client (a request body, an NDJSON line, a parameters file), parsed within bounds:
+// the nesting depth is checked as the parser goes, so a deeper document never becomes a tree
+// (whose destructor, validation and dump() recurse). Throws InputError(source, line, field,
+// message): not JSON or a number beyond a double's range ("parse error at line L, column C: ..."),
+// or nesting deeper than kMaxJsonDepth (field = the pointer of the first container too deep).
+nlohmann::json parse_json(std::string_view text, const std::string& source);
+
 std::vector<std::string_view> schema_names();
 std::optional<std::string_view> schema_text(std::string_view name);
 
@@ -23,7 +33,7 @@ struct SchemaViolation {
 std::vector<SchemaViolation> validate(std::string_view schema_name, const nlohmann::json& doc);
 
 // validate(), throwing an InputError (source, line 0, field = the first violation's pointer)
-// that lists every violation.
+// that lists the violations: the first 10 in its message, the first 100 as its problems.
 void validate_or_throw(std::string_view schema_name, const nlohmann::json& doc,
                        const std::string& source);
 

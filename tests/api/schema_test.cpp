@@ -1,0 +1,103 @@
+// JSON from clients: parsing within bounds, and errors that do not echo long values.
+#include <gtest/gtest.h>
+#include <handlab/api/errors.h>
+#include <handlab/api/schema.h>
+
+#include <string>
+
+#include "test_data.h"
+
+namespace handlab::api {
+namespace {
+
+using nlohmann::json;
+
+// The InputError parse_json throws for `text`.
+InputError parse_failure(const std::string& text) {
+  try {
+    parse_json(text, "request body");
+  } catch (const InputError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "parsed: " << text.substr(0, 100);
+  return InputError("", 0, "", "");
+}
+
+std::string nested_arrays(int depth) { return std::string(depth, '[') + std::string(depth, ']'); }
+
+TEST(ParseJson, NestingUpToTheLimitIsAccepted) {
+  const json doc = parse_json(nested_arrays(kMaxJsonDepth), "request body");
+  const json* inner = &doc;
+  int depth = 1;
+  while (!inner->empty()) inner = &(*inner)[0], ++depth;
+  EXPECT_EQ(depth, kMaxJsonDepth);
+}
+
+TEST(ParseJson, ADeeperDocumentIsRefusedWithThePointerOfTheFirstContainerTooDeep) {
+  const InputError e = parse_failure(nested_arrays(kMaxJsonDepth + 1));
+  std::string pointer;
+  for (int i = 0; i < kMaxJsonDepth; ++i) pointer += "/0";
+  EXPECT_EQ(e.field(), pointer);
+  EXPECT_NE(e.message().find(std::to_string(kMaxJsonDepth)), std::string::npos) << e.message();
+
+  // Keys (escaped as RFC 6901 says) and indices after earlier siblings.
+  std::string doc = R"({"a": 1, "p/q~": [0, {"x": )";
+  for (int i = 0; i < kMaxJsonDepth; ++i) doc += R"({"k": )";
+  EXPECT_EQ(parse_failure(doc).field().substr(0, 15), "/p~1q~0/1/x/k/k");
+}
+
+TEST(ParseJson, AHundredThousandLevelsNeverBecomeATree) {
+  // Built, destroyed or dumped as a tree, this overflows the stack (issue 13, item 1).
+  std::string doc = R"({"type": "pca", "params": )";
+  for (int i = 0; i < 100000; ++i) doc += R"({"a": )";
+  doc += "1" + std::string(100000, '}') + "}";
+  const InputError e = parse_failure(doc);
+  EXPECT_EQ(e.field().substr(0, 12), "/params/a/a/");
+}
+
+TEST(ParseJson, ANumberBeyondADoubleIsAParseErrorWithItsPosition) {
+  const InputError e = parse_failure("{\n  \"t\": 1e999\n}");
+  EXPECT_EQ(e.line(), 2u);
+  EXPECT_NE(e.message().find("line 2, column 12"), std::string::npos) << e.message();
+  EXPECT_NE(e.message().find("1e999"), std::string::npos) << e.message();
+  EXPECT_EQ(parse_failure("[-1e400]").line(), 1u);
+  EXPECT_EQ(parse_json("[1e308, -1e-400]", "x")[0], 1e308);  // in range, or underflow to 0
+}
+
+TEST(ParseJson, MalformedJsonSaysWhere) {
+  const InputError e = parse_failure("{\"code\": \n");
+  EXPECT_EQ(e.source(), "request body");
+  EXPECT_EQ(e.line(), 2u);
+  EXPECT_NE(e.message().find("line 2"), std::string::npos) << e.message();
+  EXPECT_EQ(e.message().find("[json.exception"), std::string::npos) << e.message();
+}
+
+TEST(ParseJson, AnUnterminatedHugeStringIsNotEchoedWhole) {
+  const InputError e = parse_failure("[\"" + std::string(1 << 20, 'x'));
+  EXPECT_LT(std::string(e.what()).size(), 2 * InputError::kMaxMessage);
+}
+
+TEST(Excerpt, LongValuesAreCutWithTheirLength) {
+  EXPECT_EQ(excerpt("abc"), "abc");
+  EXPECT_EQ(excerpt(std::string(kMaxShownValue, 'a')), std::string(kMaxShownValue, 'a'));
+  const std::string cut = excerpt(std::string(1000, 'a'));
+  EXPECT_EQ(cut, std::string(kMaxShownValue, 'a') + "\u2026 (1000 bytes)");
+  // A two-byte character across the cut is left out whole.
+  const std::string accented = std::string(kMaxShownValue - 1, 'a') + "\u00e9" + "bbb";
+  EXPECT_EQ(excerpt(accented), std::string(kMaxShownValue - 1, 'a') + "\u2026 (" +
+                                   std::to_string(accented.size()) + " bytes)");
+}
+
+TEST(Excerpt, InputErrorsCutTheirFieldMessageAndCauses) {
+  const std::string huge(1 << 20, 'x');
+  const InputError e("upload.csv", 3, huge, huge, {{huge, huge}});
+  EXPECT_LE(e.field().size(), kMaxShownValue + 32);
+  EXPECT_LE(e.message().size(), InputError::kMaxMessage + 32);
+  EXPECT_LE(e.problems().at(0).pointer.size(), kMaxShownValue + 32);
+  EXPECT_LE(e.problems().at(0).message.size(), InputError::kMaxMessage + 32);
+  EXPECT_LE(std::string(e.what()).size(), InputError::kMaxMessage + kMaxShownValue + 64);
+  EXPECT_NE(e.message().find("(1048576 bytes)"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace handlab::api
