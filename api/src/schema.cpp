@@ -183,6 +183,39 @@ class BoundedParser {
   bool positioned_ = false;  // error_ says the line and column already
 };
 
+// valijson checks every keyword of a value even after one failed, so a `pattern` would still run
+// on a string its `maxLength` refuses (libstdc++'s std::regex recurses per character: 100 kB
+// overflow the stack), and `uniqueItems` on an array its `maxItems` refuses (every pair compared,
+// each duplicate pair an error). In the compiled schema each of those keywords therefore applies
+// only "if" its bound holds: {"maxLength": N, "if": {"maxLength": N}, "then": {"pattern": P}}.
+void guard_costly_keywords(nlohmann::json& node) {
+  static constexpr std::pair<const char*, const char*> kBoundOf[] = {{"pattern", "maxLength"},
+                                                                     {"uniqueItems", "maxItems"}};
+  if (node.is_structured())
+    for (nlohmann::json& child : node) guard_costly_keywords(child);
+  if (node.is_object()) {
+    nlohmann::json bounds = nlohmann::json::object(), guarded = nlohmann::json::object();
+    for (const auto& [keyword, bound] : kBoundOf) {
+      const auto it = node.find(keyword);
+      if (it == node.end() || it->is_object()) continue;  // an object is a property's schema
+      if (!node.contains(bound) || node.contains("if"))
+        throw std::logic_error(std::string("a schema's ") + keyword + " needs a " + bound +
+                               " beside it (and no if)");
+      bounds[bound] = node.at(bound);
+      guarded[keyword] = std::move(*it);
+      node.erase(keyword);
+    }
+    if (!guarded.empty()) {
+      node["if"] = std::move(bounds);
+      node["then"] = std::move(guarded);
+    }
+  }
+}
+
+// The note valijson adds when a guard's "then" fails: the keyword's own message says it all.
+constexpr std::string_view kConditionalNote =
+    "Failed to validate against a conditional schema set by if-then-else constraints.";
+
 // Parsed schemas, built once per name; valijson schemas are read-only during validation.
 const valijson::Schema& parsed(std::string_view name) {
   static std::mutex mutex;
@@ -191,7 +224,8 @@ const valijson::Schema& parsed(std::string_view name) {
   if (auto it = cache.find(name); it != cache.end()) return *it->second;
   const auto text = schema_text(name);
   if (!text) throw std::invalid_argument("unknown schema " + std::string(name));
-  const nlohmann::json doc = nlohmann::json::parse(*text);
+  nlohmann::json doc = nlohmann::json::parse(*text);
+  guard_costly_keywords(doc);
   auto schema = std::make_unique<valijson::Schema>();
   valijson::SchemaParser parser;
   const valijson::adapters::NlohmannJsonAdapter adapter(doc);
@@ -234,7 +268,8 @@ std::vector<SchemaViolation> validate(std::string_view schema_name, const nlohma
   std::vector<SchemaViolation> out;
   if (validator.validate(schema, target, &results)) return out;
   valijson::ValidationResults::Error e;
-  while (results.popError(e)) out.push_back({pointer(e.context), tidy(e.description)});
+  while (results.popError(e))
+    if (e.description != kConditionalNote) out.push_back({pointer(e.context), tidy(e.description)});
   // Deepest first reads best: the specific cause, then the enclosing "failed to validate" notes.
   std::stable_sort(out.begin(), out.end(), [](const auto& a, const auto& b) {
     return a.pointer.size() > b.pointer.size();

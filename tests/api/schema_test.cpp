@@ -1,8 +1,10 @@
-// JSON from clients: parsing within bounds, and errors that do not echo long values.
+// JSON from clients: parsing within bounds, and schemas whose costly keywords are bounded.
 #include <gtest/gtest.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/schema.h>
 
+#include <filesystem>
+#include <functional>
 #include <string>
 
 #include "test_data.h"
@@ -97,6 +99,84 @@ TEST(Excerpt, InputErrorsCutTheirFieldMessageAndCauses) {
   EXPECT_LE(e.problems().at(0).message.size(), InputError::kMaxMessage + 32);
   EXPECT_LE(std::string(e.what()).size(), InputError::kMaxMessage + kMaxShownValue + 64);
   EXPECT_NE(e.message().find("(1048576 bytes)"), std::string::npos);
+}
+
+// Every schema object under schemas/, with where it is.
+void each_schema_object(const json& node, const std::string& where,
+                        const std::function<void(const json&, const std::string&)>& visit) {
+  if (node.is_object()) visit(node, where);
+  if (node.is_object())
+    for (const auto& [k, v] : node.items()) each_schema_object(v, where + "/" + k, visit);
+  if (node.is_array())
+    for (std::size_t i = 0; i < node.size(); ++i)
+      each_schema_object(node[i], where + "/" + std::to_string(i), visit);
+}
+
+TEST(Schemas, EveryPatternHasAMaxLengthAndEveryUniqueItemsAMaxItems) {
+  const auto dir = test::data_path("../../schemas");
+  int files = 0, patterns = 0;
+  for (const auto& entry : std::filesystem::recursive_directory_iterator(dir)) {
+    if (!entry.path().string().ends_with(".schema.json")) continue;
+    ++files;
+    const json schema = json::parse(test::read_file(entry.path()));
+    each_schema_object(schema, entry.path().filename().string(),
+                       [&](const json& node, const std::string& where) {
+                         if (node.contains("pattern") && node.at("pattern").is_string()) {
+                           ++patterns;
+                           EXPECT_TRUE(node.contains("maxLength")) << where << ": pattern";
+                         }
+                         if (node.contains("uniqueItems") && !node.at("uniqueItems").is_object()) {
+                           EXPECT_TRUE(node.contains("maxItems")) << where << ": uniqueItems";
+                         }
+                       });
+  }
+  EXPECT_GE(files, 20);
+  EXPECT_GE(patterns, 8);
+  for (const auto name : schema_names())  // each compiles, its costly keywords guarded
+    EXPECT_NO_THROW(validate(name, json::object())) << name;
+}
+
+TEST(Schemas, AHundredKilobyteDeviceIsAViolationNotACrash) {
+  // std::regex overflowed its stack on this pattern against 100 kB (issue 13, item 17).
+  const json tracker{{"kind", "liberty"}, {"device", "/dev/" + std::string(100000, 'a')}};
+  const auto violations = validate("tracker.schema.json", tracker);
+  ASSERT_FALSE(violations.empty());
+  bool length = false;
+  for (const auto& v : violations)
+    if (v.pointer == "/device") length = v.message.find("255") != std::string::npos;
+  EXPECT_TRUE(length);
+  // Within the length, the pattern still applies.
+  const auto dotted = validate("tracker.schema.json", {{"kind", "liberty"}, {"device", "/x/y"}});
+  ASSERT_FALSE(dotted.empty());
+  EXPECT_EQ(dotted.front().pointer, "/device");
+  EXPECT_NE(dotted.front().message.find("regex"), std::string::npos) << dotted.front().message;
+  EXPECT_TRUE(
+      validate("tracker.schema.json", {{"kind", "liberty"}, {"device", "/dev/ttyUSB0"}}).empty());
+}
+
+TEST(Schemas, ALongArrayIsRefusedByItsLengthBeforeItsItemsAreCompared) {
+  // Uniqueness compares every pair and reports each duplicate pair: not on an array too long.
+  const json request{{"type", "pca"}, {"sessions", std::vector<int>(201, 7)}};
+  const auto violations = validate("job-request.schema.json", request);
+  ASSERT_FALSE(violations.empty());
+  EXPECT_EQ(violations.front().pointer, "/sessions");
+  EXPECT_NE(violations.front().message.find("200"), std::string::npos);
+  for (const auto& v : violations)
+    EXPECT_EQ(v.message.find("uniqueness"), std::string::npos) << v.message;
+  EXPECT_EQ(
+      validate("job-request.schema.json", {{"type", "pca"}, {"sessions", {7, 7}}}).front().pointer,
+      "/sessions");  // within the length, duplicates still count
+}
+
+TEST(Schemas, ManyBadItemsAreReportedAsTheFirstHundred) {
+  const json request{{"type", "pca"}, {"participants", std::vector<int>(900, 1)}};
+  try {
+    validate_or_throw("job-request.schema.json", request, "request body");
+    FAIL() << "valid";
+  } catch (const InputError& e) {
+    EXPECT_LE(e.problems().size(), 100u);
+    EXPECT_NE(e.message().find("more"), std::string::npos);
+  }
 }
 
 }  // namespace

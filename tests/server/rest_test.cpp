@@ -136,6 +136,18 @@ TEST_F(Rest, ANumberBeyondADoubleIsMalformedJsonWithItsPosition) {
   EXPECT_TRUE(body(get("/api/v1/participants")).at("items").empty());
 }
 
+// Issue 13, item 17: std::regex overflowed its stack matching the device pattern on 100 kB.
+TEST_F(Rest, AHundredKilobyteDeviceIsA422WithItsPointer) {
+  const json tracker{{"kind", "liberty"}, {"device", "/dev/" + std::string(100000, 'a')}};
+  const auto r =
+      client->Put("/api/v1/trackers/x", auth("admin"), tracker.dump(), "application/json");
+  ASSERT_EQ(r->status, 422) << r->body.substr(0, 300);
+  const json p = body(r);
+  EXPECT_EQ(p.at("pointer"), "/device");
+  EXPECT_LT(r->body.size(), 2000u);  // the value is not echoed
+  EXPECT_EQ(client->Get("/healthz")->status, 200);
+}
+
 // Issue 13, item 7: an error echoed the bad field whole.
 TEST_F(Rest, ProblemDetailsCutLongOffendingValues) {
   std::string csv = "participant,movement,trial,frame,t,station,qw,qx,qy,qz\n";

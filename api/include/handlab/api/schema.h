@@ -30,6 +30,9 @@ struct SchemaViolation {
 // Every violation of `doc` against the named schema, the most specific (deepest) first; empty
 // when valid.
 // Thread-safe. Throws std::invalid_argument for an unknown schema name.
+// Each `pattern` of a schema is matched only on strings within its `maxLength` (std::regex
+// recurses per character and overflows the stack on long input); every schema has a maxLength
+// beside each pattern (tests/api/schema_test.cpp).
 std::vector<SchemaViolation> validate(std::string_view schema_name, const nlohmann::json& doc);
 
 // validate(), throwing an InputError (source, line 0, field = the first violation's pointer)
