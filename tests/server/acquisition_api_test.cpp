@@ -541,6 +541,26 @@ TEST_F(Lab, ANetworkSourceRecordsPostedFramesAndNamesTheBadLine) {
 // Issue 6's reduced-sensor mode: a sensor-reduction network trained on the reference study,
 // attached to a session whose glove sends only the layout's 8 stations; the live stream and the
 // stored trial carry the whole hand it predicts.
+// Issue 13, items 8 and 9: a number beyond a double, a line that never ends and a nesting too
+// deep are each answered with the line, keeping the frames before.
+TEST_F(Lab, ANetworkSourceAnswersEachBadLineWithItsNumberAndTheFramesKept) {
+  const std::string s = glove_session("P01");
+  const std::string good = json{{"frame", 1}, {"t", 0.01}, {"q", identity_quaternions()}}.dump();
+  const auto refused = [&](const std::string& third_line, const std::string& says) {
+    const auto r = post(s + "/stream", good + "\n" + good + "\n" + third_line, "experimenter",
+                        "application/x-ndjson");
+    ASSERT_EQ(r->status, 400) << r->body.substr(0, 300);
+    const json p = body(r);
+    EXPECT_EQ(p.at("line"), 3);
+    EXPECT_EQ(p.at("accepted_frames"), 2);
+    EXPECT_NE(p.at("detail").get<std::string>().find(says), std::string::npos) << p;
+    EXPECT_LT(r->body.size(), 1500u);
+  };
+  refused(R"({"frame": 3, "t": 1e999, "q": []})", "1e999");
+  refused(R"({"frame": 3, "t": 0.03, "q": )" + std::string(1000, '['), "64 levels");
+  refused("{\"frame\": 3, \"t\": 0.03, \"q\": [" + std::string(500000, ' '), "longer than");
+}
+
 TEST_F(Lab, AnAttachedSensorReductionModelPredictsTheWholeHandFromTheLayoutsStations) {
   {
     storage::Database db = storage::Database::open((dir / "h.sqlite").string());
