@@ -30,7 +30,8 @@ handlab_test(api_tests
           api/reduced_test.cpp
   LIBS handlab_api)
 
-handlab_test(storage_tests SOURCES storage/database_test.cpp storage/study_test.cpp
+handlab_test(storage_tests
+  SOURCES storage/database_test.cpp storage/study_test.cpp storage/group_commit_test.cpp
   LIBS handlab_storage SQLite::SQLite3)
 
 handlab_test(server_tests

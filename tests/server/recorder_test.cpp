@@ -4,7 +4,9 @@
 
 #include <cmath>
 #include <future>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include "child_process.h"
 #include "test_data.h"
@@ -89,6 +91,58 @@ TEST_F(Recording, AnotherWriterHoldingTheDatabaseDelaysTheTrialButLosesNothing) 
   const auto t = storage::find_trial(db, r.trial_id);
   EXPECT_EQ(t->status, "done");
   EXPECT_EQ(storage::read_samples(db, r.trial_id).frames(), 100u);
+}
+
+// The same writer already holding the database when the trial starts: its row waits too.
+TEST_F(Recording, AnotherWriterHoldingTheDatabaseAtTheStartDelaysTheTrialButLosesNothing) {
+  std::promise<void> locked;
+  std::thread importer([&] {  // longer than the 5 s busy timeout of one try
+    storage::Database other = storage::Database::open(path);
+    storage::Transaction tx(other);
+    locked.set_value();
+    std::this_thread::sleep_for(std::chrono::seconds(6));
+    tx.commit();
+  });
+  locked.get_future().wait();
+  SimulatedTracker tracker(fast());
+  TrialRecorder recorder(db, tracker);
+  TrialResult r;
+  EXPECT_NO_THROW(r = recorder.record({session, "P1", 1, 0.5, 100.0, "sim"}));
+  importer.join();
+  EXPECT_EQ(r.status, "done");
+  EXPECT_EQ(r.frames, 50);
+}
+
+// bench/run's 64 Liberty trackers on one database file, each recorder on its own thread and
+// connection, 240 Hz in chunks of 100 ms: no recorder fails for a busy database, nothing is lost.
+TEST_F(Recording, SixtyFourRecordersOnOneFileStoreEveryFrame) {
+  constexpr std::size_t kRecorders = 64;
+  std::vector<TrialResult> results(kRecorders);
+  std::vector<std::string> failures(kRecorders);
+  std::vector<std::thread> threads;
+  for (std::size_t i = 0; i < kRecorders; ++i)
+    threads.emplace_back([&, i] {
+      try {
+        storage::Database own = storage::Database::open(path);
+        SimulatedTrackerOptions o;  // paced, as a device
+        o.rate_hz = 240;
+        o.seed = i + 1;
+        SimulatedTracker tracker(o);
+        TrialRecorder recorder(own, tracker);
+        results[i] = recorder.record({session, "P1", static_cast<int>(i) + 1, 2.0, 240.0, "sim"});
+      } catch (const std::exception& e) {
+        failures[i] = e.what();
+      }
+    });
+  for (auto& t : threads) t.join();
+  for (std::size_t i = 0; i < kRecorders; ++i) {
+    EXPECT_EQ(failures[i], "") << "recorder " << i;
+    EXPECT_EQ(results[i].status, "done") << "recorder " << i;
+    EXPECT_EQ(results[i].frames, 480) << "recorder " << i;
+    if (results[i].trial_id != 0) {
+      EXPECT_EQ(storage::read_samples(db, results[i].trial_id).frames(), 480u) << "recorder " << i;
+    }
+  }
 }
 
 TEST_F(Recording, AbortLeavesAnInterruptedTrialWithItsFrames) {

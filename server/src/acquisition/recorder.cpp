@@ -1,4 +1,5 @@
 #include <handlab/server/acquisition/recorder.h>
+#include <handlab/storage/group_commit.h>
 
 #include <cmath>
 #include <optional>
@@ -46,12 +47,25 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   t.nominal_rate_hz = plan.rate_hz;
   t.started_at = storage::now_utc();
   t.acquisition = plan.acquisition;
-  {
-    storage::Transaction tx(db_);
+  // Runs one write transaction, again while another writer holds the database (up to
+  // busy_patience; at the start only until aborted); throws its last error.
+  const auto patiently = [this](bool abortable, const auto& write) {
+    for (const auto until = std::chrono::steady_clock::now() + options_.busy_patience;;) {
+      try {
+        storage::Transaction tx(db_);
+        write();
+        tx.commit();
+        return;
+      } catch (const storage::StorageError& e) {
+        if (!e.is_busy() || std::chrono::steady_clock::now() >= until || (abortable && abort_))
+          throw;
+      }
+    }
+  };
+  patiently(true, [&] {
     t.attempt = storage::next_attempt(db_, plan.session, plan.movement, plan.repetition);
     t.id = storage::insert_trial(db_, t);
-    tx.commit();
-  }
+  });
   if (started) started(t.id);
 
   const auto target = static_cast<std::int64_t>(std::llround(plan.seconds * plan.rate_hz));
@@ -66,9 +80,7 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   std::optional<bool> positions;  // decided by the first frame
   const auto flush = [&] {
     if (chunk.frames() == 0) return;
-    storage::Transaction tx(db_);
-    storage::append_samples(db_, t.id, chunk);
-    tx.commit();
+    storage::commit_samples(db_, t.id, chunk);  // with other recorders' chunks of this file
     if (options_.committed) options_.committed(chunk);
     chunk.first_frame += static_cast<std::int64_t>(chunk.frames());
     chunk.frame_counter.clear();
@@ -164,16 +176,10 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   t.resync_events = static_cast<std::int64_t>(after.resync_events - before.resync_events);
   t.station_counts = station_counts;
   if (result.measured_rate_hz > 0) t.measured_rate_hz = result.measured_rate_hz;
-  for (const auto until = std::chrono::steady_clock::now() + options_.busy_patience;;) {
-    try {
-      storage::Transaction tx(db_);
-      storage::update_trial(db_, t);
-      tx.commit();
-      break;
-    } catch (const storage::StorageError& e) {
-      if (e.is_busy() && std::chrono::steady_clock::now() < until) continue;
-      break;  // left "recording": mark_interrupted_trials settles it at the next start
-    }
+  try {
+    patiently(false, [&] { storage::update_trial(db_, t); });
+  } catch (const storage::StorageError&) {
+    // left "recording": mark_interrupted_trials settles it at the next start
   }
   return result;
 }

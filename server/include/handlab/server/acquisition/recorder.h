@@ -1,7 +1,9 @@
 #pragma once
 // Records trials from a TrackerSource into the store (the recording path never drops a frame):
-// samples go to SQLite in chunks of at most chunk_s, each in its own transaction, so a crash
-// loses at most the chunk in progress; mark_interrupted_trials() settles what a crash left.
+// samples go to SQLite in chunks of at most chunk_s, each committed before the next is begun
+// (in one transaction with the chunks other recorders of the same file hand in meanwhile:
+// storage::commit_samples), so a crash loses at most the chunk in progress;
+// mark_interrupted_trials() settles what a crash left.
 #include <handlab/api/tracker.h>
 #include <handlab/storage/study.h>
 
@@ -17,7 +19,8 @@ struct RecorderOptions {
   std::chrono::milliseconds stall{2500};  // no frame for this long: the device stopped answering
   std::function<void(const storage::SampleChunk&)> committed;  // after each chunk's commit
   // How long the database may stay locked by another writer (an import, a big delete) before
-  // the trial gives up; meanwhile the frames wait in memory and each store is tried again.
+  // the trial gives up; meanwhile the frames wait in memory and each store is tried again (and
+  // the trial's row, at the start, until abort()).
   std::chrono::seconds busy_patience{120};
 };
 

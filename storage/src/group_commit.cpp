@@ -1,0 +1,94 @@
+#include <handlab/storage/group_commit.h>
+#include <sqlite3.h>
+
+#include <condition_variable>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+namespace handlab::storage {
+namespace {
+
+// A chunk handed in; it stays on its caller's stack until done.
+struct Pending {
+  Id trial_id;
+  const SampleChunk& chunk;
+  std::exception_ptr error;
+  bool done = false;
+};
+
+// The callers storing into one database file.
+struct Group {
+  std::mutex mutex;  // guards the rest
+  std::condition_variable changed;
+  std::vector<Pending*> pending;  // handed in, not yet taken by a writer
+  bool writing = false;
+};
+
+std::shared_ptr<Group> group_of(Database& db) {
+  static std::mutex mutex;
+  static std::map<std::string, std::weak_ptr<Group>> groups;
+  const char* file = sqlite3_db_filename(db.handle(), "main");
+  const std::string key =
+      file && *file ? std::string(file)
+                    : "memory " + std::to_string(reinterpret_cast<std::uintptr_t>(db.handle()));
+  std::lock_guard lock(mutex);
+  std::erase_if(groups, [](const auto& g) { return g.second.expired(); });
+  auto& slot = groups[key];
+  auto group = slot.lock();
+  if (!group) slot = group = std::make_shared<Group>();
+  return group;
+}
+
+// Stores, in one transaction on `db`, every chunk pending once the transaction has begun (so
+// what comes in while it waits for another process's writer goes in too), and marks them done.
+// Called and returns with `lock` held.
+void write_pending(Database& db, Group& g, std::unique_lock<std::mutex>& lock) {
+  std::vector<Pending*> batch;
+  std::exception_ptr failed;  // what failed the whole transaction
+  lock.unlock();
+  try {
+    Transaction tx(db);
+    lock.lock();
+    batch.swap(g.pending);
+    lock.unlock();
+    for (Pending* p : batch) try {
+        append_samples(db, p->trial_id, p->chunk);
+      } catch (const StorageError&) {
+        // SQLite backs out the failed statement alone (a constraint) unless the error ended the
+        // transaction (disk full, I/O): then every chunk of it is lost.
+        if (sqlite3_get_autocommit(db.handle())) throw;
+        p->error = std::current_exception();
+      }
+    tx.commit();
+  } catch (...) {
+    failed = std::current_exception();
+  }
+  lock.lock();
+  if (batch.empty()) batch.swap(g.pending);  // the transaction never began
+  for (Pending* p : batch) {
+    if (failed && !p->error) p->error = failed;
+    p->done = true;
+  }
+}
+
+}  // namespace
+
+void commit_samples(Database& db, Id trial_id, const SampleChunk& chunk) {
+  const std::shared_ptr<Group> g = group_of(db);
+  Pending me{trial_id, chunk, nullptr};
+  std::unique_lock lock(g->mutex);
+  g->pending.push_back(&me);
+  g->changed.wait(lock, [&] { return me.done || !g->writing; });
+  if (!me.done) {  // no one is writing: this caller stores what is pending, its own chunk too
+    g->writing = true;
+    write_pending(db, *g, lock);
+    g->writing = false;
+    g->changed.notify_all();
+  }
+  if (me.error) std::rethrow_exception(me.error);
+}
+
+}  // namespace handlab::storage
