@@ -17,3 +17,8 @@ set_target_properties(pca_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINA
 add_executable(learning_bench learning_bench.cpp)
 target_link_libraries(learning_bench PRIVATE handlab_api handlab_analysis handlab_warnings)
 set_target_properties(learning_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+
+add_executable(load_bench load_bench.cpp)
+target_link_libraries(load_bench PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json
+                      handlab_warnings)
+set_target_properties(load_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)

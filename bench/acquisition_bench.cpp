@@ -1,8 +1,9 @@
 // Many Liberty trackers recording at once on this machine: N emulators (240 Hz × 16 stations,
 // each on its own pseudo-terminal) read by N real drivers through their feeds, N recorders
 // writing 100 ms chunks into one SQLite database. For N = 1, 2, 4, … it reports dropped frames,
-// the CPU time per frame of the host side (the emulators' own threads excluded) and the latency
-// from the emulator's write of a frame to the commit of the chunk that holds it.
+// the CPU time per frame of the host side (the emulators' own threads excluded), the latency
+// from the emulator's write of a frame to the commit of the chunk that holds it, and the store
+// latency: from the host's receipt of a chunk's last frame to its commit (the database's share).
 //   acquisition_bench [--seconds S] [--max N]     prints one JSON object per N, until frames drop
 #include <handlab/server/acquisition/emulator_port.h>
 #include <handlab/server/acquisition/feed.h>
@@ -52,10 +53,11 @@ struct Tracker {
 };
 
 struct Outcome {
-  int trackers = 0;
+  int trackers = 0, failed = 0;  // failed: recorders that threw
   std::int64_t frames = 0, expected = 0, dropped = 0;
   std::uint64_t resyncs = 0;
   double host_cpu_us_per_frame = 0, p50_ms = 0, p99_ms = 0, max_ms = 0;
+  double store_p50_ms = 0, store_p99_ms = 0;
 };
 
 Outcome run(int n, double seconds, const std::filesystem::path& dir) {
@@ -105,21 +107,25 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir) {
   std::vector<double> emulator_cpu0;
   for (auto& t : trackers) emulator_cpu0.push_back(thread_cpu_s(t->emulator));
   const double cpu0 = process_cpu_s();
-  std::vector<std::vector<double>> latencies(static_cast<std::size_t>(n));
+  std::vector<std::vector<double>> latencies(static_cast<std::size_t>(n)),
+      stores(static_cast<std::size_t>(n));
   std::vector<server::acquisition::TrialResult> results(static_cast<std::size_t>(n));
   std::vector<std::thread> recorders;
   std::mutex failure_mutex;
   std::string failure;
+  int failed = 0;
   for (int i = 0; i < n; ++i)
     recorders.emplace_back([&, i] {
       try {
         Tracker& t = *trackers[static_cast<std::size_t>(i)];
         auto& lat = latencies[static_cast<std::size_t>(i)];
+        auto& store = stores[static_cast<std::size_t>(i)];
         storage::Database db = storage::Database::open(db_path);
         const auto queue = t.feed->attach();
         server::acquisition::RecorderOptions o;
         o.committed = [&](const storage::SampleChunk& c) {
           const std::int64_t now = ns(Clock::now());
+          store.push_back((static_cast<double>(now) * 1e-9 - c.host_time.back()) * 1e3);
           for (const std::uint32_t counter : c.frame_counter)
             if (counter < t.written.size() &&
                 t.written[counter].load(std::memory_order_relaxed) > 0)
@@ -134,10 +140,12 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir) {
       } catch (const std::exception& e) {
         std::lock_guard lock(failure_mutex);
         failure = e.what();
+        ++failed;
       }
     });
   for (auto& r : recorders) r.join();
-  if (!failure.empty()) std::cerr << n << " trackers: a recorder failed: " << failure << '\n';
+  if (failed > 0)
+    std::cerr << n << " trackers: " << failed << " recorder(s) failed: " << failure << '\n';
   const double cpu = process_cpu_s() - cpu0;
   double emulator_cpu = 0;
   for (std::size_t i = 0; i < trackers.size(); ++i)
@@ -145,7 +153,8 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir) {
 
   Outcome out;
   out.trackers = n;
-  std::vector<double> all;
+  out.failed = failed;
+  std::vector<double> all, all_stores;
   for (int i = 0; i < n; ++i) {
     const auto& r = results[static_cast<std::size_t>(i)];
     out.frames += r.frames;
@@ -154,14 +163,18 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir) {
     out.resyncs += trackers[static_cast<std::size_t>(i)]->feed->status().resync_events;
     all.insert(all.end(), latencies[static_cast<std::size_t>(i)].begin(),
                latencies[static_cast<std::size_t>(i)].end());
+    all_stores.insert(all_stores.end(), stores[static_cast<std::size_t>(i)].begin(),
+                      stores[static_cast<std::size_t>(i)].end());
   }
   std::sort(all.begin(), all.end());
-  const auto pct = [&](double p) {
-    return all.empty() ? 0.0
-                       : all[static_cast<std::size_t>(p * static_cast<double>(all.size() - 1))];
+  std::sort(all_stores.begin(), all_stores.end());
+  const auto pct = [](const std::vector<double>& v, double p) {
+    return v.empty() ? 0.0 : v[static_cast<std::size_t>(p * static_cast<double>(v.size() - 1))];
   };
-  out.p50_ms = pct(0.5);
-  out.p99_ms = pct(0.99);
+  out.p50_ms = pct(all, 0.5);
+  out.p99_ms = pct(all, 0.99);
+  out.store_p50_ms = pct(all_stores, 0.5);
+  out.store_p99_ms = pct(all_stores, 0.99);
   out.max_ms = all.empty() ? 0.0 : all.back();
   out.host_cpu_us_per_frame =
       out.frames > 0 ? (cpu - emulator_cpu) / static_cast<double>(out.frames) * 1e6 : 0;
@@ -193,10 +206,11 @@ int main(int argc, char** argv) {
     const Outcome o = run(n, seconds, dir);
     std::cout << "{\"trackers\": " << o.trackers << ", \"frames\": " << o.frames
               << ", \"expected\": " << o.expected << ", \"dropped\": " << o.dropped
-              << ", \"resyncs\": " << o.resyncs
+              << ", \"failed\": " << o.failed << ", \"resyncs\": " << o.resyncs
               << ", \"host_cpu_us_per_frame\": " << o.host_cpu_us_per_frame
               << ", \"latency_ms\": {\"p50\": " << o.p50_ms << ", \"p99\": " << o.p99_ms
-              << ", \"max\": " << o.max_ms << "}}" << std::endl;
-    if (o.dropped > 0 || o.frames < o.expected) break;
+              << ", \"max\": " << o.max_ms << "}, \"store_ms\": {\"p50\": " << o.store_p50_ms
+              << ", \"p99\": " << o.store_p99_ms << "}}" << std::endl;
+    if (o.failed > 0 || o.dropped > 0 || o.frames < o.expected) break;
   }
 }
