@@ -38,7 +38,7 @@ handlab_test(server_tests
           server/liberty_codec_test.cpp server/liberty_emulator_test.cpp server/liberty_driver_test.cpp
           server/simulated_tracker_test.cpp server/recorder_test.cpp
           server/feed_test.cpp server/acquisition_api_test.cpp server/jobs_api_test.cpp
-  LIBS handlab_server PkgConfig::HTTPLIB)
+  LIBS handlab_server PkgConfig::HTTPLIB SQLite::SQLite3)
 target_compile_definitions(server_tests PRIVATE HANDLAB_BINARY="$<TARGET_FILE:handlab>")
 add_dependencies(server_tests handlab)
 

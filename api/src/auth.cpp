@@ -1,5 +1,6 @@
 #include <handlab/api/auth.h>
 #include <openssl/evp.h>
+#include <sys/random.h>
 
 #include <stdexcept>
 
@@ -35,21 +36,62 @@ std::string token_hash(const std::string& token) {
   return std::string(reinterpret_cast<const char*>(digest), n);
 }
 
+std::string Principal::actor() const {
+  return token_id ? name + " (token " + std::to_string(token_id) + ")" : name;
+}
+
+std::string random_token() {
+  unsigned char bytes[32];
+  for (std::size_t got = 0; got < sizeof bytes;) {
+    const ssize_t n = getrandom(bytes + got, sizeof bytes - got, 0);
+    if (n < 0) throw std::runtime_error("getrandom failed");
+    got += static_cast<std::size_t>(n);
+  }
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string t = "hl_";
+  for (unsigned char b : bytes) {
+    t += kHex[b >> 4];
+    t += kHex[b & 15];
+  }
+  return t;
+}
+
 storage::Id create_token(storage::Database& db, const std::string& name, Role role,
-                         const std::string& secret, const std::string& actor) {
+                         const std::string& secret, const std::string& actor,
+                         std::optional<int> expires_days) {
   if (secret.size() < 32) throw std::invalid_argument("a token needs at least 32 characters");
+  if (expires_days && (*expires_days < 1 || *expires_days > kMaxTokenDays))
+    throw std::invalid_argument("a token expires after 1.." + std::to_string(kMaxTokenDays) +
+                                " days");
+  storage::Token t{0, name, to_string(role), token_hash(secret), "", std::nullopt, std::nullopt};
+  if (expires_days) t.expires_at = storage::utc_from_now(std::int64_t{*expires_days} * 86400);
   storage::Transaction tx(db);
-  const storage::Id id = storage::insert_token(
-      db, storage::Token{0, name, to_string(role), token_hash(secret), "", std::nullopt});
-  storage::audit(db, actor, "create", "token", id, name + " (" + to_string(role) + ")");
+  const storage::Id id = storage::insert_token(db, t);
+  storage::audit(
+      db, actor, "create", "token", id,
+      name + " (" + to_string(role) + ", expires " + t.expires_at.value_or("never") + ")");
   tx.commit();
   return id;
+}
+
+bool revoke_token(storage::Database& db, storage::Id id, const std::string& actor) {
+  storage::Transaction tx(db);
+  if (!storage::revoke_token(db, id)) return false;
+  storage::audit(db, actor, "revoke", "token", id, storage::find_token(db, id)->name);
+  tx.commit();
+  return true;
+}
+
+const char* token_state(const storage::Token& t) {
+  if (t.revoked_at) return "revoked";
+  if (t.expires_at && *t.expires_at <= storage::now_utc()) return "expired";
+  return "active";
 }
 
 std::optional<Principal> authenticate(storage::Database& db, const std::string& token) {
   if (token.empty()) return std::nullopt;
   const auto t = storage::find_token_by_hash(db, token_hash(token));
-  if (!t || t->revoked_at) return std::nullopt;
+  if (!t || std::string_view(token_state(*t)) != "active") return std::nullopt;
   const auto role = role_from_string(t->role);
   if (!role) return std::nullopt;
   return Principal{t->id, t->name, *role};

@@ -88,9 +88,9 @@ std::vector<storage::Trial> accepted_trials(storage::Database& db, storage::Id s
   return out;
 }
 
-void export_csv(storage::Database& db, const ExportSelection& selection, io::CsvLayout layout,
-                std::ostream& out) {
-  const auto trials = selected_trials(db, selection);
+std::function<void(const Sink&)> csv_export(storage::Database& db, const ExportSelection& selection,
+                                            io::CsvLayout layout) {
+  auto trials = selected_trials(db, selection);
   std::set<std::tuple<std::string, std::string, int>> keys;
   for (const auto& t : trials)
     if (!keys.insert({t.participant, t.trial.movement, t.trial.repetition}).second)
@@ -98,69 +98,76 @@ void export_csv(storage::Database& db, const ExportSelection& selection, io::Csv
                        io::describe({t.participant, t.trial.movement, t.trial.repetition}) +
                            " is in more than one selected session; export one session at a time "
                            "or as BIDS");
-  std::vector<storage::SampleChunk> samples;  // read once: positions decide the header
   bool positions = layout == io::CsvLayout::long_form && !trials.empty();
-  for (const auto& t : trials) {
-    samples.push_back(storage::read_samples(db, t.trial.id));
-    positions = positions && !samples.back().positions.empty();
-  }
+  for (const auto& t : trials)
+    positions = positions && storage::stored_frames(db, t.trial.id).positions;
 
-  std::string buf = "participant,movement,trial,frame,t";
-  if (layout == io::CsvLayout::long_form) {
-    buf += ",station,qw,qx,qy,qz";
-    if (positions) buf += ",px,py,pz";
-  } else {
-    for (int s = 1; s <= kStations; ++s)
-      for (const char* c : {"qw", "qx", "qy", "qz"}) buf += ",s" + std::to_string(s) + "_" + c;
-  }
-  buf += '\n';
-  for (std::size_t i = 0; i < trials.size(); ++i) {
-    const auto& t = trials[i];
-    const auto& c = samples[i];
-    const std::string prefix =
-        t.participant + "," + t.trial.movement + "," + std::to_string(t.trial.repetition) + ",";
-    const double t0 = c.frames() ? c.device_time[0] : 0.0;  // t: seconds from trial start
-    for (std::size_t f = 0; f < c.frames(); ++f) {
-      const std::string frame =
-          prefix + std::to_string(c.first_frame + static_cast<std::int64_t>(f)) + ",";
-      if (layout == io::CsvLayout::long_form) {
-        for (int s = 0; s < kStations; ++s) {
+  return [&db, trials = std::move(trials), layout, positions](const Sink& write) {
+    std::string buf = "participant,movement,trial,frame,t";
+    if (layout == io::CsvLayout::long_form) {
+      buf += ",station,qw,qx,qy,qz";
+      if (positions) buf += ",px,py,pz";
+    } else {
+      for (int s = 1; s <= kStations; ++s)
+        for (const char* c : {"qw", "qx", "qy", "qz"}) buf += ",s" + std::to_string(s) + "_" + c;
+    }
+    buf += '\n';
+    for (const auto& t : trials) {
+      const storage::SampleChunk c = storage::read_samples(db, t.trial.id);
+      const std::string prefix =
+          t.participant + "," + t.trial.movement + "," + std::to_string(t.trial.repetition) + ",";
+      const double t0 = c.frames() ? c.device_time[0] : 0.0;  // t: seconds from trial start
+      for (std::size_t f = 0; f < c.frames(); ++f) {
+        const std::string frame =
+            prefix + std::to_string(c.first_frame + static_cast<std::int64_t>(f)) + ",";
+        if (layout == io::CsvLayout::long_form) {
+          for (int s = 0; s < kStations; ++s) {
+            buf += frame;
+            append_exact(buf, c.device_time[f] - t0);
+            buf += ',' + std::to_string(s + 1);
+            for (int k = 0; k < 4; ++k) {
+              buf += ',';
+              append_exact(buf, c.quaternions[(f * kStations + static_cast<std::size_t>(s)) * 4 +
+                                              static_cast<std::size_t>(k)]);
+            }
+            if (positions)
+              for (int k = 0; k < 3; ++k) {
+                buf += ',';
+                append_exact(buf, c.positions[(f * kStations + static_cast<std::size_t>(s)) * 3 +
+                                              static_cast<std::size_t>(k)]);
+              }
+            buf += '\n';
+          }
+        } else {
           buf += frame;
           append_exact(buf, c.device_time[f] - t0);
-          buf += ',' + std::to_string(s + 1);
-          for (int k = 0; k < 4; ++k) {
+          for (std::size_t k = 0; k < 64; ++k) {
             buf += ',';
-            append_exact(buf, c.quaternions[(f * kStations + static_cast<std::size_t>(s)) * 4 +
-                                            static_cast<std::size_t>(k)]);
+            append_exact(buf, c.quaternions[f * 64 + k]);
           }
-          if (positions)
-            for (int k = 0; k < 3; ++k) {
-              buf += ',';
-              append_exact(buf, c.positions[(f * kStations + static_cast<std::size_t>(s)) * 3 +
-                                            static_cast<std::size_t>(k)]);
-            }
           buf += '\n';
         }
-      } else {
-        buf += frame;
-        append_exact(buf, c.device_time[f] - t0);
-        for (std::size_t k = 0; k < 64; ++k) {
-          buf += ',';
-          append_exact(buf, c.quaternions[f * 64 + k]);
+        if (buf.size() > (1 << 20)) {
+          if (!write(buf)) return;
+          buf.clear();
         }
-        buf += '\n';
-      }
-      if (buf.size() > (1 << 20)) {
-        out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
-        buf.clear();
       }
     }
-  }
-  out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+    write(buf);
+  };
 }
 
-void export_bids(storage::Database& db, const ExportSelection& selection, const FileWriter& write) {
-  const auto trials = selected_trials(db, selection);
+void export_csv(storage::Database& db, const ExportSelection& selection, io::CsvLayout layout,
+                std::ostream& out) {
+  csv_export(db, selection, layout)([&out](std::string_view piece) {
+    out.write(piece.data(), static_cast<std::streamsize>(piece.size()));
+    return static_cast<bool>(out);
+  });
+}
+
+std::function<void(const FileWriter&)> bids_export(storage::Database& db,
+                                                   const ExportSelection& selection) {
+  auto trials = selected_trials(db, selection);
   // BIDS labels are alphanumeric: two codes that differ only in '_' or '-' would share files.
   const auto claim = [](std::map<std::string, std::string>& labels, const std::string& value,
                         const std::string& what) {
@@ -176,69 +183,78 @@ void export_bids(storage::Database& db, const ExportSelection& selection, const 
     claim(sub_of, t.participant, "participant");
     claim(task_of, t.trial.movement, "movement");
   }
-  write("dataset_description.json",
-        nlohmann::json{{"Name", "HandLab export"},
-                       {"BIDSVersion", "1.9.0"},
-                       {"DatasetType", "raw"},
-                       {"GeneratedBy", {{{"Name", "HandLab"}, {"Version", version_string()}}}}}
-                .dump(2) +
-            "\n");
-  std::string participants = "participant_id\thandedness\tage_range\tsex\n";
-  std::set<storage::Id> seen;
-  for (const auto& t : trials) {
-    if (!seen.insert(t.session.participant_id).second) continue;
-    const auto p = storage::find_participant(db, t.session.participant_id);
-    participants += "sub-" + bids_label(p->code) + "\t" + p->handedness.value_or("n/a") + "\t" +
-                    p->age_range.value_or("n/a") + "\t" + p->sex.value_or("n/a") + "\n";
-  }
-  write("participants.tsv", participants);
-
-  for (const auto& t : trials) {
-    const auto c = storage::read_samples(db, t.trial.id);
-    const std::string sub = "sub-" + bids_label(t.participant);
-    const std::string ses = "ses-" + std::to_string(t.session.id);
-    const std::string stem = sub + "_" + ses + "_task-" + bids_label(t.trial.movement) + "_run-" +
-                             std::to_string(t.trial.repetition) + "_tracksys-EMT";
-    const std::string dir = sub + "/" + ses + "/motion/";
-
-    std::string tsv;
-    for (std::size_t f = 0; f < c.frames(); ++f) {
-      for (std::size_t k = 0; k < 64; ++k) {
-        if (k) tsv += '\t';
-        const double q = c.quaternions[f * 64 + k];
-        if (std::isfinite(q))
-          append_exact(tsv, q);
-        else
-          tsv += "n/a";  // BIDS's missing value: a station the tracker did not report
-      }
-      tsv += '\n';
+  return [&db, trials = std::move(trials)](const FileWriter& write) {
+    if (!write(
+            "dataset_description.json",
+            nlohmann::json{{"Name", "HandLab export"},
+                           {"BIDSVersion", "1.9.0"},
+                           {"DatasetType", "raw"},
+                           {"GeneratedBy", {{{"Name", "HandLab"}, {"Version", version_string()}}}}}
+                    .dump(2) +
+                "\n"))
+      return;
+    std::string participants = "participant_id\thandedness\tage_range\tsex\n";
+    std::set<storage::Id> seen;
+    for (const auto& t : trials) {
+      if (!seen.insert(t.session.participant_id).second) continue;
+      const auto p = storage::find_participant(db, t.session.participant_id);
+      participants += "sub-" + bids_label(p->code) + "\t" + p->handedness.value_or("n/a") + "\t" +
+                      p->age_range.value_or("n/a") + "\t" + p->sex.value_or("n/a") + "\n";
     }
-    write(dir + stem + "_motion.tsv", tsv);
+    if (!write("participants.tsv", participants)) return;
 
-    std::string channels = "name\tcomponent\ttype\ttracked_point\tunits\treference_frame\n";
-    for (const auto& st : analysis::kStationTable)
-      for (const char* comp : {"w", "x", "y", "z"})
-        channels += std::string(st.name) + "_quat_" + comp + "\tquat_" + comp + "\tORNT\t" +
-                    std::string(st.name) + "\tn/a\tsource\n";
-    write(dir + stem + "_channels.tsv", channels);
+    for (const auto& t : trials) {
+      const auto c = storage::read_samples(db, t.trial.id);
+      const std::string sub = "sub-" + bids_label(t.participant);
+      const std::string ses = "ses-" + std::to_string(t.session.id);
+      const std::string stem = sub + "_" + ses + "_task-" + bids_label(t.trial.movement) + "_run-" +
+                               std::to_string(t.trial.repetition) + "_tracksys-EMT";
+      const std::string dir = sub + "/" + ses + "/motion/";
 
-    const double rate = t.trial.nominal_rate_hz.value_or(0.0);
-    nlohmann::json sidecar{
-        {"TaskName", t.trial.movement},
-        {"SamplingFrequency", rate},
-        {"TrackingSystemName",
-         t.session.tracker.empty() ? "electromagnetic tracker" : t.session.tracker},
-        {"Manufacturer", "Polhemus"},
-        {"MotionChannelCount", 64},
-        {"ORNTChannelCount", 64},
-        {"RecordingDuration", rate > 0 ? static_cast<double>(c.frames()) / rate : 0.0},
-        {"TrackedPointsCount", kStations},
-        {"SpatialAxes", "FLU"},
-        {"RotationRule", "right-hand"},
-        {"RotationOrder", "n/a"}};
-    if (t.trial.measured_rate_hz) sidecar["SamplingFrequencyEffective"] = *t.trial.measured_rate_hz;
-    write(dir + stem + "_motion.json", sidecar.dump(2) + "\n");
-  }
+      std::string tsv;
+      for (std::size_t f = 0; f < c.frames(); ++f) {
+        for (std::size_t k = 0; k < 64; ++k) {
+          if (k) tsv += '\t';
+          const double q = c.quaternions[f * 64 + k];
+          if (std::isfinite(q))
+            append_exact(tsv, q);
+          else
+            tsv += "n/a";  // BIDS's missing value: a station the tracker did not report
+        }
+        tsv += '\n';
+      }
+      if (!write(dir + stem + "_motion.tsv", tsv)) return;
+
+      std::string channels = "name\tcomponent\ttype\ttracked_point\tunits\treference_frame\n";
+      for (const auto& st : analysis::kStationTable)
+        for (const char* comp : {"w", "x", "y", "z"})
+          channels += std::string(st.name) + "_quat_" + comp + "\tquat_" + comp + "\tORNT\t" +
+                      std::string(st.name) + "\tn/a\tsource\n";
+      if (!write(dir + stem + "_channels.tsv", channels)) return;
+
+      const double rate = t.trial.nominal_rate_hz.value_or(0.0);
+      nlohmann::json sidecar{
+          {"TaskName", t.trial.movement},
+          {"SamplingFrequency", rate},
+          {"TrackingSystemName",
+           t.session.tracker.empty() ? "electromagnetic tracker" : t.session.tracker},
+          {"Manufacturer", "Polhemus"},
+          {"MotionChannelCount", 64},
+          {"ORNTChannelCount", 64},
+          {"RecordingDuration", rate > 0 ? static_cast<double>(c.frames()) / rate : 0.0},
+          {"TrackedPointsCount", kStations},
+          {"SpatialAxes", "FLU"},
+          {"RotationRule", "right-hand"},
+          {"RotationOrder", "n/a"}};
+      if (t.trial.measured_rate_hz)
+        sidecar["SamplingFrequencyEffective"] = *t.trial.measured_rate_hz;
+      if (!write(dir + stem + "_motion.json", sidecar.dump(2) + "\n")) return;
+    }
+  };
+}
+
+void export_bids(storage::Database& db, const ExportSelection& selection, const FileWriter& write) {
+  bids_export(db, selection)(write);
 }
 
 }  // namespace handlab::api

@@ -28,26 +28,31 @@ std::optional<double> rate_from_timestamps(const std::vector<double>& t) {
 
 }  // namespace
 
-std::optional<analysis::Iir> joints_filter(const io::Recording& recording,
-                                           const JointsOptions& options,
-                                           const std::string& source) {
+std::optional<analysis::Iir> joints_filter(const JointsOptions& options) {
   if (!options.filter_hz) return std::nullopt;
   if (!(options.rate_hz > 0.0) || !std::isfinite(options.rate_hz))
     throw InputError("options", 0, "rate", "the sample rate must be positive");
-  std::optional<analysis::Iir> filter;
   try {
-    filter =
-        analysis::butterworth_lowpass(options.filter_order, *options.filter_hz, options.rate_hz);
+    return analysis::butterworth_lowpass(options.filter_order, *options.filter_hz, options.rate_hz);
   } catch (const std::invalid_argument& e) {
     throw InputError("options", 0, "filter-hz", e.what());
   }
-  for (const auto& trial : recording.trials) {
-    if (trial.frames() <= filter->padlen())
-      throw InputError(source, trial.first_line, "frame",
-                       io::describe(trial.id) + " has " + std::to_string(trial.frames()) +
-                           " frames; filtering needs more than " +
-                           std::to_string(filter->padlen()));
-  }
+}
+
+void check_filter_length(const std::optional<analysis::Iir>& filter, const io::TrialId& trial,
+                         std::int64_t frames, const std::string& source, std::size_t line) {
+  if (filter && frames <= static_cast<std::int64_t>(filter->padlen()))
+    throw InputError(source, line, "frame",
+                     io::describe(trial) + " has " + std::to_string(frames) +
+                         " frames; filtering needs more than " + std::to_string(filter->padlen()));
+}
+
+std::optional<analysis::Iir> joints_filter(const io::Recording& recording,
+                                           const JointsOptions& options,
+                                           const std::string& source) {
+  const std::optional<analysis::Iir> filter = joints_filter(options);
+  for (const auto& trial : recording.trials)
+    check_filter_length(filter, trial.id, trial.frames(), source, trial.first_line);
   return filter;
 }
 
@@ -98,58 +103,67 @@ std::array<std::vector<double>, analysis::kDisplayDofs> display_dofs_deg(
   return out;
 }
 
+bool write_trial_joints_csv(const io::TrialSamples& trial, const analysis::Boresight& boresight,
+                            const std::optional<analysis::Iir>& filter,
+                            const JointsOptions& options, JointsSummary& summary,
+                            const std::function<bool(std::string_view)>& write) {
+  if (const auto rate = rate_from_timestamps(trial.t);
+      options.filter_hz && rate && std::abs(*rate - options.rate_hz) > 0.01 * options.rate_hz)
+    summary.warnings.push_back(io::describe(trial.id) + ": timestamps imply " +
+                               std::to_string(*rate) + " Hz but the filter assumes " +
+                               std::to_string(options.rate_hz) + " Hz (set --rate)");
+  const TrialJoints tj = trial_joints(trial, boresight, filter, options.device_to_source);
+  summary.gimbal_lock_samples += tj.gimbal_lock_samples;
+
+  std::string buf;
+  buf.reserve(kFlushBytes + 4096);
+  const std::string prefix =
+      trial.id.participant + "," + trial.id.movement + "," + std::to_string(trial.id.trial) + ",";
+  for (Eigen::Index f = 0; f < trial.frames(); ++f) {
+    for (int j = 0; j < kJoints; ++j) {
+      const Eigen::Index r = f * kJoints + j;
+      buf += prefix;
+      buf += std::to_string(f);
+      buf += ',';
+      io::append_fixed(buf, trial.t[static_cast<std::size_t>(f)], 6);
+      buf += ',';
+      buf += analysis::kJointTable[static_cast<std::size_t>(j)].name;
+      for (int k = 0; k < 4; ++k) {
+        buf += ',';
+        io::append_fixed(buf, tj.q(r, k), kDecimals);
+      }
+      for (int k = 0; k < 3; ++k) {
+        buf += ',';
+        io::append_fixed(buf, tj.rotvec(r, k), kDecimals);
+      }
+      for (int k = 0; k < 3; ++k) {
+        buf += ',';
+        io::append_fixed(buf, tj.euler(r, k) * kDeg, kDecimals);
+      }
+      buf += '\n';
+    }
+    if (buf.size() >= kFlushBytes) {
+      if (!write(buf)) return false;
+      buf.clear();
+    }
+  }
+  summary.frames += static_cast<std::size_t>(trial.frames());
+  ++summary.trials;
+  return buf.empty() || write(buf);
+}
+
 JointsSummary write_joints_csv(const io::Recording& recording, const analysis::Boresight& boresight,
                                const JointsOptions& options, const std::string& source,
                                std::ostream& out) {
   JointsSummary summary;
   const std::optional<analysis::Iir> filter = joints_filter(recording, options, source);
-
   out << kJointsCsvHeader << '\n';
-  std::string buf;
-  buf.reserve(kFlushBytes + 4096);
-  for (const auto& trial : recording.trials) {
-    if (const auto rate = rate_from_timestamps(trial.t);
-        options.filter_hz && rate && std::abs(*rate - options.rate_hz) > 0.01 * options.rate_hz)
-      summary.warnings.push_back(io::describe(trial.id) + ": timestamps imply " +
-                                 std::to_string(*rate) + " Hz but the filter assumes " +
-                                 std::to_string(options.rate_hz) + " Hz (set --rate)");
-    const TrialJoints tj = trial_joints(trial, boresight, filter, options.device_to_source);
-    summary.gimbal_lock_samples += tj.gimbal_lock_samples;
-
-    std::string prefix =
-        trial.id.participant + "," + trial.id.movement + "," + std::to_string(trial.id.trial) + ",";
-    for (Eigen::Index f = 0; f < trial.frames(); ++f) {
-      for (int j = 0; j < kJoints; ++j) {
-        const Eigen::Index r = f * kJoints + j;
-        buf += prefix;
-        buf += std::to_string(f);
-        buf += ',';
-        io::append_fixed(buf, trial.t[static_cast<std::size_t>(f)], 6);
-        buf += ',';
-        buf += analysis::kJointTable[static_cast<std::size_t>(j)].name;
-        for (int k = 0; k < 4; ++k) {
-          buf += ',';
-          io::append_fixed(buf, tj.q(r, k), kDecimals);
-        }
-        for (int k = 0; k < 3; ++k) {
-          buf += ',';
-          io::append_fixed(buf, tj.rotvec(r, k), kDecimals);
-        }
-        for (int k = 0; k < 3; ++k) {
-          buf += ',';
-          io::append_fixed(buf, tj.euler(r, k) * kDeg, kDecimals);
-        }
-        buf += '\n';
-      }
-      if (buf.size() >= kFlushBytes) {
-        out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
-        buf.clear();
-      }
-    }
-    summary.frames += static_cast<std::size_t>(trial.frames());
-    ++summary.trials;
-  }
-  out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+  const auto to_out = [&out](std::string_view piece) {
+    out.write(piece.data(), static_cast<std::streamsize>(piece.size()));
+    return static_cast<bool>(out);
+  };
+  for (const auto& trial : recording.trials)
+    if (!write_trial_joints_csv(trial, boresight, filter, options, summary, to_out)) break;
   if (summary.gimbal_lock_samples > 0)
     summary.warnings.push_back(std::to_string(summary.gimbal_lock_samples) +
                                " joint samples are within 1e-7 rad of gimbal lock (yaw = ±90°): "

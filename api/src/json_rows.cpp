@@ -1,5 +1,7 @@
 #include "json_rows.h"
 
+#include <handlab/api/auth.h>
+
 namespace handlab::api {
 
 nlohmann::json to_json(const storage::Participant& p) {
@@ -60,6 +62,16 @@ nlohmann::json to_json(const storage::AuditEntry& a) {
   return {{"id", a.id},         {"at", a.at},         {"actor", a.actor},
           {"action", a.action}, {"entity", a.entity}, {"entity_id", or_null(a.entity_id)},
           {"detail", a.detail}};
+}
+
+nlohmann::json to_json(const storage::Token& t) {
+  return {{"id", t.id},
+          {"name", t.name},
+          {"role", t.role},
+          {"state", token_state(t)},
+          {"created_at", t.created_at},
+          {"expires_at", or_null(t.expires_at)},
+          {"revoked_at", or_null(t.revoked_at)}};
 }
 
 nlohmann::json to_json(const storage::PipelineRow& p) {

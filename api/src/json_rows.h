@@ -16,6 +16,7 @@ nlohmann::json to_json(const storage::Protocol& p);
 nlohmann::json to_json(const storage::Session& s);
 nlohmann::json to_json(const storage::Trial& t);
 nlohmann::json to_json(const storage::AuditEntry& a);
+nlohmann::json to_json(const storage::Token& t);  // never its hash
 nlohmann::json to_json(const storage::PipelineRow& p);
 
 // {"items": [...], "next_after": the id to pass as ?after= for the next page, or null when this

@@ -12,6 +12,7 @@
 #include <handlab/api/rest.h>
 
 #include <charconv>
+#include <functional>
 #include <numbers>
 #include <sstream>
 
@@ -147,6 +148,53 @@ Response store_boresight(Context& c, Acquisition* acquisition, storage::Boresigh
 
 std::string csv_name(const std::string& stem) {
   return "attachment; filename=\"" + stem + ".csv\"";
+}
+
+// An answer written as it is produced, so its size does not sit in memory: the HTTP layer sends
+// the headers, then runs `produce` on this handler thread (it may use the thread's connection).
+Response streamed(const std::string& type, std::function<void(const Chunk&)> produce,
+                  const std::string& disposition = "") {
+  Response r{200, type, "", {}, {}};
+  if (!disposition.empty()) r.headers.emplace_back("Content-Disposition", disposition);
+  r.stream = std::move(produce);
+  return r;
+}
+
+std::string json_text(const nlohmann::json& j) {
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+// One trial of GET /sessions/{id}/joints as JSON: the 21 display DoF in degrees (SPEC §1), and
+// in reduced-sensor mode the whole hand as the session's model predicted it (unfiltered).
+nlohmann::json trial_dofs_json(storage::Database& db, const storage::Trial& t,
+                               const io::TrialSamples& samples, const analysis::Boresight& b,
+                               const std::optional<analysis::Iir>& filter,
+                               const analysis::Quat& device_to_source) {
+  const TrialJoints j = trial_joints(samples, b, filter, device_to_source);
+  auto series = display_dofs_deg(j.euler);
+  nlohmann::json dofs = nlohmann::json::object();
+  for (std::size_t d = 0; d < series.size(); ++d)
+    dofs[std::string(analysis::kDisplayDofTable[d].name)] = std::move(series[d]);
+  nlohmann::json out{{"trial_id", t.id},
+                     {"movement", t.movement},
+                     {"repetition", t.repetition},
+                     {"attempt", t.attempt},
+                     {"t", samples.t},
+                     {"gimbal_lock_samples", j.gimbal_lock_samples},
+                     {"dof_deg", std::move(dofs)}};
+  if (const auto p = storage::find_trial_prediction(db, t.id)) {
+    const analysis::Quats q = Eigen::Map<const analysis::Quats>(
+        p->joints.data(), static_cast<Eigen::Index>(p->joints.size() / 4), 4);
+    analysis::Vec3s euler;
+    analysis::euler_xzy(q, euler);
+    auto predicted = display_dofs_deg(euler);
+    nlohmann::json pd = nlohmann::json::object();
+    for (std::size_t d = 0; d < predicted.size(); ++d)
+      pd[std::string(analysis::kDisplayDofTable[d].name)] = std::move(predicted[d]);
+    out["predicted_dof_deg"] = std::move(pd);
+    out["model_job_id"] = p->job_id;
+  }
+  return out;
 }
 
 }  // namespace
@@ -290,58 +338,50 @@ void Router::add_data_routes() {
 
          std::vector<storage::Trial> ordered = accepted_trials(c.db, session->id);
          std::sort(ordered.begin(), ordered.end(), [](auto& a, auto& b) { return a.id < b.id; });
-         io::Recording recording;
-         for (const auto& t : ordered) {
-           recording.trials.push_back(trial_samples(c.db, t, code));
-           recording.trials.back().first_line = static_cast<std::size_t>(t.id);
+         for (const auto& t : ordered)
            options.rate_hz = t.nominal_rate_hz.value_or(options.rate_hz);
-         }
-         const auto b = boresight.value_or(analysis::identity_boresight());
+         // Checked before the answer starts; each trial is then read, computed and sent in turn.
          const std::string source = "session " + std::to_string(session->id);
-         if (format == "csv") {
-           std::ostringstream csv;
-           write_joints_csv(recording, b, options, source, csv);
-           Response r{200, "text/csv", csv.str(), {}, {}};
-           r.headers.emplace_back("Content-Disposition",
-                                  csv_name("session-" + std::to_string(session->id) + "-joints"));
-           return r;
-         }
-         // JSON: per trial, the 21 display DoF in degrees (SPEC §1).
-         const auto filter = joints_filter(recording, options, source);
-         nlohmann::json trials = nlohmann::json::array();
-         for (std::size_t i = 0; i < ordered.size(); ++i) {
-           const TrialJoints j =
-               trial_joints(recording.trials[i], b, filter, options.device_to_source);
-           auto series = display_dofs_deg(j.euler);
-           nlohmann::json dofs = nlohmann::json::object();
-           for (std::size_t d = 0; d < series.size(); ++d)
-             dofs[std::string(analysis::kDisplayDofTable[d].name)] = std::move(series[d]);
-           trials.push_back({{"trial_id", ordered[i].id},
-                             {"movement", ordered[i].movement},
-                             {"repetition", ordered[i].repetition},
-                             {"attempt", ordered[i].attempt},
-                             {"t", recording.trials[i].t},
-                             {"gimbal_lock_samples", j.gimbal_lock_samples},
-                             {"dof_deg", std::move(dofs)}});
-           // Reduced-sensor mode: the whole hand as the session's model predicted it (unfiltered).
-           if (const auto p = storage::find_trial_prediction(c.db, ordered[i].id)) {
-             const analysis::Quats q = Eigen::Map<const analysis::Quats>(
-                 p->joints.data(), static_cast<Eigen::Index>(p->joints.size() / 4), 4);
-             analysis::Vec3s euler;
-             analysis::euler_xzy(q, euler);
-             auto predicted = display_dofs_deg(euler);
-             nlohmann::json pd = nlohmann::json::object();
-             for (std::size_t d = 0; d < predicted.size(); ++d)
-               pd[std::string(analysis::kDisplayDofTable[d].name)] = std::move(predicted[d]);
-             trials.back()["predicted_dof_deg"] = std::move(pd);
-             trials.back()["model_job_id"] = p->job_id;
+         const auto filter = joints_filter(options);
+         for (const auto& t : ordered)
+           check_filter_length(filter, {code, t.movement, t.repetition},
+                               storage::stored_frames(c.db, t.id).frames, source,
+                               static_cast<std::size_t>(t.id));
+         const auto b = boresight.value_or(analysis::identity_boresight());
+         storage::Database* db = &c.db;
+         if (format == "csv")
+           return streamed(
+               "text/csv",
+               [=](const Chunk& write) {
+                 JointsSummary summary;
+                 if (!write(std::string(kJointsCsvHeader) + "\n")) return;
+                 for (const auto& t : ordered)
+                   if (!write_trial_joints_csv(trial_samples(*db, t, code), b, filter, options,
+                                               summary, write))
+                     return;
+               },
+               csv_name("session-" + std::to_string(session->id) + "-joints"));
+         // JSON: dump() sorts an object's members and "trials" comes last, so the members before
+         // it are written first and then the trials one at a time.
+         const nlohmann::json head{
+             {"session_id", session->id},
+             {"boresight", boresight.has_value()},
+             {"filter_hz",
+              options.filter_hz ? nlohmann::json(*options.filter_hz) : nlohmann::json(nullptr)}};
+         return streamed("application/json", [=](const Chunk& write) {
+           std::string text = json_text(head);
+           text.back() = ',';
+           text += "\"trials\":[";
+           for (std::size_t i = 0; i < ordered.size(); ++i) {
+             if (i) text += ',';
+             text +=
+                 json_text(trial_dofs_json(*db, ordered[i], trial_samples(*db, ordered[i], code), b,
+                                           filter, options.device_to_source));
+             if (!write(text)) return;
+             text.clear();
            }
-         }
-         return json_response({{"session_id", session->id},
-                               {"boresight", boresight.has_value()},
-                               {"filter_hz", options.filter_hz ? nlohmann::json(*options.filter_hz)
-                                                               : nlohmann::json(nullptr)},
-                               {"trials", std::move(trials)}});
+           write(text + "]}");
+         });
        }});
 
   add({"GET", "/api/v1/trials/{id}/motion",
@@ -424,22 +464,25 @@ void Router::add_data_routes() {
          selection.participant_code = c.query("participant");
          const std::string format = c.query("format").value_or("long");
          if (format == "bids") {
-           io::TarWriter tar;
-           export_bids(c.db, selection, [&](const std::string& path, const std::string& content) {
-             tar.add("bids/" + path, content);
-           });
-           Response r{200, "application/x-tar", tar.finish(), {}, {}};
-           r.headers.emplace_back("Content-Disposition", "attachment; filename=\"bids.tar\"");
-           return r;
+           const auto write_files = bids_export(c.db, selection);
+           return streamed(
+               "application/x-tar",
+               [write_files](const Chunk& write) {
+                 io::TarWriter tar(write);
+                 write_files([&tar](const std::string& path, const std::string& content) {
+                   return tar.add("bids/" + path, content);
+                 });
+                 tar.finish();
+               },
+               "attachment; filename=\"bids.tar\"");
          }
          if (format != "long" && format != "wide")
            throw InputError("query", 0, "format", "must be long, wide or bids");
-         std::ostringstream out;
-         export_csv(c.db, selection,
-                    format == "long" ? io::CsvLayout::long_form : io::CsvLayout::wide_form, out);
-         Response r{200, "text/csv", out.str(), {}, {}};
-         r.headers.emplace_back("Content-Disposition", csv_name("export-" + format));
-         return r;
+         return streamed(
+             "text/csv",
+             csv_export(c.db, selection,
+                        format == "long" ? io::CsvLayout::long_form : io::CsvLayout::wide_form),
+             csv_name("export-" + format));
        }});
 }
 

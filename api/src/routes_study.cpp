@@ -1,4 +1,6 @@
-// Routes of the study records: participants, protocols, sessions, trials, the audit trail.
+// Routes of the study records: participants, protocols, sessions, trials, tokens, the audit
+// trail.
+#include <handlab/api/auth.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
@@ -194,6 +196,34 @@ void Router::add_study_routes() {
        }});
   add({"GET", "/api/v1/trials/{id}", "one trial", Role::viewer, "", "", [](Context& c) {
          return json_response(to_json(found(storage::find_trial(c.db, c.id()), "trial")));
+       }});
+
+  // ---- tokens ----
+  add({"GET", "/api/v1/tokens", "list access tokens (never the tokens themselves)", Role::admin, "",
+       "", [](Context& c) {
+         return json_response(page_json(storage::list_tokens(c.db, c.page()), c.page()));
+       }});
+  add({"POST", "/api/v1/tokens",
+       "create an access token: the answer's \"token\" is shown once, only its SHA-256 is stored",
+       Role::admin, "application/json", "token.schema.json", [](Context& c) {
+         const std::string token = random_token();
+         const std::optional<int> days = c.body.contains("expires_days")
+                                             ? std::optional(c.body.at("expires_days").get<int>())
+                                             : std::nullopt;
+         const storage::Id id = create_token(
+             c.db, c.body.at("name").get<std::string>(),
+             *role_from_string(c.body.at("role").get<std::string>()), token, c.actor(), days);
+         nlohmann::json out = to_json(*storage::find_token(c.db, id));
+         out["token"] = token;
+         Response r = json_response(out, 201);
+         r.headers.emplace_back("Cache-Control", "no-store");
+         return r;
+       }});
+  add({"DELETE", "/api/v1/tokens/{id}", "revoke an access token: refused (401) from now on",
+       Role::admin, "", "", [](Context& c) {
+         found(storage::find_token(c.db, c.id()), "token " + std::to_string(c.id()));
+         revoke_token(c.db, c.id(), c.actor());  // false: revoked already, and so it stays
+         return json_response(to_json(*storage::find_token(c.db, c.id())));
        }});
 
   // ---- audit ----

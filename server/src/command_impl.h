@@ -17,6 +17,8 @@ using CommandFn = int (*)(std::span<char* const> args, std::ostream& out, std::o
 extern const char* const kImportUsage;
 extern const char* const kExportUsage;
 extern const char* const kTokenUsage;
+extern const char* const kBackupUsage;
+extern const char* const kCheckUsage;
 extern const char* const kEmulateUsage;
 extern const char* const kRecordUsage;
 extern const char* const kJobUsage;
@@ -24,6 +26,8 @@ extern const char* const kPipelineUsage;
 int import_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int export_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int token_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
+int backup_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
+int check_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int emulate_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int record_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int job_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
@@ -51,8 +55,5 @@ std::vector<std::int64_t> requested_sessions(const Args& a, storage::Database& d
 void write_job_files(const std::filesystem::path& dir, const nlohmann::json& result,
                      const std::vector<storage::JobFigure>& figures,
                      const std::vector<std::pair<std::string, std::string>>& tables);
-
-// 32 bytes from the kernel's CSPRNG as 64 hex digits, prefixed "hl_".
-std::string random_token();
 
 }  // namespace handlab::server::detail

@@ -1,12 +1,12 @@
-// `handlab import`, `export` and `token`: the store from the command line.
+// `handlab import`, `export`, `token`, `backup` and `check`: the store from the command line.
 #include <handlab/api/auth.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/export.h>
 #include <handlab/api/import.h>
 #include <handlab/api/io/gzip.h>
-#include <sys/random.h>
 #include <unistd.h>
 
+#include <charconv>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -59,22 +59,6 @@ void AtomicFile::commit() {
   if (!impl_->out) throw std::runtime_error("writing " + impl_->partial.string() + " failed");
   fs::rename(impl_->partial, impl_->target);
   impl_->committed = true;
-}
-
-std::string random_token() {
-  unsigned char bytes[32];
-  for (std::size_t got = 0; got < sizeof bytes;) {
-    const ssize_t n = getrandom(bytes + got, sizeof bytes - got, 0);
-    if (n < 0) throw std::runtime_error("getrandom failed");
-    got += static_cast<std::size_t>(n);
-  }
-  static constexpr char kHex[] = "0123456789abcdef";
-  std::string t = "hl_";
-  for (unsigned char b : bytes) {
-    t += kHex[b >> 4];
-    t += kHex[b & 15];
-  }
-  return t;
 }
 
 // ---- import ----
@@ -149,6 +133,7 @@ int export_command(std::span<char* const> argv, std::ostream& out, std::ostream&
           std::ofstream f(p, std::ios::binary);
           f << content;
           if (!f) throw std::runtime_error("cannot write " + p.string());
+          return true;
         });
         fs::rename(partial, target);
       } catch (...) {
@@ -177,27 +162,157 @@ int export_command(std::span<char* const> argv, std::ostream& out, std::ostream&
 // ---- token ----
 
 const char* const kTokenUsage =
-    R"(usage: handlab token create --role admin|experimenter|analyst|viewer --db PATH [--name NAME]
+    R"(usage: handlab token create --role ROLE --db PATH [--name NAME] [--expires-days N]
+       handlab token list --db PATH
+       handlab token revoke ID --db PATH
 
-Creates an access token for the REST API and prints it once, alone on the last line of standard
-output. Only its SHA-256 is stored: keep the token, it cannot be shown again.
+Access tokens for the REST API, each with a name and a role:
   admin: everything; experimenter: record; analyst: read data and run jobs; viewer: read.
+
+  create  prints a new token once, alone on the last line of standard output. Only its
+          SHA-256 is stored: keep the token, it cannot be shown again.
+          --role ROLE       admin, experimenter, analyst or viewer
+          --name NAME       shown in the audit trail with the token's id (default "ROLE token")
+          --expires-days N  refused after N days (1..36500; default: never)
+  list    every token, tab-separated: id, name, role, state (active, expired or revoked),
+          created_at, expires_at, revoked_at ("-" when none); never the token itself
+  revoke  refuses the token ID from now on
+Expired and revoked tokens get 401. Every change is audited (actor "cli").
 )";
 
-int token_command(std::span<char* const> argv, std::ostream& out, std::ostream&) {
-  const Args a = parse_args(argv, {"--db", "--role", "--name"}, {});
-  if (a.positional.size() != 1 || a.positional[0] != "create")
-    throw UsageError("expected 'token create'");
-  const auto role = api::role_from_string(a.get("--role", ""));
-  if (!role) throw UsageError("--role must be admin, experimenter, analyst or viewer");
-  storage::Database db = open_db(a);
-  const std::string token = random_token();
-  const std::string name = a.get("--name", std::string(api::to_string(*role)) + " token");
-  api::create_token(db, name, *role, token, "cli");
-  out << "created " << api::to_string(*role) << " token '" << name
-      << "' (shown once; only its hash is stored):\n"
-      << token << '\n';
+namespace {
+
+int token_list(storage::Database& db, std::ostream& out) {
+  out << "id\tname\trole\tstate\tcreated_at\texpires_at\trevoked_at\n";
+  for (storage::Page page{0, 1000};;) {
+    const auto tokens = storage::list_tokens(db, page);
+    if (tokens.empty()) break;
+    page.after_id = tokens.back().id;
+    for (const auto& t : tokens)
+      out << t.id << '\t' << t.name << '\t' << t.role << '\t' << api::token_state(t) << '\t'
+          << t.created_at << '\t' << t.expires_at.value_or("-") << '\t'
+          << t.revoked_at.value_or("-") << '\n';
+  }
   return kExitOk;
+}
+
+int token_revoke(storage::Database& db, const std::string& id_text, std::ostream& out,
+                 std::ostream& err) {
+  storage::Id id = 0;
+  const char* end = id_text.data() + id_text.size();
+  if (const auto r = std::from_chars(id_text.data(), end, id); r.ec != std::errc() || r.ptr != end)
+    throw UsageError("token revoke needs a token id, got '" + id_text + "'");
+  const auto t = storage::find_token(db, id);
+  if (!t) {
+    err << "handlab token: no token " << id << '\n';
+    return kExitBadInput;
+  }
+  if (!api::revoke_token(db, id, "cli")) {
+    out << "token " << id << " '" << t->name << "' was revoked already, at " << *t->revoked_at
+        << '\n';
+    return kExitOk;
+  }
+  out << "revoked token " << id << " '" << t->name << "'\n";
+  return kExitOk;
+}
+
+}  // namespace
+
+int token_command(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
+  const Args a = parse_args(argv, {"--db", "--role", "--name", "--expires-days"}, {});
+  const std::string action = a.positional.empty() ? "" : a.positional[0];
+  const std::size_t operands = action == "revoke" ? 2 : 1;
+  if ((action != "create" && action != "list" && action != "revoke") ||
+      a.positional.size() != operands)
+    throw UsageError("expected 'token create', 'token list' or 'token revoke ID'");
+  if (action != "create" && (a.has("--role") || a.has("--name") || a.has("--expires-days")))
+    throw UsageError("--role, --name and --expires-days are options of 'token create'");
+  if (action == "create") {
+    const auto role = api::role_from_string(a.get("--role", ""));
+    if (!role) throw UsageError("--role must be admin, experimenter, analyst or viewer");
+    std::optional<int> days;
+    if (a.has("--expires-days")) {
+      days = a.integer("--expires-days", 0);
+      if (*days < 1 || *days > api::kMaxTokenDays)
+        throw UsageError("--expires-days must be 1.." + std::to_string(api::kMaxTokenDays));
+    }
+    storage::Database db = open_db(a);
+    const std::string token = api::random_token();
+    const std::string name = a.get("--name", std::string(api::to_string(*role)) + " token");
+    const storage::Id id = api::create_token(db, name, *role, token, "cli", days);
+    out << "created " << api::to_string(*role) << " token " << id << " '" << name << "'"
+        << (days ? " expiring " + *storage::find_token(db, id)->expires_at : std::string())
+        << " (shown once; only its hash is stored):\n"
+        << token << '\n';
+    return kExitOk;
+  }
+  storage::Database db = open_db(a);
+  return action == "list" ? token_list(db, out) : token_revoke(db, a.positional[1], out, err);
+}
+
+// ---- backup and check ----
+
+namespace {
+
+// The --db of a command that must not create it.
+std::string existing_db(const Args& a) {
+  if (!a.has("--db")) throw UsageError("--db PATH is required");
+  const std::string path = a.get("--db", "");
+  if (!fs::is_regular_file(path)) throw UsageError("--db " + path + ": no such database file");
+  return path;
+}
+
+}  // namespace
+
+const char* const kBackupUsage =
+    R"(usage: handlab backup --db PATH -o FILE
+
+Copies the database into FILE (one self-contained SQLite file) with SQLite's online backup:
+a consistent snapshot, also while the server records (it does not wait for the copy). FILE is
+replaced only on success; it cannot be the database itself.
+)";
+
+int backup_command(std::span<char* const> argv, std::ostream&, std::ostream& err) {
+  const Args a = parse_args(argv, {"--db", "--output"}, {}, {{"-o", "--output"}});
+  if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
+  const std::string source = existing_db(a);
+  if (!a.has("--output")) throw UsageError("-o FILE is required");
+  const std::string target = a.get("--output", "");
+  if (fs::exists(target) && fs::equivalent(target, source))
+    throw UsageError("-o " + target + " is the database itself");
+  const fs::path partial = fs::path(target).concat(".partial-" + std::to_string(::getpid()));
+  try {
+    storage::Database::open_read_only(source).backup(partial.string());
+    fs::rename(partial, target);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(partial, ec);
+    throw;
+  }
+  err << "handlab backup: wrote " << target << " (" << fs::file_size(target) << " bytes)\n";
+  return kExitOk;
+}
+
+const char* const kCheckUsage =
+    R"(usage: handlab check --db PATH
+
+Checks a database without changing it: SQLite's integrity check, and each sample chunk's size
+against its frame count. Prints "ok" and exits 0 when it is sound; otherwise prints one line per
+problem (naming the trial and the chunk's first frame) and exits 1.
+)";
+
+int check_command(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
+  const Args a = parse_args(argv, {"--db"}, {});
+  if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
+  storage::Database db = storage::Database::open_read_only(existing_db(a));
+  const std::vector<std::string> problems = storage::check_study(db);
+  if (problems.empty()) {
+    out << "ok\n";
+    return kExitOk;
+  }
+  for (const auto& p : problems) out << p << '\n';
+  err << "handlab check: " << problems.size() << " problem(s)\n";
+  return kExitFailure;
 }
 
 }  // namespace handlab::server::detail

@@ -42,9 +42,16 @@ void send(httplib::Response& res, const api::Response& r) {
   if (r.stream) {
     res.set_chunked_content_provider(
         r.content_type, [stream = r.stream](size_t, httplib::DataSink& sink) {
-          stream([&sink](std::string_view piece) {
-            return sink.is_writable() && sink.write(piece.data(), piece.size());
-          });
+          // A failure after the headers cannot become a problem answer: the connection is cut
+          // (false), so the client sees an incomplete body, never a short complete one.
+          try {
+            stream([&sink](std::string_view piece) {
+              return sink.is_writable() && sink.write(piece.data(), piece.size());
+            });
+          } catch (const std::exception& e) {
+            std::cerr << "handlab serve: a streamed answer failed: " << e.what() << '\n';
+            return false;
+          }
           sink.done();
           return true;
         });

@@ -146,6 +146,17 @@ Database Database::open_at_version(const std::string& path, int version) {
   return db;
 }
 
+Database Database::open_read_only(const std::string& path) {
+  sqlite3* raw = nullptr;
+  const int rc =
+      sqlite3_open_v2(path.c_str(), &raw, SQLITE_OPEN_READONLY | SQLITE_OPEN_NOMUTEX, nullptr);
+  Database db(raw);
+  if (rc != SQLITE_OK) fail(raw, "open " + path, rc);
+  sqlite3_extended_result_codes(raw, 1);
+  sqlite3_busy_timeout(raw, 5000);
+  return db;
+}
+
 detail::Statement& Database::statement(std::string_view sql) {
   auto it = statements_.find(sql);
   if (it == statements_.end())
@@ -175,6 +186,39 @@ bool Database::healthy() const noexcept {
   } catch (...) {
     return false;
   }
+}
+
+void Database::backup(const std::string& path) const {
+  sqlite3* raw = nullptr;
+  const int rc =
+      sqlite3_open_v2(path.c_str(), &raw,
+                      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX, nullptr);
+  const Database to(raw);  // closes on every exit below
+  if (rc != SQLITE_OK) fail(raw, "open " + path, rc);
+  sqlite3_backup* copy = sqlite3_backup_init(raw, "main", db_.get(), "main");
+  if (!copy) fail(raw, "backup to " + path, sqlite3_errcode(raw));
+  // Every page in one step, so in one read transaction: a consistent snapshot that writers
+  // (WAL) do not wait for. Copied in several steps, each commit of a recording trial between
+  // two steps would restart the copy.
+  int step = SQLITE_BUSY;
+  for (int attempt = 0; attempt < 100 && (step == SQLITE_BUSY || step == SQLITE_LOCKED);
+       ++attempt) {
+    if (attempt) sqlite3_sleep(50);
+    step = sqlite3_backup_step(copy, -1);
+  }
+  const int finished = sqlite3_backup_finish(copy);
+  if (step != SQLITE_DONE) fail(raw, "backup to " + path, step);
+  if (finished != SQLITE_OK) fail(raw, "backup to " + path, finished);
+  // The copy keeps the source's WAL mode in its header: a rollback journal makes it one file.
+  exec(raw, "PRAGMA journal_mode = DELETE", "backup to " + path);
+}
+
+std::vector<std::string> Database::integrity_problems() const {
+  detail::Statement s(db_.get(), "PRAGMA integrity_check");
+  std::vector<std::string> problems;
+  while (s.step())
+    if (const std::string line = s.text(0); line != "ok") problems.push_back(line);
+  return problems;
 }
 
 Transaction::Transaction(Database& db) : db_(&db) {

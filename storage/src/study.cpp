@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstring>
 #include <ctime>
+#include <map>
 
 #include "rows.h"
 
@@ -92,8 +93,10 @@ Trial trial_row(const Statement& s) {
 
 }  // namespace
 
-std::string now_utc() {
-  const auto now = std::chrono::system_clock::now();
+std::string now_utc() { return utc_from_now(0); }
+
+std::string utc_from_now(std::int64_t seconds) {
+  const auto now = std::chrono::system_clock::now() + std::chrono::seconds(seconds);
   const std::time_t secs = std::chrono::system_clock::to_time_t(now);
   const auto ms =
       std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
@@ -386,6 +389,32 @@ std::vector<Trial> list_trials(Database& db, const TrialFilter& f, Page page) {
 
 // ---- samples ----
 
+namespace {
+
+// What is wrong with a chunk's blob sizes (bytes of frame_counter, device_time, host_time,
+// quaternions; positions, nullopt when NULL) for its frame count; "" when they fit.
+std::string chunk_size_problem(std::int64_t frames, const std::array<std::int64_t, 4>& sizes,
+                               std::optional<std::int64_t> positions) {
+  static constexpr std::array<std::pair<const char*, std::int64_t>, 5> kBytesPerFrame{
+      {{"frame_counter", 4},
+       {"device_time", 8},
+       {"host_time", 8},
+       {"quaternions", 512},
+       {"positions", 384}}};
+  std::string problem;
+  const auto expect = [&](std::size_t i, std::int64_t bytes) {
+    const auto [name, per_frame] = kBytesPerFrame[i];
+    if (bytes != per_frame * frames)
+      problem += std::string(problem.empty() ? "" : "; ") + name + " has " + std::to_string(bytes) +
+                 " bytes, " + std::to_string(per_frame * frames) + " expected";
+  };
+  for (std::size_t i = 0; i < sizes.size(); ++i) expect(i, sizes[i]);
+  if (positions) expect(4, *positions);
+  return problem;
+}
+
+}  // namespace
+
 void append_samples(Database& db, Id trial_id, const SampleChunk& c) {
   const std::size_t n = c.frames();
   if (n == 0 || c.frame_counter.size() != n || c.host_time.size() != n ||
@@ -408,6 +437,15 @@ void append_samples(Database& db, Id trial_id, const SampleChunk& c) {
   s.run();
 }
 
+StoredFrames stored_frames(Database& db, Id trial_id) {
+  auto& s = db.statement(
+      "SELECT coalesce(sum(frame_count), 0), count(positions) FROM sample_chunks WHERE trial_id = "
+      "?1");
+  return *one<StoredFrames>(s.bind(1, trial_id), [](const Statement& r) {
+    return StoredFrames{r.int64(0), r.int64(1) > 0};
+  });
+}
+
 SampleChunk read_samples(Database& db, Id trial_id) {
   // One snapshot for the count and the rows: a chunk committed between the two (a trial being
   // recorded) would not fit the count. A savepoint nests in a caller's transaction too.
@@ -416,13 +454,9 @@ SampleChunk read_samples(Database& db, Id trial_id) {
     Database& db;
     ~Release() { sqlite3_exec(db.handle(), "RELEASE read_samples", nullptr, nullptr, nullptr); }
   } const release{db};
-  auto& count = db.statement(
-      "SELECT coalesce(sum(frame_count), 0), count(positions) FROM sample_chunks WHERE trial_id = "
-      "?1");
-  count.bind(1, trial_id).step();
-  const auto frames = static_cast<std::size_t>(count.int64(0));
-  const bool positions = count.int64(1) > 0;
-  count.reset();
+  const StoredFrames stored = stored_frames(db, trial_id);
+  const auto frames = static_cast<std::size_t>(stored.frames);
+  const bool positions = stored.positions;
 
   SampleChunk out;
   out.frame_counter.reserve(frames);
@@ -448,10 +482,11 @@ SampleChunk read_samples(Database& db, Id trial_id) {
     first = false;
     // A chunk's blobs must fit its frame count (and the positions be there for all or none):
     // anything else is a damaged or foreign database, never read past.
-    const auto n = static_cast<std::size_t>(s.int64(6));
-    if (s.blob(1).size() != 4 * n || s.blob(2).size() != 8 * n || s.blob(3).size() != 8 * n ||
-        s.blob(4).size() != 512 * n || s.is_null(5) == positions ||
-        (!s.is_null(5) && s.blob(5).size() != 384 * n))
+    const auto size = [&s](int col) { return static_cast<std::int64_t>(s.blob(col).size()); };
+    if (s.is_null(5) == positions ||
+        !chunk_size_problem(s.int64(6), {size(1), size(2), size(3), size(4)},
+                            s.is_null(5) ? std::nullopt : std::optional(size(5)))
+             .empty())
       throw StorageError("trial " + std::to_string(trial_id) + ": a sample chunk at frame " +
                              std::to_string(s.int64(0)) + " is damaged",
                          11, 11);  // SQLITE_CORRUPT
@@ -498,25 +533,50 @@ bool delete_tracker(Database& db, const std::string& name) {
 // ---- tokens ----
 
 Id insert_token(Database& db, const Token& t) {
-  db.statement("INSERT INTO tokens (name, role, hash, created_at) VALUES (?1, ?2, ?3, ?4)")
+  db.statement(
+        "INSERT INTO tokens (name, role, hash, created_at, expires_at) VALUES (?1, ?2, ?3, ?4, ?5)")
       .bind(1, t.name)
       .bind(2, t.role)
       .bind_blob(3, std::as_bytes(std::span<const char>(t.hash)))
       .bind(4, now_utc())
+      .bind(5, t.expires_at)
       .run();
   return sqlite3_last_insert_rowid(db.handle());
 }
 
+namespace {
+constexpr const char* kTokenColumns = "id, name, role, hash, created_at, revoked_at, expires_at";
+Token token_row(const Statement& r) {
+  const auto h = r.blob(3);
+  return {r.int64(0),   r.text(1),
+          r.text(2),    std::string(reinterpret_cast<const char*>(h.data()), h.size()),
+          r.text(4),    r.opt_text(5),
+          r.opt_text(6)};
+}
+}  // namespace
+
 std::optional<Token> find_token_by_hash(Database& db, const std::string& hash) {
-  auto& s = db.statement(
-      "SELECT id, name, role, hash, created_at, revoked_at FROM tokens WHERE hash = ?1");
+  auto& s = db.statement(select(kTokenColumns, "FROM tokens WHERE hash = ?1"));
   s.bind_blob(1, std::as_bytes(std::span<const char>(hash)));
-  return one<Token>(s, [](const Statement& r) {
-    const auto h = r.blob(3);
-    return Token{r.int64(0), r.text(1),
-                 r.text(2),  std::string(reinterpret_cast<const char*>(h.data()), h.size()),
-                 r.text(4),  r.opt_text(5)};
-  });
+  return one<Token>(s, token_row);
+}
+
+std::optional<Token> find_token(Database& db, Id id) {
+  auto& s = db.statement(select(kTokenColumns, "FROM tokens WHERE id = ?1"));
+  return one<Token>(s.bind(1, id), token_row);
+}
+
+std::vector<Token> list_tokens(Database& db, Page page) {
+  auto& s = db.statement(select(kTokenColumns, "FROM tokens WHERE id > ?1 ORDER BY id LIMIT ?2"));
+  return all<Token>(s.bind(1, page.after_id).bind(2, page.limit), token_row);
+}
+
+bool revoke_token(Database& db, Id id) {
+  db.statement("UPDATE tokens SET revoked_at = ?2 WHERE id = ?1 AND revoked_at IS NULL")
+      .bind(1, id)
+      .bind(2, now_utc())
+      .run();
+  return changed(db);
 }
 
 // ---- audit ----
@@ -545,6 +605,36 @@ std::vector<AuditEntry> list_audit(Database& db, Page page) {
                       r.text(4),  r.is_null(5) ? std::nullopt : std::optional<Id>(r.int64(5)),
                       r.text(6)};
   });
+}
+
+// ---- maintenance ----
+
+std::vector<std::string> check_study(Database& db) {
+  std::vector<std::string> problems = db.integrity_problems();
+  // length() reads a blob's size from its record header, not the blob.
+  auto& s = db.statement(
+      "SELECT trial_id, first_frame, frame_count, length(frame_counter), length(device_time), "
+      "length(host_time), length(quaternions), length(positions) FROM sample_chunks ORDER BY "
+      "trial_id, first_frame");
+  const Resetting done(s);
+  std::map<Id, std::pair<bool, bool>> positions;  // trial → (some chunk has them, some has not)
+  while (s.step()) {
+    const Id trial = s.int64(0);
+    const std::int64_t frames = s.int64(2);
+    const std::string problem = chunk_size_problem(
+        frames, {s.int64(3), s.int64(4), s.int64(5), s.int64(6)}, s.opt_int64(7));
+    if (!problem.empty())
+      problems.push_back("trial " + std::to_string(trial) + ", chunk at frame " +
+                         std::to_string(s.int64(1)) + ": " + problem + " for " +
+                         std::to_string(frames) + " frames");
+    auto& [with, without] = positions[trial];
+    (s.is_null(7) ? without : with) = true;
+  }
+  for (const auto& [trial, has] : positions)
+    if (has.first && has.second)
+      problems.push_back("trial " + std::to_string(trial) +
+                         ": some chunks have positions and some have not");
+  return problems;
 }
 
 }  // namespace handlab::storage

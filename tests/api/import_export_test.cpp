@@ -191,7 +191,7 @@ TEST_F(ImportExport, BidsRefusesLabelsThatWouldCollide) {
     text.replace(p + 1, 3, "P_01");  // P_01 and P01 are both sub-P01
   import_text(db, text);
   try {
-    export_bids(db, {}, [](const std::string&, const std::string&) {});
+    export_bids(db, {}, [](const std::string&, const std::string&) { return true; });
     FAIL() << "exported";
   } catch (const InputError& e) {
     EXPECT_EQ(e.field(), "participant");
@@ -204,6 +204,7 @@ TEST_F(ImportExport, MotionBidsTree) {
   std::map<std::string, std::string> files;
   export_bids(db, {}, [&](const std::string& path, const std::string& content) {
     EXPECT_TRUE(files.emplace(path, content).second) << "written twice: " << path;
+    return true;
   });
   EXPECT_TRUE(files.count("dataset_description.json"));
   EXPECT_NE(files.at("participants.tsv").find("sub-P01\t"), std::string::npos);

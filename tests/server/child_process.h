@@ -38,6 +38,7 @@ class ChildProcess {
   ChildProcess& operator=(const ChildProcess&) = delete;
 
   const std::string& first_line() const { return first_line_; }
+  pid_t pid() const { return pid_; }
 
   // Sends `sig` and reaps the child; its exit code, or -signal when a signal ended it.
   int stop(int sig = SIGTERM) {

@@ -3,6 +3,8 @@
 #include <handlab/analysis/hand_model.h>
 #include <handlab/analysis/rotation.h>
 #include <handlab/analysis/simulator.h>
+#include <handlab/storage/database.h>
+#include <sqlite3.h>
 #include <sys/wait.h>
 
 #include <algorithm>
@@ -42,8 +44,8 @@ CliRun handlab(const std::string& args) {
 const std::string kLong = test::data_path("vectors/pipeline_small/recording.long.csv").string();
 
 TEST(Cli, EveryCommandHasHelp) {
-  for (const char* c : {"serve", "joints", "import", "export", "token", "emulate", "record", "job",
-                        "pipeline", "version"}) {
+  for (const char* c : {"serve", "joints", "import", "export", "token", "backup", "check",
+                        "emulate", "record", "job", "pipeline", "version"}) {
     const CliRun r = handlab(std::string(c) + " --help");
     EXPECT_EQ(r.code, 0) << c;
     EXPECT_NE(r.out.find("usage: handlab " + std::string(c)), std::string::npos) << c;
@@ -177,6 +179,75 @@ TEST(CliData, TokenIsPrintedAloneOnTheLastLine) {
   EXPECT_EQ(last.size(), 3u + 64u);
   EXPECT_EQ(last.substr(0, 3), "hl_");
   EXPECT_EQ(handlab("token create --role root --db " + quote((dir / "h.sqlite").string())).code, 2);
+}
+
+TEST(CliData, TokensAreListedExpireAndAreRevoked) {
+  test::TempDir dir;
+  const std::string db = " --db " + quote((dir / "h.sqlite").string());
+  const CliRun created =
+      handlab("token create --role viewer --name 'lab laptop' --expires-days 2" + db);
+  ASSERT_EQ(created.code, 0) << created.err;
+  EXPECT_NE(created.out.find("token 1 'lab laptop' expiring 20"), std::string::npos) << created.out;
+  const std::string token = created.out.substr(created.out.rfind("hl_"), 67);
+  EXPECT_EQ(handlab("token create --role admin" + db).code, 0);
+
+  const CliRun listed = handlab("token list" + db);
+  ASSERT_EQ(listed.code, 0) << listed.err;
+  EXPECT_EQ(listed.out.substr(0, listed.out.find('\n')),
+            "id\tname\trole\tstate\tcreated_at\texpires_at\trevoked_at");
+  EXPECT_NE(listed.out.find("\n1\tlab laptop\tviewer\tactive\t20"), std::string::npos)
+      << listed.out;
+  EXPECT_NE(listed.out.find("\n2\tadmin token\tadmin\tactive\t"), std::string::npos);
+  EXPECT_EQ(std::count(listed.out.begin(), listed.out.end(), '\n'), 3);
+  EXPECT_EQ(listed.out.find(token), std::string::npos);  // never the token itself
+
+  const CliRun revoked = handlab("token revoke 1" + db);
+  EXPECT_EQ(revoked.code, 0) << revoked.err;
+  EXPECT_EQ(revoked.out, "revoked token 1 'lab laptop'\n");
+  EXPECT_NE(handlab("token list" + db).out.find("\n1\tlab laptop\tviewer\trevoked\t"),
+            std::string::npos);
+  EXPECT_NE(handlab("token revoke 1" + db).out.find("revoked already"), std::string::npos);
+  const CliRun unknown = handlab("token revoke 9" + db);
+  EXPECT_EQ(unknown.code, 2);
+  EXPECT_EQ(unknown.err, "handlab token: no token 9\n");
+  EXPECT_EQ(handlab("token revoke x" + db).code, 2);
+  EXPECT_EQ(handlab("token revoke" + db).code, 2);
+  EXPECT_EQ(handlab("token create --role viewer --expires-days 0" + db).code, 2);
+  EXPECT_EQ(handlab("token list --role viewer" + db).code, 2);
+}
+
+TEST(CliData, BackupIsSoundAndCheckNamesADamagedChunk) {
+  test::TempDir dir;
+  const std::string db = quote((dir / "h.sqlite").string());
+  ASSERT_EQ(handlab("import " + quote(kLong) + " --db " + db).code, 0);
+  const std::string copy = quote((dir / "copy.sqlite").string());
+  const CliRun backup = handlab("backup --db " + db + " -o " + copy);
+  ASSERT_EQ(backup.code, 0) << backup.err;
+  EXPECT_NE(backup.err.find("wrote"), std::string::npos);
+  const CliRun sound = handlab("check --db " + copy);
+  EXPECT_EQ(sound.code, 0) << sound.out << sound.err;
+  EXPECT_EQ(sound.out, "ok\n");
+  EXPECT_EQ(handlab("export --db " + copy + " --format long -o -").out,
+            handlab("export --db " + db + " --format long -o -").out);
+
+  {  // one chunk loses bytes
+    storage::Database raw = storage::Database::open((dir / "copy.sqlite").string());
+    ASSERT_EQ(sqlite3_exec(raw.handle(),
+                           "UPDATE sample_chunks SET device_time = zeroblob(8) WHERE trial_id = 3",
+                           nullptr, nullptr, nullptr),
+              SQLITE_OK);
+  }
+  const CliRun damaged = handlab("check --db " + copy);
+  EXPECT_EQ(damaged.code, 1);
+  EXPECT_EQ(damaged.out,
+            "trial 3, chunk at frame 0: device_time has 8 bytes, 320 expected for 40 frames\n");
+  EXPECT_NE(damaged.err.find("1 problem"), std::string::npos);
+
+  test::write_file(dir / "not.sqlite", std::string(4096, 'x'));
+  EXPECT_EQ(handlab("check --db " + quote((dir / "not.sqlite").string())).code, 1);
+  EXPECT_EQ(handlab("check --db " + quote((dir / "missing.sqlite").string())).code, 2);
+  EXPECT_FALSE(fs::exists(dir / "missing.sqlite"));               // not created
+  EXPECT_EQ(handlab("backup --db " + db + " -o " + db).code, 2);  // not over itself
 }
 
 // The "done when": a PCA job on a recording HandLab has never seen gives the reference

@@ -1,14 +1,20 @@
 // The REST API as scripts use it: a real server on an ephemeral port, a client with tokens.
 #include <gtest/gtest.h>
 #include <handlab/api/auth.h>
+#include <handlab/api/export.h>
+#include <handlab/api/joints.h>
 #include <handlab/api/rest.h>
 #include <httplib.h>
 
+#include <cmath>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <sstream>
 #include <string>
 #include <thread>
 
+#include "child_process.h"
 #include "rest_fixture.h"
 #include "test_data.h"
 
@@ -260,10 +266,217 @@ TEST_F(Rest, MutationsAreAudited) {
   create_participant("P01");
   const json log = body(get("/api/v1/audit"));
   bool found = false;
-  for (const auto& e : log.at("items"))
-    found = found || (e.at("actor") == "experimenter-bot" && e.at("action") == "create" &&
+  for (const auto& e : log.at("items"))  // the token's name and id: tokens are created in order
+    found = found || (e.at("actor") == "experimenter-bot (token 3)" && e.at("action") == "create" &&
                       e.at("entity") == "participant");
   EXPECT_TRUE(found) << log.dump();
+}
+
+TEST_F(Rest, AdminsCreateListAndRevokeTokensAndTheAuditSaysWhichActed) {
+  const json asked{{"name", "lab laptop"}, {"role", "experimenter"}, {"expires_days", 30}};
+  EXPECT_EQ(post("/api/v1/tokens", asked.dump(), "experimenter")->status, 403);
+  EXPECT_EQ(get("/api/v1/tokens", "experimenter")->status, 403);
+  const auto created = post("/api/v1/tokens", asked.dump());
+  ASSERT_EQ(created->status, 201) << created->body;
+  EXPECT_EQ(created->get_header_value("Cache-Control"), "no-store");
+  const json t = body(created);
+  const std::string token = t.at("token");
+  EXPECT_EQ(token.substr(0, 3), "hl_");
+  EXPECT_EQ(token.size(), 3u + 64u);
+  EXPECT_EQ(t.at("state"), "active");
+  EXPECT_GT(t.at("expires_at").get<std::string>(), storage::utc_from_now(29 * 86400));
+  EXPECT_LT(t.at("expires_at").get<std::string>(), storage::utc_from_now(31 * 86400));
+  const std::string id = std::to_string(t.at("id").get<int>());
+
+  // The new token acts under its name and id.
+  const httplib::Headers bearer{{"Authorization", "Bearer " + token}};
+  ASSERT_EQ(
+      client->Post("/api/v1/participants", bearer, json{{"code", "P07"}}.dump(), "application/json")
+          ->status,
+      201);
+  const json log = body(get("/api/v1/audit"));
+  EXPECT_EQ(log.at("items").back().at("actor"), "lab laptop (token " + id + ")") << log.dump();
+  EXPECT_EQ(log.at("items").back().at("entity"), "participant");
+
+  // Listed without the token or its hash.
+  const json list = body(get("/api/v1/tokens"));
+  ASSERT_EQ(list.at("items").size(), 5u);
+  EXPECT_EQ(list.at("items").back().at("name"), "lab laptop");
+  EXPECT_FALSE(list.at("items").back().contains("token"));
+  EXPECT_FALSE(list.at("items").back().contains("hash"));
+  EXPECT_EQ(list.dump().find(token), std::string::npos);
+
+  // Revoked: refused from now on; revoking again changes nothing.
+  const auto revoked = client->Delete("/api/v1/tokens/" + id, auth("admin"));
+  ASSERT_EQ(revoked->status, 200) << revoked->body;
+  EXPECT_EQ(body(revoked).at("state"), "revoked");
+  EXPECT_EQ(client->Get("/api/v1/participants", bearer)->status, 401);
+  EXPECT_EQ(body(client->Delete("/api/v1/tokens/" + id, auth("admin"))).at("revoked_at"),
+            body(revoked).at("revoked_at"));
+  EXPECT_EQ(client->Delete("/api/v1/tokens/999", auth("admin"))->status, 404);
+  EXPECT_EQ(body(get("/api/v1/audit")).at("items").back().at("action"), "revoke");
+
+  // Bad requests name the field.
+  const auto bad_role = post("/api/v1/tokens", json{{"name", "x"}, {"role", "root"}}.dump());
+  EXPECT_EQ(bad_role->status, 422);
+  EXPECT_EQ(body(bad_role).at("pointer"), "/role");
+  EXPECT_EQ(
+      post("/api/v1/tokens", json{{"name", "x"}, {"role", "viewer"}, {"expires_days", 0}}.dump())
+          ->status,
+      422);
+}
+
+TEST_F(Rest, AnExpiredTokenIs401) {
+  const std::string secret = "an-expired-token-0123456789abcdef";
+  {
+    storage::Database db = storage::Database::open((dir / "h.sqlite").string());
+    storage::insert_token(db, storage::Token{0, "old", "admin", api::token_hash(secret), "",
+                                             std::nullopt, storage::utc_from_now(-1)});
+  }
+  const auto r = client->Get("/api/v1/participants", {{"Authorization", "Bearer " + secret}});
+  EXPECT_EQ(r->status, 401);
+  EXPECT_EQ(body(get("/api/v1/tokens")).at("items").back().at("state"), "expired");
+}
+
+// The files of a ustar archive (the test's own reader: name, size, content).
+std::map<std::string, std::string> untar(const std::string& tar) {
+  std::map<std::string, std::string> files;
+  std::size_t at = 0;
+  while (at + 512 <= tar.size() && tar[at] != '\0') {
+    const std::string prefix(tar.c_str() + at + 345), name(tar.c_str() + at);
+    const std::size_t size = std::stoul(tar.substr(at + 124, 11), nullptr, 8);
+    files[prefix.empty() ? name : prefix + "/" + name] = tar.substr(at + 512, size);
+    at += 512 + (size + 511) / 512 * 512;
+  }
+  EXPECT_EQ(tar.substr(at), std::string(1024, '\0'));  // the closing blocks, and nothing else
+  return files;
+}
+
+// Exports and joints are streamed (chunked, no Content-Length), with the same bytes as the
+// in-memory export and `handlab joints` on the file the session was imported from.
+TEST_F(Rest, ExportsAndJointsAreStreamedAndEqualTheirInMemoryForms) {
+  const json imported = import_fixture();
+  storage::Database db = storage::Database::open((dir / "h.sqlite").string());
+  for (const auto layout : {api::io::CsvLayout::long_form, api::io::CsvLayout::wide_form}) {
+    const bool long_form = layout == api::io::CsvLayout::long_form;
+    const auto r = get(std::string("/api/v1/exports?format=") + (long_form ? "long" : "wide"));
+    ASSERT_EQ(r->status, 200);
+    EXPECT_EQ(r->get_header_value("Transfer-Encoding"), "chunked");
+    EXPECT_FALSE(r->has_header("Content-Length"));
+    std::ostringstream in_memory;
+    api::export_csv(db, {}, layout, in_memory);
+    EXPECT_EQ(r->body, in_memory.str());
+  }
+
+  const auto tar = get("/api/v1/exports?format=bids");
+  ASSERT_EQ(tar->status, 200);
+  EXPECT_EQ(tar->get_header_value("Transfer-Encoding"), "chunked");
+  std::map<std::string, std::string> files;
+  api::export_bids(db, {}, [&](const std::string& path, const std::string& content) {
+    files["bids/" + path] = content;
+    return true;
+  });
+  EXPECT_EQ(untar(tar->body), files);
+
+  // Session 1 is P01's trials of the file.
+  const std::string session = std::to_string(imported.at("session_ids")[0].get<int>());
+  const auto joints = get("/api/v1/sessions/" + session + "/joints?format=csv&filter_hz=5");
+  ASSERT_EQ(joints->status, 200);
+  EXPECT_EQ(joints->get_header_value("Transfer-Encoding"), "chunked");
+  std::ifstream file(test::data_path("vectors/pipeline_small/recording.long.csv"));
+  api::io::Recording p01 = api::io::read_recording_csv(file, "recording.long.csv");
+  std::erase_if(p01.trials, [](const auto& t) { return t.id.participant != "P01"; });
+  ASSERT_EQ(p01.trials.size(), 2u);
+  api::JointsOptions options;
+  options.filter_hz = 5;
+  options.rate_hz = *storage::list_trials(db, {}, {}).at(0).nominal_rate_hz;
+  std::ostringstream expected;
+  api::write_joints_csv(p01, analysis::identity_boresight(), options, "file", expected);
+  EXPECT_EQ(joints->body, expected.str());
+
+  const auto dofs = get("/api/v1/sessions/" + session + "/joints");
+  EXPECT_EQ(dofs->get_header_value("Transfer-Encoding"), "chunked");
+  const json j = body(dofs);  // whole and well-formed
+  EXPECT_EQ(j.at("session_id").get<int>(), std::stoi(session));
+  ASSERT_EQ(j.at("trials").size(), 2u);
+  EXPECT_EQ(j.at("trials")[1].at("dof_deg").at("I_PIP_flexion").size(), 40u);
+}
+
+// The peak resident memory of a process so far, in bytes (VmHWM).
+long peak_rss(pid_t pid) {
+  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(status, line);)
+    if (line.rfind("VmHWM:", 0) == 0) return std::stol(line.substr(6)) * 1024;
+  ADD_FAILURE() << "no VmHWM for " << pid;
+  return 0;
+}
+
+// Item 15: downloads of any size take bounded memory in the server (the growth of its peak
+// resident memory). Release only: sanitizers change what memory is used.
+TEST(RestMemory, ExportsAndJointsOfAnySizeTakeBoundedMemory) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__) || !defined(NDEBUG)
+  GTEST_SKIP() << "memory is measured in the release build";
+#else
+  test::TempDir dir;
+  const std::string path = (dir / "h.sqlite").string();
+  const std::string secret = "a-token-for-the-memory-test-0123456789";
+  {
+    // 40 trials of 2000 frames: 43 MB of samples, over 64 MiB of CSV or tar each.
+    storage::Database db = storage::Database::open(path);
+    api::create_token(db, "memory", api::Role::analyst, secret, "test");
+    storage::Participant p;
+    p.code = "P01";
+    storage::Session session;
+    session.participant_id = storage::insert_participant(db, p);
+    session.protocol_id = storage::insert_protocol(db, {0, "test", 1, "{}", ""});
+    const storage::Id session_id = storage::insert_session(db, session);
+    storage::Transaction tx(db);
+    for (int rep = 1; rep <= 40; ++rep) {
+      storage::Trial t;
+      t.session_id = session_id;
+      t.movement = "P1";
+      t.repetition = rep;
+      t.status = "done";
+      t.nominal_rate_hz = 100;
+      const storage::Id trial = storage::insert_trial(db, t);
+      storage::SampleChunk c;
+      for (int f = 0; f < 2000; ++f) {
+        c.frame_counter.push_back(static_cast<std::uint32_t>(f));
+        c.device_time.push_back(0.01 * f);
+        c.host_time.push_back(0.01 * f);
+        for (int s = 0; s < 16; ++s) {
+          const double a = 0.001 * (f + 100 * s + rep);  // unit quaternions about one axis
+          for (double v : {std::cos(a), 0.6 * std::sin(a), 0.8 * std::sin(a), 0.0})
+            c.quaternions.push_back(v);
+        }
+      }
+      storage::append_samples(db, trial, c);
+    }
+    tx.commit();
+  }
+  test::ChildProcess server({"serve", "--db", path, "--port", "0", "--threads", "4"});
+  const std::string& listening = server.first_line();  // listening on http://ADDR:PORT (...)
+  const auto colon = listening.find(':', listening.find("//"));
+  httplib::Client client("127.0.0.1", std::stoi(listening.substr(colon + 1)));
+  client.set_read_timeout(300);
+  ASSERT_EQ(client.Get("/healthz")->status, 200);
+  const long before = peak_rss(server.pid());
+  for (const char* route : {"/api/v1/exports?format=wide", "/api/v1/exports?format=bids",
+                            "/api/v1/sessions/1/joints?format=csv"}) {
+    std::size_t bytes = 0;
+    const auto r =
+        client.Get(route, {{"Authorization", "Bearer " + secret}}, [&bytes](const char*, size_t n) {
+          bytes += n;
+          return true;
+        });
+    ASSERT_TRUE(r) << route;
+    EXPECT_EQ(r->status, 200) << route;
+    EXPECT_GT(bytes, std::size_t{64} << 20) << route;
+    std::cerr << route << ": " << (bytes >> 20) << " MiB, server peak RSS now "
+              << (peak_rss(server.pid()) >> 20) << " MiB (" << (before >> 20) << " MiB before)\n";
+  }
+  EXPECT_LT(peak_rss(server.pid()) - before, 64l << 20);
+#endif
 }
 
 TEST_F(Rest, OpenApiDocumentsEveryRouteAndOnlyRealOnes) {

@@ -2,7 +2,10 @@
 #include <handlab/storage/study.h>
 #include <sqlite3.h>
 
+#include <atomic>
+#include <filesystem>
 #include <random>
+#include <thread>
 
 #include "test_data.h"
 
@@ -314,7 +317,7 @@ TEST_F(Study, TransactionsRollBackOnScopeExitAndCommitOnRequest) {
 
 TEST_F(Study, TokensAndAudit) {
   const std::string hash("\x01\x00\xff", 3);  // binary digests survive intact
-  insert_token(db, Token{0, "ci", "analyst", hash, "", std::nullopt});
+  insert_token(db, Token{0, "ci", "analyst", hash, "", std::nullopt, std::nullopt});
   const auto t = find_token_by_hash(db, hash);
   ASSERT_TRUE(t);
   EXPECT_EQ(t->role, "analyst");
@@ -324,6 +327,96 @@ TEST_F(Study, TokensAndAudit) {
   const auto log = list_audit(db, {});
   ASSERT_EQ(log.size(), 1u);
   EXPECT_EQ(log[0].entity_id, 7);
+}
+
+TEST_F(Study, TokensAreListedRevokedOnceAndKeepTheirExpiry) {
+  const Id a = insert_token(db, Token{0, "ci", "analyst", "h1", "", std::nullopt, std::nullopt});
+  const std::string later = utc_from_now(86400);
+  const Id b = insert_token(db, Token{0, "lab", "viewer", "h2", "", std::nullopt, later});
+  EXPECT_GT(later, now_utc());  // such times compare as text
+  const auto tokens = list_tokens(db, {});
+  ASSERT_EQ(tokens.size(), 2u);
+  EXPECT_EQ(tokens[0].id, a);
+  EXPECT_FALSE(tokens[0].expires_at);
+  EXPECT_EQ(tokens[1].expires_at, later);
+  EXPECT_TRUE(revoke_token(db, b));
+  EXPECT_FALSE(revoke_token(db, b));  // once
+  EXPECT_FALSE(revoke_token(db, 999));
+  EXPECT_TRUE(find_token(db, b)->revoked_at);
+  EXPECT_FALSE(find_token(db, a)->revoked_at);
+  EXPECT_TRUE(find_token_by_hash(db, "h2")->revoked_at);
+  EXPECT_EQ(list_tokens(db, {a, 10}).size(), 1u);
+}
+
+TEST_F(Study, CheckNamesTheTrialAndChunkWhoseSizeDoesNotFitItsFrames) {
+  const Id t = trial(session(participant("P01")));
+  append_samples(db, t, chunk(0, 5, 1, true));
+  append_samples(db, t, chunk(5, 5, 2, true));
+  EXPECT_TRUE(check_study(db).empty());
+  sqlite3_exec(db.handle(),
+               "UPDATE sample_chunks SET quaternions = zeroblob(100) WHERE first_frame = 5",
+               nullptr, nullptr, nullptr);
+  const auto problems = check_study(db);
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_EQ(problems[0], "trial " + std::to_string(t) +
+                             ", chunk at frame 5: quaternions has 100 bytes, 2560 expected for 5 "
+                             "frames");
+  sqlite3_exec(db.handle(), "UPDATE sample_chunks SET positions = NULL WHERE first_frame = 0",
+               nullptr, nullptr, nullptr);
+  EXPECT_EQ(check_study(db).size(), 2u);  // and the positions of only some chunks
+}
+
+// A backup taken while a trial records is one snapshot: every committed chunk with the trial's
+// frame count of the same commit, and sound.
+TEST(Backup, WhileATrialRecordsIsConsistent) {
+  test::TempDir dir;
+  const std::string path = (dir / "h.sqlite").string(), copy = (dir / "copy.sqlite").string();
+  Id t = 0;
+  {
+    Database db = Database::open(path);
+    Participant p;
+    p.code = "P01";
+    const Id pid = insert_participant(db, p);
+    Session s;
+    s.participant_id = pid;
+    s.protocol_id = insert_protocol(db, Protocol{0, "test", 1, "{}", ""});
+    Trial tr;
+    tr.session_id = insert_session(db, s);
+    tr.movement = "P1";
+    t = insert_trial(db, tr);
+    Transaction tx(db);  // some MB, so the copy takes a while
+    for (int i = 0; i < 100; ++i) append_samples(db, t, chunk(i * 100, 100, 7, true));
+    sqlite3_exec(db.handle(), "UPDATE trials SET frame_count = 10000", nullptr, nullptr, nullptr);
+    tx.commit();
+  }
+  std::atomic<int> commits{0};
+  std::atomic<bool> stop{false};
+  std::thread recorder([&] {
+    Database db = Database::open(path);
+    for (std::int64_t frame = 10000; !stop; frame += 10) {
+      Transaction tx(db);
+      append_samples(db, t, chunk(frame, 10, 8, true));
+      sqlite3_exec(db.handle(), "UPDATE trials SET frame_count = frame_count + 10", nullptr,
+                   nullptr, nullptr);
+      tx.commit();
+      ++commits;
+    }
+  });
+  while (commits < 5) std::this_thread::yield();
+  Database::open(path).backup(copy);
+  const int after_backup = commits;
+  while (commits < after_backup + 5) std::this_thread::yield();
+  stop = true;
+  recorder.join();
+
+  EXPECT_FALSE(std::filesystem::exists(copy + "-wal"));
+  Database backup = Database::open_read_only(copy);
+  EXPECT_TRUE(check_study(backup).empty());
+  const auto frames = find_trial(backup, t)->frame_count;
+  EXPECT_EQ(static_cast<std::int64_t>(read_samples(backup, t).frames()), frames);
+  EXPECT_GE(frames, 10000 + 5 * 10);
+  Database source = Database::open(path);
+  EXPECT_LT(frames, find_trial(source, t)->frame_count);  // the recorder went on
 }
 
 TEST(Migrations, UpgradeFromEveryEarlierVersionKeepsData) {

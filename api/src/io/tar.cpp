@@ -7,6 +7,8 @@
 namespace handlab::api::io {
 namespace {
 
+constexpr char kZeros[1024] = {};
+
 void octal(char* field, std::size_t width, unsigned long long v) {
   std::snprintf(field, width, "%0*llo", static_cast<int>(width - 1), v);
 }
@@ -16,7 +18,7 @@ void octal(char* field, std::size_t width, unsigned long long v) {
 // POSIX.1-1988 ustar header: name[100] mode[8] uid[8] gid[8] size[12] mtime[12] chksum[8]
 // typeflag[1] linkname[100] magic[6] version[2] uname[32] gname[32] devmajor[8] devminor[8]
 // prefix[155].
-void TarWriter::add(const std::string& path, const std::string& content) {
+bool TarWriter::add(const std::string& path, const std::string& content) {
   std::string name = path, prefix;
   if (name.size() > 100) {
     const auto slash = path.rfind('/', path.size() - 1 > 155 ? 155 : path.size() - 1);
@@ -40,14 +42,12 @@ void TarWriter::add(const std::string& path, const std::string& content) {
   unsigned sum = 0;
   for (unsigned char c : h) sum += c;
   std::snprintf(h + 148, 8, "%06o", sum);
-  data_.append(h, sizeof h);
-  data_ += content;
-  data_.append((512 - content.size() % 512) % 512, '\0');
+  return put(std::string_view(h, sizeof h)) && put(content) &&
+         put(std::string_view(kZeros, (512 - content.size() % 512) % 512));
 }
 
-std::string TarWriter::finish() {
-  data_.append(1024, '\0');
-  return std::move(data_);
-}
+bool TarWriter::finish() { return put(std::string_view(kZeros, sizeof kZeros)); }
+
+bool TarWriter::put(std::string_view piece) { return piece.empty() || sink_(piece); }
 
 }  // namespace handlab::api::io

@@ -20,17 +20,35 @@ struct Principal {
   storage::Id token_id = 0;
   std::string name;
   Role role = Role::viewer;
+  // Who acted, for the audit trail: the token's name and id ("lab laptop (token 3)"), as
+  // names need not be unique.
+  std::string actor() const;
 };
+
+// A new token: 32 bytes of the kernel's CSPRNG as 64 hex digits, prefixed "hl_".
+std::string random_token();
 
 // SHA-256 digest bytes of a token.
 std::string token_hash(const std::string& token);
 
-// Stores a token (its hash) with a name and role, audited as `actor`. The caller supplies the
-// token text: `secret` must be at least 32 characters of cryptographic randomness.
-storage::Id create_token(storage::Database& db, const std::string& name, Role role,
-                         const std::string& secret, const std::string& actor);
+// Longest lifetime a token can be given, in days (100 years).
+inline constexpr int kMaxTokenDays = 36500;
 
-// The principal of a presented token; nullopt when unknown or revoked.
+// Stores a token (its hash) with a name and role, audited as `actor`; it expires after
+// `expires_days` (1..kMaxTokenDays) when given. The caller supplies the token text: `secret`
+// must be at least 32 characters of cryptographic randomness. Throws std::invalid_argument.
+storage::Id create_token(storage::Database& db, const std::string& name, Role role,
+                         const std::string& secret, const std::string& actor,
+                         std::optional<int> expires_days = std::nullopt);
+
+// Revokes a token, audited as `actor`: from now on it is refused. False when there is no such
+// token or it was revoked already.
+bool revoke_token(storage::Database& db, storage::Id id, const std::string& actor);
+
+// "active", "expired" or "revoked".
+const char* token_state(const storage::Token& t);
+
+// The principal of a presented token; nullopt when unknown, revoked or expired.
 std::optional<Principal> authenticate(storage::Database& db, const std::string& token);
 
 }  // namespace handlab::api

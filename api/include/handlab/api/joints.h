@@ -4,9 +4,11 @@
 #include <handlab/api/io/recording_csv.h>
 #include <handlab/storage/study.h>
 
+#include <functional>
 #include <optional>
 #include <ostream>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace handlab::api {
@@ -45,6 +47,11 @@ struct TrialJoints {
 // that every trial is longer than the filter's padlen. Returns the filter, if any.
 std::optional<analysis::Iir> joints_filter(const io::Recording& recording,
                                            const JointsOptions& options, const std::string& source);
+// The same in parts, for trials read later: the filter design (InputError), and that a trial of
+// `frames` frames is long enough for it (InputError at `line` of `source`).
+std::optional<analysis::Iir> joints_filter(const JointsOptions& options);
+void check_filter_length(const std::optional<analysis::Iir>& filter, const io::TrialId& trial,
+                         std::int64_t frames, const std::string& source, std::size_t line);
 
 TrialJoints trial_joints(const io::TrialSamples& trial, const analysis::Boresight& boresight,
                          const std::optional<analysis::Iir>& filter,
@@ -64,5 +71,12 @@ std::optional<analysis::Boresight> session_boresight(storage::Database& db, stor
 JointsSummary write_joints_csv(const io::Recording& recording, const analysis::Boresight& boresight,
                                const JointsOptions& options, const std::string& source,
                                std::ostream& out);
+
+// The rows of write_joints_csv for one trial (checked by check_filter_length), without the header,
+// in pieces of about 1 MB to `write`, adding to `summary`; false when `write` said stop.
+bool write_trial_joints_csv(const io::TrialSamples& trial, const analysis::Boresight& boresight,
+                            const std::optional<analysis::Iir>& filter,
+                            const JointsOptions& options, JointsSummary& summary,
+                            const std::function<bool(std::string_view)>& write);
 
 }  // namespace handlab::api

@@ -42,8 +42,9 @@ struct Response {
   std::string content_type = "application/json";
   std::string body;
   std::vector<std::pair<std::string, std::string>> headers;
-  // Set for a streamed answer (Server-Sent Events): the HTTP layer calls it after sending the
-  // headers; it writes pieces until it returns or `write` returns false.
+  // Set for a streamed answer (Server-Sent Events, downloads): the HTTP layer calls it on the
+  // handler's thread after sending the headers; it writes pieces until it returns or `write`
+  // returns false. An exception then cuts the connection (the body stays incomplete).
   std::function<void(const Chunk& write)> stream;
 };
 
@@ -73,7 +74,7 @@ struct Context {
                                           std::initializer_list<const char*> allowed) const;
   std::optional<storage::Id> query_id(const std::string& name) const;
   storage::Page page() const;  // ?after=ID&limit=N (1..1000, default 100)
-  const std::string& actor() const { return principal.name; }
+  std::string actor() const { return principal.actor(); }
 };
 
 struct Route {

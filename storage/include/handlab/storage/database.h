@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <vector>
 
 struct sqlite3;
 
@@ -43,6 +44,8 @@ class Database {
   static Database open(const std::string& path);
   // As open, but migrates only up to `version` (for testing upgrades from earlier versions).
   static Database open_at_version(const std::string& path, int version);
+  // An existing database as it is: read-only, not migrated (for checks and backups).
+  static Database open_read_only(const std::string& path);
 
   Database(Database&&) noexcept;
   Database& operator=(Database&&) noexcept;
@@ -54,6 +57,11 @@ class Database {
   std::optional<std::string> meta(const std::string& key) const;
   // True when the connection answers a trivial query (for health checks).
   bool healthy() const noexcept;
+  // Copies the database into the file `path` (replaced) with SQLite's online backup: one
+  // consistent snapshot, taken while others go on writing, as one self-contained file.
+  void backup(const std::string& path) const;
+  // PRAGMA integrity_check: what is wrong with the file, empty when it is sound.
+  std::vector<std::string> integrity_problems() const;
 
   // Internal to this module: the cached prepared statement for `sql`, reset for use.
   detail::Statement& statement(std::string_view sql);

@@ -21,8 +21,10 @@ struct Page {
   int limit = 100;
 };
 
-// UTC now as ISO 8601 with milliseconds ("2026-12-12T05:18:35.123Z").
+// UTC now as ISO 8601 with milliseconds ("2026-12-12T05:18:35.123Z"); such times sort as text.
 std::string now_utc();
+// The same for `seconds` from now.
+std::string utc_from_now(std::int64_t seconds);
 
 // ---- participants ----
 struct Participant {
@@ -139,6 +141,12 @@ struct SampleChunk {
 void append_samples(Database& db, Id trial_id, const SampleChunk& chunk);
 // All of a trial's samples in frame order, as one chunk.
 SampleChunk read_samples(Database& db, Id trial_id);
+// How many frames a trial has stored, and whether they carry positions, without reading them.
+struct StoredFrames {
+  std::int64_t frames = 0;
+  bool positions = false;
+};
+StoredFrames stored_frames(Database& db, Id trial_id);
 
 // ---- trackers: named configurations a session records from ----
 struct TrackerRow {
@@ -264,9 +272,14 @@ struct Token {
   std::string hash;  // SHA-256 digest bytes
   std::string created_at;
   std::optional<std::string> revoked_at;
+  std::optional<std::string> expires_at;  // nullopt: never
 };
-Id insert_token(Database& db, const Token& t);
+Id insert_token(Database& db, const Token& t);  // sets created_at
 std::optional<Token> find_token_by_hash(Database& db, const std::string& hash);
+std::optional<Token> find_token(Database& db, Id id);
+std::vector<Token> list_tokens(Database& db, Page page);
+// Revokes a token now; false when there is no such token or it was revoked already.
+bool revoke_token(Database& db, Id id);
 
 // ---- audit ----
 struct AuditEntry {
@@ -281,5 +294,11 @@ struct AuditEntry {
 void audit(Database& db, const std::string& actor, const std::string& action,
            const std::string& entity, std::optional<Id> entity_id, const std::string& detail = "");
 std::vector<AuditEntry> list_audit(Database& db, Page page);
+
+// ---- maintenance ----
+// What is wrong with the stored study, one line each, empty when it is sound: SQLite's
+// integrity check, and each sample chunk's blob sizes against its frame count (naming the
+// trial and the chunk's first frame).
+std::vector<std::string> check_study(Database& db);
 
 }  // namespace handlab::storage
