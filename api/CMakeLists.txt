@@ -23,7 +23,7 @@ add_custom_command(
   DEPENDS ${embedded_deps} ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
   VERBATIM)
 
-# The readers of what clients send (CSV files, JSON Schemas and their validation): a library of
+# The readers of what clients send (CSV files, NDJSON frames, JSON and its schemas): a library of
 # their own, so the fuzz targets (tests/fuzz) build them without the rest of api.
 add_library(handlab_api_io STATIC
   src/errors.cpp
@@ -31,6 +31,7 @@ add_library(handlab_api_io STATIC
   src/io/csv.cpp
   src/io/recording_csv.cpp
   src/io/boresight_csv.cpp
+  src/io/stream_frame.cpp
   ${embedded_cpp})
 target_include_directories(handlab_api_io PUBLIC include)
 target_include_directories(handlab_api_io SYSTEM PRIVATE /usr/local/include)  # valijson headers

@@ -2,6 +2,7 @@
 // repeat, accept, reject), the live stream and the network source.
 #include <handlab/api/errors.h>
 #include <handlab/api/figures/figure.h>
+#include <handlab/api/io/stream_frame.h>
 #include <handlab/api/pipelines.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/reduced.h>
@@ -235,63 +236,6 @@ json model_json(storage::Database& db, storage::Id session) {
           {"predicted_joints", outputs},
           {"attached_by", attached->attached_by},
           {"attached_at", attached->attached_at}};
-}
-
-// A frame's line is about 2 kB (16 quaternions and positions); a longer one is not a frame.
-constexpr std::size_t kMaxStreamLine = 64 << 10;
-
-// One NDJSON line: {"frame": N, "t": s, "q": [[w,x,y,z] | null × 16], "p": [[x,y,z] | null × 16]}.
-TrackerFrame parse_frame(const std::string& line, std::size_t number) {
-  const auto bad = [&](const std::string& field, const std::string& what) {
-    return InputError("stream", number, field, what);
-  };
-  json j;
-  try {
-    j = parse_json(line, "stream");
-  } catch (const InputError& e) {
-    throw bad(e.field(), "not JSON: " + e.message());
-  }
-  if (!j.is_object()) throw bad("", "a frame is a JSON object");
-  TrackerFrame f;
-  const auto frame = j.find("frame");
-  if (frame == j.end() || !frame->is_number_unsigned() || frame->get<std::uint64_t>() > 0xFFFFFFFF)
-    throw bad("frame", "must be the frame counter, an integer 0..4294967295");
-  f.frame_counter = frame->get<std::uint32_t>();
-  const auto t = j.find("t");
-  if (t == j.end() || !t->is_number() || !std::isfinite(t->get<double>()))
-    throw bad("t", "must be the device time in seconds");
-  f.device_time_s = t->get<double>();
-  const auto q = j.find("q");
-  if (q == j.end() || !q->is_array() || q->size() != 16)
-    throw bad("q", "must be 16 quaternions [w, x, y, z] (null for a station without a sample)");
-  for (std::size_t s = 0; s < 16; ++s) {
-    const json& v = (*q)[s];
-    if (v.is_null()) continue;
-    const std::string field = "q/" + std::to_string(s);
-    if (!v.is_array() || v.size() != 4 || !std::all_of(v.begin(), v.end(), [](const json& x) {
-          return x.is_number() && std::isfinite(x.get<double>());
-        }))
-      throw bad(field, "must be [w, x, y, z] or null");
-    const analysis::Quat raw(v[0], v[1], v[2], v[3]);
-    if (!analysis::checked_unit(raw))
-      throw bad(field, "is not a unit quaternion (norm " + std::to_string(raw.norm()) + ")");
-    f.present[s] = true;
-    f.q[s] = raw;
-  }
-  if (const auto p = j.find("p"); p != j.end()) {
-    if (!p->is_array() || p->size() != 16) throw bad("p", "must be 16 positions [x, y, z] or null");
-    f.has_position = true;
-    for (std::size_t s = 0; s < 16; ++s) {
-      const json& v = (*p)[s];
-      if (v.is_null()) continue;
-      if (!v.is_array() || v.size() != 3 || !std::all_of(v.begin(), v.end(), [](const json& x) {
-            return x.is_number() && std::isfinite(x.get<double>());
-          }))
-        throw bad("p/" + std::to_string(s), "must be [x, y, z] in cm or null");
-      for (std::size_t k = 0; k < 3; ++k) f.position[s][k] = v[k];
-    }
-  }
-  return f;
 }
 
 }  // namespace
@@ -544,7 +488,7 @@ void Router::add_recording_routes() {
          std::string pending;                        // its bytes so far
          const auto take = [&] {
            if (pending.find_first_not_of(" \t\r") == std::string::npos) return;
-           acq.ingest(s.session.id, s.tracker, parse_frame(pending, line_number));
+           acq.ingest(s.session.id, s.tracker, io::parse_stream_frame(pending, line_number));
            ++accepted;
          };
          const auto answer = [&](const std::string& detail, const std::string& field) {
@@ -565,9 +509,9 @@ void Router::add_recording_routes() {
                if (pending.empty() && !piece.empty()) ++line_number;
                const std::size_t nl = piece.find('\n');
                const std::string_view part = piece.substr(0, nl);
-               if (pending.size() + part.size() > kMaxStreamLine)
+               if (pending.size() + part.size() > io::kMaxStreamLine)
                  throw InputError("stream", line_number, "",
-                                  "a line is longer than " + std::to_string(kMaxStreamLine) +
+                                  "a line is longer than " + std::to_string(io::kMaxStreamLine) +
                                       " bytes (one frame a line)");
                pending.append(part);
                if (nl == std::string_view::npos) return true;

@@ -11,6 +11,8 @@ endfunction()
 handlab_fuzzer(recording_csv_fuzz LIBS handlab_api_io)
 handlab_fuzzer(boresight_csv_fuzz LIBS handlab_api_io)
 handlab_fuzzer(liberty_codec_fuzz LIBS handlab_liberty_codec)
+handlab_fuzzer(json_body_fuzz LIBS handlab_api_io)
+handlab_fuzzer(stream_frame_fuzz LIBS handlab_api_io)
 
 get_property(fuzzers GLOBAL PROPERTY HANDLAB_FUZZERS)
 add_custom_target(fuzzers DEPENDS ${fuzzers})
