@@ -4,6 +4,7 @@
 #include <handlab/api/version.h>
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <iostream>
 
@@ -48,6 +49,8 @@ std::optional<long long> to_integer(const std::string& s) {
   return v;
 }
 
+// The token of `Bearer TOKEN`, or "" when there is none or it has a byte outside RFC 6750's
+// token68 alphabet (a NUL and what follows it must not be cut off and the rest taken).
 std::string bearer(const std::string& authorization) {
   constexpr std::string_view kPrefix = "Bearer ";
   if (authorization.size() <= kPrefix.size() ||
@@ -56,7 +59,16 @@ std::string bearer(const std::string& authorization) {
                std::tolower(static_cast<unsigned char>(b));
       }))
     return "";
-  return authorization.substr(kPrefix.size());
+  const std::string token = authorization.substr(kPrefix.size());
+  const auto last = token.find_last_not_of('=');  // token68 may end in '='s
+  const bool token68 =
+      last != std::string::npos &&
+      std::all_of(token.begin(), token.begin() + static_cast<std::ptrdiff_t>(last + 1), [](char c) {
+        return std::isalnum(static_cast<unsigned char>(c)) ||
+               std::string_view("-._~+/").find(c) != std::string_view::npos;
+      });
+  if (!token68) return "";
+  return token;
 }
 
 }  // namespace
@@ -145,25 +157,23 @@ Router::Router(DatabaseProvider db, Acquisition* acquisition, JobScheduler* jobs
   add_job_routes();
 }
 
+const Route* Router::route(const Request& request) const {
+  for (const Route& r : routes_)
+    if (r.method == request.method && match(r.pattern, request.path)) return &r;
+  return nullptr;
+}
+
 std::variant<Router::Admitted, Response> Router::admit(const Request& request,
                                                        storage::Database& db) const {
   Admitted a;
-  bool path_known = false;
-  for (const Route& r : routes_) {
-    auto m = match(r.pattern, request.path);
-    if (!m) continue;
-    path_known = true;
-    if (r.method == request.method) {
-      a.route = &r;
-      a.params = std::move(*m);
-      break;
-    }
-  }
+  a.route = route(request);
   if (!a.route) {
-    if (path_known)
+    if (std::any_of(routes_.begin(), routes_.end(),
+                    [&](const Route& r) { return match(r.pattern, request.path).has_value(); }))
       return problem(405, "Method Not Allowed", request.method + " is not allowed here");
     return problem(404, "Not Found", "no resource at " + request.path);
   }
+  a.params = *match(a.route->pattern, request.path);
   a.principal = Principal{0, "anonymous", Role::viewer};
   if (a.route->role) {
     const auto who = authenticate(db, bearer(request.authorization));

@@ -397,7 +397,8 @@ void Router::add_data_routes() {
 
   add({"POST", "/api/v1/imports",
        "import a long or wide CSV (SPEC §8; ?protocol=NAME, ?rate=HZ); atomic", Role::experimenter,
-       "text/csv", "", [](Context& c) {
+       "text/csv", "",
+       [](Context& c) {
          ImportOptions options;
          options.protocol = c.query("protocol").value_or(options.protocol);
          options.rate_hz = number(c, "rate").value_or(0.0);
@@ -414,7 +415,8 @@ void Router::add_data_routes() {
                                {"participants_created", s.participants_created},
                                {"session_ids", s.session_ids}},
                               201);
-       }});
+       },
+       Route::kUpload});
 
   add({"GET", "/api/v1/exports",
        "export sessions (?session=ID | ?participant=CODE; ?format=long|wide|bids)", Role::analyst,

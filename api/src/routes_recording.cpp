@@ -533,7 +533,8 @@ void Router::add_recording_routes() {
   add({"POST", "/api/v1/sessions/{id}/stream",
        "frames from a network source as NDJSON, one per line: {\"frame\", \"t\", \"q\": 16 × "
        "[w,x,y,z] | null, \"p\"?}; the session's tracker must be of kind network",
-       Role::experimenter, "application/x-ndjson", "", [this](Context& c) {
+       Role::experimenter, "application/x-ndjson", "",
+       [this](Context& c) {
          Acquisition& acq = available(acquisition_);
          const SessionSetup s = setup(c);
          std::size_t line_number = 0, accepted = 0;
@@ -579,7 +580,8 @@ void Router::add_recording_routes() {
                          "line " + std::to_string(line_number) + ": " + e.what(), "frame");
          }
          return json_response({{"accepted_frames", accepted}});
-       }});
+       },
+       Route::kUpload});
 }
 
 }  // namespace handlab::api

@@ -10,6 +10,7 @@
 #include <functional>
 #include <initializer_list>
 #include <istream>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -84,6 +85,12 @@ struct Route {
   std::string request_type;    // "", "application/json" or "text/csv"
   std::string request_schema;  // schema file for JSON bodies, e.g. "participant.schema.json"
   std::function<Response(Context&)> handler;
+  // The largest body the route reads, in bytes as it gets them (after any Content-Encoding is
+  // undone); the server's --max-body-mb caps every route. JSON bodies are small, and parsing
+  // takes many times their size in memory.
+  std::size_t max_body = kJsonBodyLimit;
+  static constexpr std::size_t kJsonBodyLimit = 1u << 20;
+  static constexpr std::size_t kUpload = std::numeric_limits<std::size_t>::max();  // the server's
 };
 
 // Gives the calling thread's connection (server: one per handler thread).
@@ -100,6 +107,8 @@ class Router {
   // The answer a request gets before its body matters (no such route, no or too weak a token,
   // the wrong content type), or nullopt: so an upload is refused before it is read.
   std::optional<Response> refusal(const Request& request) const;
+  // The route for the request's method and path, or null.
+  const Route* route(const Request& request) const;
   const std::vector<Route>& routes() const { return routes_; }
   // The OpenAPI 3.0 document of routes().
   nlohmann::json openapi() const;
