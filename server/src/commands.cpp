@@ -29,7 +29,7 @@ int version(std::span<char* const> argv, std::ostream& out, std::ostream&) {
 
 constexpr const char* kServeUsage =
     R"(usage: handlab serve [--db PATH] [--port N] [--bind ADDR] [--web DIR] [--threads N] [--max-body-mb N]
-                    [--display-hz HZ] [--job-workers N]
+                    [--max-connections N] [--display-hz HZ] [--job-workers N]
 
 Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pages.
 
@@ -38,8 +38,9 @@ Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pag
   --port N       TCP port; 0 picks a free one (default 8080)
   --bind ADDR    address to listen on (default 127.0.0.1; 0.0.0.0 for every interface)
   --web DIR      directory of the static web pages (default: the source tree's web/)
-  --threads N    request handler threads (default 32; each open live stream holds one, and
-                 all but 4 may)
+  --threads N    API requests handled at once (default 32; each open live stream holds one,
+                 and all but 4 may)
+  --max-connections N  open connections (default 512; more are answered 503 at once)
   --display-hz HZ  frames per second on the live streams (default 25)
   --job-workers N  analysis jobs run at once (default 1)
   --max-body-mb N  largest request body accepted, in MiB (default 512; larger get 413)
@@ -52,7 +53,7 @@ SIGINT or SIGTERM.
 int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   const Args a = parse_args(argv,
                             {"--db", "--port", "--bind", "--web", "--threads", "--max-body-mb",
-                             "--display-hz", "--job-workers"},
+                             "--max-connections", "--display-hz", "--job-workers"},
                             {});
   if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
   HttpConfig config;
@@ -68,6 +69,9 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   config.web_dir = a.get("--web", HANDLAB_DEFAULT_WEB_DIR);
   if (config.port < 0 || config.port > 65535) throw UsageError("--port must be 0..65535");
   if (config.threads < 1 || config.threads > 256) throw UsageError("--threads must be 1..256");
+  config.max_connections = a.integer("--max-connections", config.max_connections);
+  if (config.max_connections < 1 || config.max_connections > 10000)
+    throw UsageError("--max-connections must be 1..10000");
   config.db_path = a.get("--db", "./data/handlab.sqlite");
   if (config.db_path == ":memory:") throw UsageError("--db must be a file (threads share it)");
   const int max_body_mb = a.integer("--max-body-mb", 512);

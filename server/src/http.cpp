@@ -1,3 +1,4 @@
+#include <fcntl.h>
 #include <handlab/api/pipelines.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
@@ -7,21 +8,35 @@
 #include <handlab/storage/database.h>
 #include <handlab/storage/study.h>
 #include <httplib.h>
+#include <netdb.h>
+#include <poll.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
+#include <array>
 #include <atomic>
+#include <cerrno>
+#include <charconv>
+#include <condition_variable>
+#include <cstring>
+#include <deque>
+#include <ext/stdio_filebuf.h>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 #include <thread>
 
 namespace handlab::server {
 namespace {
 
-// This thread's connection to `path` (handler threads live as long as the server's pool).
+using Clock = std::chrono::steady_clock;
+constexpr std::size_t kMaxHeaderBytes = 64u << 10;  // a request's line and headers together
+constexpr auto kHandlerPatience = std::chrono::seconds(10);  // for a free handler, then 503
+
+// This thread's connection to `path` (for the recorder's callbacks; requests use their slot's).
 storage::Database& thread_connection(const std::string& path) {
   thread_local std::map<std::string, storage::Database> connections;
   auto it = connections.find(path);
@@ -39,6 +54,9 @@ std::string media_type(const std::string& content_type) {
 void send(httplib::Response& res, const api::Response& r) {
   res.status = r.status;
   for (const auto& [k, v] : r.headers) res.set_header(k, v);
+  // Answers of the API are what they say they are, and for this request only.
+  res.set_header("X-Content-Type-Options", "nosniff");
+  res.set_header("Cache-Control", "no-store");
   if (r.stream) {
     res.set_chunked_content_provider(
         r.content_type, [stream = r.stream](size_t, httplib::DataSink& sink) {
@@ -53,14 +71,391 @@ void send(httplib::Response& res, const api::Response& r) {
   }
 }
 
+// Waits until `fd` is ready for `events` or `deadline` passes: false unless ready. Looks every
+// 100 ms whether the server is stopping (its listening socket closed), so that no connection
+// holds up a stop.
+bool wait_for(int fd, short events, Clock::time_point deadline, const std::atomic<int>& listener) {
+  while (listener != INVALID_SOCKET) {
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
+    if (left <= 0) return false;
+    pollfd p{fd, events, 0};
+    const int n = ::poll(&p, 1, static_cast<int>(std::min<long long>(left, 100)));
+    if (n > 0) return true;  // ready, or an error the next read or write reports
+    if (n < 0 && errno != EINTR) return false;
+  }
+  return false;
+}
+
+void address_of(int fd, bool peer, std::string& ip, int& port) {
+  sockaddr_storage a{};
+  socklen_t length = sizeof a;
+  auto* sa = reinterpret_cast<sockaddr*>(&a);
+  if ((peer ? ::getpeername(fd, sa, &length) : ::getsockname(fd, sa, &length)) != 0) return;
+  char host[NI_MAXHOST], service[NI_MAXSERV];
+  if (::getnameinfo(sa, length, host, sizeof host, service, sizeof service,
+                    NI_NUMERICHOST | NI_NUMERICSERV) == 0) {
+    ip = host;
+    port = std::atoi(service);
+  }
+}
+
+// One client connection, read and written with the limits cpp-httplib 0.11.4 lacks: a total
+// deadline and a size cap for each request's line and headers (it reads them a byte at a time
+// into an unbounded line), a timeout on every later read and write, and waits that end when the
+// server stops. It also carries what the request was admitted to before its body is read.
+class Connection final : public httplib::Stream {
+ public:
+  struct Limits {
+    std::chrono::milliseconds headers;  // for a request's line and headers, in total
+    std::chrono::milliseconds read, write;
+  };
+  // Decided from a request's line and headers (Impl::admit).
+  struct Admission {
+    std::optional<api::Response> refusal;  // answered without reading the body
+    std::size_t body_limit = 0;            // bytes of body its route reads
+  };
+
+  Connection(int fd, const Limits& limits, const std::atomic<int>& listener)
+      : fd_(fd), limits_(limits), listener_(listener) {}
+
+  // The connection on this thread (its requests are handled where they are read).
+  static Connection*& current() {
+    thread_local Connection* connection = nullptr;
+    return connection;
+  }
+
+  // Waits up to `idle` for the next request and starts the deadline of its headers.
+  bool next_request(std::chrono::milliseconds idle) {
+    if (pos_ == length_ && !wait_for(fd_, POLLIN, Clock::now() + idle, listener_)) return false;
+    in_headers_ = true;
+    header_bytes_ = 0;
+    headers_deadline_ = Clock::now() + limits_.headers;
+    return true;
+  }
+  // The request's headers are in: what is read from here on is its body.
+  void headers_read(httplib::Request& request) {
+    in_headers_ = false;
+    request_ = &request;
+    admission = {};
+  }
+  // Ends the connection after this answer, which says so: the request's body is left unread
+  // (in all or in part), and what follows it cannot be taken for the next request.
+  void close_after_answer() {
+    closing_ = true;
+    request_->headers.erase("Connection");  // httplib announces what the request asked for
+    request_->headers.emplace("Connection", "close");
+  }
+  bool closing() const { return closing_; }
+  // Reads and drops, for a moment, what the client still sends of a body left unread: closing
+  // with it unread would reset the connection, and the client could lose the answer.
+  void linger() {
+    ::shutdown(fd_, SHUT_WR);
+    const auto until = Clock::now() + std::chrono::seconds(1);
+    std::array<char, 16384> sink;
+    while (wait_for(fd_, POLLIN, until, listener_) &&
+           ::recv(fd_, sink.data(), sink.size(), 0) > 0) {
+    }
+  }
+
+  Admission admission;
+
+  bool is_readable() const override {
+    return pos_ < length_ || wait_for(fd_, POLLIN, read_deadline(), listener_);
+  }
+  bool is_writable() const override {
+    return wait_for(fd_, POLLOUT, Clock::now() + limits_.write, listener_);
+  }
+  ssize_t read(char* ptr, size_t size) override {
+    if (pos_ == length_) {
+      if (!wait_for(fd_, POLLIN, read_deadline(), listener_)) return -1;
+      const ssize_t n = ::recv(fd_, buffer_.data(), buffer_.size(), 0);
+      if (n <= 0) return n < 0 ? -1 : 0;
+      pos_ = 0;
+      length_ = static_cast<std::size_t>(n);
+    }
+    size = std::min(size, length_ - pos_);
+    if (in_headers_ && (header_bytes_ += size) > kMaxHeaderBytes) return -1;
+    std::memcpy(ptr, buffer_.data() + pos_, size);
+    pos_ += size;
+    return static_cast<ssize_t>(size);
+  }
+  // All of it (httplib writes headers and bodies in one call each).
+  ssize_t write(const char* ptr, size_t size) override {
+    for (std::size_t sent = 0; sent < size;) {
+      if (!is_writable()) return -1;
+      const ssize_t n = ::send(fd_, ptr + sent, size - sent, MSG_NOSIGNAL | MSG_DONTWAIT);
+      if (n < 0 && errno != EAGAIN && errno != EINTR) return -1;
+      if (n > 0) sent += static_cast<std::size_t>(n);
+    }
+    return static_cast<ssize_t>(size);
+  }
+  void get_remote_ip_and_port(std::string& ip, int& port) const override {
+    address_of(fd_, true, ip, port);
+  }
+  void get_local_ip_and_port(std::string& ip, int& port) const override {
+    address_of(fd_, false, ip, port);
+  }
+  socket_t socket() const override { return fd_; }
+
+ private:
+  Clock::time_point read_deadline() const {
+    return in_headers_ ? headers_deadline_ : Clock::now() + limits_.read;
+  }
+
+  int fd_;
+  Limits limits_;
+  const std::atomic<int>& listener_;
+  std::array<char, 4096> buffer_{};
+  std::size_t pos_ = 0, length_ = 0;
+  bool in_headers_ = false;
+  std::size_t header_bytes_ = 0;
+  Clock::time_point headers_deadline_;
+  httplib::Request* request_ = nullptr;
+  bool closing_ = false;
+};
+
+// Set on the listening thread for a connection over the limit, which is then told so at once.
+thread_local bool over_connection_limit = false;
+
+// A thread for each open connection, up to `max` (kept for later connections); one more is
+// answered 503 on the listening thread. Idle and slow connections hold a thread each, never a
+// request handler (HandlerSlots), and their deadlines end them.
+class ConnectionThreads final : public httplib::TaskQueue {
+ public:
+  explicit ConnectionThreads(std::size_t max) : max_(max) {}
+
+  void enqueue(std::function<void()> fn) override {
+    {
+      std::lock_guard lock(mutex_);
+      if (open_ < max_) {
+        ++open_;
+        queue_.push_back(std::move(fn));
+        if (threads_.size() < open_) threads_.emplace_back([this] { work(); });
+        ready_.notify_one();
+        return;
+      }
+    }
+    over_connection_limit = true;
+    fn();
+    over_connection_limit = false;
+  }
+
+  void shutdown() override {
+    {
+      std::lock_guard lock(mutex_);
+      stopping_ = true;
+    }
+    ready_.notify_all();
+    for (auto& t : threads_) t.join();
+  }
+
+ private:
+  void work() {
+    std::unique_lock lock(mutex_);
+    for (;;) {
+      ready_.wait(lock, [this] { return !queue_.empty() || stopping_; });
+      if (queue_.empty()) return;
+      auto fn = std::move(queue_.front());
+      queue_.pop_front();
+      lock.unlock();
+      fn();
+      lock.lock();
+      --open_;
+    }
+  }
+
+  const std::size_t max_;
+  std::mutex mutex_;
+  std::condition_variable ready_;
+  std::deque<std::function<void()>> queue_;
+  std::vector<std::thread> threads_;
+  std::size_t open_ = 0;  // connections queued or served
+  bool stopping_ = false;
+};
+
+// The API requests handled at once (--threads), each slot with its database connection: a
+// request takes one once its headers are in and gives it back when it is answered.
+class HandlerSlots {
+ public:
+  HandlerSlots(std::string db_path, int n) : db_path_(std::move(db_path)), slots_(n) {
+    for (auto& s : slots_) free_.push_back(&s);
+  }
+  // Takes a slot for this thread; false when none came free within `patience`.
+  bool acquire(std::chrono::milliseconds patience) {
+    std::unique_lock lock(mutex_);
+    if (!freed_.wait_for(lock, patience, [this] { return !free_.empty(); })) return false;
+    held() = free_.back();
+    free_.pop_back();
+    return true;
+  }
+  // Gives back this thread's slot, if it has one.
+  void release() {
+    if (!held()) return;
+    {
+      std::lock_guard lock(mutex_);
+      free_.push_back(held());
+    }
+    held() = nullptr;
+    freed_.notify_one();
+  }
+  // The database connection of this thread's slot.
+  storage::Database& database() {
+    Slot* s = held();
+    if (!s) throw std::logic_error("a request is handled without a handler slot");
+    if (!s->db) s->db = storage::Database::open(db_path_);
+    return *s->db;
+  }
+
+ private:
+  struct Slot {
+    std::optional<storage::Database> db;  // opened when first needed
+  };
+  static Slot*& held() {
+    thread_local Slot* slot = nullptr;
+    return slot;
+  }
+  const std::string db_path_;
+  std::vector<Slot> slots_;
+  std::mutex mutex_;
+  std::condition_variable freed_;
+  std::vector<Slot*> free_;
+};
+
+// cpp-httplib's server, its connections served by Connection (0.11.4 reads headers without a
+// deadline or a size cap, and cannot end a connection from a handler).
+class Server final : public httplib::Server {
+ public:
+  std::chrono::milliseconds header_timeout{10000};
+  // Called once a request's headers are in, before any of its body is read.
+  std::function<void(httplib::Request&, Connection&)> on_headers;
+  // Called once the request is answered.
+  std::function<void()> on_answered;
+
+  // httplib listens with a backlog of 5: a burst of connections beyond that waits for the
+  // client's SYN to be sent again (a second or more). Linux takes a new backlog from listen().
+  void widen_backlog() { ::listen(svr_sock_, SOMAXCONN); }
+
+ private:
+  bool process_and_close_socket(socket_t sock) override {
+    if (over_connection_limit) {  // told at once and closed, never read
+      constexpr std::string_view kBusy =
+          "HTTP/1.1 503 Service Unavailable\r\nContent-Length: 0\r\nRetry-After: 1\r\n"
+          "Connection: close\r\n\r\n";
+      ::send(sock, kBusy.data(), kBusy.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+      ::close(sock);
+      return false;
+    }
+    Connection connection(sock,
+                          {header_timeout, std::chrono::seconds(read_timeout_sec_),
+                           std::chrono::seconds(write_timeout_sec_)},
+                          svr_sock_);
+    Connection::current() = &connection;
+    bool ok = true;
+    for (std::size_t n = 1; n <= keep_alive_max_count_; ++n) {
+      if (!connection.next_request(std::chrono::seconds(keep_alive_timeout_sec_))) break;
+      bool closed = false;
+      ok = process_request(connection, n == keep_alive_max_count_, closed,
+                           [&](httplib::Request& request) {
+                             connection.headers_read(request);
+                             on_headers(request, connection);
+                           });
+      on_answered();
+      if (!ok || closed || connection.closing()) break;
+    }
+    Connection::current() = nullptr;
+    if (connection.closing()) connection.linger();
+    ::shutdown(sock, SHUT_RDWR);
+    ::close(sock);
+    return ok;
+  }
+};
+
+// The files of the front end a browser loads, by extension (and their media types); nothing
+// else of web/ is served: not its tests, npm files (package*.json, node_modules) or dot files.
+constexpr std::pair<const char*, const char*> kServedTypes[] = {
+    {"html", "text/html; charset=utf-8"},
+    {"js", "text/javascript; charset=utf-8"},
+    {"mjs", "text/javascript; charset=utf-8"},
+    {"css", "text/css; charset=utf-8"},
+    {"svg", "image/svg+xml"},
+    {"png", "image/png"}};
+
+bool served_file(std::string_view path) {
+  std::string_view name;
+  for (std::size_t from = 1; from <= path.size();) {
+    const std::size_t slash = std::min(path.find('/', from), path.size());
+    name = path.substr(from, slash - from);
+    if (name == "tests" || name == "node_modules" || name.starts_with('.')) return false;
+    from = slash + 1;
+  }
+  if (name.empty()) return true;  // a directory: its index.html
+  const auto dot = name.rfind('.');
+  return dot != std::string_view::npos &&
+         std::any_of(std::begin(kServedTypes), std::end(kServedTypes),
+                     [&](const auto& t) { return name.substr(dot + 1) == t.first; });
+}
+
+bool is_api(const std::string& path) { return path.starts_with("/api/") || path == "/healthz"; }
+
+// A request says it has a body by its length or its chunks (a bare `curl -X POST` has neither,
+// and reading to the end would wait for the read timeout).
+bool has_body(const httplib::Request& req) {
+  return (req.has_header("Content-Length") && req.get_header_value("Content-Length") != "0") ||
+         req.has_header("Transfer-Encoding");
+}
+
+api::Response too_large(std::size_t limit) {
+  return api::problem(
+      413, "Payload Too Large",
+      "the request body is over this route's limit of " + std::to_string(limit) + " bytes");
+}
+
+// Reads the request's body into `sink`, at most its admitted limit counted as it comes out of
+// httplib (after it undid any gzip, deflate or br: a small bomb stops at the limit too). When it
+// does not all come, the problem to answer; the rest is then left unread, the connection ends.
+std::optional<api::Response> read_body(const httplib::ContentReader& reader,
+                                       const std::function<bool(const char*, size_t)>& sink) {
+  Connection& connection = *Connection::current();
+  const std::size_t limit = connection.admission.body_limit;
+  std::size_t total = 0;
+  bool over = false;
+  if (reader([&](const char* data, size_t n) {
+        over = n > limit - total;
+        total += n;
+        return !over && sink(data, n);
+      }))
+    return std::nullopt;
+  connection.close_after_answer();
+  if (over) return too_large(limit);
+  return api::problem(400, "Bad Request", "the request body was cut short");
+}
+
+// A file for an upload with no name in the file system (O_TMPFILE, or its name removed at once
+// where that is not supported): nothing of it outlives the process, however that ends.
+int anonymous_file() {
+  const std::string dir = std::filesystem::temp_directory_path().string();
+  int fd = ::open(dir.c_str(), O_TMPFILE | O_RDWR | O_CLOEXEC, 0600);
+  if (fd < 0 && (errno == EOPNOTSUPP || errno == EISDIR)) {
+    std::string path = dir + "/handlab-upload-XXXXXX";
+    fd = ::mkostemp(path.data(), O_CLOEXEC);
+    if (fd >= 0) ::unlink(path.c_str());
+  }
+  if (fd < 0)
+    throw std::runtime_error("cannot create a temporary file for the upload in " + dir + ": " +
+                             std::strerror(errno));
+  return fd;
+}
+
 }  // namespace
 
 struct HttpServer::Impl {
   HttpConfig config;
   JobRunner jobs;  // before acquisition: recording threads queue pipeline jobs until it stops
   acquisition::SessionAcquisition acquisition;
+  HandlerSlots handlers;
   api::Router router;
-  httplib::Server http;
+  Server http;
   int port = -1;
   // serve() and stop() may race (stop before listen has started): the lifecycle is guarded.
   std::mutex lifecycle;
@@ -74,8 +469,9 @@ struct HttpServer::Impl {
                     {config.display_hz, static_cast<std::size_t>(std::max(1, config.threads - 4)),
                      std::chrono::milliseconds(3000),
                      [this](storage::Id session) { session_completed(session); }}),
-        router([path = config.db_path]() -> storage::Database& { return thread_connection(path); },
-               &acquisition, &jobs) {}
+        handlers(config.db_path, config.threads),
+        router([this]() -> storage::Database& { return handlers.database(); }, &acquisition,
+               &jobs) {}
 
   // A trial was stored done: the session may be complete, and pipelines run on that.
   void session_completed(storage::Id session) {
@@ -89,6 +485,66 @@ struct HttpServer::Impl {
     }
   }
 
+  static api::Request request_of(const httplib::Request& req) {
+    api::Request r;
+    r.method = req.method;
+    r.path = req.path;
+    for (const auto& [k, v] : req.params) r.query.emplace(k, v);
+    r.content_type = media_type(req.get_header_value("Content-Type"));
+    // Whole: get_header_value would cut it at a NUL (which httplib also decodes from %00).
+    if (const auto it = req.headers.find("Authorization"); it != req.headers.end())
+      r.authorization = it->second;
+    return r;
+  }
+
+  // What a request is admitted to, from its line and headers alone: a refusal is answered
+  // before any of its body is read (a wrong path, token, role or type, a body over its route's
+  // limit), and the connection then ends.
+  void admit(httplib::Request& req, Connection& connection) {
+    auto& admission = connection.admission;
+    const auto refuse = [&](api::Response r) {
+      req.ranges.clear();
+      admission.refusal = std::move(r);
+      connection.close_after_answer();
+    };
+    if (std::any_of(req.path.begin(), req.path.end(),
+                    [](unsigned char c) { return c < 0x20 || c == 0x7f; }))
+      return refuse(api::problem(400, "Bad Request", "the path has a control character"));
+    const bool api = is_api(req.path);
+    // Ranges of a file, one at most (thousands would each copy the file); none of an answer.
+    if (api || req.get_header_value("Range").find(',') != std::string::npos) {
+      req.headers.erase("Range");
+      req.ranges.clear();
+    }
+    const bool body = has_body(req);
+    const bool reads_body = req.method == "POST" || req.method == "PUT" || req.method == "PATCH" ||
+                            req.method == "DELETE";
+    if (!api && ((body && reads_body) || !served_file(req.path)))
+      return refuse(api::problem(404, "Not Found", "no resource at " + req.path));
+    if (body && !reads_body) connection.close_after_answer();  // httplib reads no GET's body
+    if (!api) return;
+    if (!handlers.acquire(kHandlerPatience)) {
+      api::Response busy = api::problem(503, "Service Unavailable", "the server is busy");
+      busy.headers.emplace_back("Retry-After", "2");
+      return refuse(std::move(busy));
+    }
+    if (!reads_body) return;
+    const api::Request r = request_of(req);
+    const api::Route* route = router.route(r);
+    admission.body_limit =
+        std::min(route ? route->max_body : api::Route::kJsonBodyLimit, config.max_body_bytes);
+    if (!body) return;  // handle() refuses it, if it must
+    if (auto refused = router.refusal(r)) return refuse(std::move(*refused));
+    std::uint64_t length = 0;
+    if (req.has_header("Content-Length")) {
+      const std::string value = req.get_header_value("Content-Length");
+      const auto [end, ec] = std::from_chars(value.data(), value.data() + value.size(), length);
+      if (ec != std::errc() || end != value.data() + value.size())
+        return refuse(api::problem(400, "Bad Request", "Content-Length is not a number"));
+    }
+    if (length > admission.body_limit) return refuse(too_large(admission.body_limit));
+  }
+
   void routes() {
     // SO_REUSEADDR only: httplib's default adds SO_REUSEPORT, which would let a second server
     // bind the same port and silently take half of the connections.
@@ -96,87 +552,74 @@ struct HttpServer::Impl {
       int yes = 1;
       setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
     });
-    const int threads = config.threads;
-    http.new_task_queue = [threads] {
-      return new httplib::ThreadPool(static_cast<size_t>(threads));
-    };
+    const auto max_connections = static_cast<std::size_t>(config.max_connections);
+    http.new_task_queue = [max_connections] { return new ConnectionThreads(max_connections); };
+    http.header_timeout = std::chrono::seconds(config.header_timeout_s);
+    http.on_headers = [this](httplib::Request& req, Connection& c) { admit(req, c); };
+    http.on_answered = [this] { handlers.release(); };
+    http.set_pre_routing_handler([](const httplib::Request&, httplib::Response& res) {
+      const auto& refusal = Connection::current()->admission.refusal;
+      if (!refusal) return httplib::Server::HandlerResponse::Unhandled;
+      send(res, *refusal);
+      return httplib::Server::HandlerResponse::Handled;
+    });
+    // `Expect: 100-continue` (curl's large uploads) gets the refusal instead of a go-ahead.
+    http.set_expect_100_continue_handler([](const httplib::Request&, httplib::Response& res) {
+      const auto& refusal = Connection::current()->admission.refusal;
+      if (!refusal) return 100;
+      send(res, *refusal);
+      return res.status;
+    });
     http.set_payload_max_length(config.max_body_bytes);
 
-    const auto request_of = [](const httplib::Request& req) {
-      api::Request r;
-      r.method = req.method;
-      r.path = req.path;
-      for (const auto& [k, v] : req.params) r.query.emplace(k, v);
-      r.content_type = media_type(req.get_header_value("Content-Type"));
-      r.authorization = req.get_header_value("Authorization");
-      return r;
-    };
-    const auto to_router = [this, request_of](const httplib::Request& req, httplib::Response& res) {
+    const auto to_router = [this](const httplib::Request& req, httplib::Response& res) {
       send(res, router.handle(request_of(req)));
     };
-    // A body is read only when the request says it has one: a bare `curl -X POST` sends neither
-    // a Content-Length nor chunks, and reading to the end would wait for the read timeout.
-    const auto with_body = [this, request_of](const httplib::Request& req, httplib::Response& res,
-                                              const httplib::ContentReader& reader) {
+    const auto with_body = [this](const httplib::Request& req, httplib::Response& res,
+                                  const httplib::ContentReader& reader) {
       api::Request r = request_of(req);
-      const bool has_body =
-          req.has_header("Content-Length") ||
-          req.get_header_value("Transfer-Encoding").find("chunked") != std::string::npos;
-      if (has_body && !reader([&r](const char* data, size_t n) {
-            r.body.append(data, n);
-            return true;
-          })) {
-        if (res.status == 413)  // httplib stopped reading at the body limit
-          return send(res,
-                      api::problem(413, "Payload Too Large", "the request body is over the limit"));
-        return send(res, api::problem(400, "Bad Request", "the request body was cut short"));
-      }
+      if (has_body(req))
+        if (auto problem = read_body(reader, [&r](const char* data, size_t n) {
+              r.body.append(data, n);
+              return true;
+            }))
+          return send(res, *problem);
       send(res, router.handle(r));
     };
-    // Uploads are spooled to an unlinked temporary file and imported from there as a stream, so
-    // a paper-size recording never sits in memory (the body limit still applies).
-    http.Post("/api/v1/imports", [this, request_of](const httplib::Request& req,
-                                                    httplib::Response& res,
-                                                    const httplib::ContentReader& reader) {
-      // A wrong token or type is told before the upload is read and spooled.
-      if (auto refused = router.refusal(request_of(req))) {
-        refused->headers.emplace_back("Connection", "close");  // its body is left unread
-        return send(res, *refused);
-      }
-      std::string path =
-          (std::filesystem::temp_directory_path() / "handlab-upload-XXXXXX").string();
-      const int fd = mkstemp(path.data());
-      if (fd < 0) throw std::runtime_error("cannot create a temporary file for the upload");
-      close(fd);
-      std::ofstream spool(path, std::ios::binary);
-      std::ifstream in;
-      const bool complete = reader([&](const char* data, size_t n) {
-        spool.write(data, static_cast<std::streamsize>(n));
-        return static_cast<bool>(spool);
-      });
-      spool.close();
-      if (complete && spool) in.open(path, std::ios::binary);
-      std::filesystem::remove(path);       // the open stream keeps the data until it closes
-      if (!complete && res.status == 413)  // httplib stopped reading at the body limit
-        return send(res, api::problem(413, "Payload Too Large", "the upload is over the limit"));
-      if (!complete || !in)
-        return send(res, api::problem(400, "Bad Request", "the upload was cut short"));
-      api::Request r = request_of(req);
-      r.body_stream = &in;
-      send(res, router.handle(r));
-    });
+    // Uploads are spooled to a temporary file and imported from there as a stream, so a
+    // paper-size recording never sits in memory.
+    http.Post("/api/v1/imports",
+              [this, to_router](const httplib::Request& req, httplib::Response& res,
+                                const httplib::ContentReader& reader) {
+                if (!has_body(req)) return to_router(req, res);
+                __gnu_cxx::stdio_filebuf<char> file(
+                    anonymous_file(), std::ios::in | std::ios::out | std::ios::binary);
+                std::iostream spool(&file);
+                if (auto problem = read_body(reader, [&spool](const char* data, size_t n) {
+                      return static_cast<bool>(spool.write(data, static_cast<std::streamsize>(n)));
+                    }))
+                  return send(res, *problem);
+                if (!spool.seekg(0))
+                  throw std::runtime_error("cannot read back the spooled upload");
+                api::Request r = request_of(req);
+                r.body_stream = &spool;
+                send(res, router.handle(r));
+              });
     // Network sources stream frames for as long as they run: each piece goes to the route as it
     // arrives, nothing is spooled.
     http.Post(R"(/api/v1/sessions/[^/]+/stream)",
-              [this, request_of](const httplib::Request& req, httplib::Response& res,
-                                 const httplib::ContentReader& reader) {
+              [this](const httplib::Request& req, httplib::Response& res,
+                     const httplib::ContentReader& reader) {
+                std::optional<api::Response> cut;
                 api::Request r = request_of(req);
-                r.body_reader = [&reader](const api::Chunk& sink) {
-                  return reader([&sink](const char* data, size_t n) {
+                r.body_reader = [&](const api::Chunk& sink) {
+                  cut = read_body(reader, [&sink](const char* data, size_t n) {
                     return sink(std::string_view(data, n));
                   });
+                  return !cut;
                 };
-                send(res, router.handle(r));
+                api::Response answer = router.handle(r);
+                send(res, cut && cut->status == 413 ? *cut : answer);  // not just "cut short"
               });
     for (const char* pattern : {R"(/api/.*)", "/healthz"}) {
       http.Get(pattern, to_router);
@@ -196,13 +639,7 @@ struct HttpServer::Impl {
           {"X-Content-Type-Options", "nosniff"},
           {"Referrer-Policy", "no-referrer"},
           {"Cache-Control", "no-cache"}};
-      for (const auto& [ext, mime] : {std::pair{"html", "text/html; charset=utf-8"},
-                                      {"js", "text/javascript; charset=utf-8"},
-                                      {"mjs", "text/javascript; charset=utf-8"},
-                                      {"css", "text/css; charset=utf-8"},
-                                      {"svg", "image/svg+xml"},
-                                      {"json", "application/json"},
-                                      {"png", "image/png"}})
+      for (const auto& [ext, mime] : kServedTypes)
         http.set_file_extension_and_mimetype_mapping(ext, mime);
       if (!http.set_mount_point("/", config.web_dir, headers))
         throw std::runtime_error("web directory " + config.web_dir + " does not exist");
@@ -251,6 +688,7 @@ void HttpServer::bind() {
   if (i.port < 0)
     throw std::runtime_error("cannot listen on " + i.config.bind + ":" +
                              std::to_string(i.config.port) + " (address in use or not available)");
+  i.http.widen_backlog();
 }
 
 int HttpServer::port() const { return impl_->port; }

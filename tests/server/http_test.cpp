@@ -9,9 +9,18 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <functional>
+#include <iostream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <string_view>
 #include <thread>
+#include <vector>
 
 #include "child_process.h"
 #include "running_server.h"
@@ -59,9 +68,8 @@ TEST(Http, UnknownRoutesAreProblemJson) {
   EXPECT_EQ(nlohmann::json::parse(r->body).at("status"), 404);
 }
 
-// Sends `request` as it is (no client library adding headers) and reads the answer's status
-// line: what the server says before any body the request announced has come.
-std::string status_line(int port, const std::string& request) {
+// A loopback connection to `port` with 20 s timeouts, or -1.
+int connect_to(int port) {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
   sockaddr_in a{};
   a.sin_family = AF_INET;
@@ -69,16 +77,67 @@ std::string status_line(int port, const std::string& request) {
   a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
   timeval timeout{20, 0};
   ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
-  std::string answer;
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
-      ::send(fd, request.data(), request.size(), 0) == static_cast<ssize_t>(request.size())) {
-    char buf[4096];
-    for (ssize_t n;
-         answer.find("\r\n") == std::string::npos && (n = ::recv(fd, buf, sizeof buf, 0)) > 0;)
-      answer.append(buf, static_cast<std::size_t>(n));
-  }
+  ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &timeout, sizeof timeout);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0) return fd;
   ::close(fd);
+  return -1;
+}
+
+void send_all(int fd, std::string_view data) {
+  while (!data.empty()) {
+    const ssize_t n = ::send(fd, data.data(), data.size(), MSG_NOSIGNAL);
+    if (n <= 0) return;  // the server ended the connection
+    data.remove_prefix(static_cast<std::size_t>(n));
+  }
+}
+
+// Reads from `fd` until `done(answer)` or the end of the connection.
+std::string receive(int fd, const std::function<bool(const std::string&)>& done) {
+  std::string answer;
+  char buf[4096];
+  for (ssize_t n; !done(answer) && (n = ::recv(fd, buf, sizeof buf, 0)) > 0;)
+    answer.append(buf, static_cast<std::size_t>(n));
+  return answer;
+}
+
+// Sends `request` (and then `body`, from another thread, for as long as the server reads it) as
+// it is, no client library adding headers, and reads the answer until `done` or the end of the
+// connection: what the server says, whether or not it read the body.
+std::string answer_to(
+    int port, const std::string& request, const std::string& body = "",
+    const std::function<bool(const std::string&)>& done = [](const std::string&) {
+      return false;
+    }) {
+  const int fd = connect_to(port);
+  if (fd < 0) return "";
+  send_all(fd, request);
+  std::thread sender([&] { send_all(fd, body); });
+  std::string answer = receive(fd, done);
+  ::shutdown(fd, SHUT_RDWR);
+  sender.join();
+  ::close(fd);
+  return answer;
+}
+
+// The status line of the answer to `request` (and `body`).
+std::string status_line(int port, const std::string& request, const std::string& body = "") {
+  const std::string answer = answer_to(port, request, body, [](const std::string& a) {
+    return a.find("\r\n") != std::string::npos;
+  });
   return answer.substr(0, answer.find("\r\n"));
+}
+
+struct Answer {
+  std::string status_line, headers, body;
+};
+// A whole answer to a GET of `target` (with `extra` header lines) on a connection closed after it.
+Answer get(int port, const std::string& target, const std::string& extra = "") {
+  const std::string a = answer_to(
+      port, "GET " + target + " HTTP/1.1\r\nHost: t\r\nConnection: close\r\n" + extra + "\r\n");
+  const auto line_end = a.find("\r\n"), head_end = a.find("\r\n\r\n");
+  if (head_end == std::string::npos) return {a.substr(0, line_end), "", ""};
+  return {a.substr(0, line_end), a.substr(line_end + 2, head_end - line_end),
+          a.substr(head_end + 4)};
 }
 
 TEST(Http, APostWithoutABodyIsHandledAtOnceAndAnUploadIsRefusedBeforeItIsRead) {
@@ -109,6 +168,327 @@ TEST(Http, APostWithoutABodyIsHandledAtOnceAndAnUploadIsRefusedBeforeItIsRead) {
                         R"({"code": "P01"})", "application/json");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 201) << r->body;
+}
+
+constexpr const char* kAdminSecret = "test-token-for-the-http-test-0123456789";
+constexpr const char* kViewerSecret = "test-token-for-a-viewer-of-the-http-test";
+
+HttpConfig config_with_tokens(const test::TempDir& dir) {
+  HttpConfig config = config_for(dir);
+  storage::Database db = storage::Database::open(config.db_path);
+  api::create_token(db, "http-test", api::Role::admin, kAdminSecret, "test");
+  api::create_token(db, "http-viewer", api::Role::viewer, kViewerSecret, "test");
+  return config;
+}
+
+// Item 2 of issue 13: every route (not only /imports) decides from the headers alone, before it
+// reads any of the body announced, by length or in chunks.
+TEST(Http, EveryRouteRefusesFromTheHeadersBeforeReadingTheBody) {
+  test::TempDir dir;
+  test::RunningServer s(config_with_tokens(dir));
+  const std::string json = "Content-Type: application/json\r\n";
+  const std::string wrong = "Authorization: Bearer not-a-token-of-this-server-0123456789\r\n";
+  for (const char* target :
+       {"POST /api/v1/participants", "PUT /api/v1/participants/1", "PATCH /api/v1/sessions/1",
+        "DELETE /api/v1/participants/1", "POST /api/v1/jobs", "POST /api/v1/sessions/1/stream"}) {
+    SCOPED_TRACE(target);
+    const std::string line = std::string(target) + " HTTP/1.1\r\nHost: t\r\n";
+    EXPECT_EQ(status_line(s.port(), line + wrong + json + "Content-Length: 400000\r\n\r\n"),
+              "HTTP/1.1 401 Unauthorized");
+    EXPECT_EQ(status_line(s.port(), line + json + "Transfer-Encoding: chunked\r\n\r\n"),
+              "HTTP/1.1 401 Unauthorized");
+    EXPECT_EQ(status_line(s.port(), line + "Authorization: Bearer " + kViewerSecret + "\r\n" +
+                                        json + "Content-Length: 400000\r\n\r\n"),
+              "HTTP/1.1 403 Forbidden");
+  }
+  // A length over the route's limit is refused as it is announced (JSON routes take 1 MiB).
+  EXPECT_EQ(status_line(s.port(),
+                        "POST /api/v1/participants HTTP/1.1\r\nHost: t\r\n"
+                        "Authorization: Bearer " +
+                            std::string(kAdminSecret) + "\r\n" + json +
+                            "Content-Length: 2000000\r\n\r\n"),
+            "HTTP/1.1 413 Payload Too Large");
+  // No route outside the API takes a body.
+  EXPECT_EQ(status_line(s.port(),
+                        "POST /index.html HTTP/1.1\r\nHost: t\r\n"
+                        "Transfer-Encoding: chunked\r\n\r\n"),
+            "HTTP/1.1 404 Not Found");
+}
+
+std::string chunked(const std::string& body) {
+  std::string out;
+  for (std::size_t i = 0; i < body.size(); i += 65536) {
+    const std::string piece = body.substr(i, 65536);
+    char size[32];
+    std::snprintf(size, sizeof size, "%zx\r\n", piece.size());
+    out += size + piece + "\r\n";
+  }
+  return out + "0\r\n\r\n";
+}
+
+template <class Compressor>
+std::string compressed(const std::string& body) {
+  std::string out;
+  Compressor c;
+  c.compress(body.data(), body.size(), true, [&out](const char* data, std::size_t n) {
+    out.append(data, n);
+    return true;
+  });
+  return out;
+}
+
+// Item 2 of issue 13: the body limit holds for chunked bodies and for what gzip, deflate and br
+// inflate to, as the route gets it.
+TEST(Http, ChunkedAndCompressedBodiesAreCutAtTheLimit) {
+  test::TempDir dir;
+  HttpConfig config = config_with_tokens(dir);
+  config.max_body_bytes = 2u << 20;  // uploads; JSON routes take 1 MiB
+  test::RunningServer s(config);
+  std::string empties = "[";  // a viewer's 3 MiB of [[],[],…] (each takes ~30× in memory)
+  while (empties.size() < (3u << 20)) empties += "[],";
+  empties += "[]]";
+  const std::string viewer = std::string("POST /api/v1/hand-points HTTP/1.1\r\nHost: t\r\n") +
+                             "Authorization: Bearer " + kViewerSecret +
+                             "\r\nContent-Type: application/json\r\n";
+  EXPECT_EQ(status_line(s.port(), viewer + "Transfer-Encoding: chunked\r\n\r\n", chunked(empties)),
+            "HTTP/1.1 413 Payload Too Large");
+
+  const std::string upload = std::string("POST /api/v1/imports HTTP/1.1\r\nHost: t\r\n") +
+                             "Authorization: Bearer " + kAdminSecret +
+                             "\r\nContent-Type: text/csv\r\n";
+  EXPECT_EQ(status_line(s.port(), upload + "Transfer-Encoding: chunked\r\n\r\n",
+                        chunked(std::string(3u << 20, 'x'))),
+            "HTTP/1.1 413 Payload Too Large");
+
+  const std::string bomb(8u << 20, ' ');  // 8 MiB of spaces inflate from a few KiB
+  for (const auto& [encoding, body] :
+       {std::pair{"gzip", compressed<httplib::detail::gzip_compressor>(bomb)},
+        std::pair{"deflate", compressed<httplib::detail::gzip_compressor>(bomb)},
+        std::pair{"br", compressed<httplib::detail::brotli_compressor>(bomb)}}) {
+    SCOPED_TRACE(encoding);
+    ASSERT_LT(body.size(), 1u << 20);
+    const std::string head = "Content-Encoding: " + std::string(encoding) +
+                             "\r\nContent-Length: " + std::to_string(body.size()) + "\r\n\r\n";
+    EXPECT_EQ(status_line(s.port(), viewer + head, body), "HTTP/1.1 413 Payload Too Large");
+    EXPECT_EQ(status_line(s.port(), upload + head, body), "HTTP/1.1 413 Payload Too Large");
+  }
+  // A compressed body within the limit is taken as it was before compression.
+  const std::string participant = compressed<httplib::detail::gzip_compressor>(R"({"code":"P7"})");
+  const std::string created = answer_to(
+      s.port(),
+      std::string("POST /api/v1/participants HTTP/1.1\r\nHost: t\r\nConnection: close\r\n") +
+          "Authorization: Bearer " + kAdminSecret +
+          "\r\nContent-Type: application/json\r\nContent-Encoding: gzip\r\nContent-Length: " +
+          std::to_string(participant.size()) + "\r\n\r\n" + participant);
+  EXPECT_EQ(created.substr(0, created.find("\r\n")), "HTTP/1.1 201 Created") << created;
+  EXPECT_NE(created.find(R"("code":"P7")"), std::string::npos) << created;
+}
+
+// Item 3 of issue 13: a client that sends its headers slowly is cut off at their deadline,
+// however often it sends a line.
+TEST(Http, HeadersHaveATotalDeadline) {
+  test::TempDir dir;
+  HttpConfig config = config_for(dir);
+  config.header_timeout_s = 1;
+  test::RunningServer s(config);
+  const int fd = connect_to(s.port());
+  ASSERT_GE(fd, 0);
+  send_all(fd, "GET /healthz HTTP/1.1\r\nHost: t\r\n");
+  const auto start = std::chrono::steady_clock::now();
+  bool ended = false;
+  while (!ended && std::chrono::steady_clock::now() - start < std::chrono::seconds(4)) {
+    send_all(fd, "X-Slow: 1\r\n");
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    char c;
+    const ssize_t n = ::recv(fd, &c, 1, MSG_DONTWAIT);
+    ended = n == 0 || (n > 0 && c == 'H') || (n < 0 && errno != EAGAIN);
+  }
+  const auto took = std::chrono::steady_clock::now() - start;
+  ::close(fd);
+  EXPECT_TRUE(ended);
+  EXPECT_LT(took, std::chrono::seconds(3));
+}
+
+// Item 3 of issue 13: headers have a size cap as a whole (httplib caps each line only).
+TEST(Http, ManyHeadersAreRefused) {
+  test::TempDir dir;
+  test::RunningServer s(config_for(dir));
+  std::string headers;
+  while (headers.size() < (200u << 10)) headers += "X-Many: 1\r\n";
+  EXPECT_EQ(status_line(s.port(), "GET /healthz HTTP/1.1\r\nHost: t\r\n" + headers + "\r\n"),
+            "HTTP/1.1 400 Bad Request");
+  httplib::Client c("127.0.0.1", s.port());
+  const auto r = c.Get("/healthz");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+}
+
+// Item 3 of issue 13: connections over --max-connections are told 503 at once; those open are
+// served as before.
+TEST(Http, ConnectionsOverTheCapAreAnswered503) {
+  test::TempDir dir;
+  HttpConfig config = config_for(dir);
+  config.max_connections = 3;
+  test::RunningServer s(config);
+  std::vector<int> idle;
+  for (int i = 0; i < 3; ++i) idle.push_back(connect_to(s.port()));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // all three accepted
+  EXPECT_EQ(status_line(s.port(), "GET /healthz HTTP/1.1\r\nHost: t\r\n\r\n"),
+            "HTTP/1.1 503 Service Unavailable");
+  send_all(idle[0], "GET /healthz HTTP/1.1\r\nHost: t\r\nConnection: close\r\n\r\n");
+  const std::string answer = receive(idle[0], [](const std::string&) { return false; });
+  EXPECT_EQ(answer.substr(0, answer.find("\r\n")), "HTTP/1.1 200 OK");
+  for (int fd : idle) ::close(fd);
+}
+
+#if defined(NDEBUG) && !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
+// Item 3 of issue 13, measured (Release only): 200 idle sockets and 20 clients sending a header
+// line every 2 s hold no request handler: /healthz answers in under 100 ms beside them.
+TEST(Http, HealthzAnswersQuicklyBesideIdleAndSlowClients) {
+  test::TempDir dir;
+  HttpConfig config = config_for(dir);
+  config.threads = 4;
+  test::RunningServer s(config);
+  std::vector<int> idle, slow;
+  for (int i = 0; i < 200; ++i) idle.push_back(connect_to(s.port()));
+  for (int i = 0; i < 20; ++i) {
+    slow.push_back(connect_to(s.port()));
+    send_all(slow.back(), "GET /healthz HTTP/1.1\r\nHost: t\r\n");
+  }
+  std::this_thread::sleep_for(std::chrono::seconds(1));  // all accepted (one at a time)
+  std::atomic<bool> done{false};
+  std::thread slowloris([&] {
+    while (!done) {
+      for (int fd : slow) send_all(fd, "X-Slow: 1\r\n");
+      for (int i = 0; i < 20 && !done; ++i)
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  });
+  std::chrono::duration<double, std::milli> slowest{0};
+  for (int i = 0; i < 20; ++i) {
+    const auto start = std::chrono::steady_clock::now();
+    httplib::Client c("127.0.0.1", s.port());
+    const auto r = c.Get("/healthz");
+    slowest = std::max(slowest, std::chrono::duration<double, std::milli>(
+                                    std::chrono::steady_clock::now() - start));
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 200);
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  char c;  // the idle sockets were open all along (the server ends them after 5 s)
+  EXPECT_EQ(::recv(idle.back(), &c, 1, MSG_DONTWAIT), -1);
+  EXPECT_EQ(errno, EAGAIN);
+  done = true;
+  slowloris.join();
+  for (int fd : idle) ::close(fd);
+  for (int fd : slow) ::close(fd);
+  std::cout << "slowest /healthz beside 200 idle and 20 slow clients: " << slowest.count()
+            << " ms\n";
+  EXPECT_LT(slowest.count(), 100.0);
+}
+#endif
+
+// Item 13 of issue 13: an upload's spool file has no name while it is read (nor after), so a
+// kill -9 leaves nothing in the temporary directory.
+TEST(Http, AnUploadSpoolHasNoNameInTheTemporaryDirectory) {
+  test::TempDir dir, tmp;
+  const char* old_tmpdir = std::getenv("TMPDIR");
+  const std::string saved = old_tmpdir ? old_tmpdir : "";
+  ::setenv("TMPDIR", tmp.path().c_str(), 1);
+  {
+    test::RunningServer s(config_with_tokens(dir));
+    const std::string csv =
+        test::read_file(test::data_path("vectors/pipeline_small/recording.long.csv"));
+    const int fd = connect_to(s.port());
+    ASSERT_GE(fd, 0);
+    send_all(fd, std::string("POST /api/v1/imports HTTP/1.1\r\nHost: t\r\nConnection: close\r\n") +
+                     "Authorization: Bearer " + kAdminSecret +
+                     "\r\nContent-Type: text/csv\r\nContent-Length: " + std::to_string(csv.size()) +
+                     "\r\n\r\n" + csv.substr(0, csv.size() / 2));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the upload is being spooled
+    EXPECT_TRUE(std::filesystem::is_empty(tmp.path()));
+    send_all(fd, csv.substr(csv.size() / 2));
+    const std::string answer = receive(fd, [](const std::string&) { return false; });
+    ::close(fd);
+    EXPECT_EQ(answer.substr(0, answer.find("\r\n")), "HTTP/1.1 201 Created") << answer;
+    EXPECT_TRUE(std::filesystem::is_empty(tmp.path()));
+  }
+  if (old_tmpdir)
+    ::setenv("TMPDIR", saved.c_str(), 1);
+  else
+    ::unsetenv("TMPDIR");
+}
+
+// Item 7 of issue 13: a static file answers one range at most (many are answered with the whole
+// file once); an API answer ignores Range.
+TEST(Http, RangesAreOneAtMostOnFilesAndNoneOnTheApi) {
+  test::TempDir web;
+  std::string script;
+  for (int i = 0; i < 100; ++i) script += "// line " + std::to_string(i) + "\n";
+  test::write_file(web / "app.js", script);
+  test::RunningServer s(config_for(web, web.path().string()));
+  const Answer one = get(s.port(), "/app.js", "Range: bytes=0-6\r\n");
+  EXPECT_EQ(one.status_line, "HTTP/1.1 206 Partial Content");
+  EXPECT_EQ(one.body, script.substr(0, 7));
+  std::string ranges = "Range: bytes=0-";
+  for (int i = 0; i < 2000; ++i) ranges += ",0-";
+  const Answer many = get(s.port(), "/app.js", ranges + "\r\n");
+  EXPECT_EQ(many.status_line, "HTTP/1.1 200 OK");
+  EXPECT_EQ(many.body, script);
+  const Answer api = get(s.port(), "/api/v1/version", "Range: bytes=0-5\r\n");
+  EXPECT_EQ(api.status_line, "HTTP/1.1 200 OK");
+  EXPECT_NO_THROW(nlohmann::json::parse(api.body)) << api.body;
+}
+
+// Item 16 of issue 13: no path with a control byte (%00 included) is served; only the files a
+// browser loads are, not web/'s tests, npm files or dot files; API answers are not sniffed or
+// cached; a token with a byte outside the token alphabet is no token.
+TEST(Http, OnlyTheFrontEndIsServedAndApiAnswersCarrySecurityHeaders) {
+  test::TempDir web;
+  for (const char* sub : {"js", "tests/unit", "node_modules/x"})
+    std::filesystem::create_directories(web / sub);
+  test::write_file(web / "index.html", "<!doctype html><title>t</title>");
+  test::write_file(web / "js" / "app.js", "export {};");
+  test::write_file(web / "tests" / "e2e.mjs", "secret test");
+  test::write_file(web / "tests" / "unit" / "a.test.mjs", "secret test");
+  test::write_file(web / "package.json", "{}");
+  test::write_file(web / "package-lock.json", "{}");
+  test::write_file(web / "node_modules" / "x" / "index.js", "library");
+  test::write_file(web / ".env", "secret");
+  HttpConfig config = config_with_tokens(web);
+  config.web_dir = web.path().string();
+  test::RunningServer s(config);
+
+  const Answer nul = get(s.port(), "/index.html%00.png");
+  EXPECT_EQ(nul.status_line, "HTTP/1.1 400 Bad Request");
+  EXPECT_EQ(nul.headers.find("image/png"), std::string::npos) << nul.headers;
+  EXPECT_EQ(get(s.port(), "/index.html%0a").status_line, "HTTP/1.1 400 Bad Request");
+  for (const char* hidden :
+       {"/tests/e2e.mjs", "/tests/unit/a.test.mjs", "/package.json", "/package-lock.json",
+        "/node_modules/x/index.js", "/.env", "/js/../tests/e2e.mjs"}) {
+    SCOPED_TRACE(hidden);
+    const Answer a = get(s.port(), hidden);
+    EXPECT_EQ(a.status_line, "HTTP/1.1 404 Not Found");
+    EXPECT_EQ(a.body.find("secret"), std::string::npos);
+  }
+  EXPECT_EQ(get(s.port(), "/").status_line, "HTTP/1.1 200 OK");
+  EXPECT_EQ(get(s.port(), "/js/app.js").status_line, "HTTP/1.1 200 OK");
+
+  for (const char* target : {"/healthz", "/api/v1/schemas", "/api/v1/nothing"}) {
+    SCOPED_TRACE(target);
+    const Answer a = get(s.port(), target);
+    EXPECT_NE(a.headers.find("X-Content-Type-Options: nosniff"), std::string::npos) << a.headers;
+    EXPECT_NE(a.headers.find("Cache-Control: no-store"), std::string::npos) << a.headers;
+  }
+
+  const std::string bearer = std::string("Authorization: Bearer ") + kAdminSecret;
+  EXPECT_EQ(get(s.port(), "/api/v1/schemas", bearer + "\r\n").status_line, "HTTP/1.1 200 OK");
+  for (const std::string& junk : {std::string("\0junk", 5), std::string("%00junk"),
+                                  std::string(" junk"), std::string("\x01")}) {
+    SCOPED_TRACE(junk);
+    EXPECT_EQ(get(s.port(), "/api/v1/schemas", bearer + junk + "\r\n").status_line,
+              "HTTP/1.1 401 Unauthorized");
+  }
 }
 
 TEST(Http, ServesStaticPages) {

@@ -9,11 +9,13 @@ namespace handlab::server {
 struct HttpConfig {
   std::string db_path;  // SQLite file; each handler thread opens its own connection to it
   std::string bind = "127.0.0.1";
-  int port = 8080;           // 0: any free port (see HttpServer::port)
-  int threads = 32;          // request handler pool; each open live stream holds one thread
-  double display_hz = 25.0;  // frames per second on the live streams
-  int job_workers = 1;       // analysis jobs run at once
-  std::string web_dir;       // static files served at /, empty for none
+  int port = 8080;            // 0: any free port (see HttpServer::port)
+  int threads = 32;           // API requests handled at once; each open live stream holds one
+  int max_connections = 512;  // open connections; more are answered 503 at once
+  int header_timeout_s = 10;  // for a request's line and headers, in total
+  double display_hz = 25.0;   // frames per second on the live streams
+  int job_workers = 1;        // analysis jobs run at once
+  std::string web_dir;        // static files served at /, empty for none
   std::size_t max_body_bytes = 512u << 20;  // larger request bodies get 413
 };
 
