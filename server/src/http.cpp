@@ -27,6 +27,7 @@
 #include <mutex>
 #include <optional>
 #include <stdexcept>
+#include <system_error>
 #include <thread>
 
 namespace handlab::server {
@@ -228,10 +229,9 @@ class ConnectionThreads final : public httplib::TaskQueue {
   void enqueue(std::function<void()> fn) override {
     {
       std::lock_guard lock(mutex_);
-      if (open_ < max_) {
+      if (open_ < max_ && (threads_.size() > open_ || add_thread())) {
         ++open_;
         queue_.push_back(std::move(fn));
-        if (threads_.size() < open_) threads_.emplace_back([this] { work(); });
         ready_.notify_one();
         return;
       }
@@ -251,6 +251,15 @@ class ConnectionThreads final : public httplib::TaskQueue {
   }
 
  private:
+  // False when the system has no thread to give (that connection is then answered 503).
+  bool add_thread() {
+    try {
+      threads_.emplace_back([this] { work(); });
+      return true;
+    } catch (const std::system_error&) {
+      return false;
+    }
+  }
   void work() {
     std::unique_lock lock(mutex_);
     for (;;) {

@@ -201,6 +201,11 @@ TEST(Http, EveryRouteRefusesFromTheHeadersBeforeReadingTheBody) {
                                         json + "Content-Length: 400000\r\n\r\n"),
               "HTTP/1.1 403 Forbidden");
   }
+  // curl's large uploads ask before sending: they are told the refusal, not to go ahead.
+  EXPECT_EQ(status_line(s.port(), "POST /api/v1/imports HTTP/1.1\r\nHost: t\r\n" + wrong +
+                                      "Content-Type: text/csv\r\nContent-Length: 400000\r\n"
+                                      "Expect: 100-continue\r\n\r\n"),
+            "HTTP/1.1 401 Unauthorized");
   // A length over the route's limit is refused as it is announced (JSON routes take 1 MiB).
   EXPECT_EQ(status_line(s.port(),
                         "POST /api/v1/participants HTTP/1.1\r\nHost: t\r\n"
