@@ -237,6 +237,9 @@ json model_json(storage::Database& db, storage::Id session) {
           {"attached_at", attached->attached_at}};
 }
 
+// A frame's line is about 2 kB (16 quaternions and positions); a longer one is not a frame.
+constexpr std::size_t kMaxStreamLine = 64 << 10;
+
 // One NDJSON line: {"frame": N, "t": s, "q": [[w,x,y,z] | null × 16], "p": [[x,y,z] | null × 16]}.
 TrackerFrame parse_frame(const std::string& line, std::size_t number) {
   const auto bad = [&](const std::string& field, const std::string& what) {
@@ -537,47 +540,52 @@ void Router::add_recording_routes() {
        Role::experimenter, "application/x-ndjson", "", [this](Context& c) {
          Acquisition& acq = available(acquisition_);
          const SessionSetup s = setup(c);
-         std::size_t line_number = 0, accepted = 0;
-         std::string pending;
-         const auto take = [&](const std::string& line) {
-           ++line_number;
-           if (line.find_first_not_of(" \t\r") == std::string::npos) return;
-           acq.ingest(s.session.id, s.tracker, parse_frame(line, line_number));
+         std::size_t line_number = 0, accepted = 0;  // line_number: the line being read
+         std::string pending;                        // its bytes so far
+         const auto take = [&] {
+           if (pending.find_first_not_of(" \t\r") == std::string::npos) return;
+           acq.ingest(s.session.id, s.tracker, parse_frame(pending, line_number));
            ++accepted;
          };
-         const auto answer = [&](int status, const std::string& title, const std::string& detail,
-                                 const std::string& field) {
-           Response r = problem(status, title, detail);
+         const auto answer = [&](const std::string& detail, const std::string& field) {
+           Response r =
+               problem(400, "Bad Request", "line " + std::to_string(line_number) + ": " + detail);
            json p = json::parse(r.body);
            p["line"] = line_number;
            if (!field.empty()) p["field"] = field;
            p["accepted_frames"] = accepted;
-           r.body = p.dump();
+           r.body = p.dump(-1, ' ', false, json::error_handler_t::replace);
            return r;
          };
          try {
+           // Each byte is looked at once, whatever the pieces: a line is cut at its newline
+           // as it arrives, and refused once longer than a frame can be.
            const auto feed = [&](std::string_view piece) {
-             pending.append(piece);
-             std::size_t from = 0;
-             for (std::size_t nl; (nl = pending.find('\n', from)) != std::string::npos;
-                  from = nl + 1)
-               take(pending.substr(from, nl - from));
-             pending.erase(0, from);
-             return true;
+             for (;;) {
+               if (pending.empty() && !piece.empty()) ++line_number;
+               const std::size_t nl = piece.find('\n');
+               const std::string_view part = piece.substr(0, nl);
+               if (pending.size() + part.size() > kMaxStreamLine)
+                 throw InputError("stream", line_number, "",
+                                  "a line is longer than " + std::to_string(kMaxStreamLine) +
+                                      " bytes (one frame a line)");
+               pending.append(part);
+               if (nl == std::string_view::npos) return true;
+               take();
+               pending.clear();
+               piece.remove_prefix(nl + 1);
+             }
            };
            if (c.request.body_reader) {
-             if (!c.request.body_reader(feed))
-               return answer(400, "Bad Request", "the upload was cut short", "");
+             if (!c.request.body_reader(feed)) return answer("the upload was cut short", "");
            } else {
              feed(c.request.body);
            }
-           if (!pending.empty()) take(pending);
+           if (!pending.empty()) take();
          } catch (const InputError& e) {
-           return answer(400, "Bad Request",
-                         "line " + std::to_string(e.line()) + ": " + e.message(), e.field());
+           return answer(e.message(), e.field());
          } catch (const std::invalid_argument& e) {
-           return answer(400, "Bad Request",
-                         "line " + std::to_string(line_number) + ": " + e.what(), "frame");
+           return answer(e.what(), "frame");
          }
          return json_response({{"accepted_frames", accepted}});
        }});

@@ -541,6 +541,32 @@ TEST_F(Lab, ANetworkSourceRecordsPostedFramesAndNamesTheBadLine) {
 // Issue 6's reduced-sensor mode: a sensor-reduction network trained on the reference study,
 // attached to a session whose glove sends only the layout's 8 stations; the live stream and the
 // stored trial carry the whole hand it predicts.
+// Issue 13, items 8 and 9: a number beyond a double, a line that never ends and a nesting too
+// deep are each answered with the line, keeping the frames before.
+TEST_F(Lab, ANetworkSourceAnswersEachBadLineWithItsNumberAndTheFramesKept) {
+  const std::string s = glove_session("P01");
+  int frame = 0;  // counts on across requests, as a bridge's would
+  const auto good = [&] {
+    ++frame;
+    return json{{"frame", frame}, {"t", frame / 100.0}, {"q", identity_quaternions()}}.dump() +
+           "\n";
+  };
+  const auto refused = [&](const std::string& third_line, const std::string& says) {
+    std::string lines = good();
+    lines += good() + third_line;
+    const auto r = post(s + "/stream", lines, "experimenter", "application/x-ndjson");
+    ASSERT_EQ(r->status, 400) << r->body.substr(0, 300);
+    const json p = body(r);
+    EXPECT_EQ(p.at("line"), 3);
+    EXPECT_EQ(p.at("accepted_frames"), 2);
+    EXPECT_NE(p.at("detail").get<std::string>().find(says), std::string::npos) << p;
+    EXPECT_LT(r->body.size(), 1500u);
+  };
+  refused(R"({"frame": 100, "t": 1e999, "q": []})", "1e999");
+  refused(R"({"frame": 100, "t": 1, "q": )" + std::string(1000, '['), "64 levels");
+  refused(R"({"frame": 100, "t": 1, "q": [)" + std::string(500000, ' '), "longer than");
+}
+
 TEST_F(Lab, AnAttachedSensorReductionModelPredictsTheWholeHandFromTheLayoutsStations) {
   {
     storage::Database db = storage::Database::open((dir / "h.sqlite").string());
