@@ -154,7 +154,15 @@ INSTANTIATE_TEST_SUITE_P(
                 "expected 10 fields"},
         BadCase{"gap", kHeader + frame_rows(0) + frame_rows(2), 2, "frame", "frame 1 has no rows"},
         BadCase{"absurd_frame", with_line(kTwoFrames, 3, "P01,P1,1,99999999,0,2,1,0,0,0"), 3,
-                "frame", "far beyond"}),
+                "frame", "far beyond"},
+        BadCase{"absurd_time", with_line(kTwoFrames, 3, "P01,P1,1,0,1e308,2,1,0,0,0"), 3, "t",
+                "must be 0..86400 seconds from the trial's start, found 1e308"},
+        BadCase{"negative_time", with_line(kTwoFrames, 2, "P01,P1,1,0,-0.5,1,1,0,0,0"), 2, "t",
+                "must be 0.."},
+        BadCase{"time_differs_within_a_frame", with_line(kTwoFrames, 4, "P01,P1,1,0,0.5,3,1,0,0,0"),
+                4, "t",
+                "frame 0 of participant P01, movement P1, trial 1 has t = 0.5 here but t = 0 on "
+                "line 3"}),
     [](const ::testing::TestParamInfo<BadCase>& i) { return std::string(i.param.name); });
 
 TEST(RecordingCsv, AHugeBadFieldIsNotEchoedWhole) {

@@ -3,6 +3,7 @@
 #include <handlab/api/io/csv.h>
 #include <handlab/api/io/recording_csv.h>
 
+#include <algorithm>
 #include <array>
 #include <cctype>
 #include <cmath>
@@ -17,6 +18,9 @@ using analysis::kStations;
 // Frames may arrive in any order, but an index far beyond what the rows seen so far could fill
 // is a typo, not a recording: refusing it keeps one bad row from allocating gigabytes.
 constexpr long long kMaxFrameLead = 100000;
+
+// No trial lasts a day: a t beyond it is a unit or typing error (1e308), not a recording.
+constexpr double kMaxTrialSeconds = 86400;
 
 // A trial as it is being read: dense per-frame slots, each remembering the line that filled it.
 struct TrialBuilder {
@@ -161,7 +165,20 @@ class Reader {
     const auto f = static_cast<std::size_t>(frame);
     b.reserve_frame(f, has_position_);
     const double t = number(4);
-    if (std::isnan(b.t[f])) b.t[f] = t;
+    if (t < 0 || t > kMaxTrialSeconds)
+      fail(columns_[4], "must be 0.." + std::to_string(static_cast<long long>(kMaxTrialSeconds)) +
+                            " seconds from the trial's start, found " + excerpt(fields_[4]));
+    if (std::isnan(b.t[f])) {
+      b.t[f] = t;
+    } else if (b.t[f] != t && recording_.layout == CsvLayout::long_form) {  // wide: a duplicate
+      const std::uint32_t* lines = b.line.data() + f * kStations;
+      std::string other;
+      append_fixed(other, b.t[f], 9);
+      fail(columns_[4], "frame " + std::to_string(f) + " of " + describe(b.id) + " has t = " +
+                            excerpt(fields_[4]) + " here but t = " + other + " on line " +
+                            std::to_string(*std::max_element(lines, lines + kStations)) +
+                            " (the rows of one frame share its time)");
+    }
     return f;
   }
 
