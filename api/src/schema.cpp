@@ -105,22 +105,24 @@ class ParsePath {
 };
 
 // nlohmann's own tree builder behind a SAX pass that refuses a container deeper than
-// kMaxJsonDepth before it is built, and keeps the byte position of a number out of range (which
-// json::parse reports without one).
+// kMaxJsonDepth, or a value past the budget, before it is built, and keeps the byte position
+// of a number out of range (which json::parse reports without one).
 class BoundedParser {
  public:
   using json = nlohmann::json;
-  explicit BoundedParser(json& root) : dom_(root, false) {}
+  BoundedParser(json& root, std::size_t max_values) : dom_(root, false), max_values_(max_values) {}
 
-  bool null() { return done(dom_.null()); }
-  bool boolean(bool v) { return done(dom_.boolean(v)); }
-  bool number_integer(json::number_integer_t v) { return done(dom_.number_integer(v)); }
-  bool number_unsigned(json::number_unsigned_t v) { return done(dom_.number_unsigned(v)); }
-  bool number_float(json::number_float_t v, const json::string_t& s) {
-    return done(dom_.number_float(v, s));
+  bool null() { return take() && done(dom_.null()); }
+  bool boolean(bool v) { return take() && done(dom_.boolean(v)); }
+  bool number_integer(json::number_integer_t v) { return take() && done(dom_.number_integer(v)); }
+  bool number_unsigned(json::number_unsigned_t v) {
+    return take() && done(dom_.number_unsigned(v));
   }
-  bool string(json::string_t& v) { return done(dom_.string(v)); }
-  bool binary(json::binary_t& v) { return done(dom_.binary(v)); }
+  bool number_float(json::number_float_t v, const json::string_t& s) {
+    return take() && done(dom_.number_float(v, s));
+  }
+  bool string(json::string_t& v) { return take() && done(dom_.string(v)); }
+  bool binary(json::binary_t& v) { return take() && done(dom_.binary(v)); }
   bool start_object(std::size_t n) { return open(false) && dom_.start_object(n); }
   bool key(json::string_t& k) {
     path_.key(k);
@@ -146,10 +148,7 @@ class BoundedParser {
 
   // After a failed parse: what went wrong, and where.
   [[noreturn]] void fail(std::string_view text, const std::string& source) const {
-    if (!too_deep_.empty())
-      throw InputError(
-          source, 0, too_deep_,
-          "objects and arrays nest deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+    if (!refusal_.empty()) throw InputError(source, 0, refused_at_, refusal_);
     const std::string_view before = text.substr(0, std::min(position_, text.size()));
     const std::size_t line =
         1 + static_cast<std::size_t>(std::count(before.begin(), before.end(), '\n'));
@@ -166,18 +165,29 @@ class BoundedParser {
     path_.value_done();
     return ok;
   }
+  bool refuse(std::string why) {
+    refused_at_ = path_.pointer();
+    refusal_ = std::move(why);
+    return false;
+  }
+  // One more value.
+  bool take() {
+    return ++values_ <= max_values_ ||
+           refuse("the document holds more than " + std::to_string(max_values_) + " values");
+  }
   bool open(bool array) {
-    if (path_.depth() >= static_cast<std::size_t>(kMaxJsonDepth)) {
-      too_deep_ = path_.pointer();
-      return false;
-    }
+    if (!take()) return false;
+    if (path_.depth() >= static_cast<std::size_t>(kMaxJsonDepth))
+      return refuse("objects and arrays nest deeper than " + std::to_string(kMaxJsonDepth) +
+                    " levels");
     path_.open(array);
     return true;
   }
 
   nlohmann::detail::json_sax_dom_parser<json> dom_;
   ParsePath path_;
-  std::string too_deep_;  // the pointer of the first container too deep
+  std::size_t max_values_, values_ = 0;
+  std::string refusal_, refused_at_;  // why the parse stopped early, and where
   std::size_t position_ = 0;
   std::string error_;
   bool positioned_ = false;  // error_ says the line and column already
@@ -235,9 +245,10 @@ const valijson::Schema& parsed(std::string_view name) {
 
 }  // namespace
 
-nlohmann::json parse_json(std::string_view text, const std::string& source) {
+nlohmann::json parse_json(std::string_view text, const std::string& source,
+                          std::size_t max_values) {
   nlohmann::json root;
-  BoundedParser parser(root);
+  BoundedParser parser(root, max_values);
   if (!nlohmann::json::sax_parse(text, &parser)) parser.fail(text, source);
   return root;
 }

@@ -57,6 +57,22 @@ TEST(ParseJson, AHundredThousandLevelsNeverBecomeATree) {
   EXPECT_EQ(e.field().substr(0, 12), "/params/a/a/");
 }
 
+TEST(ParseJson, MoreValuesThanTheBudgetAreRefusedBeforeTheyAreBuilt) {
+  // [[], [], ...] takes some 50 bytes of tree per 3 bytes of text (issue 13, item 7).
+  std::string doc = "{\"posture_deg\": [";
+  for (int i = 0; i < 1000; ++i) doc += "[],";
+  doc += "[]]}";
+  EXPECT_EQ(parse_json(doc, "x", 1003).at("posture_deg").size(), 1001u);  // 2 + 1001 values
+  try {
+    parse_json(doc, "x", 1002);
+    ADD_FAILURE() << "parsed";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.field(), "/posture_deg/1000");
+    EXPECT_NE(e.message().find("more than 1002 values"), std::string::npos) << e.message();
+  }
+  EXPECT_GE(kMaxJsonValues, 100000u * (1 + 16 * 5));  // the largest boresight capture fits
+}
+
 TEST(ParseJson, ANumberBeyondADoubleIsAParseErrorWithItsPosition) {
   const InputError e = parse_failure("{\n  \"t\": 1e999\n}");
   EXPECT_EQ(e.line(), 2u);

@@ -1,6 +1,7 @@
 #pragma once
 // JSON Schemas (schemas/*.schema.json, draft 07), embedded at build time, and validation against
 // them with valijson. Names are file names, e.g. "protocol.schema.json".
+#include <cstddef>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -9,15 +10,21 @@
 
 namespace handlab::api {
 
-// How deep objects and arrays may nest in JSON from a client.
+// How deep objects and arrays may nest in JSON from a client, and how many values (each number,
+// string, object, ...) it may hold: the largest a client sends, a boresight capture of 100 000
+// samples, holds 8.1 million; a tree takes 16 to 80 bytes a value.
 inline constexpr int kMaxJsonDepth = 64;
+inline constexpr std::size_t kMaxJsonValues = 10'000'000;
 
-// JSON from a client (a request body, an NDJSON line, a parameters file), parsed within bounds:
-// the nesting depth is checked as the parser goes, so a deeper document never becomes a tree
-// (whose destructor, validation and dump() recurse). Throws InputError(source, line, field,
-// message): not JSON or a number beyond a double's range ("parse error at line L, column C: ..."),
-// or nesting deeper than kMaxJsonDepth (field = the pointer of the first container too deep).
-nlohmann::json parse_json(std::string_view text, const std::string& source);
+// JSON from a client (a request body, an NDJSON line, a parameters file), parsed within bounds,
+// checked as the parser goes: a deeper document never becomes a tree (whose destructor,
+// validation and dump() recurse), nor a larger one a tree of gigabytes. Throws InputError(source,
+// line, field, message): not JSON or a number beyond a double's range ("parse error at line L,
+// column C: ..."), nesting deeper than kMaxJsonDepth or more than max_values values (field =
+// the pointer of the first value refused).
+// `max_values`: less for documents known to be smaller (and for tests).
+nlohmann::json parse_json(std::string_view text, const std::string& source,
+                          std::size_t max_values = kMaxJsonValues);
 
 std::vector<std::string_view> schema_names();
 std::optional<std::string_view> schema_text(std::string_view name);
