@@ -545,10 +545,16 @@ TEST_F(Lab, ANetworkSourceRecordsPostedFramesAndNamesTheBadLine) {
 // deep are each answered with the line, keeping the frames before.
 TEST_F(Lab, ANetworkSourceAnswersEachBadLineWithItsNumberAndTheFramesKept) {
   const std::string s = glove_session("P01");
-  const std::string good = json{{"frame", 1}, {"t", 0.01}, {"q", identity_quaternions()}}.dump();
+  int frame = 0;  // counts on across requests, as a bridge's would
+  const auto good = [&] {
+    ++frame;
+    return json{{"frame", frame}, {"t", frame / 100.0}, {"q", identity_quaternions()}}.dump() +
+           "\n";
+  };
   const auto refused = [&](const std::string& third_line, const std::string& says) {
-    const auto r = post(s + "/stream", good + "\n" + good + "\n" + third_line, "experimenter",
-                        "application/x-ndjson");
+    std::string lines = good();
+    lines += good() + third_line;
+    const auto r = post(s + "/stream", lines, "experimenter", "application/x-ndjson");
     ASSERT_EQ(r->status, 400) << r->body.substr(0, 300);
     const json p = body(r);
     EXPECT_EQ(p.at("line"), 3);
@@ -556,9 +562,9 @@ TEST_F(Lab, ANetworkSourceAnswersEachBadLineWithItsNumberAndTheFramesKept) {
     EXPECT_NE(p.at("detail").get<std::string>().find(says), std::string::npos) << p;
     EXPECT_LT(r->body.size(), 1500u);
   };
-  refused(R"({"frame": 3, "t": 1e999, "q": []})", "1e999");
-  refused(R"({"frame": 3, "t": 0.03, "q": )" + std::string(1000, '['), "64 levels");
-  refused("{\"frame\": 3, \"t\": 0.03, \"q\": [" + std::string(500000, ' '), "longer than");
+  refused(R"({"frame": 100, "t": 1e999, "q": []})", "1e999");
+  refused(R"({"frame": 100, "t": 1, "q": )" + std::string(1000, '['), "64 levels");
+  refused(R"({"frame": 100, "t": 1, "q": [)" + std::string(500000, ' '), "longer than");
 }
 
 TEST_F(Lab, AnAttachedSensorReductionModelPredictsTheWholeHandFromTheLayoutsStations) {
