@@ -648,7 +648,7 @@ TEST(CliJob, BadParametersAndInputSayWhatAndWhere) {
   EXPECT_FALSE(fs::exists(out / "result.json"));
   r = handlab("job run pca --csv " + quote(kLong) + " --params '{\"by\": ' --json");
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("not JSON"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("parse error at line 1"), std::string::npos) << r.err;
   test::write_file(out / "bad.csv",
                    "participant,movement,trial,frame,t,station,qw,qx,qy,qz\n"
                    "P01,P1,1,0,0.0,1,2,0,0,0\n");

@@ -5,10 +5,12 @@
 #include <handlab/api/io/gzip.h>
 #include <handlab/api/jobs.h>
 #include <handlab/api/rest.h>
+#include <handlab/api/schema.h>
 
 #include <charconv>
 #include <chrono>
 #include <filesystem>
+#include <iterator>
 #include <sstream>
 
 #include "../command_impl.h"
@@ -22,12 +24,9 @@ nlohmann::json parse_params(const Args& a) {
   if (a.has("--params") && a.has("--params-file"))
     throw UsageError("give --params or --params-file, not both");
   const std::string source = a.has("--params-file") ? a.get("--params-file", "") : "--params";
-  try {
-    return a.has("--params-file") ? nlohmann::json::parse(*api::io::open_input(source))
-                                  : nlohmann::json::parse(a.get("--params", "{}"));
-  } catch (const nlohmann::json::parse_error& e) {
-    throw api::InputError(source, 0, "", std::string("not JSON: ") + e.what());
-  }
+  if (!a.has("--params-file")) return api::parse_json(a.get("--params", "{}"), source);
+  const auto in = api::io::open_input(source);
+  return api::parse_json(std::string(std::istreambuf_iterator<char>(*in), {}), source);
 }
 
 }  // namespace

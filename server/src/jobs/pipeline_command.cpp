@@ -6,8 +6,10 @@
 #include <handlab/api/io/gzip.h>
 #include <handlab/api/jobs.h>
 #include <handlab/api/pipelines.h>
+#include <handlab/api/schema.h>
 
 #include <filesystem>
+#include <iterator>
 
 #include "../command_impl.h"
 
@@ -50,12 +52,7 @@ int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostrea
   const std::string file = a.positional[1];
   try {
     const auto in = api::io::open_input(file);
-    json doc;
-    try {
-      doc = json::parse(*in);
-    } catch (const json::parse_error& e) {
-      throw api::InputError(file, 0, "", std::string("not JSON: ") + e.what());
-    }
+    const json doc = api::parse_json(std::string(std::istreambuf_iterator<char>(*in), {}), file);
     const api::Pipeline pipeline = api::parse_pipeline(doc, file);
     storage::Database db = storage::Database::open(a.get("--db", ""));
     const auto sessions = requested_sessions(a, db);
