@@ -1,6 +1,9 @@
 #include <handlab/storage/database.h>
 #include <sqlite3.h>
 
+#include <cstdint>
+#include <mutex>
+
 #include "migrations.h"
 #include "sql.h"
 
@@ -11,6 +14,12 @@ void fail(sqlite3* db, const std::string& what, int code) {
   const int extended = db ? sqlite3_extended_errcode(db) : code;
   throw StorageError(what + ": " + (db ? sqlite3_errmsg(db) : sqlite3_errstr(code)), code & 0xff,
                      extended);
+}
+
+std::string database_key(sqlite3* db) {
+  const char* file = sqlite3_db_filename(db, "main");
+  return file && *file ? std::string(file)
+                       : "memory " + std::to_string(reinterpret_cast<std::uintptr_t>(db));
 }
 
 Statement::Statement(sqlite3* db, std::string_view sql) : db_(db) {
@@ -97,6 +106,19 @@ int user_version(sqlite3* db) {
   return s.step() ? static_cast<int>(s.int64(0)) : 0;
 }
 
+// The turn of this process's write transactions on one database file (see Transaction).
+std::shared_ptr<std::timed_mutex> writer_turn(sqlite3* db) {
+  static std::mutex mutex;
+  static std::map<std::string, std::weak_ptr<std::timed_mutex>> turns;
+  const std::string key = detail::database_key(db);
+  std::lock_guard lock(mutex);
+  std::erase_if(turns, [](const auto& t) { return t.second.expired(); });
+  auto& slot = turns[key];
+  auto turn = slot.lock();
+  if (!turn) slot = turn = std::make_shared<std::timed_mutex>();
+  return turn;
+}
+
 void migrate(Database& db, int target) {
   sqlite3* raw = db.handle();
   const int current = user_version(raw);
@@ -136,7 +158,7 @@ Database Database::open_at_version(const std::string& path, int version) {
   Database db(raw);  // closes on every exit below
   if (rc != SQLITE_OK) fail(raw, "open " + path, rc);
   sqlite3_extended_result_codes(raw, 1);
-  sqlite3_busy_timeout(raw, 5000);
+  sqlite3_busy_timeout(raw, detail::kBusyTimeoutMs);
   exec(raw, "PRAGMA foreign_keys = ON", "enable foreign keys");
   if (path != ":memory:") exec(raw, "PRAGMA journal_mode = WAL", "enable WAL");
   // FULL: a commit is on disk when it returns, so a power cut or an OS crash keeps every stored
@@ -177,7 +199,12 @@ bool Database::healthy() const noexcept {
   }
 }
 
-Transaction::Transaction(Database& db) : db_(&db) {
+Transaction::Transaction(Database& db)
+    : db_(&db),
+      turn_(writer_turn(db.handle())),
+      // Not had within the busy timeout (e.g. this thread holds another connection's
+      // transaction on the same file): SQLite's own busy handling decides.
+      held_(*turn_, std::chrono::milliseconds(detail::kBusyTimeoutMs)) {
   exec(db.handle(), "BEGIN IMMEDIATE", "begin transaction");
 }
 
@@ -188,6 +215,7 @@ Transaction::~Transaction() {
 void Transaction::commit() {
   exec(db_->handle(), "COMMIT", "commit");
   db_ = nullptr;
+  if (held_.owns_lock()) held_.unlock();
 }
 
 }  // namespace handlab::storage

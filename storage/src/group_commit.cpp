@@ -2,11 +2,12 @@
 #include <sqlite3.h>
 
 #include <condition_variable>
-#include <cstdint>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <vector>
+
+#include "sql.h"
 
 namespace handlab::storage {
 namespace {
@@ -30,10 +31,7 @@ struct Group {
 std::shared_ptr<Group> group_of(Database& db) {
   static std::mutex mutex;
   static std::map<std::string, std::weak_ptr<Group>> groups;
-  const char* file = sqlite3_db_filename(db.handle(), "main");
-  const std::string key =
-      file && *file ? std::string(file)
-                    : "memory " + std::to_string(reinterpret_cast<std::uintptr_t>(db.handle()));
+  const std::string key = detail::database_key(db.handle());
   std::lock_guard lock(mutex);
   std::erase_if(groups, [](const auto& g) { return g.second.expired(); });
   auto& slot = groups[key];

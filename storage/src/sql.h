@@ -14,6 +14,13 @@ namespace handlab::storage::detail {
 
 [[noreturn]] void fail(sqlite3* db, const std::string& what, int code);
 
+// What names the database of a connection within this process: its file, or for an in-memory
+// database the connection itself.
+std::string database_key(sqlite3* db);
+
+// How long a connection waits for another one's write lock (sqlite3_busy_timeout).
+inline constexpr int kBusyTimeoutMs = 5000;
+
 // A prepared statement, reset and cleared for each use (Database caches them by SQL text).
 class Statement {
  public:

@@ -2,6 +2,7 @@
 // The SQLite store. This module is the only code that holds SQL or includes <sqlite3.h>.
 #include <map>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -69,7 +70,10 @@ class Database {
 };
 
 // A write transaction (BEGIN IMMEDIATE) that rolls back on scope exit unless committed.
-// Not nestable. The destructor never throws.
+// Not nestable. The destructor never throws. The write transactions of one process on one
+// database file first take turns on a mutex (waiting at most the busy timeout), so they follow
+// each other at once: SQLite's busy handler would have them poll with sleeps of up to 100 ms,
+// the lock going to whoever polls first, and refuse after the busy timeout under many writers.
 class Transaction {
  public:
   explicit Transaction(Database& db);
@@ -80,6 +84,8 @@ class Transaction {
 
  private:
   Database* db_;
+  std::shared_ptr<std::timed_mutex> turn_;
+  std::unique_lock<std::timed_mutex> held_;
 };
 
 }  // namespace handlab::storage
