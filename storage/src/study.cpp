@@ -1,8 +1,13 @@
 #include <handlab/storage/study.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <ctime>
+#include <fstream>
+#include <sstream>
 
 #include "rows.h"
 
@@ -45,7 +50,7 @@ Session session_row(const Statement& s) {
 constexpr const char* kTrialColumns =
     "id, session_id, movement, repetition, attempt, status, started_at, ended_at, "
     "nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames, resync_events, "
-    "device_errors, clock_offset_s, clock_drift_ppm, station_counts, acquisition";
+    "device_errors, clock_offset_s, clock_drift_ppm, station_counts, acquisition, damaged_records";
 
 std::optional<std::string> counts_text(const std::optional<std::array<std::int64_t, 16>>& c) {
   if (!c) return std::nullopt;
@@ -87,7 +92,68 @@ Trial trial_row(const Statement& s) {
           s.opt_real(14),
           s.opt_real(15),
           counts_of(s.opt_text(16)),
-          s.text(17)};
+          s.text(17),
+          s.int64(18)};
+}
+
+// ---- who records a trial ----
+
+std::string first_line(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  std::getline(in, line);
+  return line;
+}
+
+// When a process started, in clock ticks since boot (field 22 of /proc/PID/stat, after the
+// parenthesised name); empty when there is no such process.
+std::string process_start(const std::string& pid) {
+  const std::string stat = first_line("/proc/" + pid + "/stat");
+  const auto close = stat.rfind(')');
+  if (close == std::string::npos) return "";
+  std::istringstream fields(stat.substr(close + 2));
+  std::string field;
+  for (int i = 3; i <= 22 && fields >> field; ++i) {
+  }
+  return field;
+}
+
+// This process as a trial's recorder: "host boot pid start". The boot id and the start time
+// tell a running process from an earlier one that had the same pid.
+const std::string& this_recorder() {
+  static const std::string id = [] {
+    char host[256] = {};
+    ::gethostname(host, sizeof host - 1);
+    const std::string pid = std::to_string(::getpid());
+    return std::string(host) + " " + first_line("/proc/sys/kernel/random/boot_id") + " " + pid +
+           " " + process_start(pid);
+  }();
+  return id;
+}
+
+std::int64_t unix_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// A recorder of another host renews its heartbeat with each chunk; it may wait up to its busy
+// patience (120 s) for a database another writer holds, so only a much older one is gone.
+constexpr std::int64_t kHeartbeatStaleMs = 5 * 60 * 1000;
+
+// Whether a trial's recorder is gone: none was noted (a trial from before they were), a process
+// of this host that is no longer running (or ran before the last boot), or on another host one
+// whose heartbeat is stale.
+bool recorder_gone(const std::optional<std::string>& recorder,
+                   std::optional<std::int64_t> heartbeat_ms) {
+  if (!recorder) return true;
+  std::istringstream theirs(*recorder), ours(this_recorder());
+  std::string host, boot, pid, start, our_host, our_boot;
+  theirs >> host >> boot >> pid >> start;
+  ours >> our_host >> our_boot;
+  if (!host.empty() && host == our_host)
+    return boot != our_boot || start.empty() || process_start(pid) != start;
+  return !heartbeat_ms || unix_ms() - *heartbeat_ms > kHeartbeatStaleMs;
 }
 
 }  // namespace
@@ -300,10 +366,12 @@ std::optional<Boresight> latest_boresight(Database& db, Id session_id, int stage
 // ---- trials ----
 
 Id insert_trial(Database& db, const Trial& t) {
+  const bool recording = t.status == "recording";  // by this process
   db.statement(
         "INSERT INTO trials (session_id, movement, repetition, attempt, status, started_at, "
-        "ended_at, nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames, acquisition) "
-        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)")
+        "ended_at, nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames, acquisition, "
+        "recorder, heartbeat_ms) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, "
+        "?14)")
       .bind(1, t.session_id)
       .bind(2, t.movement)
       .bind(3, t.repetition)
@@ -316,6 +384,8 @@ Id insert_trial(Database& db, const Trial& t) {
       .bind(10, t.frame_count)
       .bind(11, t.dropped_frames)
       .bind(12, t.acquisition)
+      .bind(13, recording ? std::optional(this_recorder()) : std::nullopt)
+      .bind(14, recording ? std::optional(unix_ms()) : std::nullopt)
       .run();
   return sqlite3_last_insert_rowid(db.handle());
 }
@@ -335,7 +405,7 @@ bool update_trial(Database& db, const Trial& t) {
         "UPDATE trials SET status = ?2, started_at = ?3, ended_at = ?4, nominal_rate_hz = ?5, "
         "measured_rate_hz = ?6, frame_count = ?7, dropped_frames = ?8, resync_events = ?9, "
         "device_errors = ?10, clock_offset_s = ?11, clock_drift_ppm = ?12, station_counts = ?13, "
-        "acquisition = ?14 WHERE id = ?1")
+        "acquisition = ?14, damaged_records = ?15 WHERE id = ?1")
       .bind(1, t.id)
       .bind(2, t.status)
       .bind(3, t.started_at)
@@ -350,18 +420,38 @@ bool update_trial(Database& db, const Trial& t) {
       .bind(12, t.clock_drift_ppm)
       .bind(13, counts_text(t.station_counts))
       .bind(14, t.acquisition)
+      .bind(15, t.damaged_records)
       .run();
   return changed(db);
 }
 
 int mark_interrupted_trials(Database& db) {
-  db.statement(
-        "UPDATE trials SET status = 'interrupted', ended_at = ?1, frame_count = (SELECT "
-        "coalesce(sum(frame_count), 0) FROM sample_chunks WHERE trial_id = trials.id) WHERE "
-        "status = 'recording'")
-      .bind(1, now_utc())
-      .run();
-  return sqlite3_changes(db.handle());
+  std::vector<Id> ids;
+  {
+    auto& s = db.statement(
+        "SELECT id, recorder, heartbeat_ms FROM trials WHERE status = 'recording' ORDER BY id");
+    const detail::Resetting done(s);
+    while (s.step())
+      if (recorder_gone(s.opt_text(1), s.is_null(2) ? std::nullopt : std::optional(s.int64(2))))
+        ids.push_back(s.int64(0));
+  }
+  int marked = 0;
+  for (const Id id : ids) {
+    Transaction tx(db);
+    auto t = find_trial(db, id);
+    if (!t || t->status != "recording") continue;  // its recorder finished meanwhile
+    try {
+      measure_samples(read_samples(db, id), *t);
+    } catch (const StorageError& e) {  // a damaged chunk: marked without its statistics
+      if (e.is_busy()) throw;
+    }
+    t->status = "interrupted";
+    t->ended_at = now_utc();
+    update_trial(db, *t);
+    tx.commit();
+    ++marked;
+  }
+  return marked;
 }
 
 std::optional<Trial> find_trial(Database& db, Id id) {
@@ -406,6 +496,58 @@ void append_samples(Database& db, Id trial_id, const SampleChunk& c) {
   else
     s.bind_blob(8, as_blob(c.positions));
   s.run();
+  db.statement("UPDATE trials SET heartbeat_ms = ?2 WHERE id = ?1 AND status = 'recording'")
+      .bind(1, trial_id)
+      .bind(2, unix_ms())
+      .run();
+}
+
+ClockMeasure measure_clock(const std::vector<double>& device, const std::vector<double>& host) {
+  ClockMeasure m;
+  const std::size_t n = device.size();
+  if (n >= 2 && device.back() > device.front())
+    m.rate_hz = static_cast<double>(n - 1) / (device.back() - device.front());
+  if (n < 3 || host.size() != n) return m;
+  double mh = 0, md = 0;
+  for (std::size_t i = 0; i < n; ++i) mh += host[i], md += device[i];
+  mh /= static_cast<double>(n);
+  md /= static_cast<double>(n);
+  double sxy = 0, sxx = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    sxy += (host[i] - mh) * (device[i] - md);
+    sxx += (host[i] - mh) * (host[i] - mh);
+  }
+  if (!(sxx > 0)) return m;
+  const double b = sxy / sxx;
+  m.drift_ppm = (b - 1.0) * 1e6;
+  m.offset_s = md + b * (host.front() - mh) - host.front();
+  return m;
+}
+
+void measure_samples(const SampleChunk& c, Trial& t) {
+  const std::size_t n = c.frames();
+  t.frame_count = static_cast<std::int64_t>(n);
+  const ClockMeasure m = measure_clock(c.device_time, c.host_time);
+  t.measured_rate_hz = m.rate_hz;
+  t.clock_offset_s = m.offset_s;
+  t.clock_drift_ppm = m.drift_ppm;
+  std::array<std::int64_t, 16> counts{};
+  for (std::size_t f = 0; f < n; ++f)
+    for (std::size_t s = 0; s < 16; ++s) counts[s] += !std::isnan(c.quaternions[(f * 16 + s) * 4]);
+  t.station_counts = counts;
+  t.dropped_frames = 0;
+  if (n < 2 || !m.rate_hz) return;
+  // Decimated from a faster device, kept frames are up to ceil(device / nominal rate) counts
+  // apart; only what lies beyond that was lost.
+  const double span_s = c.device_time.back() - c.device_time.front();
+  const double device_hz =
+      static_cast<double>(c.frame_counter.back() - c.frame_counter.front()) / span_s;
+  const double ratio = t.nominal_rate_hz ? device_hz / *t.nominal_rate_hz : 1.0;
+  const auto step = static_cast<std::int64_t>(std::max(1.0, std::ceil(ratio - 0.01)));
+  for (std::size_t f = 1; f < n; ++f) {
+    const std::int64_t gap = static_cast<std::int64_t>(c.frame_counter[f]) - c.frame_counter[f - 1];
+    t.dropped_frames += std::max<std::int64_t>(0, gap - step);
+  }
 }
 
 SampleChunk read_samples(Database& db, Id trial_id) {

@@ -2,6 +2,8 @@
 #include <handlab/storage/study.h>
 #include <sqlite3.h>
 
+#include <chrono>
+#include <cmath>
 #include <random>
 
 #include "test_data.h"
@@ -167,6 +169,86 @@ TEST_F(Study, TrialAcquisitionStatisticsRoundTrip) {
   EXPECT_EQ(back.clock_drift_ppm, 41.25);
   EXPECT_EQ(back.station_counts, t.station_counts);
   EXPECT_EQ(back.acquisition, t.acquisition);
+}
+
+// Issue 13 item 12: a trial a crash left "recording" gets the statistics of its stored frames.
+TEST_F(Study, AnInterruptedTrialGetsTheStatisticsOfItsStoredFrames) {
+  const Id sid = session(participant("P01"));
+  // Recorded at 100 Hz with two frames lost after counter 9, station 3 missing from 4 frames,
+  // the device clock 100 ppm fast against the host's, 5 s behind it.
+  Trial t = *find_trial(db, trial(sid));
+  t.status = "recording";
+  t.nominal_rate_hz = 100.0;
+  ASSERT_TRUE(update_trial(db, t));
+  SampleChunk c;
+  for (std::uint32_t counter = 0; counter < 20; ++counter) {
+    if (counter == 10 || counter == 11) continue;
+    c.frame_counter.push_back(counter);
+    c.device_time.push_back(0.01 * counter);
+    c.host_time.push_back(5.0 + 0.01 * counter / (1 + 100e-6));
+    for (int s = 0; s < 16; ++s)
+      for (int k = 0; k < 4; ++k)
+        c.quaternions.push_back(s == 2 && counter < 4 ? std::nan("") : k == 0 ? 1.0 : 0.0);
+  }
+  append_samples(db, t.id, c);
+  // Decimated from 240 to 100 Hz (the first frame of each 10 ms slot), 20 device frames lost.
+  Trial d = *find_trial(db, trial(sid, "P2"));
+  d.status = "recording";
+  d.nominal_rate_hz = 100.0;
+  ASSERT_TRUE(update_trial(db, d));
+  SampleChunk e;
+  std::int64_t last_slot = -1;
+  for (std::uint32_t counter = 0; counter < 480; ++counter) {
+    const std::int64_t slot = counter * 100 / 240;
+    if (slot == last_slot || (counter >= 100 && counter < 120)) continue;
+    last_slot = slot;
+    e.frame_counter.push_back(counter);
+    e.device_time.push_back(counter / 240.0);
+    e.host_time.push_back(counter / 240.0);
+    for (int s = 0; s < 64; ++s) e.quaternions.push_back(s % 4 == 0 ? 1.0 : 0.0);
+  }
+  append_samples(db, d.id, e);
+
+  EXPECT_EQ(mark_interrupted_trials(db), 2);
+  const Trial back = *find_trial(db, t.id);
+  EXPECT_EQ(back.status, "interrupted");
+  EXPECT_EQ(back.frame_count, 18);
+  EXPECT_EQ(back.dropped_frames, 2);
+  ASSERT_TRUE(back.measured_rate_hz.has_value());
+  EXPECT_NEAR(*back.measured_rate_hz, 17 / 0.19, 1e-9);
+  ASSERT_TRUE(back.clock_drift_ppm.has_value());
+  EXPECT_NEAR(*back.clock_drift_ppm, 100.0, 1e-3);
+  EXPECT_NEAR(*back.clock_offset_s, -5.0, 1e-9);
+  ASSERT_TRUE(back.station_counts.has_value());
+  EXPECT_EQ((*back.station_counts)[0], 18);
+  EXPECT_EQ((*back.station_counts)[2], 14);
+  const Trial decimated = *find_trial(db, d.id);
+  EXPECT_EQ(decimated.frame_count, static_cast<std::int64_t>(e.frames()));
+  EXPECT_GE(decimated.dropped_frames, 17);  // at least the counts beyond decimation's step
+  EXPECT_LE(decimated.dropped_frames, 20);
+  EXPECT_EQ(mark_interrupted_trials(db), 0);
+}
+
+// Issue 13 item 10: a trial recorded on another host is interrupted once its heartbeat is stale.
+TEST_F(Study, ATrialOfAnotherHostIsInterruptedOnlyOnceItsHeartbeatIsStale) {
+  Trial t = *find_trial(db, trial(session(participant("P01"))));
+  t.status = "recording";
+  ASSERT_TRUE(update_trial(db, t));
+  const auto owned_by = [&](const std::string& recorder, std::int64_t age_ms) {
+    const std::int64_t now = std::chrono::duration_cast<std::chrono::milliseconds>(
+                                 std::chrono::system_clock::now().time_since_epoch())
+                                 .count();
+    const std::string sql = "UPDATE trials SET recorder = '" + recorder +
+                            "', heartbeat_ms = " + std::to_string(now - age_ms) +
+                            " WHERE id = " + std::to_string(t.id);
+    ASSERT_EQ(sqlite3_exec(db.handle(), sql.c_str(), nullptr, nullptr, nullptr), SQLITE_OK);
+  };
+  owned_by("elsewhere 5c1d 4242 77", 60'000);  // a minute ago: still recording there
+  EXPECT_EQ(mark_interrupted_trials(db), 0);
+  EXPECT_EQ(find_trial(db, t.id)->status, "recording");
+  owned_by("elsewhere 5c1d 4242 77", 6 * 60'000);
+  EXPECT_EQ(mark_interrupted_trials(db), 1);
+  EXPECT_EQ(find_trial(db, t.id)->status, "interrupted");
 }
 
 TEST_F(Study, TrackersAreNamedConfigurations) {

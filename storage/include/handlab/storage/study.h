@@ -108,7 +108,8 @@ struct Trial {
   std::optional<double> clock_offset_s;   // device − host time at the first frame
   std::optional<double> clock_drift_ppm;  // device clock rate against the host's
   std::optional<std::array<std::int64_t, 16>> station_counts;  // frames each station reported
-  std::string acquisition;  // what the recorder did (source, device rate, decimation)
+  std::string acquisition;           // what the recorder did (source, device rate, decimation)
+  std::int64_t damaged_records = 0;  // refused by the recorder, not stored
 };
 struct TrialFilter {
   std::optional<Id> session_id;
@@ -120,8 +121,12 @@ Id insert_trial(Database& db, const Trial& t);
 // The next attempt number for a (session, movement, repetition): 1 + the highest so far.
 int next_attempt(Database& db, Id session_id, const std::string& movement, int repetition);
 bool update_trial(Database& db, const Trial& t);  // everything but the identity
-// After a crash: every trial still "recording" becomes "interrupted", its frame count the frames
-// it had stored. Returns how many.
+// After a crash: every trial still "recording" whose recorder is gone becomes "interrupted",
+// with the statistics its stored frames give (frame count, measured rate, clock, station counts,
+// drops; see measure_samples). Returns how many. A trial inserted "recording" notes its recorder
+// (this process) and each chunk appended renews its heartbeat: a trial another live process (or
+// server) records is left alone; the recorder of another host is gone once its heartbeat is 5
+// minutes old.
 int mark_interrupted_trials(Database& db);
 std::optional<Trial> find_trial(Database& db, Id id);
 std::vector<Trial> list_trials(Database& db, const TrialFilter& filter, Page page);
@@ -137,6 +142,18 @@ struct SampleChunk {
   std::size_t frames() const { return device_time.size(); }
 };
 void append_samples(Database& db, Id trial_id, const SampleChunk& chunk);
+
+// A trial's measured rate (frames per second of device time) and its device clock against the
+// host's (a least-squares line of device on host time: the offset device − host at the first
+// frame, the slope as ppm away from 1); each unset when the frames are too few.
+struct ClockMeasure {
+  std::optional<double> rate_hz, offset_s, drift_ppm;
+};
+ClockMeasure measure_clock(const std::vector<double>& device, const std::vector<double>& host);
+// What stored frames say of their recording, into t: frame count, measure_clock, station counts
+// (non-NaN samples) and dropped frames (frame-counter gaps beyond the step the decimation from
+// the device's rate, measured on the counters, to t.nominal_rate_hz leaves).
+void measure_samples(const SampleChunk& c, Trial& t);
 // All of a trial's samples in frame order, as one chunk.
 SampleChunk read_samples(Database& db, Id trial_id);
 
