@@ -50,6 +50,7 @@ nlohmann::json to_json(const storage::Trial& t) {
           {"dropped_frames", t.dropped_frames},
           {"resync_events", t.resync_events},
           {"device_errors", t.device_errors},
+          {"damaged_records", t.damaged_records},
           {"clock_offset_s", or_null(t.clock_offset_s)},
           {"clock_drift_ppm", or_null(t.clock_drift_ppm)},
           {"station_counts", or_null(t.station_counts)},

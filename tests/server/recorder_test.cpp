@@ -2,8 +2,10 @@
 #include <handlab/server/acquisition/recorder.h>
 #include <handlab/server/acquisition/simulated_tracker.h>
 
+#include <algorithm>
 #include <cmath>
 #include <future>
+#include <limits>
 #include <thread>
 
 #include "child_process.h"
@@ -120,16 +122,18 @@ class DyingTracker : public api::TrackerSource {
     if (n_-- <= 0) throw std::runtime_error("device disconnected");
     auto f = inner_.next(t);
     if (n_ == 5) {  // three frames lost on the way, as a source reports them
-      f->frame_counter += 3;
+      lost_ = 3;
       f->dropped_before = 3;
       f->error[4] = 'A';
     }
+    f->frame_counter += lost_;
     return f;
   }
   api::TrackerStatus status() const override { return inner_.status(); }
 
  private:
   int n_;
+  std::uint32_t lost_ = 0;
   SimulatedTracker inner_;
 };
 
@@ -146,6 +150,75 @@ TEST_F(Recording, ADeviceThatDiesInterruptsTheTrialAndDropsAreCounted) {
   ASSERT_TRUE(t->station_counts.has_value());
   EXPECT_EQ((*t->station_counts)[0], 42);
   EXPECT_EQ(t->acquisition, "sim");
+}
+
+// A tracker whose records are damaged on the way, as a corrupted serial line leaves them.
+class DamagingTracker : public api::TrackerSource {
+ public:
+  std::optional<api::TrackerFrame> next(std::chrono::milliseconds t) override {
+    auto f = inner_.next(t);
+    switch (f->frame_counter) {
+      case 3:
+        f->q[2] = analysis::Quat(4.2e23, 0, 0, 0);  // a flipped exponent byte
+        break;
+      case 5:
+        f->q[0][1] = std::nan("");
+        break;
+      case 7:
+        f->has_position = true;
+        f->position[1][2] = std::numeric_limits<double>::infinity();
+        break;
+      case 9:
+        f->frame_counter = 2;  // goes back
+        break;
+      case 11:
+        f->device_time_s = std::nan("");
+        break;
+    }
+    return f;
+  }
+  api::TrackerStatus status() const override { return inner_.status(); }
+
+ private:
+  SimulatedTracker inner_{[] {
+    SimulatedTrackerOptions o;
+    o.paced = false;
+    return o;
+  }()};
+};
+
+// Issue 13 item 5: every record is checked as import checks it; damaged ones are counted with
+// the trial and never stored.
+TEST_F(Recording, DamagedRecordsAreCountedAndNeverStored) {
+  DamagingTracker tracker;
+  TrialRecorder recorder(db, tracker);
+  const TrialResult r = recorder.record({session, "P1", 1, 1.0, 100.0, "sim"});
+  EXPECT_EQ(r.status, "done");
+  EXPECT_EQ(r.frames, 100);
+  EXPECT_EQ(r.damaged_records, 5);
+  const auto t = storage::find_trial(db, r.trial_id);
+  EXPECT_EQ(t->damaged_records, 5);
+  ASSERT_TRUE(t->station_counts.has_value());
+  EXPECT_EQ((*t->station_counts)[0], 99);
+  EXPECT_EQ((*t->station_counts)[1], 99);
+  EXPECT_EQ((*t->station_counts)[2], 99);
+  EXPECT_EQ((*t->station_counts)[3], 100);
+  const storage::SampleChunk c = storage::read_samples(db, r.trial_id);
+  ASSERT_EQ(c.frames(), 100u);
+  for (std::size_t i = 1; i < c.frames(); ++i) {
+    EXPECT_GT(c.frame_counter[i], c.frame_counter[i - 1]);
+    EXPECT_TRUE(std::isfinite(c.device_time[i]));
+  }
+  EXPECT_EQ(std::count(c.frame_counter.begin(), c.frame_counter.end(), 9u), 0);
+  EXPECT_EQ(std::count(c.frame_counter.begin(), c.frame_counter.end(), 11u), 0);
+  for (std::size_t i = 0; i < c.quaternions.size(); i += 4) {
+    const analysis::Quat q(c.quaternions[i], c.quaternions[i + 1], c.quaternions[i + 2],
+                           c.quaternions[i + 3]);
+    if (std::isnan(q[0])) continue;  // a hole
+    EXPECT_NEAR(q.norm(), 1.0, 1e-3) << "sample " << i / 4;
+  }
+  EXPECT_TRUE(std::isnan(c.quaternions[(3 * 16 + 2) * 4]));  // frame 3, station 3: a hole
+  EXPECT_TRUE(std::isnan(c.quaternions[(7 * 16 + 1) * 4]));  // frame 7, station 2
 }
 
 // A real kill -9 in the middle of a trial: at most the chunk in progress is lost, and recovery
@@ -169,10 +242,42 @@ TEST_F(Recording, KillNineLosesAtMostTheLastChunk) {
   EXPECT_EQ(t->status, "interrupted");
   const auto stored = static_cast<std::int64_t>(storage::read_samples(after, t->id).frames());
   EXPECT_EQ(t->frame_count, stored);
+  // Its statistics come from what was stored (issue 13 item 12).
+  ASSERT_TRUE(t->measured_rate_hz.has_value());
+  EXPECT_NEAR(*t->measured_rate_hz, 100.0, 1e-6);
+  ASSERT_TRUE(t->station_counts.has_value());
+  EXPECT_EQ((*t->station_counts)[15], stored);
+  EXPECT_EQ(t->dropped_frames, 0);
+  EXPECT_TRUE(t->clock_drift_ppm.has_value());
   EXPECT_EQ(stored % 10, 0);  // whole 100 ms chunks
   // Frames due by the kill, less the chunk in progress and a little start-up.
   EXPECT_GE(stored, static_cast<std::int64_t>(std::floor(elapsed * 100.0)) - 10 - 20);
   EXPECT_LE(stored, static_cast<std::int64_t>(std::ceil(elapsed * 100.0)) + 1);
+}
+
+// Issue 13 item 10: `handlab record` started on the database while another process records
+// leaves that trial alone; only trials whose recorder is gone are marked interrupted.
+TEST_F(Recording, AProcessStartingOnTheDatabaseLeavesALiveRecordersTrialAlone) {
+  std::promise<storage::Id> started;
+  TrialResult result;
+  std::thread recording([&] {
+    storage::Database mine = storage::Database::open(path);
+    SimulatedTracker tracker(SimulatedTrackerOptions{});  // paced: 3 s take 3 s
+    TrialRecorder recorder(mine, tracker);
+    result = recorder.record({session, "P1", 1, 3.0, 100.0, "sim"},
+                             [&](storage::Id id) { started.set_value(id); });
+  });
+  const storage::Id live = started.get_future().get();
+  test::ChildProcess other({"record", "--db", path, "--session", std::to_string(session),
+                            "--movement", "P2", "--seconds", "0.2"});
+  ASSERT_EQ(other.first_line(), "recording");  // its start-up sweep is done
+  EXPECT_EQ(storage::find_trial(db, live)->status, "recording");
+  EXPECT_EQ(storage::mark_interrupted_trials(db), 0);  // nor does this process's
+  EXPECT_EQ(storage::find_trial(db, live)->status, "recording");
+  other.stop(SIGKILL);
+  recording.join();
+  EXPECT_EQ(result.status, "done");
+  EXPECT_EQ(storage::find_trial(db, live)->status, "done");
 }
 
 }  // namespace

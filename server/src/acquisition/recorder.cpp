@@ -1,33 +1,18 @@
 #include <handlab/server/acquisition/recorder.h>
 
+#include <algorithm>
 #include <cmath>
 #include <optional>
 
 namespace handlab::server::acquisition {
 namespace {
 
-// Least-squares line device = a + b · host: b as parts per million away from 1, and the offset
-// device − host at the first frame.
-struct ClockFit {
-  double drift_ppm = 0.0;
-  double offset_s = 0.0;
-};
-std::optional<ClockFit> fit_clock(const std::vector<double>& device,
-                                  const std::vector<double>& host) {
-  const std::size_t n = device.size();
-  if (n < 3) return std::nullopt;
-  double mh = 0, md = 0;
-  for (std::size_t i = 0; i < n; ++i) mh += host[i], md += device[i];
-  mh /= static_cast<double>(n);
-  md /= static_cast<double>(n);
-  double sxy = 0, sxx = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    sxy += (host[i] - mh) * (device[i] - md);
-    sxx += (host[i] - mh) * (host[i] - mh);
-  }
-  if (!(sxx > 0)) return std::nullopt;
-  const double b = sxy / sxx;
-  return ClockFit{(b - 1.0) * 1e6, md + b * (host.front() - mh) - host.front()};
+// A station's sample as import takes it (SPEC §2): a unit quaternion within 1e-3, finite, and a
+// finite position.
+bool sound_sample(const api::TrackerFrame& f, std::size_t s) {
+  return analysis::checked_unit(f.q[s]) &&
+         (!f.has_position || std::all_of(f.position[s].begin(), f.position[s].end(),
+                                         [](double v) { return std::isfinite(v); }));
 }
 
 }  // namespace
@@ -63,7 +48,8 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   storage::SampleChunk chunk;
   std::vector<double> device, host;
   std::array<std::int64_t, 16> station_counts{};
-  std::optional<bool> positions;  // decided by the first frame
+  std::optional<bool> positions;              // decided by the first frame
+  std::optional<std::uint32_t> last_counter;  // of the last frame stored
   const auto flush = [&] {
     if (chunk.frames() == 0) return;
     storage::Transaction tx(db_);
@@ -111,6 +97,18 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
     }
     last_frame = std::chrono::steady_clock::now();
     if (result.frames > 0) result.dropped_frames += f->dropped_before;
+    // Every record is checked before it is stored: a frame whose count does not advance or
+    // whose time is not finite is left out, a damaged station's sample is stored as a hole.
+    if (!std::isfinite(f->device_time_s) || (last_counter && f->frame_counter <= *last_counter)) {
+      ++result.damaged_records;
+      continue;
+    }
+    last_counter = f->frame_counter;
+    for (std::size_t s = 0; s < 16; ++s)
+      if (f->present[s] && !sound_sample(*f, s)) {
+        f->present[s] = false;
+        ++result.damaged_records;
+      }
     if (!positions) positions = f->has_position;
     chunk.frame_counter.push_back(f->frame_counter);
     chunk.device_time.push_back(f->device_time_s);
@@ -148,22 +146,22 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   result.frames = static_cast<std::int64_t>(chunk.first_frame);  // what is stored
 
   result.status = failed || abort_ ? "interrupted" : "done";
-  if (device.size() >= 2 && device.back() > device.front())
-    result.measured_rate_hz =
-        static_cast<double>(device.size() - 1) / (device.back() - device.front());
-  if (const auto clock = fit_clock(device, host)) {
-    result.clock_drift_ppm = clock->drift_ppm;
-    t.clock_drift_ppm = clock->drift_ppm;
-    t.clock_offset_s = clock->offset_s;
-  }
+  const storage::ClockMeasure clock = storage::measure_clock(device, host);
+  result.measured_rate_hz = clock.rate_hz.value_or(0.0);
+  result.clock_drift_ppm = clock.drift_ppm.value_or(0.0);
+  t.measured_rate_hz = clock.rate_hz;
+  t.clock_drift_ppm = clock.drift_ppm;
+  t.clock_offset_s = clock.offset_s;
   const api::TrackerStatus after = source_.status();
   t.status = result.status;
   t.ended_at = storage::now_utc();
   t.frame_count = result.frames;
   t.dropped_frames = result.dropped_frames;
   t.resync_events = static_cast<std::int64_t>(after.resync_events - before.resync_events);
+  result.damaged_records +=
+      static_cast<std::int64_t>(after.damaged_records - before.damaged_records);
+  t.damaged_records = result.damaged_records;
   t.station_counts = station_counts;
-  if (result.measured_rate_hz > 0) t.measured_rate_hz = result.measured_rate_hz;
   for (const auto until = std::chrono::steady_clock::now() + options_.busy_patience;;) {
     try {
       storage::Transaction tx(db_);

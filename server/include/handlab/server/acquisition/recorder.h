@@ -35,6 +35,9 @@ struct TrialResult {
   std::string status;  // done | interrupted
   std::int64_t frames = 0;
   std::int64_t dropped_frames = 0;  // device frames lost (the source's dropped_before)
+  // Records refused: by the source (a frame count that disagrees with its frame's) and by the
+  // recorder (a frame whose count does not advance, a sample that is not finite or not unit).
+  std::int64_t damaged_records = 0;
   double measured_rate_hz = 0.0;
   double clock_drift_ppm = 0.0;  // device clock against the host's (linear fit)
 };
@@ -45,9 +48,10 @@ class TrialRecorder {
 
   // Records plan.seconds of frames as a new attempt of (session, movement, repetition). Blocks
   // until the frames are in, abort() is called (from another thread), or the source fails or
-  // stalls; the last three leave the trial "interrupted" with the frames it has. Stores the
-  // trial's statistics: rate, drops, resyncs, device errors, station counts, clock offset and
-  // drift. `started` is called with the trial's id once its row exists.
+  // stalls; the last three leave the trial "interrupted" with the frames it has. Checks every
+  // record as import does and stores none that is damaged. Stores the trial's statistics: rate,
+  // drops, resyncs, device errors, damaged records, station counts, clock offset and drift.
+  // `started` is called with the trial's id once its row exists.
   TrialResult record(const TrialPlan& plan, const std::function<void(storage::Id)>& started = {});
   // Ends the record under way, or the next one if it has not begun (a stop that comes before
   // the recording thread gets going is not lost).
