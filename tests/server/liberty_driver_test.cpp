@@ -3,7 +3,11 @@
 #include <handlab/server/acquisition/liberty_driver.h>
 #include <handlab/server/acquisition/liberty_emulator.h>
 
+#include <filesystem>
+#include <fstream>
+
 #include "child_process.h"
+#include "test_data.h"
 
 namespace handlab::server::liberty {
 namespace {
@@ -115,6 +119,61 @@ TEST(LibertyDriver, NoDeviceIsAClearError) {
     EXPECT_NE(std::string(e.what()).find("cannot open /dev/nonexistent-liberty"),
               std::string::npos);
   }
+}
+
+// Issue 13 item 4: a tracker writes its commands only into a terminal under /dev, judged on the
+// real path.
+TEST(LibertyDriver, OnlyATerminalUnderDevIsOpened) {
+  test::TempDir dir;
+  const std::filesystem::path file = dir / "notes.txt";
+  std::ofstream(file) << "";
+  const std::string escape = "/dev/.." + file.string();
+  const auto refused = [](const std::string& device, const std::string& why) {
+    try {
+      LibertyDriver driver(options_for(device));
+      ADD_FAILURE() << device << " was opened";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(why), std::string::npos) << e.what();
+    }
+  };
+  refused(escape, "is " + std::filesystem::canonical(file).string() + ", not a terminal");
+  EXPECT_EQ(std::filesystem::file_size(file), 0u);  // nothing was written to it
+  refused("/dev/null", "not a terminal");           // a character device, but no tty
+  EXPECT_THROW(terminal_device("/dev/../nowhere/x"), std::runtime_error);
+  EXPECT_EQ(terminal_device("/dev/ttyUSB-not-plugged-in"), std::nullopt);
+  EXPECT_EQ(terminal_device("/dev/tty"), "/dev/tty");
+}
+
+// Issue 13 item 6: a second tracker on the same line is refused and the first reads on.
+TEST(LibertyDriver, ADeviceIsOpenedExclusively) {
+  test::ChildProcess emulator({"emulate", "--seed", "5"});
+  const std::string pty = emulator.first_line();
+  LibertyDriver first(options_for(pty));
+  try {
+    LibertyDriver second(options_for(pty));
+    ADD_FAILURE() << "a second driver opened " << pty;
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(pty + " is in use"), std::string::npos) << e.what();
+  }
+  std::optional<std::uint32_t> last;
+  for (int i = 0; i < 60; ++i) {
+    const auto frame = first.next(std::chrono::milliseconds(1000));
+    ASSERT_TRUE(frame) << "frame " << i;
+    if (last) {
+      EXPECT_EQ(frame->frame_counter, *last + 1);
+    }
+    last = frame->frame_counter;
+  }
+  EXPECT_EQ(first.status().damaged_records, 0u);
+}
+
+// Closing lets the device go: it opens again (a reconnect).
+TEST(LibertyDriver, AClosedDeviceOpensAgain) {
+  test::ChildProcess emulator({"emulate", "--seed", "5"});
+  const std::string pty = emulator.first_line();
+  { LibertyDriver first(options_for(pty)); }
+  LibertyDriver again(options_for(pty));
+  EXPECT_TRUE(again.next(std::chrono::milliseconds(1000)).has_value());
 }
 
 }  // namespace

@@ -1,12 +1,17 @@
 #include <fcntl.h>
 #include <handlab/server/acquisition/liberty_driver.h>
 #include <poll.h>
+#include <sys/file.h>
+#include <sys/ioctl.h>
+#include <sys/stat.h>
 #include <termios.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <bit>
 #include <cerrno>
 #include <cstring>
+#include <filesystem>
 #include <stdexcept>
 #include <thread>
 
@@ -42,18 +47,61 @@ speed_t baud_constant(int baud) {
   }
 }
 
+std::string in_use(const std::string& device) {
+  return device + " is in use by another tracker or program (trackers open it exclusively)";
+}
+
 const std::vector<Item> kDriverItems{Item::position, Item::quaternion, Item::timestamp,
                                      Item::frame_count};
 
 }  // namespace
 
+std::optional<std::string> terminal_device(const std::string& device) {
+  namespace fs = std::filesystem;
+  const auto refused = [&](const std::string& why) {
+    return std::runtime_error("device " + device + " " + why +
+                              ": a tracker opens a terminal under /dev (a tty or a pts, e.g. "
+                              "/dev/ttyUSB0)");
+  };
+  const fs::path given(device);
+  std::error_code error;
+  const fs::path real = fs::canonical(given, error);
+  if (error == std::errc::no_such_file_or_directory) {
+    if (!given.is_absolute() || !given.lexically_normal().string().starts_with("/dev/"))
+      throw refused("is outside /dev");
+    return std::nullopt;
+  }
+  if (error) throw refused("cannot be resolved (" + error.message() + ")");
+  const std::string path = real.string();
+  struct stat st {};
+  if (!(path.starts_with("/dev/tty") || path.starts_with("/dev/pts/")) ||
+      ::stat(path.c_str(), &st) != 0 || !S_ISCHR(st.st_mode))
+    throw refused(path == device ? "is not a terminal" : "is " + path + ", not a terminal");
+  return path;
+}
+
 LibertyDriver::LibertyDriver(DriverOptions options) : options_(std::move(options)) {
   options_.codec.items = kDriverItems;
   decoder_ = Decoder(options_.codec);
-  fd_ = ::open(options_.device.c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK);
-  if (fd_ < 0)
-    throw std::runtime_error("cannot open " + options_.device + ": " + std::strerror(errno));
+  const auto real = terminal_device(options_.device);
+  if (!real)
+    throw std::runtime_error("cannot open " + options_.device + ": " + std::strerror(ENOENT));
+  fd_ = ::open(real->c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK | O_NOFOLLOW);
+  if (fd_ < 0) {
+    const int error = errno;
+    throw std::runtime_error(error == EBUSY
+                                 ? in_use(options_.device)
+                                 : "cannot open " + options_.device + ": " + std::strerror(error));
+  }
   try {  // the descriptor is closed if configuration fails
+    // Exclusive: another tracker (or program) on the same line would steal its bytes. TIOCEXCL
+    // refuses further opens but not root's; the advisory lock is seen by every HandLab.
+    struct stat st {};
+    if (::fstat(fd_, &st) != 0 || !S_ISCHR(st.st_mode) || !::isatty(fd_))
+      throw std::runtime_error(options_.device + " is not a terminal");
+    if (::flock(fd_, LOCK_EX | LOCK_NB) != 0 || ::ioctl(fd_, TIOCEXCL) != 0)
+      throw std::runtime_error(in_use(options_.device));
+    exclusive_ = true;
     termios t{};
     if (tcgetattr(fd_, &t) == 0) {  // a serial line or pty; USB CDC nodes accept it too
       cfmakeraw(&t);
@@ -111,8 +159,7 @@ LibertyDriver::LibertyDriver(DriverOptions options) : options_(std::move(options
       throw std::runtime_error(options_.device +
                                ": no station map reply to ^U (is a Liberty there?)");
   } catch (...) {
-    ::close(fd_);
-    fd_ = -1;
+    close_device();
     throw;
   }
   status_.rate_hz = options_.rate_hz;
@@ -128,7 +175,13 @@ LibertyDriver::~LibertyDriver() {
   if (fd_ < 0) return;
   const char stop = 'P';
   [[maybe_unused]] const ssize_t n = ::write(fd_, &stop, 1);
+  close_device();
+}
+
+void LibertyDriver::close_device() {
+  if (exclusive_) ::ioctl(fd_, TIOCNXCL);  // a pty keeps the flag for the next open otherwise
   ::close(fd_);
+  fd_ = -1;
 }
 
 void LibertyDriver::send(const std::string& command) {
@@ -201,23 +254,45 @@ std::size_t LibertyDriver::read_some(std::chrono::milliseconds timeout) {
 }
 
 // Records arrive station by station, in ascending order within a frame. A frame ends when the
-// station order wraps (or every active station is in); a record whose frame count disagrees
-// with its frame's while the order has not wrapped has a damaged count (the Liberty sends no
-// checksum) and is kept with its frame; a frame whose count does not advance is discarded.
+// station order wraps (or every active station is in). The Liberty sends no checksum: a record
+// whose frame count disagrees with most of its frame's has a damaged count and is kept with its
+// frame; a frame whose count does not advance, or leaps beyond max_counter_jump, is discarded as
+// damaged unless the next frame runs on from it (a resync).
 std::optional<api::TrackerFrame> LibertyDriver::next(std::chrono::milliseconds timeout) {
   const auto until = Clock::now() + timeout;
   const int expected = std::popcount(status_.active_stations);
-  const auto finish = [&](api::TrackerFrame frame) -> std::optional<api::TrackerFrame> {
-    if (last_counter_ && frame.frame_counter <= *last_counter_) {
-      ++status_.damaged_records;
-      return std::nullopt;
+  const auto finish = [&](Assembly a) -> std::optional<api::TrackerFrame> {
+    api::TrackerFrame& frame = a.frame;
+    // The count most of its records agree on (one damaged record is outvoted); the others are
+    // damaged.
+    std::sort(a.counts.begin(), a.counts.end());
+    std::size_t agreed = 0;
+    frame.frame_counter = last_counter_.value_or(0) + 1;  // when no record carried a count
+    for (std::size_t i = 0, j = 0; i < a.counts.size(); i = j) {
+      while (j < a.counts.size() && a.counts[j] == a.counts[i]) ++j;
+      if (j - i > agreed) agreed = j - i, frame.frame_counter = a.counts[i];
     }
+    status_.damaged_records += a.counts.size() - agreed;
+    const std::uint32_t c = frame.frame_counter;
+    const auto follows = [&](std::optional<std::uint32_t> from) {
+      return from && c > *from && c - *from <= options_.max_counter_jump;
+    };
+    if (last_counter_ && !follows(last_counter_)) {
+      if (!follows(suspect_)) {  // one damaged count is not believed
+        ++status_.damaged_records;
+        suspect_ = c;
+        return std::nullopt;
+      }
+      ++status_.resync_events;  // the device's count moved on: no drops are counted across it
+      last_counter_.reset();
+    }
+    suspect_.reset();
     frame.host_time_s = host_seconds();
-    if (last_counter_ && frame.frame_counter > *last_counter_ + 1) {
-      frame.dropped_before = frame.frame_counter - *last_counter_ - 1;
+    if (last_counter_ && c > *last_counter_ + 1) {
+      frame.dropped_before = c - *last_counter_ - 1;
       status_.dropped_frames += frame.dropped_before;
     }
-    last_counter_ = frame.frame_counter;
+    last_counter_ = c;
     ++status_.frames;
     return frame;
   };
@@ -229,27 +304,24 @@ std::optional<api::TrackerFrame> LibertyDriver::next(std::chrono::milliseconds t
       if (r.device_error()) ++status_.device_errors;
       if (!r.layout_ok) continue;
       const auto s = static_cast<std::size_t>(r.station - 1);
-      std::optional<api::TrackerFrame> done;
+      std::optional<Assembly> done;
       if (pending_ && r.station <= last_station_) done = std::move(pending_), pending_.reset();
-      if (!pending_) {
-        pending_.emplace();
-        pending_->frame_counter = r.frame_count.value_or(last_counter_.value_or(0) + 1);
-      } else if (r.frame_count && *r.frame_count != pending_->frame_counter) {
-        ++status_.damaged_records;
-      }
+      if (!pending_) pending_.emplace();
+      if (r.frame_count) pending_->counts.push_back(*r.frame_count);
       last_station_ = r.station;
+      api::TrackerFrame& f = pending_->frame;
       if (r.device_error()) {
-        pending_->error[s] = r.error;
+        f.error[s] = r.error;
       } else {
-        pending_->present[s] = true;
+        f.present[s] = true;
         const auto& q = *r.quaternion;
-        pending_->q[s] = analysis::Quat(q[0], q[1], q[2], q[3]);
-        pending_->position[s] = {(*r.position)[0], (*r.position)[1], (*r.position)[2]};
-        pending_->has_position = true;
-        pending_->device_time_s = *r.timestamp_ms / 1000.0;
+        f.q[s] = analysis::Quat(q[0], q[1], q[2], q[3]);
+        f.position[s] = {(*r.position)[0], (*r.position)[1], (*r.position)[2]};
+        f.has_position = true;
+        f.device_time_s = *r.timestamp_ms / 1000.0;
       }
       int have = 0;
-      for (std::size_t k = 0; k < 16; ++k) have += pending_->present[k] || pending_->error[k];
+      for (std::size_t k = 0; k < 16; ++k) have += f.present[k] || f.error[k];
       if (!done && have == expected) {
         done = std::move(pending_);
         pending_.reset();

@@ -51,7 +51,7 @@ struct TrackerStatus {
   std::uint64_t dropped_frames = 0;  // from frame-counter gaps
   std::uint64_t resync_events = 0;
   std::uint64_t device_errors = 0;
-  std::uint64_t damaged_records = 0;  // records whose frame count disagreed with their frame
+  std::uint64_t damaged_records = 0;  // records refused: a frame count that disagreed or leapt
 };
 
 class TrackerSource {

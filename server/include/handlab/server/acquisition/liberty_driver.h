@@ -7,7 +7,9 @@
 #include <handlab/server/acquisition/liberty_codec.h>
 
 #include <chrono>
+#include <optional>
 #include <string>
+#include <vector>
 
 namespace handlab::server::liberty {
 
@@ -20,12 +22,23 @@ struct DriverOptions {
   std::chrono::milliseconds reply{1000};  // waiting for ^U / ^V replies
   Config codec;                           // accepted preambles etc.; items are set by the driver
   bool ascii = false;  // F0 output: text records (4 decimals), for links that mangle binary
+  // A frame count that leaps further than this (2 s at 240 Hz, the feed's stall) or goes back is
+  // damaged, not frames dropped; one that then runs on from it is a resync.
+  std::uint32_t max_counter_jump = 480;
 };
+
+// The device a tracker may open: a terminal under /dev (a tty or a pts), judged on its real path,
+// so that "/dev/../home/x" or a link out of /dev is refused before anything is written to it.
+// Returns the real path, or nullopt when nothing is there yet (an adapter not plugged in: the
+// path must then stay under /dev, and is checked again when opened). Throws
+// std::invalid_argument saying why a device is refused.
+std::optional<std::string> terminal_device(const std::string& device);
 
 class LibertyDriver final : public api::TrackerSource {
  public:
-  // Opens and configures the device, then starts continuous output. Throws std::runtime_error
-  // saying what failed (open, no reply to ^U, no stations).
+  // Opens the device (a terminal_device(), exclusively: a second driver on it is refused) and
+  // configures it, then starts continuous output. Throws std::runtime_error saying what failed
+  // (not a terminal, in use, open, no reply to ^U, no stations).
   explicit LibertyDriver(DriverOptions options);
   ~LibertyDriver() override;  // stops continuous output (P) and closes
   LibertyDriver(const LibertyDriver&) = delete;
@@ -38,17 +51,24 @@ class LibertyDriver final : public api::TrackerSource {
   void send(const std::string& command);
   std::size_t read_some(std::chrono::milliseconds timeout);  // into records_; bytes read
   void drain(std::chrono::milliseconds for_how_long);
+  void close_device();  // drops its exclusivity and closes fd_
 
   DriverOptions options_;
   int fd_ = -1;
+  bool exclusive_ = false;  // TIOCEXCL set by this driver
   Decoder decoder_;
   std::vector<Record> records_;  // decoded, not yet grouped
   bool ascii_ = false;           // in F0 output
   std::string line_;             // ASCII mode: the record line being received
   std::size_t consumed_ = 0;
-  std::optional<api::TrackerFrame> pending_;  // the frame being assembled
+  struct Assembly {  // a frame being assembled, with the frame counts of its records
+    api::TrackerFrame frame;
+    std::vector<std::uint32_t> counts;
+  };
+  std::optional<Assembly> pending_;
   std::optional<std::uint32_t> last_counter_;
-  int last_station_ = 0;  // of the frame being assembled
+  std::optional<std::uint32_t> suspect_;  // the count of the last frame refused as implausible
+  int last_station_ = 0;                  // of the frame being assembled
   api::TrackerStatus status_;
 };
 
