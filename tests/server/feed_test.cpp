@@ -165,6 +165,56 @@ TEST(Feed, AFailedSourceEndsItsQueuesAndReconnectsWithBackoff) {
   EXPECT_GE(ms(4), 79.0);  // capped
 }
 
+// Issue 13 item 6: a tracker nobody uses stops reconnecting and lets its device go, until it is
+// wanted again; a queue or a live consumer keeps it.
+TEST(Feed, AnUnusedFeedLetsItsDeviceGoAndStopsReconnecting) {
+  std::atomic<int> attempts{0};
+  std::atomic<bool> failing{true}, watched{false};
+  std::weak_ptr<api::TrackerSource> opened;
+  std::mutex m;
+  FeedOptions o;
+  o.min_backoff = o.max_backoff = std::chrono::milliseconds(10);
+  o.idle = std::chrono::milliseconds(200);
+  Feed feed(
+      [&]() -> std::shared_ptr<api::TrackerSource> {
+        ++attempts;
+        if (failing) throw std::runtime_error("no such device");
+        auto source = std::make_shared<CountingSource>(1u << 30);
+        std::lock_guard lock(m);
+        opened = source;
+        return source;
+      },
+      o);
+  const auto wait_for = [&](const std::string& state) {
+    for (int i = 0; i < 300 && feed.state() != state; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    return feed.state();
+  };
+  ASSERT_EQ(wait_for("idle"), "idle");  // reconnected for 200 ms, then gave up
+  const int tried = attempts;
+  EXPECT_GT(tried, 2);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_EQ(attempts.load(), tried);
+
+  failing = false;
+  feed.keep_while([&] { return watched.load(); });
+  watched = true;
+  feed.resume();
+  ASSERT_EQ(wait_for("connected"), "connected");
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));  // a live consumer keeps it
+  EXPECT_EQ(feed.state(), "connected");
+  watched = false;
+  ASSERT_EQ(wait_for("idle"), "idle");
+  {
+    std::lock_guard lock(m);
+    EXPECT_TRUE(opened.expired());  // the device is closed
+  }
+  auto q = feed.attach();  // a queue wakes it
+  EXPECT_EQ(take(*q, 5).size(), 5u);
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));  // and keeps it
+  EXPECT_EQ(feed.state(), "connected");
+}
+
 TEST(LiveHub, ALaggingSubscriberLosesItsOldestEventsAndIsTold) {
   LiveHub hub(8);
   auto slow = hub.subscribe();

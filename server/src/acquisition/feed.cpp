@@ -81,8 +81,11 @@ Feed::~Feed() {
 
 std::shared_ptr<FeedQueue> Feed::attach(std::optional<api::Cue> cue) {
   auto q = std::make_shared<FeedQueue>(counters_, options_.queue_capacity);
-  std::lock_guard lock(mutex_);
-  pending_.emplace_back(std::move(cue), q);
+  {
+    std::lock_guard lock(mutex_);
+    pending_.emplace_back(std::move(cue), q);
+  }
+  wake_.notify_all();  // an idle feed connects
   return q;
 }
 
@@ -133,6 +136,33 @@ void Feed::set_state(const std::string& state, const std::string& error) {
   if (watcher) watcher(state, error);
 }
 
+void Feed::keep_while(std::function<bool()> used) {
+  std::lock_guard lock(mutex_);
+  used_ = std::move(used);
+}
+
+void Feed::resume() {
+  {
+    std::lock_guard lock(mutex_);
+    resume_ = true;
+  }
+  wake_.notify_all();
+}
+
+bool Feed::unused() {
+  std::function<bool()> used;
+  bool queued = false;
+  {
+    std::lock_guard lock(mutex_);
+    used = used_;
+    queued = !queues_.empty() || !pending_.empty() || resume_;
+    resume_ = false;
+  }
+  const auto now = std::chrono::steady_clock::now();
+  if (queued || (used && used())) last_used_ = now;
+  return options_.idle.count() > 0 && now - last_used_ > options_.idle;
+}
+
 std::string Feed::state() const {
   std::lock_guard lock(mutex_);
   return state_;
@@ -170,7 +200,19 @@ void Feed::fail_queues(const std::string& why) {
 
 void Feed::run() {
   auto backoff = options_.min_backoff;
+  last_used_ = std::chrono::steady_clock::now();
   for (;;) {
+    if (unused()) {  // nobody wants its frames: the device is let go until someone does
+      set_state("idle", "");
+      {
+        std::unique_lock lock(mutex_);
+        wake_.wait(lock, [&] { return stop_ || resume_ || !pending_.empty(); });
+        if (stop_) return;
+      }
+      last_used_ = std::chrono::steady_clock::now();
+      backoff = options_.min_backoff;
+      set_state("connecting", "");
+    }
     std::shared_ptr<api::TrackerSource> source;
     std::string failure;
     try {
@@ -191,9 +233,10 @@ void Feed::run() {
       if (cue) source->cue(*cue);
       set_state("connected", "");
       backoff = options_.min_backoff;
+      bool idle = false;
       try {
-        pump(*source);
-        return;  // stopped
+        if (pump(*source)) return;  // stopped
+        idle = true;
       } catch (const std::exception& e) {
         failure = e.what();
       }
@@ -205,6 +248,12 @@ void Feed::run() {
       base_.resync_events += st.resync_events;
       base_.device_errors += st.device_errors;
       base_.damaged_records += st.damaged_records;
+      if (idle) {
+        source.reset();  // closes the device
+        std::lock_guard counters(counters_->mutex);
+        counters_->status.connected = false;
+        continue;  // to the idle wait
+      }
     }
     source.reset();  // closes the device before the next attempt
     fail_queues(options_.description + ": " + failure);
@@ -222,15 +271,16 @@ void Feed::run() {
   }
 }
 
-void Feed::pump(api::TrackerSource& source) {
+bool Feed::pump(api::TrackerSource& source) {
   using Clock = std::chrono::steady_clock;
   auto last_frame = Clock::now();
   for (;;) {
     {
       std::lock_guard lock(mutex_);
-      if (stop_) return;
+      if (stop_) return true;
     }
     take_pending(source);
+    if (unused()) return false;
     auto f = source.next(std::chrono::milliseconds(100));
     const api::TrackerStatus st = source.status();
     {

@@ -1,5 +1,6 @@
 #include <handlab/analysis/hand_model.h>
 #include <handlab/analysis/rotation.h>
+#include <handlab/api/errors.h>
 #include <handlab/api/figures/figure.h>
 #include <handlab/api/joints.h>
 #include <handlab/api/reduced.h>
@@ -144,9 +145,11 @@ std::uint16_t preamble(const std::string& two) {
 // The feed of a (schema-checked) configuration, delivering rate_hz.
 std::unique_ptr<Feed> make_feed(const std::string& name, const json& c, storage::Id session,
                                 double rate_hz, const std::string& db_path,
+                                std::chrono::milliseconds idle,
                                 std::shared_ptr<NetworkSource>& network) {
   const std::string kind = c.at("kind").get<std::string>();
   FeedOptions o;
+  o.idle = idle;
   o.rate_hz = rate_hz;
   o.device_rate_hz = rate_hz;
   SourceFactory factory;
@@ -271,7 +274,8 @@ SessionAcquisition::Slot& SessionAcquisition::slot_for(const std::string& name, 
     fresh->config_text = row->config;
     fresh->rate_hz = rate_hz;
     try {
-      fresh->feed = make_feed(name, config, session, rate_hz, db_path_, fresh->network);
+      fresh->feed = make_feed(name, config, session, rate_hz, db_path_, options_.tracker_idle,
+                              fresh->network);
     } catch (...) {
       slots_.erase(key);  // no empty slot is left behind
       throw;
@@ -282,6 +286,7 @@ SessionAcquisition::Slot& SessionAcquisition::slot_for(const std::string& name, 
     slot->session = session;
     std::shared_ptr<Live> l = live(session);
     slot->feed->listen([l](const api::TrackerFrame& f) { l->frame(f); });
+    slot->feed->keep_while([l] { return l->hub.subscribers() > 0; });
     slot->feed->watch([l, name](const std::string& state, const std::string& error) {
       l->hub.publish("tracker", json{{"name", name}, {"state", state}, {"error", error}}.dump());
     });
@@ -306,6 +311,7 @@ SessionAcquisition::Slot& SessionAcquisition::connected_slot(const std::string& 
     Slot& slot = slot_for(name, session, rate_hz);
     const std::string state = slot.feed->state();
     if (state == "connected") return slot;
+    if (state == "idle") slot.feed->resume();  // wanted again: it connects
     // A failed attempt is reported at once; a first connection is waited for.
     if (state == "reconnecting" || std::chrono::steady_clock::now() >= until)
       throw api::Unavailable("tracker '" + name + "' is not connected (" + state + ")" +
@@ -348,6 +354,11 @@ api::TrackerInfo SessionAcquisition::tracker(const std::string& name) {
 
 api::TrackerInfo SessionAcquisition::configure_tracker(const std::string& name,
                                                        const json& config) {
+  if (config.at("kind") == "liberty") try {  // refused before anything is written to it
+      liberty::terminal_device(config.at("device").get<std::string>());
+    } catch (const std::runtime_error& e) {
+      throw api::InputError("request body", 0, "/device", e.what());
+    }
   std::lock_guard lock(mutex_);
   std::vector<std::pair<storage::Id, double>> reconnect;
   for (const auto& [key, slot] : slots_)

@@ -3,7 +3,8 @@
 // must be read whether or not anyone records), decimates it to the session's rate, and hands
 // every frame to the attached queues (lossless: the recorder, a boresight capture) and to one
 // live listener (which must not block). When the source fails or stalls, attached queues end
-// with that error and the feed reconnects with exponential back-off.
+// with that error and the feed reconnects with exponential back-off. A feed nobody uses for a
+// while lets its device go and stops reconnecting until it is wanted again.
 #include <handlab/api/tracker.h>
 
 #include <chrono>
@@ -27,6 +28,9 @@ struct FeedOptions {
   std::chrono::milliseconds stall{2000};  // no frame for this long: the source has failed
   std::chrono::milliseconds min_backoff{250}, max_backoff{8000};
   std::size_t queue_capacity = 60 * 240;  // frames a queue holds before it drops the oldest
+  // Unused this long (no queue attached, keep_while() false), the feed lets its device go and
+  // stops reconnecting until resume() or attach(); 0: never.
+  std::chrono::milliseconds idle{60000};
 };
 
 // Counters shared by a feed and its queues (a queue may outlive its feed).
@@ -74,8 +78,12 @@ class Feed {
   void listen(std::function<void(const api::TrackerFrame&)> listener);
   // Called on the feed's thread when the state changes (with the error, if any).
   void watch(std::function<void(const std::string& state, const std::string& error)> watcher);
+  // Called on the feed's thread: the feed is in use while it says so (e.g. a live stream has
+  // subscribers), besides its queues. Must be quick and thread-safe.
+  void keep_while(std::function<bool()> used);
+  void resume();  // an idle feed connects again
 
-  std::string state() const;  // connecting | connected | reconnecting
+  std::string state() const;  // connecting | connected | reconnecting | idle
   std::string error() const;  // the last failure
   api::TrackerStatus status() const;
   // What is done to the source's frames, for the trial's record.
@@ -83,7 +91,8 @@ class Feed {
 
  private:
   void run();
-  void pump(api::TrackerSource& source);
+  bool pump(api::TrackerSource& source);  // true: stopped, false: gone idle
+  bool unused();                          // for options_.idle (on the feed's thread)
   void take_pending(api::TrackerSource& source);
   void deliver(api::TrackerFrame& f);
   void fail_queues(const std::string& why);
@@ -99,13 +108,16 @@ class Feed {
   std::vector<std::shared_ptr<FeedQueue>> queues_;
   std::function<void(const api::TrackerFrame&)> listener_;
   std::function<void(const std::string&, const std::string&)> watcher_;
+  std::function<bool()> used_;
+  bool resume_ = false;
   std::optional<api::Cue> cue_;  // the last one, given again after a reconnect
   std::vector<std::pair<std::optional<api::Cue>, std::shared_ptr<FeedQueue>>> pending_;
   std::shared_ptr<api::TrackerSource> source_;  // while connected
   // decimation state
   std::optional<std::int64_t> last_slot_;
   std::uint32_t dropped_since_kept_ = 0;
-  api::TrackerStatus base_;  // counters of earlier connections
+  api::TrackerStatus base_;                          // counters of earlier connections
+  std::chrono::steady_clock::time_point last_used_;  // on the feed's thread
   std::thread thread_;
 };
 

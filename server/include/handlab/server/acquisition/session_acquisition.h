@@ -22,6 +22,9 @@ struct AcquisitionOptions {
   std::chrono::milliseconds connect_wait{3000};  // how long a call waits for a connection
   // Called on the recording thread after a trial of the session has been stored done.
   std::function<void(storage::Id session)> trial_done;
+  // A tracker no trial, capture or live stream uses this long stops reconnecting and lets its
+  // device go, until it is connected again.
+  std::chrono::milliseconds tracker_idle{60000};
 };
 
 class SessionAcquisition final : public api::Acquisition {
