@@ -11,6 +11,8 @@
 #include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
 
+#include <algorithm>
+#include <array>
 #include <charconv>
 #include <numbers>
 #include <sstream>
@@ -133,8 +135,9 @@ std::array<double, 64> boresight_from_body(const nlohmann::json& body, int stage
   }
 }
 
-// Stores a boresight stage and tells the session's live stream.
-Response store_boresight(Context& c, Acquisition* acquisition, storage::Boresight b) {
+// Stores a boresight stage and tells the session's live stream; answers it with `extra`.
+Response store_boresight(Context& c, Acquisition* acquisition, storage::Boresight b,
+                         const nlohmann::json& extra = nlohmann::json::object()) {
   storage::Transaction tx(c.db);
   const storage::Id id = storage::insert_boresight(c.db, b);
   storage::audit(c.db, c.actor(), "create", "boresight", id,
@@ -142,7 +145,9 @@ Response store_boresight(Context& c, Acquisition* acquisition, storage::Boresigh
   tx.commit();
   const nlohmann::json j = boresight_json(storage::latest_boresight(c.db, b.session_id, b.stage));
   if (acquisition) acquisition->notify(b.session_id, "boresight", j);
-  return json_response(j, 201);
+  nlohmann::json answer = j;
+  answer.update(extra);
+  return json_response(answer, 201);
 }
 
 std::string csv_name(const std::string& stem) {
@@ -188,19 +193,33 @@ void Router::add_data_routes() {
          const std::string tracker = session->tracker.empty() ? "simulated" : session->tracker;
          const auto captured =
              acquisition_->capture(session->id, tracker, b.window_s, spec.rate_hz);
+         // A frame with a missing, non-finite or non-unit sample of the stage (a damaged record,
+         // a sensor out for a moment) is left out; the window must keep half its frames.
          std::vector<WindowFrame> frames;
+         std::array<std::size_t, kStations> bad{};
          for (const auto& f : captured) {
            WindowFrame w;
+           bool sound = true;
            for (int s = 0; s < kStations; ++s) {
              const auto i = static_cast<std::size_t>(s);
              const auto q = analysis::checked_unit(f.q[i]);
-             if (analysis::in_boresight_stage(b.stage, s + 1) && (!f.present[i] || !q))
-               throw Conflict("station " + std::to_string(s + 1) + " gave no valid sample in " +
-                              "frame " + std::to_string(f.frame_counter) +
-                              " of the window: check the sensor and capture again");
+             if (analysis::in_boresight_stage(b.stage, s + 1) && (!f.present[i] || !q)) {
+               sound = false;
+               ++bad[i];
+             }
              w[i] = q.value_or(analysis::identity());
            }
-           frames.push_back(w);
+           if (sound) frames.push_back(w);
+         }
+         const std::size_t skipped = captured.size() - frames.size();
+         if (frames.empty() || frames.size() * 2 < captured.size()) {
+           const auto worst = std::max_element(bad.begin(), bad.end()) - bad.begin();
+           throw Conflict(std::to_string(skipped) + " of the window's " +
+                          std::to_string(captured.size()) +
+                          " frames had no valid sample of every station (station " +
+                          std::to_string(worst + 1) + " in " +
+                          std::to_string(bad[static_cast<std::size_t>(worst)]) +
+                          "): check the sensors and capture again");
          }
          try {
            b.quaternions =
@@ -208,7 +227,7 @@ void Router::add_data_routes() {
          } catch (const std::invalid_argument& e) {
            throw Conflict(e.what());
          }
-         return store_boresight(c, acquisition_, b);
+         return store_boresight(c, acquisition_, b, {{"skipped_frames", skipped}});
        }});
   add({"GET", "/api/v1/trials/{id}/samples",
        "a trial's samples (?boresighted=true applies the session's boresight; ?format=csv)",

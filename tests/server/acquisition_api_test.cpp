@@ -7,6 +7,8 @@
 #include <handlab/api/io/gzip.h>
 #include <handlab/server/acquisition/simulated_tracker.h>
 
+#include <atomic>
+#include <functional>
 #include <sstream>
 #include <thread>
 
@@ -238,6 +240,22 @@ TEST_F(Lab, TrackersAreConfiguredByNameAndReportTheirDevicesErrors) {
   EXPECT_EQ(client->Delete("/api/v1/trackers/simulated", auth("admin"))->status, 409);
   EXPECT_EQ(client->Delete("/api/v1/trackers/rig", auth("admin"))->status, 204);
   EXPECT_EQ(get("/api/v1/trackers/rig")->status, 404);
+}
+
+// Issue 13 item 4: a device that is not a terminal under /dev on its real path is refused when
+// configured, before anything is written to it.
+TEST_F(Lab, ATrackerDeviceMustBeATerminalUnderDev) {
+  const auto file = dir / "some-file";
+  test::write_file(file, "");
+  const auto r =
+      put("/api/v1/trackers/rig", {{"kind", "liberty"}, {"device", "/dev/.." + file.string()}});
+  EXPECT_EQ(r->status, 422) << r->body;
+  EXPECT_NE(r->body.find("not a terminal"), std::string::npos) << r->body;
+  EXPECT_NE(r->body.find("/device"), std::string::npos) << r->body;
+  EXPECT_EQ(get("/api/v1/trackers/rig")->status, 404);
+  EXPECT_EQ(put("/api/v1/trackers/rig", {{"kind", "liberty"}, {"device", "/dev/null"}})->status,
+            422);
+  EXPECT_TRUE(test::read_file(file).empty());
 }
 
 // The issue's "done when": a whole shenoy2022 session through the API (two-stage boresight,
@@ -538,6 +556,41 @@ TEST_F(Lab, ANetworkSourceRecordsPostedFramesAndNamesTheBadLine) {
   EXPECT_EQ(post(other + "/stream", lines, "experimenter", "application/x-ndjson")->status, 409);
 }
 
+// Issue 13 item 11: a few bad samples in the boresight window are left out (and counted); only a
+// window with too few good frames is refused.
+TEST_F(Lab, ABoresightCaptureSkipsBadSamplesAndRefusesOnlyTooFewGoodOnes) {
+  const std::string s = glove_session("P01");
+  // The bridge sends until the capture is done, station 5 missing where `bad` says.
+  const auto capture = [&](const std::function<bool(int)>& bad) {
+    std::atomic<bool> done{false};
+    std::thread bridge([&] {
+      httplib::Client own("127.0.0.1", server->port());  // a client is not shared by threads
+      for (int f = 0; !done; f += 10) {
+        std::ostringstream ndjson;
+        for (int k = f; k < f + 10; ++k) {
+          json q = identity_quaternions();
+          if (bad(k)) q[4] = nullptr;  // station 5, of stage 1
+          ndjson << json{{"frame", k}, {"t", k / 100.0}, {"q", q}}.dump() << "\n";
+        }
+        own.Post(s + "/stream", auth("experimenter"), ndjson.str(), "application/x-ndjson");
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      }
+    });
+    auto r = post(s + "/boresights/capture", R"({"stage": 1, "window_s": 0.5})", "experimenter");
+    done = true;
+    bridge.join();
+    return r;
+  };
+  const auto few = capture([](int k) { return k % 10 == 3; });
+  ASSERT_EQ(few->status, 201) << few->body;
+  EXPECT_GE(body(few).at("skipped_frames").get<int>(), 4);  // 5 of the window's 50, ± one
+  EXPECT_LE(body(few).at("skipped_frames").get<int>(), 6);
+  const auto most = capture([](int k) { return k % 4 != 0; });
+  EXPECT_EQ(most->status, 409) << most->body;
+  EXPECT_NE(body(most).at("detail").get<std::string>().find("(station 5 in "), std::string::npos)
+      << most->body;
+}
+
 // Issue 6's reduced-sensor mode: a sensor-reduction network trained on the reference study,
 // attached to a session whose glove sends only the layout's 8 stations; the live stream and the
 // stored trial carry the whole hand it predicts.
@@ -679,6 +732,32 @@ TEST_F(Lab, TheLibertyDriverOverTheEmulatorGivesTheSimulatorsSamples) {
         ASSERT_EQ(q[i][st][k].get<double>(), f->q[st][k]) << "frame " << c << " station " << st;
     ++i;
   }
+}
+
+// Issue 13 item 5, its reproduction: a line that corrupts 1 % of the records. A damaged frame
+// count is outvoted or refused, not taken for thousands of dropped frames, and no damaged sample
+// is stored.
+TEST_F(Lab, ACorruptingLineLosesNoTrialAndStoresNoDamagedSample) {
+  test::ChildProcess emulator({"emulate", "--seed", "7", "--faults", "corrupt=0.01"});
+  const std::string s = liberty_session(emulator.first_line());
+  const int trial = start(s, {{"movement", "P1"}, {"seconds", 3.0}}).at("trial_id");
+  const json t = finished(trial);
+  ASSERT_EQ(t.at("status"), "done") << t.dump();
+  EXPECT_EQ(t.at("frame_count"), 300);
+  EXPECT_LT(t.at("dropped_frames").get<int>(), 10) << t.dump();
+  EXPECT_GT(t.at("damaged_records").get<int>(), 0) << t.dump();
+  const json stored = samples(trial);
+  const auto counters = stored.at("frame_counter").get<std::vector<std::uint32_t>>();
+  for (std::size_t i = 1; i < counters.size(); ++i) {
+    ASSERT_GT(counters[i], counters[i - 1]);
+    ASSERT_LT(counters[i] - counters[i - 1], 10u) << "frame " << i;
+  }
+  for (const auto& frame : stored.at("quaternions"))
+    for (const auto& q : frame) {
+      if (q[0].is_null()) continue;  // a hole (NaN)
+      const analysis::Quat v(q[0], q[1], q[2], q[3]);
+      ASSERT_NEAR(v.norm(), 1.0, 1e-3) << q.dump();
+    }
 }
 
 TEST_F(Lab, ADisconnectedDeviceInterruptsTheTrialAndTheServerCarriesOn) {
