@@ -52,33 +52,6 @@ std::string media_type(const std::string& content_type) {
   return t;
 }
 
-void send(httplib::Response& res, const api::Response& r) {
-  res.status = r.status;
-  for (const auto& [k, v] : r.headers) res.set_header(k, v);
-  // Answers of the API are what they say they are, and for this request only.
-  res.set_header("X-Content-Type-Options", "nosniff");
-  res.set_header("Cache-Control", "no-store");
-  if (r.stream) {
-    res.set_chunked_content_provider(
-        r.content_type, [stream = r.stream](size_t, httplib::DataSink& sink) {
-          // A failure after the headers cannot become a problem answer: the connection is cut
-          // (false), so the client sees an incomplete body, never a short complete one.
-          try {
-            stream([&sink](std::string_view piece) {
-              return sink.is_writable() && sink.write(piece.data(), piece.size());
-            });
-          } catch (const std::exception& e) {
-            std::cerr << "handlab serve: a streamed answer failed: " << e.what() << '\n';
-            return false;
-          }
-          sink.done();
-          return true;
-        });
-  } else if (r.status != 204) {
-    res.set_content(r.body, r.content_type);
-  }
-}
-
 // Waits until `fd` is ready for `events` or `deadline` passes: false unless ready. Looks every
 // 100 ms whether the server is stopping (its listening socket closed), so that no connection
 // holds up a stop.
@@ -122,6 +95,7 @@ class Connection final : public httplib::Stream {
   struct Admission {
     std::optional<api::Response> refusal;  // answered without reading the body
     std::size_t body_limit = 0;            // bytes of body its route reads
+    bool body_pending = false;             // a body to read, not yet read whole
   };
 
   Connection(int fd, const Limits& limits, const std::atomic<int>& listener)
@@ -146,7 +120,12 @@ class Connection final : public httplib::Stream {
     in_headers_ = false;
     request_ = &request;
     admission = {};
+    body_bytes_ = 0;
   }
+  // More of a body came than it may take on the wire: its limit twice over (chunk framing, a
+  // compression that grew it) and 64 KiB. Its reads then fail, so that no part of httplib's
+  // reading of it (a chunk-size line that never ends) grows without bound.
+  bool body_over_cap() const { return body_bytes_ > 2 * admission.body_limit + (64u << 10); }
   // Ends the connection after this answer, which says so: the request's body is left unread
   // (in all or in part), and what follows it cannot be taken for the next request.
   void close_after_answer() {
@@ -183,7 +162,9 @@ class Connection final : public httplib::Stream {
       length_ = static_cast<std::size_t>(n);
     }
     size = std::min(size, length_ - pos_);
-    if (in_headers_ && (header_bytes_ += size) > kMaxHeaderBytes) return -1;
+    if (in_headers_ ? (header_bytes_ += size) > kMaxHeaderBytes
+                    : (body_bytes_ += size, body_over_cap()))
+      return -1;
     std::memcpy(ptr, buffer_.data() + pos_, size);
     pos_ += size;
     return static_cast<ssize_t>(size);
@@ -217,11 +198,42 @@ class Connection final : public httplib::Stream {
   std::array<char, 4096> buffer_{};
   std::size_t pos_ = 0, length_ = 0;
   bool in_headers_ = false;
-  std::size_t header_bytes_ = 0;
+  std::size_t header_bytes_ = 0, body_bytes_ = 0;
   Clock::time_point headers_deadline_;
   httplib::Request* request_ = nullptr;
   bool closing_ = false;
 };
+
+void send(httplib::Response& res, const api::Response& r) {
+  // A body left unread (a route that refused before reading it, or stopped at a bad line): what
+  // follows it cannot be taken for the next request.
+  if (Connection* c = Connection::current(); c && c->admission.body_pending)
+    c->close_after_answer();
+  res.status = r.status;
+  for (const auto& [k, v] : r.headers) res.set_header(k, v);
+  // Answers of the API are what they say they are, and for this request only.
+  res.set_header("X-Content-Type-Options", "nosniff");
+  res.set_header("Cache-Control", "no-store");
+  if (r.stream) {
+    res.set_chunked_content_provider(
+        r.content_type, [stream = r.stream](size_t, httplib::DataSink& sink) {
+          // A failure after the headers cannot become a problem answer: the connection is cut
+          // (false), so the client sees an incomplete body, never a short complete one.
+          try {
+            stream([&sink](std::string_view piece) {
+              return sink.is_writable() && sink.write(piece.data(), piece.size());
+            });
+          } catch (const std::exception& e) {
+            std::cerr << "handlab serve: a streamed answer failed: " << e.what() << '\n';
+            return false;
+          }
+          sink.done();
+          return true;
+        });
+  } else if (r.status != 204) {
+    res.set_content(r.body, r.content_type);
+  }
+}
 
 // Set on the listening thread for a connection over the limit, which is then told so at once.
 thread_local bool over_connection_limit = false;
@@ -377,10 +389,11 @@ class Server final : public httplib::Server {
                              on_headers(request, connection);
                            });
       on_answered();
+      if (connection.admission.body_pending) break;  // what follows is the rest of the body
       if (!ok || closed || connection.closing()) break;
     }
     Connection::current() = nullptr;
-    if (connection.closing()) connection.linger();
+    if (connection.closing() || connection.admission.body_pending) connection.linger();
     ::shutdown(sock, SHUT_RDWR);
     ::close(sock);
     return ok;
@@ -440,10 +453,12 @@ std::optional<api::Response> read_body(const httplib::ContentReader& reader,
         over = n > limit - total;
         total += n;
         return !over && sink(data, n);
-      }))
+      })) {
+    connection.admission.body_pending = false;
     return std::nullopt;
+  }
   connection.close_after_answer();
-  if (over) return too_large(limit);
+  if (over || connection.body_over_cap()) return too_large(limit);
   return api::problem(400, "Bad Request", "the request body was cut short");
 }
 
@@ -523,6 +538,12 @@ struct HttpServer::Impl {
       admission.refusal = std::move(r);
       connection.close_after_answer();
     };
+    // httplib parses a few methods more (PRI, CONNECT, TRACE), and would read a PRI's body
+    // whole, uncapped.
+    constexpr std::string_view kMethods[] = {"GET",   "HEAD",   "POST",   "PUT",
+                                             "PATCH", "DELETE", "OPTIONS"};
+    if (std::find(std::begin(kMethods), std::end(kMethods), req.method) == std::end(kMethods))
+      return refuse(api::problem(405, "Method Not Allowed", req.method + " is not served here"));
     if (std::any_of(req.path.begin(), req.path.end(),
                     [](unsigned char c) { return c < 0x20 || c == 0x7f; }))
       return refuse(api::problem(400, "Bad Request", "the path has a control character"));
@@ -551,6 +572,7 @@ struct HttpServer::Impl {
         std::min(route ? route->max_body : api::Route::kJsonBodyLimit, config.max_body_bytes);
     if (!body) return;  // handle() refuses it, if it must
     if (auto refused = router.refusal(r)) return refuse(std::move(*refused));
+    admission.body_pending = true;
     std::uint64_t length = 0;
     if (req.has_header("Content-Length")) {
       const std::string value = req.get_header_value("Content-Length");

@@ -291,6 +291,39 @@ TEST(Http, ChunkedAndCompressedBodiesAreCutAtTheLimit) {
 
 // Item 3 of issue 13: a client that sends its headers slowly is cut off at their deadline,
 // however often it sends a line.
+// From review: a method httplib parses beyond the served ones (PRI, whose body it would read
+// whole) is refused from its headers; a chunk-size line that never ends is cut at the body's
+// limit on the wire; a body a route refused before reading is never taken for the next request.
+TEST(Http, OddMethodsEndlessChunkLinesAndUnreadBodiesAreRefused) {
+  test::TempDir dir;
+  test::RunningServer s(config_with_tokens(dir));
+  EXPECT_EQ(status_line(s.port(),
+                        "PRI /index.html HTTP/1.1\r\nHost: t\r\nTransfer-Encoding: chunked\r\n\r\n",
+                        chunked(std::string(8u << 20, 'x'))),
+            "HTTP/1.1 405 Method Not Allowed");
+  EXPECT_EQ(status_line(s.port(),
+                        std::string("POST /api/v1/hand-points HTTP/1.1\r\nHost: t\r\n") +
+                            "Authorization: Bearer " + kViewerSecret +
+                            "\r\nContent-Type: application/json\r\n"
+                            "Transfer-Encoding: chunked\r\n\r\n",
+                        std::string(8u << 20, 'f')),
+            "HTTP/1.1 413 Payload Too Large");
+  // The stream of a session that does not exist is refused before its body is read: the body,
+  // here a request of its own, gets no answer.
+  const std::string smuggled = "GET /api/v1/version HTTP/1.1\r\nHost: t\r\n\r\n";
+  const std::string all = answer_to(
+      s.port(), "POST /api/v1/sessions/999/stream HTTP/1.1\r\nHost: t\r\nAuthorization: Bearer " +
+                    std::string(kAdminSecret) +
+                    "\r\nContent-Type: application/x-ndjson\r\nContent-Length: " +
+                    std::to_string(smuggled.size()) + "\r\n\r\n" + smuggled);
+  EXPECT_EQ(all.substr(0, all.find("\r\n")), "HTTP/1.1 404 Not Found") << all;
+  EXPECT_EQ(all.find("HTTP/1.1", 1), std::string::npos) << all;
+  httplib::Client c("127.0.0.1", s.port());
+  const auto health = c.Get("/healthz");
+  ASSERT_TRUE(health);
+  EXPECT_EQ(health->status, 200);
+}
+
 TEST(Http, HeadersHaveATotalDeadline) {
   test::TempDir dir;
   HttpConfig config = config_for(dir);
