@@ -3,6 +3,7 @@
 #include <handlab/server/acquisition/simulated_tracker.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <future>
 #include <limits>
@@ -273,6 +274,52 @@ TEST_F(Recording, DamagedRecordsAreCountedAndNeverStored) {
   }
   EXPECT_TRUE(std::isnan(c.quaternions[(3 * 16 + 2) * 4]));  // frame 3, station 3: a hole
   EXPECT_TRUE(std::isnan(c.quaternions[(7 * 16 + 1) * 4]));  // frame 7, station 2
+}
+
+// A tracker whose frame count starts over after 40 frames (a device reset, a reconnected
+// bridge), saying so in its resync count or not.
+class RestartingTracker : public api::TrackerSource {
+ public:
+  explicit RestartingTracker(bool reports_resync) : reports_(reports_resync) {}
+  std::optional<api::TrackerFrame> next(std::chrono::milliseconds t) override {
+    auto f = inner_.next(t);
+    if (f->frame_counter > 40) {
+      f->frame_counter -= 40;
+      restarted_ = true;
+    }
+    return f;
+  }
+  api::TrackerStatus status() const override {
+    api::TrackerStatus s = inner_.status();
+    s.resync_events += reports_ && restarted_;
+    return s;
+  }
+
+ private:
+  bool reports_;
+  std::atomic<bool> restarted_{false};
+  SimulatedTracker inner_{[] {
+    SimulatedTrackerOptions o;
+    o.paced = false;
+    return o;
+  }()};
+};
+
+// From review: a count that starts over is not taken for damage for the rest of the trial. A
+// resync the source reports lets the next frame in; without one, the first frame after the
+// restart is refused and the one that runs on from it is taken.
+TEST_F(Recording, AFrameCountThatStartsOverIsRecordedOn) {
+  for (const bool reported : {true, false}) {
+    RestartingTracker tracker(reported);
+    TrialRecorder recorder(db, tracker);
+    const TrialResult r = recorder.record({session, "P1", 1, 1.0, 100.0, "sim"});
+    EXPECT_EQ(r.status, "done") << reported;
+    EXPECT_EQ(r.frames, 100) << reported;
+    EXPECT_EQ(r.damaged_records, reported ? 0 : 1);
+    const storage::SampleChunk c = storage::read_samples(db, r.trial_id);
+    ASSERT_EQ(c.frames(), 100u);
+    EXPECT_EQ(c.frame_counter[41], reported ? 1u : 2u) << reported;
+  }
 }
 
 // A real kill -9 in the middle of a trial: at most the chunk in progress is lost, and recovery

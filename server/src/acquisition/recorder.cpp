@@ -64,6 +64,8 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   std::array<std::int64_t, 16> station_counts{};
   std::optional<bool> positions;              // decided by the first frame
   std::optional<std::uint32_t> last_counter;  // of the last frame stored
+  std::int64_t refused_counter = -1;          // of the frame refused just before (-1: none)
+  std::uint64_t resyncs_seen = before.resync_events;
   const auto flush = [&] {
     if (chunk.frames() == 0) return;
     storage::commit_samples(db_, t.id, chunk);  // with other recorders' chunks of this file
@@ -109,12 +111,25 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
     }
     last_frame = std::chrono::steady_clock::now();
     if (result.frames > 0) result.dropped_frames += f->dropped_before;
-    // Every record is checked before it is stored: a frame whose count does not advance or
-    // whose time is not finite is left out, a damaged station's sample is stored as a hole.
-    if (!std::isfinite(f->device_time_s) || (last_counter && f->frame_counter <= *last_counter)) {
+    // Every record is checked before it is stored: a frame whose time is not finite, or whose
+    // count does not advance, is left out, a damaged station's sample is stored as a hole. A
+    // count that went back is the device's starting over, not damage, when the source says it
+    // resynchronised since, or when the next frame runs on from it.
+    if (!std::isfinite(f->device_time_s)) {
       ++result.damaged_records;
       continue;
     }
+    if (last_counter && f->frame_counter <= *last_counter) {
+      const std::uint64_t resyncs = source_.status().resync_events;
+      const bool started_over = resyncs != resyncs_seen || f->frame_counter == refused_counter + 1;
+      resyncs_seen = resyncs;
+      if (!started_over) {
+        refused_counter = f->frame_counter;
+        ++result.damaged_records;
+        continue;
+      }
+    }
+    refused_counter = -1;
     last_counter = f->frame_counter;
     for (std::size_t s = 0; s < 16; ++s)
       if (f->present[s] && !sound_sample(*f, s)) {
