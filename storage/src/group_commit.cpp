@@ -52,14 +52,25 @@ void write_pending(Database& db, Group& g, std::unique_lock<std::mutex>& lock) {
     lock.lock();
     batch.swap(g.pending);
     lock.unlock();
-    for (Pending* p : batch) try {
+    // Each chunk in a savepoint of its own: whatever one chunk's fault (a constraint, its trial
+    // deleted, memory), only its own rows are backed out, unless the error ended the whole
+    // transaction (disk full, I/O): then every chunk of it is lost.
+    const auto exec = [&](const char* sql) {
+      if (const int rc = sqlite3_exec(db.handle(), sql, nullptr, nullptr, nullptr); rc != SQLITE_OK)
+        detail::fail(db.handle(), sql, rc);
+    };
+    for (Pending* p : batch) {
+      exec("SAVEPOINT chunk");
+      try {
         append_samples(db, p->trial_id, p->chunk);
-      } catch (const StorageError&) {
-        // SQLite backs out the failed statement alone (a constraint) unless the error ended the
-        // transaction (disk full, I/O): then every chunk of it is lost.
+        exec("RELEASE chunk");
+      } catch (...) {
         if (sqlite3_get_autocommit(db.handle())) throw;
+        exec("ROLLBACK TO chunk");
+        exec("RELEASE chunk");
         p->error = std::current_exception();
       }
+    }
     tx.commit();
   } catch (...) {
     failed = std::current_exception();
