@@ -469,7 +469,7 @@ TEST_F(Rest, ExportsAndJointsAreStreamedAndEqualTheirInMemoryForms) {
 }
 
 // The peak resident memory of a process so far, in bytes (VmHWM).
-long peak_rss(pid_t pid) {
+[[maybe_unused]] long peak_rss(pid_t pid) {
   std::ifstream status("/proc/" + std::to_string(pid) + "/status");
   for (std::string line; std::getline(status, line);)
     if (line.rfind("VmHWM:", 0) == 0) return std::stol(line.substr(6)) * 1024;
