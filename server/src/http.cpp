@@ -544,6 +544,14 @@ struct HttpServer::Impl {
                                              "PATCH", "DELETE", "OPTIONS"};
     if (std::find(std::begin(kMethods), std::end(kMethods), req.method) == std::end(kMethods))
       return refuse(api::problem(405, "Method Not Allowed", req.method + " is not served here"));
+    // httplib compresses with Brotli at its best quality: seconds for three.js' 1.4 MB (the cue
+    // screen's first paint), worse for an export. gzip costs milliseconds a megabyte: it is the
+    // one offered.
+    if (const auto it = req.headers.find("Accept-Encoding"); it != req.headers.end()) {
+      const bool gzip = it->second.find("gzip") != std::string::npos;
+      req.headers.erase("Accept-Encoding");
+      if (gzip) req.headers.emplace("Accept-Encoding", "gzip");
+    }
     if (std::any_of(req.path.begin(), req.path.end(),
                     [](unsigned char c) { return c < 0x20 || c == 0x7f; }))
       return refuse(api::problem(400, "Bad Request", "the path has a control character"));

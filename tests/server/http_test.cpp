@@ -324,6 +324,19 @@ TEST(Http, OddMethodsEndlessChunkLinesAndUnreadBodiesAreRefused) {
   EXPECT_EQ(health->status, 200);
 }
 
+// From the browser test: answers are compressed with gzip, never with httplib's Brotli at its
+// best quality, which took 2 s for three.js (1.4 MB) and so delayed the cue screen.
+TEST(Http, AnswersAreGzippedNotBrotliCompressed) {
+  test::TempDir dir;
+  test::RunningServer s(config_with_tokens(dir));
+  const Answer version = get(s.port(), "/api/v1/version", "Accept-Encoding: gzip, deflate, br\r\n");
+  EXPECT_EQ(version.status_line, "HTTP/1.1 200 OK");
+  EXPECT_NE(version.headers.find("Content-Encoding: gzip"), std::string::npos) << version.headers;
+  const Answer only_br = get(s.port(), "/api/v1/version", "Accept-Encoding: br\r\n");
+  EXPECT_EQ(only_br.headers.find("Content-Encoding"), std::string::npos) << only_br.headers;
+  EXPECT_EQ(nlohmann::json::parse(only_br.body).at("name"), "handlab");
+}
+
 TEST(Http, HeadersHaveATotalDeadline) {
   test::TempDir dir;
   HttpConfig config = config_for(dir);
