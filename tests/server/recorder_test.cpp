@@ -32,6 +32,21 @@ class Recording : public ::testing::Test {
     s.protocol_id = storage::insert_protocol(db, {0, "t", 1, "{}", ""});
     session = storage::insert_session(db, s);
   }
+  // Another connection (an import, a big delete) holding the write lock for 6 s, longer than
+  // the 5 s busy timeout of one try; returns once it holds it.
+  std::thread hold_database() {
+    std::promise<void> locked;
+    auto held = locked.get_future();
+    std::thread writer([this, locked = std::move(locked)]() mutable {
+      storage::Database other = storage::Database::open(path);
+      storage::Transaction tx(other);
+      locked.set_value();
+      std::this_thread::sleep_for(std::chrono::seconds(6));
+      tx.commit();
+    });
+    held.wait();
+    return writer;
+  }
   static SimulatedTrackerOptions fast() {
     SimulatedTrackerOptions o;
     o.paced = false;
@@ -72,19 +87,10 @@ TEST_F(Recording, StoresEveryFrameInChunksAndRepeatsAreNewAttempts) {
 // and stores them once the database is free, instead of ending the trial.
 TEST_F(Recording, AnotherWriterHoldingTheDatabaseDelaysTheTrialButLosesNothing) {
   SimulatedTracker tracker(fast());
-  std::promise<void> locked;
   std::thread importer;
   RecorderOptions o;
   o.committed = [&](const storage::SampleChunk&) {
-    if (importer.joinable()) return;
-    importer = std::thread([&] {  // longer than the 5 s busy timeout of one try
-      storage::Database other = storage::Database::open(path);
-      storage::Transaction tx(other);
-      locked.set_value();
-      std::this_thread::sleep_for(std::chrono::seconds(6));
-      tx.commit();
-    });
-    locked.get_future().wait();
+    if (!importer.joinable()) importer = hold_database();
   };
   TrialRecorder recorder(db, tracker, o);
   const TrialResult r = recorder.record({session, "P1", 1, 1.0, 100.0, "sim"});
@@ -98,15 +104,7 @@ TEST_F(Recording, AnotherWriterHoldingTheDatabaseDelaysTheTrialButLosesNothing) 
 
 // The same writer already holding the database when the trial starts: its row waits too.
 TEST_F(Recording, AnotherWriterHoldingTheDatabaseAtTheStartDelaysTheTrialButLosesNothing) {
-  std::promise<void> locked;
-  std::thread importer([&] {  // longer than the 5 s busy timeout of one try
-    storage::Database other = storage::Database::open(path);
-    storage::Transaction tx(other);
-    locked.set_value();
-    std::this_thread::sleep_for(std::chrono::seconds(6));
-    tx.commit();
-  });
-  locked.get_future().wait();
+  std::thread importer = hold_database();
   SimulatedTracker tracker(fast());
   TrialRecorder recorder(db, tracker);
   TrialResult r;
