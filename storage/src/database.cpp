@@ -1,6 +1,10 @@
+#include <fcntl.h>
 #include <handlab/storage/database.h>
 #include <sqlite3.h>
+#include <unistd.h>
 
+#include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <mutex>
 
@@ -90,6 +94,31 @@ std::span<const std::byte> Statement::blob(int col) const {
   return {p, static_cast<std::size_t>(sqlite3_column_bytes(stmt_, col))};
 }
 
+// The turn of this process's write transactions on one database file (see Transaction). A
+// mutex and a condition variable rather than std::timed_mutex, whose timed lock GCC 12's
+// ThreadSanitizer does not see (pthread_mutex_clocklock), so it reported every turn as a race.
+class WriterTurn {
+ public:
+  bool take(std::chrono::milliseconds timeout) {
+    std::unique_lock lock(mutex_);
+    if (!free_.wait_for(lock, timeout, [this] { return !held_; })) return false;
+    held_ = true;
+    return true;
+  }
+  void give_back() noexcept {
+    {
+      std::lock_guard lock(mutex_);
+      held_ = false;
+    }
+    free_.notify_one();
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable free_;
+  bool held_ = false;
+};
+
 }  // namespace detail
 
 namespace {
@@ -106,16 +135,17 @@ int user_version(sqlite3* db) {
   return s.step() ? static_cast<int>(s.int64(0)) : 0;
 }
 
-// The turn of this process's write transactions on one database file (see Transaction).
-std::shared_ptr<std::timed_mutex> writer_turn(sqlite3* db) {
+using detail::WriterTurn;
+
+std::shared_ptr<WriterTurn> writer_turn(sqlite3* db) {
   static std::mutex mutex;
-  static std::map<std::string, std::weak_ptr<std::timed_mutex>> turns;
+  static std::map<std::string, std::weak_ptr<WriterTurn>> turns;
   const std::string key = detail::database_key(db);
   std::lock_guard lock(mutex);
   std::erase_if(turns, [](const auto& t) { return t.second.expired(); });
   auto& slot = turns[key];
   auto turn = slot.lock();
-  if (!turn) slot = turn = std::make_shared<std::timed_mutex>();
+  if (!turn) slot = turn = std::make_shared<WriterTurn>();
   return turn;
 }
 
@@ -248,18 +278,29 @@ Transaction::Transaction(Database& db)
       turn_(writer_turn(db.handle())),
       // Not had within the busy timeout (e.g. this thread holds another connection's
       // transaction on the same file): SQLite's own busy handling decides.
-      held_(*turn_, std::chrono::milliseconds(detail::kBusyTimeoutMs)) {
-  exec(db.handle(), "BEGIN IMMEDIATE", "begin transaction");
+      has_turn_(turn_->take(std::chrono::milliseconds(detail::kBusyTimeoutMs))) {
+  try {
+    exec(db.handle(), "BEGIN IMMEDIATE", "begin transaction");
+  } catch (...) {
+    release_turn();
+    throw;
+  }
 }
 
 Transaction::~Transaction() {
   if (db_) sqlite3_exec(db_->handle(), "ROLLBACK", nullptr, nullptr, nullptr);
+  release_turn();
 }
 
 void Transaction::commit() {
   exec(db_->handle(), "COMMIT", "commit");
   db_ = nullptr;
-  if (held_.owns_lock()) held_.unlock();
+  release_turn();
+}
+
+void Transaction::release_turn() noexcept {
+  if (has_turn_) turn_->give_back();
+  has_turn_ = false;
 }
 
 }  // namespace handlab::storage

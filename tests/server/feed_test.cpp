@@ -5,6 +5,7 @@
 #include <handlab/server/acquisition/live_hub.h>
 
 #include <atomic>
+#include <mutex>
 #include <thread>
 
 namespace handlab::server::acquisition {
@@ -26,7 +27,9 @@ class CountingSource : public api::TrackerSource {
     f.frame_counter = counter_++;
     f.device_time_s = f.frame_counter / 240.0;
     f.present.fill(true);
-    cued_movement = last_cue_;
+    std::lock_guard lock(cues_mutex_);
+    if (cues_.empty() || cues_.back().second != last_cue_)
+      cues_.emplace_back(f.frame_counter, last_cue_);
     return f;
   }
   api::TrackerStatus status() const override {
@@ -35,13 +38,22 @@ class CountingSource : public api::TrackerSource {
     s.resync_events = 2;
     return s;
   }
-  void cue(const api::Cue& c) override { last_cue_ = c.movement; }
-  std::string cued_movement;  // the cue in force for the last frame made
+  void cue(const api::Cue& c) override { last_cue_ = c.movement; }  // on the feed's thread
+  // The cue in force when the frame `counter` was made (read from any thread).
+  std::string cue_of(std::uint32_t counter) const {
+    std::lock_guard lock(cues_mutex_);
+    std::string in_force;
+    for (const auto& [first, movement] : cues_)
+      if (first <= counter) in_force = movement;
+    return in_force;
+  }
 
  private:
   std::uint32_t lifetime_, counter_ = 0;
   std::vector<std::uint32_t> skip_;
   std::string last_cue_;
+  mutable std::mutex cues_mutex_;
+  std::vector<std::pair<std::uint32_t, std::string>> cues_;  // (first frame, cue) as it changed
 };
 
 std::vector<api::TrackerFrame> take(FeedQueue& q, std::size_t n) {
@@ -103,8 +115,9 @@ TEST(Feed, ACueReachesTheSourceBeforeTheQueuesFirstFrame) {
   for (int i = 0; i < 20; ++i) {
     const std::string movement = "M" + std::to_string(i);
     const auto q = feed.attach(api::Cue{movement, 1, {}});
-    ASSERT_FALSE(take(*q, 1).empty());
-    EXPECT_EQ(source->cued_movement, movement);
+    const auto first = take(*q, 1);
+    ASSERT_FALSE(first.empty());
+    EXPECT_EQ(source->cue_of(first[0].frame_counter), movement);
     feed.detach(q);
   }
 }

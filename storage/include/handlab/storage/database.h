@@ -1,8 +1,8 @@
 #pragma once
 // The SQLite store. This module is the only code that holds SQL or includes <sqlite3.h>.
+#include <cstdint>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -15,7 +15,8 @@ namespace handlab::storage {
 
 namespace detail {
 class Statement;
-}
+class WriterTurn;
+}  // namespace detail
 
 // Broken storage: carries SQLite's primary and extended result codes.
 class StorageError : public std::runtime_error {
@@ -79,7 +80,7 @@ class Database {
 
 // A write transaction (BEGIN IMMEDIATE) that rolls back on scope exit unless committed.
 // Not nestable. The destructor never throws. The write transactions of one process on one
-// database file first take turns on a mutex (waiting at most the busy timeout), so they follow
+// database file first take turns (waiting at most the busy timeout), so they follow
 // each other at once: SQLite's busy handler would have them poll with sleeps of up to 100 ms,
 // the lock going to whoever polls first, and refuse after the busy timeout under many writers.
 class Transaction {
@@ -91,9 +92,10 @@ class Transaction {
   void commit();
 
  private:
+  void release_turn() noexcept;
   Database* db_;
-  std::shared_ptr<std::timed_mutex> turn_;
-  std::unique_lock<std::timed_mutex> held_;
+  std::shared_ptr<detail::WriterTurn> turn_;
+  bool has_turn_;
 };
 
 }  // namespace handlab::storage
