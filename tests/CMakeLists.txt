@@ -38,7 +38,8 @@ handlab_test(server_tests
   SOURCES server/cli_test.cpp server/http_test.cpp server/rest_test.cpp
           server/liberty_codec_test.cpp server/liberty_emulator_test.cpp server/liberty_driver_test.cpp
           server/simulated_tracker_test.cpp server/recorder_test.cpp
-          server/feed_test.cpp server/acquisition_api_test.cpp server/jobs_api_test.cpp
+          server/feed_test.cpp server/acquisition_api_test.cpp server/live_api_test.cpp
+          server/devices_api_test.cpp server/jobs_api_test.cpp
   LIBS handlab_server PkgConfig::HTTPLIB SQLite::SQLite3)
 target_compile_definitions(server_tests PRIVATE HANDLAB_BINARY="$<TARGET_FILE:handlab>")
 add_dependencies(server_tests handlab)
