@@ -29,7 +29,7 @@ int version(std::span<char* const> argv, std::ostream& out, std::ostream&) {
 
 constexpr const char* kServeUsage =
     R"(usage: handlab serve [--db PATH] [--port N] [--bind ADDR] [--web DIR] [--threads N] [--max-body-mb N]
-                    [--max-connections N] [--display-hz HZ] [--job-workers N]
+                    [--max-connections N] [--display-hz HZ] [--job-workers N] [--min-free-mb N]
 
 Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pages.
 
@@ -44,6 +44,8 @@ Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pag
   --display-hz HZ  frames per second on the live streams (default 25)
   --job-workers N  analysis jobs run at once (default 1)
   --max-body-mb N  largest request body accepted, in MiB (default 512; larger get 413)
+  --min-free-mb N  free space kept on the database's disk: a trial that would leave less is
+                 refused with 409 (default 64)
 
 Every /api route but /api/v1/version needs a bearer token (handlab token create).
 Prints "listening on http://ADDR:PORT" once it accepts connections; stops cleanly on
@@ -53,7 +55,7 @@ SIGINT or SIGTERM.
 int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   const Args a = parse_args(argv,
                             {"--db", "--port", "--bind", "--web", "--threads", "--max-body-mb",
-                             "--max-connections", "--display-hz", "--job-workers"},
+                             "--max-connections", "--display-hz", "--job-workers", "--min-free-mb"},
                             {});
   if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
   HttpConfig config;
@@ -77,6 +79,10 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   const int max_body_mb = a.integer("--max-body-mb", 512);
   if (max_body_mb < 1 || max_body_mb > 4096) throw UsageError("--max-body-mb must be 1..4096");
   config.max_body_bytes = static_cast<std::size_t>(max_body_mb) << 20;
+  const int min_free_mb = a.integer("--min-free-mb", 64);
+  if (min_free_mb < 0 || min_free_mb > 1 << 20)
+    throw UsageError("--min-free-mb must be 0..1048576");
+  config.min_free_bytes = static_cast<std::uint64_t>(min_free_mb) << 20;
   if (const fs::path dir = fs::path(config.db_path).parent_path(); !dir.empty())
     fs::create_directories(dir);
 

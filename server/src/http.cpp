@@ -499,7 +499,8 @@ struct HttpServer::Impl {
         acquisition(config.db_path,
                     {config.display_hz, static_cast<std::size_t>(std::max(1, config.threads - 4)),
                      std::chrono::milliseconds(3000),
-                     [this](storage::Id session) { session_completed(session); }}),
+                     [this](storage::Id session) { session_completed(session); },
+                     std::chrono::milliseconds(60000), config.min_free_bytes}),
         handlers(config.db_path, config.threads),
         router([this]() -> storage::Database& { return handlers.database(); }, &acquisition,
                &jobs) {}

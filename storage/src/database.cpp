@@ -265,6 +265,29 @@ void Database::backup(const std::string& path) const {
   exec(raw, "PRAGMA journal_mode = DELETE", "backup to " + path);
 }
 
+namespace {
+std::string reserve_path(sqlite3* db) {
+  const char* file = sqlite3_db_filename(db, "main");
+  return file && *file ? std::string(file) + "-reserve" : std::string();
+}
+}  // namespace
+
+bool Database::keep_reserve(std::uint64_t bytes) const {
+  const std::string path = reserve_path(db_.get());
+  if (path.empty()) return false;
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  if (fd < 0) return false;  // kept already (EEXIST), or cannot be made
+  const bool made = posix_fallocate(fd, 0, static_cast<off_t>(bytes)) == 0;
+  ::close(fd);
+  if (!made) ::unlink(path.c_str());  // no room for it: a partial one would hold room for nothing
+  return made;
+}
+
+bool Database::release_reserve() const {
+  const std::string path = reserve_path(db_.get());
+  return !path.empty() && ::unlink(path.c_str()) == 0;
+}
+
 std::vector<std::string> Database::integrity_problems() const {
   detail::Statement s(db_.get(), "PRAGMA integrity_check");
   std::vector<std::string> problems;

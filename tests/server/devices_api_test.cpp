@@ -1,8 +1,14 @@
 // The devices under the server: the real Liberty driver against the emulator's pseudo-terminal
-// (also when it corrupts records or is unplugged).
+// (also when it corrupts records or is unplugged), and the disk of the database filling up.
 #include <gtest/gtest.h>
 #include <handlab/analysis/simulator.h>
 #include <handlab/server/acquisition/simulated_tracker.h>
+#include <sched.h>
+#include <sys/mount.h>
+
+#include <cerrno>
+#include <cstring>
+#include <fstream>
 
 #include "child_process.h"
 #include "lab_fixture.h"
@@ -84,6 +90,91 @@ TEST_F(Lab, ADisconnectedDeviceInterruptsTheTrialAndTheServerCarriesOn) {
   EXPECT_NE(tracker.at("state"), "connected");
   EXPECT_FALSE(tracker.at("error").get<std::string>().empty());
   EXPECT_EQ(post(s + "/trials", R"({"movement": "P2"})", "experimenter")->status, 503);
+}
+
+// The disk of the database: a trial it cannot take is refused before it starts, and a disk
+// that fills up all the same ends the trial interrupted with what was stored.
+class KeepFree : public Lab {
+ protected:
+  void configure(HttpConfig& c) override {
+    Lab::configure(c);
+    c.min_free_bytes = std::uint64_t{1} << 60;  // more than any disk has
+  }
+};
+
+TEST_F(KeepFree, ATrialTheDiskCannotTakeIsRefusedBeforeItStarts) {
+  const std::string s = new_session("P01");
+  capture_boresight(s);
+  const auto r = post(s + "/trials", R"({"movement": "P1", "seconds": 5})", "experimenter");
+  ASSERT_EQ(r->status, 409) << r->body;
+  const std::string detail = body(r).at("detail");
+  EXPECT_NE(detail.find(dir.path().string()), std::string::npos) << detail;
+  EXPECT_NE(detail.find("a 5 s trial at 100 Hz needs 1.9 MiB"), std::string::npos) << detail;
+  EXPECT_NE(detail.find("--min-free-mb"), std::string::npos) << detail;
+  EXPECT_TRUE(
+      body(get("/api/v1/trials?session=" + s.substr(s.rfind('/') + 1))).at("items").empty());
+}
+
+// The database on a 16 MiB file system of the test's own (a tmpfs in a mount namespace of the
+// test process: root only), which a file written beside it fills.
+class SmallDisk : public Lab {
+ protected:
+  void SetUp() override {
+    const char* dir_path = dir.path().c_str();
+    if (unshare(CLONE_NEWNS) != 0 ||
+        mount(nullptr, "/", nullptr, MS_REC | MS_PRIVATE, nullptr) != 0 ||
+        mount("tmpfs", dir_path, "tmpfs", 0, "size=16m") != 0)
+      GTEST_SKIP() << "needs a file system of its own (mount(2), as root): "
+                   << std::strerror(errno);
+    mounted_ = true;
+    Lab::SetUp();
+  }
+  ~SmallDisk() override {
+    client.reset();
+    server.reset();
+    if (mounted_) umount2(dir.path().c_str(), MNT_DETACH);
+  }
+  void configure(HttpConfig& c) override {
+    Lab::configure(c);
+    c.min_free_bytes = 0;
+  }
+  // Writes a file beside the database until the disk is full.
+  void fill_disk() {
+    std::ofstream filler(dir / "filler", std::ios::binary);
+    const std::string block(1 << 16, 'x');
+    while (filler.write(block.data(), block.size()) && filler.flush()) {
+    }
+  }
+  std::size_t stored_frames(int trial) { return samples(trial).at("frame_counter").size(); }
+
+ private:
+  bool mounted_ = false;
+};
+
+TEST_F(SmallDisk, ADiskFullMidTrialKeepsTheStoredFramesAndTheServerCarriesOn) {
+  const std::string s = new_session("P01");
+  capture_boresight(s);
+  const int trial = start(s, {{"movement", "P1"}, {"seconds", 60}}).at("trial_id");
+  std::size_t before = 0;
+  for (int i = 0; i < 500 && (before = stored_frames(trial)) == 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_GT(before, 0u);
+  fill_disk();
+
+  const json t = finished(trial);
+  ASSERT_EQ(t.at("status"), "interrupted") << t.dump();
+  EXPECT_GE(t.at("frame_count").get<std::size_t>(), before);
+  EXPECT_LT(t.at("frame_count").get<int>(), 6000);
+  EXPECT_EQ(stored_frames(trial), t.at("frame_count").get<std::size_t>());
+  EXPECT_EQ(client->Get("/healthz")->status, 200);
+  const auto refused = post(s + "/trials", R"({"movement": "P2"})", "experimenter");
+  EXPECT_EQ(refused->status, 409) << refused->body;
+  EXPECT_NE(refused->body.find("make room first"), std::string::npos) << refused->body;
+
+  std::filesystem::remove(dir / "filler");
+  const int next = start(s, {{"movement", "P2"}, {"seconds", 0.5}}).at("trial_id");
+  EXPECT_EQ(finished(next).at("status"), "done");
+  EXPECT_EQ(stored_frames(next), 50u);
 }
 
 }  // namespace

@@ -47,6 +47,7 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
       }
     }
   };
+  db_.keep_reserve();
   patiently(true, [&] {
     t.attempt = storage::next_attempt(db_, plan.session, plan.movement, plan.repetition);
     t.id = storage::insert_trial(db_, t);
@@ -156,8 +157,9 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
     if (chunk.frames() >= chunk_frames) {
       try {
         store();
-      } catch (const storage::StorageError&) {
+      } catch (const storage::StorageError& e) {
         failed = storage_failed = true;  // e.g. the session was deleted, or the disk is full
+        if (e.is_full()) db_.release_reserve();  // room to store the trial's end
         break;
       }
     }
@@ -166,8 +168,9 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
     try {
       while (!store()) {
       }
-    } catch (const storage::StorageError&) {
+    } catch (const storage::StorageError& e) {
       failed = true;
+      if (e.is_full()) db_.release_reserve();
     }
   }
   result.frames = static_cast<std::int64_t>(chunk.first_frame);  // what is stored

@@ -14,7 +14,9 @@
 #include <handlab/server/acquisition/sources.h>
 
 #include <cmath>
+#include <filesystem>
 #include <future>
+#include <iomanip>
 #include <iostream>
 #include <numbers>
 #include <sstream>
@@ -23,6 +25,7 @@
 namespace handlab::server::acquisition {
 
 using nlohmann::json;
+namespace fs = std::filesystem;
 
 // A tracker in use: its feed, for one session at a time.
 struct SessionAcquisition::Slot {
@@ -200,6 +203,32 @@ std::unique_ptr<Feed> make_feed(const std::string& name, const json& c, storage:
     throw api::Conflict(why.str());
   }
   return std::make_unique<Feed>(std::move(factory), o);
+}
+
+// Refuses a trial the disk of the database cannot take: its samples twice (the write-ahead log
+// holds them until a checkpoint), the recorder's reserve and `keep_free` beside them. A disk that
+// fills up all the same (another program writing) ends the trial interrupted with what was stored
+// (TrialRecorder).
+void check_free_space(const std::string& db_path, const api::TrialRequest& r,
+                      std::uint64_t keep_free) {
+  const fs::path dir = fs::absolute(db_path).parent_path();
+  std::error_code error;
+  const fs::space_info space = fs::space(dir, error);
+  if (error) return;  // cannot tell: the recorder's own handling of a full disk stays
+  const double frames = std::ceil(r.seconds * r.rate_hz);
+  const auto need = static_cast<std::uint64_t>(2 * frames * storage::kStoredFrameBytes) +
+                    storage::Database::kReserveBytes;
+  if (space.available >= need + keep_free) return;
+  const auto mib = [](std::uint64_t bytes) {
+    std::ostringstream out;
+    out << std::fixed << std::setprecision(1) << static_cast<double>(bytes) / (1 << 20) << " MiB";
+    return out.str();
+  };
+  std::ostringstream why;
+  why << "the disk of the database (" << dir.string() << ") has " << mib(space.available)
+      << " free; a " << r.seconds << " s trial at " << r.rate_hz << " Hz needs " << mib(need)
+      << " and " << mib(keep_free) << " are kept free (--min-free-mb): make room first";
+  throw api::Conflict(why.str());
 }
 
 }  // namespace
@@ -442,6 +471,7 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
     }
     runs_.erase(it);  // joins the thread, closes its connection
   }
+  check_free_space(db_path_, r, options_.min_free_bytes);
   Slot& slot = connected_slot(r.tracker, r.session, r.rate_hz, lock);
   auto run =
       std::make_unique<Run>(db_path_, *slot.feed, api::Cue{r.movement, r.repetition, r.target});

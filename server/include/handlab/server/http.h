@@ -1,6 +1,7 @@
 #pragma once
 // The HTTP server: api::Router behind cpp-httplib. http.cpp is the one file that includes
 // httplib.h.
+#include <cstdint>
 #include <memory>
 #include <string>
 
@@ -17,6 +18,7 @@ struct HttpConfig {
   int job_workers = 1;        // analysis jobs run at once
   std::string web_dir;        // static files served at /, empty for none
   std::size_t max_body_bytes = 512u << 20;  // larger request bodies get 413
+  std::uint64_t min_free_bytes = 64u << 20;  // kept free on the database's disk beside a trial
 };
 
 // Serves the REST API (/api/v1, /healthz) and the static web pages.

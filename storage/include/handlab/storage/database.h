@@ -29,6 +29,8 @@ class StorageError : public std::runtime_error {
   bool is_constraint() const { return code_ == 19; }  // SQLITE_CONSTRAINT
   // Another writer holds the database: the same change may succeed when tried again.
   bool is_busy() const { return code_ == 5 || code_ == 6; }  // SQLITE_BUSY, SQLITE_LOCKED
+  // The disk of the database is full.
+  bool is_full() const { return code_ == 13; }  // SQLITE_FULL
 
  private:
   int code_;
@@ -64,6 +66,13 @@ class Database {
   void backup(const std::string& path) const;
   // PRAGMA integrity_check: what is wrong with the file, empty when it is sound.
   std::vector<std::string> integrity_problems() const;
+  // Room kept on the database's disk for the few writes that settle what a full disk stopped
+  // (a trial's status): a file beside the database (FILE-reserve) of `bytes`, made when it is
+  // missing and there is room; release_reserve() frees it once a write failed for want of
+  // space. Each is false when nothing was done (an in-memory database, no room, no file).
+  static constexpr std::uint64_t kReserveBytes = 1u << 20;
+  bool keep_reserve(std::uint64_t bytes = kReserveBytes) const;
+  bool release_reserve() const;
 
   // Internal to this module: the cached prepared statement for `sql`, reset for use.
   detail::Statement& statement(std::string_view sql);

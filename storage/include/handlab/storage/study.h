@@ -144,6 +144,9 @@ struct SampleChunk {
   std::size_t frames() const { return device_time.size(); }
 };
 void append_samples(Database& db, Id trial_id, const SampleChunk& chunk);
+// What a frame's samples take in the database file at most: its counter, two times, and 16
+// stations' quaternion and position.
+inline constexpr std::size_t kStoredFrameBytes = 4 + 8 + 8 + 16 * (4 + 3) * 8;
 
 // A trial's measured rate (frames per second of device time) and its device clock against the
 // host's (a least-squares line of device on host time: the offset device − host at the first

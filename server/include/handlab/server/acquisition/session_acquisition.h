@@ -25,6 +25,9 @@ struct AcquisitionOptions {
   // A tracker no trial, capture or live stream uses this long stops reconnecting and lets its
   // device go, until it is connected again.
   std::chrono::milliseconds tracker_idle{60000};
+  // A trial is refused (409) when the disk of the database would have less than this free
+  // after it.
+  std::uint64_t min_free_bytes = 64u << 20;
 };
 
 class SessionAcquisition final : public api::Acquisition {
