@@ -10,6 +10,7 @@
 #include <httplib.h>
 #include <netdb.h>
 #include <poll.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -309,10 +310,13 @@ class HandlerSlots {
   HandlerSlots(std::string db_path, int n) : db_path_(std::move(db_path)), slots_(n) {
     for (auto& s : slots_) free_.push_back(&s);
   }
-  // Takes a slot for this thread; false when none came free within `patience`.
+  // Takes a slot for this thread; false when none came free within `patience`, or the server
+  // is stopping.
   bool acquire(std::chrono::milliseconds patience) {
     std::unique_lock lock(mutex_);
-    if (!freed_.wait_for(lock, patience, [this] { return !free_.empty(); })) return false;
+    if (!freed_.wait_for(lock, patience, [this] { return stopping_ || !free_.empty(); }) ||
+        stopping_)
+      return false;
     held() = free_.back();
     free_.pop_back();
     return true;
@@ -326,6 +330,14 @@ class HandlerSlots {
     }
     held() = nullptr;
     freed_.notify_one();
+  }
+  // Those waiting for a slot stop waiting, and no slot is given any more.
+  void stop() {
+    {
+      std::lock_guard lock(mutex_);
+      stopping_ = true;
+    }
+    freed_.notify_all();
   }
   // The database connection of this thread's slot.
   storage::Database& database() {
@@ -348,6 +360,7 @@ class HandlerSlots {
   std::mutex mutex_;
   std::condition_variable freed_;
   std::vector<Slot*> free_;
+  bool stopping_ = false;
 };
 
 // cpp-httplib's server, its connections served by Connection (0.11.4 reads headers without a
@@ -727,8 +740,30 @@ HttpServer::HttpServer(HttpConfig config) : impl_(std::make_unique<Impl>(std::mo
 
 HttpServer::~HttpServer() { stop(); }
 
+namespace {
+// The open files the server may hold: a socket per connection, and beside them a database
+// connection (file, WAL, shared memory) per handler and a few per recorder, job and device.
+// Raises the soft limit to the hard one when that is needed; throws when even that is short.
+void ensure_file_limit(const HttpConfig& c) {
+  const auto needed = static_cast<rlim_t>(c.max_connections) + 8 * static_cast<rlim_t>(c.threads) +
+                      8 * static_cast<rlim_t>(c.job_workers) + 128;
+  rlimit limit{};
+  if (getrlimit(RLIMIT_NOFILE, &limit) != 0 || limit.rlim_cur >= needed) return;
+  if (limit.rlim_max >= needed) {
+    limit.rlim_cur = needed;
+    if (setrlimit(RLIMIT_NOFILE, &limit) == 0) return;
+  }
+  throw std::runtime_error(
+      "--max-connections " + std::to_string(c.max_connections) + " with --threads " +
+      std::to_string(c.threads) + " needs " + std::to_string(needed) +
+      " open files, more than this process may open (" + std::to_string(limit.rlim_max) +
+      ", ulimit -Hn): lower --max-connections or raise the limit");
+}
+}  // namespace
+
 void HttpServer::bind() {
   auto& i = *impl_;
+  ensure_file_limit(i.config);
   i.port = i.config.port == 0
                ? i.http.bind_to_any_port(i.config.bind)
                : (i.http.bind_to_port(i.config.bind, i.config.port) ? i.config.port : -1);
@@ -760,6 +795,7 @@ void HttpServer::stop() {
     if (!i.serving) return;
   }
   i.acquisition.close_streams();  // live streams end, so their handler threads can be joined
+  i.handlers.stop();              // requests waiting for a handler are answered 503 at once
   // serve() has been entered: wait until its listen loop runs (or has ended), then stop it.
   while (!i.http.is_running()) {
     {

@@ -440,7 +440,8 @@ int mark_interrupted_trials(Database& db) {
   }
   int marked = 0;
   for (const Id id : ids) {
-    Transaction tx(db);
+    // Measured before the write transaction, which holds the database only for the update: the
+    // recorder is gone, so nothing adds to the trial's samples meanwhile.
     auto t = find_trial(db, id);
     if (!t || t->status != "recording") continue;  // its recorder finished meanwhile
     try {
@@ -450,6 +451,9 @@ int mark_interrupted_trials(Database& db) {
     }
     t->status = "interrupted";
     t->ended_at = now_utc();
+    Transaction tx(db);
+    const auto now = find_trial(db, id);
+    if (!now || now->status != "recording") continue;
     update_trial(db, *t);
     tx.commit();
     ++marked;

@@ -32,10 +32,12 @@ std::string quote(const std::string& s) {
   return q + "'";
 }
 
-CliRun handlab(const std::string& args) {
+// `shell` runs before the command in the same shell (e.g. a ulimit).
+CliRun handlab(const std::string& args, const std::string& shell = "") {
   test::TempDir io;
-  const std::string cmd = quote(HANDLAB_BINARY) + " " + args + " >" + quote((io / "out").string()) +
-                          " 2>" + quote((io / "err").string()) + " </dev/null";
+  const std::string cmd = shell + quote(HANDLAB_BINARY) + " " + args + " >" +
+                          quote((io / "out").string()) + " 2>" + quote((io / "err").string()) +
+                          " </dev/null";
   const int status = std::system(cmd.c_str());
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, test::read_file(io / "out"),
           test::read_file(io / "err")};
@@ -167,6 +169,18 @@ TEST(CliData, BadImportStoresNothingAndNamesTheLine) {
   const CliRun e = handlab("export --db " + db + " --format wide -o -");
   EXPECT_EQ(e.code, 0);
   EXPECT_EQ(std::count(e.out.begin(), e.out.end(), '\n'), 1);  // the header only: nothing stored
+}
+
+TEST(CliData, ServeRefusesMoreConnectionsThanItMayOpenFiles) {
+  test::TempDir d;
+  const std::string db = quote((d / "h.sqlite").string());
+  // The shell's ulimit -n sets the soft and the hard limit: the server cannot raise it.
+  const CliRun r = handlab("serve --port 0 --db " + db, "ulimit -n 256; ");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--max-connections 512 with --threads 32 needs 904 open files"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("(256, ulimit -Hn)"), std::string::npos) << r.err;
 }
 
 TEST(CliData, TokenIsPrintedAloneOnTheLastLine) {

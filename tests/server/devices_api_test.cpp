@@ -92,6 +92,24 @@ TEST_F(Lab, ADisconnectedDeviceInterruptsTheTrialAndTheServerCarriesOn) {
   EXPECT_EQ(post(s + "/trials", R"({"movement": "P2"})", "experimenter")->status, 503);
 }
 
+// A Liberty no trial, capture or live stream uses for its idle_s lets its device go.
+TEST_F(Lab, AnUnusedLibertyLetsItsDeviceGoAfterItsIdleTime) {
+  test::ChildProcess emulator({"emulate", "--seed", "3"});
+  const auto r = put("/api/v1/trackers/liberty", {{"kind", "liberty"},
+                                                  {"device", emulator.first_line()},
+                                                  {"drain_ms", 100},
+                                                  {"idle_s", 1},
+                                                  {"max_counter_jump", 960}});
+  ASSERT_EQ(r->status, 200) << r->body;
+  const std::string s = new_session("P01", "liberty");
+  capture_boresight(s);  // connects it
+  const auto state = [&] { return body(get("/api/v1/trackers/liberty")).at("state"); };
+  EXPECT_EQ(state(), "connected");
+  for (int i = 0; i < 400 && state() != "idle"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  EXPECT_EQ(state(), "idle");
+}
+
 // The disk of the database: a trial it cannot take is refused before it starts, and a disk
 // that fills up all the same ends the trial interrupted with what was stored.
 class KeepFree : public Lab {

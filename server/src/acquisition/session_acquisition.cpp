@@ -173,6 +173,9 @@ std::unique_ptr<Feed> make_feed(const std::string& name, const json& c, storage:
     d.drain = std::chrono::milliseconds(c.value("drain_ms", 300));
     d.reply = std::chrono::milliseconds(c.value("reply_ms", 1000));
     d.ascii = c.value("format", "binary") == "ascii";
+    d.max_counter_jump = c.value("max_counter_jump", d.max_counter_jump);
+    if (c.contains("idle_s"))
+      o.idle = std::chrono::milliseconds(std::llround(c.at("idle_s").get<double>() * 1000));
     if (c.contains("preambles")) {
       d.codec.preambles.clear();
       for (const auto& p : c.at("preambles")) d.codec.preambles.push_back(preamble(p));
