@@ -14,7 +14,9 @@
 #include <algorithm>
 #include <array>
 #include <charconv>
+#include <cmath>
 #include <functional>
+#include <memory>
 #include <numbers>
 #include <sstream>
 
@@ -165,6 +167,81 @@ Response streamed(const std::string& type, std::function<void(const Chunk&)> pro
   return r;
 }
 
+// Appends v as nlohmann's dump() writes a double: the shortest text that reads back the same
+// (with ".0" on a whole number), null for NaN and infinities.
+void append_number(std::string& out, double v) {
+  if (!std::isfinite(v)) {
+    out += "null";
+    return;
+  }
+  char buf[32];
+  char* const end = std::to_chars(buf, buf + sizeof buf, v).ptr;
+  out.append(buf, end);
+  if (std::all_of(buf, end, [](char ch) { return ch == '-' || (ch >= '0' && ch <= '9'); }))
+    out += ".0";
+}
+
+// A trial's samples as GET /trials/{id}/samples answers them: the members in dump()'s (sorted)
+// order, sent in pieces of about 64 KiB.
+void write_samples_json(const storage::SampleChunk& s, storage::Id trial, bool boresighted,
+                        const Chunk& write) {
+  constexpr std::size_t kPiece = 64 << 10;
+  std::string out = "{\"boresighted\":" + std::string(boresighted ? "true" : "false") +
+                    ",\"first_frame\":" + std::to_string(s.first_frame) + ",\"frame_counter\":[";
+  for (std::size_t f = 0; f < s.frames(); ++f)
+    out += (f ? "," : "") + std::to_string(s.frame_counter[f]);
+  out += "],\"frames\":" + std::to_string(s.frames()) + ",\"quaternions\":[";
+  for (std::size_t f = 0; f < s.frames(); ++f) {
+    out += f ? ",[" : "[";
+    for (std::size_t st = 0; st < kStations; ++st) {
+      const double* q = s.quaternions.data() + (f * kStations + st) * 4;
+      out += st ? ",[" : "[";
+      for (int k = 0; k < 4; ++k) {
+        if (k) out += ',';
+        append_number(out, q[k]);
+      }
+      out += ']';
+    }
+    out += ']';
+    if (out.size() >= kPiece) {
+      if (!write(out)) return;
+      out.clear();
+    }
+  }
+  out += "],\"t\":[";
+  for (std::size_t f = 0; f < s.frames(); ++f) {
+    if (f) out += ',';
+    append_number(out, s.device_time[f]);
+  }
+  write(out + "],\"trial_id\":" + std::to_string(trial) + "}");
+}
+
+// The same as CSV: a row per frame and station.
+void write_samples_csv(const storage::SampleChunk& s, const Chunk& write) {
+  constexpr std::size_t kPiece = 64 << 10;
+  std::string out = "frame,t,station,qw,qx,qy,qz\n";
+  char buf[32];
+  for (std::size_t f = 0; f < s.frames(); ++f) {
+    for (std::size_t st = 0; st < kStations; ++st) {
+      out += std::to_string(s.first_frame + static_cast<std::int64_t>(f)) + ",";
+      out.append(buf, std::to_chars(buf, buf + sizeof buf, s.device_time[f]).ptr);
+      out += "," + std::to_string(st + 1);
+      for (std::size_t k = 0; k < 4; ++k) {
+        out += ',';
+        out.append(
+            buf,
+            std::to_chars(buf, buf + sizeof buf, s.quaternions[(f * kStations + st) * 4 + k]).ptr);
+      }
+      out += '\n';
+    }
+    if (out.size() >= kPiece) {
+      if (!write(out)) return;
+      out.clear();
+    }
+  }
+  write(out);
+}
+
 std::string json_text(const nlohmann::json& j) {
   return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
@@ -299,45 +376,16 @@ void Router::add_data_routes() {
                std::copy(seg.data(), seg.data() + 4, q);
              }
          }
-         if (format == "csv") {
-           std::string out = "frame,t,station,qw,qx,qy,qz\n";
-           for (std::size_t f = 0; f < s.frames(); ++f)
-             for (std::size_t st = 0; st < kStations; ++st) {
-               out += std::to_string(s.first_frame + static_cast<std::int64_t>(f)) + ",";
-               char buf[32];
-               out.append(buf, std::to_chars(buf, buf + 32, s.device_time[f]).ptr);
-               out += "," + std::to_string(st + 1);
-               for (int k = 0; k < 4; ++k) {
-                 out += ',';
-                 out.append(
-                     buf, std::to_chars(
-                              buf, buf + 32,
-                              s.quaternions[(f * kStations + st) * 4 + static_cast<std::size_t>(k)])
-                              .ptr);
-               }
-               out += '\n';
-             }
-           Response r{200, "text/csv", std::move(out), {}, {}};
-           r.headers.emplace_back("Content-Disposition",
-                                  csv_name("trial-" + std::to_string(trial->id) + "-samples"));
-           return r;
-         }
-         nlohmann::json quats = nlohmann::json::array();
-         for (std::size_t f = 0; f < s.frames(); ++f) {
-           nlohmann::json frame = nlohmann::json::array();
-           for (std::size_t st = 0; st < kStations; ++st) {
-             const double* q = s.quaternions.data() + (f * kStations + st) * 4;
-             frame.push_back({q[0], q[1], q[2], q[3]});
-           }
-           quats.push_back(std::move(frame));
-         }
-         return json_response({{"trial_id", trial->id},
-                               {"boresighted", boresighted},
-                               {"frames", s.frames()},
-                               {"first_frame", s.first_frame},
-                               {"t", s.device_time},
-                               {"frame_counter", s.frame_counter},
-                               {"quaternions", std::move(quats)}});
+         // Read (and boresighted) before the answer starts, then written in pieces.
+         const auto samples = std::make_shared<const storage::SampleChunk>(std::move(s));
+         if (format == "csv")
+           return streamed(
+               "text/csv", [samples](const Chunk& write) { write_samples_csv(*samples, write); },
+               csv_name("trial-" + std::to_string(trial->id) + "-samples"));
+         return streamed("application/json",
+                         [samples, id = trial->id, boresighted](const Chunk& write) {
+                           write_samples_json(*samples, id, boresighted, write);
+                         });
        }});
 
   add({"GET", "/api/v1/sessions/{id}/joints",

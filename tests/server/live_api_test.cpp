@@ -4,6 +4,7 @@
 #include <handlab/api/import.h>
 #include <handlab/api/io/gzip.h>
 
+#include <algorithm>
 #include <atomic>
 #include <thread>
 
@@ -92,6 +93,18 @@ TEST_F(Lab, ANetworkSourceRecordsPostedFramesAndNamesTheBadLine) {
   EXPECT_EQ(t.at("station_counts")[8], 45);  // station 9 missing in the first 5 frames
   const json stored = samples(trial);
   EXPECT_EQ(stored.at("frames"), 50);
+  // The samples as posted: a missing one is null, a whole number stays a float (1.0, 0.0).
+  ASSERT_EQ(stored.at("quaternions").size(), 50u);
+  EXPECT_TRUE(stored.at("quaternions")[0][8][0].is_null());
+  EXPECT_EQ(stored.at("quaternions")[0][0], json::parse("[1.0, 0.0, 0.0, 0.0]"));
+  EXPECT_TRUE(stored.at("quaternions")[0][0][0].is_number_float());
+  EXPECT_EQ(stored.at("quaternions")[7][3][1].get<double>(), std::sin(0.001 * 7));
+  EXPECT_EQ(stored.at("frame_counter")[31], 32);  // frame 30 was lost
+  EXPECT_EQ(stored.at("t")[49].get<double>(), 50 / 100.0);
+  const auto csv = get("/api/v1/trials/" + std::to_string(trial) + "/samples?format=csv");
+  ASSERT_EQ(csv->status, 200);
+  EXPECT_EQ(std::count(csv->body.begin(), csv->body.end(), '\n'), 1 + 50 * 16);
+  EXPECT_NE(csv->body.find("\n0,0,9,nan,nan,nan,nan\n"), std::string::npos);
   // In Motion-BIDS the missing samples are BIDS's n/a, never "nan".
   const auto bids = get("/api/v1/exports?format=bids&session=" + s.substr(s.rfind('/') + 1));
   ASSERT_EQ(bids->status, 200);
