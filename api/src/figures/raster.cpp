@@ -5,7 +5,6 @@
 #include <librsvg/rsvg.h>
 
 #include <memory>
-#include <mutex>
 #include <stdexcept>
 
 namespace handlab::api::figures {
@@ -42,11 +41,6 @@ struct Handle {
   }
 };
 
-// One render at a time: librsvg lays text out through pango and fontconfig, whose shared font
-// configuration two concurrent renders race on (ThreadSanitizer saw it under two figure
-// requests). A figure renders in milliseconds, so the turn costs little.
-std::mutex render_turn;
-
 cairo_status_t append(void* out, const unsigned char* data, unsigned int n) {
   static_cast<std::string*>(out)->append(reinterpret_cast<const char*>(data), n);
   return CAIRO_STATUS_SUCCESS;
@@ -55,7 +49,6 @@ cairo_status_t append(void* out, const unsigned char* data, unsigned int n) {
 }  // namespace
 
 std::string svg_to_png(const std::string& svg, double scale) {
-  const std::lock_guard turn(render_turn);
   const Handle h(svg);
   const std::unique_ptr<cairo_surface_t, void (*)(cairo_surface_t*)> surface(
       cairo_image_surface_create(CAIRO_FORMAT_ARGB32, static_cast<int>(h.width * scale + 0.5),
@@ -71,7 +64,6 @@ std::string svg_to_png(const std::string& svg, double scale) {
 }
 
 std::string svg_to_pdf(const std::string& svg) {
-  const std::lock_guard turn(render_turn);
   const Handle h(svg);
   std::string pdf;
   {
