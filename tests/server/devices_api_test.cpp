@@ -92,6 +92,70 @@ TEST_F(Lab, ADisconnectedDeviceInterruptsTheTrialAndTheServerCarriesOn) {
   EXPECT_EQ(post(s + "/trials", R"({"movement": "P2"})", "experimenter")->status, 503);
 }
 
+// Issue 14 item 3: a serial line carries baud / 10 bytes a second (8N1), and the driver's output
+// list is 44 bytes a station and frame.
+class SerialLine : public Lab {
+ protected:
+  // A session on a Liberty tracker `config` (the emulator's pty added), boresighted by posting.
+  std::string session_on(const test::ChildProcess& emulator, json config) {
+    config["kind"] = "liberty";
+    config["device"] = emulator.first_line();
+    config["drain_ms"] = 100;
+    const auto r = put("/api/v1/trackers/liberty", config);
+    EXPECT_EQ(r->status, 200) << r->body;
+    const std::string s = new_session("P01", "liberty");
+    for (int stage : {1, 2})
+      EXPECT_EQ(post(s + "/boresights",
+                     json{{"stage", stage}, {"quaternions", identity_quaternions()}}.dump(),
+                     "experimenter")
+                    ->status,
+                201);
+    return s;
+  }
+  json connect(const std::string& session) {
+    const auto r = post("/api/v1/trackers/liberty/connect",
+                        json{{"session", std::stoi(session.substr(session.rfind('/') + 1))}}.dump(),
+                        "experimenter");
+    return {{"status", r->status}, {"body", body(r)}};
+  }
+};
+
+TEST_F(SerialLine, OutputTheLineCannotCarryIsRefusedWithBothNumbers) {
+  test::ChildProcess emulator({"emulate", "--baud", "115200"});
+  const std::string s = session_on(emulator, {{"baud", 115200}});
+  const json r = connect(s);
+  ASSERT_EQ(r.at("status"), 409) << r.dump();
+  const std::string detail = r.at("body").at("detail");
+  EXPECT_NE(detail.find("16 stations × 44 bytes × 240 Hz need 168960 bytes/s; 115200 baud carries "
+                        "11520 bytes/s"),
+            std::string::npos)
+      << detail;
+  EXPECT_EQ(body(get("/api/v1/trackers/liberty")).at("state"), "refused");
+  EXPECT_EQ(post(s + "/trials", R"({"movement": "P1"})", "experimenter")->status, 409);
+}
+
+TEST_F(SerialLine, OutputTheLineCarriesRecordsAtItsRate) {
+  // 2 stations × 44 bytes × 120 Hz = 10 560 bytes/s, under 11 520.
+  test::ChildProcess emulator({"emulate", "--baud", "115200", "--stations", "2", "--rate", "120"});
+  const std::string s = session_on(emulator, {{"baud", 115200}, {"device_rate_hz", 120}});
+  const int trial = start(s, {{"movement", "P1"}, {"seconds", 1.0}}).at("trial_id");
+  const json t = finished(trial);
+  ASSERT_EQ(t.at("status"), "done") << t.dump();
+  EXPECT_EQ(t.at("frame_count"), 100);
+  EXPECT_EQ(t.at("dropped_frames"), 0) << t.dump();
+  EXPECT_NEAR(t.at("measured_rate_hz").get<double>(), 100.0, 1.0);
+}
+
+// Unchecked (a pty without a configured baud), the paced emulator shows what the refusal
+// prevents: frames lost on the way.
+TEST_F(SerialLine, AnOverrunLineLosesFrames) {
+  test::ChildProcess emulator({"emulate", "--baud", "115200"});
+  const std::string s = session_on(emulator, json::object());
+  const int trial = start(s, {{"movement", "P1"}, {"seconds", 0.2}}).at("trial_id");
+  const json t = finished(trial);
+  EXPECT_GT(t.at("dropped_frames").get<int>(), 20) << t.dump();
+}
+
 // A Liberty no trial, capture or live stream uses for its idle_s lets its device go.
 TEST_F(Lab, AnUnusedLibertyLetsItsDeviceGoAfterItsIdleTime) {
   test::ChildProcess emulator({"emulate", "--seed", "3"});

@@ -233,5 +233,18 @@ TEST(LibertyCodec, OutputLists) {
   EXPECT_FALSE(parse_output_list(""));
 }
 
+// The record lengths of shared/liberty-protocol.md: O*,2,7 is 8 + 12 + 16 = 36 bytes (a
+// public daemon's ENTRY_SIZE 0x24), and the driver's O*,2,7,8,9 adds two 4-byte counters.
+TEST(LibertyCodec, RecordBytesAreTheHeaderAndTheListsItems) {
+  EXPECT_EQ(record_bytes({Item::position, Item::quaternion}, false), 36u);
+  EXPECT_EQ(
+      record_bytes({Item::position, Item::quaternion, Item::timestamp, Item::frame_count}, false),
+      44u);
+  // ASCII: "NN E", 7 values of 9 characters, two counters of up to 8 digits, CR LF.
+  EXPECT_EQ(
+      record_bytes({Item::position, Item::quaternion, Item::timestamp, Item::frame_count}, true),
+      4u + 7 * 9 + 2 * 9 + 2);
+}
+
 }  // namespace
 }  // namespace handlab::server::liberty

@@ -58,6 +58,7 @@ liberty::Faults parse_faults(const std::string& spec) {
 
 const char* const kEmulateUsage =
     R"(usage: handlab emulate [--rate HZ] [--seed N] [--stations N] [--flip P] [--faults LIST]
+                       [--baud N]
 
 Emulates a Polhemus Liberty on a pseudo-terminal and prints its path (/dev/pts/N) as the first
 line of standard output; point the driver, or any other Liberty software, at it. It speaks the
@@ -70,10 +71,14 @@ simulated hand, until SIGINT or SIGTERM.
   --flip P       probability that a sample is sent as -q (default 0.2)
   --faults LIST  comma-separated: drop=P, corrupt=P, error=P (real-time error byte),
                  missing=STATION@SECONDS, stall=SECONDS@SECONDS, disconnect=SECONDS
+  --baud N       send at most N / 10 bytes a second, as a serial line at N baud would; frames
+                 the line cannot carry fill a 4 KiB device buffer, then are lost (default: as
+                 fast as the host reads)
 )";
 
 int emulate_command(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
-  const Args a = parse_args(argv, {"--rate", "--seed", "--stations", "--flip", "--faults"}, {});
+  const Args a =
+      parse_args(argv, {"--rate", "--seed", "--stations", "--flip", "--faults", "--baud"}, {});
   if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
   liberty::EmulatorOptions o;
   o.rate_hz = a.number("--rate", 240.0);
@@ -83,6 +88,8 @@ int emulate_command(std::span<char* const> argv, std::ostream& out, std::ostream
   if (o.stations < 1 || o.stations > 16) throw UsageError("--stations must be 1..16");
   o.motion.flip_probability = a.number("--flip", 0.2);
   o.faults = parse_faults(a.get("--faults", ""));
+  o.baud = a.integer("--baud", 0);
+  if (o.baud < 0 || o.baud > 4'000'000) throw UsageError("--baud must be 0..4000000");
   o.target = analysis::default_target(o.seed);
 
   liberty::EmulatorPort port(o);
@@ -94,7 +101,9 @@ int emulate_command(std::span<char* const> argv, std::ostream& out, std::ostream
       << " stations\n";
   port.run();
   g_port = nullptr;
-  err << "handlab emulate: stopped after " << port.frames() << " frames\n";
+  err << "handlab emulate: stopped after " << port.frames() << " frames";
+  if (o.baud) err << ", " << port.overrun_frames() << " lost to the " << o.baud << " baud line";
+  err << "\n";
   return kExitOk;
 }
 

@@ -4,12 +4,17 @@
 #include <termios.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstring>
 #include <stdexcept>
 
 namespace handlab::server::liberty {
 
-EmulatorPort::EmulatorPort(EmulatorOptions options) : device_(std::move(options)) {
+namespace {
+constexpr std::size_t kDeviceBuffer = 4096;  // bytes; a Liberty's is not documented
+}  // namespace
+
+EmulatorPort::EmulatorPort(EmulatorOptions options) : device_(options), baud_(options.baud) {
   master_ = posix_openpt(O_RDWR | O_NOCTTY);
   if (master_ < 0 || grantpt(master_) != 0 || unlockpt(master_) != 0) {
     const std::string why = std::strerror(errno);
@@ -49,6 +54,24 @@ void EmulatorPort::write_all(const std::vector<std::uint8_t>& bytes) {
   }
 }
 
+bool EmulatorPort::queue(const std::vector<std::uint8_t>& bytes) {
+  if (line_.size() + bytes.size() > kDeviceBuffer) return false;
+  line_.insert(line_.end(), bytes.begin(), bytes.end());
+  return true;
+}
+
+// Sends what the line has carried since the last call: baud / 10 bytes a second.
+void EmulatorPort::send_paced(double now_s) {
+  credit_ = std::min(credit_ + (now_s - credit_at_) * baud_ / 10.0, 64.0);  // a UART's FIFO
+  credit_at_ = now_s;
+  const auto n = std::min(line_.size(), static_cast<std::size_t>(credit_));
+  if (n == 0) return;
+  const std::vector<std::uint8_t> bytes(line_.begin(), line_.begin() + static_cast<long>(n));
+  line_.erase(line_.begin(), line_.begin() + static_cast<long>(n));
+  credit_ -= static_cast<double>(n);
+  write_all(bytes);
+}
+
 void EmulatorPort::run(
     const std::function<void(std::uint32_t, std::chrono::steady_clock::time_point)>& sending) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -61,10 +84,22 @@ void EmulatorPort::run(
     ::poll(&p, 1, 2);  // wakes at least every 2 ms to keep the frame schedule
     if (p.revents & POLLIN) {
       const ssize_t n = ::read(master_, buf.data(), buf.size());
-      if (n > 0)
-        write_all(device_.receive(std::span(buf.data(), static_cast<std::size_t>(n)), now()));
+      if (n > 0) {
+        const auto reply =
+            device_.receive(std::span(buf.data(), static_cast<std::size_t>(n)), now());
+        if (baud_ == 0)
+          write_all(reply);
+        else
+          queue(reply);
+      }
     }
+    const auto before = device_.frame_count();
     const auto bytes = device_.advance(now());
+    if (baud_ != 0) {
+      if (!bytes.empty() && !queue(bytes)) overrun_frames_ += device_.frame_count() - before;
+      send_paced(now());
+      continue;
+    }
     if (bytes.empty()) continue;
     if (sending) sending(device_.frame_count(), std::chrono::steady_clock::now());
     write_all(bytes);

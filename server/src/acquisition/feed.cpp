@@ -217,6 +217,12 @@ void Feed::run() {
     std::string failure;
     try {
       source = factory_();
+    } catch (const api::SourceRefused& e) {  // trying again would not help
+      fail_queues(options_.description + ": " + e.what());
+      set_state("refused", e.what());
+      std::unique_lock lock(mutex_);
+      wake_.wait(lock, [&] { return stop_; });
+      return;
     } catch (const std::exception& e) {
       failure = e.what();
     }

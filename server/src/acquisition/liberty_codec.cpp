@@ -388,4 +388,15 @@ std::string format_ascii(const Record& r, const std::vector<Item>& items) {
   return line + "\r\n";
 }
 
+std::size_t record_bytes(const std::vector<Item>& items, bool ascii) {
+  Record r;
+  r.station = 16;
+  r.position = {-99.999f, -99.999f, -99.999f};
+  r.euler = {-179.999f, -179.999f, -179.999f};
+  r.quaternion = {-0.9999f, -0.9999f, -0.9999f, -0.9999f};
+  r.timestamp_ms = r.frame_count = r.stylus = 99'999'999;
+  r.distortion = 99'999'999;
+  return ascii ? format_ascii(r, items).size() : encode(r, items).size();
+}
+
 }  // namespace handlab::server::liberty

@@ -12,6 +12,7 @@
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
+#include <sstream>
 #include <stdexcept>
 #include <thread>
 
@@ -24,8 +25,15 @@ double host_seconds() {
   return std::chrono::duration<double>(Clock::now().time_since_epoch()).count();
 }
 
+// The rates a Liberty's serial port takes (PDI enumerates 1200…115200).
 speed_t baud_constant(int baud) {
   switch (baud) {
+    case 1200:
+      return B1200;
+    case 2400:
+      return B2400;
+    case 4800:
+      return B4800;
     case 9600:
       return B9600;
     case 19200:
@@ -36,12 +44,6 @@ speed_t baud_constant(int baud) {
       return B57600;
     case 115200:
       return B115200;
-    case 230400:
-      return B230400;
-    case 460800:
-      return B460800;
-    case 921600:
-      return B921600;
     default:
       throw std::runtime_error("unsupported baud rate " + std::to_string(baud));
   }
@@ -105,8 +107,8 @@ LibertyDriver::LibertyDriver(DriverOptions options) : options_(std::move(options
     termios t{};
     if (tcgetattr(fd_, &t) == 0) {  // a serial line or pty; USB CDC nodes accept it too
       cfmakeraw(&t);
-      cfsetispeed(&t, baud_constant(options_.baud));
-      cfsetospeed(&t, baud_constant(options_.baud));
+      cfsetispeed(&t, baud_constant(options_.baud.value_or(115200)));
+      cfsetospeed(&t, baud_constant(options_.baud.value_or(115200)));
       t.c_cc[VMIN] = 0;
       t.c_cc[VTIME] = 0;
       tcsetattr(fd_, TCSANOW, &t);
@@ -158,6 +160,24 @@ LibertyDriver::LibertyDriver(DriverOptions options) : options_(std::move(options
     if (status_.active_stations == 0)  // the catch below closes fd_
       throw std::runtime_error(options_.device +
                                ": no station map reply to ^U (is a Liberty there?)");
+    // A serial line carries baud / 10 bytes a second (a start bit, 8 data bits, a stop bit);
+    // output beyond that would arrive late and be lost in the device, at a rate not the one
+    // asked for.
+    const bool pty = real->starts_with("/dev/pts/");
+    if (options_.baud || !pty) {
+      const int baud = options_.baud.value_or(115200);
+      const int stations = std::popcount(status_.active_stations);
+      const std::size_t record = record_bytes(kDriverItems, options_.ascii);
+      const double needed = static_cast<double>(record) * stations * options_.rate_hz;
+      const double carried = baud / 10.0;
+      if (needed > carried) {
+        std::ostringstream why;
+        why << options_.device << ": " << stations << " stations × " << record << " bytes × "
+            << options_.rate_hz << " Hz need " << needed << " bytes/s; " << baud << " baud carries "
+            << carried << " bytes/s: lower device_rate_hz, use fewer stations, or connect over USB";
+        throw api::SourceRefused(why.str());
+      }
+    }
   } catch (...) {
     close_device();
     throw;

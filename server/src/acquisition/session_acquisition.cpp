@@ -167,7 +167,7 @@ std::unique_ptr<Feed> make_feed(const std::string& name, const json& c, storage:
   } else if (kind == "liberty") {
     liberty::DriverOptions d;
     d.device = c.at("device").get<std::string>();
-    d.baud = c.value("baud", 115200);
+    if (c.contains("baud")) d.baud = c.at("baud").get<int>();
     d.rate_hz = c.value("device_rate_hz", 240.0);
     d.rate_command = d.rate_hz == 120.0 ? 3 : 4;
     d.drain = std::chrono::milliseconds(c.value("drain_ms", 300));
@@ -344,6 +344,9 @@ SessionAcquisition::Slot& SessionAcquisition::connected_slot(const std::string& 
     const std::string state = slot.feed->state();
     if (state == "connected") return slot;
     if (state == "idle") slot.feed->resume();  // wanted again: it connects
+    if (state == "refused")                    // until the tracker is configured anew
+      throw api::Conflict("tracker '" + name +
+                          "' refused its configuration: " + slot.feed->error());
     // A failed attempt is reported at once; a first connection is waited for.
     if (state == "reconnecting" || std::chrono::steady_clock::now() >= until)
       throw api::Unavailable("tracker '" + name + "' is not connected (" + state + ")" +

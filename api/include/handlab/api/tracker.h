@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cstdint>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 
@@ -52,6 +53,12 @@ struct TrackerStatus {
   std::uint64_t resync_events = 0;
   std::uint64_t device_errors = 0;
   std::uint64_t damaged_records = 0;  // records refused: a frame count that disagreed or leapt
+};
+
+// Thrown by a source that cannot deliver what its configuration asks (e.g. more bytes a second
+// than its line carries): trying again will not help, configuring it anew may.
+struct SourceRefused : std::runtime_error {
+  using std::runtime_error::runtime_error;
 };
 
 class TrackerSource {

@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <deque>
 #include <functional>
 #include <string>
 
@@ -26,10 +27,19 @@ class EmulatorPort {
                sending = {});
   void stop() { stop_ = true; }  // async-signal-safe
   std::uint32_t frames() const { return device_.frame_count(); }
+  // Frames lost because a paced line (EmulatorOptions::baud) could not carry them.
+  std::uint64_t overrun_frames() const { return overrun_frames_; }
 
  private:
   void write_all(const std::vector<std::uint8_t>& bytes);
+  // Queues bytes for a paced line; false (nothing queued) when the device's buffer is full.
+  bool queue(const std::vector<std::uint8_t>& bytes);
+  void send_paced(double now_s);
   LibertyEmulator device_;
+  const int baud_;
+  std::deque<std::uint8_t> line_;  // waiting in the device's output buffer
+  double credit_ = 0, credit_at_ = 0;
+  std::atomic<std::uint64_t> overrun_frames_{0};
   int master_ = -1, slave_ = -1;
   std::string path_;
   std::atomic<bool> stop_{false};

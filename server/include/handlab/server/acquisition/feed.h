@@ -4,7 +4,8 @@
 // every frame to the attached queues (lossless: the recorder, a boresight capture) and to one
 // live listener (which must not block). When the source fails or stalls, attached queues end
 // with that error and the feed reconnects with exponential back-off. A feed nobody uses for a
-// while lets its device go and stops reconnecting until it is wanted again.
+// while lets its device go and stops reconnecting until it is wanted again. A source that
+// refuses its configuration (api::SourceRefused) is not tried again.
 #include <handlab/api/tracker.h>
 
 #include <chrono>
@@ -83,7 +84,8 @@ class Feed {
   void keep_while(std::function<bool()> used);
   void resume();  // an idle feed connects again
 
-  std::string state() const;  // connecting | connected | reconnecting | idle
+  // connecting | connected | reconnecting | idle | refused (SourceRefused: until stopped)
+  std::string state() const;
   std::string error() const;  // the last failure
   api::TrackerStatus status() const;
   // What is done to the source's frames, for the trial's record.

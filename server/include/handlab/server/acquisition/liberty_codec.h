@@ -105,4 +105,9 @@ std::optional<Record> parse_ascii(std::string_view line, const std::vector<Item>
 // for positions and angles, "%9.4f" for quaternions, integers for counters), then CR LF.
 std::string format_ascii(const Record& r, const std::vector<Item>& items);
 
+// The bytes one station's record takes on the line: in binary its header and payload, in ASCII
+// the line format_ascii writes for values of full width (positions to ±99.999 cm, counters of
+// 8 digits).
+std::size_t record_bytes(const std::vector<Item>& items, bool ascii);
+
 }  // namespace handlab::server::liberty

@@ -14,8 +14,10 @@
 namespace handlab::server::liberty {
 
 struct DriverOptions {
-  std::string device;    // e.g. /dev/ttyUSB0 or /dev/pts/3
-  int baud = 115200;     // ignored by pseudo-terminals and USB CDC
+  std::string device;  // e.g. /dev/ttyUSB0 or /dev/pts/3
+  // The serial line's baud (8N1): the driver refuses output the line cannot carry. Unset: 115200
+  // on a serial line, none on a pseudo-terminal (the emulator's; set it to check one).
+  std::optional<int> baud;
   int rate_command = 4;  // R4 = 240 Hz, R3 = 120 Hz
   double rate_hz = 240.0;
   std::chrono::milliseconds drain{300};   // mode hygiene: input discarded after P

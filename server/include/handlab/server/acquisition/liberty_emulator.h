@@ -34,6 +34,10 @@ struct EmulatorOptions {
   Faults faults;
   analysis::SimulatorSettings motion;
   analysis::Posture target{};  // the posture the simulated hand holds
+  // The serial line the device sends on (EmulatorPort): baud / 10 bytes a second, 8N1; 0 for a
+  // line as fast as the host reads. What the line cannot take in time fills the device's output
+  // buffer (its size is not documented: 4 KiB here), and frames that find it full are lost.
+  int baud = 0;
 };
 
 class LibertyEmulator {
