@@ -167,22 +167,11 @@ Response streamed(const std::string& type, std::function<void(const Chunk&)> pro
   return r;
 }
 
-// Appends v as nlohmann's dump() writes a double: the shortest text that reads back the same
-// (with ".0" on a whole number), null for NaN and infinities.
-void append_number(std::string& out, double v) {
-  if (!std::isfinite(v)) {
-    out += "null";
-    return;
-  }
-  char buf[32];
-  char* const end = std::to_chars(buf, buf + sizeof buf, v).ptr;
-  out.append(buf, end);
-  if (std::all_of(buf, end, [](char ch) { return ch == '-' || (ch >= '0' && ch <= '9'); }))
-    out += ".0";
-}
+// Appends v as the JSON answers write a double (nlohmann's dump(): NaN and infinities as null).
+void append_number(std::string& out, double v) { out += nlohmann::json(v).dump(); }
 
 // A trial's samples as GET /trials/{id}/samples answers them: the members in dump()'s (sorted)
-// order, sent in pieces of about 64 KiB.
+// order; the quaternions, 64 numbers a frame, sent in pieces of about 64 KiB.
 void write_samples_json(const storage::SampleChunk& s, storage::Id trial, bool boresighted,
                         const Chunk& write) {
   constexpr std::size_t kPiece = 64 << 10;

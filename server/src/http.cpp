@@ -755,9 +755,9 @@ void ensure_file_limit(const HttpConfig& c) {
   }
   throw std::runtime_error(
       "--max-connections " + std::to_string(c.max_connections) + " with --threads " +
-      std::to_string(c.threads) + " needs " + std::to_string(needed) +
-      " open files, more than this process may open (" + std::to_string(limit.rlim_max) +
-      ", ulimit -Hn): lower --max-connections or raise the limit");
+      std::to_string(c.threads) + " and --job-workers " + std::to_string(c.job_workers) +
+      " needs " + std::to_string(needed) + " open files, more than this process may open (" +
+      std::to_string(limit.rlim_max) + ", ulimit -Hn): lower --max-connections or raise the limit");
 }
 }  // namespace
 

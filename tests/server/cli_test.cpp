@@ -177,7 +177,8 @@ TEST(CliData, ServeRefusesMoreConnectionsThanItMayOpenFiles) {
   // The shell's ulimit -n sets the soft and the hard limit: the server cannot raise it.
   const CliRun r = handlab("serve --port 0 --db " + db, "ulimit -n 256; ");
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("--max-connections 512 with --threads 32 needs 904 open files"),
+  EXPECT_NE(r.err.find(
+                "--max-connections 512 with --threads 32 and --job-workers 1 needs 904 open files"),
             std::string::npos)
       << r.err;
   EXPECT_NE(r.err.find("(256, ulimit -Hn)"), std::string::npos) << r.err;

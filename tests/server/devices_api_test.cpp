@@ -169,6 +169,7 @@ TEST_F(Lab, AnUnusedLibertyLetsItsDeviceGoAfterItsIdleTime) {
   capture_boresight(s);  // connects it
   const auto state = [&] { return body(get("/api/v1/trackers/liberty")).at("state"); };
   EXPECT_EQ(state(), "connected");
+  EXPECT_EQ(body(get("/api/v1/trackers/liberty")).at("config").at("max_counter_jump"), 960);
   for (int i = 0; i < 400 && state() != "idle"; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   EXPECT_EQ(state(), "idle");
@@ -197,8 +198,9 @@ TEST_F(KeepFree, ATrialTheDiskCannotTakeIsRefusedBeforeItStarts) {
       body(get("/api/v1/trials?session=" + s.substr(s.rfind('/') + 1))).at("items").empty());
 }
 
-// The database on a 16 MiB file system of the test's own (a tmpfs in a mount namespace of the
-// test process: root only), which a file written beside it fills.
+// The database on a 16 MiB file system of the test's own, which a file written beside it fills:
+// a tmpfs in a mount namespace of the test's thread and the server threads it starts (root
+// only; skipped otherwise).
 class SmallDisk : public Lab {
  protected:
   void SetUp() override {

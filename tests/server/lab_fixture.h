@@ -92,7 +92,7 @@ class Lab : public Rest {
 };
 
 // Reads a live stream on a client thread until `enough` says so.
-std::vector<std::pair<std::string, json>> read_live(
+inline std::vector<std::pair<std::string, json>> read_live(
     int port, const std::string& path, const std::string& token,
     const std::function<bool(const std::vector<std::pair<std::string, json>>&)>& enough) {
   httplib::Client c("127.0.0.1", port);

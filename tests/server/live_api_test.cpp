@@ -101,6 +101,9 @@ TEST_F(Lab, ANetworkSourceRecordsPostedFramesAndNamesTheBadLine) {
   EXPECT_EQ(stored.at("quaternions")[7][3][1].get<double>(), std::sin(0.001 * 7));
   EXPECT_EQ(stored.at("frame_counter")[31], 32);  // frame 30 was lost
   EXPECT_EQ(stored.at("t")[49].get<double>(), 50 / 100.0);
+  // Written as nlohmann's dump() would write the whole document, byte for byte.
+  const std::string raw = get("/api/v1/trials/" + std::to_string(trial) + "/samples")->body;
+  EXPECT_EQ(raw, json::parse(raw).dump());
   const auto csv = get("/api/v1/trials/" + std::to_string(trial) + "/samples?format=csv");
   ASSERT_EQ(csv->status, 200);
   EXPECT_EQ(std::count(csv->body.begin(), csv->body.end(), '\n'), 1 + 50 * 16);

@@ -62,7 +62,9 @@ bool EmulatorPort::queue(const std::vector<std::uint8_t>& bytes) {
 
 // Sends what the line has carried since the last call: baud / 10 bytes a second.
 void EmulatorPort::send_paced(double now_s) {
-  credit_ = std::min(credit_ + (now_s - credit_at_) * baud_ / 10.0, 64.0);  // a UART's FIFO
+  // The line sends all the time while bytes wait; an idle one holds only a UART FIFO's worth.
+  credit_ += (now_s - credit_at_) * baud_ / 10.0;
+  if (line_.empty()) credit_ = std::min(credit_, 64.0);
   credit_at_ = now_s;
   const auto n = std::min(line_.size(), static_cast<std::size_t>(credit_));
   if (n == 0) return;
@@ -97,6 +99,8 @@ void EmulatorPort::run(
     const auto bytes = device_.advance(now());
     if (baud_ != 0) {
       if (!bytes.empty() && !queue(bytes)) overrun_frames_ += device_.frame_count() - before;
+      if (!bytes.empty() && sending)
+        sending(device_.frame_count(), std::chrono::steady_clock::now());
       send_paced(now());
       continue;
     }

@@ -45,7 +45,8 @@ speed_t baud_constant(int baud) {
     case 115200:
       return B115200;
     default:
-      throw std::runtime_error("unsupported baud rate " + std::to_string(baud));
+      throw api::SourceRefused("unsupported baud rate " + std::to_string(baud) +
+                               " (a Liberty takes 1200 to 115200)");
   }
 }
 
@@ -163,8 +164,9 @@ LibertyDriver::LibertyDriver(DriverOptions options) : options_(std::move(options
     // A serial line carries baud / 10 bytes a second (a start bit, 8 data bits, a stop bit);
     // output beyond that would arrive late and be lost in the device, at a rate not the one
     // asked for.
-    const bool pty = real->starts_with("/dev/pts/");
-    if (options_.baud || !pty) {
+    // Checked where the baud is known: configured, or a built-in serial port at its default.
+    // Elsewhere (a USB CDC node, the emulator's pty) the line may be faster than any baud.
+    if (options_.baud || real->starts_with("/dev/ttyS")) {
       const int baud = options_.baud.value_or(115200);
       const int stations = std::popcount(status_.active_stations);
       const std::size_t record = record_bytes(kDriverItems, options_.ascii);

@@ -192,8 +192,14 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
       static_cast<std::int64_t>(after.damaged_records - before.damaged_records);
   t.damaged_records = result.damaged_records;
   t.station_counts = station_counts;
+  const auto store_end = [&] { patiently(false, [&] { storage::update_trial(db_, t); }); };
   try {
-    patiently(false, [&] { storage::update_trial(db_, t); });
+    try {
+      store_end();
+    } catch (const storage::StorageError& e) {
+      if (!e.is_full() || !db_.release_reserve()) throw;
+      store_end();  // in the reserve's room
+    }
   } catch (const storage::StorageError&) {
     // left "recording": mark_interrupted_trials settles it at the next start
   }

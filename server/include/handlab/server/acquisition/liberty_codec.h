@@ -107,7 +107,7 @@ std::string format_ascii(const Record& r, const std::vector<Item>& items);
 
 // The bytes one station's record takes on the line: in binary its header and payload, in ASCII
 // the line format_ascii writes for values of full width (positions to ±99.999 cm, counters of
-// 8 digits).
+// 8 digits: 4.8 days at 240 Hz).
 std::size_t record_bytes(const std::vector<Item>& items, bool ascii);
 
 }  // namespace handlab::server::liberty

@@ -16,7 +16,8 @@ namespace handlab::server::liberty {
 struct DriverOptions {
   std::string device;  // e.g. /dev/ttyUSB0 or /dev/pts/3
   // The serial line's baud (8N1): the driver refuses output the line cannot carry. Unset: 115200
-  // on a serial line, none on a pseudo-terminal (the emulator's; set it to check one).
+  // on a built-in serial port (/dev/ttyS*), unchecked elsewhere (USB CDC nodes and adapters,
+  // whose speed the host cannot tell, the emulator's pty).
   std::optional<int> baud;
   int rate_command = 4;  // R4 = 240 Hz, R3 = 120 Hz
   double rate_hz = 240.0;
