@@ -14,6 +14,7 @@ add_library(handlab_server
   src/acquisition/emulate_command.cpp
   src/acquisition/emulator_port.cpp
   src/acquisition/liberty_driver.cpp
+  src/acquisition/serial_transport.cpp
   src/acquisition/simulated_tracker.cpp
   src/acquisition/feed.cpp
   src/acquisition/live_hub.cpp

@@ -1,10 +1,14 @@
-// The Liberty driver against `handlab emulate` over a pseudo-terminal.
+// The Liberty driver against `handlab emulate` over a pseudo-terminal, and against the emulator
+// in process behind its byte-stream seam.
 #include <gtest/gtest.h>
 #include <handlab/server/acquisition/liberty_driver.h>
 #include <handlab/server/acquisition/liberty_emulator.h>
 
+#include <algorithm>
+#include <deque>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include "child_process.h"
 #include "test_data.h"
@@ -49,6 +53,68 @@ TEST(LibertyDriver, DiscoversConfiguresAndReadsBitExactFrames) {
   }
   EXPECT_EQ(driver.status().dropped_frames, 0u);
   EXPECT_EQ(driver.status().resync_events, 0u);
+}
+
+// The emulator in process behind the driver's byte-stream seam, handing its bytes out in reads
+// of at most `packet` bytes (a USB bulk endpoint's packets: records split across them, or many
+// in one).
+class EmulatorTransport final : public Transport {
+ public:
+  EmulatorTransport(EmulatorOptions o, std::size_t packet) : device_(o), packet_(packet) {}
+  void write(std::span<const std::uint8_t> bytes) override {
+    const auto reply = device_.receive(bytes, now());
+    inbox_.insert(inbox_.end(), reply.begin(), reply.end());
+  }
+  std::size_t read(std::span<std::uint8_t> buffer, std::chrono::milliseconds timeout) override {
+    for (const auto until = std::chrono::steady_clock::now() + timeout;;) {
+      const auto frames = device_.advance(now());
+      inbox_.insert(inbox_.end(), frames.begin(), frames.end());
+      if (!inbox_.empty() || std::chrono::steady_clock::now() >= until) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    const std::size_t n = std::min({buffer.size(), packet_, inbox_.size()});
+    std::copy_n(inbox_.begin(), n, buffer.begin());
+    inbox_.erase(inbox_.begin(), inbox_.begin() + static_cast<long>(n));
+    return n;
+  }
+  std::optional<double> bytes_per_second() const override { return std::nullopt; }
+  std::string name() const override { return "in-process emulator"; }
+
+ private:
+  double now() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+  }
+  LibertyEmulator device_;
+  const std::size_t packet_;
+  const std::chrono::steady_clock::time_point t0_ = std::chrono::steady_clock::now();
+  std::deque<std::uint8_t> inbox_;
+};
+
+// Issue 14: the same frames whether the stream comes in 7-byte pieces (every 44-byte record split
+// across reads) or in 64-byte packets (records merged and split), bit for bit the emulator's.
+TEST(LibertyDriver, RecordsSplitAcrossReadsOrManyInOneGiveTheSameFrames) {
+  EmulatorOptions o;
+  o.seed = 8;
+  o.target = analysis::default_target(8);
+  const LibertyEmulator twin(o);
+  for (const std::size_t packet : {std::size_t{7}, std::size_t{64}, std::size_t{65536}}) {
+    LibertyDriver driver(std::make_unique<EmulatorTransport>(o, packet), options_for(""));
+    EXPECT_EQ(driver.status().active_stations, 0xFFFF);
+    std::optional<std::uint32_t> last;
+    for (int i = 0; i < 60; ++i) {
+      const auto frame = driver.next(std::chrono::milliseconds(1000));
+      ASSERT_TRUE(frame) << "packet " << packet << ", frame " << i;
+      if (last) {
+        EXPECT_EQ(frame->frame_counter, *last + 1) << "packet " << packet;
+      }
+      last = frame->frame_counter;
+      const auto truth = twin.truth(frame->frame_counter);
+      for (std::size_t st = 0; st < 16; ++st)
+        for (int k = 0; k < 4; ++k)
+          ASSERT_EQ(frame->q[st][k], static_cast<double>(static_cast<float>(truth[st][k])));
+    }
+    EXPECT_EQ(driver.status().resync_events, 0u) << "packet " << packet;
+  }
 }
 
 TEST(LibertyDriver, ReadsAsciiRecordsToTheirFourDecimals) {

@@ -1,12 +1,15 @@
 #pragma once
-// The Polhemus Liberty driver over a serial device (RS-232, USB-serial or the USB CDC node, or
-// the emulator's pseudo-terminal), following shared/liberty-protocol.md: raw termios mode, mode
+// The Polhemus Liberty driver over a byte stream (liberty_transport.h: a serial device, RS-232,
+// USB-serial or the USB CDC node, or the emulator's pseudo-terminal), following
+// shared/liberty-protocol.md: raw termios mode, mode
 // hygiene (CR probe, P, drain), configuration (F1, O*, U1, rate), ^V WhoAmI and ^U station
 // discovery, continuous output, and frames grouped by the frame-count item.
 #include <handlab/api/tracker.h>
 #include <handlab/server/acquisition/liberty_codec.h>
+#include <handlab/server/acquisition/liberty_transport.h>
 
 #include <chrono>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -30,19 +33,14 @@ struct DriverOptions {
   std::uint32_t max_counter_jump = 480;
 };
 
-// The device a tracker may open: a terminal under /dev (a tty or a pts), judged on its real path,
-// so that "/dev/../home/x" or a link out of /dev is refused before anything is written to it.
-// Returns the real path, or nullopt when nothing is there yet (an adapter not plugged in: the
-// path must then stay under /dev, and is checked again when opened). Throws
-// std::invalid_argument saying why a device is refused.
-std::optional<std::string> terminal_device(const std::string& device);
-
 class LibertyDriver final : public api::TrackerSource {
  public:
-  // Opens the device (a terminal_device(), exclusively: a second driver on it is refused) and
-  // configures it, then starts continuous output. Throws std::runtime_error saying what failed
-  // (not a terminal, in use, open, no reply to ^U, no stations).
+  // Opens the device (open_serial: a terminal under /dev, exclusively) and configures it, then
+  // starts continuous output. Throws std::runtime_error saying what failed (not a terminal, in
+  // use, open, no reply to ^U, no stations), api::SourceRefused for output the line cannot carry.
   explicit LibertyDriver(DriverOptions options);
+  // The same over any byte stream (options.device and options.baud are not used).
+  LibertyDriver(std::unique_ptr<Transport> transport, DriverOptions options);
   ~LibertyDriver() override;  // stops continuous output (P) and closes
   LibertyDriver(const LibertyDriver&) = delete;
   LibertyDriver& operator=(const LibertyDriver&) = delete;
@@ -54,11 +52,9 @@ class LibertyDriver final : public api::TrackerSource {
   void send(const std::string& command);
   std::size_t read_some(std::chrono::milliseconds timeout);  // into records_; bytes read
   void drain(std::chrono::milliseconds for_how_long);
-  void close_device();  // drops its exclusivity and closes fd_
 
   DriverOptions options_;
-  int fd_ = -1;
-  bool exclusive_ = false;  // TIOCEXCL set by this driver
+  std::unique_ptr<Transport> transport_;
   Decoder decoder_;
   std::vector<Record> records_;  // decoded, not yet grouped
   bool ascii_ = false;           // in F0 output
