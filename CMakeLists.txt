@@ -32,6 +32,7 @@ find_package(PkgConfig REQUIRED)
 # the library was built with, which our translation units must match.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 pkg_check_modules(RSVG REQUIRED IMPORTED_TARGET librsvg-2.0 cairo)  # figures: SVG → PNG, PDF
+pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)     # a Liberty on USB
 
 # Warnings: an INTERFACE target linked PRIVATE by every target of ours.
 add_library(handlab_warnings INTERFACE)

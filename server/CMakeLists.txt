@@ -15,6 +15,7 @@ add_library(handlab_server
   src/acquisition/emulator_port.cpp
   src/acquisition/liberty_driver.cpp
   src/acquisition/serial_transport.cpp
+  src/acquisition/usb_transport.cpp
   src/acquisition/simulated_tracker.cpp
   src/acquisition/feed.cpp
   src/acquisition/live_hub.cpp
@@ -25,7 +26,7 @@ add_library(handlab_server
   src/acquisition/session_runner.cpp
   src/http.cpp)
 target_include_directories(handlab_server PUBLIC include)
-target_link_libraries(handlab_server PUBLIC handlab_liberty_codec handlab_api handlab_storage handlab_analysis PRIVATE PkgConfig::HTTPLIB
+target_link_libraries(handlab_server PUBLIC handlab_liberty_codec handlab_api handlab_storage handlab_analysis PRIVATE PkgConfig::HTTPLIB PkgConfig::LIBUSB
                       handlab_warnings)
 target_compile_definitions(handlab_server PRIVATE
                            HANDLAB_DEFAULT_WEB_DIR="${CMAKE_SOURCE_DIR}/web")

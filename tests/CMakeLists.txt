@@ -44,6 +44,20 @@ handlab_test(server_tests
 target_compile_definitions(server_tests PRIVATE HANDLAB_BINARY="$<TARGET_FILE:handlab>")
 add_dependencies(server_tests handlab)
 
+# A Liberty on USB through libusb against umockdev's emulated usbdevfs (Debian umockdev,
+# libumockdev-dev): the tests run with umockdev's preload library (in the plain build only: not
+# yet tried beside the sanitizers' runtimes, which want to come first).
+pkg_check_modules(UMOCKDEV IMPORTED_TARGET umockdev-1.0)
+if(UMOCKDEV_FOUND AND NOT HANDLAB_SANITIZE AND NOT HANDLAB_TSAN)
+  add_executable(usb_tests usb/usb_test.cpp usb/mock_liberty.cpp)
+  target_link_libraries(usb_tests PRIVATE handlab_server handlab_test_support PkgConfig::UMOCKDEV
+                        handlab_warnings)
+  gtest_discover_tests(usb_tests TEST_PREFIX "usb." DISCOVERY_TIMEOUT 60 PROPERTIES
+                       ENVIRONMENT "LD_PRELOAD=libumockdev-preload.so.0")
+elseif(NOT UMOCKDEV_FOUND)
+  message(WARNING "umockdev-1.0 not found: the USB tests are not built (scripts/setup)")
+endif()
+
 # The browser front end (web/): its unit tests and the browser test in Debian's Chromium
 # (scripts/setup --test installs both), in the plain build only.
 if(NOT HANDLAB_SANITIZE)

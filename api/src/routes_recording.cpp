@@ -35,6 +35,8 @@ json tracker_json(const TrackerInfo& t) {
           {"status",
            {{"connected", t.status.connected},
             {"description", t.status.description},
+            {"transport", t.status.transport},
+            {"link", t.status.link},
             {"rate_hz", t.status.rate_hz},
             {"active_stations", t.status.active_stations},
             {"frames", t.status.frames},

@@ -30,6 +30,9 @@ TEST_F(Lab, TheLibertyDriverOverTheEmulatorGivesTheSimulatorsSamples) {
   EXPECT_NEAR(t.at("measured_rate_hz").get<double>(), 100.0, 1.0);
   EXPECT_NE(t.at("acquisition").get<std::string>().find("240 Hz, decimated to 100 Hz"),
             std::string::npos);
+  const json status = body(get("/api/v1/trackers/liberty")).at("status");
+  EXPECT_EQ(status.at("transport"), "serial");
+  EXPECT_EQ(status.at("link"), emulator.first_line());
 
   const json stored = samples(trial);
   const auto counters = stored.at("frame_counter").get<std::vector<std::uint32_t>>();

@@ -79,6 +79,7 @@ class EmulatorTransport final : public Transport {
   }
   std::optional<double> bytes_per_second() const override { return std::nullopt; }
   std::string name() const override { return "in-process emulator"; }
+  const char* kind() const override { return "memory"; }
 
  private:
   double now() const {

@@ -21,12 +21,14 @@ const std::vector<Item> kDriverItems{Item::position, Item::quaternion, Item::tim
 }  // namespace
 
 LibertyDriver::LibertyDriver(DriverOptions options)
-    : LibertyDriver(open_serial(options.device, options.baud), options) {}
+    : LibertyDriver(open_transport(options.device, options.baud), options) {}
 
 LibertyDriver::LibertyDriver(std::unique_ptr<Transport> transport, DriverOptions options)
     : options_(std::move(options)), transport_(std::move(transport)) {
   options_.codec.items = kDriverItems;
   decoder_ = Decoder(options_.codec);
+  status_.transport = transport_->kind();
+  status_.link = transport_->name();
   {
     // Mode hygiene: probe, stop continuous output, discard whatever was on the line.
     send("\r");

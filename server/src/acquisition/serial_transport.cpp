@@ -115,6 +115,7 @@ class SerialTransport final : public Transport {
 
   std::optional<double> bytes_per_second() const override { return bytes_per_second_; }
   std::string name() const override { return device_; }
+  const char* kind() const override { return "serial"; }
 
  private:
   void close_device() noexcept {
@@ -157,6 +158,11 @@ std::optional<std::string> terminal_device(const std::string& device) {
 
 std::unique_ptr<Transport> open_serial(const std::string& device, std::optional<int> baud) {
   return std::make_unique<SerialTransport>(device, baud);
+}
+
+std::unique_ptr<Transport> open_transport(const std::string& device, std::optional<int> baud) {
+  if (device == "usb" || device.starts_with("usb:")) return open_usb(device);
+  return open_serial(device, baud);
 }
 
 }  // namespace handlab::server::liberty

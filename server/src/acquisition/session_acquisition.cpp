@@ -390,7 +390,8 @@ api::TrackerInfo SessionAcquisition::tracker(const std::string& name) {
 api::TrackerInfo SessionAcquisition::configure_tracker(const std::string& name,
                                                        const json& config) {
   if (config.at("kind") == "liberty") try {  // refused before anything is written to it
-      liberty::terminal_device(config.at("device").get<std::string>());
+      const std::string device = config.at("device").get<std::string>();
+      if (!device.starts_with("usb")) liberty::terminal_device(device);  // USB: the schema's form
     } catch (const std::runtime_error& e) {
       throw api::InputError("request body", 0, "/device", e.what());
     }

@@ -46,6 +46,8 @@ struct Cue {
 struct TrackerStatus {
   bool connected = false;
   std::string description;  // e.g. the WhoAmI text
+  std::string transport;    // what a device is reached over: "serial" or "usb"; empty otherwise
+  std::string link;         // its device: "/dev/ttyUSB0", "usb:1-4 (Liberty HS)"
   double rate_hz = 0.0;
   std::uint16_t active_stations = 0;  // bit s = station s+1
   std::uint64_t frames = 0;

@@ -20,7 +20,8 @@ class Transport {
   virtual std::size_t read(std::span<std::uint8_t> buffer, std::chrono::milliseconds timeout) = 0;
   // The bytes a second the link carries, where that is known (a serial line's baud / 10).
   virtual std::optional<double> bytes_per_second() const = 0;
-  virtual std::string name() const = 0;  // for messages: the device path
+  virtual std::string name() const = 0;  // for messages: the device path, the USB place
+  virtual const char* kind() const = 0;  // serial, usb
 };
 
 // The device a serial transport may open: a terminal under /dev (a tty or a pts), judged on its
@@ -36,5 +37,13 @@ std::optional<std::string> terminal_device(const std::string& device);
 // pseudo-terminal may be faster than any baud. Throws std::runtime_error saying what failed (not
 // a terminal, in use, cannot open) and api::SourceRefused for a baud a Liberty does not take.
 std::unique_ptr<Transport> open_serial(const std::string& device, std::optional<int> baud);
+
+// A Liberty on USB (libusb-1.0): `selector` is "usb" (the only unit plugged in), "usb:BUS-PORT"
+// (its place, e.g. usb:1-4.2) or "usb:serial=S". Opens it, detaches a kernel driver and claims
+// interface 0. Throws std::runtime_error saying what failed: none or several units, a unit still
+// at its loader id (firmware not loaded), no permission, in use.
+std::unique_ptr<Transport> open_usb(const std::string& selector);
+// The transport a tracker's `device` names: a USB selector or a serial device.
+std::unique_ptr<Transport> open_transport(const std::string& device, std::optional<int> baud);
 
 }  // namespace handlab::server::liberty

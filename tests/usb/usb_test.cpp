@@ -1,0 +1,115 @@
+// The Liberty driver over USB, through libusb's real Linux backend against a Liberty HS that
+// umockdev emulates at the usbdevfs level (mock_liberty.h). Verified against umockdev only: no
+// real unit was on these machines.
+#include <gtest/gtest.h>
+#include <handlab/server/acquisition/liberty_driver.h>
+
+#include "mock_liberty.h"
+
+namespace handlab::server::liberty {
+namespace {
+
+EmulatorOptions emulator(std::uint64_t seed) {
+  EmulatorOptions o;
+  o.seed = seed;
+  o.target = analysis::default_target(seed);
+  return o;
+}
+
+DriverOptions usb(const std::string& selector = "usb") {
+  DriverOptions o;
+  o.device = selector;
+  o.drain = std::chrono::milliseconds(100);
+  return o;
+}
+
+// `frames` consecutive frames, every station's quaternion the emulator's to the bit.
+void expect_bit_exact(LibertyDriver& driver, const LibertyEmulator& twin, int frames) {
+  std::optional<std::uint32_t> last;
+  for (int i = 0; i < frames; ++i) {
+    const auto frame = driver.next(std::chrono::milliseconds(1000));
+    ASSERT_TRUE(frame) << "frame " << i;
+    if (last) {
+      ASSERT_EQ(frame->frame_counter, *last + 1);
+    }
+    last = frame->frame_counter;
+    const auto truth = twin.truth(frame->frame_counter);
+    for (std::size_t s = 0; s < 16; ++s) {
+      ASSERT_TRUE(frame->present[s]);
+      for (int k = 0; k < 4; ++k)
+        ASSERT_EQ(frame->q[s][k], static_cast<double>(static_cast<float>(truth[s][k])));
+    }
+  }
+}
+
+TEST(Liberty, A16StationStreamAt240HzOverUsbIsBitExact) {
+  test::MockLiberty device(emulator(9));
+  LibertyDriver driver(usb());
+  EXPECT_EQ(driver.status().active_stations, 0xFFFF);
+  EXPECT_EQ(driver.status().transport, "usb");
+  EXPECT_EQ(driver.status().link, "usb:1-1 (Liberty HS)");
+  const LibertyEmulator twin(emulator(9));
+  expect_bit_exact(driver, twin, 480);  // 2 s at the device's rate, every counter in turn
+  EXPECT_EQ(driver.status().dropped_frames, 0u);
+  EXPECT_EQ(driver.status().resync_events, 0u);
+}
+
+TEST(Liberty, RecordsSplitAcrossPacketsOrManyInOneAreDecoded) {
+  for (const std::size_t chunk : {std::size_t{64}, std::size_t{16 * 44 * 3}}) {
+    test::MockLiberty device(emulator(10), 0xFF20, chunk);
+    LibertyDriver driver(usb("usb:1-1"));
+    expect_bit_exact(driver, LibertyEmulator(emulator(10)), 120);
+    EXPECT_EQ(driver.status().resync_events, 0u) << "chunk " << chunk;
+  }
+}
+
+TEST(Liberty, AUnitAtItsLoaderIdSaysWhatToDo) {
+  test::MockLiberty device(emulator(11), 0xFF21);
+  try {
+    LibertyDriver driver(usb());
+    FAIL() << "opened a unit without firmware";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("Liberty HS at 1-1 has no firmware loaded"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(Liberty, NoUnitOrTheWrongPlaceIsAClearError) {
+  test::MockLiberty device(emulator(12));
+  EXPECT_THROW(
+      {
+        try {
+          LibertyDriver driver(usb("usb:2-3"));
+        } catch (const std::runtime_error& e) {
+          EXPECT_NE(std::string(e.what()).find("no Polhemus Liberty on USB matches (found: 1-1)"),
+                    std::string::npos)
+              << e.what();
+          throw;
+        }
+      },
+      std::runtime_error);
+}
+
+TEST(Liberty, AUnitPulledOutIsDisconnectedAndOpensAgainOncePluggedIn) {
+  test::MockLiberty device(emulator(13));
+  {
+    LibertyDriver driver(usb());
+    ASSERT_TRUE(driver.next(std::chrono::milliseconds(1000)));
+    device.unplug();
+    try {
+      for (int i = 0; i < 1000; ++i) driver.next(std::chrono::milliseconds(100));
+      FAIL() << "frames after the unplug";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("disconnected"), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(driver.status().connected);
+  }
+  EXPECT_THROW(LibertyDriver{usb()}, std::runtime_error);
+  device.plug();
+  LibertyDriver again(usb());
+  EXPECT_TRUE(again.next(std::chrono::milliseconds(1000)));
+}
+
+}  // namespace
+}  // namespace handlab::server::liberty
