@@ -50,8 +50,9 @@ add_dependencies(server_tests handlab)
 pkg_check_modules(UMOCKDEV IMPORTED_TARGET umockdev-1.0)
 if(UMOCKDEV_FOUND AND NOT HANDLAB_SANITIZE AND NOT HANDLAB_TSAN)
   add_executable(usb_tests usb/usb_test.cpp usb/mock_liberty.cpp)
+  target_include_directories(usb_tests PRIVATE server)  # the lab fixture
   target_link_libraries(usb_tests PRIVATE handlab_server handlab_test_support PkgConfig::UMOCKDEV
-                        handlab_warnings)
+                        PkgConfig::HTTPLIB SQLite::SQLite3 handlab_warnings)
   gtest_discover_tests(usb_tests TEST_PREFIX "usb." DISCOVERY_TIMEOUT 60 PROPERTIES
                        ENVIRONMENT "LD_PRELOAD=libumockdev-preload.so.0")
 elseif(NOT UMOCKDEV_FOUND)

@@ -232,7 +232,6 @@ class SmallDisk : public Lab {
     while (filler.write(block.data(), block.size()) && filler.flush()) {
     }
   }
-  std::size_t stored_frames(int trial) { return samples(trial).at("frame_counter").size(); }
 
  private:
   bool mounted_ = false;
@@ -243,7 +242,7 @@ TEST_F(SmallDisk, ADiskFullMidTrialKeepsTheStoredFramesAndTheServerCarriesOn) {
   capture_boresight(s);
   const int trial = start(s, {{"movement", "P1"}, {"seconds", 60}}).at("trial_id");
   std::size_t before = 0;
-  for (int i = 0; i < 500 && (before = stored_frames(trial)) == 0; ++i)
+  for (int i = 0; i < 500 && (before = stored_frame_count(trial)) == 0; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   ASSERT_GT(before, 0u);
   fill_disk();
@@ -252,7 +251,7 @@ TEST_F(SmallDisk, ADiskFullMidTrialKeepsTheStoredFramesAndTheServerCarriesOn) {
   ASSERT_EQ(t.at("status"), "interrupted") << t.dump();
   EXPECT_GE(t.at("frame_count").get<std::size_t>(), before);
   EXPECT_LT(t.at("frame_count").get<int>(), 6000);
-  EXPECT_EQ(stored_frames(trial), t.at("frame_count").get<std::size_t>());
+  EXPECT_EQ(stored_frame_count(trial), t.at("frame_count").get<std::size_t>());
   EXPECT_EQ(client->Get("/healthz")->status, 200);
   const auto refused = post(s + "/trials", R"({"movement": "P2"})", "experimenter");
   EXPECT_EQ(refused->status, 409) << refused->body;
@@ -261,7 +260,7 @@ TEST_F(SmallDisk, ADiskFullMidTrialKeepsTheStoredFramesAndTheServerCarriesOn) {
   std::filesystem::remove(dir / "filler");
   const int next = start(s, {{"movement", "P2"}, {"seconds", 0.5}}).at("trial_id");
   EXPECT_EQ(finished(next).at("status"), "done");
-  EXPECT_EQ(stored_frames(next), 50u);
+  EXPECT_EQ(stored_frame_count(next), 50u);
 }
 
 }  // namespace

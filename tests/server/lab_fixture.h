@@ -86,18 +86,19 @@ class Lab : public Rest {
     }
     return t;
   }
+  std::size_t stored_frame_count(int trial) { return samples(trial).at("frame_counter").size(); }
   json samples(int trial) {
     return body(get("/api/v1/trials/" + std::to_string(trial) + "/samples"));
   }
 };
 
 // Reads a live stream on a client thread until `enough` says so.
-inline std::vector<std::pair<std::string, json>> read_live(
+inline std::vector<std::pair<std::string, nlohmann::json>> read_live(
     int port, const std::string& path, const std::string& token,
-    const std::function<bool(const std::vector<std::pair<std::string, json>>&)>& enough) {
+    const std::function<bool(const std::vector<std::pair<std::string, nlohmann::json>>&)>& enough) {
   httplib::Client c("127.0.0.1", port);
   c.set_read_timeout(10);
-  std::vector<std::pair<std::string, json>> events;
+  std::vector<std::pair<std::string, nlohmann::json>> events;
   std::string buffer;
   c.Get(path, {{"Authorization", "Bearer " + token}}, [&](const char* data, size_t n) {
     buffer.append(data, n);
@@ -106,7 +107,7 @@ inline std::vector<std::pair<std::string, json>> read_live(
       buffer.erase(0, end + 2);
       if (block.rfind("event: ", 0) != 0) continue;  // a keep-alive comment
       const auto nl = block.find('\n');
-      events.emplace_back(block.substr(7, nl - 7), json::parse(block.substr(nl + 7)));
+      events.emplace_back(block.substr(7, nl - 7), nlohmann::json::parse(block.substr(nl + 7)));
     }
     return !enough(events);  // false: disconnect
   });

@@ -66,10 +66,19 @@ void MockLiberty::add_device() {
     throw std::runtime_error(error ? error->message : "add_from_string failed");
 }
 
+// As the kernel does: the URBs in flight complete with -ESHUTDOWN (libusb: the device is gone)
+// and can still be reaped; every other request fails with ENODEV.
 void MockLiberty::unplug() {
   {
     std::lock_guard lock(mutex_);
     gone_ = true;
+    for (UMockdevIoctlData* urb_data : reads_) {
+      auto* urb = reinterpret_cast<usbdevfs_urb*>(urb_data->data);
+      urb->status = -ESHUTDOWN;
+      urb->actual_length = 0;
+      done_.push_back(urb_data);
+    }
+    reads_.clear();
   }
   umockdev_testbed_uevent(testbed_, "/sys/devices/usb1/1-1", "remove");
   umockdev_testbed_remove_device(testbed_, "/sys/devices/usb1/1-1");
@@ -99,7 +108,8 @@ gboolean MockLiberty::handle(UMockdevIoctlClient* client) {
   std::lock_guard lock(mutex_);
   const auto request = umockdev_ioctl_client_get_request(client);
   UMockdevIoctlData* arg = umockdev_ioctl_client_get_arg(client);
-  if (gone_) {
+  const bool reap = request == USBDEVFS_REAPURB || request == USBDEVFS_REAPURBNDELAY;
+  if (gone_ && !(reap && !done_.empty())) {
     umockdev_ioctl_client_complete(client, -1, ENODEV);
     return TRUE;
   }
@@ -152,7 +162,7 @@ gboolean MockLiberty::handle(UMockdevIoctlClient* client) {
     case USBDEVFS_REAPURBNDELAY: {
       const auto frames = device_.advance(now());
       inbox_.insert(inbox_.end(), frames.begin(), frames.end());
-      if (done_.empty() && !reads_.empty() && !inbox_.empty()) {
+      if (!gone_ && done_.empty() && !reads_.empty() && !inbox_.empty()) {
         UMockdevIoctlData* urb_data = reads_.front();
         reads_.pop_front();
         auto* urb = reinterpret_cast<usbdevfs_urb*>(urb_data->data);

@@ -4,6 +4,9 @@
 #include <gtest/gtest.h>
 #include <handlab/server/acquisition/liberty_driver.h>
 
+#include <optional>
+
+#include "lab_fixture.h"
 #include "mock_liberty.h"
 
 namespace handlab::server::liberty {
@@ -113,3 +116,82 @@ TEST(Liberty, AUnitPulledOutIsDisconnectedAndOpensAgainOncePluggedIn) {
 
 }  // namespace
 }  // namespace handlab::server::liberty
+
+namespace handlab::server {
+namespace {
+
+// Through the server: a session recording from a tracker configured with "device": "usb".
+class UsbLab : public Lab {
+ protected:
+  ~UsbLab() override {  // the server's tracker threads stop before the device they read goes
+    client.reset();
+    server.reset();
+  }
+  std::optional<test::MockLiberty> device;
+  std::string usb_session() {
+    const auto r = put("/api/v1/trackers/liberty",
+                       {{"kind", "liberty"}, {"device", "usb"}, {"drain_ms", 100}});
+    EXPECT_EQ(r->status, 200) << r->body;
+    const std::string s = new_session("P01", "liberty");
+    for (int stage : {1, 2})
+      EXPECT_EQ(post(s + "/boresights",
+                     json{{"stage", stage}, {"quaternions", identity_quaternions()}}.dump(),
+                     "experimenter")
+                    ->status,
+                201);
+    return s;
+  }
+  std::string tracker_state() { return body(get("/api/v1/trackers/liberty")).at("state"); }
+};
+
+TEST_F(UsbLab, ATrialOverUsbIsBitExactAndAPullOutMidTrialIsSurvived) {
+  liberty::EmulatorOptions o;
+  o.seed = 5;
+  o.target = analysis::default_target(5);
+  device.emplace(o);
+  const std::string s = usb_session();
+
+  const int trial = start(s, {{"movement", "P1"}, {"seconds", 1.0}}).at("trial_id");
+  const json t = finished(trial);
+  ASSERT_EQ(t.at("status"), "done") << t.dump();
+  EXPECT_EQ(t.at("frame_count"), 100);  // 240 Hz on the device, 100 Hz stored
+  EXPECT_EQ(t.at("dropped_frames"), 0);
+  const json status = body(get("/api/v1/trackers/liberty")).at("status");
+  EXPECT_EQ(status.at("transport"), "usb");
+  EXPECT_EQ(status.at("link"), "usb:1-1 (Liberty HS)");
+  const json stored = samples(trial);
+  const liberty::LibertyEmulator twin(o);
+  const auto counters = stored.at("frame_counter").get<std::vector<std::uint32_t>>();
+  ASSERT_EQ(counters.size(), 100u);
+  for (std::size_t i = 0; i < counters.size(); ++i) {
+    const auto truth = twin.truth(counters[i]);
+    for (std::size_t st = 0; st < 16; ++st)
+      for (std::size_t k = 0; k < 4; ++k)
+        ASSERT_EQ(stored.at("quaternions")[i][st][k].get<double>(),
+                  static_cast<double>(static_cast<float>(truth[st][k])))
+            << "frame " << counters[i] << " station " << st + 1;
+  }
+
+  // Pulled out in the middle of a 5 s trial: interrupted with what came, then back.
+  const int cut = start(s, {{"movement", "P2"}, {"seconds", 5.0}}).at("trial_id");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  device->unplug();
+  const json interrupted = finished(cut);
+  EXPECT_EQ(interrupted.at("status"), "interrupted") << interrupted.dump();
+  EXPECT_GT(interrupted.at("frame_count").get<int>(), 0);
+  EXPECT_LT(interrupted.at("frame_count").get<int>(), 500);
+  EXPECT_EQ(stored_frame_count(cut), interrupted.at("frame_count").get<std::size_t>());
+  EXPECT_NE(tracker_state(), "connected");
+  device->plug();
+  std::string state;
+  for (int i = 0; i < 300 && (state = tracker_state()) != "connected"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_EQ(state, "connected");
+  const int again = start(s, {{"movement", "P2"}, {"seconds", 0.5}}).at("trial_id");
+  const json replugged = finished(again);
+  EXPECT_EQ(replugged.at("status"), "done") << replugged.dump() << "\n"
+                                            << body(get("/api/v1/trackers/liberty")).dump();
+}
+
+}  // namespace
+}  // namespace handlab::server

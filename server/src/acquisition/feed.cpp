@@ -262,12 +262,12 @@ void Feed::run() {
       }
     }
     source.reset();  // closes the device before the next attempt
-    fail_queues(options_.description + ": " + failure);
     {
       std::lock_guard counters(counters_->mutex);
       counters_->status.connected = false;
     }
-    set_state("reconnecting", failure);
+    set_state("reconnecting", failure);  // before the queues end: their owners see it so
+    fail_queues(options_.description + ": " + failure);
     {
       std::unique_lock lock(mutex_);
       if (wake_.wait_for(lock, backoff, [&] { return stop_; })) return;
