@@ -29,10 +29,12 @@ std::string descriptors(std::uint16_t product) {
 
 MockLiberty::MockLiberty(server::liberty::EmulatorOptions options, std::uint16_t product,
                          std::size_t chunk)
-    : device_(options), product_(product), chunk_(chunk) {
+    : options_(options), device_(options), product_(product), chunk_(chunk) {
   const char* preload = std::getenv("LD_PRELOAD");
   if (!preload || std::string_view(preload).find("libumockdev-preload") == std::string_view::npos)
-    throw std::runtime_error("not under umockdev's preload library (run with umockdev-wrapper)");
+    throw std::runtime_error(
+        "not under umockdev's preload library (LD_PRELOAD=libumockdev-preload.so.0, as ctest "
+        "sets)");
   testbed_ = umockdev_testbed_new();
   handler_ = umockdev_ioctl_base_new();
   g_signal_connect(handler_, "handle-ioctl", G_CALLBACK(on_ioctl), this);
@@ -88,6 +90,8 @@ void MockLiberty::plug() {
   {
     std::lock_guard lock(mutex_);
     gone_ = false;
+    device_ = server::liberty::LibertyEmulator(options_);
+    t0_ = std::chrono::steady_clock::now();
     inbox_.clear();
     done_.clear();
     reads_.clear();

@@ -2,7 +2,7 @@
 // A Polhemus Liberty HS on a umockdev testbed: its descriptors in a mocked sysfs and a device node
 // whose usbdevfs ioctls (what libusb's Linux backend sends) are answered by HandLab's emulator,
 // so the real libusb code path runs: enumeration, open, claim, bulk transfers, an unplug.
-// Runs under umockdev's preload library (ctest sets LD_PRELOAD through umockdev-wrapper).
+// Runs under umockdev's preload library (ctest sets LD_PRELOAD=libumockdev-preload.so.0).
 #include <handlab/server/acquisition/liberty_emulator.h>
 #include <umockdev.h>
 
@@ -25,7 +25,7 @@ class MockLiberty {
   MockLiberty& operator=(const MockLiberty&) = delete;
 
   void unplug();  // the cable pulled: every later ioctl fails with ENODEV, the device leaves sysfs
-  void plug();    // back at the same place
+  void plug();    // back at the same place, powered up anew
 
  private:
   static gboolean on_ioctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, gpointer self);
@@ -33,10 +33,11 @@ class MockLiberty {
   double now() const;
   void add_device();
 
+  const server::liberty::EmulatorOptions options_;
   server::liberty::LibertyEmulator device_;
   const std::uint16_t product_;
   const std::size_t chunk_;
-  const std::chrono::steady_clock::time_point t0_ = std::chrono::steady_clock::now();
+  std::chrono::steady_clock::time_point t0_ = std::chrono::steady_clock::now();  // power-on
   UMockdevTestbed* testbed_ = nullptr;
   UMockdevIoctlBase* handler_ = nullptr;
   std::mutex mutex_;  // the handler runs on umockdev's thread

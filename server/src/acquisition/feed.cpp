@@ -299,7 +299,10 @@ bool Feed::pump(api::TrackerSource& source) {
       s.resync_events = base_.resync_events + st.resync_events;
       s.device_errors = base_.device_errors + st.device_errors;
       s.damaged_records = base_.damaged_records + st.damaged_records;
-      if (s.link != st.link) s.transport = st.transport, s.link = st.link;
+      if (s.link != st.link) {
+        s.transport = st.transport;
+        s.link = st.link;
+      }
       if (s.description != st.description && !st.description.empty())
         s.description = options_.description + " (" + st.description + ")";
     }

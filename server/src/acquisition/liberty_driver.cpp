@@ -29,65 +29,63 @@ LibertyDriver::LibertyDriver(std::unique_ptr<Transport> transport, DriverOptions
   decoder_ = Decoder(options_.codec);
   status_.transport = transport_->kind();
   status_.link = transport_->name();
+  // Mode hygiene: probe, stop continuous output, discard whatever was on the line.
+  send("\r");
+  send("P");
+  drain(options_.drain);
+  // WhoAmI in ASCII mode (its binary form is unverified), then binary configuration.
+  send("F0\r");
+  send("\x16\r");
+  std::string whoami;
   {
-    // Mode hygiene: probe, stop continuous output, discard whatever was on the line.
-    send("\r");
-    send("P");
-    drain(options_.drain);
-    // WhoAmI in ASCII mode (its binary form is unverified), then binary configuration.
-    send("F0\r");
-    send("\x16\r");
-    std::string whoami;
-    {
-      std::vector<std::uint8_t> buf(4096);
-      const auto until = Clock::now() + options_.reply;
-      while (Clock::now() < until) {
-        const std::size_t n = transport_->read(buf, std::chrono::milliseconds(100));
-        if (n == 0 && !whoami.empty()) break;  // quiet after the reply
-        whoami.append(reinterpret_cast<const char*>(buf.data()), n);
-      }
-    }
-    while (!whoami.empty() && (whoami.back() == '\n' || whoami.back() == '\r')) whoami.pop_back();
-    status_.description = whoami;
-    send("F1\r");
-    send("U1\r");
-    send("R" + std::to_string(options_.rate_command) + "\r");
-    send("O*,2,7,8,9\r");
-    send(
-        "\x15"
-        "0\r");
+    std::vector<std::uint8_t> buf(4096);
     const auto until = Clock::now() + options_.reply;
-    while (Clock::now() < until && status_.active_stations == 0) {
-      read_some(std::chrono::milliseconds(50));
-      for (; consumed_ < records_.size(); ++consumed_) {
-        const Record& r = records_[consumed_];
-        if (r.command == kCommandStationMap && r.payload.size() >= 4) {
-          const auto detected = static_cast<std::uint16_t>(r.payload[0] | r.payload[1] << 8);
-          const auto active = static_cast<std::uint16_t>(r.payload[2] | r.payload[3] << 8);
-          status_.active_stations = detected & active;
-        }
+    while (Clock::now() < until) {
+      const std::size_t n = transport_->read(buf, std::chrono::milliseconds(100));
+      if (n == 0 && !whoami.empty()) break;  // quiet after the reply
+      whoami.append(reinterpret_cast<const char*>(buf.data()), n);
+    }
+  }
+  while (!whoami.empty() && (whoami.back() == '\n' || whoami.back() == '\r')) whoami.pop_back();
+  status_.description = whoami;
+  send("F1\r");
+  send("U1\r");
+  send("R" + std::to_string(options_.rate_command) + "\r");
+  send("O*,2,7,8,9\r");
+  send(
+      "\x15"
+      "0\r");
+  const auto until = Clock::now() + options_.reply;
+  while (Clock::now() < until && status_.active_stations == 0) {
+    read_some(std::chrono::milliseconds(50));
+    for (; consumed_ < records_.size(); ++consumed_) {
+      const Record& r = records_[consumed_];
+      if (r.command == kCommandStationMap && r.payload.size() >= 4) {
+        const auto detected = static_cast<std::uint16_t>(r.payload[0] | r.payload[1] << 8);
+        const auto active = static_cast<std::uint16_t>(r.payload[2] | r.payload[3] << 8);
+        status_.active_stations = detected & active;
       }
     }
-    records_.clear();
-    consumed_ = 0;
-    if (status_.active_stations == 0)
-      throw std::runtime_error(transport_->name() +
-                               ": no station map reply to ^U (is a Liberty there?)");
-    // A serial line carries baud / 10 bytes a second (a start bit, 8 data bits, a stop bit);
-    // output beyond that would arrive late and be lost in the device, at a rate not the one
-    // asked for. Checked where the line's rate is known (Transport::bytes_per_second).
-    if (const auto carried = transport_->bytes_per_second()) {
-      const int stations = std::popcount(status_.active_stations);
-      const std::size_t record = record_bytes(kDriverItems, options_.ascii);
-      const double needed = static_cast<double>(record) * stations * options_.rate_hz;
-      if (needed > *carried) {
-        std::ostringstream why;
-        why << transport_->name() << ": " << stations << " stations × " << record << " bytes × "
-            << options_.rate_hz << " Hz need " << needed << " bytes/s; " << *carried * 10
-            << " baud carries " << *carried
-            << " bytes/s: lower device_rate_hz, use fewer stations, or connect over USB";
-        throw api::SourceRefused(why.str());
-      }
+  }
+  records_.clear();
+  consumed_ = 0;
+  if (status_.active_stations == 0)
+    throw std::runtime_error(transport_->name() +
+                             ": no station map reply to ^U (is a Liberty there?)");
+  // A serial line carries baud / 10 bytes a second (a start bit, 8 data bits, a stop bit);
+  // output beyond that would arrive late and be lost in the device, at a rate not the one
+  // asked for. Checked where the line's rate is known (Transport::bytes_per_second).
+  if (const auto carried = transport_->bytes_per_second()) {
+    const int stations = std::popcount(status_.active_stations);
+    const std::size_t record = record_bytes(kDriverItems, options_.ascii);
+    const double needed = static_cast<double>(record) * stations * options_.rate_hz;
+    if (needed > *carried) {
+      std::ostringstream why;
+      why << transport_->name() << ": " << stations << " stations × " << record << " bytes × "
+          << options_.rate_hz << " Hz need " << needed << " bytes/s; " << *carried * 10
+          << " baud carries " << *carried
+          << " bytes/s: lower device_rate_hz, use fewer stations, or connect over USB";
+      throw api::SourceRefused(why.str());
     }
   }
   status_.rate_hz = options_.rate_hz;

@@ -84,9 +84,14 @@ class SerialTransport final : public Transport {
   }
   ~SerialTransport() override { close_device(); }
 
+  // Within a second: a line that takes nothing (flow control held, a stuck adapter) is an error,
+  // not a thread blocked for good.
   void write(std::span<const std::uint8_t> bytes) override {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(1);
     std::size_t done = 0;
     while (done < bytes.size()) {
+      if (std::chrono::steady_clock::now() >= until)
+        throw std::runtime_error(device_ + ": write timed out (the line takes nothing)");
       const ssize_t n = ::write(fd_, bytes.data() + done, bytes.size() - done);
       if (n > 0) {
         done += static_cast<std::size_t>(n);

@@ -74,11 +74,15 @@ class UsbTransport final : public Transport {
     }
   }
 
+  // A bulk IN transfer ends on a short packet or a full buffer. A frame can be a whole number of
+  // packets (16 × 44 bytes = 11 of 64), so a large buffer would fill only after many frames:
+  // reads ask for 8 packets at most, and end after at most one frame's worth of data.
   std::size_t read(std::span<std::uint8_t> buffer, std::chrono::milliseconds timeout) override {
+    const std::size_t n = std::min(buffer.size(), read_size_);
     int got = 0;
     const int rc =
-        libusb_bulk_transfer(handle_, model_.in, buffer.data(), static_cast<int>(buffer.size()),
-                             &got, static_cast<unsigned>(std::max<long>(1, timeout.count())));
+        libusb_bulk_transfer(handle_, model_.in, buffer.data(), static_cast<int>(n), &got,
+                             static_cast<unsigned>(std::max<long>(1, timeout.count())));
     if (rc != 0 && rc != LIBUSB_ERROR_TIMEOUT) fail("read", rc);
     return static_cast<std::size_t>(got);
   }
@@ -116,7 +120,10 @@ class UsbTransport final : public Transport {
       if (!m) continue;
       if (want.starts_with("serial=")) {
         libusb_device_handle* h = nullptr;
-        if (libusb_open(d, &h) != 0) continue;
+        if (const int rc = libusb_open(d, &h); rc != 0) {
+          found.push_back(usb_error(place(d) + " (cannot open", rc) + ")");
+          continue;
+        }
         const std::string serial = serial_of(h, desc);
         libusb_close(h);
         found.push_back(place(d) + " (serial " + serial + ")");
@@ -150,6 +157,8 @@ class UsbTransport final : public Transport {
           usb_error(name_ + ": claim interface 0", rc) +
           (rc == LIBUSB_ERROR_BUSY ? " (in use by another tracker or program)" : ""));
     claimed_ = true;
+    const int packet = libusb_get_max_packet_size(device_, model_.in);
+    read_size_ = 8 * static_cast<std::size_t>(packet > 0 ? packet : 64);
   }
 
   static std::string list_of(const std::vector<std::string>& items) {
@@ -176,6 +185,7 @@ class UsbTransport final : public Transport {
   libusb_device_handle* handle_ = nullptr;
   bool claimed_ = false;
   Model model_{};
+  std::size_t read_size_ = 512;
 };
 
 }  // namespace
