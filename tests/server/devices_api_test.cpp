@@ -104,16 +104,7 @@ class SerialLine : public Lab {
     config["kind"] = "liberty";
     config["device"] = emulator.first_line();
     config["drain_ms"] = 100;
-    const auto r = put("/api/v1/trackers/liberty", config);
-    EXPECT_EQ(r->status, 200) << r->body;
-    const std::string s = new_session("P01", "liberty");
-    for (int stage : {1, 2})
-      EXPECT_EQ(post(s + "/boresights",
-                     json{{"stage", stage}, {"quaternions", identity_quaternions()}}.dump(),
-                     "experimenter")
-                    ->status,
-                201);
-    return s;
+    return session_with_posted_boresight("P01", "liberty", config);
   }
   json connect(const std::string& session) {
     const auto r = post("/api/v1/trackers/liberty/connect",

@@ -49,11 +49,13 @@ class Lab : public Rest {
     for (int i = 0; i < 16; ++i) q.push_back({1, 0, 0, 0});
     return q;
   }
-  // A new participant's session recording from the network tracker "glove", its boresight
-  // stages posted as identity rotations.
-  std::string glove_session(const std::string& code) {
-    EXPECT_EQ(put("/api/v1/trackers/glove", {{"kind", "network"}})->status, 200);
-    const std::string s = new_session(code, "glove");
+  // A new participant's session recording from the tracker `name`, configured as `config`, its
+  // boresight stages posted as identity rotations (not captured: the tracker's hand may move).
+  std::string session_with_posted_boresight(const std::string& code, const std::string& name,
+                                            const json& config) {
+    const auto r = put("/api/v1/trackers/" + name, config);
+    EXPECT_EQ(r->status, 200) << r->body;
+    const std::string s = new_session(code, name);
     for (int stage : {1, 2})
       EXPECT_EQ(post(s + "/boresights",
                      json{{"stage", stage}, {"quaternions", identity_quaternions()}}.dump(),
@@ -61,6 +63,10 @@ class Lab : public Rest {
                     ->status,
                 201);
     return s;
+  }
+  // … from the network tracker "glove".
+  std::string glove_session(const std::string& code) {
+    return session_with_posted_boresight(code, "glove", {{"kind", "network"}});
   }
   // A boresighted session recording from a Liberty on `device` (the emulator's pty).
   std::string liberty_session(const std::string& device) {

@@ -129,17 +129,8 @@ class UsbLab : public Lab {
   }
   std::optional<test::MockLiberty> device;
   std::string usb_session() {
-    const auto r = put("/api/v1/trackers/liberty",
-                       {{"kind", "liberty"}, {"device", "usb"}, {"drain_ms", 100}});
-    EXPECT_EQ(r->status, 200) << r->body;
-    const std::string s = new_session("P01", "liberty");
-    for (int stage : {1, 2})
-      EXPECT_EQ(post(s + "/boresights",
-                     json{{"stage", stage}, {"quaternions", identity_quaternions()}}.dump(),
-                     "experimenter")
-                    ->status,
-                201);
-    return s;
+    return session_with_posted_boresight(
+        "P01", "liberty", {{"kind", "liberty"}, {"device", "usb"}, {"drain_ms", 100}});
   }
   std::string tracker_state() { return body(get("/api/v1/trackers/liberty")).at("state"); }
 };
