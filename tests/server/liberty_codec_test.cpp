@@ -224,6 +224,16 @@ TEST(LibertyCodec, AsciiLinesRoundTripAndCarryErrors) {
   EXPECT_FALSE(parse_ascii("", items));
 }
 
+// Found by tests/fuzz (liberty_codec_fuzz): values that do not fit their fields are damage.
+TEST(LibertyCodec, AsciiValuesOutsideTheirFieldsAreDamagedLines) {
+  const std::vector<Item> counted{Item::position, Item::frame_count};
+  EXPECT_TRUE(parse_ascii("01    1.000    2.000    3.000 4294967295", counted));
+  EXPECT_FALSE(parse_ascii("01    1.000    2.000    3.000 -2", counted));
+  EXPECT_FALSE(parse_ascii("01    1.000    2.000    3.000 4294967296", counted));
+  EXPECT_FALSE(parse_ascii("01    1.000    2.000    3.000 1.5", counted));
+  EXPECT_FALSE(parse_ascii("01    1e300    2.000    3.000 7", counted));
+}
+
 TEST(LibertyCodec, OutputLists) {
   EXPECT_EQ(parse_output_list("2,7,8,9"), (std::vector<Item>{Item::position, Item::quaternion,
                                                              Item::timestamp, Item::frame_count}));

@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <bit>
 #include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 
 namespace handlab::server::liberty {
 namespace {
@@ -301,11 +303,26 @@ std::optional<Record> parse_ascii(std::string_view line, const std::vector<Item>
   std::size_t want = 0;
   for (Item i : items) want += static_cast<std::size_t>(value_count(i));
   if (values.size() != want) return std::nullopt;
+  // A value that does not fit its field (a float beyond float's range, a counter that is not a
+  // whole number of its type) makes the line damaged, not a converted value.
+  for (const double v : values)
+    if (!(std::abs(v) <= std::numeric_limits<float>::max())) return std::nullopt;
   std::size_t k = 0;
+  bool fits = true;
   const auto take = [&](auto& field, std::size_t n) {
     std::remove_reference_t<decltype(*field)> a{};
     for (std::size_t j = 0; j < n; ++j) a[j] = static_cast<float>(values[k++]);
     field = a;
+  };
+  const auto whole = [&](auto& field) {
+    using T = std::remove_reference_t<decltype(*field)>;
+    const double v = values[k++];
+    if (v < static_cast<double>(std::numeric_limits<T>::min()) ||
+        v > static_cast<double>(std::numeric_limits<T>::max()) || v != std::floor(v)) {
+      fits = false;
+      return;
+    }
+    field = static_cast<T>(v);
   };
   for (Item i : items) {
     switch (i) {
@@ -321,21 +338,22 @@ std::optional<Record> parse_ascii(std::string_view line, const std::vector<Item>
         take(r.quaternion, 4);
         break;
       case Item::timestamp:
-        r.timestamp_ms = static_cast<std::uint32_t>(values[k++]);
+        whole(r.timestamp_ms);
         break;
       case Item::frame_count:
-        r.frame_count = static_cast<std::uint32_t>(values[k++]);
+        whole(r.frame_count);
         break;
       case Item::stylus:
-        r.stylus = static_cast<std::uint32_t>(values[k++]);
+        whole(r.stylus);
         break;
       case Item::distortion:
-        r.distortion = static_cast<std::int32_t>(values[k++]);
+        whole(r.distortion);
         break;
       default:
         k += static_cast<std::size_t>(value_count(i));
     }
   }
+  if (!fits) return std::nullopt;
   return r;
 }
 
