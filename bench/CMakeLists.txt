@@ -8,6 +8,10 @@ set_target_properties(storage_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_
 
 add_executable(acquisition_bench acquisition_bench.cpp)
 target_link_libraries(acquisition_bench PRIVATE handlab_server handlab_warnings)
+if(TARGET handlab_mock_liberty)  # USB trackers: Liberty HS units emulated by umockdev
+  target_link_libraries(acquisition_bench PRIVATE handlab_mock_liberty)
+  target_compile_definitions(acquisition_bench PRIVATE HANDLAB_USB_BENCH)
+endif()
 set_target_properties(acquisition_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
 
 add_executable(pca_bench pca_bench.cpp)

@@ -1,10 +1,13 @@
 // Many Liberty trackers recording at once on this machine: N emulators (240 Hz × 16 stations,
-// each on its own pseudo-terminal) read by N real drivers through their feeds, N recorders
-// writing 100 ms chunks into one SQLite database. For N = 1, 2, 4, … it reports dropped frames,
-// the CPU time per frame of the host side (the emulators' own threads excluded), the latency
-// from the emulator's write of a frame to the commit of the chunk that holds it, and the store
-// latency: from the host's receipt of a chunk's last frame to its commit (the database's share).
-//   acquisition_bench [--seconds S] [--max N]     prints one JSON object per N, until frames drop
+// each on its own pseudo-terminal, or with --usb each a Liberty HS on USB that umockdev emulates,
+// read through libusb) read by N real drivers through their feeds, N recorders writing 100 ms
+// chunks into one SQLite database. For N = 1, 2, 4, … it reports dropped frames, the CPU time per
+// frame of the host side (the emulators' own threads excluded: the pty emulators', or umockdev's
+// that answers the USB ioctls), the latency from the emulator's write of a frame (USB: the
+// completion of the URB that holds its last byte) to the commit of the chunk that holds it, and
+// the store latency: from the host's receipt of a chunk's last frame to its commit.
+//   acquisition_bench [--seconds S] [--max N] [--counts 1,4,16] [--usb]
+// prints one JSON object per N, until frames drop. --usb runs under umockdev's preload library.
 #include <handlab/server/acquisition/emulator_port.h>
 #include <handlab/server/acquisition/feed.h>
 #include <handlab/server/acquisition/liberty_driver.h>
@@ -18,9 +21,14 @@
 #include <iostream>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
+
+#ifdef HANDLAB_USB_BENCH
+#include "mock_liberty.h"  // tests/usb: Liberty HS units on umockdev's usbdevfs
+#endif
 
 namespace {
 
@@ -34,10 +42,10 @@ double process_cpu_s() {
          static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec) * 1e-6;
 }
 
-double thread_cpu_s(std::thread& t) {
+double thread_cpu_s(pthread_t t) {
   clockid_t id;
   timespec ts{};
-  if (pthread_getcpuclockid(t.native_handle(), &id) != 0 || clock_gettime(id, &ts) != 0) return 0;
+  if (pthread_getcpuclockid(t, &id) != 0 || clock_gettime(id, &ts) != 0) return 0;
   return static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec) * 1e-9;
 }
 
@@ -47,10 +55,29 @@ std::int64_t ns(Clock::time_point t) {
 
 struct Tracker {
   std::unique_ptr<server::liberty::EmulatorPort> port;
+#ifdef HANDLAB_USB_BENCH
+  std::unique_ptr<test::MockLiberty> usb;
+#endif
   std::vector<std::atomic<std::int64_t>> written;  // by frame counter: when it went to the line
   std::thread emulator;
   std::unique_ptr<server::acquisition::Feed> feed;
 };
+
+// The device side's threads: each pty emulator's, or umockdev's (shared by its units).
+std::vector<pthread_t> device_threads(const std::vector<std::unique_ptr<Tracker>>& trackers) {
+  std::vector<pthread_t> threads;
+  for (const auto& t : trackers) {
+    std::optional<pthread_t> thread;
+    if (t->emulator.joinable()) thread = t->emulator.native_handle();
+#ifdef HANDLAB_USB_BENCH
+    if (t->usb) thread = t->usb->handler_thread();
+#endif
+    if (thread && std::none_of(threads.begin(), threads.end(),
+                               [&](pthread_t p) { return pthread_equal(p, *thread); }))
+      threads.push_back(*thread);
+  }
+  return threads;
+}
 
 struct Outcome {
   int trackers = 0, failed = 0;  // failed: recorders that threw
@@ -58,9 +85,10 @@ struct Outcome {
   std::uint64_t resyncs = 0;
   double host_cpu_us_per_frame = 0, p50_ms = 0, p99_ms = 0, max_ms = 0;
   double store_p50_ms = 0, store_p99_ms = 0;
+  double empty_reaps_per_frame = 0;  // USB: libusb's polls that found nothing (umockdev's spin)
 };
 
-Outcome run(int n, double seconds, const std::filesystem::path& dir) {
+Outcome run(int n, double seconds, const std::filesystem::path& dir, bool usb) {
   const auto db_path = (dir / ("bench-" + std::to_string(n) + ".sqlite")).string();
   std::filesystem::remove(db_path);
   storage::Id session = 0;
@@ -80,18 +108,29 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir) {
     server::liberty::EmulatorOptions o;
     o.seed = static_cast<std::uint64_t>(i + 1);
     o.target = analysis::default_target(o.seed);
-    t->port = std::make_unique<server::liberty::EmulatorPort>(o);
     t->written = std::vector<std::atomic<std::int64_t>>(capacity);
     Tracker* raw = t.get();
-    t->emulator = std::thread([raw] {
-      std::uint32_t done = 0;
-      raw->port->run([raw, &done](std::uint32_t end, Clock::time_point at) {
-        for (; done < end && done < raw->written.size(); ++done)
-          raw->written[done].store(ns(at), std::memory_order_relaxed);
-      });
-    });
     server::liberty::DriverOptions d;
-    d.device = t->port->path();
+    if (usb) {
+#ifdef HANDLAB_USB_BENCH
+      t->usb = std::make_unique<test::MockLiberty>(o, 0xFF20, 512, i + 1);
+      t->usb->on_delivered([raw](std::uint32_t counter) {
+        if (counter < raw->written.size())
+          raw->written[counter].store(ns(Clock::now()), std::memory_order_relaxed);
+      });
+      d.device = "usb:1-" + std::to_string(i + 1);
+#endif
+    } else {
+      t->port = std::make_unique<server::liberty::EmulatorPort>(o);
+      t->emulator = std::thread([raw] {
+        std::uint32_t done = 0;
+        raw->port->run([raw, &done](std::uint32_t end, Clock::time_point at) {
+          for (; done < end && done < raw->written.size(); ++done)
+            raw->written[done].store(ns(at), std::memory_order_relaxed);
+        });
+      });
+      d.device = t->port->path();
+    }
     d.drain = std::chrono::milliseconds(100);
     server::acquisition::FeedOptions f;
     f.description = "liberty " + d.device;
@@ -104,8 +143,18 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir) {
     while (t->feed->state() != "connected")
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
 
+  const std::vector<pthread_t> device_side = device_threads(trackers);
   std::vector<double> emulator_cpu0;
-  for (auto& t : trackers) emulator_cpu0.push_back(thread_cpu_s(t->emulator));
+  for (const pthread_t t : device_side) emulator_cpu0.push_back(thread_cpu_s(t));
+  const auto empty_reaps = [&] {
+    std::uint64_t sum = 0;
+#ifdef HANDLAB_USB_BENCH
+    for (const auto& t : trackers)
+      if (t->usb) sum += t->usb->empty_reaps();
+#endif
+    return sum;
+  };
+  const std::uint64_t empty_reaps0 = empty_reaps();
   const double cpu0 = process_cpu_s();
   std::vector<std::vector<double>> latencies(static_cast<std::size_t>(n)),
       stores(static_cast<std::size_t>(n));
@@ -148,8 +197,8 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir) {
     std::cerr << n << " trackers: " << failed << " recorder(s) failed: " << failure << '\n';
   const double cpu = process_cpu_s() - cpu0;
   double emulator_cpu = 0;
-  for (std::size_t i = 0; i < trackers.size(); ++i)
-    emulator_cpu += thread_cpu_s(trackers[i]->emulator) - emulator_cpu0[i];
+  for (std::size_t i = 0; i < device_side.size(); ++i)
+    emulator_cpu += thread_cpu_s(device_side[i]) - emulator_cpu0[i];
 
   Outcome out;
   out.trackers = n;
@@ -176,13 +225,18 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir) {
   out.store_p50_ms = pct(all_stores, 0.5);
   out.store_p99_ms = pct(all_stores, 0.99);
   out.max_ms = all.empty() ? 0.0 : all.back();
+  if (out.frames > 0)
+    out.empty_reaps_per_frame =
+        static_cast<double>(empty_reaps() - empty_reaps0) / static_cast<double>(out.frames);
   out.host_cpu_us_per_frame =
       out.frames > 0 ? (cpu - emulator_cpu) / static_cast<double>(out.frames) * 1e6 : 0;
 
   for (auto& t : trackers) {
     t->feed.reset();  // the driver stops continuous output and closes
-    t->port->stop();
-    t->emulator.join();
+    if (t->port) {
+      t->port->stop();
+      t->emulator.join();
+    }
   }
   std::filesystem::remove(db_path);
   std::filesystem::remove(db_path + "-wal");
@@ -195,22 +249,45 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir) {
 int main(int argc, char** argv) {
   double seconds = 5;
   int max = 64;
-  for (int i = 1; i + 1 < argc; i += 2) {
+  bool usb = false;
+  std::vector<int> counts{1, 2, 4, 8, 16, 24, 32, 48, 64, 96, 128};
+  for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--seconds") seconds = std::stod(argv[i + 1]);
-    if (a == "--max") max = std::stoi(argv[i + 1]);
+    if (a == "--usb") {
+      usb = true;
+      continue;
+    }
+    if (i + 1 >= argc) break;
+    const std::string value = argv[++i];
+    if (a == "--seconds") seconds = std::stod(value);
+    if (a == "--max") max = std::stoi(value);
+    if (a == "--counts") {
+      counts.clear();
+      for (std::size_t at = 0; at < value.size(); at = value.find(',', at) + 1) {
+        counts.push_back(std::stoi(value.substr(at)));
+        if (value.find(',', at) == std::string::npos) break;
+      }
+    }
   }
+#ifndef HANDLAB_USB_BENCH
+  if (usb) {
+    std::cerr << "acquisition_bench: built without umockdev: no --usb\n";
+    return 1;
+  }
+#endif
   const auto dir = std::filesystem::temp_directory_path();
-  for (int n : {1, 2, 4, 8, 16, 24, 32, 48, 64, 96, 128}) {
+  for (int n : counts) {
     if (n > max) break;
-    const Outcome o = run(n, seconds, dir);
-    std::cout << "{\"trackers\": " << o.trackers << ", \"frames\": " << o.frames
-              << ", \"expected\": " << o.expected << ", \"dropped\": " << o.dropped
-              << ", \"failed\": " << o.failed << ", \"resyncs\": " << o.resyncs
+    const Outcome o = run(n, seconds, dir, usb);
+    std::cout << "{\"transport\": \"" << (usb ? "usb" : "pty") << "\", \"trackers\": " << o.trackers
+              << ", \"frames\": " << o.frames << ", \"expected\": " << o.expected
+              << ", \"dropped\": " << o.dropped << ", \"failed\": " << o.failed
+              << ", \"resyncs\": " << o.resyncs
               << ", \"host_cpu_us_per_frame\": " << o.host_cpu_us_per_frame
               << ", \"latency_ms\": {\"p50\": " << o.p50_ms << ", \"p99\": " << o.p99_ms
               << ", \"max\": " << o.max_ms << "}, \"store_ms\": {\"p50\": " << o.store_p50_ms
-              << ", \"p99\": " << o.store_p99_ms << "}}" << std::endl;
+              << ", \"p99\": " << o.store_p99_ms
+              << "}, \"empty_reaps_per_frame\": " << o.empty_reaps_per_frame << "}" << std::endl;
     if (o.failed > 0 || o.dropped > 0 || o.frames < o.expected) break;
   }
 }

@@ -12,6 +12,7 @@ add_library(handlab_server
   src/jobs/pipeline_command.cpp
   src/acquisition/liberty_emulator.cpp
   src/acquisition/emulate_command.cpp
+  src/acquisition/devices_command.cpp
   src/acquisition/emulator_port.cpp
   src/acquisition/liberty_driver.cpp
   src/acquisition/serial_transport.cpp

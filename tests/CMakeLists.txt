@@ -49,9 +49,13 @@ add_dependencies(server_tests handlab)
 # yet tried beside the sanitizers' runtimes, which want to come first).
 pkg_check_modules(UMOCKDEV IMPORTED_TARGET umockdev-1.0)
 if(UMOCKDEV_FOUND AND NOT HANDLAB_SANITIZE AND NOT HANDLAB_TSAN)
-  add_executable(usb_tests usb/usb_test.cpp usb/mock_liberty.cpp)
+  add_library(handlab_mock_liberty STATIC usb/mock_liberty.cpp)  # also bench/'s USB trackers
+  target_include_directories(handlab_mock_liberty PUBLIC usb)
+  target_link_libraries(handlab_mock_liberty PUBLIC handlab_server PkgConfig::UMOCKDEV
+                        PRIVATE handlab_warnings)
+  add_executable(usb_tests usb/usb_test.cpp)
   target_include_directories(usb_tests PRIVATE server)  # the lab fixture
-  target_link_libraries(usb_tests PRIVATE handlab_server handlab_test_support PkgConfig::UMOCKDEV
+  target_link_libraries(usb_tests PRIVATE handlab_mock_liberty handlab_test_support
                         PkgConfig::HTTPLIB SQLite::SQLite3 handlab_warnings)
   gtest_discover_tests(usb_tests TEST_PREFIX "usb." DISCOVERY_TIMEOUT 60 PROPERTIES
                        ENVIRONMENT "LD_PRELOAD=libumockdev-preload.so.0")

@@ -20,6 +20,7 @@ extern const char* const kTokenUsage;
 extern const char* const kBackupUsage;
 extern const char* const kCheckUsage;
 extern const char* const kEmulateUsage;
+extern const char* const kDevicesUsage;
 extern const char* const kRecordUsage;
 extern const char* const kJobUsage;
 extern const char* const kPipelineUsage;
@@ -29,6 +30,7 @@ int token_command(std::span<char* const> args, std::ostream& out, std::ostream& 
 int backup_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int check_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int emulate_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
+int devices_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int record_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int job_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int pipeline_command(std::span<char* const> args, std::ostream& out, std::ostream& err);

@@ -190,6 +190,8 @@ const Command kCommands[] = {
      detail::check_command},
     {"emulate", "emulate a Polhemus Liberty on a pseudo-terminal", detail::kEmulateUsage,
      detail::emulate_command},
+    {"devices", "list the USB units and serial lines a Liberty may be on", detail::kDevicesUsage,
+     detail::devices_command},
     {"record", "record one trial from the simulated tracker", detail::kRecordUsage,
      detail::record_command},
     {"job", "run an analysis job on a recording file or stored sessions", detail::kJobUsage,

@@ -47,7 +47,7 @@ const std::string kLong = test::data_path("vectors/pipeline_small/recording.long
 
 TEST(Cli, EveryCommandHasHelp) {
   for (const char* c : {"serve", "joints", "import", "export", "token", "backup", "check",
-                        "emulate", "record", "job", "pipeline", "version"}) {
+                        "emulate", "devices", "record", "job", "pipeline", "version"}) {
     const CliRun r = handlab(std::string(c) + " --help");
     EXPECT_EQ(r.code, 0) << c;
     EXPECT_NE(r.out.find("usage: handlab " + std::string(c)), std::string::npos) << c;
@@ -64,6 +64,26 @@ TEST(Cli, UnknownCommandsAndOptionsAreUsageErrors) {
   EXPECT_NE(r.err.find("unknown option --filter"), std::string::npos) << r.err;
   EXPECT_EQ(handlab("joints " + quote(kLong) + " --rate fast").code, 2);
   EXPECT_EQ(handlab("serve --port 70000").code, 2);
+}
+
+// Issue 14 item 4: whatever this machine has (tests/usb lists mocked units), the listing exits 0
+// and its JSON form is an array of devices with every field.
+TEST(Cli, DevicesListsWhatThisMachineHasAndExitsZero) {
+  const CliRun table = handlab("devices");
+  EXPECT_EQ(table.code, 0) << table.err;
+  EXPECT_TRUE(table.out.starts_with("DEVICE") || table.out.starts_with("no device found"))
+      << table.out;
+  const CliRun listed = handlab("devices --json");
+  ASSERT_EQ(listed.code, 0) << listed.err;
+  const auto devices = nlohmann::json::parse(listed.out);
+  ASSERT_TRUE(devices.is_array());
+  for (const auto& d : devices) {
+    for (const char* field :
+         {"device", "kind", "usb_id", "place", "model", "serial", "firmware", "access"})
+      EXPECT_TRUE(d.contains(field)) << field << " in " << d.dump();
+    EXPECT_TRUE(d.at("kind") == "usb" || d.at("kind") == "serial") << d.dump();
+  }
+  EXPECT_EQ(handlab("devices extra").code, 2);
 }
 
 TEST(Cli, JointsWritesTheOutputFileAndReportsWhatItDid) {

@@ -178,6 +178,41 @@ TEST(Feed, AFailedSourceEndsItsQueuesAndReconnectsWithBackoff) {
   EXPECT_GE(ms(4), 79.0);  // capped
 }
 
+// Issue 14 item 2: a device that is not there (pulled out, not plugged in yet) is 'disconnected',
+// also between the attempts that find it still missing, and connected once it is back.
+TEST(Feed, AGoneDeviceIsDisconnectedUntilItIsBack) {
+  std::atomic<bool> plugged{true};
+  std::atomic<int> attempts{0};
+  FeedOptions o;
+  o.min_backoff = std::chrono::milliseconds(5);
+  o.max_backoff = std::chrono::milliseconds(10);
+  Feed feed(
+      [&]() -> std::shared_ptr<api::TrackerSource> {
+        ++attempts;
+        if (!plugged) throw api::SourceGone("usb: no Polhemus Liberty on USB");
+        return std::make_shared<CountingSource>(attempts == 1 ? 20 : 1u << 30);
+      },
+      o);
+  auto q = feed.attach();
+  plugged = false;  // the first source dies after 20 frames, with the cable out
+  EXPECT_THROW(take(*q, 1000), std::runtime_error);
+  for (int i = 0; i < 300 && feed.state() != "disconnected"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  const int before = attempts;
+  std::vector<std::string> seen;
+  while (attempts < before + 5) {
+    seen.push_back(feed.state());
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  for (const auto& state : seen) EXPECT_EQ(state, "disconnected");
+  EXPECT_NE(feed.error().find("no Polhemus Liberty"), std::string::npos) << feed.error();
+  plugged = true;
+  for (int i = 0; i < 300 && feed.state() != "connected"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_EQ(feed.state(), "connected");
+  EXPECT_FALSE(take(*feed.attach(), 5).empty());
+}
+
 // Issue 13 item 6: a tracker nobody uses stops reconnecting and lets its device go, until it is
 // wanted again; a queue or a live consumer keeps it.
 TEST(Feed, AnUnusedFeedLetsItsDeviceGoAndStopsReconnecting) {

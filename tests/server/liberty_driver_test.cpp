@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "child_process.h"
+#include "liberty_frames.h"
 #include "test_data.h"
 
 namespace handlab::server::liberty {
@@ -34,23 +35,10 @@ TEST(LibertyDriver, DiscoversConfiguresAndReadsBitExactFrames) {
   EmulatorOptions o;
   o.seed = 5;
   o.target = analysis::default_target(5);
-  const LibertyEmulator twin(o);
-  std::optional<std::uint32_t> last;
-  for (int i = 0; i < 120; ++i) {
-    const auto frame = driver.next(std::chrono::milliseconds(1000));
-    ASSERT_TRUE(frame) << "frame " << i;
-    if (last) {
-      EXPECT_EQ(frame->frame_counter, *last + 1);
-    }
-    last = frame->frame_counter;
-    const auto truth = twin.truth(frame->frame_counter);
-    for (std::size_t s = 0; s < 16; ++s) {
-      ASSERT_TRUE(frame->present[s]);
-      for (int k = 0; k < 4; ++k)
-        ASSERT_EQ(frame->q[s][k], static_cast<double>(static_cast<float>(truth[s][k])));
-    }
-    EXPECT_NEAR(frame->position[0][0], 11 * 2.54, 1e-5);  // U1: centimetres
-  }
+  ASSERT_NO_FATAL_FAILURE(test::expect_bit_exact(driver, LibertyEmulator(o), 120));
+  const auto frame = driver.next(std::chrono::milliseconds(1000));
+  ASSERT_TRUE(frame);
+  EXPECT_NEAR(frame->position[0][0], 11 * 2.54, 1e-5);  // U1: centimetres
   EXPECT_EQ(driver.status().dropped_frames, 0u);
   EXPECT_EQ(driver.status().resync_events, 0u);
 }
@@ -101,19 +89,8 @@ TEST(LibertyDriver, RecordsSplitAcrossReadsOrManyInOneGiveTheSameFrames) {
   for (const std::size_t packet : {std::size_t{7}, std::size_t{64}, std::size_t{65536}}) {
     LibertyDriver driver(std::make_unique<EmulatorTransport>(o, packet), options_for(""));
     EXPECT_EQ(driver.status().active_stations, 0xFFFF);
-    std::optional<std::uint32_t> last;
-    for (int i = 0; i < 60; ++i) {
-      const auto frame = driver.next(std::chrono::milliseconds(1000));
-      ASSERT_TRUE(frame) << "packet " << packet << ", frame " << i;
-      if (last) {
-        EXPECT_EQ(frame->frame_counter, *last + 1) << "packet " << packet;
-      }
-      last = frame->frame_counter;
-      const auto truth = twin.truth(frame->frame_counter);
-      for (std::size_t st = 0; st < 16; ++st)
-        for (int k = 0; k < 4; ++k)
-          ASSERT_EQ(frame->q[st][k], static_cast<double>(static_cast<float>(truth[st][k])));
-    }
+    ASSERT_NO_FATAL_FAILURE(
+        test::expect_bit_exact(driver, twin, 60, "packet " + std::to_string(packet)));
     EXPECT_EQ(driver.status().resync_events, 0u) << "packet " << packet;
   }
 }

@@ -25,45 +25,82 @@ std::string descriptors(std::uint16_t product) {
          "07058802000200";
 }
 
+// umockdev redirects /sys and /dev for the whole process to one testbed: the units share it.
+std::mutex g_testbed_mutex;
+UMockdevTestbed* g_testbed = nullptr;
+int g_units = 0;
+
+UMockdevTestbed* acquire_testbed() {
+  std::lock_guard lock(g_testbed_mutex);
+  if (g_units++ == 0) g_testbed = umockdev_testbed_new();
+  return g_testbed;
+}
+void release_testbed() {
+  std::lock_guard lock(g_testbed_mutex);
+  if (--g_units == 0) g_clear_object(&g_testbed);
+}
+
+std::string node_of(int port) {
+  char node[32];
+  std::snprintf(node, sizeof node, "/dev/bus/usb/001/%03d", port + 1);
+  return node;
+}
+
 }  // namespace
 
 MockLiberty::MockLiberty(server::liberty::EmulatorOptions options, std::uint16_t product,
-                         std::size_t chunk)
-    : options_(options), device_(options), product_(product), chunk_(chunk) {
+                         std::size_t chunk, int port)
+    : options_(options),
+      device_(options),
+      product_(product),
+      chunk_(chunk),
+      port_(port),
+      sys_path_("/sys/devices/usb1/1-" + std::to_string(port)),
+      node_(node_of(port)) {
   const char* preload = std::getenv("LD_PRELOAD");
   if (!preload || std::string_view(preload).find("libumockdev-preload") == std::string_view::npos)
     throw std::runtime_error(
         "not under umockdev's preload library (LD_PRELOAD=libumockdev-preload.so.0, as ctest "
         "sets)");
-  testbed_ = umockdev_testbed_new();
+  testbed_ = acquire_testbed();
   handler_ = umockdev_ioctl_base_new();
   g_signal_connect(handler_, "handle-ioctl", G_CALLBACK(on_ioctl), this);
   add_device();
 }
 
 MockLiberty::~MockLiberty() {
+  if (!gone_) umockdev_testbed_remove_device(testbed_, sys_path_.c_str());
+  umockdev_testbed_detach_ioctl(testbed_, node_.c_str(), nullptr);
   g_clear_object(&handler_);
-  g_clear_object(&testbed_);
+  release_testbed();
 }
 
 void MockLiberty::add_device() {
   GError* error = nullptr;
-  if (!umockdev_testbed_attach_ioctl(testbed_, "/dev/bus/usb/001/002", handler_, &error))
+  if (!umockdev_testbed_attach_ioctl(testbed_, node_.c_str(), handler_, &error))
     throw std::runtime_error(error ? error->message : "attach_ioctl failed");
-  const std::string record =
-      "P: /devices/usb1/1-1\n"
-      "N: bus/usb/001/002\n"
-      "E: SUBSYSTEM=usb\n"
-      "E: DEVNAME=/dev/bus/usb/001/002\n"
-      "E: DEVTYPE=usb_device\n"
-      "E: BUSNUM=001\n"
-      "E: DEVNUM=002\n"
-      "A: busnum=1\\n\n"
-      "A: devnum=2\\n\n"
-      "A: speed=480\\n\n"
-      "A: bConfigurationValue=1\\n\n"
-      "H: descriptors=" +
-      descriptors(product_) + "\n";
+  const std::string devnum = std::to_string(port_ + 1);
+  const std::string record = "P: " + sys_path_.substr(4) + "\n" +  // without /sys
+                             "N: " + node_.substr(5) + "\n" +      // without /dev/
+                             "E: SUBSYSTEM=usb\n"
+                             "E: DEVNAME=" +
+                             node_ + "\n" +
+                             "E: DEVTYPE=usb_device\n"
+                             "E: BUSNUM=001\n"
+                             "E: DEVNUM=" +
+                             node_.substr(node_.size() - 3) + "\n" +
+                             "A: busnum=1\\n\n"
+                             "A: devnum=" +
+                             devnum + "\\n\n" +
+                             "A: speed=480\\n\n"
+                             "A: bConfigurationValue=1\\n\n"
+                             "H: descriptors=" +
+                             descriptors(product_) + "\n";
+  add(record);
+}
+
+void MockLiberty::add(const std::string& record) {
+  GError* error = nullptr;
   if (!umockdev_testbed_add_from_string(testbed_, record.c_str(), &error))
     throw std::runtime_error(error ? error->message : "add_from_string failed");
 }
@@ -82,8 +119,8 @@ void MockLiberty::unplug() {
     }
     reads_.clear();
   }
-  umockdev_testbed_uevent(testbed_, "/sys/devices/usb1/1-1", "remove");
-  umockdev_testbed_remove_device(testbed_, "/sys/devices/usb1/1-1");
+  umockdev_testbed_uevent(testbed_, sys_path_.c_str(), "remove");
+  umockdev_testbed_remove_device(testbed_, sys_path_.c_str());
 }
 
 void MockLiberty::plug() {
@@ -95,8 +132,10 @@ void MockLiberty::plug() {
     inbox_.clear();
     done_.clear();
     reads_.clear();
+    sent_ = queued_ = 0;
+    frame_ends_.clear();
   }
-  umockdev_testbed_detach_ioctl(testbed_, "/dev/bus/usb/001/002", nullptr);
+  umockdev_testbed_detach_ioctl(testbed_, node_.c_str(), nullptr);
   add_device();
 }
 
@@ -108,8 +147,24 @@ gboolean MockLiberty::on_ioctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, 
   return static_cast<MockLiberty*>(self)->handle(client);
 }
 
+void MockLiberty::on_delivered(std::function<void(std::uint32_t)> delivered) {
+  std::lock_guard lock(mutex_);
+  delivered_ = std::move(delivered);
+}
+
+std::optional<pthread_t> MockLiberty::handler_thread() const {
+  std::lock_guard lock(mutex_);
+  return handler_thread_;
+}
+
+std::uint64_t MockLiberty::empty_reaps() const {
+  std::lock_guard lock(mutex_);
+  return empty_reaps_;
+}
+
 gboolean MockLiberty::handle(UMockdevIoctlClient* client) {
   std::lock_guard lock(mutex_);
+  if (!handler_thread_) handler_thread_ = pthread_self();
   const auto request = umockdev_ioctl_client_get_request(client);
   UMockdevIoctlData* arg = umockdev_ioctl_client_get_arg(client);
   const bool reap = request == USBDEVFS_REAPURB || request == USBDEVFS_REAPURBNDELAY;
@@ -152,6 +207,7 @@ gboolean MockLiberty::handle(UMockdevIoctlClient* client) {
         const auto reply = device_.receive(
             std::span(buffer->data, static_cast<std::size_t>(urb->buffer_length)), now());
         inbox_.insert(inbox_.end(), reply.begin(), reply.end());
+        queued_ += reply.size();
         urb->actual_length = urb->buffer_length;
         urb->status = 0;
         done_.push_back(urb_data);
@@ -164,7 +220,13 @@ gboolean MockLiberty::handle(UMockdevIoctlClient* client) {
     }
     case USBDEVFS_REAPURB:
     case USBDEVFS_REAPURBNDELAY: {
+      const std::uint32_t first = device_.frame_count();
       const auto frames = device_.advance(now());
+      const std::uint32_t count = device_.frame_count() - first;
+      if (delivered_)  // continuous output without faults: every frame's records the same size
+        for (std::uint32_t f = 1; f <= count; ++f)
+          frame_ends_.emplace_back(queued_ + frames.size() * f / count, first + f - 1);
+      queued_ += frames.size();
       inbox_.insert(inbox_.end(), frames.begin(), frames.end());
       if (!gone_ && done_.empty() && !reads_.empty() && !inbox_.empty()) {
         UMockdevIoctlData* urb_data = reads_.front();
@@ -181,8 +243,12 @@ gboolean MockLiberty::handle(UMockdevIoctlClient* client) {
         urb->actual_length = static_cast<int>(n);
         urb->status = 0;
         done_.push_back(urb_data);
+        sent_ += n;
+        for (; !frame_ends_.empty() && frame_ends_.front().first <= sent_; frame_ends_.pop_front())
+          delivered_(frame_ends_.front().second);
       }
       if (done_.empty()) {
+        ++empty_reaps_;
         umockdev_ioctl_client_complete(client, -1, EAGAIN);
         return TRUE;
       }

@@ -3,10 +3,12 @@
 // real unit was on these machines.
 #include <gtest/gtest.h>
 #include <handlab/server/acquisition/liberty_driver.h>
+#include <handlab/server/acquisition/liberty_transport.h>
 
 #include <optional>
 
 #include "lab_fixture.h"
+#include "liberty_frames.h"
 #include "mock_liberty.h"
 
 namespace handlab::server::liberty {
@@ -26,25 +28,6 @@ DriverOptions usb(const std::string& selector = "usb") {
   return o;
 }
 
-// `frames` consecutive frames, every station's quaternion the emulator's to the bit.
-void expect_bit_exact(LibertyDriver& driver, const LibertyEmulator& twin, int frames) {
-  std::optional<std::uint32_t> last;
-  for (int i = 0; i < frames; ++i) {
-    const auto frame = driver.next(std::chrono::milliseconds(1000));
-    ASSERT_TRUE(frame) << "frame " << i;
-    if (last) {
-      ASSERT_EQ(frame->frame_counter, *last + 1);
-    }
-    last = frame->frame_counter;
-    const auto truth = twin.truth(frame->frame_counter);
-    for (std::size_t s = 0; s < 16; ++s) {
-      ASSERT_TRUE(frame->present[s]);
-      for (int k = 0; k < 4; ++k)
-        ASSERT_EQ(frame->q[s][k], static_cast<double>(static_cast<float>(truth[s][k])));
-    }
-  }
-}
-
 TEST(Liberty, A16StationStreamAt240HzOverUsbIsBitExact) {
   test::MockLiberty device(emulator(9));
   LibertyDriver driver(usb());
@@ -52,7 +35,8 @@ TEST(Liberty, A16StationStreamAt240HzOverUsbIsBitExact) {
   EXPECT_EQ(driver.status().transport, "usb");
   EXPECT_EQ(driver.status().link, "usb:1-1 (Liberty HS)");
   const LibertyEmulator twin(emulator(9));
-  expect_bit_exact(driver, twin, 480);  // 2 s at the device's rate, every counter in turn
+  ASSERT_NO_FATAL_FAILURE(test::expect_bit_exact(
+      driver, twin, 480));  // 2 s at the device's rate, every counter in turn
   EXPECT_EQ(driver.status().dropped_frames, 0u);
   EXPECT_EQ(driver.status().resync_events, 0u);
 }
@@ -61,7 +45,8 @@ TEST(Liberty, RecordsSplitAcrossPacketsOrManyInOneAreDecoded) {
   for (const std::size_t chunk : {std::size_t{64}, std::size_t{16 * 44 * 3}}) {
     test::MockLiberty device(emulator(10), 0xFF20, chunk);
     LibertyDriver driver(usb("usb:1-1"));
-    expect_bit_exact(driver, LibertyEmulator(emulator(10)), 120);
+    ASSERT_NO_FATAL_FAILURE(test::expect_bit_exact(driver, LibertyEmulator(emulator(10)), 120,
+                                                   "chunk " + std::to_string(chunk)));
     EXPECT_EQ(driver.status().resync_events, 0u) << "chunk " << chunk;
   }
 }
@@ -103,15 +88,103 @@ TEST(Liberty, AUnitPulledOutIsDisconnectedAndOpensAgainOncePluggedIn) {
     try {
       for (int i = 0; i < 1000; ++i) driver.next(std::chrono::milliseconds(100));
       FAIL() << "frames after the unplug";
-    } catch (const std::runtime_error& e) {
+    } catch (const api::SourceGone& e) {
       EXPECT_NE(std::string(e.what()).find("disconnected"), std::string::npos) << e.what();
     }
     EXPECT_FALSE(driver.status().connected);
   }
-  EXPECT_THROW(LibertyDriver{usb()}, std::runtime_error);
+  EXPECT_THROW(LibertyDriver{usb()}, api::SourceGone);
   device.plug();
   LibertyDriver again(usb());
   EXPECT_TRUE(again.next(std::chrono::milliseconds(1000)));
+}
+
+// Issue 14 item 4: what `handlab devices` lists, read through libusb and a mocked sysfs.
+const SeenDevice* find(const std::vector<SeenDevice>& seen, const std::string& device) {
+  for (const auto& d : seen)
+    if (d.device == device) return &d;
+  return nullptr;
+}
+
+TEST(Liberty, DevicesListsAUnitWithItsIdPlaceFirmwareAndAccess) {
+  test::MockLiberty device(emulator(14));
+  const auto seen = usb_devices();
+  ASSERT_EQ(seen.size(), 1u);
+  EXPECT_EQ(seen[0].device, "usb:1-1");
+  EXPECT_EQ(seen[0].kind, "usb");
+  EXPECT_EQ(seen[0].usb_id, "0f44:ff20");
+  EXPECT_EQ(seen[0].place, "1-1");
+  EXPECT_EQ(seen[0].model, "Liberty HS");
+  EXPECT_EQ(seen[0].firmware, "loaded");
+  EXPECT_EQ(seen[0].access, "yes");
+  device.unplug();
+  EXPECT_TRUE(usb_devices().empty());
+}
+
+TEST(Liberty, DevicesSaysAUnitAtItsLoaderIdHasNoFirmware) {
+  test::MockLiberty device(emulator(15), 0xFF21);
+  const auto seen = usb_devices();
+  ASSERT_EQ(seen.size(), 1u);
+  EXPECT_EQ(seen[0].usb_id, "0f44:ff21");
+  EXPECT_EQ(seen[0].model, "Liberty HS");
+  EXPECT_TRUE(seen[0].firmware.starts_with("not loaded")) << seen[0].firmware;
+}
+
+TEST(Liberty, DevicesListsSerialLinesWithTheirAdapterAndStableName) {
+  test::MockLiberty device(emulator(16));
+  // A USB serial adapter (FTDI) with its udev by-id link, a built-in UART, and a reserved port
+  // with no UART behind it (type 0), which is not listed.
+  device.add(
+      "P: /devices/pci0000:00/usb2/2-3/2-3:1.0/ttyUSB0/tty/ttyUSB0\n"
+      "N: ttyUSB0\n"
+      "S: serial/by-id/usb-FTDI_FT232R_USB_UART_A50285BI-if00-port0\n"
+      "E: DEVNAME=/dev/ttyUSB0\n"
+      "E: SUBSYSTEM=tty\n"
+      "\n"
+      "P: /devices/pci0000:00/usb2/2-3/2-3:1.0/ttyUSB0\n"
+      "E: SUBSYSTEM=usb-serial\n"
+      "\n"
+      "P: /devices/pci0000:00/usb2/2-3/2-3:1.0\n"
+      "E: SUBSYSTEM=usb\n"
+      "E: DEVTYPE=usb_interface\n"
+      "\n"
+      "P: /devices/pci0000:00/usb2/2-3\n"
+      "E: SUBSYSTEM=usb\n"
+      "E: DEVTYPE=usb_device\n"
+      "A: idVendor=0403\\n\n"
+      "A: idProduct=6001\\n\n"
+      "A: product=FT232R USB UART\\n\n"
+      "A: serial=A50285BI\\n\n");
+  device.add(
+      "P: /devices/platform/serial8250/tty/ttyS0\n"
+      "N: ttyS0\n"
+      "E: SUBSYSTEM=tty\n"
+      "A: type=4\\n\n");
+  device.add(
+      "P: /devices/platform/serial8250/tty/ttyS1\n"
+      "N: ttyS1\n"
+      "E: SUBSYSTEM=tty\n"
+      "A: type=0\\n\n");
+  const auto seen = serial_devices();
+  const SeenDevice* adapter =
+      find(seen, "/dev/serial/by-id/usb-FTDI_FT232R_USB_UART_A50285BI-if00-port0");
+  std::string listed;
+  for (const auto& d : seen) listed += d.device + " (" + d.model + ") ";
+  ASSERT_TRUE(adapter) << listed;
+  EXPECT_EQ(adapter->kind, "serial");
+  EXPECT_EQ(adapter->usb_id, "0403:6001");
+  EXPECT_EQ(adapter->place, "2-3");
+  EXPECT_EQ(adapter->model, "FT232R USB UART");
+  EXPECT_EQ(adapter->serial, "A50285BI");
+  EXPECT_EQ(adapter->access, "yes");
+  const SeenDevice* uart = find(seen, "/dev/ttyS0");
+  ASSERT_TRUE(uart);
+  EXPECT_EQ(uart->model, "built-in serial port");
+  EXPECT_EQ(uart->usb_id, "");
+  EXPECT_FALSE(find(seen, "/dev/ttyS1"));
+  EXPECT_EQ(seen.size(), 2u);
+  // The Liberty on USB is still the one unit there: the adapter is not a Polhemus device.
+  EXPECT_EQ(usb_devices().size(), 1u);
 }
 
 }  // namespace
@@ -172,7 +245,9 @@ TEST_F(UsbLab, ATrialOverUsbIsBitExactAndAPullOutMidTrialIsSurvived) {
   EXPECT_GT(interrupted.at("frame_count").get<int>(), 0);
   EXPECT_LT(interrupted.at("frame_count").get<int>(), 500);
   EXPECT_EQ(stored_frame_count(cut), interrupted.at("frame_count").get<std::size_t>());
-  EXPECT_NE(tracker_state(), "connected");
+  EXPECT_EQ(tracker_state(), "disconnected");
+  EXPECT_NE(body(get("/api/v1/trackers/liberty")).at("error").get<std::string>().find("usb"),
+            std::string::npos);
   device->plug();
   std::string state;
   for (int i = 0; i < 300 && (state = tracker_state()) != "connected"; ++i)

@@ -281,7 +281,7 @@ try {
   await page.getByRole('button', { name: 'Capture stage 1' }).click();
   // The refusal shows right under the capture buttons.
   await page.locator('.controls:has(button:text("Capture stage 1")) + .error').filter({ hasText: 'Service Unavailable' }).waitFor();
-  await page.locator('p.tracker').filter({ hasText: /Tracker desk: (error|reconnecting|connecting)/ }).waitFor();
+  await page.locator('p.tracker').filter({ hasText: /Tracker desk: (error|disconnected|reconnecting|connecting)/ }).waitFor();
   await page.screenshot({ path: path.join(artifacts, 'tracker-down.png') });
   await audit(page, 'the session runner with its tracker down');
   check(await page.getByRole('button', { name: 'Capture stage 2' }).isEnabled(), 'the runner stays usable');

@@ -215,8 +215,12 @@ void Feed::run() {
     }
     std::shared_ptr<api::TrackerSource> source;
     std::string failure;
+    bool gone = false;  // the device is not there: 'disconnected' until it is back
     try {
       source = factory_();
+    } catch (const api::SourceGone& e) {
+      failure = e.what();
+      gone = true;
     } catch (const api::SourceRefused& e) {  // trying again would not help
       fail_queues(options_.description + ": " + e.what());
       set_state("refused", e.what());
@@ -243,6 +247,9 @@ void Feed::run() {
       try {
         if (pump(*source)) return;  // stopped
         idle = true;
+      } catch (const api::SourceGone& e) {
+        failure = e.what();
+        gone = true;
       } catch (const std::exception& e) {
         failure = e.what();
       }
@@ -266,14 +273,15 @@ void Feed::run() {
       std::lock_guard counters(counters_->mutex);
       counters_->status.connected = false;
     }
-    set_state("reconnecting", failure);  // before the queues end: their owners see it so
+    // Before the queues end: their owners see the state so.
+    set_state(gone ? "disconnected" : "reconnecting", failure);
     fail_queues(options_.description + ": " + failure);
     {
       std::unique_lock lock(mutex_);
       if (wake_.wait_for(lock, backoff, [&] { return stop_; })) return;
     }
     backoff = std::min(backoff * 2, options_.max_backoff);
-    set_state("connecting", "");
+    if (!gone) set_state("connecting", "");  // a device not there stays 'disconnected' till back
   }
 }
 

@@ -348,7 +348,8 @@ SessionAcquisition::Slot& SessionAcquisition::connected_slot(const std::string& 
       throw api::Conflict("tracker '" + name +
                           "' refused its configuration: " + slot.feed->error());
     // A failed attempt is reported at once; a first connection is waited for.
-    if (state == "reconnecting" || std::chrono::steady_clock::now() >= until)
+    if (state == "reconnecting" || state == "disconnected" ||
+        std::chrono::steady_clock::now() >= until)
       throw api::Unavailable("tracker '" + name + "' is not connected (" + state + ")" +
                              (slot.feed->error().empty() ? "" : ": " + slot.feed->error()));
     lock.unlock();

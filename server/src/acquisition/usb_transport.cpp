@@ -26,6 +26,17 @@ constexpr std::array kModels{Model{0xFF12, 0x02, 0x82, "Liberty"},
 constexpr std::array kLoaders{std::pair<std::uint16_t, const char*>{0xFF11, "Liberty"},
                               std::pair<std::uint16_t, const char*>{0xFF21, "Liberty HS"}};
 
+const Model* model_of(std::uint16_t product) {
+  for (const auto& m : kModels)
+    if (m.product == product) return &m;
+  return nullptr;
+}
+const char* loader_of(std::uint16_t product) {
+  for (const auto& [id, model] : kLoaders)
+    if (id == product) return model;
+  return nullptr;
+}
+
 std::string usb_error(const std::string& what, int code) {
   return what + ": " + libusb_strerror(static_cast<libusb_error>(code));
 }
@@ -39,6 +50,27 @@ std::string place(libusb_device* d) {
     s += (i ? "." : "-") + std::to_string(ports[static_cast<std::size_t>(i)]);
   return s;
 }
+
+// The devices libusb sees, freed with the list.
+class DeviceList {
+ public:
+  explicit DeviceList(libusb_context* ctx) : count_(libusb_get_device_list(ctx, &list_)) {
+    if (count_ < 0)
+      throw std::runtime_error(usb_error("listing USB devices", static_cast<int>(count_)));
+  }
+  ~DeviceList() {
+    if (list_) libusb_free_device_list(list_, 1);
+  }
+  DeviceList(const DeviceList&) = delete;
+  DeviceList& operator=(const DeviceList&) = delete;
+  std::span<libusb_device* const> devices() const {
+    return {list_, static_cast<std::size_t>(count_)};
+  }
+
+ private:
+  libusb_device** list_ = nullptr;
+  ssize_t count_;
+};
 
 std::string serial_of(libusb_device_handle* h, const libusb_device_descriptor& d) {
   if (d.iSerialNumber == 0) return "";
@@ -93,7 +125,7 @@ class UsbTransport final : public Transport {
 
  private:
   [[noreturn]] void fail(const char* what, int rc) const {
-    if (rc == LIBUSB_ERROR_NO_DEVICE) throw std::runtime_error(name_ + ": device disconnected");
+    if (rc == LIBUSB_ERROR_NO_DEVICE) throw api::SourceGone(name_ + ": device disconnected");
     throw std::runtime_error(usb_error(name_ + ": " + what, rc));
   }
 
@@ -101,22 +133,14 @@ class UsbTransport final : public Transport {
   // opens it and claims its interface.
   void open() {
     const std::string want = selector_.size() > 4 ? selector_.substr(4) : "";
-    libusb_device** list = nullptr;
-    const ssize_t count = libusb_get_device_list(ctx_, &list);
-    if (count < 0)
-      throw std::runtime_error(usb_error("listing USB devices", static_cast<int>(count)));
-    const std::unique_ptr<libusb_device*, void (*)(libusb_device**)> owned(
-        list, [](libusb_device** l) { libusb_free_device_list(l, 1); });
+    const DeviceList list(ctx_);
     std::vector<std::string> found, loaders;
-    for (ssize_t i = 0; i < count; ++i) {
-      libusb_device* d = list[i];
+    for (libusb_device* d : list.devices()) {
       libusb_device_descriptor desc{};
       if (libusb_get_device_descriptor(d, &desc) != 0 || desc.idVendor != kPolhemus) continue;
-      for (const auto& [product, model] : kLoaders)
-        if (desc.idProduct == product) loaders.push_back(std::string(model) + " at " + place(d));
-      const Model* m = nullptr;
-      for (const auto& candidate : kModels)
-        if (candidate.product == desc.idProduct) m = &candidate;
+      if (const char* loader = loader_of(desc.idProduct))
+        loaders.push_back(std::string(loader) + " at " + place(d));
+      const Model* m = model_of(desc.idProduct);
       if (!m) continue;
       if (want.starts_with("serial=")) {
         libusb_device_handle* h = nullptr;
@@ -144,8 +168,8 @@ class UsbTransport final : public Transport {
             selector_ + ": " + list_of(loaders) +
             " has no firmware loaded (Polhemus loader id): install the vendor's "
             "firmware loader and udev rule (fxload), then plug it in again");
-      throw std::runtime_error(selector_ + ": no Polhemus Liberty on USB" +
-                               (found.empty() ? "" : " matches (found: " + list_of(found) + ")"));
+      throw api::SourceGone(selector_ + ": no Polhemus Liberty on USB" +
+                            (found.empty() ? "" : " matches (found: " + list_of(found) + ")"));
     }
     name_ = "usb:" + place(device_) + " (" + model_.name + ")";
     if (const int rc = libusb_open(device_, &handle_); rc != 0)
@@ -189,6 +213,47 @@ class UsbTransport final : public Transport {
 };
 
 }  // namespace
+
+std::vector<SeenDevice> usb_devices() {
+  libusb_context* ctx = nullptr;
+  if (const int rc = libusb_init(&ctx); rc != 0) throw std::runtime_error(usb_error("libusb", rc));
+  const std::unique_ptr<libusb_context, void (*)(libusb_context*)> context(ctx, libusb_exit);
+  const DeviceList list(ctx);
+  std::vector<SeenDevice> seen;
+  for (libusb_device* d : list.devices()) {
+    libusb_device_descriptor desc{};
+    if (libusb_get_device_descriptor(d, &desc) != 0 || desc.idVendor != kPolhemus) continue;
+    SeenDevice s;
+    s.kind = "usb";
+    s.place = place(d);
+    s.device = "usb:" + s.place;
+    char id[10];
+    std::snprintf(id, sizeof id, "%04x:%04x", desc.idVendor, desc.idProduct);
+    s.usb_id = id;
+    if (const Model* m = model_of(desc.idProduct)) {
+      s.model = m->name;
+      s.firmware = "loaded";
+    } else if (const char* loader = loader_of(desc.idProduct)) {
+      s.model = loader;
+      s.firmware = "not loaded (loader id): install the vendor's firmware loader (fxload)";
+    } else {
+      s.model = "Polhemus product not known here";
+      s.firmware = "unknown";
+    }
+    libusb_device_handle* h = nullptr;
+    if (const int rc = libusb_open(d, &h); rc == 0) {
+      s.access = "yes";
+      s.serial = serial_of(h, desc);
+      libusb_close(h);
+    } else {
+      s.access =
+          usb_error("no", rc) +
+          (rc == LIBUSB_ERROR_ACCESS ? " (install scripts/udev/90-handlab-liberty.rules)" : "");
+    }
+    seen.push_back(std::move(s));
+  }
+  return seen;
+}
 
 std::unique_ptr<Transport> open_usb(const std::string& selector) {
   return std::make_unique<UsbTransport>(selector);

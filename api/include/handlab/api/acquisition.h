@@ -48,7 +48,7 @@ struct TrialRequest {
 struct TrackerInfo {
   std::string name;
   nlohmann::json config;    // schemas/tracker.schema.json
-  std::string state;        // idle | connecting | connected | reconnecting | refused
+  std::string state;        // idle | connecting | connected | reconnecting | disconnected | refused
   std::string error;        // the last connection error, if any
   storage::Id session = 0;  // the session it is attached to; 0 for none
   TrackerStatus status;     // counters since the tracker was connected

@@ -63,6 +63,12 @@ struct SourceRefused : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// Thrown by a source whose device is not there: unplugged, hung up, not plugged in yet. The feed
+// shows it 'disconnected' and keeps trying with back-off until the device is back.
+struct SourceGone : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 class TrackerSource {
  public:
   virtual ~TrackerSource() = default;

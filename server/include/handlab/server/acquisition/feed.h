@@ -84,7 +84,8 @@ class Feed {
   void keep_while(std::function<bool()> used);
   void resume();  // an idle feed connects again
 
-  // connecting | connected | reconnecting | idle | refused (SourceRefused: until stopped)
+  // connecting | connected | reconnecting | disconnected (SourceGone: the device is not there,
+  // tried again with back-off) | idle | refused (SourceRefused: until stopped)
   std::string state() const;
   std::string error() const;  // the last failure
   api::TrackerStatus status() const;

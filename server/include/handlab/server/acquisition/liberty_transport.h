@@ -7,6 +7,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <vector>
 
 namespace handlab::server::liberty {
 
@@ -45,5 +46,22 @@ std::unique_ptr<Transport> open_serial(const std::string& device, std::optional<
 std::unique_ptr<Transport> open_usb(const std::string& selector);
 // The transport a tracker's `device` names: a USB selector or a serial device.
 std::unique_ptr<Transport> open_transport(const std::string& device, std::optional<int> baud);
+
+// A device a Liberty may be on, as `handlab devices` lists it.
+struct SeenDevice {
+  std::string device;    // what a tracker's "device" takes: /dev/ttyUSB0, usb:1-4.2
+  std::string kind;      // serial | usb
+  std::string usb_id;    // vendor:product in hex (the unit's, or a serial adapter's), or ""
+  std::string place;     // its USB place (BUS-PORT[.PORT…]), or ""
+  std::string model;     // Liberty HS, the adapter's product string, 16550A UART …
+  std::string serial;    // the USB serial string, where it can be read
+  std::string firmware;  // a Liberty on USB: loaded | not loaded (…); "" elsewhere
+  std::string access;    // "yes", or "no: why and what to do"
+};
+// Polhemus units on USB (vendor 0x0F44): loaded, at a loader id, or of a product not known here.
+std::vector<SeenDevice> usb_devices();
+// Serial lines a Liberty may be wired to: built-in UARTs that are there (/dev/ttyS*), USB serial
+// adapters and CDC devices (/dev/ttyUSB*, /dev/ttyACM*), with a stable /dev/serial/by-id name.
+std::vector<SeenDevice> serial_devices();
 
 }  // namespace handlab::server::liberty
