@@ -100,8 +100,8 @@ std::array<Quat, kStations> sensor_frame(const Posture& target, const SimulatedP
   return q;
 }
 
-Posture default_target(std::uint64_t movement_hash) {
-  std::mt19937_64 rng(mix_seed(movement_hash));
+Posture default_target(std::uint64_t seed) {
+  std::mt19937_64 rng(mix_seed(seed));
   std::uniform_real_distribution<double> flex(0.0, 90.0), abd(-15.0, 15.0), rot(-20.0, 20.0);
   Posture p;
   for (std::size_t d = 0; d < p.size(); ++d) {
@@ -118,6 +118,12 @@ Posture default_target(std::uint64_t movement_hash) {
     }
   }
   return p;
+}
+
+Posture simulated_posture(std::string_view movement_id) {
+  std::uint64_t h = 0xcbf29ce484222325ULL;  // FNV-1a, 64 bits
+  for (const char c : movement_id) h = (h ^ static_cast<unsigned char>(c)) * 0x100000001b3ULL;
+  return default_target(h);
 }
 
 }  // namespace handlab::analysis

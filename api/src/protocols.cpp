@@ -6,6 +6,10 @@
 
 namespace handlab::api {
 
+analysis::Posture MovementSpec::performed() const {
+  return target_deg.value_or(analysis::simulated_posture(id));
+}
+
 const MovementSpec* ProtocolSpec::movement(const std::string& id) const {
   for (const auto& m : movements)
     if (m.id == id) return &m;
@@ -26,7 +30,8 @@ ProtocolSpec parse_protocol(const nlohmann::json& doc, const std::string& source
     const auto& m = movements[i];
     MovementSpec spec{m.at("id").get<std::string>(),   m.at("name").get<std::string>(),
                       m.at("kind").get<std::string>(), m.value("trials", trials),
-                      m.value("duration_s", duration), std::nullopt};
+                      m.value("duration_s", duration), std::nullopt,
+                      m.value("target_note", "")};
     if (m.contains("target_deg")) {
       analysis::Posture target{};
       for (std::size_t d = 0; d < target.size(); ++d)
@@ -41,16 +46,33 @@ ProtocolSpec parse_protocol(const nlohmann::json& doc, const std::string& source
   return p;
 }
 
+namespace {
+
+// Version 1 of the shipped default: the same movements without their target postures.
+nlohmann::json without_targets(nlohmann::json doc) {
+  for (auto& m : doc.at("movements")) {
+    m.erase("target_deg");
+    m.erase("target_note");
+  }
+  return doc;
+}
+
+}  // namespace
+
 storage::Id ensure_default_protocol(storage::Database& db) {
-  if (const auto existing = storage::find_latest_protocol(db, kDefaultProtocol))
-    return existing->id;
   const auto text = embedded_file(std::string(kDefaultProtocol) + ".json");
   const nlohmann::json doc = nlohmann::json::parse(*text);
+  storage::Transaction tx(db);  // two servers starting together store it once
+  const auto existing = storage::find_latest_protocol(db, kDefaultProtocol);
+  if (existing && nlohmann::json::parse(existing->document) != without_targets(doc))
+    return existing->id;                  // the shipped targets, or a lab's own version: kept
   parse_protocol(doc, kDefaultProtocol);  // the shipped document obeys the schema
-  storage::Transaction tx(db);
+  const int version = existing ? existing->version + 1 : 1;
   const storage::Id id =
-      storage::insert_protocol(db, storage::Protocol{0, kDefaultProtocol, 1, doc.dump(), ""});
-  storage::audit(db, "handlab", "create", "protocol", id, "seeded default protocol");
+      storage::insert_protocol(db, storage::Protocol{0, kDefaultProtocol, version, doc.dump(), ""});
+  storage::audit(db, "handlab", "create", "protocol", id,
+                 existing ? "default protocol: a new version with target postures"
+                          : "seeded default protocol");
   tx.commit();
   return id;
 }

@@ -78,16 +78,12 @@ std::vector<storage::Trial> session_trials(storage::Database& db, storage::Id se
   }
 }
 
-// The posture a movement asks for: the protocol's target angles, else a plausible one drawn from
-// its id (the simulated hand performs it).
-analysis::Posture target_of(const MovementSpec& m) {
-  return m.target_deg.value_or(analysis::default_target(std::hash<std::string>{}(m.id)));
-}
-
-json target_json(const analysis::Posture& p) {
+// The protocol's target angles by display DoF, or null: the movement has no target defined.
+json target_json(const std::optional<analysis::Posture>& p) {
+  if (!p) return nullptr;
   json out = json::object();
-  for (std::size_t d = 0; d < p.size(); ++d)
-    out[std::string(analysis::kDisplayDofTable[d].name)] = p[d];
+  for (std::size_t d = 0; d < p->size(); ++d)
+    out[std::string(analysis::kDisplayDofTable[d].name)] = (*p)[d];
   return out;
 }
 
@@ -125,7 +121,8 @@ json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
       json item{{"movement", m.id},        {"name", m.name},
                 {"kind", m.kind},          {"repetition", rep},
                 {"seconds", m.duration_s}, {"status", status},
-                {"attempts", attempts},    {"target_deg", target_json(target_of(m))}};
+                {"attempts", attempts},    {"target_deg", target_json(m.target_deg)}};
+      if (!m.target_note.empty()) item["target_note"] = m.target_note;
       if (status == "done")
         ++done;
       else
@@ -172,7 +169,8 @@ TrialRequest trial_request(const SessionSetup& s, const std::string& movement, i
   r.repetition = repetition;
   r.seconds = seconds > 0 ? seconds : m->duration_s;
   r.rate_hz = s.spec.rate_hz;
-  r.target = target_of(*m);
+  r.target = m->performed();
+  r.shown_target = m->target_deg;
   return r;
 }
 

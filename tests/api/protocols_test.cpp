@@ -3,6 +3,10 @@
 #include <handlab/api/protocols.h>
 #include <handlab/api/schema.h>
 
+#include <tuple>
+
+#include "test_data.h"
+
 namespace handlab::api {
 namespace {
 
@@ -27,6 +31,73 @@ TEST(Protocols, DefaultIsSeededOnceWithTheSpecMovements) {
   EXPECT_EQ(p.movements[0].trials, 3);
   EXPECT_EQ(p.movements[0].duration_s, 5.0);
   EXPECT_EQ(p.rate_hz, 100.0);
+}
+
+// Issue 15 item 1: every movement of the paper's protocol has an authored target, noted as
+// approximate, whose angles say what the movement's description says: which fingers are
+// extended (no joint bent more than 15°) and which are bent (their three flexions ≥ 90° in all).
+TEST(Protocols, EveryDefaultMovementHasATargetThatFitsItsDescription) {
+  storage::Database db = storage::Database::open(":memory:");
+  const auto stored = storage::find_protocol(db, ensure_default_protocol(db));
+  const ProtocolSpec p = parse_protocol(nlohmann::json::parse(stored->document), "stored");
+  const auto flexion = [](const analysis::Posture& t, char finger, const char* joint) {
+    const std::string name = std::string(1, finger) + "_" + joint + "_flexion";
+    for (std::size_t d = 0; d < t.size(); ++d)
+      if (analysis::kDisplayDofTable[d].name == name) return t[d];
+    ADD_FAILURE() << name;
+    return 0.0;
+  };
+  // (id, extended fingers, bent fingers), from the words of the hastas and ASL handshapes.
+  const std::vector<std::tuple<std::string, std::string, std::string>> shapes{
+      {"P1", "IMRL", ""},  {"P2", "IML", "R"},  {"P3", "IM", "RL"},  {"P4", "IM", "RL"},
+      {"P5", "IML", "R"},  {"P6", "IMRL", ""},  {"P7", "MRL", "I"},  {"P8", "ML", "IR"},
+      {"P9", "I", "MRL"},  {"P10", "IM", "RL"}, {"P11", "IM", "RL"}, {"P12", "IMRL", ""},
+      {"P13", "IMRL", ""}, {"P14", "IMR", "L"}, {"P15", "IML", "R"}, {"P16", "IRL", "M"},
+      {"P17", "MRL", "I"}, {"P18", "", "IMRL"}, {"P19", "", "IMRL"}, {"P20", "IMRL", ""},
+      {"P22", "I", "MRL"}, {"P23", "", "IMRL"}, {"P24", "MRL", "I"}, {"P25", "L", "IMR"},
+      {"P26", "I", "MRL"}};
+  for (const MovementSpec& m : p.movements) {
+    ASSERT_TRUE(m.target_deg) << m.id << " has no target";
+    EXPECT_TRUE(m.target_note.starts_with("Approximate")) << m.id << ": " << m.target_note;
+    if (m.kind != "grasp") continue;
+    for (const char f : std::string("IMRL"))  // holding an object: no finger flat
+      EXPECT_GT(flexion(*m.target_deg, f, "MCP") + flexion(*m.target_deg, f, "PIP"), 15.0)
+          << m.id << " " << f;
+  }
+  for (const auto& [id, extended, bent] : shapes) {
+    const auto& t = *p.movement(id)->target_deg;
+    for (const char f : extended)
+      for (const char* joint : {"MCP", "PIP", "DIP"})
+        EXPECT_LE(flexion(t, f, joint), 15.0) << id << " " << f << " " << joint;
+    for (const char f : bent)
+      EXPECT_GE(flexion(t, f, "MCP") + flexion(t, f, "PIP") + flexion(t, f, "DIP"), 90.0)
+          << id << " " << f;
+  }
+}
+
+// A database seeded with version 1 (no targets) gets version 2 with them; its sessions keep
+// version 1; a lab's own later version of the protocol is left alone.
+TEST(Protocols, ASeededVersionOneGetsTheTargetsAsANewVersion) {
+  storage::Database db = storage::Database::open(":memory:");
+  const std::string v1 = test::read_file(test::data_path("protocols/shenoy2022.v1.json"));
+  const storage::Id first =
+      storage::insert_protocol(db, storage::Protocol{0, kDefaultProtocol, 1, v1, ""});
+  const storage::Id second = ensure_default_protocol(db);
+  ASSERT_NE(second, first);
+  const auto latest = storage::find_protocol(db, second);
+  EXPECT_EQ(latest->version, 2);
+  EXPECT_TRUE(
+      parse_protocol(nlohmann::json::parse(latest->document), "v2").movement("P1")->target_deg);
+  EXPECT_FALSE(parse_protocol(nlohmann::json::parse(v1), "v1").movement("P1")->target_deg);
+  EXPECT_EQ(ensure_default_protocol(db), second);
+
+  nlohmann::json edited = nlohmann::json::parse(v1);
+  edited["title"] = "our lab's shenoy2022";
+  storage::Database other = storage::Database::open(":memory:");
+  storage::insert_protocol(other, storage::Protocol{0, kDefaultProtocol, 1, v1, ""});
+  const storage::Id own =
+      storage::insert_protocol(other, storage::Protocol{0, kDefaultProtocol, 2, edited.dump(), ""});
+  EXPECT_EQ(ensure_default_protocol(other), own);
 }
 
 TEST(Protocols, PerMovementOverridesAndDefaults) {

@@ -18,6 +18,9 @@ TEST_F(Lab, TrialsNeedBothBoresightStagesThenRecordRepeatAndTakeVerdicts) {
   EXPECT_TRUE(plan.at("boresight_ready").get<bool>());
   EXPECT_EQ(plan.at("to_do"), 108);
   EXPECT_EQ(plan.at("next").at("movement"), "P1");
+  // Its authored target (a flat hand) and where it comes from (issue 15 item 1).
+  EXPECT_EQ(plan.at("next").at("target_deg").at("I_PIP_flexion"), 0.0);
+  EXPECT_TRUE(plan.at("next").at("target_note").get<std::string>().starts_with("Approximate"));
 
   const int trial = start(s, {{"movement", "P1"}, {"seconds", 0.3}}).at("trial_id");
   EXPECT_EQ(post(s + "/trials", R"({"movement": "P2"})", "experimenter")->status, 409);
@@ -235,6 +238,8 @@ TEST_F(Lab, AStoredPipelineRunsByItselfWhenTheSessionsPlanIsComplete) {
   const int session = body(sr).at("id");
   const std::string s = "/api/v1/sessions/" + std::to_string(session);
   capture_boresight(s);
+  // A movement without target angles shows none, never an invented one.
+  EXPECT_TRUE(body(get(s + "/plan")).at("next").at("target_deg").is_null());
   const auto runs = [&] { return body(get("/api/v1/pipeline-runs")).at("items"); };
 
   const int first = start(s, {{"movement", "P1"}}).at("trial_id");

@@ -1,19 +1,31 @@
 // The participant's cue screen (a second window, no controls): the movement's name, its target
 // posture drawn by the same hand, the trial number and a countdown, all from the session's live
-// events. The session id comes after the '#'; the token from the console that opened it.
+// events; between trials, what comes next. The session id comes after the '#'; the token from
+// the console that opened it. The words come first: the 3D hand loads after them.
 import { api, authHeaders, token } from './api.js';
 import { endsAtMs, ServerClock } from './clock.js';
-import { HandView } from './hand3d.js';
 import { readEvents } from './sse.js';
 
 const session = Number(location.hash.slice(1));
 window.addEventListener('hashchange', () => location.reload());  // the console reused this window
 const movement = document.getElementById('movement');
 const trial = document.getElementById('trial');
+const note = document.getElementById('target-note');
 const countdown = document.getElementById('countdown');
-const hand = new HandView(document.getElementById('hand'));
 const clock = new ServerClock();
 let ticker = null;
+
+// The hand, once three.js has loaded; the posture it should show meanwhile.
+let hand = null;
+let posture = null;
+import('./hand3d.js').then(({ HandView }) => {
+  hand = new HandView(document.getElementById('hand'));
+  hand.setHand('target', posture);
+}).catch(() => {});
+const showPosture = (points) => {
+  posture = points;
+  hand?.setHand('target', points);
+};
 
 // Counts down to `endsMs` on the server's clock, in whole seconds.
 function count(endsMs, label) {
@@ -29,32 +41,58 @@ function count(endsMs, label) {
 }
 
 const readPlan = () => clock.timed(() => api('GET', `/api/v1/sessions/${session}/plan`));
+const trialsOf = (plan, id) => plan.trials.filter((t) => t.movement === id).length;
 
-// Shows a movement of the plan: its name, trial number and target posture. A later call wins.
+// Shows a movement of the plan: its name, trial number and target posture (or that it has
+// none: never an invented one). `next`: between trials, as what comes next. A later call wins.
 let shown = 0;
-async function show(id, repetition, plan) {
+async function show(id, repetition, plan, next = false) {
   const mine = ++shown;
   plan ??= await readPlan();
   const item = plan.trials.find((t) => t.movement === id && t.repetition === repetition) ??
     plan.trials.find((t) => t.movement === id);
   if (!item || mine !== shown) return;
-  movement.textContent = item.name;
-  trial.textContent = `${item.movement}, trial ${repetition} of ${plan.trials.filter((t) => t.movement === id).length}`;
+  const place = `${item.movement} ${item.name}, trial ${repetition} of ${trialsOf(plan, id)}`;
+  movement.textContent = next ? 'Rest' : item.name;
+  trial.textContent = next ? `Next: ${place}` : `${item.movement}, trial ${repetition} of ${trialsOf(plan, id)}`;
+  note.textContent = item.target_deg ? (item.target_note ?? '') : 'No target posture is defined for this movement.';
+  if (!item.target_deg) {
+    showPosture(null);
+    return;
+  }
   const { points_cm: points } = await api('POST', '/api/v1/hand-points', { posture_deg: item.target_deg });
-  if (mine === shown) hand.setHand('target', points);
+  if (mine === shown) showPosture(points);
 }
 const showing = (...args) => show(...args).catch(() => {});  // the next event tries again
 
-// Opened (or back) in the middle of a trial: its movement and the rest of its countdown. Read
-// once the stream is open, so that nothing falls between the two.
+// Between trials: the plan's next trial, or that the session's plan is done.
+async function showNext() {
+  const mine = ++shown;
+  const plan = await readPlan();
+  if (mine !== shown) return;
+  if (plan.next) {
+    await show(plan.next.movement, plan.next.repetition, plan, true);
+  } else {
+    movement.textContent = 'All trials are done';
+    trial.textContent = note.textContent = '';
+    showPosture(null);
+  }
+}
+
+// Opened (or back) in the middle of a trial: its movement and the rest of its countdown;
+// between trials, what comes next. Read once the stream is open, so that nothing falls between.
 let events = 0;  // cue and trial events so far: a later one knows better than the plan read
 async function catchUp() {
   const before = events;
   const plan = await readPlan();
+  if (events !== before) return;
   const r = plan.recorder;
-  if (!r?.recording || !r.started_at_ms || events !== before) return;
-  showing(r.movement, r.repetition, plan);
-  count(endsAtMs(r), 'Hold:');
+  if (r?.recording && r.started_at_ms) {
+    await show(r.movement, r.repetition, plan);
+    count(endsAtMs(r), 'Hold:');
+  } else {
+    await showNext();
+  }
 }
 
 async function listen() {
@@ -77,6 +115,7 @@ async function listen() {
         } else if (event === 'trial') {  // it ended, whatever the countdown says
           clearInterval(ticker);
           countdown.textContent = data.status === 'done' ? 'Thank you' : '';
+          showNext().catch(() => {});
         }
       });
     } catch {

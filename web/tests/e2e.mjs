@@ -267,9 +267,14 @@ try {
   await cue.locator('#trial').filter({ hasText: /, trial \d of 3$/ }).waitFor({ timeout: 20000 });
   const left = await cue.locator('#countdown').textContent();
   check(/^Hold: [1-5]$/.test(left), `the cue screen counts down the trial under way (${left})`);
+  // The words come first; the 3D hand with the movement's target once three.js has loaded.
+  await cue.waitForFunction(() => document.getElementById('hand').dataset.hands === 'target', null, { timeout: 20000 });
   await cue.screenshot({ path: path.join(artifacts, 'cue.png') });
   await audit(cue, 'the cue screen');
   await cue.locator('#countdown').filter({ hasText: 'Thank you' }).waitFor({ timeout: 20000 });
+  // Between trials it says what comes next, with that movement's authored target or none.
+  await cue.locator('#trial').filter({ hasText: /^Next: P\d+ .+, trial \d of 3$/ }).waitFor();
+  check(await cue.locator('#movement').textContent() === 'Rest', 'the cue screen rests between trials');
   await cue.close();
 
   // A tracker that cannot connect: the runner says why, beside the control, and stays usable.

@@ -42,7 +42,7 @@ int record_command(std::span<char* const> argv, std::ostream& out, std::ostream&
   o.seed = static_cast<std::uint64_t>(a.integer("--seed", 1));
   acquisition::SimulatedTracker tracker(o);
   const std::string movement = a.get("--movement", "");
-  tracker.set_target(analysis::default_target(std::hash<std::string>{}(movement)));
+  tracker.set_target(analysis::simulated_posture(movement));
   out << "recording" << std::endl;  // for scripts and tests that wait for the start
   acquisition::TrialRecorder recorder(db, tracker);
   const auto r = recorder.record(

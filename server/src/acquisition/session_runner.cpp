@@ -110,9 +110,10 @@ void SessionRunner::run_plan() {
       if (abort_) break;
     }
     const api::TrialRequest& r = plan_[index_];
-    nlohmann::json target = nlohmann::json::object();  // the posture to show the participant
-    for (std::size_t d = 0; d < r.target.size(); ++d)
-      target[std::string(analysis::kDisplayDofTable[d].name)] = r.target[d];
+    nlohmann::json target = nullptr;  // the posture to show the participant, if it has one
+    if (r.shown_target)
+      for (std::size_t d = 0; d < r.shown_target->size(); ++d)
+        target[std::string(analysis::kDisplayDofTable[d].name)] = (*r.shown_target)[d];
     acquisition_.notify(session, "cue",
                         {{"movement", r.movement},
                          {"repetition", r.repetition},

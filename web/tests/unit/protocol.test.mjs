@@ -35,11 +35,14 @@ test('blank optional fields are left out; a blank required text is sent for the 
   values.name = '';
   movements[0].group = '';
   movements[0].target_deg.I_MCP_flexion = '';
+  for (const angle of fields.angles) movements[1].target_deg[angle] = ' ';
   const doc = documentOf(fields, values, movements);
   assert.equal('title' in doc, false);
   assert.equal(doc.name, '');
   assert.equal('group' in doc.movements[0], false);
-  assert.equal('target_deg' in doc.movements[0], false);
+  assert.equal('I_MCP_flexion' in doc.movements[0].target_deg, false);
+  assert.equal(Object.keys(doc.movements[0].target_deg).length, 20);
+  assert.equal('target_deg' in doc.movements[1], false);
 });
 
 test('numbers that do not parse are refused with the pointer of their field', () => {

@@ -9,6 +9,7 @@
 #include <array>
 #include <cstdint>
 #include <optional>
+#include <string_view>
 
 namespace handlab::analysis {
 
@@ -68,8 +69,12 @@ std::array<Quat, kStations> sensor_frame(const Posture& target, const SimulatedP
 // keyed by (a, b).
 std::uint64_t mix_seed(std::uint64_t x);
 
-// A plausible target posture for a movement without target angles in its protocol: drawn from
-// the movement id (flexions 0..90°, small abductions), the same for every participant.
-Posture default_target(std::uint64_t movement_hash);
+// A plausible posture drawn from a seed (flexions 0..90°, small abductions).
+Posture default_target(std::uint64_t seed);
+
+// What a simulated hand performs for a movement whose protocol gives no target angles: drawn from
+// the id's FNV-1a hash, the same on every machine and for every participant. The simulator's
+// own motion, never shown to a participant as the movement's target.
+Posture simulated_posture(std::string_view movement_id);
 
 }  // namespace handlab::analysis

@@ -42,6 +42,8 @@ struct TrialRequest {
   double seconds = 5.0;
   double rate_hz = 100.0;      // the protocol's rate: frames are stored at this rate
   analysis::Posture target{};  // what a simulated hand performs
+  // The protocol's target, shown to the participant; none: "no target defined".
+  std::optional<analysis::Posture> shown_target;
 };
 
 // A configured tracker and what it is doing now.

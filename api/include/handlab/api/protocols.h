@@ -19,6 +19,9 @@ struct MovementSpec {
   int trials = 1;
   double duration_s = 0.0;
   std::optional<analysis::Posture> target_deg;  // display DoF targets, when the protocol has them
+  std::string target_note;                      // where the target comes from, how exact it is
+  // What a simulated hand performs: the target, else the simulator's own posture for the id.
+  analysis::Posture performed() const;
 };
 
 struct ProtocolSpec {
@@ -33,8 +36,9 @@ struct ProtocolSpec {
 // InputError with the JSON pointer of the first problem; `source` names the document.
 ProtocolSpec parse_protocol(const nlohmann::json& doc, const std::string& source);
 
-// Stores the default protocol (version 1) unless a protocol of that name exists; returns the id
-// of its latest version.
+// Stores the default protocol unless a protocol of that name exists, or as a new version when
+// the latest stored is an earlier shipped document that a lab has not edited (version 1 had no
+// target postures); returns the id of its latest version. Sessions keep the version they have.
 storage::Id ensure_default_protocol(storage::Database& db);
 
 // Whether every trial the session's protocol plans has an accepted (done) attempt.
