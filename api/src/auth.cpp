@@ -40,7 +40,10 @@ std::string Principal::actor() const {
   return token_id ? name + " (token " + std::to_string(token_id) + ")" : name;
 }
 
-std::string random_token() {
+namespace {
+
+// 32 bytes of the kernel's CSPRNG as 64 hex digits after `prefix`.
+std::string random_secret(const char* prefix) {
   unsigned char bytes[32];
   for (std::size_t got = 0; got < sizeof bytes;) {
     const ssize_t n = getrandom(bytes + got, sizeof bytes - got, 0);
@@ -48,12 +51,41 @@ std::string random_token() {
     got += static_cast<std::size_t>(n);
   }
   static constexpr char kHex[] = "0123456789abcdef";
-  std::string t = "hl_";
+  std::string t = prefix;
   for (unsigned char b : bytes) {
     t += kHex[b >> 4];
     t += kHex[b & 15];
   }
   return t;
+}
+
+}  // namespace
+
+std::string random_token() { return random_secret("hl_"); }
+
+std::optional<std::string> first_run_login_code(storage::Database& db) {
+  storage::Transaction tx(db);
+  if (storage::count_tokens(db) > 0) return std::nullopt;
+  const auto latest = storage::latest_unused_login_code(db);
+  if (latest && *latest > storage::utc_from_now(-600)) return std::nullopt;
+  storage::delete_unused_login_codes(db);
+  const std::string code = random_secret("lc_");
+  const storage::Id id = storage::insert_login_code(db, token_hash(code), to_string(Role::admin));
+  storage::audit(db, "handlab", "create", "login code", id, "first run: an admin login code");
+  tx.commit();
+  return code;
+}
+
+std::optional<std::string> redeem_login_code(storage::Database& db, const std::string& code) {
+  storage::Transaction tx(db);
+  const auto role = storage::use_login_code(db, token_hash(code));
+  if (!role) return std::nullopt;
+  const std::string token = random_token();
+  storage::Token t{0, "first login", *role, token_hash(token), "", std::nullopt, std::nullopt};
+  const storage::Id id = storage::insert_token(db, t);
+  storage::audit(db, "login code", "create", "token", id, "first login (" + *role + ")");
+  tx.commit();
+  return token;
 }
 
 storage::Id create_token(storage::Database& db, const std::string& name, Role role,

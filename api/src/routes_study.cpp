@@ -219,6 +219,17 @@ void Router::add_study_routes() {
          r.headers.emplace_back("Cache-Control", "no-store");
          return r;
        }});
+  add({"POST", "/api/v1/login",
+       "exchange the one-time login code of a first run (printed by handlab serve) for an admin "
+       "token, shown once",
+       std::nullopt, "application/json", "login.schema.json", [](Context& c) {
+         const auto token = redeem_login_code(c.db, c.body.at("code").get<std::string>());
+         if (!token)
+           return problem(401, "Unauthorized", "this login code is unknown or was used already");
+         Response r = json_response({{"token", *token}, {"role", "admin"}}, 201);
+         r.headers.emplace_back("Cache-Control", "no-store");
+         return r;
+       }});
   add({"DELETE", "/api/v1/tokens/{id}", "revoke an access token: refused (401) from now on",
        Role::admin, "", "", [](Context& c) {
          found(storage::find_token(c.db, c.id()), "token " + std::to_string(c.id()));

@@ -1,3 +1,4 @@
+#include <handlab/api/auth.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/io/boresight_csv.h>
 #include <handlab/api/io/recording_csv.h>
@@ -102,6 +103,14 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   });
   out << "listening on http://" << config.bind << ":" << server.port() << " (database "
       << config.db_path << ")" << std::endl;
+  {  // A database without tokens: a one-time admin login, shown here only.
+    storage::Database db = storage::Database::open(config.db_path);
+    if (const auto code = api::first_run_login_code(db)) {
+      const std::string host = config.bind == "0.0.0.0" ? "127.0.0.1" : config.bind;
+      out << "first run: log in as admin at http://" << host << ":" << server.port()
+          << "/#login=" << *code << " (once: more tokens with handlab token create)" << std::endl;
+    }
+  }
   server.serve();
   // serve() also returns if the server fails; wake the stopper so it can be joined.
   pthread_kill(stopper.native_handle(), SIGTERM);

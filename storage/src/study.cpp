@@ -725,6 +725,44 @@ bool revoke_token(Database& db, Id id) {
   return changed(db);
 }
 
+std::int64_t count_tokens(Database& db) {
+  auto& s = db.statement("SELECT count(*) FROM tokens");
+  return *one<std::int64_t>(s, [](const Statement& r) { return r.int64(0); });
+}
+
+// ---- first-run login codes ----
+
+std::optional<std::string> latest_unused_login_code(Database& db) {
+  auto& s = db.statement(
+      "SELECT created_at FROM login_codes WHERE used_at IS NULL ORDER BY id DESC LIMIT 1");
+  return one<std::string>(s, [](const Statement& r) { return r.text(0); });
+}
+
+Id insert_login_code(Database& db, const std::string& hash, const std::string& role) {
+  db.statement("INSERT INTO login_codes (hash, role, created_at) VALUES (?1, ?2, ?3)")
+      .bind_blob(1, std::as_bytes(std::span<const char>(hash)))
+      .bind(2, role)
+      .bind(3, now_utc())
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+std::optional<std::string> use_login_code(Database& db, const std::string& hash) {
+  auto& s = db.statement("SELECT role FROM login_codes WHERE hash = ?1 AND used_at IS NULL");
+  s.bind_blob(1, std::as_bytes(std::span<const char>(hash)));
+  const auto role = one<std::string>(s, [](const Statement& r) { return r.text(0); });
+  if (!role) return std::nullopt;
+  db.statement("UPDATE login_codes SET used_at = ?2 WHERE hash = ?1")
+      .bind_blob(1, std::as_bytes(std::span<const char>(hash)))
+      .bind(2, now_utc())
+      .run();
+  return role;
+}
+
+void delete_unused_login_codes(Database& db) {
+  db.statement("DELETE FROM login_codes WHERE used_at IS NULL").run();
+}
+
 // ---- audit ----
 
 void audit(Database& db, const std::string& actor, const std::string& action,

@@ -29,7 +29,7 @@ function download(label, path, name, box) {
 }
 
 // ---- login ----
-function showLogin() {
+function showLogin(problem) {
   document.getElementById('nav').hidden = true;
   document.title = 'Log in — HandLab';
   const box = errorBox();
@@ -46,6 +46,7 @@ function showLogin() {
     else token.clear();
   });
   main.replaceChildren(form);
+  if (problem) showError(box, problem);
   input.focus();
 }
 
@@ -522,7 +523,20 @@ async function route() {
 
 document.getElementById('logout').addEventListener('click', () => { token.clear(); location.hash = ''; route(); });
 window.addEventListener('hashchange', route);
+// A first run's login link (handlab serve prints it): its one-time code is exchanged for a token
+// kept in this tab, and leaves the address bar and the history at once.
+async function start() {
+  const code = location.hash.match(/^#login=([A-Za-z0-9_]+)$/)?.[1];
+  if (!code) return route();
+  history.replaceState(null, '', location.pathname + location.search);
+  try {
+    token.set((await api('POST', '/api/v1/login', { code })).token);
+  } catch (e) {
+    return showLogin(e);
+  }
+  return route();
+}
 api('GET', '/api/v1/version').then((v) => {
   document.getElementById('status').textContent = `HandLab ${v.version} (${v.commit})`;
 }).catch(() => {});
-route();
+start();

@@ -42,19 +42,28 @@ async function audit(page, what) {
 
 const token = execFileSync(binary, ['token', 'create', '--role', 'admin', '--db', db, '--name', 'e2e'])
   .toString().trim().split('\n').pop();
-const server = spawn(binary, ['serve', '--db', db, '--port', '0', '--web', web], { stdio: ['ignore', 'pipe', 'pipe'] });
 let serverLog = '';
-server.stderr.on('data', (d) => { serverLog += d; });
-const base = await new Promise((resolve, reject) => {
-  let out = '';
-  server.stdout.on('data', (d) => {
-    out += d;
-    const m = out.match(/listening on (http:\/\/[0-9.]+:[0-9]+)/);
-    if (m) resolve(m[1]);
+// `handlab serve` on `file`, on an ephemeral port: resolves with it and its address once it
+// listens, and the first-run login URL when it prints one (then, or never: within 2 s).
+function serve(file) {
+  const child = spawn(binary, ['serve', '--db', file, '--port', '0', '--web', web], { stdio: ['ignore', 'pipe', 'pipe'] });
+  child.stderr.on('data', (d) => { serverLog += d; });
+  return new Promise((resolve, reject) => {
+    let out = '';
+    let address = null;
+    const done = () => resolve({ child, base: address, login: out.match(/log in as admin at (\S+)/)?.[1] });
+    child.stdout.on('data', (d) => {
+      out += d;
+      address ??= out.match(/listening on (http:\/\/[0-9.]+:[0-9]+)/)?.[1];
+      if (address && /log in as admin at \S+ /.test(out)) done();
+      else if (address) setTimeout(done, 2000);
+    });
+    child.on('exit', (code) => reject(new Error(`the server exited (${code}): ${serverLog}`)));
+    setTimeout(() => reject(new Error('the server did not start')), 20000);
   });
-  server.on('exit', (code) => reject(new Error(`the server exited (${code}): ${serverLog}`)));
-  setTimeout(() => reject(new Error('the server did not start')), 20000);
-});
+}
+const { child: server, base, login: unexpected } = await serve(db);
+check(unexpected === undefined, 'a database with tokens prints no login URL');
 
 const browser = await chromium.launch({
   executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
@@ -103,6 +112,28 @@ try {
     const r = await fetch(`${base}/${file}`);
     check(r.ok && r.headers.get('content-type').startsWith(type), `${file} is served as ${type}`);
     check(r.headers.get('cache-control') === 'no-cache', `${file} is revalidated`);
+  }
+
+  // First run: a server on an empty database prints a one-time login URL; the page exchanges
+  // its code for a token kept in the tab and takes it out of the address bar; a second use fails.
+  {
+    const first = await serve(path.join(dir, 'first.sqlite'));
+    try {
+      check(/^http:\/\/127\.0\.0\.1:\d+\/#login=lc_[0-9a-f]{64}$/.test(first.login ?? ''), `the login URL is printed (${first.login})`);
+      const tab = await browser.newPage();
+      await tab.goto(first.login);
+      await tab.getByRole('heading', { name: 'Participants' }).waitFor();
+      check(await tab.evaluate(() => location.hash === '' && sessionStorage.length === 1), 'the code left the address bar; the token is in the tab');
+      check(await tab.getByRole('button', { name: 'Log out' }).isVisible(), 'Log out once logged in');
+      await tab.evaluate(() => sessionStorage.clear());
+      await tab.goto('about:blank');
+      await tab.goto(first.login);
+      await tab.locator('#login .error').filter({ hasText: 'used already' }).waitFor();
+      check(!(await tab.getByRole('button', { name: 'Log out' }).isVisible()), 'no Log out before logging in');
+      await tab.close();
+    } finally {
+      first.child.kill('SIGTERM');
+    }
   }
 
   // A wrong token is refused with the server's problem title, beside the form.

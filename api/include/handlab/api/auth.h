@@ -48,6 +48,15 @@ bool revoke_token(storage::Database& db, storage::Id id, const std::string& acto
 // "active", "expired" or "revoked".
 const char* token_state(const storage::Token& t);
 
+// First run: on a database without any token, a one-time code that logs a browser in as admin
+// (its SHA-256 stored, the code returned to be printed once). In one transaction, so that two
+// servers starting together make one: nullopt when tokens exist or another start made a code
+// in the last 10 minutes; an older unused code is replaced.
+std::optional<std::string> first_run_login_code(storage::Database& db);
+// Exchanges a login code, once, for a new admin token, which it returns; nullopt when the code
+// is unknown or was used already.
+std::optional<std::string> redeem_login_code(storage::Database& db, const std::string& code);
+
 // The principal of a presented token; nullopt when unknown, revoked or expired.
 std::optional<Principal> authenticate(storage::Database& db, const std::string& token);
 

@@ -301,6 +301,16 @@ std::vector<Token> list_tokens(Database& db, Page page);
 // Revokes a token now; false when there is no such token or it was revoked already.
 bool revoke_token(Database& db, Id id);
 
+std::int64_t count_tokens(Database& db);  // every token, also revoked and expired ones
+
+// ---- first-run login codes ----
+// Creation time of the newest code not yet exchanged, if any.
+std::optional<std::string> latest_unused_login_code(Database& db);
+Id insert_login_code(Database& db, const std::string& hash, const std::string& role);
+// Marks the unused code with this hash used: its role, or nullopt (no such code, or used).
+std::optional<std::string> use_login_code(Database& db, const std::string& hash);
+void delete_unused_login_codes(Database& db);
+
 // ---- audit ----
 struct AuditEntry {
   Id id = 0;

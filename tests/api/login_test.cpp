@@ -1,0 +1,59 @@
+// First run (issue 15 item 10): a database without tokens gets one admin login code, made from
+// the kernel's random source, stored only as its SHA-256 and exchanged once.
+#include <gtest/gtest.h>
+#include <handlab/api/auth.h>
+#include <sqlite3.h>
+
+#include <atomic>
+#include <filesystem>
+#include <thread>
+
+namespace handlab::api {
+namespace {
+
+TEST(Login, AnEmptyDatabaseGetsOneCodeThatBecomesAnAdminTokenOnce) {
+  storage::Database db = storage::Database::open(":memory:");
+  const auto code = first_run_login_code(db);
+  ASSERT_TRUE(code);
+  EXPECT_TRUE(code->starts_with("lc_"));
+  EXPECT_EQ(code->size(), 3u + 64u);
+  EXPECT_FALSE(first_run_login_code(db)) << "a second start within minutes makes none";
+
+  // Only the hash is stored.
+  sqlite3_stmt* s = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(db.handle(), "SELECT hash FROM login_codes", -1, &s, nullptr), 0);
+  ASSERT_EQ(sqlite3_step(s), SQLITE_ROW);
+  const std::string stored(static_cast<const char*>(sqlite3_column_blob(s, 0)),
+                           static_cast<std::size_t>(sqlite3_column_bytes(s, 0)));
+  sqlite3_finalize(s);
+  EXPECT_EQ(stored, token_hash(*code));
+  EXPECT_EQ(stored.find(code->substr(3)), std::string::npos);
+
+  EXPECT_FALSE(redeem_login_code(db, "lc_" + std::string(64, '0')));
+  const auto token = redeem_login_code(db, *code);
+  ASSERT_TRUE(token);
+  const auto who = authenticate(db, *token);
+  ASSERT_TRUE(who);
+  EXPECT_EQ(who->role, Role::admin);
+  EXPECT_FALSE(redeem_login_code(db, *code)) << "a code is used once";
+  EXPECT_FALSE(first_run_login_code(db)) << "tokens exist now";
+}
+
+TEST(Login, TwoServersStartingTogetherMakeOneCode) {
+  const auto path = std::filesystem::temp_directory_path() / "handlab-login-test.sqlite";
+  std::filesystem::remove(path);
+  storage::Database::open(path.string());  // migrated once
+  std::atomic<int> made{0};
+  std::vector<std::thread> starts;
+  for (int i = 0; i < 4; ++i)
+    starts.emplace_back([&] {
+      storage::Database db = storage::Database::open(path.string());
+      if (first_run_login_code(db)) ++made;
+    });
+  for (auto& t : starts) t.join();
+  EXPECT_EQ(made, 1);
+  for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(path.string() + suffix);
+}
+
+}  // namespace
+}  // namespace handlab::api
