@@ -77,8 +77,13 @@ std::optional<std::string> first_run_login_code(storage::Database& db) {
 }
 
 std::optional<std::string> redeem_login_code(storage::Database& db, const std::string& code) {
+  const std::string hash = token_hash(code);
+  // Read first: a wrong code never takes the write lock that recorders need.
+  const auto made = storage::unused_login_code(db, hash);
+  if (!made || *made <= storage::utc_from_now(-kLoginCodeSeconds)) return std::nullopt;
   storage::Transaction tx(db);
-  const auto role = storage::use_login_code(db, token_hash(code));
+  if (storage::count_tokens(db) > 0) return std::nullopt;  // a first run's only
+  const auto role = storage::use_login_code(db, hash);
   if (!role) return std::nullopt;
   const std::string token = random_token();
   storage::Token t{0, "first login", *role, token_hash(token), "", std::nullopt, std::nullopt};

@@ -48,7 +48,8 @@ ProtocolSpec parse_protocol(const nlohmann::json& doc, const std::string& source
 
 namespace {
 
-// Version 1 of the shipped default: the same movements without their target postures.
+// Version 1 of the shipped default: the same movements without their target postures. A later
+// change to the shipped document needs its own rule here, or databases keep what they have.
 nlohmann::json without_targets(nlohmann::json doc) {
   for (auto& m : doc.at("movements")) {
     m.erase("target_deg");
@@ -60,12 +61,18 @@ nlohmann::json without_targets(nlohmann::json doc) {
 }  // namespace
 
 storage::Id ensure_default_protocol(storage::Database& db) {
-  const auto text = embedded_file(std::string(kDefaultProtocol) + ".json");
-  const nlohmann::json doc = nlohmann::json::parse(*text);
+  static const nlohmann::json doc =
+      nlohmann::json::parse(*embedded_file(std::string(kDefaultProtocol) + ".json"));
+  static const nlohmann::json version_1 = without_targets(doc);
+  const auto kept = [&](const std::optional<storage::Protocol>& p) {
+    return p && nlohmann::json::parse(p->document) != version_1;
+  };
+  // Read first: once stored, no write lock is taken.
+  if (const auto existing = storage::find_latest_protocol(db, kDefaultProtocol); kept(existing))
+    return existing->id;        // the shipped targets, or a lab's own version
   storage::Transaction tx(db);  // two servers starting together store it once
   const auto existing = storage::find_latest_protocol(db, kDefaultProtocol);
-  if (existing && nlohmann::json::parse(existing->document) != without_targets(doc))
-    return existing->id;                  // the shipped targets, or a lab's own version: kept
+  if (kept(existing)) return existing->id;
   parse_protocol(doc, kDefaultProtocol);  // the shipped document obeys the schema
   const int version = existing ? existing->version + 1 : 1;
   const storage::Id id =

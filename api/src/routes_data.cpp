@@ -51,7 +51,7 @@ io::TrialSamples trial_samples(storage::Database& db, const storage::Trial& t,
   const storage::SampleChunk c = storage::read_samples(db, t.id);
   io::TrialSamples s;
   s.id = {participant, t.movement, t.repetition};
-  s.t = c.device_time;
+  s.t = c.trial_time();
   s.raw = Eigen::Map<const analysis::Quats>(c.quaternions.data(),
                                             static_cast<Eigen::Index>(c.frames()) * kStations, 4);
   return s;

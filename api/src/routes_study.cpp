@@ -225,7 +225,9 @@ void Router::add_study_routes() {
        std::nullopt, "application/json", "login.schema.json", [](Context& c) {
          const auto token = redeem_login_code(c.db, c.body.at("code").get<std::string>());
          if (!token)
-           return problem(401, "Unauthorized", "this login code is unknown or was used already");
+           return problem(401, "Unauthorized",
+                          "this login code is unknown, was used already or is over an hour old: "
+                          "restart handlab serve for a new one, or log in with a token");
          Response r = json_response({{"token", *token}, {"role", "admin"}}, 201);
          r.headers.emplace_back("Cache-Control", "no-store");
          return r;

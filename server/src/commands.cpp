@@ -103,13 +103,19 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   });
   out << "listening on http://" << config.bind << ":" << server.port() << " (database "
       << config.db_path << ")" << std::endl;
-  {  // A database without tokens: a one-time admin login, shown here only.
+  try {  // A database without tokens: a one-time admin login, shown here only.
     storage::Database db = storage::Database::open(config.db_path);
     if (const auto code = api::first_run_login_code(db)) {
-      const std::string host = config.bind == "0.0.0.0" ? "127.0.0.1" : config.bind;
+      std::string host = config.bind == "0.0.0.0" ? "127.0.0.1"
+                         : config.bind == "::"    ? "::1"
+                                                  : config.bind;
+      if (host.find(':') != std::string::npos) host = "[" + host + "]";  // IPv6
       out << "first run: log in as admin at http://" << host << ":" << server.port()
-          << "/#login=" << *code << " (once: more tokens with handlab token create)" << std::endl;
+          << "/#login=" << *code << " (once, within an hour; more with handlab token create)"
+          << std::endl;
     }
+  } catch (const std::exception& e) {  // it still serves: log in with a token
+    err << "handlab serve: no first-run login: " << e.what() << '\n';
   }
   server.serve();
   // serve() also returns if the server fails; wake the stopper so it can be joined.

@@ -747,6 +747,12 @@ Id insert_login_code(Database& db, const std::string& hash, const std::string& r
   return sqlite3_last_insert_rowid(db.handle());
 }
 
+std::optional<std::string> unused_login_code(Database& db, const std::string& hash) {
+  auto& s = db.statement("SELECT created_at FROM login_codes WHERE hash = ?1 AND used_at IS NULL");
+  s.bind_blob(1, std::as_bytes(std::span<const char>(hash)));
+  return one<std::string>(s, [](const Statement& r) { return r.text(0); });
+}
+
 std::optional<std::string> use_login_code(Database& db, const std::string& hash) {
   auto& s = db.statement("SELECT role FROM login_codes WHERE hash = ?1 AND used_at IS NULL");
   s.bind_blob(1, std::as_bytes(std::span<const char>(hash)));

@@ -39,6 +39,21 @@ TEST(Login, AnEmptyDatabaseGetsOneCodeThatBecomesAnAdminTokenOnce) {
   EXPECT_FALSE(first_run_login_code(db)) << "tokens exist now";
 }
 
+TEST(Login, ACodeIsRefusedOnceItIsOldOrATokenExists) {
+  storage::Database db = storage::Database::open(":memory:");
+  const auto old = first_run_login_code(db);
+  ASSERT_TRUE(old);
+  ASSERT_EQ(sqlite3_exec(db.handle(), "UPDATE login_codes SET created_at = '2000-01-01T00:00:00Z'",
+                         nullptr, nullptr, nullptr),
+            SQLITE_OK);
+  EXPECT_FALSE(redeem_login_code(db, *old)) << "over an hour old";
+  const auto fresh = first_run_login_code(db);  // a later start replaces it
+  ASSERT_TRUE(fresh);
+  EXPECT_FALSE(redeem_login_code(db, *old));
+  create_token(db, "lab laptop", Role::experimenter, random_token(), "test");
+  EXPECT_FALSE(redeem_login_code(db, *fresh)) << "no longer a first run";
+}
+
 TEST(Login, TwoServersStartingTogetherMakeOneCode) {
   const auto path = std::filesystem::temp_directory_path() / "handlab-login-test.sqlite";
   std::filesystem::remove(path);

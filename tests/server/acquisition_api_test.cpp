@@ -69,6 +69,37 @@ TEST_F(Lab, TrialsNeedBothBoresightStagesThenRecordRepeatAndTakeVerdicts) {
   EXPECT_EQ(after.at("next").at("repetition"), 2);
 }
 
+// Issue 15 item 8: a recorded trial's joint angles run on its own time, from 0 s at its first
+// frame, not on the tracker's clock (which has run since the tracker connected).
+TEST_F(Lab, JointAnglesOfRecordedTrialsStartAtZeroSeconds) {
+  const std::string s = new_session("P01");
+  capture_boresight(s);
+  for (const char* movement : {"P1", "P2"})
+    ASSERT_EQ(
+        finished(start(s, {{"movement", movement}, {"seconds", 0.3}}).at("trial_id")).at("status"),
+        "done");
+  const auto r = post("/api/v1/jobs",
+                      json{{"type", "joint-angles"},
+                           {"sessions", {std::stoi(s.substr(s.rfind('/') + 1))}},
+                           {"params", {{"include_series", true}}}}
+                          .dump(),
+                      "analyst");
+  ASSERT_EQ(r->status, 202) << r->body;
+  const std::string job = "/api/v1/jobs/" + std::to_string(body(r).at("id").get<int>());
+  json j;
+  for (int i = 0; i < 1000 && (j = body(get(job))).at("status") != "succeeded"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_EQ(j.at("status"), "succeeded") << j.dump();
+  const json& trials = j.at("result").at("trials");
+  ASSERT_EQ(trials.size(), 2u);
+  for (const json& t : trials) {
+    EXPECT_EQ(t.at("t").front(), 0.0) << t.at("movement");
+    EXPECT_NEAR(t.at("t").back().get<double>(), 0.29, 0.011) << t.at("movement");
+  }
+  const json figure = body(get(job + "/figures/timeseries_index.json"));
+  EXPECT_EQ(figure.at("series").front().at("x").front(), 0.0) << figure.dump().substr(0, 300);
+}
+
 TEST_F(Lab, StopKeepsAnInterruptedTrialAndAbortRejectsIt) {
   const std::string s = new_session("P01");
   capture_boresight(s);

@@ -189,7 +189,10 @@ TEST(Feed, AGoneDeviceIsDisconnectedUntilItIsBack) {
   Feed feed(
       [&]() -> std::shared_ptr<api::TrackerSource> {
         ++attempts;
-        if (!plugged) throw api::SourceGone("usb: no Polhemus Liberty on USB");
+        if (!plugged) {  // looking for it takes a while, as a bus scan does
+          std::this_thread::sleep_for(std::chrono::milliseconds(20));
+          throw api::SourceGone("usb: no Polhemus Liberty on USB");
+        }
         return std::make_shared<CountingSource>(attempts == 1 ? 20 : 1u << 30);
       },
       o);
@@ -200,10 +203,12 @@ TEST(Feed, AGoneDeviceIsDisconnectedUntilItIsBack) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   const int before = attempts;
   std::vector<std::string> seen;
-  while (attempts < before + 5) {
-    seen.push_back(feed.state());
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (attempts < before + 5 && std::chrono::steady_clock::now() < deadline) {
+    seen.push_back(feed.state());  // also while an attempt looks for the device
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
+  EXPECT_GE(attempts, before + 5) << "it keeps trying";
   for (const auto& state : seen) EXPECT_EQ(state, "disconnected");
   EXPECT_NE(feed.error().find("no Polhemus Liberty"), std::string::npos) << feed.error();
   plugged = true;

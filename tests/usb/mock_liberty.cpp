@@ -65,7 +65,13 @@ MockLiberty::MockLiberty(server::liberty::EmulatorOptions options, std::uint16_t
   testbed_ = acquire_testbed();
   handler_ = umockdev_ioctl_base_new();
   g_signal_connect(handler_, "handle-ioctl", G_CALLBACK(on_ioctl), this);
-  add_device();
+  try {
+    add_device();
+  } catch (...) {
+    g_clear_object(&handler_);
+    release_testbed();
+    throw;
+  }
 }
 
 MockLiberty::~MockLiberty() {
@@ -244,8 +250,9 @@ gboolean MockLiberty::handle(UMockdevIoctlClient* client) {
         urb->status = 0;
         done_.push_back(urb_data);
         sent_ += n;
+        // Under mutex_: the callback must not call back into the mock.
         for (; !frame_ends_.empty() && frame_ends_.front().first <= sent_; frame_ends_.pop_front())
-          delivered_(frame_ends_.front().second);
+          if (delivered_) delivered_(frame_ends_.front().second);
       }
       if (done_.empty()) {
         ++empty_reaps_;

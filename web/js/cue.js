@@ -52,9 +52,9 @@ async function show(id, repetition, plan, next = false) {
   const item = plan.trials.find((t) => t.movement === id && t.repetition === repetition) ??
     plan.trials.find((t) => t.movement === id);
   if (!item || mine !== shown) return;
-  const place = `${item.movement} ${item.name}, trial ${repetition} of ${trialsOf(plan, id)}`;
+  const place = `trial ${repetition} of ${trialsOf(plan, id)}`;
   movement.textContent = next ? 'Rest' : item.name;
-  trial.textContent = next ? `Next: ${place}` : `${item.movement}, trial ${repetition} of ${trialsOf(plan, id)}`;
+  trial.textContent = next ? `Next: ${item.movement} ${item.name}, ${place}` : `${item.movement}, ${place}`;
   note.textContent = item.target_deg ? (item.target_note ?? '') : 'No target posture is defined for this movement.';
   if (!item.target_deg) {
     showPosture(null);
@@ -88,8 +88,8 @@ async function catchUp() {
   if (events !== before) return;
   const r = plan.recorder;
   if (r?.recording && r.started_at_ms) {
+    count(endsAtMs(r), 'Hold:');  // at once: a trial event may end it while the posture loads
     await show(r.movement, r.repetition, plan);
-    count(endsAtMs(r), 'Hold:');
   } else {
     await showNext();
   }

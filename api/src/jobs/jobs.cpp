@@ -95,7 +95,7 @@ JobInput job_input(storage::Database& db, const std::vector<std::int64_t>& sessi
       const storage::SampleChunk chunk = storage::read_samples(db, t.id);
       JobTrial j;
       j.samples.id = {code, t.movement, t.repetition};
-      j.samples.t = chunk.device_time;
+      j.samples.t = chunk.trial_time();  // a recording starts on the tracker's clock
       j.samples.raw = Eigen::Map<const analysis::Quats>(
           chunk.quaternions.data(), static_cast<Eigen::Index>(chunk.frames()) * 16, 4);
       j.kind = kind_of(kinds, t.movement);

@@ -48,13 +48,14 @@ int devices_command(std::span<char* const> argv, std::ostream& out, std::ostream
     out << "no device found: no Polhemus unit on USB (vendor 0x0F44) and no serial line "
            "(/dev/ttyS*, /dev/ttyUSB*, /dev/ttyACM*)\n";
   } else {
-    using Row = std::array<std::string, 7>;
-    std::vector<Row> rows{{"DEVICE", "KIND", "USB ID", "MODEL", "SERIAL", "FIRMWARE", "ACCESS"}};
+    using Row = std::array<std::string, 8>;
+    std::vector<Row> rows{
+        {"DEVICE", "KIND", "USB ID", "PLACE", "MODEL", "SERIAL", "FIRMWARE", "ACCESS"}};
     const auto or_dash = [](const std::string& s) { return s.empty() ? std::string("-") : s; };
     for (const auto& d : seen)
-      rows.push_back({d.device, d.kind, or_dash(d.usb_id), or_dash(d.model), or_dash(d.serial),
-                      or_dash(d.firmware), d.access});
-    std::array<std::size_t, 7> widths{};
+      rows.push_back({d.device, d.kind, or_dash(d.usb_id), or_dash(d.place), or_dash(d.model),
+                      or_dash(d.serial), or_dash(d.firmware), d.access});
+    std::array<std::size_t, 8> widths{};
     for (const auto& r : rows)
       for (std::size_t c = 0; c < r.size(); ++c) widths[c] = std::max(widths[c], r[c].size());
     for (const auto& r : rows) {

@@ -54,7 +54,8 @@ std::string place(libusb_device* d) {
 // The devices libusb sees, freed with the list.
 class DeviceList {
  public:
-  explicit DeviceList(libusb_context* ctx) : count_(libusb_get_device_list(ctx, &list_)) {
+  explicit DeviceList(libusb_context* ctx) {
+    count_ = libusb_get_device_list(ctx, &list_);
     if (count_ < 0)
       throw std::runtime_error(usb_error("listing USB devices", static_cast<int>(count_)));
   }
@@ -69,7 +70,7 @@ class DeviceList {
 
  private:
   libusb_device** list_ = nullptr;
-  ssize_t count_;
+  ssize_t count_ = 0;
 };
 
 std::string serial_of(libusb_device_handle* h, const libusb_device_descriptor& d) {
@@ -135,6 +136,7 @@ class UsbTransport final : public Transport {
     const std::string want = selector_.size() > 4 ? selector_.substr(4) : "";
     const DeviceList list(ctx_);
     std::vector<std::string> found, loaders;
+    bool unreadable = false;  // a unit whose serial string could not be read: not "gone"
     for (libusb_device* d : list.devices()) {
       libusb_device_descriptor desc{};
       if (libusb_get_device_descriptor(d, &desc) != 0 || desc.idVendor != kPolhemus) continue;
@@ -146,6 +148,7 @@ class UsbTransport final : public Transport {
         libusb_device_handle* h = nullptr;
         if (const int rc = libusb_open(d, &h); rc != 0) {
           found.push_back(usb_error(place(d) + " (cannot open", rc) + ")");
+          unreadable = true;
           continue;
         }
         const std::string serial = serial_of(h, desc);
@@ -168,6 +171,9 @@ class UsbTransport final : public Transport {
             selector_ + ": " + list_of(loaders) +
             " has no firmware loaded (Polhemus loader id): install the vendor's "
             "firmware loader and udev rule (fxload), then plug it in again");
+      if (unreadable)
+        throw std::runtime_error(selector_ + ": no unit with that serial string could be read (" +
+                                 list_of(found) + ")");
       throw api::SourceGone(selector_ + ": no Polhemus Liberty on USB" +
                             (found.empty() ? "" : " matches (found: " + list_of(found) + ")"));
     }

@@ -53,8 +53,10 @@ const char* token_state(const storage::Token& t);
 // servers starting together make one: nullopt when tokens exist or another start made a code
 // in the last 10 minutes; an older unused code is replaced.
 std::optional<std::string> first_run_login_code(storage::Database& db);
+// How long a login code may be exchanged after it was made.
+inline constexpr int kLoginCodeSeconds = 3600;
 // Exchanges a login code, once, for a new admin token, which it returns; nullopt when the code
-// is unknown or was used already.
+// is unknown, used, older than kLoginCodeSeconds, or tokens exist already.
 std::optional<std::string> redeem_login_code(storage::Database& db, const std::string& code);
 
 // The principal of a presented token; nullopt when unknown, revoked or expired.

@@ -37,8 +37,8 @@ struct ProtocolSpec {
 ProtocolSpec parse_protocol(const nlohmann::json& doc, const std::string& source);
 
 // Stores the default protocol unless a protocol of that name exists, or as a new version when
-// the latest stored is an earlier shipped document that a lab has not edited (version 1 had no
-// target postures); returns the id of its latest version. Sessions keep the version they have.
+// the latest stored is version 1 as HandLab shipped it, without target postures, unedited;
+// returns the id of its latest version. Sessions keep the version they have.
 storage::Id ensure_default_protocol(storage::Database& db);
 
 // Whether every trial the session's protocol plans has an accepted (done) attempt.

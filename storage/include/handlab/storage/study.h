@@ -142,6 +142,12 @@ struct SampleChunk {
   std::vector<double> quaternions;           // frames × 16 × (w, x, y, z), as recorded
   std::vector<double> positions;             // frames × 16 × (x, y, z) cm, or empty
   std::size_t frames() const { return device_time.size(); }
+  // Seconds from the first frame (SPEC §8's t): device_time on the trial's own clock.
+  std::vector<double> trial_time() const {
+    std::vector<double> t(device_time);
+    for (double& v : t) v -= device_time.front();
+    return t;
+  }
 };
 void append_samples(Database& db, Id trial_id, const SampleChunk& chunk);
 // What a frame's samples take in the database file at most: its counter, two times, and 16
@@ -307,6 +313,8 @@ std::int64_t count_tokens(Database& db);  // every token, also revoked and expir
 // Creation time of the newest code not yet exchanged, if any.
 std::optional<std::string> latest_unused_login_code(Database& db);
 Id insert_login_code(Database& db, const std::string& hash, const std::string& role);
+// Creation time of the unused code with this hash, if there is one.
+std::optional<std::string> unused_login_code(Database& db, const std::string& hash);
 // Marks the unused code with this hash used: its role, or nullopt (no such code, or used).
 std::optional<std::string> use_login_code(Database& db, const std::string& hash);
 void delete_unused_login_codes(Database& db);
