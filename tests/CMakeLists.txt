@@ -45,10 +45,16 @@ target_compile_definitions(server_tests PRIVATE HANDLAB_BINARY="$<TARGET_FILE:ha
 add_dependencies(server_tests handlab)
 
 # A Liberty on USB through libusb against umockdev's emulated usbdevfs (Debian umockdev,
-# libumockdev-dev): the tests run with umockdev's preload library (in the plain build only: not
-# yet tried beside the sanitizers' runtimes, which want to come first).
+# libumockdev-dev): the tests run with umockdev's preload library, after AddressSanitizer's
+# runtime in a sanitizer build (it must come first in the library list). Not under TSan.
 pkg_check_modules(UMOCKDEV IMPORTED_TARGET umockdev-1.0)
-if(UMOCKDEV_FOUND AND NOT HANDLAB_SANITIZE AND NOT HANDLAB_TSAN)
+set(HANDLAB_USB_PRELOAD libumockdev-preload.so.0)
+if(HANDLAB_SANITIZE)
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so
+                  OUTPUT_VARIABLE asan_runtime OUTPUT_STRIP_TRAILING_WHITESPACE)
+  set(HANDLAB_USB_PRELOAD "${asan_runtime}:${HANDLAB_USB_PRELOAD}")
+endif()
+if(UMOCKDEV_FOUND AND NOT HANDLAB_TSAN)
   add_library(handlab_mock_liberty STATIC usb/mock_liberty.cpp)  # also bench/'s USB trackers
   target_include_directories(handlab_mock_liberty PUBLIC usb)
   target_link_libraries(handlab_mock_liberty PUBLIC handlab_server PkgConfig::UMOCKDEV
@@ -58,7 +64,7 @@ if(UMOCKDEV_FOUND AND NOT HANDLAB_SANITIZE AND NOT HANDLAB_TSAN)
   target_link_libraries(usb_tests PRIVATE handlab_mock_liberty handlab_test_support
                         PkgConfig::HTTPLIB SQLite::SQLite3 handlab_warnings)
   gtest_discover_tests(usb_tests TEST_PREFIX "usb." DISCOVERY_TIMEOUT 60 PROPERTIES
-                       ENVIRONMENT "LD_PRELOAD=libumockdev-preload.so.0")
+                       ENVIRONMENT "LD_PRELOAD=${HANDLAB_USB_PRELOAD}")
 elseif(NOT UMOCKDEV_FOUND)
   message(WARNING "umockdev-1.0 not found: the USB tests are not built (scripts/setup)")
 endif()
