@@ -237,6 +237,7 @@ async function sessionPage(id) {
         el('label', {}, 'Strip chart of the ', finger), chartBox)));
 
   const hand = new HandView(handBox);
+  hand.setEmpty('Waiting for the tracker\'s live frames…');
   const chart = new StripChart(chartBox);
   const dofsOf = (name) => Object.keys(lastDofs ?? {}).filter((d) => d.startsWith(FINGERS[name]));
   let lastDofs = null;
@@ -258,6 +259,8 @@ async function sessionPage(id) {
       handBox.dataset.liveFrames = String(frames);
       hand.setHand('measured', data.points_cm);
       hand.setHand('predicted', data.predicted_points_cm ?? null);
+      hand.setEmpty(data.points_cm || data.predicted_points_cm ? null
+        : 'The hand is drawn once both boresight stages are captured: its angles are measured from them.');
       const dofs = data.dof_deg ?? data.predicted_dof_deg;
       if (dofs) {
         if (!lastDofs) chart.reset(Object.keys(dofs).filter((d) => d.startsWith(FINGERS[finger.value])));

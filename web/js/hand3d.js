@@ -5,6 +5,17 @@ import * as THREE from '../vendor/three.module.js';
 
 const COLOURS = [0x0072b2, 0xd55e00, 0x009e73, 0xcc79a7];  // Okabe–Ito
 const SPACING_CM = 14;  // hands side by side along the view's x
+// Segment radii (cm) at the proximal and distal ends, by station (SPEC §1: 1 REF, then three a
+// digit): digits taper towards their tips; REF is drawn as the palm instead.
+const RADII = [null, [1.0, 0.9], [0.85, 0.75], [0.75, 0.65],
+  ...[0, 1, 2, 3].flatMap((f) => [[0.85 - 0.05 * f, 0.75 - 0.05 * f], [0.75 - 0.05 * f, 0.65 - 0.05 * f], [0.65 - 0.05 * f, 0.5 - 0.04 * f]])];
+const PALM_HALF_WIDTH_CM = 3.0;  // the wrist's half breadth, across the hand
+// Standard views (orbit angles about the hand's own axes: +x fingers, +y thumb side, +z dorsum).
+export const VIEWS = {
+  dorsal: { theta: -Math.PI / 2, phi: 0.05 },  // from above the back of the hand
+  radial: { theta: Math.PI / 2, phi: Math.PI / 2 - 0.15 },  // from the thumb side
+  own: { theta: Math.PI, phi: 0.9 },  // the participant's: from behind the wrist, above
+};
 
 export class HandView {
   constructor(container) {
@@ -15,6 +26,10 @@ export class HandView {
     this.legend = document.createElement('p');
     this.legend.className = 'legend';
     container.after(this.legend);
+    this.empty = document.createElement('p');  // what the view waits for, when it shows nothing
+    this.empty.className = 'hand-empty';
+    this.empty.hidden = true;
+    container.append(this.empty);
     try {
       this.renderer = new THREE.WebGLRenderer({ antialias: true });
       this.renderer.setPixelRatio(Math.min(2, window.devicePixelRatio || 1));
@@ -33,7 +48,7 @@ export class HandView {
     this.observer.disconnect();
     for (const label of [...this.hands.keys()]) this.setHand(label, null);
     if (this.renderer) {
-      this.bone.dispose();
+      for (const b of this.bones) b?.dispose();
       this.joint.dispose();
       this.renderer.dispose();
       this.renderer.forceContextLoss();
@@ -49,7 +64,7 @@ export class HandView {
     sun.position.set(10, -10, 30);
     this.scene.add(sun);
     this.camera = new THREE.PerspectiveCamera(40, 1, 1, 500);
-    this.orbit = { theta: -Math.PI / 2, phi: 0.8, radius: 24 };
+    this.orbit = { ...VIEWS.own, radius: 24 };
     const el = this.renderer.domElement;
     el.tabIndex = 0;
     el.setAttribute('aria-label', 'hand view: drag or use the arrow keys to turn it, + and - to zoom');
@@ -68,8 +83,33 @@ export class HandView {
       if (e.key === '+') this.zoom(0.9);
       if (e.key === '-') this.zoom(1.1);
     });
-    this.bone = new THREE.CylinderGeometry(0.45, 0.45, 1, 10);
-    this.joint = new THREE.SphereGeometry(0.6, 12, 8);
+    // One unit-length cylinder per station, tapered: its top (+y) is the segment's distal end.
+    this.bones = RADII.map((r) => (r ? new THREE.CylinderGeometry(r[1], r[0], 1, 14) : null));
+    this.joint = new THREE.SphereGeometry(1, 14, 10);
+    const views = document.createElement('p');
+    views.className = 'hand-views';
+    for (const [name, label, said] of [['dorsal', 'Dorsal', 'dorsal'], ['radial', 'Radial', 'radial'],
+      ['own', 'Own view', "the participant's own"]]) {
+      const b = document.createElement('button');
+      b.type = 'button';
+      b.textContent = label;
+      b.setAttribute('aria-label', `${said} view of the hand`);
+      b.addEventListener('click', () => this.view(name));
+      views.append(b);
+    }
+    this.legend.before(views);
+  }
+
+  // Turns to one of the standard views, keeping the zoom.
+  view(name) {
+    Object.assign(this.orbit, VIEWS[name]);
+    this.draw();
+  }
+
+  // Says why nothing is drawn (e.g. before boresight); null when hands are shown.
+  setEmpty(text) {
+    this.empty.textContent = text ?? '';
+    this.empty.hidden = !text;
   }
 
   init2d() {
@@ -112,6 +152,7 @@ export class HandView {
       if (h.group) {
         this.scene.remove(h.group);
         h.material.dispose();
+        h.palm.geometry.dispose();
       }
       this.hands.delete(label);
     } else {
@@ -134,12 +175,26 @@ export class HandView {
     h.bones = [];
     h.joints = [];
     for (let s = 0; s < 16; ++s) {
-      const bone = new THREE.Mesh(this.bone, material);
+      if (!this.bones[s]) {  // REF: the palm
+        h.bones.push(null);
+        h.joints.push(null);
+        continue;
+      }
+      const bone = new THREE.Mesh(this.bones[s], material);
       const joint = new THREE.Mesh(this.joint, material);
+      joint.scale.setScalar(RADII[s][1]);
       h.group.add(bone, joint);
       h.bones.push(bone);
       h.joints.push(joint);
     }
+    // The palm: a fan from the wrist's middle over the wrist's corners, the thumb's base and the
+    // four knuckles, redrawn from the points each frame.
+    const palm = new THREE.BufferGeometry();
+    palm.setAttribute('position', new THREE.BufferAttribute(new Float32Array(8 * 3), 3));
+    palm.setIndex([...Array(6).keys()].flatMap((i) => [0, i + 1, i + 2]));
+    material.side = THREE.DoubleSide;  // the palm is seen from both faces
+    h.palm = new THREE.Mesh(palm, material);
+    h.group.add(h.palm);
     this.scene.add(h.group);
   }
 
@@ -168,22 +223,33 @@ export class HandView {
     for (const h of this.hands.values()) {
       h.group.position.set(0, -SPACING_CM * h.index, 0);
       h.points.forEach((p, s) => {
+        const bone = h.bones[s];
+        if (!bone) return;
         const a = new THREE.Vector3(p[0], p[1], p[2]);
         const b = new THREE.Vector3(p[3], p[4], p[5]);
         const along = b.clone().sub(a);
-        const bone = h.bones[s];
         bone.position.copy(a.clone().add(b).multiplyScalar(0.5));
         bone.scale.set(1, Math.max(along.length(), 0.01), 1);
         bone.quaternion.setFromUnitVectors(up, along.normalize());
         h.joints[s].position.copy(b);
       });
+      const start = (s) => new THREE.Vector3(h.points[s][0], h.points[s][1], h.points[s][2]);
+      const wrist = start(0);
+      const across = start(4).sub(start(13)).normalize().multiplyScalar(PALM_HALF_WIDTH_CM);
+      const rim = [wrist.clone().sub(across), start(13), start(10), start(7), start(4), start(1), wrist.clone().add(across)];
+      const position = h.palm.geometry.getAttribute('position');
+      [wrist, ...rim].forEach((v, i) => position.setXYZ(i, v.x, v.y, v.z));
+      position.needsUpdate = true;
+      h.palm.geometry.computeVertexNormals();
+      h.palm.geometry.computeBoundingSphere();
     }
     const { theta, phi, radius } = this.orbit;
     const box = new THREE.Box3();  // look at the middle of what is drawn
     for (const h of this.hands.values()) box.expandByObject(h.group);
     const centre = box.isEmpty() ? new THREE.Vector3(7, 0, 0) : box.getCenter(new THREE.Vector3());
     // Far enough for everything drawn to fit, however the user zoomed.
-    const fit = box.isEmpty() ? 0 : box.getSize(new THREE.Vector3()).length() * 1.2;
+    // 40° of view: a box of diagonal d fits from 1.4 d.
+    const fit = box.isEmpty() ? 0 : box.getSize(new THREE.Vector3()).length() * 1.5;
     const distance = Math.max(radius, fit * (this.orbit.radius / 24));
     this.camera.position.set(
       centre.x + distance * Math.sin(phi) * Math.cos(theta),

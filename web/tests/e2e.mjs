@@ -211,6 +211,9 @@ try {
   await page.getByRole('cell', { name: 'S01', exact: true }).waitFor();
   await page.getByRole('row', { name: /^S01/ }).getByRole('button', { name: 'New session' }).click();
   await page.getByRole('heading', { name: /^Session \d+$/ }).waitFor();
+  // Before boresight the hand view says why it is empty.
+  await page.locator('.hand-empty').filter({ hasText: 'once both boresight stages are captured' }).waitFor();
+  await page.screenshot({ path: path.join(artifacts, 'before-boresight.png') });
 
   // Two-stage boresight: the simulated hand settles in its first second; capture again while
   // the server says to hold still.
@@ -224,6 +227,12 @@ try {
     }
   }
   await page.getByText('Boresight: both stages captured.').waitFor();
+  await page.locator('.hand-empty').waitFor({ state: 'hidden' });
+  for (const [view, said] of [['radial', 'radial'], ['dorsal', 'dorsal'], ['own', "the participant's own"]]) {
+    await page.getByRole('button', { name: `${said} view of the hand` }).click();
+    await page.waitForTimeout(200);  // a frame drawn from there
+    await page.locator('.hand').screenshot({ path: path.join(artifacts, `hand-${view}.png`) });
+  }
 
   const progress = page.locator('p.progress');
   const startNext = page.getByRole('button', { name: /^Start next/ });
