@@ -5,6 +5,7 @@ import { attempt, el, errorBox } from './dom.js';
 import { endsAtMs, ServerClock } from './clock.js';
 import { HandView } from './hand3d.js';
 import { protocolsPage } from './protocol-page.js';
+import { planTrial, trialName } from './names.js';
 import { frameAt, valueOf, widgetOf } from './params.js';
 import { readEvents } from './sse.js';
 import { StripChart, TrialChart } from './strip.js';
@@ -203,7 +204,7 @@ async function sessionPage(id) {
     if (r?.recording && r.started_at_ms) countDown(r);
     else if (counting) stopCount();
     planList.replaceChildren(...plan.trials.map((t) => el('li', { class: `status-${t.status.replace(' ', '-')}` },
-      `${t.movement} ${t.name}, trial ${t.repetition}: ${t.status}${t.attempts.length > 1 ? ` (${t.attempts.length} attempts)` : ''}`,
+      `${trialName(t)}: ${t.status}${t.attempts.length > 1 ? ` (${t.attempts.length} attempts)` : ''}`,
       ...t.attempts.filter((a) => a.status !== 'recording').flatMap((a) => [' ',
         el('a', { href: `#/trial/${a.trial_id}`, text: `replay attempt ${a.attempt}`, 'aria-label': `replay attempt ${a.attempt} of ${t.movement} trial ${t.repetition}` })]))));
     const tr = await attempt(refreshBox, () => api('GET', `/api/v1/trackers/${plan.tracker}`));
@@ -274,8 +275,9 @@ async function sessionPage(id) {
       } else {
         stopCount();
         // The recorder's end of a trial says how it went; a verdict only what it is now.
-        quality.textContent = data.frames === undefined ? `Trial ${data.trial_id} ${data.status}.`
-          : `Trial ${data.trial_id} ${data.status}: ${data.frames} frames at ` +
+        const name = trialName({ ...data, name: plan?.trials.find((t) => t.movement === data.movement)?.name });
+        quality.textContent = data.frames === undefined ? `${name} ${data.status}.`
+          : `${name} ${data.status}: ${data.frames} frames at ` +
             `${Number(data.measured_rate_hz).toFixed(1)} Hz, ${data.dropped_frames} dropped.`;
       }
       refresh();
@@ -315,9 +317,10 @@ async function trialPage(id) {
   const box = errorBox();
   const mine = current();
   const motion = await attempt(box, () => api('GET', `/api/v1/trials/${id}/motion?filter_hz=5`));
+  const plan = motion && await api('GET', `/api/v1/sessions/${motion.session_id}/plan`).catch(() => null);
   if (!mine()) return;
   if (!motion || motion.t.length === 0) {
-    if (motion) showError(box, { title: 'Nothing to replay', detail: `trial ${id} has no frames` });
+    if (motion) showError(box, { title: 'Nothing to replay', detail: `${trialName(planTrial(plan, id) ?? motion)} has no frames` });
     main.replaceChildren(box);
     return;
   }
@@ -329,7 +332,11 @@ async function trialPage(id) {
   const scrub = el('input', { type: 'range', min: 0, max: Math.max(0, n - 1), value: 0, 'aria-label': 'frame' });
   const play = el('button', { type: 'button', class: 'big', 'aria-keyshortcuts': 'Space', text: 'Play' });
   const speed = el('select', { 'aria-label': 'speed' }, ...[0.25, 0.5, 1, 2].map((v) => el('option', { value: v, text: `${v}×`, selected: v === 1 })));
-  const other = el('input', { type: 'number', min: 1, placeholder: 'trial id', 'aria-label': 'compare with trial' });
+  // Another attempt of the session to draw beside this one, by the one numbering.
+  const others = (plan?.trials ?? []).flatMap((t) => t.attempts
+    .filter((a) => a.trial_id !== id && a.status !== 'recording')
+    .map((a) => el('option', { value: a.trial_id, text: trialName({ ...t, attempt: a.attempt }) })));
+  const other = el('select', { 'aria-label': 'beside another trial' }, el('option', { value: '', text: 'none' }), ...others);
   const time = el('span', { class: 'time' });
   const finger = el('select', { 'aria-label': 'finger' }, ...Object.keys(FINGERS).map((f) => el('option', { text: f })));
   const sources = [['measured', motion.measured], ['predicted', motion.predicted]].filter(([, m]) => m);
@@ -340,10 +347,11 @@ async function trialPage(id) {
     if (m) chart = new TrialChart(chartBox, motion.t, m.dof_deg, Object.keys(m.dof_deg).filter((d) => d.startsWith(FINGERS[finger.value])));
   };
   finger.addEventListener('change', drawChart);
-  main.replaceChildren(el('h2', { text: `Trial ${id}: ${motion.movement}, trial ${motion.repetition}, attempt ${motion.attempt} (${motion.status})` }),
+  const name = (trialId, m) => trialName(planTrial(plan, trialId) ?? m);
+  main.replaceChildren(el('h2', { text: `${name(id, motion)} (${motion.status})` }),
     el('p', {}, el('a', { href: `#/session/${motion.session_id}`, text: `back to session ${motion.session_id}` })), box,
     el('div', { class: 'controls' }, play, speed, scrub, time), handBox,
-    el('div', { class: 'controls' }, el('label', {}, 'Beside trial ', other), el('label', {}, 'Chart of the ', finger)), chartBox);
+    el('div', { class: 'controls' }, el('label', {}, 'Beside ', other), el('label', {}, 'Chart of the ', finger)), chartBox);
   const hand = new HandView(handBox);
   let compare = null;
   let frame = 0;
@@ -353,13 +361,16 @@ async function trialPage(id) {
     const t = motion.t[frame];
     time.textContent = `${t.toFixed(2)} s of ${motion.t[n - 1].toFixed(2)} s`;
     for (const [label, m] of sources) hand.setHand(label, m.points_cm[frame]);
-    if (compare?.measured) hand.setHand(`trial ${compare.trial_id}`, compare.measured.points_cm[Math.min(frame, compare.t.length - 1)]);
+    if (compare?.measured) hand.setHand(compare.label, compare.measured.points_cm[Math.min(frame, compare.t.length - 1)]);
     chart?.mark(t);
   };
   other.addEventListener('change', async () => {
-    for (const label of [...hand.hands.keys()]) if (label.startsWith('trial ')) hand.setHand(label, null);
+    if (compare) hand.setHand(compare.label, null);
     compare = other.value ? await attempt(box, () => api('GET', `/api/v1/trials/${other.value}/motion?filter_hz=5`)) : null;
-    if (compare) compare.t = compare.t.map((t) => t - (compare.t[0] ?? 0));
+    if (compare) {
+      compare.t = compare.t.map((t) => t - (compare.t[0] ?? 0));
+      compare.label = name(Number(other.value), compare);
+    }
     show(frame);
   });
   let timer = null;

@@ -210,9 +210,12 @@ export class HandView {
       this.container.dataset.framesDrawn = String(this.framesDrawn);
       this.container.dataset.hands = [...this.hands.keys()].join(' ');
       this.legend.replaceChildren(...[...this.hands].map(([label, h]) => {
-        const item = document.createElement('span');
-        item.textContent = `■ ${label} `;
-        item.style.color = `#${COLOURS[h.index % COLOURS.length].toString(16).padStart(6, '0')}`;
+        const item = document.createElement('span');  // the label in the text's colour, for contrast
+        const swatch = document.createElement('span');
+        swatch.textContent = '■ ';
+        swatch.setAttribute('aria-hidden', 'true');
+        swatch.style.color = `#${COLOURS[h.index % COLOURS.length].toString(16).padStart(6, '0')}`;
+        item.append(swatch, `${label} `);
         return item;
       }));
     });

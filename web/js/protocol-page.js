@@ -263,8 +263,8 @@ function editor(schema, onSaved) {
     try {
       const p = await api('POST', '/api/v1/protocols', doc);
       if (disposed) return;
-      saved.textContent = `Saved ${p.name} v${p.version}.`;
-      onSaved(p);
+      await onSaved(p);  // opens the stored version, which clears the form's messages
+      if (!disposed) saved.textContent = `Saved ${p.name} v${p.version}.`;
     } catch (e) {
       if (disposed) return;
       if (e instanceof ApiError) refused(e, e.errors);

@@ -241,7 +241,7 @@ try {
     await page.locator('p.quality').evaluate((e) => { e.textContent = ''; });
     await page.waitForFunction(() => !document.querySelector('button[aria-keyshortcuts="N"]').disabled);
     await trigger();
-    await page.locator('p.quality').filter({ hasText: /Trial \d+ done/ }).waitFor({ timeout: 20000 });
+    await page.locator('p.quality').filter({ hasText: /^P\d+ \S+ · rep \d · attempt \d done: / }).waitFor({ timeout: 20000 });
   };
   const progressIs = (pattern) => page.waitForFunction(
     (p) => new RegExp(p).test(document.querySelector('p.progress').textContent), pattern, { timeout: 20000 });
@@ -279,7 +279,10 @@ try {
   // Replay of the repeated trial's first attempt, beside its second.
   const sessionUrl = page.url();
   await page.getByRole('link', { name: 'replay attempt 1 of P1 trial 2' }).click();
-  await page.getByRole('heading', { name: /^Trial \d+: P1, trial 2, attempt 1 \(rejected\)$/ }).waitFor();
+  await page.getByRole('heading', { name: 'P1 Pataka · rep 2 · attempt 1 (rejected)' }).waitFor();
+  // Its second attempt beside it, picked by the same numbering.
+  await page.getByLabel('beside another trial').selectOption({ label: 'P1 Pataka · rep 2 · attempt 2' });
+  await page.waitForFunction(() => document.querySelector('.hand').dataset.hands === 'measured P1 Pataka · rep 2 · attempt 2');
   const start = await page.locator('span.time').textContent();
   await page.getByRole('button', { name: 'Play' }).click();
   await page.waitForFunction((s) => document.querySelector('span.time').textContent !== s, start);
@@ -357,8 +360,11 @@ try {
   console.log(`browser test passed: ${frames} live frames; ${audited.length} pages audited by axe-core; screenshots in ${artifacts}`);
 } catch (e) {
   failed = true;
-  for (const p of browser.contexts().flatMap((c) => c.pages()))
-    await p.screenshot({ path: path.join(artifacts, `failure-${Date.now()}.png`) }).catch(() => {});
+  for (const p of browser.contexts().flatMap((c) => c.pages())) {
+    await p.screenshot({ path: path.join(artifacts, `failure-${Date.now()}.png`), fullPage: true }).catch(() => {});
+    const shown = await p.locator('.error:visible').allTextContents().catch(() => []);
+    if (shown.length) console.error(`errors shown on ${p.url()}: ${shown.join(' | ')}`);
+  }
   console.error(e.stack ?? e.message);
   console.error(serverLog.slice(-2000));
 } finally {

@@ -501,6 +501,7 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
         the->trial_id = trial;
         announced = true;
         event["trial_id"] = trial;
+        if (const auto t = storage::find_trial(the->db, trial)) event["attempt"] = t->attempt;
         event["status"] = "recording";
         event["seconds"] = plan.seconds;
         event["started_at_ms"] = the->started_at_ms.load();
