@@ -10,6 +10,14 @@ analysis::Posture MovementSpec::performed() const {
   return target_deg.value_or(analysis::simulated_posture(id));
 }
 
+nlohmann::json posture_json(const std::optional<analysis::Posture>& p) {
+  if (!p) return nullptr;
+  nlohmann::json out = nlohmann::json::object();
+  for (std::size_t d = 0; d < p->size(); ++d)
+    out[std::string(analysis::kDisplayDofTable[d].name)] = (*p)[d];
+  return out;
+}
+
 const MovementSpec* ProtocolSpec::movement(const std::string& id) const {
   for (const auto& m : movements)
     if (m.id == id) return &m;

@@ -78,15 +78,6 @@ std::vector<storage::Trial> session_trials(storage::Database& db, storage::Id se
   }
 }
 
-// The protocol's target angles by display DoF, or null: the movement has no target defined.
-json target_json(const std::optional<analysis::Posture>& p) {
-  if (!p) return nullptr;
-  json out = json::object();
-  for (std::size_t d = 0; d < p->size(); ++d)
-    out[std::string(analysis::kDisplayDofTable[d].name)] = (*p)[d];
-  return out;
-}
-
 json recorder_json(const RecorderState& r) {
   json j{{"recording", r.recording}, {"trial_id", r.trial_id}, {"tracker", r.tracker}};
   if (r.trial_id) {
@@ -121,7 +112,7 @@ json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
       json item{{"movement", m.id},        {"name", m.name},
                 {"kind", m.kind},          {"repetition", rep},
                 {"seconds", m.duration_s}, {"status", status},
-                {"attempts", attempts},    {"target_deg", target_json(m.target_deg)}};
+                {"attempts", attempts},    {"target_deg", posture_json(m.target_deg)}};
       if (!m.target_note.empty()) item["target_note"] = m.target_note;
       if (status == "done")
         ++done;

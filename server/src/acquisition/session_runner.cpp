@@ -1,4 +1,4 @@
-#include <handlab/analysis/hand_model.h>
+#include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
 #include <handlab/server/acquisition/session_runner.h>
 
@@ -110,17 +110,13 @@ void SessionRunner::run_plan() {
       if (abort_) break;
     }
     const api::TrialRequest& r = plan_[index_];
-    nlohmann::json target = nullptr;  // the posture to show the participant, if it has one
-    if (r.shown_target)
-      for (std::size_t d = 0; d < r.shown_target->size(); ++d)
-        target[std::string(analysis::kDisplayDofTable[d].name)] = (*r.shown_target)[d];
     acquisition_.notify(session, "cue",
                         {{"movement", r.movement},
                          {"repetition", r.repetition},
                          {"seconds", r.seconds},
                          {"starts_in_s", rest_s_},
                          {"starts_at_ms", api::unix_time_ms() + std::llround(rest_s_ * 1000)},
-                         {"target_deg", std::move(target)}});
+                         {"target_deg", api::posture_json(r.shown_target)}});
     if (!wait_unless_stopped(std::chrono::duration<double>(rest_s_))) continue;
     storage::Id trial = 0;
     try {

@@ -32,6 +32,9 @@ struct ProtocolSpec {
   const MovementSpec* movement(const std::string& id) const;
 };
 
+// A target posture as a protocol writes it (display DoF name → degrees), or null for none.
+nlohmann::json posture_json(const std::optional<analysis::Posture>& p);
+
 // Validates a protocol document (schema, then unique movement ids) and reads it. Throws
 // InputError with the JSON pointer of the first problem; `source` names the document.
 ProtocolSpec parse_protocol(const nlohmann::json& doc, const std::string& source);
