@@ -3,7 +3,7 @@ configure_file(src/build_info.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/build_i
 # JSON Schemas (schemas/) and the default protocols ship inside the binary.
 set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.schema.json
     schemas/session.schema.json schemas/session-update.schema.json schemas/boresight.schema.json
-    schemas/trial-update.schema.json schemas/trial-start.schema.json
+    schemas/trial-update.schema.json schemas/trial-start.schema.json schemas/trial-next.schema.json
     schemas/tracker.schema.json schemas/boresight-capture.schema.json
     schemas/tracker-connect.schema.json schemas/session-run.schema.json
     schemas/job-request.schema.json schemas/pipeline.schema.json

@@ -56,7 +56,8 @@ nlohmann::json to_json(const storage::Trial& t) {
           {"clock_offset_s", or_null(t.clock_offset_s)},
           {"clock_drift_ppm", or_null(t.clock_drift_ppm)},
           {"station_counts", or_null(t.station_counts)},
-          {"acquisition", t.acquisition}};
+          {"acquisition", t.acquisition},
+          {"note", t.note}};
 }
 
 nlohmann::json to_json(const storage::AuditEntry& a) {

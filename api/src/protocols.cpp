@@ -18,6 +18,11 @@ nlohmann::json posture_json(const std::optional<analysis::Posture>& p) {
   return out;
 }
 
+std::string trial_name(const storage::Trial& t) {
+  return t.movement + " · rep " + std::to_string(t.repetition) + " · attempt " +
+         std::to_string(t.attempt);
+}
+
 const MovementSpec* ProtocolSpec::movement(const std::string& id) const {
   for (const auto& m : movements)
     if (m.id == id) return &m;
@@ -30,6 +35,8 @@ ProtocolSpec parse_protocol(const nlohmann::json& doc, const std::string& source
   p.name = doc.at("name").get<std::string>();
   p.rate_hz = doc.at("rate_hz").get<double>();
   p.boresight_window_s = doc.value("boresight_window_s", 1.0);
+  p.get_ready_s = doc.value("get_ready_s", 3.0);
+  p.auto_accept = doc.value("auto_accept", false);
   const int trials = doc.at("trials_per_movement").get<int>();
   const double duration = doc.at("trial_duration_s").get<double>();
   std::set<std::string> ids;

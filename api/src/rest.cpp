@@ -14,6 +14,17 @@ namespace {
 // Bytes that are not UTF-8 (from a file or a URL) must not turn an answer into an exception.
 constexpr auto kReplaceBadUtf8 = nlohmann::json::error_handler_t::replace;
 
+// An empty body: a JSON route takes it as {}, which its schema may allow (`POST …/trials/next`
+// with the protocol's settings), also when the request names no Content-Type.
+bool no_body(const Request& r) { return r.body.empty() && !r.body_stream && !r.body_reader; }
+
+// Whether a route's JSON body may be left out: its schema requires nothing.
+bool body_required(const Route& r) {
+  if (r.request_type != "application/json" || r.request_schema.empty()) return true;
+  const auto text = schema_text(r.request_schema);
+  return !text || !nlohmann::json::parse(*text).value("required", nlohmann::json::array()).empty();
+}
+
 std::vector<std::string_view> segments(std::string_view path) {
   std::vector<std::string_view> out;
   while (!path.empty()) {
@@ -191,7 +202,8 @@ std::variant<Router::Admitted, Response> Router::admit(const Request& request,
     a.principal = *who;
   }
   const std::string& type = a.route->request_type;
-  if (!type.empty() && request.content_type != type)
+  if (!type.empty() && request.content_type != type &&
+      !(type == "application/json" && request.content_type.empty() && no_body(request)))
     return problem(415, "Unsupported Media Type",
                    "the body must be " + type + ", got '" + request.content_type + "'");
   return a;
@@ -217,8 +229,9 @@ Response Router::handle(const Request& request) const {
     Context context{request, db, principal, std::move(params), nullptr};
     if (!route->request_type.empty()) {
       if (route->request_type == "application/json") {
-        try {
-          context.body = parse_json(request.body, "request body");
+        try {  // no body at all: {}, which the schema may allow
+          context.body = no_body(request) ? nlohmann::json::object()
+                                          : parse_json(request.body, "request body");
         } catch (const InputError& e) {
           Response r = problem(400, "Malformed JSON", e.message(), e.field());
           if (e.line() > 0) {
@@ -305,7 +318,7 @@ nlohmann::json Router::openapi() const {
       nlohmann::json media = nlohmann::json::object();
       if (!r.request_schema.empty())
         media["schema"] = {{"$ref", "/api/v1/schemas/" + r.request_schema}};
-      op["requestBody"] = {{"required", true}, {"content", {{r.request_type, media}}}};
+      op["requestBody"] = {{"required", body_required(r)}, {"content", {{r.request_type, media}}}};
     }
     paths[r.pattern][method] = op;
   }

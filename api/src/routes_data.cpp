@@ -80,9 +80,11 @@ using WindowFrame = std::array<analysis::Quat, kStations>;
 
 // SPEC §3: b_s = Markley mean of each of the stage's stations over the still window, refused
 // (std::invalid_argument saying which station moved how far) when one moved more than
-// max_motion_deg from its mean.
+// max_motion_deg from its mean. `moved_deg`, if given, gets how far each of the stage's
+// stations moved (others stay NaN).
 std::array<double, 64> boresight_from_window(const std::vector<WindowFrame>& frames, int stage,
-                                             double max_motion_deg) {
+                                             double max_motion_deg,
+                                             std::array<double, kStations>* moved_deg = nullptr) {
   std::array<double, 64> out{};
   for (int s = 0; s < kStations; ++s) out[static_cast<std::size_t>(s) * 4] = 1.0;
   analysis::Quats column(static_cast<Eigen::Index>(frames.size()), 4);
@@ -94,6 +96,7 @@ std::array<double, 64> boresight_from_window(const std::vector<WindowFrame>& fra
     if (!mean)
       throw std::invalid_argument("station " + std::to_string(s + 1) + " has no unique mean");
     const double moved = analysis::max_deviation(column, *mean) * 180.0 / std::numbers::pi;
+    if (moved_deg) (*moved_deg)[static_cast<std::size_t>(s)] = moved;
     if (moved > max_motion_deg)
       throw std::invalid_argument("station " + std::to_string(s + 1) + " moved " +
                                   std::to_string(moved) + " deg during the window (at most " +
@@ -335,13 +338,22 @@ void Router::add_data_routes() {
                           std::to_string(bad[static_cast<std::size_t>(worst)]) +
                           "): check the sensors and capture again");
          }
+         const double limit = c.body.value("max_motion_deg", 2.0);
+         std::array<double, kStations> moved;
+         moved.fill(std::nan(""));
          try {
-           b.quaternions =
-               boresight_from_window(frames, b.stage, c.body.value("max_motion_deg", 2.0));
+           b.quaternions = boresight_from_window(frames, b.stage, limit, &moved);
          } catch (const std::invalid_argument& e) {
            throw Conflict(e.what());
          }
-         return store_boresight(c, acquisition_, b, {{"skipped_frames", skipped}});
+         nlohmann::json moved_deg = nlohmann::json::array();  // null: not of this stage
+         for (const double m : moved)
+           moved_deg.push_back(std::isnan(m) ? nlohmann::json() : nlohmann::json(m));
+         return store_boresight(c, acquisition_, b,
+                                {{"skipped_frames", skipped},
+                                 {"frames", captured.size()},
+                                 {"moved_deg", moved_deg},
+                                 {"max_motion_deg", limit}});
        }});
   add({"GET", "/api/v1/trials/{id}/samples",
        "a trial's samples (?boresighted=true applies the session's boresight; ?format=csv)",

@@ -89,24 +89,26 @@ json recorder_json(const RecorderState& r) {
   return j;
 }
 
-// The protocol's trials in order, each with its attempts; the next one to record is the first
-// without a done attempt.
+// The protocol's trials in order, each with its attempts. An item is done once an attempt is
+// accepted, in review while its recorded attempt waits for a verdict; the next one to record is
+// the first with neither.
 json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
   const auto trials = session_trials(c.db, s.session.id);
   json items = json::array();
   std::optional<json> next;
-  int done = 0, to_do = 0, repeats = 0;
+  int done = 0, review = 0, to_do = 0, repeats = 0;
   for (const MovementSpec& m : s.spec.movements)
     for (int rep = 1; rep <= m.trials; ++rep) {
       json attempts = json::array();
       std::string status = "to do";
       for (const auto& t : trials) {
         if (t.movement != m.id || t.repetition != rep) continue;
-        attempts.push_back({{"trial_id", t.id}, {"attempt", t.attempt}, {"status", t.status}});
+        attempts.push_back(
+            {{"trial_id", t.id}, {"attempt", t.attempt}, {"status", t.status}, {"note", t.note}});
         if (t.status == "done")
           status = "done";
-        else if (t.status == "recording" && status != "done")
-          status = "recording";
+        else if ((t.status == "review" || t.status == "recording") && status != "done")
+          status = t.status;
       }
       repeats += std::max(0, static_cast<int>(attempts.size()) - 1);
       json item{{"movement", m.id},        {"name", m.name},
@@ -116,6 +118,8 @@ json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
       if (!m.target_note.empty()) item["target_note"] = m.target_note;
       if (status == "done")
         ++done;
+      else if (status == "review")
+        ++review;
       else
         ++to_do;
       if (!next && status == "to do") next = item;
@@ -130,6 +134,7 @@ json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
           {"recorder", acq ? recorder_json(acq->state(s.session.id)) : json()},
           {"server_time_ms", unix_time_ms()},
           {"done", done},
+          {"review", review},
           {"to_do", to_do},
           {"repeats", repeats},
           {"next", next.value_or(json())},
@@ -142,9 +147,10 @@ void require_boresight(Context& c, storage::Id session) {
                    " has no complete boresight: capture stages 1 and 2 first");
 }
 
-// What recording (movement, repetition) of the session means. seconds = 0: the protocol's.
+// What recording (movement, repetition) of the session means. seconds = 0: the protocol's;
+// `options`: a request body's get_ready_s, else the protocol's.
 TrialRequest trial_request(const SessionSetup& s, const std::string& movement, int repetition,
-                           double seconds = 0) {
+                           double seconds = 0, const json& options = json::object()) {
   const MovementSpec* m = s.spec.movement(movement);
   if (!m)
     throw InputError("request body", 0, "/movement",
@@ -162,12 +168,24 @@ TrialRequest trial_request(const SessionSetup& s, const std::string& movement, i
   r.rate_hz = s.spec.rate_hz;
   r.target = m->performed();
   r.shown_target = m->target_deg;
+  r.get_ready_s = options.value("get_ready_s", s.spec.get_ready_s);
+  r.auto_accept = s.spec.auto_accept;
   return r;
 }
 
-// Starts recording a trial of the session: needs both boresight stages.
+// While the session runs its plan, the run records: a trial asked for by hand would race it.
+void require_no_run(Acquisition& acq, storage::Id session) {
+  const std::string run = acq.run_state(session).at("state");
+  if (run == "running" || run == "paused" || run == "review")
+    throw Conflict("session " + std::to_string(session) + " is running its plan (" + run +
+                   "): pause or abort the run first, or give your verdict on its trial — a "
+                   "rejected one is recorded again by the run");
+}
+
+// Starts recording a trial of the session: needs both boresight stages and no run going.
 Response start(Context& c, Acquisition& acq, const TrialRequest& r) {
   require_boresight(c, r.session);
+  require_no_run(acq, r.session);
   const storage::Id trial = acq.start_trial(r);
   storage::audit(c.db, c.actor(), "record", "trial", trial,
                  r.movement + " repetition " + std::to_string(r.repetition));
@@ -180,26 +198,35 @@ Response start(Context& c, Acquisition& acq, const TrialRequest& r) {
   return res;
 }
 
-// Accept (done) a recorded or rejected trial, or reject one that is not recording. Idempotent.
+// Accept (done) a recorded trial in review, or a rejected one, or reject one that is not
+// recording (`to`: "" keeps the status); `note`, if given, replaces the trial's note. Idempotent.
 // An accepted trial may complete the session's plan: the pipelines that run on completion are
 // queued then.
-Response set_verdict(Context& c, Acquisition* acq, JobScheduler* jobs, const std::string& to) {
+Response set_verdict(Context& c, Acquisition* acq, JobScheduler* jobs, const std::string& to,
+                     const std::optional<std::string>& note = std::nullopt) {
   auto t = storage::find_trial(c.db, c.id());
   if (!t) throw NotFound("no trial " + std::to_string(c.id()));
-  const bool allowed = to == "done" ? t->status == "done" || t->status == "rejected"
-                                    : t->status != "recording" && t->status != "planned";
+  const bool allowed =
+      to.empty() ||
+      (to == "done" ? t->status == "done" || t->status == "review" || t->status == "rejected"
+                    : t->status != "recording" && t->status != "planned");
   if (!allowed)
-    throw Conflict("trial " + std::to_string(t->id) + " is " + t->status + "; it cannot be " +
+    throw Conflict(trial_name(*t) + " is " + t->status + "; it cannot be " +
                    (to == "done" ? "accepted" : "rejected"));
-  if (t->status != to) {
+  const bool verdict = !to.empty() && t->status != to;
+  if (verdict || (note && *note != t->note)) {
     const std::string from = t->status;
-    t->status = to;
+    if (verdict) t->status = to;
+    if (note) t->note = *note;
     storage::Transaction tx(c.db);
     storage::update_trial(c.db, *t);
-    storage::audit(c.db, c.actor(), "update", "trial", t->id, from + " -> " + to);
+    storage::audit(c.db, c.actor(), "update", "trial", t->id,
+                   verdict ? from + " -> " + to : "note: " + t->note);
     tx.commit();
-    if (acq) acq->notify(t->session_id, "trial", {{"trial_id", t->id}, {"status", to}});
-    if (to == "done") try {  // the verdict stands whatever the pipelines do
+    if (acq)
+      acq->notify(t->session_id, "trial",
+                  {{"trial_id", t->id}, {"status", t->status}, {"note", t->note}});
+    if (verdict && to == "done") try {  // the verdict stands whatever the pipelines do
         if (!run_completion_pipelines(c.db, t->session_id, c.actor()).empty() && jobs)
           jobs->notify();
       } catch (const std::exception& e) {
@@ -282,42 +309,57 @@ void Router::add_recording_routes() {
        Role::viewer, "", "",
        [this](Context& c) { return json_response(plan_json(c, setup(c), acquisition_)); }});
   add({"POST", "/api/v1/sessions/{id}/trials",
-       "record a new attempt of a movement from the session's tracker (202; runs in the "
-       "background; 409 before both boresight stages)",
+       "record a new attempt of a movement from the session's tracker after the get-ready "
+       "countdown (202: the trial exists, recording in the background; 409 before both "
+       "boresight stages or while the plan runs); it ends in review unless the protocol "
+       "accepts automatically",
        Role::experimenter, "application/json", "trial-start.schema.json", [this](Context& c) {
          const SessionSetup s = setup(c);
-         return start(c, available(acquisition_),
-                      trial_request(s, c.body.at("movement").get<std::string>(),
-                                    c.body.value("repetition", 1), c.body.value("seconds", 0.0)));
+         return start(
+             c, available(acquisition_),
+             trial_request(s, c.body.at("movement").get<std::string>(),
+                           c.body.value("repetition", 1), c.body.value("seconds", 0.0), c.body));
        }});
   add({"POST", "/api/v1/sessions/{id}/trials/next",
-       "record the next trial of the plan (409 when the plan is complete)", Role::experimenter, "",
-       "", [this](Context& c) {
+       "record the plan's next trial, the first neither done nor in review (409 when there is "
+       "none); the body may be left out",
+       Role::experimenter, "application/json", "trial-next.schema.json", [this](Context& c) {
          const SessionSetup s = setup(c);
          const json plan = plan_json(c, s, acquisition_);
          if (plan.at("next").is_null())
-           throw Conflict("every trial of session " + std::to_string(s.session.id) + " is done");
-         return start(c, available(acquisition_),
-                      trial_request(s, plan["next"]["movement"], plan["next"]["repetition"]));
+           throw Conflict(plan.at("review").get<int>() > 0
+                              ? "every trial of session " + std::to_string(s.session.id) +
+                                    " is done or waiting for review"
+                              : "every trial of session " + std::to_string(s.session.id) +
+                                    " is done");
+         return start(
+             c, available(acquisition_),
+             trial_request(s, plan["next"]["movement"], plan["next"]["repetition"], 0, c.body));
        }});
   add({"POST", "/api/v1/sessions/{id}/trials/repeat",
-       "reject the session's last trial and record it again as a new attempt", Role::experimenter,
-       "", "", [this](Context& c) {
+       "reject the session's last trial (in review or accepted) and record it again as a new "
+       "attempt; the body may be left out",
+       Role::experimenter, "application/json", "trial-next.schema.json", [this](Context& c) {
          const SessionSetup s = setup(c);
+         Acquisition& acq = available(acquisition_);
+         require_no_run(acq, s.session.id);
          const auto trials = session_trials(c.db, s.session.id);
          if (trials.empty())
            throw Conflict("session " + std::to_string(s.session.id) + " has no trial to repeat");
          storage::Trial last = trials.back();
          if (last.status == "recording")
-           throw Conflict("trial " + std::to_string(last.id) + " is recording; stop it first");
-         if (last.status == "done") {
+           throw Conflict(trial_name(last) + " is recording; stop it first");
+         if (last.status == "done" || last.status == "review") {
+           const std::string from = last.status;
            last.status = "rejected";
            storage::Transaction tx(c.db);
            storage::update_trial(c.db, last);
-           storage::audit(c.db, c.actor(), "update", "trial", last.id, "done -> rejected (repeat)");
+           storage::audit(c.db, c.actor(), "update", "trial", last.id,
+                          from + " -> rejected (repeat)");
            tx.commit();
+           acq.notify(s.session.id, "trial", {{"trial_id", last.id}, {"status", "rejected"}});
          }
-         return start(c, available(acquisition_), trial_request(s, last.movement, last.repetition));
+         return start(c, acq, trial_request(s, last.movement, last.repetition, 0, c.body));
        }});
   add({"POST", "/api/v1/sessions/{id}/trials/stop",
        "end the session's recording now (the trial keeps its frames as interrupted)",
@@ -343,15 +385,18 @@ void Router::add_recording_routes() {
          acq.notify(c.id(), "trial", {{"trial_id", trial}, {"status", "rejected"}});
          return json_response(to_json(t));
        }});
-  add({"POST", "/api/v1/trials/{id}/accept", "accept a recorded trial (idempotent)",
+  add({"POST", "/api/v1/trials/{id}/accept", "accept a recorded trial in review (idempotent)",
        Role::experimenter, "", "",
        [this](Context& c) { return set_verdict(c, acquisition_, jobs_, "done"); }});
   add({"POST", "/api/v1/trials/{id}/reject", "reject a recorded trial (idempotent)",
        Role::experimenter, "", "",
        [this](Context& c) { return set_verdict(c, acquisition_, jobs_, "rejected"); }});
-  add({"PATCH", "/api/v1/trials/{id}", "accept (done) or reject a recorded trial",
+  add({"PATCH", "/api/v1/trials/{id}", "accept (done) or reject a recorded trial, or note on it",
        Role::experimenter, "application/json", "trial-update.schema.json", [this](Context& c) {
-         return set_verdict(c, acquisition_, jobs_, c.body.at("status").get<std::string>());
+         return set_verdict(c, acquisition_, jobs_, c.body.value("status", ""),
+                            c.body.contains("note")
+                                ? std::optional(c.body.at("note").get<std::string>())
+                                : std::nullopt);
        }});
   add({"POST", "/api/v1/hand-points",
        "joint positions (cm) of a posture of the 21 display DoF, as the figures and the browser "

@@ -191,7 +191,8 @@ void Router::add_study_routes() {
        Role::viewer, "", "", [](Context& c) {
          storage::TrialFilter f{
              c.query_id("session"), c.query_id("participant"), c.query("movement"),
-             c.query_one_of("status", {"planned", "recording", "done", "interrupted", "rejected"})};
+             c.query_one_of("status",
+                            {"planned", "recording", "review", "done", "interrupted", "rejected"})};
          return json_response(page_json(storage::list_trials(c.db, f, c.page()), c.page()));
        }});
   add({"GET", "/api/v1/trials/{id}", "one trial", Role::viewer, "", "", [](Context& c) {

@@ -159,12 +159,28 @@ void migrate(Database& db, int target) {
                        SQLITE_MISMATCH, SQLITE_MISMATCH);
   for (const auto& m : detail::migrations()) {
     if (m.number <= current || m.number > target) continue;
-    Transaction tx(db);
-    // Another process opening the same old database may have applied it meanwhile.
-    if (user_version(raw) >= m.number) continue;
-    exec(raw, std::string(m.sql).c_str(), "migration " + std::string(m.name));
-    exec(raw, ("PRAGMA user_version = " + std::to_string(m.number)).c_str(), "set user_version");
-    tx.commit();
+    // A migration that rebuilds a table others refer to runs with foreign keys off (SQLite
+    // ignores the pragma inside a transaction) and checks them all before it commits.
+    const bool rebuilds = std::string_view(m.sql).starts_with("-- handlab: foreign keys off");
+    if (rebuilds) exec(raw, "PRAGMA foreign_keys = OFF", "disable foreign keys");
+    {
+      Transaction tx(db);
+      // Another process opening the same old database may have applied it meanwhile.
+      if (user_version(raw) < m.number) {
+        exec(raw, std::string(m.sql).c_str(), "migration " + std::string(m.name));
+        if (rebuilds) {
+          detail::Statement check(raw, "PRAGMA foreign_key_check");
+          if (check.step())
+            throw StorageError("migration " + std::string(m.name) +
+                                   " broke a reference from table " + check.text(0),
+                               SQLITE_CONSTRAINT_FOREIGNKEY, SQLITE_CONSTRAINT);
+        }
+        exec(raw, ("PRAGMA user_version = " + std::to_string(m.number)).c_str(),
+             "set user_version");
+        tx.commit();
+      }
+    }
+    if (rebuilds) exec(raw, "PRAGMA foreign_keys = ON", "enable foreign keys");
   }
 }
 

@@ -51,7 +51,8 @@ Session session_row(const Statement& s) {
 constexpr const char* kTrialColumns =
     "id, session_id, movement, repetition, attempt, status, started_at, ended_at, "
     "nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames, resync_events, "
-    "device_errors, clock_offset_s, clock_drift_ppm, station_counts, acquisition, damaged_records";
+    "device_errors, clock_offset_s, clock_drift_ppm, station_counts, acquisition, damaged_records, "
+    "note";
 
 std::optional<std::string> counts_text(const std::optional<std::array<std::int64_t, 16>>& c) {
   if (!c) return std::nullopt;
@@ -94,7 +95,8 @@ Trial trial_row(const Statement& s) {
           s.opt_real(15),
           counts_of(s.opt_text(16)),
           s.text(17),
-          s.int64(18)};
+          s.int64(18),
+          s.text(19)};
 }
 
 // ---- who records a trial ----
@@ -408,7 +410,7 @@ bool update_trial(Database& db, const Trial& t) {
         "UPDATE trials SET status = ?2, started_at = ?3, ended_at = ?4, nominal_rate_hz = ?5, "
         "measured_rate_hz = ?6, frame_count = ?7, dropped_frames = ?8, resync_events = ?9, "
         "device_errors = ?10, clock_offset_s = ?11, clock_drift_ppm = ?12, station_counts = ?13, "
-        "acquisition = ?14, damaged_records = ?15 WHERE id = ?1")
+        "acquisition = ?14, damaged_records = ?15, note = ?16 WHERE id = ?1")
       .bind(1, t.id)
       .bind(2, t.status)
       .bind(3, t.started_at)
@@ -424,6 +426,7 @@ bool update_trial(Database& db, const Trial& t) {
       .bind(13, counts_text(t.station_counts))
       .bind(14, t.acquisition)
       .bind(15, t.damaged_records)
+      .bind(16, t.note)
       .run();
   return changed(db);
 }

@@ -25,13 +25,23 @@ TEST_F(Lab, TrialsNeedBothBoresightStagesThenRecordRepeatAndTakeVerdicts) {
   const int trial = start(s, {{"movement", "P1"}, {"seconds", 0.3}}).at("trial_id");
   EXPECT_EQ(post(s + "/trials", R"({"movement": "P2"})", "experimenter")->status, 409);
   const json done = finished(trial);
-  EXPECT_EQ(done.at("status"), "done");
-  EXPECT_EQ(done.at("frame_count"), 30);  // 0.3 s at the protocol's 100 Hz
+  EXPECT_EQ(done.at("status"), "review");  // recorded; waits for a verdict (issue 15 item 3)
+  EXPECT_EQ(done.at("frame_count"), 30);   // 0.3 s at the protocol's 100 Hz
   EXPECT_EQ(done.at("dropped_frames"), 0);
   EXPECT_EQ(done.at("station_counts"), json(std::vector<int>(16, 30)));
   EXPECT_NE(done.at("acquisition").get<std::string>().find("simulated"), std::string::npos);
   EXPECT_FALSE(done.at("clock_offset_s").is_null());
   EXPECT_EQ(samples(trial).at("frames"), 30);
+  const json in_review = body(get(s + "/plan"));
+  EXPECT_EQ(in_review.at("review"), 1);
+  EXPECT_EQ(in_review.at("done"), 0);
+  EXPECT_EQ(in_review.at("trials").at(0).at("status"), "review");
+  EXPECT_EQ(in_review.at("next").at("repetition"), 2);  // review is not to do
+  // Not yet accepted: not exported, nor analysed.
+  EXPECT_EQ(
+      get("/api/v1/exports?format=long&session=" + s.substr(s.rfind('/') + 1))->body.find("P1,"),
+      std::string::npos);
+  ASSERT_EQ(accept(trial), "done");
   // Exported, its t counts from the trial's start (SPEC §8), not on the tracker's clock.
   const auto csv = get("/api/v1/exports?format=long&session=" + s.substr(s.rfind('/') + 1));
   ASSERT_EQ(csv->status, 200) << csv->body;
@@ -49,7 +59,7 @@ TEST_F(Lab, TrialsNeedBothBoresightStagesThenRecordRepeatAndTakeVerdicts) {
   EXPECT_NEAR(t_of(last), 0.29, 1e-6) << last;  // frame 29 at 100 Hz
 
   // Repeat: the last trial is rejected and recorded again as a new attempt.
-  const auto repeat = post(s + "/trials/repeat", "", "experimenter");
+  const auto repeat = record(s, "repeat");
   ASSERT_EQ(repeat->status, 202) << repeat->body;
   const json again = finished(body(repeat).at("trial_id"));
   EXPECT_EQ(again.at("attempt"), 2);
@@ -69,15 +79,93 @@ TEST_F(Lab, TrialsNeedBothBoresightStagesThenRecordRepeatAndTakeVerdicts) {
   EXPECT_EQ(after.at("next").at("repetition"), 2);
 }
 
+// Issue 15 item 3: a trial counts down its get-ready time (the protocol's, 3 s unless it says)
+// before its first frame; it keeps a note; a protocol may accept its trials at once.
+TEST_F(Lab, ATrialCountsDownItsGetReadyTimeKeepsANoteAndMayBeAcceptedAtOnce) {
+  const std::string s = new_session("P01");
+  capture_boresight(s);
+  const std::int64_t asked_ms = api::unix_time_ms();
+  const auto r = post(s + "/trials", R"({"movement": "P1", "seconds": 0.3, "get_ready_s": 0.5})",
+                      "experimenter");
+  ASSERT_EQ(r->status, 202) << r->body;
+  const int trial = body(r).at("trial_id");
+  // The trial exists at once, recording; its first frame is due after the countdown.
+  const json counting = body(get(s + "/recorder"));
+  EXPECT_TRUE(counting.at("recording").get<bool>());
+  EXPECT_GE(counting.at("started_at_ms").get<std::int64_t>(), asked_ms + 500);
+  const json t = finished(trial);
+  EXPECT_EQ(t.at("status"), "review");
+  EXPECT_EQ(t.at("frame_count"), 30);  // the countdown's frames are not the trial's
+  EXPECT_GE(api::unix_time_ms() - asked_ms, 800);
+
+  // A note, alone or with a verdict; too long says where.
+  const std::string url = "/api/v1/trials/" + std::to_string(trial);
+  const auto noted =
+      client->Patch(url, auth("experimenter"), R"({"note": "late start"})", "application/json");
+  ASSERT_EQ(noted->status, 200) << noted->body;
+  EXPECT_EQ(body(noted).at("note"), "late start");
+  EXPECT_EQ(body(noted).at("status"), "review");
+  EXPECT_EQ(body(get(s + "/plan")).at("trials").at(0).at("attempts").at(0).at("note"),
+            "late start");
+  const auto both = client->Patch(url, auth("experimenter"),
+                                  R"({"status": "done", "note": "fine"})", "application/json");
+  ASSERT_EQ(both->status, 200) << both->body;
+  EXPECT_EQ(body(both).at("status"), "done");
+  EXPECT_EQ(body(both).at("note"), "fine");
+  const auto long_note = client->Patch(
+      url, auth("experimenter"), json{{"note", std::string(2001, 'x')}}.dump(), "application/json");
+  EXPECT_EQ(long_note->status, 422);
+  EXPECT_EQ(body(long_note).at("pointer"), "/note");
+  EXPECT_EQ(client->Patch(url, auth("experimenter"), "{}", "application/json")->status, 422);
+  const auto review_is_not_a_verdict =
+      client->Patch(url, auth("experimenter"), R"({"status": "review"})", "application/json");
+  EXPECT_EQ(review_is_not_a_verdict->status, 422);
+  EXPECT_EQ(body(get(url)).at("note"), "fine");
+
+  // A body may be left out; the protocol's countdown is then 3 s.
+  const auto next = client->Post(s + "/trials/next", auth("experimenter"), "", "");
+  ASSERT_EQ(next->status, 202) << next->body;
+  EXPECT_GE(body(get(s + "/recorder")).at("started_at_ms").get<std::int64_t>(),
+            api::unix_time_ms() + 2000);
+  ASSERT_EQ(post(s + "/trials/abort", "", "experimenter")->status, 200);  // in its countdown
+  const json aborted =
+      body(get("/api/v1/trials/" + std::to_string(body(next).at("trial_id").get<int>())));
+  EXPECT_EQ(aborted.at("status"), "rejected");
+  EXPECT_EQ(aborted.at("frame_count"), 0);
+
+  // auto_accept: recorded is accepted.
+  const json protocol{{"name", "quick"},
+                      {"rate_hz", 100},
+                      {"trials_per_movement", 1},
+                      {"trial_duration_s", 0.2},
+                      {"get_ready_s", 0},
+                      {"auto_accept", true},
+                      {"movements", {{{"id", "P1"}, {"name", "flat hand"}, {"kind", "posture"}}}}};
+  const auto pr = post("/api/v1/protocols", protocol.dump(), "experimenter");
+  ASSERT_EQ(pr->status, 201) << pr->body;
+  const json p = create_participant("P02");
+  const auto sr =
+      post("/api/v1/sessions",
+           json{{"participant_id", p.at("id")}, {"protocol_id", body(pr).at("id")}}.dump());
+  ASSERT_EQ(sr->status, 201) << sr->body;
+  const std::string quick = "/api/v1/sessions/" + std::to_string(body(sr).at("id").get<int>());
+  capture_boresight(quick);
+  const auto at_once = client->Post(quick + "/trials/next", auth("experimenter"), "", "");
+  ASSERT_EQ(at_once->status, 202) << at_once->body;
+  EXPECT_EQ(finished(body(at_once).at("trial_id")).at("status"), "done");
+  EXPECT_EQ(body(get(quick + "/plan")).at("done"), 1);
+}
+
 // Issue 15 item 8: a recorded trial's joint angles run on its own time, from 0 s at its first
 // frame, not on the tracker's clock (which has run since the tracker connected).
 TEST_F(Lab, JointAnglesOfRecordedTrialsStartAtZeroSeconds) {
   const std::string s = new_session("P01");
   capture_boresight(s);
-  for (const char* movement : {"P1", "P2"})
-    ASSERT_EQ(
-        finished(start(s, {{"movement", movement}, {"seconds", 0.3}}).at("trial_id")).at("status"),
-        "done");
+  for (const char* movement : {"P1", "P2"}) {
+    const int trial = start(s, {{"movement", movement}, {"seconds", 0.3}}).at("trial_id");
+    ASSERT_EQ(finished(trial).at("status"), "review");
+    ASSERT_EQ(accept(trial), "done");
+  }
   const auto r = post("/api/v1/jobs",
                       json{{"type", "joint-angles"},
                            {"sessions", {std::stoi(s.substr(s.rfind('/') + 1))}},
@@ -214,19 +302,20 @@ TEST_F(Lab, AWholeShenoy2022SessionThroughTheApi) {
   capture_boresight(s);
   int recorded = 0;
   for (;;) {
-    const auto r = post(s + "/trials/next", "", "experimenter");
+    auto r = record(s);
     if (r->status == 409) break;
     ASSERT_EQ(r->status, 202) << r->body;
     const json t = finished(body(r).at("trial_id"));
-    ASSERT_EQ(t.at("status"), "done") << t.dump();
+    ASSERT_EQ(t.at("status"), "review") << t.dump();
     ASSERT_EQ(t.at("frame_count"), 500);
     ++recorded;
     if (recorded % 40 == 0) {  // a trial not performed in time is repeated
-      const auto again = post(s + "/trials/repeat", "", "experimenter");
-      ASSERT_EQ(again->status, 202) << again->body;
-      ASSERT_EQ(finished(body(again).at("trial_id")).at("status"), "done");
+      r = record(s, "repeat");
+      ASSERT_EQ(r->status, 202) << r->body;
+      ASSERT_EQ(finished(body(r).at("trial_id")).at("status"), "review");
       ++recorded;
     }
+    ASSERT_EQ(accept(body(r).at("trial_id")), "done");
   }
   EXPECT_EQ(recorded, 110);
   const json plan = body(get(s + "/plan"));
@@ -274,10 +363,13 @@ TEST_F(Lab, AStoredPipelineRunsByItselfWhenTheSessionsPlanIsComplete) {
   const auto runs = [&] { return body(get("/api/v1/pipeline-runs")).at("items"); };
 
   const int first = start(s, {{"movement", "P1"}}).at("trial_id");
-  ASSERT_EQ(finished(first).at("status"), "done");
+  ASSERT_EQ(finished(first).at("status"), "review");
+  ASSERT_EQ(accept(first), "done");
   EXPECT_TRUE(runs().empty());  // one planned trial is still to do
-  const int second = body(post(s + "/trials/next", "", "experimenter")).at("trial_id");
-  ASSERT_EQ(finished(second).at("status"), "done");
+  const int second = body(record(s)).at("trial_id");
+  ASSERT_EQ(finished(second).at("status"), "review");
+  EXPECT_TRUE(runs().empty());  // recorded, not yet accepted
+  ASSERT_EQ(accept(second), "done");
   json all;
   for (int i = 0; i < 300 && (all = runs()).empty(); ++i)  // queued by the recording thread
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -302,9 +394,10 @@ TEST_F(Lab, AStoredPipelineRunsByItselfWhenTheSessionsPlanIsComplete) {
   ASSERT_EQ(post(t + "/accept", "", "experimenter")->status, 200);
   EXPECT_EQ(runs().size(), 1u);
   // A repeat after completion replaces a trial: the pipeline runs again on the new set.
-  const auto again = post(s + "/trials/repeat", "", "experimenter");
+  const auto again = record(s, "repeat");
   ASSERT_EQ(again->status, 202) << again->body;
-  ASSERT_EQ(finished(body(again).at("trial_id")).at("status"), "done");
+  ASSERT_EQ(finished(body(again).at("trial_id")).at("status"), "review");
+  ASSERT_EQ(accept(body(again).at("trial_id")), "done");
   for (int i = 0; i < 300 && (all = runs()).size() < 2; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   ASSERT_EQ(all.size(), 2u);
@@ -322,40 +415,91 @@ TEST_F(Lab, AStoredPipelineRunsByItselfWhenTheSessionsPlanIsComplete) {
   EXPECT_EQ(body(unknown).at("pointer"), "/pipeline");
 }
 
-TEST_F(Lab, ARunRecordsThePlanByItselfAndPausesResumesAndAborts) {
+// A run records the plan's trials one after another, each after the rest and its get-ready
+// countdown, and waits in review for the experimenter's verdict: accepted, it goes on; rejected,
+// the trial is recorded again (issue 15 item 3).
+TEST_F(Lab, ARunRecordsThePlanByItselfWaitsForVerdictsAndPausesResumesAndAborts) {
   ASSERT_EQ(put("/api/v1/trackers/fast", {{"kind", "simulated"}, {"speed", 250}})->status, 200);
-  const std::string s = new_session("P01", "fast");
+  const json protocol{{"name", "four"},
+                      {"rate_hz", 100},
+                      {"trials_per_movement", 2},
+                      {"trial_duration_s", 0.2},
+                      {"get_ready_s", 0.3},
+                      {"movements",
+                       {{{"id", "P1"}, {"name", "flat hand"}, {"kind", "posture"}},
+                        {{"id", "G1"}, {"name", "power grasp"}, {"kind", "grasp"}}}}};
+  const auto pr = post("/api/v1/protocols", protocol.dump(), "experimenter");
+  ASSERT_EQ(pr->status, 201) << pr->body;
+  const json p = create_participant("P01");
+  const auto sr = post(
+      "/api/v1/sessions",
+      json{{"participant_id", p.at("id")}, {"protocol_id", body(pr).at("id")}, {"tracker", "fast"}}
+          .dump());
+  ASSERT_EQ(sr->status, 201) << sr->body;
+  const std::string s = "/api/v1/sessions/" + std::to_string(body(sr).at("id").get<int>());
   EXPECT_EQ(post(s + "/run", "{}", "experimenter")->status, 409);  // no boresight yet
   capture_boresight(s);
   EXPECT_EQ(body(get(s + "/run")).at("state"), "none");
   EXPECT_EQ(post(s + "/run/pause", "", "experimenter")->status, 409);  // nothing running
-  const auto started = post(s + "/run", R"({"rest_s": 0})", "experimenter");
+  const auto started = post(s + "/run", R"({"rest_s": 0.2})", "experimenter");
   ASSERT_EQ(started->status, 202) << started->body;
-  EXPECT_EQ(body(started).at("total"), 108);
+  EXPECT_EQ(body(started).at("total"), 4);
   EXPECT_EQ(post(s + "/run", "{}", "experimenter")->status, 409);
-  const auto wait_for = [&](const std::string& state) {
+  // The run's state once it is `state` at plan item `index` (-1: any) with a trial other than
+  // `not_trial`.
+  const auto wait_for = [&](const std::string& state, int index = -1, int not_trial = 0) {
     json r;
     for (int i = 0; i < 2000; ++i) {
       r = body(get(s + "/run"));
-      if (r.at("state") == state) break;
+      if (r.at("state") == state && (index < 0 || r.at("index") == index) &&
+          r.at("last_trial_id") != not_trial)
+        break;
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     return r;
   };
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  // The first trial: its get-ready countdown, then 0.2 s recorded, then it waits for a verdict.
+  const auto t0 = std::chrono::steady_clock::now();
+  json review = wait_for("review");
+  ASSERT_EQ(review.at("state"), "review") << review.dump();
+  EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(300));
+  const int first = review.at("last_trial_id");
+  EXPECT_EQ(body(get("/api/v1/trials/" + std::to_string(first))).at("status"), "review");
+  const auto by_hand = record(s);  // the run records, not a second hand
+  EXPECT_EQ(by_hand->status, 409) << by_hand->body;
+  EXPECT_NE(body(by_hand).at("detail").get<std::string>().find("running its plan"),
+            std::string::npos);
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_EQ(body(get(s + "/run")).at("index"), 0);  // nothing recorded meanwhile
+  // Rejected: recorded again as attempt 2.
+  ASSERT_EQ(post("/api/v1/trials/" + std::to_string(first) + "/reject", "", "experimenter")->status,
+            200);
+  const json again = wait_for("review", 0, first);
+  ASSERT_NE(again.at("last_trial_id"), first) << again.dump();
+  EXPECT_EQ(body(get("/api/v1/trials/" + again.at("last_trial_id").dump())).at("attempt"), 2);
+  EXPECT_EQ(again.at("index"), 0);
+  // Accepted: on to the next; paused meanwhile, it waits after that trial.
+  ASSERT_EQ(accept(again.at("last_trial_id")), "done");
+  review = wait_for("review", 1);
+  ASSERT_EQ(review.at("index"), 1) << review.dump();
   ASSERT_EQ(post(s + "/run/pause", "", "experimenter")->status, 200);
+  ASSERT_EQ(accept(review.at("last_trial_id")), "done");
   const json paused = wait_for("paused");
   ASSERT_EQ(paused.at("state"), "paused");
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  EXPECT_EQ(body(get(s + "/run")).at("index"), paused.at("index"));  // nothing recorded meanwhile
+  EXPECT_EQ(paused.at("index"), 2);
   EXPECT_FALSE(body(get(s + "/recorder")).at("recording").get<bool>());
   ASSERT_EQ(post(s + "/run/resume", "", "experimenter")->status, 200);
+  for (int k = 2; k < 4; ++k) {
+    review = wait_for("review", k);
+    ASSERT_EQ(review.at("index"), k) << review.dump();
+    ASSERT_EQ(accept(review.at("last_trial_id")), "done");
+  }
   const json finished = wait_for("finished");
   ASSERT_EQ(finished.at("state"), "finished") << finished.dump();
-  EXPECT_EQ(finished.at("index"), 108);
+  EXPECT_EQ(finished.at("index"), 4);
   const json plan = body(get(s + "/plan"));
-  EXPECT_EQ(plan.at("done"), 108);
-  EXPECT_EQ(plan.at("repeats"), 0);
+  EXPECT_EQ(plan.at("done"), 4);
+  EXPECT_EQ(plan.at("repeats"), 1);
 
   // Abort ends the trial being recorded (rejected) and the run.
   const std::string other = new_session("P02");

@@ -23,7 +23,7 @@ TEST_F(Lab, TheLibertyDriverOverTheEmulatorGivesTheSimulatorsSamples) {
   const std::string s = liberty_session(emulator.first_line());
   const int trial = start(s, {{"movement", "P1"}, {"seconds", 1.0}}).at("trial_id");
   const json t = finished(trial);
-  ASSERT_EQ(t.at("status"), "done") << t.dump();
+  ASSERT_EQ(t.at("status"), "review") << t.dump();
   EXPECT_EQ(t.at("frame_count"), 100);
   EXPECT_EQ(t.at("dropped_frames"), 0);
   EXPECT_EQ(t.at("resync_events"), 0);
@@ -62,7 +62,7 @@ TEST_F(Lab, ACorruptingLineLosesNoTrialAndStoresNoDamagedSample) {
   const std::string s = liberty_session(emulator.first_line());
   const int trial = start(s, {{"movement", "P1"}, {"seconds", 3.0}}).at("trial_id");
   const json t = finished(trial);
-  ASSERT_EQ(t.at("status"), "done") << t.dump();
+  ASSERT_EQ(t.at("status"), "review") << t.dump();
   EXPECT_EQ(t.at("frame_count"), 300);
   EXPECT_LT(t.at("dropped_frames").get<int>(), 10) << t.dump();
   EXPECT_GT(t.at("damaged_records").get<int>(), 0) << t.dump();
@@ -134,7 +134,7 @@ TEST_F(SerialLine, OutputTheLineCarriesRecordsAtItsRate) {
   const std::string s = session_on(emulator, {{"baud", 115200}, {"device_rate_hz", 120}});
   const int trial = start(s, {{"movement", "P1"}, {"seconds", 1.0}}).at("trial_id");
   const json t = finished(trial);
-  ASSERT_EQ(t.at("status"), "done") << t.dump();
+  ASSERT_EQ(t.at("status"), "review") << t.dump();
   EXPECT_EQ(t.at("frame_count"), 100);
   EXPECT_EQ(t.at("dropped_frames"), 0) << t.dump();
   EXPECT_NEAR(t.at("measured_rate_hz").get<double>(), 100.0, 1.0);
@@ -250,7 +250,7 @@ TEST_F(SmallDisk, ADiskFullMidTrialKeepsTheStoredFramesAndTheServerCarriesOn) {
 
   std::filesystem::remove(dir / "filler");
   const int next = start(s, {{"movement", "P2"}, {"seconds", 0.5}}).at("trial_id");
-  EXPECT_EQ(finished(next).at("status"), "done");
+  EXPECT_EQ(finished(next).at("status"), "review");
   EXPECT_EQ(stored_frame_count(next), 50u);
 }
 

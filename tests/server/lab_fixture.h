@@ -77,10 +77,22 @@ class Lab : public Rest {
     capture_boresight(s);
     return s;
   }
-  json start(const std::string& session, const json& request) {
+  // Records a trial, without the get-ready countdown unless `request` asks for one.
+  json start(const std::string& session, json request) {
+    if (!request.contains("get_ready_s")) request["get_ready_s"] = 0;
     const auto r = post(session + "/trials", request.dump(), "experimenter");
     EXPECT_EQ(r->status, 202) << r->body;
     return body(r);
+  }
+  // POST session + "/trials/next" (or "/trials/repeat") without the get-ready countdown.
+  httplib::Result record(const std::string& session, const std::string& what = "next") {
+    return post(session + "/trials/" + what, R"({"get_ready_s": 0})", "experimenter");
+  }
+  // Accepts a recorded trial in review; its status then.
+  std::string accept(int trial) {
+    const auto r = post("/api/v1/trials/" + std::to_string(trial) + "/accept", "", "experimenter");
+    EXPECT_EQ(r->status, 200) << r->body;
+    return body(r).value("status", "");
   }
   // The trial once it is no longer recording.
   json finished(int trial) {

@@ -29,7 +29,7 @@ TEST_F(Lab, LiveStreamsCarryFramesJointAnglesAndTrialEventsWithoutSlowingTheReco
   std::thread reader([&] {
     events = read_live(server->port(), s + "/live", tokens["analyst"], [](const auto& e) {
       return std::any_of(e.begin(), e.end(), [](const auto& ev) {
-        return ev.first == "trial" && ev.second.at("status") == "done";
+        return ev.first == "trial" && ev.second.at("status") == "review";
       });
     });
   });
@@ -87,7 +87,8 @@ TEST_F(Lab, ANetworkSourceRecordsPostedFramesAndNamesTheBadLine) {
   ASSERT_EQ(r->status, 200) << r->body;
   EXPECT_EQ(body(r).at("accepted_frames"), 59);
   const json t = finished(trial);
-  EXPECT_EQ(t.at("status"), "done");
+  EXPECT_EQ(t.at("status"), "review");
+  EXPECT_EQ(accept(trial), "done");
   EXPECT_EQ(t.at("frame_count"), 50);
   EXPECT_EQ(t.at("dropped_frames"), 1);
   EXPECT_EQ(t.at("station_counts")[8], 45);  // station 9 missing in the first 5 frames
@@ -168,6 +169,13 @@ TEST_F(Lab, ABoresightCaptureSkipsBadSamplesAndRefusesOnlyTooFewGoodOnes) {
   ASSERT_EQ(few->status, 201) << few->body;
   EXPECT_GE(body(few).at("skipped_frames").get<int>(), 4);  // 5 of the window's 50, ± one
   EXPECT_LE(body(few).at("skipped_frames").get<int>(), 6);
+  // How far each station of the stage moved, against the limit (issue 15 item 5): identity
+  // rotations throughout, so 0; the thumb's stations (stage 2) are not of this stage.
+  const json moved = body(few).at("moved_deg");
+  ASSERT_EQ(moved.size(), 16u);
+  EXPECT_NEAR(moved[0].get<double>(), 0.0, 1e-9);  // REF
+  EXPECT_TRUE(moved[1].is_null()) << moved;        // the thumb's metacarpal, stage 2
+  EXPECT_EQ(body(few).at("max_motion_deg"), 2.0);
   const auto most = capture([](int k) { return k % 4 != 0; });
   EXPECT_EQ(most->status, 409) << most->body;
   EXPECT_NE(body(most).at("detail").get<std::string>().find("(station 5 in "), std::string::npos)
@@ -241,7 +249,7 @@ TEST_F(Lab, AnAttachedSensorReductionModelPredictsTheWholeHandFromTheLayoutsStat
   std::thread reader([&] {
     events = read_live(server->port(), s + "/live", tokens["analyst"], [](const auto& e) {
       return std::any_of(e.begin(), e.end(), [](const auto& ev) {
-        return ev.first == "trial" && ev.second.at("status") == "done";
+        return ev.first == "trial" && ev.second.at("status") == "review";
       });
     });
   });
@@ -263,10 +271,11 @@ TEST_F(Lab, AnAttachedSensorReductionModelPredictsTheWholeHandFromTheLayoutsStat
   }
   ASSERT_EQ(post(s + "/stream", ndjson.str(), "experimenter", "application/x-ndjson")->status, 200);
   reader.join();
-  EXPECT_EQ(finished(trial).at("status"), "done");
+  EXPECT_EQ(finished(trial).at("status"), "review");
+  EXPECT_EQ(accept(trial), "done");
   int predicted = 0;
   for (const auto& [name, data] : events) {
-    if (name == "trial" && data.at("status") == "done") {
+    if (name == "trial" && data.at("status") == "review") {
       EXPECT_TRUE(data.at("predicted").get<bool>());
     }
     if (name != "frame") continue;
@@ -290,7 +299,7 @@ TEST_F(Lab, AReplayedSessionGivesTheStoredSamplesBack) {
   const std::string a = new_session("P01");
   capture_boresight(a);
   const int original = start(a, {{"movement", "P4"}, {"seconds", 0.5}}).at("trial_id");
-  ASSERT_EQ(finished(original).at("status"), "done");
+  ASSERT_EQ(finished(original).at("status"), "review");
   const int a_id = std::stoi(a.substr(a.rfind('/') + 1));
   ASSERT_EQ(
       put("/api/v1/trackers/again", {{"kind", "replay"}, {"session", a_id}, {"speed", 4}})->status,
@@ -304,7 +313,7 @@ TEST_F(Lab, AReplayedSessionGivesTheStoredSamplesBack) {
     for (int k = 0; k < 4; ++k)
       EXPECT_NEAR(qa[s]["q"][k].get<double>(), qb[s]["q"][k].get<double>(), 1e-12);
   const int copy = start(b, {{"movement", "P4"}, {"seconds", 0.5}}).at("trial_id");
-  ASSERT_EQ(finished(copy).at("status"), "done");
+  ASSERT_EQ(finished(copy).at("status"), "review");
   EXPECT_EQ(samples(copy).at("quaternions"), samples(original).at("quaternions"));
 }
 

@@ -520,5 +520,46 @@ TEST(Migrations, UpgradeFromEveryEarlierVersionKeepsData) {
   }
 }
 
+// Version 13 rebuilds the trials table (a new CHECK for "review", a note): the trials, their
+// ids and the samples that refer to them are kept, and foreign keys are enforced again after.
+TEST(Migrations, TheTrialReviewRebuildKeepsTrialsSamplesAndForeignKeys) {
+  test::TempDir dir;
+  const std::string path = (dir / "v12.sqlite").string();
+  Id trial = 0;
+  {
+    Database old = Database::open_at_version(path, 12);
+    Participant p;
+    p.code = "P01";
+    Session s;
+    s.participant_id = insert_participant(old, p);
+    s.protocol_id = insert_protocol(old, Protocol{0, "test", 1, R"({"movements": []})", ""});
+    Trial t;
+    t.session_id = insert_session(old, s);
+    t.movement = "P1";
+    t.status = "done";
+    t.frame_count = 7;
+    trial = insert_trial(old, t);
+    append_samples(old, trial, chunk(0, 7, 3, false));
+  }
+  Database db = Database::open(path);
+  ASSERT_EQ(db.schema_version(), Database::latest_schema_version());
+  Trial t = *find_trial(db, trial);
+  EXPECT_EQ(t.status, "done");
+  EXPECT_EQ(t.note, "");
+  EXPECT_EQ(read_samples(db, trial).frames(), 7u);
+  t.status = "review";
+  t.note = "moved at 2 s";
+  EXPECT_TRUE(update_trial(db, t));
+  EXPECT_EQ(find_trial(db, trial)->note, "moved at 2 s");
+  t.note = std::string(2001, 'x');
+  EXPECT_THROW(update_trial(db, t), StorageError);
+  // Foreign keys are on again: a trial with samples cannot go, a chunk of no trial cannot come.
+  const std::string remove = "DELETE FROM trials WHERE id = " + std::to_string(trial);
+  EXPECT_EQ(sqlite3_exec(db.handle(), remove.c_str(), nullptr, nullptr, nullptr),
+            SQLITE_CONSTRAINT_FOREIGNKEY);
+  EXPECT_THROW(append_samples(db, trial + 100, chunk(0, 1, 4, false)), StorageError);
+  EXPECT_TRUE(check_study(db).empty());
+}
+
 }  // namespace
 }  // namespace handlab::storage

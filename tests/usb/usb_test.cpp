@@ -217,7 +217,7 @@ TEST_F(UsbLab, ATrialOverUsbIsBitExactAndAPullOutMidTrialIsSurvived) {
 
   const int trial = start(s, {{"movement", "P1"}, {"seconds", 1.0}}).at("trial_id");
   const json t = finished(trial);
-  ASSERT_EQ(t.at("status"), "done") << t.dump();
+  ASSERT_EQ(t.at("status"), "review") << t.dump();
   EXPECT_EQ(t.at("frame_count"), 100);  // 240 Hz on the device, 100 Hz stored
   EXPECT_EQ(t.at("dropped_frames"), 0);
   const json status = body(get("/api/v1/trackers/liberty")).at("status");
@@ -255,8 +255,8 @@ TEST_F(UsbLab, ATrialOverUsbIsBitExactAndAPullOutMidTrialIsSurvived) {
   EXPECT_EQ(state, "connected");
   const int again = start(s, {{"movement", "P2"}, {"seconds", 0.5}}).at("trial_id");
   const json replugged = finished(again);
-  EXPECT_EQ(replugged.at("status"), "done") << replugged.dump() << "\n"
-                                            << body(get("/api/v1/trackers/liberty")).dump();
+  EXPECT_EQ(replugged.at("status"), "review") << replugged.dump() << "\n"
+                                              << body(get("/api/v1/trackers/liberty")).dump();
 }
 
 }  // namespace

@@ -1,33 +1,19 @@
 // The operator console: participants, sessions, the session runner with its live hand, and
 // analysis jobs. A hash route per page; every API error is shown beside the control it came from.
 import { all, api, ApiError, blobUrl, showError, token, authHeaders } from './api.js';
-import { attempt, el, errorBox } from './dom.js';
-import { endsAtMs, ServerClock } from './clock.js';
+import { attempt, download, el, errorBox } from './dom.js';
 import { HandView } from './hand3d.js';
 import { protocolsPage } from './protocol-page.js';
-import { planTrial, trialName } from './names.js';
+import { sessionPage } from './session-page.js';
+import { FINGERS, planTrial, trialName } from './names.js';
 import { frameAt, valueOf, widgetOf } from './params.js';
 import { readEvents } from './sse.js';
-import { StripChart, TrialChart } from './strip.js';
+import { TrialChart } from './strip.js';
 
 const main = document.getElementById('main');
 let leave = () => {};  // what the current page stops when another one opens (streams, timers)
 let routeId = 0;  // which navigation is current: a page still loading for an older one gives up
 const current = () => { const id = routeId; return () => id === routeId; };
-
-// A link that fetches `path` with the token and saves it as `name`.
-function download(label, path, name, box) {
-  const a = el('a', { href: '#', download: name, text: label, class: 'download' });
-  a.addEventListener('click', async (e) => {
-    e.preventDefault();
-    const href = await attempt(box, () => blobUrl(path));
-    if (!href) return;
-    const save = el('a', { href, download: name });
-    save.click();
-    setTimeout(() => URL.revokeObjectURL(href), 10000);
-  });
-  return el('span', {}, a, ' ');
-}
 
 // ---- login ----
 function showLogin(problem) {
@@ -64,7 +50,7 @@ async function participantsPage() {
       el('td', { text: p.code }), el('td', { text: p.handedness ?? '' }), el('td', { text: p.age_range ?? '' }),
       el('td', { text: p.notes }),
       el('td', {}, el('button', { type: 'button', text: 'Edit', 'aria-label': `edit ${p.code}`, on: { click: () => edit(p) } }), ' ',
-        el('button', { type: 'button', text: 'New session', on: { click: () => newSession(p.id) } })))));
+        el('button', { type: 'button', text: 'New session', on: { click: () => { location.hash = `#/sessions/${p.id}`; } } })))));
   };
   // Edits a participant in place of the creation form's fields; PUT replaces the record.
   const edit = (p) => {
@@ -102,214 +88,44 @@ async function participantsPage() {
   await refresh();
 }
 
-async function newSession(participantId, box = errorBox(), protocolId = undefined) {
-  const body = { participant_id: participantId };
-  if (protocolId) body.protocol_id = protocolId;
-  const s = await attempt(box, () => api('POST', '/api/v1/sessions', body));
-  if (s) location.hash = `#/session/${s.id}`;
-  else main.append(box);
-}
-
 // ---- sessions ----
-async function sessionsPage() {
+// A new session picks its participant, protocol (each protocol's newest version first) and
+// tracker; `participantId` comes from the participants page's "New session".
+async function sessionsPage(participantId) {
   const box = errorBox();
   const mine = current();
-  const [sessions, participants, protocols] = (await attempt(box, () =>
-    Promise.all([all('/api/v1/sessions'), all('/api/v1/participants'), all('/api/v1/protocols')]))) ?? [[], [], []];
+  const [sessions, participants, protocols, trackers] = (await attempt(box, () => Promise.all([
+    all('/api/v1/sessions'), all('/api/v1/participants'), all('/api/v1/protocols'),
+    api('GET', '/api/v1/trackers').then((t) => t.items)]))) ?? [[], [], [], []];
   if (!mine()) return;
-  const protocol = el('select', { 'aria-label': 'protocol' },
-    ...protocols.map((p) => el('option', { value: p.id, text: `${p.name} v${p.version}` })));
+  const newest = [...protocols].sort((a, b) => a.name.localeCompare(b.name) || b.version - a.version);
+  const protocol = el('select', { id: 'new-protocol' },
+    ...newest.map((p) => el('option', { value: p.id, text: `${p.name} v${p.version}` })));
   const code = new Map(participants.map((p) => [p.id, p.code]));
-  const who = el('select', { 'aria-label': 'participant' }, ...participants.map((p) => el('option', { value: p.id, text: p.code })));
-  main.replaceChildren(el('h2', { text: 'Sessions' }),
-    el('div', { class: 'controls' }, who, protocol,
-      el('button', { type: 'button', class: 'primary', text: 'New session',
-        on: { click: () => newSession(Number(who.value), box, Number(protocol.value)) } })),
-    box,
-    el('table', {}, el('thead', {}, el('tr', {}, ...['Session', 'Participant', 'Tracker', 'Created'].map((t) => el('th', { text: t })))),
+  const protocolName = new Map(protocols.map((p) => [p.id, `${p.name} v${p.version}`]));
+  const who = el('select', { id: 'new-participant' },
+    ...participants.map((p) => el('option', { value: p.id, text: p.code, selected: p.id === participantId })));
+  const tracker = el('select', { id: 'new-tracker' },
+    ...trackers.map((t) => el('option', { value: t.name, text: `${t.name} (${t.config?.kind ?? 'simulated'}, ${t.state})` })));
+  const form = el('form', { class: 'card new-session' }, el('h3', { text: 'New session' }),
+    el('label', { for: 'new-participant' }, 'Participant '), who,
+    el('label', { for: 'new-protocol' }, 'Protocol '), protocol,
+    el('label', { for: 'new-tracker' }, 'Tracker '), tracker,
+    el('button', { type: 'submit', class: 'primary', text: 'Create session' }), box);
+  form.addEventListener('submit', async (e) => {
+    e.preventDefault();
+    const s = await attempt(box, () => api('POST', '/api/v1/sessions',
+      { participant_id: Number(who.value), protocol_id: Number(protocol.value), tracker: tracker.value }));
+    if (s) location.hash = `#/session/${s.id}`;
+  });
+  main.replaceChildren(el('h2', { text: 'Sessions' }), form,
+    el('table', {}, el('thead', {}, el('tr', {}, ...['Session', 'Participant', 'Protocol', 'Tracker', 'Created'].map((t) => el('th', { text: t })))),
       el('tbody', {}, ...sessions.map((s) => el('tr', {},
         el('td', {}, el('a', { href: `#/session/${s.id}`, text: `Session ${s.id}` })),
-        el('td', { text: code.get(s.participant_id) ?? '' }), el('td', { text: s.tracker || 'simulated' }),
-        el('td', { text: s.created_at }))))));
-}
-
-// ---- the session runner ----
-const FINGERS = { thumb: 'T_', index: 'I_', middle: 'M_', ring: 'R_', little: 'L_' };
-
-async function sessionPage(id) {
-  const base = `/api/v1/sessions/${id}`;
-  // Each error beside the controls it came from; a refresh must not wipe an action's error.
-  const boresightBox = errorBox();
-  const trialBox = errorBox();
-  const exportBox = errorBox();
-  const refreshBox = errorBox();  // the page's own reads
-  const trackerLine = el('p', { class: 'tracker' });
-  const trackerNews = el('p', { class: 'sr-only', 'aria-live': 'polite' });
-  const boresightLine = el('p');
-  const countdown = el('div', { class: 'countdown', role: 'timer' });  // a timer is not read out at every tick
-  const quality = el('p', { class: 'quality', 'aria-live': 'polite' });
-  const progress = el('p', { class: 'progress' });
-  const planList = el('ol', { class: 'plan', tabindex: 0, 'aria-label': 'the trials of the plan' });
-  const frameLine = el('p', { class: 'muted frames', text: 'no live frames yet' });
-  const handBox = el('div', { class: 'hand', 'data-frames-drawn': '0' });
-  const chartBox = el('div', { class: 'chart' });
-  const finger = el('select', { 'aria-label': 'finger for the strip chart' }, ...Object.keys(FINGERS).map((f) => el('option', { text: f })));
-  let plan = null;
-  let lastTrial = null;
-  const clock = new ServerClock();
-  let ticker = null;
-  let counting = 0;  // the trial the countdown is for
-  // Counts down a trial being recorded (its recording event, or the recorder's state).
-  const countDown = (r) => {
-    if (counting === r.trial_id) return;
-    clearInterval(ticker);
-    counting = r.trial_id;
-    const ends = endsAtMs(r);
-    if (!Number.isFinite(ends)) return;
-    ticker = setInterval(() => {
-      const left = clock.secondsUntil(ends);
-      countdown.textContent = left > 0 ? `Recording ${r.movement}: ${left.toFixed(1)} s` : '';
-    }, 100);
-  };
-  const stopCount = () => {
-    clearInterval(ticker);
-    counting = 0;
-    countdown.textContent = '';
-  };
-
-  const button = (text, key, action, cls = '') => el('button', {
-    type: 'button', class: `big ${cls}`, 'aria-keyshortcuts': key, text: `${text} `,
-    on: { click: () => attempt(trialBox, action).then(refresh) },
-  }, el('kbd', { text: key }));
-  const start = button('Start next', 'N', () => api('POST', `${base}/trials/next`), 'primary');
-  const stop = button('Stop', 'S', () => api('POST', `${base}/trials/stop`));
-  const accept = button('Accept', 'A', () => lastTrial && api('POST', `/api/v1/trials/${lastTrial}/accept`));
-  const repeat = button('Repeat', 'R', () => api('POST', `${base}/trials/repeat`));
-  const capture = (stage) => el('button', {
-    type: 'button', class: 'big', text: `Capture stage ${stage}`,
-    on: { click: () => attempt(boresightBox, () => api('POST', `${base}/boresights/capture`, { stage })).then(refresh) },
-  });
-
-  async function refresh() {
-    plan = await attempt(refreshBox, () => clock.timed(() => api('GET', `${base}/plan`)));
-    if (!plan) return;
-    boresightLine.textContent = plan.boresight_ready
-      ? 'Boresight: both stages captured.'
-      : 'Boresight: hold the hand flat on the jig and still, capture stage 1 (REF and fingers), then stage 2 (thumb).';
-    progress.textContent = `${plan.done} done, ${plan.to_do} to do, ${plan.repeats} repeats`;
-    start.disabled = !plan.boresight_ready || plan.recorder?.recording || !plan.next;
-    stop.disabled = !plan.recorder?.recording;
-    const r = plan.recorder;  // also when this page opened in the middle of a trial
-    if (r?.trial_id) lastTrial = r.trial_id;
-    if (r?.recording && r.started_at_ms) countDown(r);
-    else if (counting) stopCount();
-    planList.replaceChildren(...plan.trials.map((t) => el('li', { class: `status-${t.status.replace(' ', '-')}` },
-      `${trialName(t)}: ${t.status}${t.attempts.length > 1 ? ` (${t.attempts.length} attempts)` : ''}`,
-      ...t.attempts.filter((a) => a.status !== 'recording').flatMap((a) => [' ',
-        el('a', { href: `#/trial/${a.trial_id}`, text: `replay attempt ${a.attempt}`, 'aria-label': `replay attempt ${a.attempt} of ${t.movement} trial ${t.repetition}` })]))));
-    const tr = await attempt(refreshBox, () => api('GET', `/api/v1/trackers/${plan.tracker}`));
-    if (tr) {
-      const st = tr.status;
-      let stations = 0;  // a bit per active station
-      for (let m = st.active_stations; m; m >>>= 1) stations += m & 1;
-      trackerLine.replaceChildren(`Tracker ${tr.name}: `, el('span', { class: `state state-${tr.state}`, text: tr.state }),
-        ` ${st.rate_hz.toFixed(0)} Hz · ${stations} stations · ${st.dropped_frames} dropped · ${st.resync_events} resyncs`,
-        tr.error ? el('span', { class: 'tracker-error', text: ` (${tr.error})` }) : '');
-      // Said once per change, not at every poll.
-      const said = `Tracker ${tr.name} ${tr.state}${tr.error ? `: ${tr.error}` : ''}`;
-      if (trackerNews.textContent !== said) trackerNews.textContent = said;
-    }
-  }
-
-  main.replaceChildren(el('h2', { text: `Session ${id}` }),
-    el('div', { class: 'grid' },
-      el('section', {},
-        trackerLine, trackerNews, refreshBox, el('h3', { text: 'Boresight' }), boresightLine,
-        el('div', { class: 'controls' }, capture(1), capture(2)), boresightBox,
-        el('h3', { text: 'Trials' }), progress,
-        el('div', { class: 'controls trial-controls' }, start, stop, accept, repeat), trialBox, countdown, quality,
-        el('p', {}, el('button', { type: 'button', text: 'Open the participant cue screen',
-          on: { click: () => window.open(`cue.html#${id}`, 'handlab-cue') } })),
-        el('p', { class: 'downloads' }, 'Export the accepted trials: ',
-          ...[['long', 'long CSV', 'csv'], ['wide', 'wide CSV', 'csv'], ['bids', 'Motion-BIDS', 'tar']].map(([format, label, ext]) =>
-            download(label, `/api/v1/exports?session=${id}&format=${format}`, `session-${id}-${format}.${ext}`, exportBox))),
-        exportBox, planList),
-      el('section', { 'aria-label': 'live view' }, handBox, frameLine,
-        el('label', {}, 'Strip chart of the ', finger), chartBox)));
-
-  const hand = new HandView(handBox);
-  hand.setEmpty('Waiting for the tracker\'s live frames…');
-  const chart = new StripChart(chartBox);
-  const dofsOf = (name) => Object.keys(lastDofs ?? {}).filter((d) => d.startsWith(FINGERS[name]));
-  let lastDofs = null;
-  finger.addEventListener('change', () => chart.reset(dofsOf(finger.value)));
-  const keys = (e) => {
-    if (e.target.closest('input, select, textarea') || e.ctrlKey || e.metaKey || e.altKey) return;
-    if (!handBox.isConnected) return;  // this page is no longer shown
-    const b = { n: start, s: stop, a: accept, r: repeat }[e.key.toLowerCase()];
-    if (b && !b.disabled) { e.preventDefault(); b.click(); }
-  };
-  document.addEventListener('keydown', keys);
-
-  let frames = 0;
-  const controller = new AbortController();
-  const onEvent = ({ event, data }) => {
-    if (event === 'frame') {
-      frames += 1;
-      frameLine.textContent = `live: frame ${data.frame} at ${data.t.toFixed(2)} s (${frames} received)`;
-      handBox.dataset.liveFrames = String(frames);
-      hand.setHand('measured', data.points_cm);
-      hand.setHand('predicted', data.predicted_points_cm ?? null);
-      hand.setEmpty(data.points_cm || data.predicted_points_cm ? null
-        : 'The hand is drawn once both boresight stages are captured: its angles are measured from them.');
-      const dofs = data.dof_deg ?? data.predicted_dof_deg;
-      if (dofs) {
-        if (!lastDofs) chart.reset(Object.keys(dofs).filter((d) => d.startsWith(FINGERS[finger.value])));
-        lastDofs = dofs;
-        chart.push(data.t, dofs);
-      }
-    } else if (event === 'trial') {
-      if (data.status === 'recording') {
-        lastTrial = data.trial_id;
-        countDown(data);
-      } else {
-        stopCount();
-        // The recorder's end of a trial says how it went; a verdict only what it is now.
-        const name = trialName({ ...data, name: plan?.trials.find((t) => t.movement === data.movement)?.name });
-        quality.textContent = data.frames === undefined ? `${name} ${data.status}.`
-          : `${name} ${data.status}: ${data.frames} frames at ` +
-            `${Number(data.measured_rate_hz).toFixed(1)} Hz, ${data.dropped_frames} dropped.`;
-      }
-      refresh();
-    } else if (event === 'cue') {
-      const left = clock.secondsUntil(data.starts_at_ms);
-      countdown.textContent = `Next: ${data.movement}${Number.isFinite(left) ? ` in ${Math.max(0, Math.ceil(left))} s` : ''}`;
-    } else if (event === 'boresight' || event === 'run') {
-      refresh();
-    } else if (event === 'tracker') {
-      refresh();
-    }
-  };
-  (async () => {  // the live stream, reconnecting while the page is open
-    while (!controller.signal.aborted) {
-      try {
-        await readEvents(`${base}/live`, authHeaders(), onEvent, controller.signal);
-      } catch (e) {
-        if (controller.signal.aborted) return;
-        frameLine.textContent = `live stream lost (${e.message}); reconnecting…`;
-      }
-      await new Promise((r) => setTimeout(r, 1000));
-    }
-  })();
-  const poll = setInterval(refresh, 3000);
-  leave = () => {
-    controller.abort();
-    clearInterval(poll);
-    clearInterval(ticker);
-    document.removeEventListener('keydown', keys);
-    hand.dispose();
-  };
-  await refresh();
+        el('td', { text: code.get(s.participant_id) ?? '' }), el('td', { text: protocolName.get(s.protocol_id) ?? '' }),
+        el('td', { text: s.tracker || 'simulated' }),
+        el('td', { text: new Date(s.created_at).toLocaleString([], { dateStyle: 'medium', timeStyle: 'short' }) }))))));
+  if (participantId) who.focus();
 }
 
 // ---- replay ----
@@ -510,8 +326,10 @@ async function route() {
   }
   const mine = current();
   try {
-    if (page === 'session' && id) await sessionPage(Number(id));
-    else if (page === 'sessions') await sessionsPage();
+    if (page === 'session' && id) {
+      const stop = await sessionPage(main, Number(id));
+      if (mine()) leave = stop; else stop();
+    } else if (page === 'sessions') await sessionsPage(id ? Number(id) : undefined);
     else if (page === 'results') await resultsPage();
     else if (page === 'protocols') {
       const stop = await protocolsPage(main, mine);

@@ -42,3 +42,12 @@ export class ServerClock {
 
 // When a recording event's or recorder state's trial ends, on the server's clock.
 export const endsAtMs = (r) => r.started_at_ms + r.seconds * 1000;
+
+// What a trial being recorded (its recording event, or the recorder's state) shows at server time
+// `nowMs`: its get-ready countdown until its first frame is due, then the rest of its recording,
+// then nothing. `until`: when the phase ends, on the server's clock.
+export function trialPhase(r, nowMs) {
+  if (nowMs < r.started_at_ms) return { phase: 'get ready', until: r.started_at_ms };
+  const ends = endsAtMs(r);
+  return nowMs < ends ? { phase: 'recording', until: ends } : { phase: 'ended', until: ends };
+}

@@ -1,9 +1,10 @@
-// The participant's cue screen (a second window, no controls): the movement's name, its target
-// posture drawn by the same hand, the trial number and a countdown, all from the session's live
-// events; between trials, what comes next. The session id comes after the '#'; the token from
-// the console that opened it. The words come first: the 3D hand loads after them.
+// The participant's cue screen (a second window; nothing to press but Full screen): the movement's
+// name, its target posture drawn by the same hand, the trial number and a countdown — the
+// get-ready time, then the hold — all from the session's live events; between trials, a rest
+// and what comes next. The session id comes after the '#'; the token from the console that
+// opened it. The words come first: the 3D hand loads after them.
 import { api, authHeaders, token } from './api.js';
-import { endsAtMs, ServerClock } from './clock.js';
+import { ServerClock, trialPhase } from './clock.js';
 import { readEvents } from './sse.js';
 
 const session = Number(location.hash.slice(1));
@@ -19,7 +20,7 @@ let ticker = null;
 let hand = null;
 let posture = null;
 import('./hand3d.js').then(({ HandView }) => {
-  hand = new HandView(document.getElementById('hand'));
+  hand = new HandView(document.getElementById('hand'), { dark: true });
   hand.setHand('target', posture);
 }).catch(() => {});
 const showPosture = (points) => {
@@ -27,18 +28,26 @@ const showPosture = (points) => {
   hand?.setHand('target', points);
 };
 
-// Counts down to `endsMs` on the server's clock, in whole seconds.
-function count(endsMs, label) {
+// Counts down in whole seconds on the server's clock: `phase(now)` gives the label and when it
+// ends, or null when there is nothing left to count.
+function count(phase) {
   clearInterval(ticker);
-  if (!Number.isFinite(endsMs)) return;
   const tick = () => {
-    const left = clock.secondsUntil(endsMs);
-    countdown.textContent = left > 0 ? `${label} ${Math.ceil(left)}` : '';
-    if (left <= 0) clearInterval(ticker);
+    const p = phase(clock.now());
+    const left = p ? (p.until - clock.now()) / 1000 : 0;
+    countdown.textContent = left > 0 ? `${p.label} ${Math.ceil(left)}` : '';
+    if (left <= 0 && !p?.more) clearInterval(ticker);
   };
   tick();
   ticker = setInterval(tick, 100);
 }
+const LABELS = { 'get ready': 'Get ready:', recording: 'Hold:' };
+// A trial being recorded: its get-ready countdown, then the hold.
+const countTrial = (r) => count((now) => {
+  const { phase, until } = trialPhase(r, now);
+  return phase === 'ended' ? null : { label: LABELS[phase], until, more: phase === 'get ready' };
+});
+const countTo = (untilMs, label) => count(() => (Number.isFinite(untilMs) ? { label, until: untilMs } : null));
 
 const readPlan = () => clock.timed(() => api('GET', `/api/v1/sessions/${session}/plan`));
 const trialsOf = (plan, id) => plan.trials.filter((t) => t.movement === id).length;
@@ -88,7 +97,7 @@ async function catchUp() {
   if (events !== before) return;
   const r = plan.recorder;
   if (r?.recording && r.started_at_ms) {
-    count(endsAtMs(r), 'Hold:');  // at once: a trial event may end it while the posture loads
+    countTrial(r);  // at once: a trial event may end it while the posture loads
     await show(r.movement, r.repetition, plan);
   } else {
     await showNext();
@@ -106,17 +115,19 @@ async function listen() {
         if (event === 'cue' || event === 'trial') events += 1;
         if (event === 'hello') {
           catchUp().catch(() => {});
-        } else if (event === 'cue') {
-          showing(data.movement, data.repetition);
-          count(data.starts_at_ms, 'Get ready:');
+        } else if (event === 'cue') {  // the run's next trial: a rest first, between trials
+          const resting = data.rest_ends_at_ms > clock.now();
+          showing(data.movement, data.repetition, undefined, resting);
+          if (resting) countTo(data.rest_ends_at_ms, 'Rest:');
+          else countTo(data.starts_at_ms, 'Get ready:');
         } else if (event === 'trial' && data.status === 'recording') {
           showing(data.movement, data.repetition);
-          count(endsAtMs(data), 'Hold:');
-        } else if (event === 'trial') {  // it ended, whatever the countdown says
+          countTrial(data);
+        } else if (event === 'trial' && data.frames !== undefined) {  // it ended, whatever the countdown says
           clearInterval(ticker);
-          countdown.textContent = data.status === 'done' ? 'Thank you' : '';
+          countdown.textContent = ['review', 'done'].includes(data.status) ? 'Thank you' : '';
           showNext().catch(() => {});
-        }
+        }  // a verdict or a note: nothing the participant needs to see
       });
     } catch {
       // the server went away: try again
@@ -125,3 +136,10 @@ async function listen() {
   }
 }
 listen();
+
+// Full screen from the button or F; the button hides itself there.
+const full = document.getElementById('full-screen');
+const toggleFull = () => (document.fullscreenElement ? document.exitFullscreen() : document.documentElement.requestFullscreen()).catch(() => {});
+full.addEventListener('click', toggleFull);
+document.addEventListener('keydown', (e) => { if (e.key.toLowerCase() === 'f') toggleFull(); });
+document.addEventListener('fullscreenchange', () => { full.hidden = Boolean(document.fullscreenElement); });

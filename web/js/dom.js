@@ -1,5 +1,5 @@
 // Small DOM helpers shared by the pages.
-import { ApiError, clearError, showError } from './api.js';
+import { ApiError, blobUrl, clearError, showError } from './api.js';
 
 // An element with attributes (`on`: listeners, `text`: its text; false/null/undefined: left
 // out; true: present) and children.
@@ -25,4 +25,18 @@ export async function attempt(box, action) {
     showError(box, e instanceof ApiError ? e : { title: 'Error', detail: e.message });
     return undefined;
   }
+}
+
+// A link that fetches `path` with the token and saves it as `name`.
+export function download(label, path, name, box) {
+  const a = el('a', { href: '#', download: name, text: label, class: 'download' });
+  a.addEventListener('click', async (e) => {
+    e.preventDefault();
+    const href = await attempt(box, () => blobUrl(path));
+    if (!href) return;
+    const save = el('a', { href, download: name });
+    save.click();
+    setTimeout(() => URL.revokeObjectURL(href), 10000);
+  });
+  return el('span', {}, a, ' ');
 }

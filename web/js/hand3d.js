@@ -4,6 +4,7 @@
 import * as THREE from '../vendor/three.module.js';
 
 const COLOURS = [0x0072b2, 0xd55e00, 0x009e73, 0xcc79a7];  // Okabe–Ito
+const DARK_COLOURS = [0x56b4e9, 0xe69f00, 0x009e73, 0xcc79a7];  // the same palette's light ones
 const SPACING_CM = 14;  // hands side by side along the view's x
 // Segment radii (cm) at the proximal and distal ends, by station (SPEC §1: 1 REF, then three a
 // digit): digits taper towards their tips; REF is drawn as the palm instead.
@@ -18,8 +19,11 @@ export const VIEWS = {
 };
 
 export class HandView {
-  constructor(container) {
+  // `dark`: drawn on a dark ground (the cue screen), its hands in lighter colours.
+  constructor(container, { dark = false } = {}) {
     this.container = container;
+    this.ground = dark ? 0x161616 : 0xffffff;
+    this.colours = dark ? DARK_COLOURS : COLOURS;
     this.hands = new Map();  // label → {index, points}
     this.slots = new Map();  // label → its place and colour, kept when it comes back
     this.framesDrawn = 0;
@@ -58,7 +62,7 @@ export class HandView {
   initGl() {
     this.container.append(this.renderer.domElement);
     this.scene = new THREE.Scene();
-    this.scene.background = new THREE.Color(0xffffff);
+    this.scene.background = new THREE.Color(this.ground);
     this.scene.add(new THREE.AmbientLight(0xffffff, 0.6));
     const sun = new THREE.DirectionalLight(0xffffff, 0.9);
     sun.position.set(10, -10, 30);
@@ -169,7 +173,7 @@ export class HandView {
   }
 
   buildGl(h) {
-    const material = new THREE.MeshLambertMaterial({ color: COLOURS[h.index % COLOURS.length] });
+    const material = new THREE.MeshLambertMaterial({ color: this.colours[h.index % this.colours.length] });
     h.material = material;
     h.group = new THREE.Group();
     h.bones = [];
@@ -214,7 +218,7 @@ export class HandView {
         const swatch = document.createElement('span');
         swatch.textContent = '■ ';
         swatch.setAttribute('aria-hidden', 'true');
-        swatch.style.color = `#${COLOURS[h.index % COLOURS.length].toString(16).padStart(6, '0')}`;
+        swatch.style.color = `#${this.colours[h.index % this.colours.length].toString(16).padStart(6, '0')}`;
         item.append(swatch, `${label} `);
         return item;
       }));
@@ -266,13 +270,13 @@ export class HandView {
   draw2d() {
     const g = this.canvas.getContext('2d');
     const { width, height } = this.canvas;
-    g.fillStyle = '#fff';
+    g.fillStyle = `#${this.ground.toString(16).padStart(6, '0')}`;
     g.fillRect(0, 0, width, height);
     const places = Math.max(1, this.slots.size);
     const scale = Math.min(width / (16 * places), height / 18);
     for (const h of this.hands.values()) {
       const ox = (h.index + 0.5) * width / places;
-      g.strokeStyle = `#${COLOURS[h.index % COLOURS.length].toString(16).padStart(6, '0')}`;
+      g.strokeStyle = `#${this.colours[h.index % this.colours.length].toString(16).padStart(6, '0')}`;
       g.lineWidth = 3;
       for (const p of h.points) {  // dorsal: fingers (+x) up the page, thumb (+y) to the left
         g.beginPath();

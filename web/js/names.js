@@ -14,3 +14,6 @@ export function planTrial(plan, trialId) {
   }
   return null;
 }
+
+// The prefix of each finger's display DoF names (SPEC §1): T_CMC_flexion is the thumb's.
+export const FINGERS = { thumb: 'T_', index: 'I_', middle: 'M_', ring: 'R_', little: 'L_' };

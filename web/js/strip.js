@@ -4,11 +4,24 @@ import uPlot from '../vendor/uPlot.esm.js';
 const WINDOW_S = 10;
 const COLOURS = ['#0072b2', '#d55e00', '#009e73', '#cc79a7', '#e69f00', '#56b4e9'];
 
+// Keeps a chart as wide as its container (a narrowed window, a column that moved): returns
+// the observer, to disconnect with the chart.
+function fitWidth(container, plotOf) {
+  const observer = new ResizeObserver(() => {
+    const plot = plotOf();
+    const width = container.clientWidth;
+    if (plot && width > 0 && width !== plot.width) plot.setSize({ width, height: plot.height });
+  });
+  observer.observe(container);
+  return observer;
+}
+
 export class StripChart {
   constructor(container) {
     this.container = container;
     this.plot = null;
     this.dofs = [];
+    this.observer = fitWidth(container, () => this.plot);
   }
 
   // Starts over with these DoF names.
@@ -33,6 +46,11 @@ export class StripChart {
     if (this.data[0].length > 1 && t < this.data[0][this.data[0].length - 2]) this.reset(this.dofs);  // a new trial's clock
     this.plot.setData(this.data);
   }
+
+  dispose() {
+    this.observer.disconnect();
+    this.plot?.destroy();
+  }
 }
 
 // A whole trial's joint angles against time, with a cursor that follows the replay.
@@ -46,6 +64,7 @@ export class TrialChart {
       axes: [{ label: 'time (s)' }, { label: 'angle (deg)' }],
       series: [{ label: 't (s)' }, ...dofs.map((d, i) => ({ label: d, stroke: COLOURS[i % COLOURS.length], width: 2 }))],
     }, [t, ...dofs.map((d) => dofDeg[d])], container);
+    this.observer = fitWidth(container, () => this.plot);
   }
 
   mark(t) {
@@ -53,6 +72,7 @@ export class TrialChart {
   }
 
   destroy() {
+    this.observer.disconnect();
     this.plot.destroy();
   }
 }

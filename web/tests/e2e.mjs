@@ -71,6 +71,7 @@ const browser = await chromium.launch({
     '--disable-component-update', '--no-first-run'],
 });
 let failed = false;
+const consoleErrors = [];
 try {
   // The simulated tracker 10× faster than real time: a 5 s trial takes half a second.
   const put = await fetch(`${base}/api/v1/trackers/simulated`, {
@@ -95,7 +96,6 @@ try {
 
   const context = await browser.newContext({ viewport: { width: 1400, height: 1000 } });
   const page = await context.newPage();
-  const consoleErrors = [];
   // Script errors; the refused requests this test makes on purpose show up as failed loads.
   page.on('console', (m) => {
     if (m.type() === 'error' && !m.text().startsWith('Failed to load resource')) consoleErrors.push(m.text());
@@ -210,7 +210,14 @@ try {
   await page.click('nav a[href="#/participants"]');
   await page.getByRole('cell', { name: 'S01', exact: true }).waitFor();
   await page.getByRole('row', { name: /^S01/ }).getByRole('button', { name: 'New session' }).click();
-  await page.getByRole('heading', { name: /^Session \d+$/ }).waitFor();
+  // The new session's choices, each labelled: the participant picked, a protocol, a tracker.
+  check(await page.getByLabel('Participant').locator('option:checked').textContent() === 'S01', 'the participant is picked');
+  await page.getByLabel('Protocol').selectOption({ label: 'shenoy2022 v1' });
+  await page.getByLabel('Tracker').selectOption('simulated');
+  await audit(page, 'the new-session form');
+  await page.getByRole('button', { name: 'Create session' }).click();
+  await page.getByRole('heading', { name: /^S01 · session \d+$/ }).waitFor();
+  await page.locator('.session-summary').filter({ hasText: /^shenoy2022 v1 · tracker simulated · started .+ · 0 of 108 done · 0:0\d:\d\d elapsed$/ }).waitFor();
   // Before boresight the hand view says why it is empty.
   await page.locator('.hand-empty').filter({ hasText: 'once both boresight stages are captured' }).waitFor();
   await page.screenshot({ path: path.join(artifacts, 'before-boresight.png') });
@@ -236,27 +243,66 @@ try {
 
   const progress = page.locator('p.progress');
   const startNext = page.getByRole('button', { name: /^Start next/ });
-  // One trial: started by `trigger` once the runner is ready, ended when its quality is shown.
+  const accept = page.getByRole('button', { name: /^Accept A$/ });
+  const enabled = (key) => page.waitForFunction((k) => !document.querySelector(`button[aria-keyshortcuts="${k}"]`).disabled, key, { timeout: 20000 });
+  // One trial: started by `trigger`, its get-ready countdown first, then recorded; it waits for
+  // a verdict with its quality shown, Accept the only verdict button enabled.
   const record = async (trigger) => {
     await page.locator('p.quality').evaluate((e) => { e.textContent = ''; });
-    await page.waitForFunction(() => !document.querySelector('button[aria-keyshortcuts="N"]').disabled);
     await trigger();
-    await page.locator('p.quality').filter({ hasText: /^P\d+ \S+ · rep \d · attempt \d done: / }).waitFor({ timeout: 20000 });
+    await page.locator('.countdown').filter({ hasText: /^Get ready: P\d+ in [1-3] s$/ }).waitFor({ timeout: 20000 });
+    await page.locator('p.quality').filter({ hasText: /^P\d+ \S+ · rep \d · attempt \d recorded: \d+ frames at [\d.]+ Hz, 0 dropped, 0 damaged, all 16 stations\. Accept or repeat\?$/ }).waitFor({ timeout: 20000 });
+    check(await accept.isEnabled() && await startNext.isDisabled(), 'a recorded trial waits for a verdict, nothing else starts');
   };
   const progressIs = (pattern) => page.waitForFunction(
     (p) => new RegExp(p).test(document.querySelector('p.progress').textContent), pattern, { timeout: 20000 });
+  check(await accept.isDisabled() && await page.getByRole('button', { name: /^Repeat/ }).isDisabled(), 'no verdict before a trial');
   await record(() => startNext.click());
-  await progressIs('^1 done');
-  await record(() => page.keyboard.press('n'));  // the keyboard shortcut
+  await progressIs('^0 done, 1 to review');
+  await page.screenshot({ path: path.join(artifacts, 'review.png') });
+  await accept.click();
+  await progressIs('^1 done, 0 to review');
+  await enabled('N');
+  await record(() => page.keyboard.press('n'));  // the keyboard shortcuts
+  await page.keyboard.press('a');
   await progressIs('^2 done');
-  await record(() => page.getByRole('button', { name: /^Repeat/ }).click());
-  await progressIs('^2 done, .* 1 repeats');
-  await record(() => startNext.click());
-  await progressIs('^3 done');
+  // Repeat asks first; Cancel leaves the trial as it is.
+  await page.getByRole('button', { name: /^Repeat/ }).click();
+  await page.getByRole('group', { name: 'confirm the repeat' }).filter({ hasText: /^Repeat P1 Pataka · rep 2 · attempt 1\?/ }).waitFor();
+  await page.getByRole('button', { name: 'Cancel' }).click();
+  check(await page.getByRole('group', { name: 'confirm the repeat' }).isHidden(), 'cancel keeps the trial');
+  await page.getByRole('button', { name: /^Repeat/ }).click();
+  await page.screenshot({ path: path.join(artifacts, 'repeat-confirm.png') });
+  await audit(page, 'the repeat confirmation');
+  await record(() => page.getByRole('button', { name: 'Yes, repeat' }).click());
+  await accept.click();
+  await progressIs('^2 done, 0 to review, .* 1 repeats');
+  // A note on a trial from its row of the plan.
+  const row = page.locator('.plan li').filter({ hasText: /^P1 Pataka · rep 1: done/ });
+  await row.getByText('Note', { exact: true }).click();
+  await row.getByLabel('note on P1 Pataka · rep 1 · attempt 1').fill('thumb slipped at 3 s');
+  await row.getByRole('button', { name: 'Save note' }).click();
+  await page.locator('.plan li').filter({ hasText: 'Note: thumb slipped at 3 s' }).waitFor();
+  // Run the plan: a rest between trials, each trial waits for its verdict; pause after one.
+  await page.getByLabel('Rest between trials (s)').fill('1');
+  await page.getByRole('button', { name: /^Run the plan/ }).click();
+  await page.locator('p.run-state').filter({ hasText: /^Run: waiting for your verdict, trial 1 of 106$/ }).waitFor({ timeout: 20000 });
+  check(await startNext.isDisabled() && await page.getByRole('button', { name: /^Run the plan/ }).isDisabled(), 'the run records, not the buttons');
+  await accept.click();
+  await page.locator('.countdown').filter({ hasText: /^Rest: next P\d+ in 1 s$/ }).waitFor({ timeout: 20000 });
+  await page.locator('p.run-state').filter({ hasText: /^Run: waiting for your verdict, trial 2 of 106$/ }).waitFor({ timeout: 20000 });
+  await page.getByRole('button', { name: /^Pause/ }).click();
+  await accept.click();
+  await page.locator('p.run-state').filter({ hasText: /^Run: paused, trial 3 of 106$/ }).waitFor({ timeout: 20000 });
+  check(await page.locator('.plan li.current[aria-current=step]').count() === 1, 'the plan marks the current trial');
+  await page.screenshot({ path: path.join(artifacts, 'run-paused.png') });
+  await audit(page, 'the session runner with its run paused');
+  await page.getByRole('button', { name: /^Abort run/ }).click();
+  await page.locator('p.run-state').filter({ hasText: 'Run aborted.' }).waitFor();
+  await progressIs('^4 done, 0 to review, 104 to do, 1 repeats');
   const frames = Number(await page.locator('.hand').getAttribute('data-live-frames'));
   check(frames > 10, `live frames arrived (${frames})`);
   check(Number(await page.locator('.hand').getAttribute('data-frames-drawn')) > 10, 'the hand was drawn');
-  check((await progress.textContent()).includes('1 repeats'), 'the repeat is counted');
   await page.screenshot({ path: path.join(artifacts, 'console.png') });
   await audit(page, 'the session runner');
   // Reduced-sensor mode: with the network attached, the predicted hand is drawn beside.
@@ -292,14 +338,14 @@ try {
   await page.screenshot({ path: path.join(artifacts, 'replay.png') });
   await audit(page, 'the replay');
   await page.goto(sessionUrl);
-  await page.getByRole('heading', { name: /^Session \d+$/ }).waitFor();
+  await page.getByRole('heading', { name: /^S01 · session \d+$/ }).waitFor();
 
   // The cue screen, in its own window, opened in the middle of a (real-time) trial: it counts
   // down the rest of it on the server's clock, then thanks the participant.
   const realTime = await fetch(`${base}/api/v1/trackers/simulated`, {
     method: 'PUT', headers, body: JSON.stringify({ kind: 'simulated', speed: 1 }) });
   check(realTime.ok, `the simulated tracker in real time: ${realTime.status}`);
-  await page.waitForFunction(() => !document.querySelector('button[aria-keyshortcuts="N"]').disabled);
+  await enabled('N');
   await page.getByRole('button', { name: /^Start next/ }).click();
   await page.locator('.countdown').filter({ hasText: /^Recording / }).waitFor({ timeout: 20000 });
   const [cue] = await Promise.all([
@@ -318,7 +364,32 @@ try {
   // Between trials it says what comes next, with that movement's authored target or none.
   await cue.locator('#trial').filter({ hasText: /^Next: P\d+ .+, trial \d of 3$/ }).waitFor();
   check(await cue.locator('#movement').textContent() === 'Rest', 'the cue screen rests between trials');
+  await cue.setViewportSize({ width: 800, height: 600 });
+  await cue.screenshot({ path: path.join(artifacts, 'cue-800x600.png') });
+  await audit(cue, 'the cue screen at 800×600');
   await cue.close();
+
+  // The console at 800×600: one column, nothing wider than the screen, and while a trial records
+  // its countdown and Stop stay in view wherever the page is scrolled.
+  await page.setViewportSize({ width: 800, height: 600 });
+  await accept.click();
+  await enabled('N');
+  await startNext.click();
+  await page.locator('.countdown').filter({ hasText: /^Recording / }).waitFor({ timeout: 20000 });
+  check(await page.evaluate(() => document.documentElement.scrollWidth) <= 800, 'the console fits 800 px');
+  const inView = async (locator) => {
+    const box = await locator.boundingBox();
+    return box && box.y >= 0 && box.y + box.height <= 600 && box.x >= 0 && box.x + box.width <= 800;
+  };
+  await page.locator('.plan').scrollIntoViewIfNeeded();
+  check(await inView(page.locator('.countdown')) && await inView(page.getByRole('button', { name: /^Stop/ })),
+    'the countdown and Stop stay in view at 800×600');
+  await page.screenshot({ path: path.join(artifacts, 'console-800x600.png') });
+  await audit(page, 'the session runner at 800×600');
+  await page.getByRole('button', { name: /^Stop/ }).click();
+  await page.locator('p.quality').filter({ hasText: /interrupted: / }).waitFor();
+  await page.evaluate(() => window.scrollTo(0, 0));
+  await page.setViewportSize({ width: 1400, height: 1000 });
 
   // A tracker that cannot connect: the runner says why, beside the control, and stays usable.
   await fetch(`${base}/api/v1/trackers/desk`, {
@@ -366,6 +437,7 @@ try {
     if (shown.length) console.error(`errors shown on ${p.url()}: ${shown.join(' | ')}`);
   }
   console.error(e.stack ?? e.message);
+  if (consoleErrors.length) console.error(`the pages' console said: ${consoleErrors.join('; ')}`);
   console.error(serverLog.slice(-2000));
 } finally {
   await browser.close();

@@ -53,6 +53,19 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
     t.id = storage::insert_trial(db_, t);
   });
   if (started) started(t.id);
+  bool failed = false, storage_failed = false;
+  if (plan.get_ready_s > 0) {
+    const auto go = std::chrono::steady_clock::now() +
+                    std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                        std::chrono::duration<double>(plan.get_ready_s));
+    try {
+      while (!abort_ && std::chrono::steady_clock::now() < go)
+        source_.next(std::chrono::milliseconds(20));  // not the trial's yet
+    } catch (const std::exception&) {
+      failed = true;  // the device is gone before the trial began
+    }
+    t.started_at = storage::now_utc();
+  }
 
   const auto target = static_cast<std::int64_t>(std::llround(plan.seconds * plan.rate_hz));
   const auto chunk_frames =
@@ -93,9 +106,8 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
       return false;
     }
   };
-  bool failed = false, storage_failed = false;
   auto last_frame = std::chrono::steady_clock::now();
-  while (result.frames < target && !abort_) {
+  while (!failed && result.frames < target && !abort_) {
     std::optional<api::TrackerFrame> f;
     try {
       f = source_.next(std::chrono::milliseconds(100));
@@ -175,7 +187,7 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   }
   result.frames = static_cast<std::int64_t>(chunk.first_frame);  // what is stored
 
-  result.status = failed || abort_ ? "interrupted" : "done";
+  result.status = failed || abort_ ? "interrupted" : plan.review ? "review" : "done";
   const storage::ClockMeasure clock = storage::measure_clock(device, host);
   result.measured_rate_hz = clock.rate_hz.value_or(0.0);
   result.clock_drift_ppm = clock.drift_ppm.value_or(0.0);

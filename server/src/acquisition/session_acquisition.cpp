@@ -46,7 +46,8 @@ struct SessionAcquisition::Run {
   std::thread thread;
   std::atomic<bool> recording{true};
   std::atomic<storage::Id> trial_id = 0;
-  std::atomic<std::int64_t> started_at_ms = 0;  // unix_time_ms() when its trial row was stored
+  // unix_time_ms() of its first frame: when its trial row was stored, plus the get-ready time
+  std::atomic<std::int64_t> started_at_ms = 0;
   std::string tracker;
   api::TrialRequest request;
 
@@ -488,8 +489,9 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
   the->request = r;
   runs_.emplace(r.session, std::move(run));
   std::shared_ptr<Live> l = live(r.session);
-  const TrialPlan plan{r.session, r.movement, r.repetition,
-                       r.seconds, r.rate_hz,  slot.feed->describe()};
+  const TrialPlan plan{r.session,     r.movement,    r.repetition,
+                       r.seconds,     r.rate_hz,     slot.feed->describe(),
+                       r.get_ready_s, !r.auto_accept};
   auto started = std::make_shared<std::promise<storage::Id>>();
   auto id = started->get_future();
   the->thread = std::thread([the, plan, l, started, done = options_.trial_done] {
@@ -497,13 +499,15 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
     json event{{"movement", plan.movement}, {"repetition", plan.repetition}};
     try {
       const TrialResult result = the->recorder.record(plan, [&](storage::Id trial) {
-        the->started_at_ms = api::unix_time_ms();
+        // The first frame's time: after the get-ready countdown, which the cue screens show.
+        the->started_at_ms = api::unix_time_ms() + std::llround(plan.get_ready_s * 1000);
         the->trial_id = trial;
         announced = true;
         event["trial_id"] = trial;
         if (const auto t = storage::find_trial(the->db, trial)) event["attempt"] = t->attempt;
         event["status"] = "recording";
         event["seconds"] = plan.seconds;
+        event["get_ready_s"] = plan.get_ready_s;
         event["started_at_ms"] = the->started_at_ms.load();
         l->hub.publish("trial", event.dump());
         started->set_value(trial);
@@ -512,7 +516,7 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
       event["frames"] = result.frames;
       event["dropped_frames"] = result.dropped_frames;
       event["measured_rate_hz"] = result.measured_rate_hz;
-      if (result.status == "done") try {  // reduced-sensor mode: the whole hand stored beside it
+      if (result.status != "interrupted") try {  // reduced-sensor mode: the whole hand beside it
           event["predicted"] = api::store_trial_prediction(the->db, result.trial_id);
         } catch (const std::exception& e) {
           std::cerr << "handlab: prediction of trial " << result.trial_id << ": " << e.what()
@@ -603,18 +607,24 @@ void SessionAcquisition::ingest(storage::Id session, const std::string& tracker,
 }
 
 void SessionAcquisition::notify(storage::Id session, const std::string& event, const json& data) {
-  std::lock_guard lock(mutex_);
-  const auto l = live(session);
-  if (event == "boresight") {
-    const auto b = api::session_boresight(*db_, session);
-    std::lock_guard live_lock(l->mutex);
-    l->boresight = b;
-  } else if (event == "model") {
-    auto m = api::attached_model(*db_, session);
-    std::lock_guard live_lock(l->mutex);
-    l->model = std::move(m);
+  {
+    std::lock_guard lock(mutex_);
+    const auto l = live(session);
+    if (event == "boresight") {
+      const auto b = api::session_boresight(*db_, session);
+      std::lock_guard live_lock(l->mutex);
+      l->boresight = b;
+    } else if (event == "model") {
+      auto m = api::attached_model(*db_, session);
+      std::lock_guard live_lock(l->mutex);
+      l->model = std::move(m);
+    }
+    l->hub.publish(event, data.dump());
   }
-  l->hub.publish(event, data.dump());
+  if (event == "trial") {  // perhaps a verdict the session's run waits for (mutex_ not held:
+    std::lock_guard lock(runners_mutex_);  // start_run takes runners_mutex_, then mutex_)
+    if (const auto it = runners_.find(session); it != runners_.end()) it->second->verdict_given();
+  }
 }
 
 json SessionAcquisition::start_run(storage::Id session, std::vector<api::TrialRequest> plan,

@@ -43,6 +43,12 @@ void SessionRunner::abort() {
   changed_.notify_all();
 }
 
+void SessionRunner::verdict_given() {
+  std::lock_guard lock(mutex_);
+  verdict_ = true;
+  changed_.notify_all();
+}
+
 bool SessionRunner::finished() const {
   std::lock_guard lock(mutex_);
   return state_ == "finished" || state_ == "aborted" || state_ == "failed";
@@ -93,7 +99,7 @@ void SessionRunner::run() {
 void SessionRunner::run_plan() {
   const storage::Id session = plan_.empty() ? 0 : plan_[0].session;
   storage::Database db = storage::Database::open(db_path_);
-  for (;;) {
+  for (bool first = true;; first = false) {
     bool pause = false;
     {
       std::lock_guard lock(mutex_);
@@ -110,14 +116,19 @@ void SessionRunner::run_plan() {
       if (abort_) break;
     }
     const api::TrialRequest& r = plan_[index_];
+    const double rest = first ? 0 : rest_s_;  // then the trial's own get-ready countdown
+    const double lead = rest + r.get_ready_s;
+    const std::int64_t now_ms = api::unix_time_ms();
     acquisition_.notify(session, "cue",
                         {{"movement", r.movement},
                          {"repetition", r.repetition},
                          {"seconds", r.seconds},
-                         {"starts_in_s", rest_s_},
-                         {"starts_at_ms", api::unix_time_ms() + std::llround(rest_s_ * 1000)},
+                         {"rest_s", rest},
+                         {"rest_ends_at_ms", now_ms + std::llround(rest * 1000)},
+                         {"starts_in_s", lead},
+                         {"starts_at_ms", now_ms + std::llround(lead * 1000)},
                          {"target_deg", api::posture_json(r.shown_target)}});
-    if (!wait_unless_stopped(std::chrono::duration<double>(rest_s_))) continue;
+    if (!wait_unless_stopped(std::chrono::duration<double>(rest))) continue;
     storage::Id trial = 0;
     try {
       trial = acquisition_.start_trial(r);
@@ -147,10 +158,28 @@ void SessionRunner::run_plan() {
         break;
       }
     }
-    const auto t = storage::find_trial(db, trial);
+    auto t = storage::find_trial(db, trial);
+    if (t && t->status == "review") {  // the experimenter's verdict: accept or reject
+      announce("review");
+      while (t && t->status == "review") {
+        std::unique_lock lock(mutex_);
+        changed_.wait_for(lock, std::chrono::milliseconds(200), [&] { return abort_ || verdict_; });
+        verdict_ = false;
+        if (abort_) break;
+        lock.unlock();
+        t = storage::find_trial(db, trial);
+      }
+      {
+        std::lock_guard lock(mutex_);
+        if (abort_) break;
+      }
+      announce("running");
+    }
     std::lock_guard lock(mutex_);
     if (t && t->status == "done")
       ++index_;
+    else if (t && t->status == "rejected" && !abort_)
+      continue;  // the experimenter's verdict: record it again
     else if (!abort_)
       pause_ = true;  // interrupted: the operator decides; resuming records it again
   }

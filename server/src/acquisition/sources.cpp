@@ -83,7 +83,9 @@ void ReplaySource::load(const api::Cue& c) {
     page.after_id = trials.back().id;
     for (const auto& t : trials) {
       if (t.repetition != c.repetition || t.frame_count == 0) continue;
-      const auto rank = [](const storage::Trial& x) { return std::pair(x.status == "done", x.id); };
+      const auto rank = [](const storage::Trial& x) {  // accepted, then waiting for review, newest
+        return std::tuple(x.status == "done", x.status == "review", x.id);
+      };
       if (!best || rank(t) > rank(*best)) best = t;
     }
   }

@@ -2,7 +2,7 @@
 import assert from 'node:assert/strict';
 import { test } from 'node:test';
 
-import { endsAtMs, ServerClock } from '../../js/clock.js';
+import { endsAtMs, ServerClock, trialPhase } from '../../js/clock.js';
 
 test('with no sample the local clock is taken as the server\'s', () => {
   const c = new ServerClock();
@@ -45,4 +45,13 @@ test('a timed read samples the clock and passes the body on', async () => {
 
 test('a trial ends its seconds after it started', () => {
   assert.equal(endsAtMs({ started_at_ms: 1000, seconds: 5 }), 6000);
+});
+
+test('a trial counts down its get-ready time, then its recording, on the server clock', () => {
+  // Asked for at 1 000 ms with a 3 s get-ready: its first frame is due at 4 000, 5 s long.
+  const r = { started_at_ms: 4000, seconds: 5 };
+  assert.deepEqual(trialPhase(r, 1000), { phase: 'get ready', until: 4000 });
+  assert.deepEqual(trialPhase(r, 3999), { phase: 'get ready', until: 4000 });
+  assert.deepEqual(trialPhase(r, 4000), { phase: 'recording', until: 9000 });
+  assert.deepEqual(trialPhase(r, 9000), { phase: 'ended', until: 9000 });
 });

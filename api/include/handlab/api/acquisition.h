@@ -44,6 +44,8 @@ struct TrialRequest {
   analysis::Posture target{};  // what a simulated hand performs
   // The protocol's target, shown to the participant; none: "no target defined".
   std::optional<analysis::Posture> shown_target;
+  double get_ready_s = 0;    // the countdown between the request and the first frame stored
+  bool auto_accept = false;  // false: the recorded trial ends as "review", not "done"
 };
 
 // A configured tracker and what it is doing now.

@@ -28,6 +28,8 @@ struct ProtocolSpec {
   std::string name;
   double rate_hz = 100.0;
   double boresight_window_s = 1.0;
+  double get_ready_s = 3.0;  // the countdown before each trial records
+  bool auto_accept = false;  // false: a recorded trial waits as "review" for a verdict
   std::vector<MovementSpec> movements;
   const MovementSpec* movement(const std::string& id) const;
 };
@@ -43,6 +45,10 @@ ProtocolSpec parse_protocol(const nlohmann::json& doc, const std::string& source
 // the latest stored is version 1 as HandLab shipped it, without target postures, unedited;
 // returns the id of its latest version. Sessions keep the version they have.
 storage::Id ensure_default_protocol(storage::Database& db);
+
+// A trial as people read it, in messages: "P1 · rep 2 · attempt 1" (web/js/names.js's numbering,
+// without the movement's name); database ids stay in URLs.
+std::string trial_name(const storage::Trial& t);
 
 // Whether every trial the session's protocol plans has an accepted (done) attempt.
 bool session_plan_complete(storage::Database& db, storage::Id session);

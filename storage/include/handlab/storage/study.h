@@ -100,7 +100,9 @@ struct Trial {
   std::string movement;
   int repetition = 1;
   int attempt = 1;
-  std::string status = "planned";  // planned | recording | done | interrupted | rejected
+  // planned | recording | review (recorded, waiting for a verdict) | done (accepted) |
+  // interrupted | rejected
+  std::string status = "planned";
   std::optional<std::string> started_at, ended_at;
   std::optional<double> nominal_rate_hz, measured_rate_hz;
   std::int64_t frame_count = 0;
@@ -112,6 +114,7 @@ struct Trial {
   std::optional<std::array<std::int64_t, 16>> station_counts;  // frames each station reported
   std::string acquisition;           // what the recorder did (source, device rate, decimation)
   std::int64_t damaged_records = 0;  // refused by the recorder, not stored
+  std::string note;                  // the experimenter's, at most 2000 bytes
 };
 struct TrialFilter {
   std::optional<Id> session_id;

@@ -33,11 +33,15 @@ struct TrialPlan {
   double seconds = 5.0;
   double rate_hz = 100.0;   // of the frames the source delivers
   std::string acquisition;  // stored with the trial: what was done to get its frames
+  // The trial exists (status "recording", with no frames) this long before its first frame:
+  // the participant's get-ready countdown. Frames delivered meanwhile are not stored.
+  double get_ready_s = 0;
+  bool review = false;  // a complete trial ends as "review" (waits for a verdict), else "done"
 };
 
 struct TrialResult {
   storage::Id trial_id = 0;
-  std::string status;  // done | interrupted
+  std::string status;  // done | review | interrupted
   std::int64_t frames = 0;
   std::int64_t dropped_frames = 0;  // device frames lost (the source's dropped_before)
   // Records refused: by the source (a frame count that disagrees with its frame's) and by the

@@ -1,9 +1,11 @@
 #pragma once
-// Runs a session's remaining trials by itself: cue (with a countdown on the live stream), record,
-// next — until the plan is done, paused, or aborted. Pause takes effect after the trial being
-// recorded; resume goes on with the next one; abort ends the trial now (rejected) and the run.
-// A trial that ends interrupted pauses the run, so the operator decides; resuming records it
-// again as a new attempt.
+// Runs a session's remaining trials by itself: a cue on the live stream (the next movement, with
+// a countdown over the rest between trials and the trial's get-ready time), record, wait for the
+// verdict, next — until the plan is done, paused, or aborted. A trial that ends in review waits
+// (state "review") for the experimenter: accepted, the run goes on; rejected, it is recorded
+// again as a new attempt. Pause takes effect after the trial being recorded; resume goes on;
+// abort ends the trial now (rejected) and the run. A trial that ends interrupted pauses the run,
+// so the operator decides; resuming records it again as a new attempt.
 #include <handlab/api/acquisition.h>
 
 #include <condition_variable>
@@ -15,7 +17,7 @@ namespace handlab::server::acquisition {
 
 class SessionRunner {
  public:
-  // `rest_s`: the cue's countdown before each trial.
+  // `rest_s`: the rest after a trial's verdict, before the next trial's get-ready countdown.
   SessionRunner(api::Acquisition& acquisition, std::string db_path,
                 std::vector<api::TrialRequest> plan, double rest_s);
   ~SessionRunner();  // aborts
@@ -23,6 +25,7 @@ class SessionRunner {
   void pause();
   void resume();
   void abort();
+  void verdict_given();          // a trial's status changed: the run in review looks again now
   nlohmann::json state() const;  // {"state", "index", "total", "next", "last_trial_id"}
   bool finished() const;
 
@@ -38,9 +41,9 @@ class SessionRunner {
   double rest_s_;
   mutable std::mutex mutex_;
   std::condition_variable changed_;
-  std::string state_ = "running";  // running | paused | finished | aborted | failed
+  std::string state_ = "running";  // running | review | paused | finished | aborted | failed
   std::string error_;
-  bool pause_ = false, abort_ = false;
+  bool pause_ = false, abort_ = false, verdict_ = false;
   std::size_t index_ = 0;  // the plan's next trial
   storage::Id last_trial_ = 0;
   std::thread thread_;
