@@ -22,7 +22,9 @@ bool no_body(const Request& r) { return r.body.empty() && !r.body_stream && !r.b
 bool body_required(const Route& r) {
   if (r.request_type != "application/json" || r.request_schema.empty()) return true;
   const auto text = schema_text(r.request_schema);
-  return !text || !nlohmann::json::parse(*text).value("required", nlohmann::json::array()).empty();
+  const nlohmann::json schema = text ? nlohmann::json::parse(*text) : nlohmann::json();
+  return !text || !schema.value("required", nlohmann::json::array()).empty() ||
+         schema.value("minProperties", 0) > 0;
 }
 
 std::vector<std::string_view> segments(std::string_view path) {

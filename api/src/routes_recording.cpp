@@ -178,8 +178,9 @@ void require_no_run(Acquisition& acq, storage::Id session) {
   const std::string run = acq.run_state(session).at("state");
   if (run == "running" || run == "paused" || run == "review")
     throw Conflict("session " + std::to_string(session) + " is running its plan (" + run +
-                   "): pause or abort the run first, or give your verdict on its trial — a "
-                   "rejected one is recorded again by the run");
+                   (run == "paused" ? "): abort the run first"
+                                    : "): abort the run first, or give your verdict on its trial "
+                                      "(a rejected one is recorded again by the run)"));
 }
 
 // Starts recording a trial of the session: needs both boresight stages and no run going.
@@ -198,10 +199,30 @@ Response start(Context& c, Acquisition& acq, const TrialRequest& r) {
   return res;
 }
 
+// Gives a trial the verdict `to` ("done": accepted, or "rejected"; `why` for the audit trail),
+// unless its status changed since `t` was read (409); tells the live stream. An accepted trial
+// may complete the session's plan: the pipelines that run on completion are queued then.
+void give_verdict(Context& c, Acquisition* acq, JobScheduler* jobs, const storage::Trial& t,
+                  const std::string& to, const std::string& why = "") {
+  {
+    storage::Transaction tx(c.db);
+    if (!storage::set_trial_status(c.db, t.id, t.status, to))
+      throw Conflict(trial_name(t) + " changed meanwhile; look again");
+    storage::audit(c.db, c.actor(), "update", "trial", t.id, t.status + " -> " + to + why);
+    tx.commit();
+  }
+  if (acq) acq->notify(t.session_id, "trial", {{"trial_id", t.id}, {"status", to}});
+  if (to == "done") try {  // the verdict stands whatever the pipelines do
+      if (!run_completion_pipelines(c.db, t.session_id, c.actor()).empty() && jobs) jobs->notify();
+    } catch (const std::exception& e) {
+      std::cerr << "handlab: pipelines on completion of session " << t.session_id << ": "
+                << e.what() << '\n';
+    }
+}
+
 // Accept (done) a recorded trial in review, or a rejected one, or reject one that is not
-// recording (`to`: "" keeps the status); `note`, if given, replaces the trial's note. Idempotent.
-// An accepted trial may complete the session's plan: the pipelines that run on completion are
-// queued then.
+// recording (`to`: "" keeps the status); `note`, if given, replaces the trial's note, also while
+// it records. Idempotent.
 Response set_verdict(Context& c, Acquisition* acq, JobScheduler* jobs, const std::string& to,
                      const std::optional<std::string>& note = std::nullopt) {
   auto t = storage::find_trial(c.db, c.id());
@@ -213,27 +234,16 @@ Response set_verdict(Context& c, Acquisition* acq, JobScheduler* jobs, const std
   if (!allowed)
     throw Conflict(trial_name(*t) + " is " + t->status + "; it cannot be " +
                    (to == "done" ? "accepted" : "rejected"));
-  const bool verdict = !to.empty() && t->status != to;
-  if (verdict || (note && *note != t->note)) {
-    const std::string from = t->status;
-    if (verdict) t->status = to;
-    if (note) t->note = *note;
+  if (note && *note != t->note) {
     storage::Transaction tx(c.db);
-    storage::update_trial(c.db, *t);
-    storage::audit(c.db, c.actor(), "update", "trial", t->id,
-                   verdict ? from + " -> " + to : "note: " + t->note);
+    storage::set_trial_note(c.db, t->id, *note);
+    storage::audit(c.db, c.actor(), "update", "trial", t->id, "note: " + *note);
     tx.commit();
     if (acq)
       acq->notify(t->session_id, "trial",
-                  {{"trial_id", t->id}, {"status", t->status}, {"note", t->note}});
-    if (verdict && to == "done") try {  // the verdict stands whatever the pipelines do
-        if (!run_completion_pipelines(c.db, t->session_id, c.actor()).empty() && jobs)
-          jobs->notify();
-      } catch (const std::exception& e) {
-        std::cerr << "handlab: pipelines on completion of session " << t->session_id << ": "
-                  << e.what() << '\n';
-      }
+                  {{"trial_id", t->id}, {"status", t->status}, {"note", *note}});
   }
+  if (!to.empty() && t->status != to) give_verdict(c, acq, jobs, *t, to);
   return json_response(to_json(*storage::find_trial(c.db, t->id)));
 }
 
@@ -346,19 +356,11 @@ void Router::add_recording_routes() {
          const auto trials = session_trials(c.db, s.session.id);
          if (trials.empty())
            throw Conflict("session " + std::to_string(s.session.id) + " has no trial to repeat");
-         storage::Trial last = trials.back();
+         const storage::Trial last = trials.back();
          if (last.status == "recording")
            throw Conflict(trial_name(last) + " is recording; stop it first");
-         if (last.status == "done" || last.status == "review") {
-           const std::string from = last.status;
-           last.status = "rejected";
-           storage::Transaction tx(c.db);
-           storage::update_trial(c.db, last);
-           storage::audit(c.db, c.actor(), "update", "trial", last.id,
-                          from + " -> rejected (repeat)");
-           tx.commit();
-           acq.notify(s.session.id, "trial", {{"trial_id", last.id}, {"status", "rejected"}});
-         }
+         if (last.status == "done" || last.status == "review")
+           give_verdict(c, &acq, jobs_, last, "rejected", " (repeat)");
          return start(c, acq, trial_request(s, last.movement, last.repetition, 0, c.body));
        }});
   add({"POST", "/api/v1/sessions/{id}/trials/stop",
@@ -453,8 +455,10 @@ void Router::add_recording_routes() {
 
   // ---- the plan run by itself ----
   add({"POST", "/api/v1/sessions/{id}/run",
-       "record the plan's remaining trials one after another: a cue with a countdown of rest_s "
-       "(default 3) on the live stream, then the trial; an interrupted trial pauses the run",
+       "record the plan's remaining trials one after another: a cue on the live stream, the rest "
+       "(rest_s, default 3) and the trial's get-ready countdown, the trial, then its verdict "
+       "(state review: accepted, the run goes on; rejected, it records the trial again); an "
+       "interrupted or aborted trial pauses the run",
        Role::experimenter, "application/json", "session-run.schema.json", [this](Context& c) {
          Acquisition& acq = available(acquisition_);
          const SessionSetup s = setup(c);

@@ -410,7 +410,7 @@ bool update_trial(Database& db, const Trial& t) {
         "UPDATE trials SET status = ?2, started_at = ?3, ended_at = ?4, nominal_rate_hz = ?5, "
         "measured_rate_hz = ?6, frame_count = ?7, dropped_frames = ?8, resync_events = ?9, "
         "device_errors = ?10, clock_offset_s = ?11, clock_drift_ppm = ?12, station_counts = ?13, "
-        "acquisition = ?14, damaged_records = ?15, note = ?16 WHERE id = ?1")
+        "acquisition = ?14, damaged_records = ?15 WHERE id = ?1")
       .bind(1, t.id)
       .bind(2, t.status)
       .bind(3, t.started_at)
@@ -426,8 +426,21 @@ bool update_trial(Database& db, const Trial& t) {
       .bind(13, counts_text(t.station_counts))
       .bind(14, t.acquisition)
       .bind(15, t.damaged_records)
-      .bind(16, t.note)
       .run();
+  return changed(db);
+}
+
+bool set_trial_status(Database& db, Id id, const std::string& from, const std::string& to) {
+  db.statement("UPDATE trials SET status = ?3 WHERE id = ?1 AND status = ?2")
+      .bind(1, id)
+      .bind(2, from)
+      .bind(3, to)
+      .run();
+  return changed(db);
+}
+
+bool set_trial_note(Database& db, Id id, const std::string& note) {
+  db.statement("UPDATE trials SET note = ?2 WHERE id = ?1").bind(1, id).bind(2, note).run();
   return changed(db);
 }
 

@@ -441,6 +441,7 @@ TEST_F(Lab, ARunRecordsThePlanByItselfWaitsForVerdictsAndPausesResumesAndAborts)
   capture_boresight(s);
   EXPECT_EQ(body(get(s + "/run")).at("state"), "none");
   EXPECT_EQ(post(s + "/run/pause", "", "experimenter")->status, 409);  // nothing running
+  const auto t0 = std::chrono::steady_clock::now();
   const auto started = post(s + "/run", R"({"rest_s": 0.2})", "experimenter");
   ASSERT_EQ(started->status, 202) << started->body;
   EXPECT_EQ(body(started).at("total"), 4);
@@ -459,7 +460,6 @@ TEST_F(Lab, ARunRecordsThePlanByItselfWaitsForVerdictsAndPausesResumesAndAborts)
     return r;
   };
   // The first trial: its get-ready countdown, then 0.2 s recorded, then it waits for a verdict.
-  const auto t0 = std::chrono::steady_clock::now();
   json review = wait_for("review");
   ASSERT_EQ(review.at("state"), "review") << review.dump();
   EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(300));
@@ -469,8 +469,7 @@ TEST_F(Lab, ARunRecordsThePlanByItselfWaitsForVerdictsAndPausesResumesAndAborts)
   EXPECT_EQ(by_hand->status, 409) << by_hand->body;
   EXPECT_NE(body(by_hand).at("detail").get<std::string>().find("running its plan"),
             std::string::npos);
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  EXPECT_EQ(body(get(s + "/run")).at("index"), 0);  // nothing recorded meanwhile
+  EXPECT_FALSE(body(get(s + "/recorder")).at("recording").get<bool>());  // it waits
   // Rejected: recorded again as attempt 2.
   ASSERT_EQ(post("/api/v1/trials/" + std::to_string(first) + "/reject", "", "experimenter")->status,
             200);

@@ -103,6 +103,22 @@ TEST_F(Jobs, APcaJobGivesTheReferenceAndAnIdenticalRequestTheStoredResult) {
   EXPECT_EQ(body(get(figure + ".json")).at("series").size(), 1u);
   EXPECT_EQ(get(figure + ".gif")->status, 404);
   EXPECT_EQ(get("/api/v1/jobs/" + std::to_string(id) + "/figures/nothing.svg")->status, 404);
+  // Its numbers as tables: the explained variance of every component, the RMSE per k.
+  EXPECT_EQ(done.at("tables"), (json{"explained_variance", "reconstruction_rmse"}));
+  const auto table = get("/api/v1/jobs/" + std::to_string(id) + "/tables/explained_variance.csv");
+  ASSERT_EQ(table->status, 200);
+  std::istringstream rows(table->body);
+  std::string line;
+  std::getline(rows, line);
+  EXPECT_EQ(line, "participant,group,component,eigenvalue,explained_variance_ratio,cumulative");
+  for (std::size_t i = 0; std::getline(rows, line); ++i) {
+    ASSERT_LT(i, 45u);
+    const std::string ratio = line.substr(0, line.rfind(','));
+    EXPECT_NEAR(std::stod(ratio.substr(ratio.rfind(',') + 1)), ref[i].get<double>(), 1e-6) << line;
+    EXPECT_EQ(line.rfind("P01,combined," + std::to_string(i + 1) + ",", 0), 0u) << line;
+  }
+  const auto errors = get("/api/v1/jobs/" + std::to_string(id) + "/tables/reconstruction_rmse.csv");
+  EXPECT_NE(errors->body.find("\nP01,combined,6,"), std::string::npos) << errors->body;
 
   // The progress stream of an ended job: its last state, then the end.
   const auto events = get("/api/v1/jobs/" + std::to_string(id) + "/events");

@@ -312,7 +312,9 @@ TEST_F(Lab, AReplayedSessionGivesTheStoredSamplesBack) {
   for (std::size_t s = 0; s < qa.size(); ++s)
     for (int k = 0; k < 4; ++k)
       EXPECT_NEAR(qa[s]["q"][k].get<double>(), qb[s]["q"][k].get<double>(), 1e-12);
-  const int copy = start(b, {{"movement", "P4"}, {"seconds", 0.5}}).at("trial_id");
+  // After a get-ready countdown, too: the replay starts with the trial's first frame.
+  const int copy =
+      start(b, {{"movement", "P4"}, {"seconds", 0.5}, {"get_ready_s", 0.3}}).at("trial_id");
   ASSERT_EQ(finished(copy).at("status"), "review");
   EXPECT_EQ(samples(copy).at("quaternions"), samples(original).at("quaternions"));
 }

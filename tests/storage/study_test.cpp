@@ -547,12 +547,14 @@ TEST(Migrations, TheTrialReviewRebuildKeepsTrialsSamplesAndForeignKeys) {
   EXPECT_EQ(t.status, "done");
   EXPECT_EQ(t.note, "");
   EXPECT_EQ(read_samples(db, trial).frames(), 7u);
-  t.status = "review";
-  t.note = "moved at 2 s";
+  EXPECT_TRUE(set_trial_status(db, trial, "done", "review"));
+  EXPECT_FALSE(set_trial_status(db, trial, "done", "rejected"));  // it is no longer done
+  EXPECT_TRUE(set_trial_note(db, trial, "moved at 2 s"));
+  t.frame_count = 8;  // the recorder's own copy, without the note: the note stays
   EXPECT_TRUE(update_trial(db, t));
   EXPECT_EQ(find_trial(db, trial)->note, "moved at 2 s");
-  t.note = std::string(2001, 'x');
-  EXPECT_THROW(update_trial(db, t), StorageError);
+  EXPECT_EQ(find_trial(db, trial)->status, "done");  // update_trial writes its copy's status
+  EXPECT_THROW(set_trial_note(db, trial, std::string(2001, 'x')), StorageError);
   // Foreign keys are on again: a trial with samples cannot go, a chunk of no trial cannot come.
   const std::string remove = "DELETE FROM trials WHERE id = " + std::to_string(trial);
   EXPECT_EQ(sqlite3_exec(db.handle(), remove.c_str(), nullptr, nullptr, nullptr),

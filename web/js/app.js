@@ -1,12 +1,12 @@
 // The operator console: participants, sessions, the session runner with its live hand, and
 // analysis jobs. A hash route per page; every API error is shown beside the control it came from.
 import { all, api, ApiError, blobUrl, showError, token, authHeaders } from './api.js';
-import { attempt, download, el, errorBox } from './dom.js';
+import { attempt, download, el, errorBox, localTime } from './dom.js';
 import { HandView } from './hand3d.js';
 import { protocolsPage } from './protocol-page.js';
 import { sessionPage } from './session-page.js';
 import { FINGERS, planTrial, trialName } from './names.js';
-import { frameAt, valueOf, widgetOf } from './params.js';
+import { defaultText, frameAt, labelOf, valueOf, widgetOf } from './params.js';
 import { readEvents } from './sse.js';
 import { TrialChart } from './strip.js';
 
@@ -124,7 +124,7 @@ async function sessionsPage(participantId) {
         el('td', {}, el('a', { href: `#/session/${s.id}`, text: `Session ${s.id}` })),
         el('td', { text: code.get(s.participant_id) ?? '' }), el('td', { text: protocolName.get(s.protocol_id) ?? '' }),
         el('td', { text: s.tracker || 'simulated' }),
-        el('td', { text: new Date(s.created_at).toLocaleString([], { dateStyle: 'medium', timeStyle: 'short' }) }))))));
+        el('td', { text: localTime(s.created_at) }))))));
   if (participantId) who.focus();
 }
 
@@ -220,33 +220,73 @@ async function trialPage(id) {
 // ---- results ----
 // A form for a job type's parameters, from its JSON Schema: simple fields as inputs, the rest
 // as JSON. Returns [element, read()].
-function paramsForm(schema) {
+// A job's parameters as a form made from its schema: each field labelled by its title, with its
+// help and default; enums as selects, sets of values as boxes to tick, lists as comma-separated
+// text, objects as their own fields, JSON only for what has no better control. Returns the
+// fieldset and a function reading the parameters that differ from the defaults.
+let fieldIds = 0;
+function paramsForm(schema, legend = 'Parameters') {
   const fields = Object.entries(schema.properties ?? {}).map(([name, p]) => {
-    let input;
+    const id = `param-${++fieldIds}`;
+    const help = [p.description, defaultText(p)].filter(Boolean).join('; ');
+    const helpId = `${id}-help`;
+    const described = help ? { 'aria-describedby': helpId } : {};
+    const note = help ? el('span', { id: helpId, class: 'muted help', text: help }) : '';
     const widget = widgetOf(p);
-    if (widget === 'select') input = el('select', {}, ...p.enum.map((v) => el('option', { value: JSON.stringify(v), text: String(v), selected: v === p.default })));
-    else if (widget === 'checkbox') input = el('input', { type: 'checkbox', checked: p.default === true });
-    else if (widget === 'number') input = el('input', { type: 'number', step: p.type === 'integer' ? 1 : 'any', value: p.default ?? '' });
-    else input = el('textarea', { rows: 2, placeholder: p.default !== undefined ? JSON.stringify(p.default) : 'JSON' });
-    return { name, p, input };
+    const row = (control, raw) => ({ name, p, raw, element: el('div', { class: 'param' }, el('label', { for: id, text: labelOf(name, p) }), control, note) });
+    if (widget === 'object') {
+      const [set, read] = paramsForm(p, labelOf(name, p));
+      if (help) set.append(el('p', { class: 'muted help', text: help }));
+      return { name, p, raw: read, element: set };
+    }
+    if (widget === 'choices') {
+      const boxes = p.items.enum.map((v) => el('input', { type: 'checkbox', value: v, checked: (p.default ?? []).includes(v), 'aria-label': `${labelOf(name, p)}: ${v}` }));
+      const set = el('fieldset', { class: 'choices', ...described }, el('legend', { text: labelOf(name, p) }),
+        ...boxes.map((b) => el('label', {}, b, ` ${b.value}`)), note);
+      return { name, p, raw: () => boxes.filter((b) => b.checked).map((b) => b.value), element: set };
+    }
+    if (widget === 'select') {
+      const input = el('select', { id, ...described }, ...p.enum.map((v) => el('option', { value: JSON.stringify(v), text: String(v), selected: v === p.default })));
+      return row(input, () => input.value);
+    }
+    if (widget === 'checkbox') {
+      const input = el('input', { id, type: 'checkbox', checked: p.default === true, ...described });
+      return row(input, () => input.checked);
+    }
+    if (widget === 'number') {
+      const integer = (Array.isArray(p.type) ? p.type : [p.type]).includes('integer');
+      const input = el('input', { id, type: 'number', step: integer ? 1 : 'any', min: p.minimum, max: p.maximum, value: p.default ?? '', ...described });
+      if (!(Array.isArray(p.type) && p.type.includes('null'))) return row(input, () => ({ value: input.value, none: false }));
+      const none = el('input', { type: 'checkbox', checked: p.default === null, 'aria-label': `${labelOf(name, p)}: none` });
+      const sync = () => { input.disabled = none.checked; };
+      none.addEventListener('change', sync);
+      sync();
+      return row(el('span', { class: 'nullable' }, input, el('label', { class: 'none' }, none, ' none')), () => ({ value: input.value, none: none.checked }));
+    }
+    if (widget === 'text' || widget === 'list') {
+      const input = el('input', { id, type: 'text', placeholder: widget === 'list' ? 'comma-separated' : '', value: widget === 'list' && p.default ? p.default.join(', ') : '', ...described });
+      return row(input, () => input.value);
+    }
+    const input = el('textarea', { id, rows: 2, placeholder: p.default !== undefined ? JSON.stringify(p.default) : 'JSON', ...described });
+    return row(input, () => input.value);
   });
   const read = () => Object.fromEntries(fields
-    .map(({ name, p, input }) => [name, valueOf(name, p, input.type === 'checkbox' ? input.checked : input.value)])
+    .map(({ name, p, raw }) => [name, valueOf(labelOf(name, p), p, raw())])
     .filter(([, v]) => v !== undefined));
-  return [el('fieldset', {}, el('legend', { text: 'Parameters' }),
-    ...fields.map(({ name, p, input }) => el('label', {}, `${name} `, input,
-      p.description ? el('span', { class: 'muted', text: ` ${p.description}` }) : ''))), read];
+  return [el('fieldset', { class: 'params' }, el('legend', { text: legend }), ...fields.map((f) => f.element)), read];
 }
 
 async function resultsPage() {
   const box = errorBox();
   const mine = current();
-  const [types, sessions, jobs] = (await attempt(box, () => Promise.all([
-    api('GET', '/api/v1/job-types'), all('/api/v1/sessions'), api('GET', '/api/v1/jobs?limit=50')]))) ?? [{ items: [] }, [], { items: [] }];
+  const [types, sessions, jobs, participants] = (await attempt(box, () => Promise.all([
+    api('GET', '/api/v1/job-types'), all('/api/v1/sessions'), api('GET', '/api/v1/jobs?limit=50'),
+    all('/api/v1/participants')]))) ?? [{ items: [] }, [], { items: [] }, []];
+  const code = new Map(participants.map((p) => [p.id, p.code]));
   if (!mine()) return;
   const type = el('select', { 'aria-label': 'job type' }, ...types.items.map((t) => el('option', { value: t.type, text: t.type, selected: t.type === 'pca' })));
   const picks = el('select', { multiple: true, size: 5, 'aria-label': 'sessions to analyse' },
-    ...sessions.map((s) => el('option', { value: s.id, text: `Session ${s.id}`, selected: true })));
+    ...sessions.map((s) => el('option', { value: s.id, text: `${code.get(s.participant_id) ?? '?'} · session ${s.id}`, selected: true })));
   const formSlot = el('div');
   let read = () => ({});
   const loadForm = async () => {
@@ -272,7 +312,7 @@ async function resultsPage() {
     el('h3', { text: 'Jobs' }),
     el('table', {}, el('tbody', {}, ...jobs.items.map((j) => el('tr', {},
       el('td', {}, el('a', { href: `#/job/${j.id}`, text: `Job ${j.id}` })), el('td', { text: j.type }),
-      el('td', { text: j.status }), el('td', { text: j.created_at }))))));
+      el('td', { text: j.status }), el('td', { text: localTime(j.created_at) }))))));
   await loadForm();
 }
 
@@ -299,7 +339,8 @@ async function jobPage(id) {
     figures.replaceChildren(...await Promise.all(job.figures.map(async (f) => {
       const img = el('img', { alt: `figure ${f}`, 'data-figure': f });
       attempt(box, () => blobUrl(`${url}/figures/${f}.svg`)).then((src) => { if (src) img.src = src; });
-      return el('figure', {}, img, el('figcaption', { text: f }));
+      return el('figure', {}, img, el('figcaption', {}, `${f} `,
+        ...['svg', 'png', 'pdf', 'json'].map((ext) => download(ext.toUpperCase(), `${url}/figures/${f}.${ext}`, `job-${id}-${f}.${ext}`, box))));
     })));
   };
   const controller = new AbortController();

@@ -127,7 +127,9 @@ async function listen() {
           clearInterval(ticker);
           countdown.textContent = ['review', 'done'].includes(data.status) ? 'Thank you' : '';
           showNext().catch(() => {});
-        }  // a verdict or a note: nothing the participant needs to see
+        } else if (event === 'trial' && data.status === 'rejected') {  // recorded again: it comes next
+          showNext().catch(() => {});
+        }  // an acceptance or a note: nothing the participant needs to see
       });
     } catch {
       // the server went away: try again
@@ -141,5 +143,7 @@ listen();
 const full = document.getElementById('full-screen');
 const toggleFull = () => (document.fullscreenElement ? document.exitFullscreen() : document.documentElement.requestFullscreen()).catch(() => {});
 full.addEventListener('click', toggleFull);
-document.addEventListener('keydown', (e) => { if (e.key.toLowerCase() === 'f') toggleFull(); });
+document.addEventListener('keydown', (e) => {
+  if (e.key.toLowerCase() === 'f' && !e.ctrlKey && !e.metaKey && !e.altKey && !e.repeat) toggleFull();
+});
 document.addEventListener('fullscreenchange', () => { full.hidden = Boolean(document.fullscreenElement); });

@@ -40,3 +40,6 @@ export function download(label, path, name, box) {
   });
   return el('span', {}, a, ' ');
 }
+
+// A stored UTC time as this browser's local date and time.
+export const localTime = (iso) => (iso ? new Date(iso).toLocaleString([], { dateStyle: 'medium', timeStyle: 'short' }) : '');

@@ -2,7 +2,7 @@
 // verdict on each (Accept, or Repeat after a confirmation), a run of the whole plan, and the live
 // hand. Every button is enabled only when it applies; each error shows beside its control.
 import { api, authHeaders } from './api.js';
-import { attempt, download, el, errorBox } from './dom.js';
+import { attempt, download, el, errorBox, localTime } from './dom.js';
 import { ServerClock, trialPhase } from './clock.js';
 import { HandView } from './hand3d.js';
 import { FINGERS, planTrial, trialName } from './names.js';
@@ -11,7 +11,6 @@ import { StripChart } from './strip.js';
 
 const ACTIVE_RUN = ['running', 'review', 'paused'];
 
-const localTime = (iso) => (iso ? new Date(iso).toLocaleString([], { dateStyle: 'medium', timeStyle: 'short' }) : '');
 const duration = (s) => {
   const m = Math.floor(s / 60);
   return `${Math.floor(m / 60)}:${String(m % 60).padStart(2, '0')}:${String(Math.floor(s % 60)).padStart(2, '0')}`;
@@ -112,6 +111,7 @@ export async function sessionPage(main, id) {
     if (!t) return;
     const yes = el('button', { type: 'button', class: 'primary', text: 'Yes, repeat',
       on: { click: () => {
+        repeat.focus();
         confirmBox.hidden = true;
         act(trialBox, () => (ACTIVE_RUN.includes(run.state) ? verdict(t.trial_id, 'reject') : api('POST', `${base}/trials/repeat`)));
       } } });
@@ -125,7 +125,8 @@ export async function sessionPage(main, id) {
   const runPlan = button('Run the plan', 'P', () => api('POST', `${base}/run`, { rest_s: Number(rest.value) }), '', runBox);
   const pause = button('Pause', 'U', () => api('POST', `${base}/run/pause`), '', runBox);
   const resume = button('Resume', 'E', () => api('POST', `${base}/run/resume`), '', runBox);
-  const abortRun = button('Abort run', 'B', () => api('POST', `${base}/run/abort`), '', runBox);
+  const abortRun = el('button', { type: 'button', class: 'big', text: 'Abort run',  // no key: it rejects a trial
+    on: { click: () => act(runBox, () => api('POST', `${base}/run/abort`)) } });
 
   const capture = (stage) => el('button', {
     type: 'button', class: 'big', text: `Capture stage ${stage}`,
@@ -160,7 +161,7 @@ export async function sessionPage(main, id) {
   const drawPlan = () => {
     const key = JSON.stringify(plan.trials);
     // Not while a note is being written there; not when nothing changed.
-    if (key === shownPlan || planList.contains(document.activeElement) && document.activeElement !== planList) return;
+    if (key === shownPlan || (planList.contains(document.activeElement) && document.activeElement.matches('input'))) return;
     shownPlan = key;
     const recording = plan.recorder?.recording ? plan.recorder.trial_id : null;
     const isCurrent = (t) => t.attempts.some((a) => a.trial_id === recording || a.status === 'review') ||
@@ -195,10 +196,12 @@ export async function sessionPage(main, id) {
   };
 
   // ---- state from the server ----
+  let reads = 0;  // refreshes overlap (events, the poll, actions): only the newest is shown
   async function refresh() {
+    const mine = ++reads;
     const read = await attempt(refreshBox, () => Promise.all([
       clock.timed(() => api('GET', `${base}/plan`)), api('GET', `${base}/run`)]));
-    if (!read) return;
+    if (!read || mine !== reads) return;
     [plan, run] = read;
     const recording = Boolean(plan.recorder?.recording);
     const running = ACTIVE_RUN.includes(run.state);
@@ -288,9 +291,9 @@ export async function sessionPage(main, id) {
   let lastDofs = null;
   finger.addEventListener('change', () => chart.reset(dofsOf(finger.value)));
   const keys = (e) => {
-    if (e.target.closest('input, select, textarea') || e.ctrlKey || e.metaKey || e.altKey) return;
+    if (e.target.closest('input, select, textarea, summary') || e.ctrlKey || e.metaKey || e.altKey || e.repeat) return;
     if (!handBox.isConnected) return;  // this page is no longer shown
-    const b = { n: start, s: stop, a: accept, r: repeat, p: runPlan, u: pause, e: resume, b: abortRun }[e.key.toLowerCase()];
+    const b = { n: start, s: stop, a: accept, r: repeat, p: runPlan, u: pause, e: resume }[e.key.toLowerCase()];
     if (b && !b.disabled) { e.preventDefault(); b.click(); }
   };
   document.addEventListener('keydown', keys);

@@ -284,12 +284,12 @@ try {
   await row.getByRole('button', { name: 'Save note' }).click();
   await page.locator('.plan li').filter({ hasText: 'Note: thumb slipped at 3 s' }).waitFor();
   // Run the plan: a rest between trials, each trial waits for its verdict; pause after one.
-  await page.getByLabel('Rest between trials (s)').fill('1');
+  await page.getByLabel('Rest between trials (s)').fill('2');
   await page.getByRole('button', { name: /^Run the plan/ }).click();
   await page.locator('p.run-state').filter({ hasText: /^Run: waiting for your verdict, trial 1 of 106$/ }).waitFor({ timeout: 20000 });
   check(await startNext.isDisabled() && await page.getByRole('button', { name: /^Run the plan/ }).isDisabled(), 'the run records, not the buttons');
   await accept.click();
-  await page.locator('.countdown').filter({ hasText: /^Rest: next P\d+ in 1 s$/ }).waitFor({ timeout: 20000 });
+  await page.locator('.countdown').filter({ hasText: /^Rest: next P\d+ in [12] s$/ }).waitFor({ timeout: 20000 });
   await page.locator('p.run-state').filter({ hasText: /^Run: waiting for your verdict, trial 2 of 106$/ }).waitFor({ timeout: 20000 });
   await page.getByRole('button', { name: /^Pause/ }).click();
   await accept.click();
@@ -413,7 +413,15 @@ try {
   await page.goto(base + '/#/results');
   await page.getByRole('heading', { name: 'New analysis' }).waitFor();
   await page.selectOption('select[aria-label="job type"]', 'pca');
-  await page.locator('fieldset label').filter({ hasText: 'max_k' }).waitFor();
+  // Its parameters in words, with their defaults, and real controls (no raw keys, no JSON boxes).
+  await page.getByLabel('Components for the reconstruction error (up to k)').waitFor();
+  check(await page.getByLabel('Components for the reconstruction error (up to k)').inputValue() === '6', 'a field shows its default');
+  check(await page.locator('fieldset.params textarea').count() === 0, 'no parameter of pca is typed as JSON');
+  check(!(await page.locator('fieldset.params').textContent()).match(/SPEC|filter_hz|max_k/), 'no raw keys or SPEC sections');
+  await page.getByLabel('Components for the reconstruction error (up to k)').fill('5');
+  await page.getByLabel('Movement groups: grasps').uncheck();
+  await page.getByLabel('Low-pass cut-off (Hz): none').check();
+  await page.screenshot({ path: path.join(artifacts, 'results-form.png'), fullPage: true });
   await audit(page, 'the results page');
   await page.getByRole('button', { name: 'Start job' }).click();
   await page.getByRole('heading', { name: /^Job \d+$/ }).waitFor();
@@ -424,6 +432,15 @@ try {
     const img = document.querySelector('img[data-figure="scree"]');
     return img && img.complete && img.naturalWidth > 0;
   });
+  const submitted = await (await fetch(`${base}/api/v1/jobs/${page.url().split('/').pop()}`, { headers })).json();
+  check(JSON.stringify(submitted.params) === JSON.stringify({ filter_hz: null, groups: ['combined', 'postures'], max_k: 5 }),
+    `the form sends what was changed, typed (${JSON.stringify(submitted.params)})`);
+  // Every figure and table downloads.
+  const [png] = await Promise.all([page.waitForEvent('download'),
+    page.locator('figure:has(img[data-figure="scree"]) figcaption').getByRole('link', { name: 'PNG' }).click()]);
+  check(png.suggestedFilename().endsWith('-scree.png'), `a figure downloads as PNG (${png.suggestedFilename()})`);
+  const [csv] = await Promise.all([page.waitForEvent('download'), page.getByRole('link', { name: /\.csv$/ }).first().click()]);
+  check(csv.suggestedFilename().endsWith('.csv'), `a table downloads (${csv.suggestedFilename()})`);
   await page.screenshot({ path: path.join(artifacts, 'results.png'), fullPage: true });
   await audit(page, 'a job\'s results');
   check(violations.length === 0, `no accessibility violations:\n  ${violations.join('\n  ')}`);

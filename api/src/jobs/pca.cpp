@@ -3,6 +3,7 @@
 #include <handlab/analysis/pca.h>
 #include <handlab/analysis/rotation.h>
 #include <handlab/api/errors.h>
+#include <handlab/api/io/csv.h>
 #include <handlab/api/jobs.h>
 #include <handlab/api/joints.h>
 
@@ -35,6 +36,33 @@ std::vector<double> to_vector(const Eigen::VectorXd& v) { return {v.data(), v.da
 bool in_group(const std::string& group, const std::string& kind) {
   return group == "combined" || (group == "postures" && kind == "posture") ||
          (group == "grasps" && kind == "grasp");
+}
+
+// The numbers behind the scree and RMSE figures, one row per participant, group and component:
+// what a lab pastes into its own tables (12 decimals, trailing zeros trimmed).
+std::vector<std::pair<std::string, std::string>> pca_tables(const json& results) {
+  std::string evr = "participant,group,component,eigenvalue,explained_variance_ratio,cumulative\n";
+  std::string rmse = "participant,group,k,reconstruction_rmse_deg\n";
+  for (const json& r : results) {
+    const std::string who =
+        r.at("participant").get<std::string>() + "," + r.at("group").get<std::string>() + ",";
+    const json &values = r.at("eigenvalues"), &ratios = r.at("explained_variance_ratio"),
+               &cumulative = r.at("cumulative"), &errors = r.at("reconstruction_rmse_deg");
+    for (std::size_t i = 0; i < ratios.size(); ++i) {
+      evr += who + std::to_string(i + 1);
+      for (const json* column : {&values, &ratios, &cumulative}) {
+        evr += ',';
+        io::append_fixed(evr, (*column)[i].get<double>(), 12);
+      }
+      evr += '\n';
+    }
+    for (std::size_t k = 0; k < errors.size(); ++k) {
+      rmse += who + std::to_string(k + 1) + ",";
+      io::append_fixed(rmse, errors[k].get<double>(), 12);
+      rmse += '\n';
+    }
+  }
+  return {{"explained_variance", std::move(evr)}, {"reconstruction_rmse", std::move(rmse)}};
 }
 
 }  // namespace
@@ -188,6 +216,7 @@ JobOutput run_pca_job(const json& given, const JobInput& input, const JobControl
     throw InputError(input.source, 0, "", "no participant and group had 2 or more frames");
   JobOutput out;
   out.figures = pca_figures(results, groups);
+  out.tables = pca_tables(results);
   out.result = {{"job", "pca"}, {"params", params}, {"results", std::move(results)}};
   return out;
 }

@@ -54,6 +54,12 @@ void FeedQueue::activate() {
   ready_.notify_all();
 }
 
+void FeedQueue::restart() {
+  std::lock_guard lock(mutex_);
+  frames_.clear();
+  active_ = false;
+}
+
 bool FeedQueue::wait_active(std::chrono::milliseconds timeout) {
   std::unique_lock lock(mutex_);
   return ready_.wait_for(lock, timeout, [&] { return active_ || !failure_.empty(); });
@@ -93,6 +99,16 @@ void Feed::detach(const std::shared_ptr<FeedQueue>& q) {
   std::lock_guard lock(mutex_);
   std::erase(queues_, q);
   std::erase_if(pending_, [&](const auto& p) { return p.second == q; });
+}
+
+void Feed::recue(const std::shared_ptr<FeedQueue>& q, const api::Cue& cue) {
+  {
+    std::lock_guard lock(mutex_);
+    if (std::erase(queues_, q) == 0) return;  // detached, or not yet delivering
+    q->restart();
+    pending_.emplace_back(cue, q);
+  }
+  wake_.notify_all();
 }
 
 void Feed::take_pending(api::TrackerSource& source) {

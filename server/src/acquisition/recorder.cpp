@@ -23,7 +23,8 @@ TrialRecorder::TrialRecorder(storage::Database& db, api::TrackerSource& source,
     : db_(db), source_(source), options_(options) {}
 
 TrialResult TrialRecorder::record(const TrialPlan& plan,
-                                  const std::function<void(storage::Id)>& started) {
+                                  const std::function<void(storage::Id)>& started,
+                                  const std::function<void()>& go) {
   storage::Trial t;
   t.session_id = plan.session;
   t.movement = plan.movement;
@@ -55,15 +56,16 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   if (started) started(t.id);
   bool failed = false, storage_failed = false;
   if (plan.get_ready_s > 0) {
-    const auto go = std::chrono::steady_clock::now() +
-                    std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                        std::chrono::duration<double>(plan.get_ready_s));
+    const auto due = std::chrono::steady_clock::now() +
+                     std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                         std::chrono::duration<double>(plan.get_ready_s));
     try {
-      while (!abort_ && std::chrono::steady_clock::now() < go)
+      while (!abort_ && std::chrono::steady_clock::now() < due)
         source_.next(std::chrono::milliseconds(20));  // not the trial's yet
     } catch (const std::exception&) {
       failed = true;  // the device is gone before the trial began
     }
+    if (go && !failed && !abort_) go();
     t.started_at = storage::now_utc();
   }
 

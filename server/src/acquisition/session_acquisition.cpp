@@ -481,9 +481,11 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
     runs_.erase(it);  // joins the thread, closes its connection
   }
   check_free_space(db_path_, r, options_.min_free_bytes);
+  // Cued as the trial is asked for, and again after its get-ready countdown: the movement (a
+  // simulated hand, a replayed trial) starts with the trial's first frame.
+  const api::Cue cue{r.movement, r.repetition, r.target};
   Slot& slot = connected_slot(r.tracker, r.session, r.rate_hz, lock);
-  auto run =
-      std::make_unique<Run>(db_path_, *slot.feed, api::Cue{r.movement, r.repetition, r.target});
+  auto run = std::make_unique<Run>(db_path_, *slot.feed, cue);
   Run* the = run.get();
   the->tracker = r.tracker;
   the->request = r;
@@ -494,24 +496,30 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
                        r.get_ready_s, !r.auto_accept};
   auto started = std::make_shared<std::promise<storage::Id>>();
   auto id = started->get_future();
-  the->thread = std::thread([the, plan, l, started, done = options_.trial_done] {
+  the->thread = std::thread([the, plan, l, started, cue, done = options_.trial_done] {
     bool announced = false;
     json event{{"movement", plan.movement}, {"repetition", plan.repetition}};
     try {
-      const TrialResult result = the->recorder.record(plan, [&](storage::Id trial) {
-        // The first frame's time: after the get-ready countdown, which the cue screens show.
-        the->started_at_ms = api::unix_time_ms() + std::llround(plan.get_ready_s * 1000);
-        the->trial_id = trial;
-        announced = true;
-        event["trial_id"] = trial;
-        if (const auto t = storage::find_trial(the->db, trial)) event["attempt"] = t->attempt;
-        event["status"] = "recording";
-        event["seconds"] = plan.seconds;
-        event["get_ready_s"] = plan.get_ready_s;
-        event["started_at_ms"] = the->started_at_ms.load();
-        l->hub.publish("trial", event.dump());
-        started->set_value(trial);
-      });
+      const TrialResult result = the->recorder.record(
+          plan,
+          [&](storage::Id trial) {
+            // The first frame's time: after the get-ready countdown, which the cue screens show.
+            the->started_at_ms = api::unix_time_ms() + std::llround(plan.get_ready_s * 1000);
+            the->trial_id = trial;
+            announced = true;
+            event["trial_id"] = trial;
+            if (const auto t = storage::find_trial(the->db, trial)) event["attempt"] = t->attempt;
+            event["status"] = "recording";
+            event["seconds"] = plan.seconds;
+            event["get_ready_s"] = plan.get_ready_s;
+            event["started_at_ms"] = the->started_at_ms.load();
+            l->hub.publish("trial", event.dump());
+            started->set_value(trial);
+          },
+          [&] {
+            the->feed->recue(the->queue, cue);
+            the->queue->wait_active(std::chrono::seconds(1));
+          });
       event["status"] = result.status;
       event["frames"] = result.frames;
       event["dropped_frames"] = result.dropped_frames;

@@ -159,7 +159,8 @@ void SessionRunner::run_plan() {
       }
     }
     auto t = storage::find_trial(db, trial);
-    if (t && t->status == "review") {  // the experimenter's verdict: accept or reject
+    const bool reviewed = t && t->status == "review";
+    if (reviewed) {  // the experimenter's verdict: accept or reject
       announce("review");
       while (t && t->status == "review") {
         std::unique_lock lock(mutex_);
@@ -178,10 +179,10 @@ void SessionRunner::run_plan() {
     std::lock_guard lock(mutex_);
     if (t && t->status == "done")
       ++index_;
-    else if (t && t->status == "rejected" && !abort_)
+    else if (reviewed && t && t->status == "rejected" && !abort_)
       continue;  // the experimenter's verdict: record it again
     else if (!abort_)
-      pause_ = true;  // interrupted: the operator decides; resuming records it again
+      pause_ = true;  // interrupted or aborted: the operator decides; resuming records it again
   }
   std::unique_lock lock(mutex_);
   const bool aborted = abort_ && index_ < plan_.size();

@@ -114,7 +114,7 @@ struct Trial {
   std::optional<std::array<std::int64_t, 16>> station_counts;  // frames each station reported
   std::string acquisition;           // what the recorder did (source, device rate, decimation)
   std::int64_t damaged_records = 0;  // refused by the recorder, not stored
-  std::string note;                  // the experimenter's, at most 2000 bytes
+  std::string note;                  // the experimenter's, at most 2000 characters
 };
 struct TrialFilter {
   std::optional<Id> session_id;
@@ -125,7 +125,13 @@ struct TrialFilter {
 Id insert_trial(Database& db, const Trial& t);
 // The next attempt number for a (session, movement, repetition): 1 + the highest so far.
 int next_attempt(Database& db, Id session_id, const std::string& movement, int repetition);
-bool update_trial(Database& db, const Trial& t);  // everything but the identity
+// Everything but the identity and the note (the recorder's end of a trial must not undo a note
+// written meanwhile).
+bool update_trial(Database& db, const Trial& t);
+// A verdict: the trial's status becomes `to` if it is still `from`; false otherwise (it changed
+// meanwhile, or there is no such trial).
+bool set_trial_status(Database& db, Id id, const std::string& from, const std::string& to);
+bool set_trial_note(Database& db, Id id, const std::string& note);  // false: no such trial
 // After a crash: every trial still "recording" whose recorder is gone becomes "interrupted",
 // with the statistics its stored frames give (frame count, measured rate, clock, station counts,
 // drops; see measure_samples). Returns how many. A trial inserted "recording" notes its recorder

@@ -51,6 +51,7 @@ class FeedQueue final : public api::TrackerSource {
   void push(const api::TrackerFrame& f);
   void fail(const std::string& why);
   void activate();  // the feed delivers to it from now on
+  void restart();   // drops its frames; inactive until the feed activates it again
   // Waits until the feed delivers to this queue (or it failed); false on time-out.
   bool wait_active(std::chrono::milliseconds timeout);
 
@@ -75,6 +76,9 @@ class Feed {
   // thread), and the queue's first frame is the first the source made after it.
   std::shared_ptr<FeedQueue> attach(std::optional<api::Cue> cue = std::nullopt);
   void detach(const std::shared_ptr<FeedQueue>& q);
+  // Cues the source again for an attached queue: its frames so far are dropped, and its next
+  // frame is the first the source made after the cue (wait_active says when).
+  void recue(const std::shared_ptr<FeedQueue>& q, const api::Cue& cue);
   // Called on the feed's thread with every delivered frame; must return quickly.
   void listen(std::function<void(const api::TrackerFrame&)> listener);
   // Called on the feed's thread when the state changes (with the error, if any).

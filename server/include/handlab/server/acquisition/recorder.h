@@ -60,8 +60,10 @@ class TrialRecorder {
   // stalls; the last three leave the trial "interrupted" with the frames it has. Checks every
   // record as import does and stores none that is damaged. Stores the trial's statistics: rate,
   // drops, resyncs, device errors, damaged records, station counts, clock offset and drift.
-  // `started` is called with the trial's id once its row exists.
-  TrialResult record(const TrialPlan& plan, const std::function<void(storage::Id)>& started = {});
+  // `started` is called with the trial's id once its row exists; `go` when the get-ready
+  // countdown ends, before the first frame is taken (to cue the source again).
+  TrialResult record(const TrialPlan& plan, const std::function<void(storage::Id)>& started = {},
+                     const std::function<void()>& go = {});
   // Ends the record under way, or the next one if it has not begun (a stop that comes before
   // the recording thread gets going is not lost).
   void abort() { abort_ = true; }

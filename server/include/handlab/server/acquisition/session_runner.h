@@ -4,8 +4,9 @@
 // verdict, next — until the plan is done, paused, or aborted. A trial that ends in review waits
 // (state "review") for the experimenter: accepted, the run goes on; rejected, it is recorded
 // again as a new attempt. Pause takes effect after the trial being recorded; resume goes on;
-// abort ends the trial now (rejected) and the run. A trial that ends interrupted pauses the run,
-// so the operator decides; resuming records it again as a new attempt.
+// abort ends the trial being recorded now (rejected) and the run (a trial waiting for its verdict
+// keeps waiting). A trial that ends interrupted, or is aborted by hand, pauses the run, so the
+// operator decides; resuming records it again as a new attempt.
 #include <handlab/api/acquisition.h>
 
 #include <condition_variable>
