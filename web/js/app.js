@@ -106,7 +106,7 @@ async function sessionsPage(participantId) {
   const who = el('select', { id: 'new-participant' },
     ...participants.map((p) => el('option', { value: p.id, text: p.code, selected: p.id === participantId })));
   const tracker = el('select', { id: 'new-tracker' },
-    ...trackers.map((t) => el('option', { value: t.name, text: `${t.name} (${t.config?.kind ?? 'simulated'}, ${t.state})` })));
+    ...trackers.map((t) => el('option', { value: t.name, text: `${t.name} (${t.config?.kind ?? 'simulated'}, ${t.state})`, selected: t.name === 'simulated' })));
   const form = el('form', { class: 'card new-session' }, el('h3', { text: 'New session' }),
     el('label', { for: 'new-participant' }, 'Participant '), who,
     el('label', { for: 'new-protocol' }, 'Protocol '), protocol,

@@ -5,7 +5,7 @@ import * as THREE from '../vendor/three.module.js';
 
 const COLOURS = [0x0072b2, 0xd55e00, 0x009e73, 0xcc79a7];  // Okabe–Ito
 const DARK_COLOURS = [0x56b4e9, 0xe69f00, 0x009e73, 0xcc79a7];  // the same palette's light ones
-const SPACING_CM = 14;  // hands side by side along the view's x
+const SPACING_CM = 14;  // hands side by side, across the screen from whichever side it is seen
 // Segment radii (cm) at the proximal and distal ends, by station (SPEC §1: 1 REF, then three a
 // digit): digits taper towards their tips; REF is drawn as the palm instead.
 const RADII = [null, [1.0, 0.9], [0.85, 0.75], [0.75, 0.65],
@@ -227,8 +227,11 @@ export class HandView {
 
   drawGl() {
     const up = new THREE.Vector3(0, 1, 0);
+    // The screen's right, level (the camera's up is +z): a second hand goes beside the first in
+    // every view, never in front of or behind it.
+    const right = new THREE.Vector3(-Math.sin(this.orbit.theta), Math.cos(this.orbit.theta), 0);
     for (const h of this.hands.values()) {
-      h.group.position.set(0, -SPACING_CM * h.index, 0);
+      h.group.position.copy(right).multiplyScalar(SPACING_CM * h.index);
       h.points.forEach((p, s) => {
         const bone = h.bones[s];
         if (!bone) return;

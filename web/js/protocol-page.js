@@ -16,6 +16,9 @@ function fieldInput(field, value, write, attrs) {
   if (field.widget === 'select')
     return el('select', attrs, ...(field.required ? [] : [el('option', { value: '', text: '' })]),
       ...field.spec.enum.map((v) => el('option', { value: v, text: v, selected: v === value })));
+  if (field.widget === 'checkbox')  // left out when unticked: the schema's default, false
+    return el('input', { ...attrs, type: 'checkbox', checked: value === 'true',
+      on: { change: (e) => write(e.target.checked ? 'true' : '') } });
   if (field.widget === 'number')
     return el('input', { ...attrs, type: 'number', step: field.spec.type === 'integer' ? 1 : 'any', value, inputmode: 'decimal' });
   if ((field.spec.maxLength ?? 0) > 1000) return el('textarea', { ...attrs, rows: 3 }, value);

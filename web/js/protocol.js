@@ -27,9 +27,11 @@ export class FieldError extends Error {
 }
 
 // What a field's text means: undefined leaves it out of the document. A required text is sent
-// even when empty, so that the server names the field.
+// even when empty, so that the server names the field. A checkbox's text is 'true', 'false' or
+// '' (left out: the schema's default).
 export function valueOfField(field, raw, pointer) {
   const text = String(raw ?? '').trim();
+  if (field.widget === 'checkbox') return text === 'true' ? true : text === 'false' ? false : undefined;
   if (field.widget === 'number') {
     if (text !== '' && !Number.isFinite(Number(text))) throw new FieldError(pointer, 'is not a number');
     if (text === '') {
@@ -77,7 +79,8 @@ export function formOf(fields, doc) {
       const f = known.get(key);
       if (!f) throw new FieldError(`${at}/${key}`, 'is not a field of the form');
       const fits = f.widget === 'number' ? typeof v === 'number'
-        : f.widget === 'select' ? f.spec.enum.includes(v) : typeof v === 'string';
+        : f.widget === 'checkbox' ? typeof v === 'boolean'
+          : f.widget === 'select' ? f.spec.enum.includes(v) : typeof v === 'string';
       if (!fits) throw new FieldError(`${at}/${key}`, `cannot be shown in the form: ${JSON.stringify(v)}`);
     }
     for (const f of list) out[f.key] = object[f.key] === undefined ? '' : String(object[f.key]);

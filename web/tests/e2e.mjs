@@ -326,6 +326,7 @@ try {
   const sessionUrl = page.url();
   await page.getByRole('link', { name: 'replay attempt 1 of P1 trial 2' }).click();
   await page.getByRole('heading', { name: 'P1 Pataka · rep 2 · attempt 1 (rejected)' }).waitFor();
+  const replayUrl = page.url();
   // Its second attempt beside it, picked by the same numbering.
   await page.getByLabel('beside another trial').selectOption({ label: 'P1 Pataka · rep 2 · attempt 2' });
   await page.waitForFunction(() => document.querySelector('.hand').dataset.hands === 'measured P1 Pataka · rep 2 · attempt 2');
@@ -443,6 +444,24 @@ try {
   check(csv.suggestedFilename().endsWith('.csv'), `a table downloads (${csv.suggestedFilename()})`);
   await page.screenshot({ path: path.join(artifacts, 'results.png'), fullPage: true });
   await audit(page, 'a job\'s results');
+  // Every page at 800×600: nothing wider than the screen, axe-core clean.
+  const jobUrl = page.url();
+  await page.setViewportSize({ width: 800, height: 600 });
+  for (const [url, name, ready] of [
+    [`${base}/#/participants`, 'participants', page.getByRole('cell', { name: 'S01', exact: true })],
+    [`${base}/#/protocols`, 'protocols', page.getByRole('heading', { name: 'Protocols' })],
+    [`${base}/#/sessions`, 'sessions', page.getByRole('button', { name: 'Create session' })],
+    [`${base}/#/results`, 'results', page.getByRole('button', { name: 'Start job' })],
+    [jobUrl, 'job', page.locator('img[data-figure="scree"]')],
+    [replayUrl, 'replay', page.getByRole('button', { name: 'Play' })],
+  ]) {
+    await page.goto(url);
+    await ready.waitFor();
+    await page.waitForTimeout(300);  // what loads after it
+    check(await page.evaluate(() => document.documentElement.scrollWidth) <= 800, `the ${name} page fits 800 px`);
+    await page.screenshot({ path: path.join(artifacts, `${name}-800x600.png`) });
+    await audit(page, `the ${name} page at 800×600`);
+  }
   check(violations.length === 0, `no accessibility violations:\n  ${violations.join('\n  ')}`);
   check(consoleErrors.length === 0, `no errors in the page's console: ${consoleErrors.join('; ')}`);
   console.log(`browser test passed: ${frames} live frames; ${audited.length} pages audited by axe-core; screenshots in ${artifacts}`);

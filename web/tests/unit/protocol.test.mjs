@@ -56,6 +56,16 @@ test('numbers that do not parse are refused with the pointer of their field', ()
     (e) => e instanceof FieldError && e.pointer === '/movements/2/target_deg/M_PIP_flexion');
 });
 
+test('a yes/no field is a box to tick, round-tripped, left out when unticked', () => {
+  const auto = fields.protocol.find((f) => f.key === 'auto_accept');
+  assert.equal(auto.widget, 'checkbox');
+  const { values, movements } = formOf(fields, { ...shenoy, auto_accept: true });
+  assert.equal(values.auto_accept, 'true');
+  assert.equal(documentOf(fields, values, movements).auto_accept, true);
+  assert.equal('auto_accept' in documentOf(fields, { ...values, auto_accept: '' }, movements), false);
+  assert.throws(() => formOf(fields, { ...shenoy, auto_accept: 'yes' }), (e) => e.pointer === '/auto_accept');
+});
+
 test('a document the form cannot show as it is is refused, saying where', () => {
   const refused = (doc, pointer) => assert.throws(() => formOf(fields, doc),
     (e) => e instanceof FieldError && e.pointer === pointer, `${JSON.stringify(doc).slice(0, 60)} at ${pointer}`);
