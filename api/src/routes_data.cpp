@@ -486,7 +486,7 @@ void Router::add_data_routes() {
            options.rate_hz = t->nominal_rate_hz.value_or(options.rate_hz);
            io::Recording one;
            one.trials.push_back(samples);
-           const auto filter = joints_filter(one, options, "trial " + std::to_string(t->id));
+           const auto filter = joints_filter(one, options, trial_name(*t));
            const auto& dc = session->device_to_source;
            out["measured"] = motion(
                trial_joints(

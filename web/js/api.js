@@ -47,11 +47,22 @@ export async function api(method, path, body) {
   return data;
 }
 
-// A binary resource (a figure, a download) as a blob URL, fetched with the token.
-export async function blobUrl(path) {
+// A binary resource (a figure, a download) as a blob URL, fetched with the token; `progress`,
+// if given, hears the bytes received so far as they come.
+export async function blobUrl(path, progress) {
   const response = await fetch(path, { headers: authHeaders() });
   if (!response.ok) throw new ApiError(response.status, await response.json().catch(() => ({})));
-  return URL.createObjectURL(await response.blob());
+  if (!progress || !response.body) return URL.createObjectURL(await response.blob());
+  const parts = [];
+  let bytes = 0;
+  for (const reader = response.body.getReader(); ;) {
+    const { done, value } = await reader.read();
+    if (done) break;
+    parts.push(value);
+    bytes += value.length;
+    progress(bytes);
+  }
+  return URL.createObjectURL(new Blob(parts, { type: response.headers.get('Content-Type') ?? '' }));
 }
 
 // Shows an error's title and detail in `where` (an element beside the control that caused it).

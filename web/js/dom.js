@@ -27,18 +27,30 @@ export async function attempt(box, action) {
   }
 }
 
-// A link that fetches `path` with the token and saves it as `name`.
+// A link that fetches `path` with the token and saves it as `name`, saying how much has come
+// while it downloads (a session's wide CSV is tens of megabytes); a second click meanwhile waits.
 export function download(label, path, name, box) {
   const a = el('a', { href: '#', download: name, text: label, class: 'download' });
+  const progress = el('span', { class: 'muted progress-bytes', 'aria-live': 'polite' });
   a.addEventListener('click', async (e) => {
     e.preventDefault();
-    const href = await attempt(box, () => blobUrl(path));
+    if (a.getAttribute('aria-busy') === 'true') return;
+    a.setAttribute('aria-busy', 'true');
+    progress.textContent = ' (downloading…)';
+    let shown = 0;
+    const href = await attempt(box, () => blobUrl(path, (bytes) => {
+      if (bytes - shown < 256 * 1024) return;  // a few words a second, not one per chunk
+      shown = bytes;
+      progress.textContent = ` (${(bytes / 1e6).toFixed(1)} MB…)`;
+    }));
+    a.removeAttribute('aria-busy');
+    progress.textContent = '';
     if (!href) return;
     const save = el('a', { href, download: name });
     save.click();
     setTimeout(() => URL.revokeObjectURL(href), 10000);
   });
-  return el('span', {}, a, ' ');
+  return el('span', {}, a, progress, ' ');
 }
 
 // A stored UTC time as this browser's local date and time.

@@ -475,8 +475,9 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
       // Its trial may be stored already, with the thread wrapping up: then it is done.
       const auto t = storage::find_trial(*db_, it->second->trial_id);
       if (!t || t->status == "recording")
-        throw api::Conflict("session " + std::to_string(r.session) + " is recording trial " +
-                            std::to_string(it->second->trial_id) + "; stop it first");
+        throw api::Conflict("session " + std::to_string(r.session) + " is recording " +
+                            it->second->request.movement + " · rep " +
+                            std::to_string(it->second->request.repetition) + "; stop it first");
     }
     runs_.erase(it);  // joins the thread, closes its connection
   }
