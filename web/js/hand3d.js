@@ -5,6 +5,7 @@ import * as THREE from '../vendor/three.module.js';
 
 const COLOURS = [0x0072b2, 0xd55e00, 0x009e73, 0xcc79a7];  // Okabe–Ito
 const DARK_COLOURS = [0x56b4e9, 0xe69f00, 0x009e73, 0xcc79a7];  // the same palette's light ones
+const GHOST = 0x8c8c8c;  // a see-through hand over another
 const SPACING_CM = 14;  // hands side by side, across the screen from whichever side it is seen
 // Segment radii (cm) at the proximal and distal ends, by station (SPEC §1: 1 REF, then three a
 // digit): digits taper towards their tips; REF is drawn as the palm instead.
@@ -148,8 +149,9 @@ export class HandView {
     this.draw();
   }
 
-  // Shows (or updates) one hand; points null removes it.
-  setHand(label, points) {
+  // Shows (or updates) one hand; points null removes it. `over`: the label of a hand this one is
+  // drawn over, as a see-through ghost (the target posture over the measured hand).
+  setHand(label, points, { over } = {}) {
     if (!points) {
       const h = this.hands.get(label);
       if (!h) return;
@@ -162,8 +164,8 @@ export class HandView {
     } else {
       let h = this.hands.get(label);
       if (!h) {
-        if (!this.slots.has(label)) this.slots.set(label, this.slots.size);
-        h = { index: this.slots.get(label), points };
+        if (!over && !this.slots.has(label)) this.slots.set(label, this.slots.size);
+        h = { index: over ? -1 : this.slots.get(label), over, points };
         this.hands.set(label, h);
         if (this.renderer) this.buildGl(h);
       }
@@ -172,8 +174,19 @@ export class HandView {
     this.draw();
   }
 
+  colourOf(h) {
+    return h.over ? GHOST : this.colours[h.index % this.colours.length];
+  }
+
+  // Where a hand goes: its own place, or the place of the hand it is drawn over.
+  placeOf(h) {
+    return h.over ? (this.hands.get(h.over)?.index ?? 0) : h.index;
+  }
+
   buildGl(h) {
-    const material = new THREE.MeshLambertMaterial({ color: this.colours[h.index % this.colours.length] });
+    const material = new THREE.MeshLambertMaterial(h.over
+      ? { color: GHOST, transparent: true, opacity: 0.45, depthWrite: false }
+      : { color: this.colours[h.index % this.colours.length] });
     h.material = material;
     h.group = new THREE.Group();
     h.bones = [];
@@ -218,8 +231,8 @@ export class HandView {
         const swatch = document.createElement('span');
         swatch.textContent = '■ ';
         swatch.setAttribute('aria-hidden', 'true');
-        swatch.style.color = `#${this.colours[h.index % this.colours.length].toString(16).padStart(6, '0')}`;
-        item.append(swatch, `${label} `);
+        swatch.style.color = `#${this.colourOf(h).toString(16).padStart(6, '0')}`;
+        item.append(swatch, h.over ? `${label} (over ${h.over}) ` : `${label} `);
         return item;
       }));
     });
@@ -231,7 +244,7 @@ export class HandView {
     // every view, never in front of or behind it.
     const right = new THREE.Vector3(-Math.sin(this.orbit.theta), Math.cos(this.orbit.theta), 0);
     for (const h of this.hands.values()) {
-      h.group.position.copy(right).multiplyScalar(SPACING_CM * h.index);
+      h.group.position.copy(right).multiplyScalar(SPACING_CM * this.placeOf(h));
       h.points.forEach((p, s) => {
         const bone = h.bones[s];
         if (!bone) return;
@@ -278,8 +291,8 @@ export class HandView {
     const places = Math.max(1, this.slots.size);
     const scale = Math.min(width / (16 * places), height / 18);
     for (const h of this.hands.values()) {
-      const ox = (h.index + 0.5) * width / places;
-      g.strokeStyle = `#${this.colours[h.index % this.colours.length].toString(16).padStart(6, '0')}`;
+      const ox = (this.placeOf(h) + 0.5) * width / places;
+      g.strokeStyle = `#${this.colourOf(h).toString(16).padStart(6, '0')}${h.over ? '66' : ''}`;
       g.lineWidth = 3;
       for (const p of h.points) {  // dorsal: fingers (+x) up the page, thumb (+y) to the left
         g.beginPath();

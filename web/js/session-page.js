@@ -51,6 +51,7 @@ export async function sessionPage(main, id) {
   const runLine = el('p', { class: 'run-state' });
   const planList = el('ol', { class: 'plan', tabindex: 0, 'aria-label': 'the trials of the plan' });
   const frameLine = el('p', { class: 'muted frames', text: 'no live frames yet' });
+  const gapLine = el('p', { class: 'target-gap' });  // how far the hand is from the target
   const handBox = el('div', { class: 'hand', 'data-frames-drawn': '0' });
   const chartBox = el('div', { class: 'chart' });
   const finger = el('select', { 'aria-label': 'finger for the strip chart' }, ...Object.keys(FINGERS).map((f) => el('option', { text: f })));
@@ -230,8 +231,13 @@ export async function sessionPage(main, id) {
       ? `Run: ${run.state === 'review' ? 'waiting for your verdict' : run.state}, trial ${Math.min(run.index + 1, run.total)} of ${run.total}`
       : run.state === 'failed' ? `Run failed: ${run.error}` : run.state === 'none' ? '' : `Run ${run.state}.`;
     const r = plan.recorder;  // also when this page opened in the middle of a trial
-    if (recording && r.started_at_ms) countTrial(r);
-    else if (counting?.startsWith('trial')) stopCount();
+    if (recording && r.started_at_ms) {
+      countTrial(r);
+      showTarget(r);
+    } else {
+      if (counting?.startsWith('trial')) stopCount();
+      if (target) hideTarget();
+    }
     if (review && !recording && review.trial_id !== summarised) {  // what the verdict is on
       summarised = review.trial_id;
       const trial = await api('GET', `/api/v1/trials/${review.trial_id}`).catch(() => null);
@@ -270,7 +276,7 @@ export async function sessionPage(main, id) {
           ...[['long', 'long CSV', 'csv'], ['wide', 'wide CSV', 'csv'], ['bids', 'Motion-BIDS', 'tar']].map(([format, label, ext]) =>
             download(label, `/api/v1/exports?session=${id}&format=${format}`, `session-${id}-${format}.${ext}`, exportBox))),
         exportBox, planList),
-      el('section', { 'aria-label': 'live view' }, handBox, frameLine,
+      el('section', { 'aria-label': 'live view' }, handBox, gapLine, frameLine,
         el('label', {}, 'Strip chart of the ', finger), chartBox)));
 
   // Who, what and when: read once.
@@ -286,6 +292,35 @@ export async function sessionPage(main, id) {
 
   const hand = new HandView(handBox);
   hand.setEmpty('Waiting for the tracker\'s live frames…');
+  // While a trial records: its target posture as a ghost over the measured hand, and the joints
+  // furthest from it.
+  let target = null;  // { trialId, deg }
+  let gapShownAt = 0;
+  const showTarget = async (r) => {
+    if (target?.trialId === r.trial_id) return;
+    const item = plan?.trials.find((t) => t.movement === r.movement && t.repetition === r.repetition);
+    target = { trialId: r.trial_id, deg: item?.target_deg ?? null };
+    if (!target.deg) {
+      hand.setHand('target', null);
+      gapLine.textContent = 'No target posture is defined for this movement.';
+      return;
+    }
+    const answer = await api('POST', '/api/v1/hand-points', { posture_deg: target.deg }).catch(() => null);
+    if (answer && target?.trialId === r.trial_id) hand.setHand('target', answer.points_cm, { over: 'measured' });
+  };
+  const hideTarget = () => {
+    target = null;
+    hand.setHand('target', null);
+    gapLine.textContent = '';
+  };
+  const showGap = (dofs) => {
+    if (!target?.deg || Date.now() - gapShownAt < 250) return;
+    gapShownAt = Date.now();
+    const gaps = Object.entries(target.deg).filter(([d]) => Number.isFinite(dofs[d]))
+      .map(([d, v]) => [d, dofs[d] - v]).sort((a, b) => Math.abs(b[1]) - Math.abs(a[1])).slice(0, 3);
+    gapLine.textContent = gaps.length === 0 ? '' : 'Furthest from the target: ' +
+      gaps.map(([d, g]) => `${d} ${g > 0 ? '+' : ''}${g.toFixed(0)}°`).join(', ');
+  };
   const chart = new StripChart(chartBox);
   const dofsOf = (name) => Object.keys(lastDofs ?? {}).filter((d) => d.startsWith(FINGERS[name]));
   let lastDofs = null;
@@ -310,6 +345,7 @@ export async function sessionPage(main, id) {
       hand.setEmpty(data.points_cm || data.predicted_points_cm ? null
         : 'The hand is drawn once both boresight stages are captured: its angles are measured from them.');
       const dofs = data.dof_deg ?? data.predicted_dof_deg;
+      if (dofs) showGap(dofs);
       if (dofs) {
         if (!lastDofs) chart.reset(Object.keys(dofs).filter((d) => d.startsWith(FINGERS[finger.value])));
         lastDofs = dofs;
@@ -320,8 +356,10 @@ export async function sessionPage(main, id) {
       if (data.status === 'recording') {
         status.textContent = '';
         countTrial(data);
+        showTarget(data);
       } else if (data.frames !== undefined) {  // the recorder's end of a trial says how it went
         stopCount();
+        hideTarget();
         status.textContent = `${name} ${data.status}: ${data.frames} frames at ` +
           `${Number(data.measured_rate_hz).toFixed(1)} Hz, ${data.dropped_frames} dropped.`;
       } else {  // a verdict (or a note), said once

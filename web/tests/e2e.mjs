@@ -349,6 +349,11 @@ try {
   await enabled('N');
   await page.getByRole('button', { name: /^Start next/ }).click();
   await page.locator('.countdown').filter({ hasText: /^Recording / }).waitFor({ timeout: 20000 });
+  // The console draws the target as a ghost over the measured hand, and says which joints are
+  // furthest from it.
+  await page.waitForFunction(() => document.querySelector('.hand').dataset.hands.split(' ').includes('target'));
+  await page.locator('p.target-gap').filter({ hasText: /^Furthest from the target: \w+ [+-]?\d+°, / }).waitFor();
+  await page.locator('.hand').screenshot({ path: path.join(artifacts, 'hand-target-ghost.png') });
   const [cue] = await Promise.all([
     context.waitForEvent('page'),
     page.getByRole('button', { name: 'Open the participant cue screen' }).click(),
