@@ -199,20 +199,38 @@ Response start(Context& c, Acquisition& acq, const TrialRequest& r) {
   return res;
 }
 
-// Gives a trial the verdict `to` ("done": accepted, or "rejected"; `why` for the audit trail),
-// unless its status changed since `t` was read (409); tells the live stream. An accepted trial
-// may complete the session's plan: the pipelines that run on completion are queued then.
+// Gives a trial the verdict `to` ("done": accepted, or "rejected"; "" keeps its status; `why`
+// for the audit trail) and, if given, a new note, in one transaction; tells the live stream. A
+// status that changed since `t` was read is a 409, unless it is `to` already (two clicks). An
+// accepted trial may complete the session's plan: the pipelines that run on completion are
+// queued then.
 void give_verdict(Context& c, Acquisition* acq, JobScheduler* jobs, const storage::Trial& t,
-                  const std::string& to, const std::string& why = "") {
+                  const std::string& to, const std::string& why = "",
+                  const std::optional<std::string>& note = std::nullopt) {
+  const bool verdict = !to.empty() && to != t.status;
+  const bool noted = note && *note != t.note;
+  if (!verdict && !noted) return;
   {
     storage::Transaction tx(c.db);
-    if (!storage::set_trial_status(c.db, t.id, t.status, to))
-      throw Conflict(trial_name(t) + " changed meanwhile; look again");
-    storage::audit(c.db, c.actor(), "update", "trial", t.id, t.status + " -> " + to + why);
+    if (noted) {
+      storage::set_trial_note(c.db, t.id, *note);
+      storage::audit(c.db, c.actor(), "update", "trial", t.id, "note: " + *note);
+    }
+    if (verdict && !storage::set_trial_status(c.db, t.id, t.status, to)) {
+      const auto now = storage::find_trial(c.db, t.id);
+      if (!now || now->status != to)
+        throw Conflict(trial_name(t) + " changed meanwhile; look again");
+    } else if (verdict) {
+      storage::audit(c.db, c.actor(), "update", "trial", t.id, t.status + " -> " + to + why);
+    }
     tx.commit();
   }
-  if (acq) acq->notify(t.session_id, "trial", {{"trial_id", t.id}, {"status", to}});
-  if (to == "done") try {  // the verdict stands whatever the pipelines do
+  if (acq) {
+    json event{{"trial_id", t.id}, {"status", verdict ? to : t.status}};
+    if (noted) event["note"] = *note;
+    acq->notify(t.session_id, "trial", event);
+  }
+  if (verdict && to == "done") try {  // the verdict stands whatever the pipelines do
       if (!run_completion_pipelines(c.db, t.session_id, c.actor()).empty() && jobs) jobs->notify();
     } catch (const std::exception& e) {
       std::cerr << "handlab: pipelines on completion of session " << t.session_id << ": "
@@ -234,16 +252,7 @@ Response set_verdict(Context& c, Acquisition* acq, JobScheduler* jobs, const std
   if (!allowed)
     throw Conflict(trial_name(*t) + " is " + t->status + "; it cannot be " +
                    (to == "done" ? "accepted" : "rejected"));
-  if (note && *note != t->note) {
-    storage::Transaction tx(c.db);
-    storage::set_trial_note(c.db, t->id, *note);
-    storage::audit(c.db, c.actor(), "update", "trial", t->id, "note: " + *note);
-    tx.commit();
-    if (acq)
-      acq->notify(t->session_id, "trial",
-                  {{"trial_id", t->id}, {"status", t->status}, {"note", *note}});
-  }
-  if (!to.empty() && t->status != to) give_verdict(c, acq, jobs, *t, to);
+  give_verdict(c, acq, jobs, *t, to, "", note);
   return json_response(to_json(*storage::find_trial(c.db, t->id)));
 }
 
@@ -378,14 +387,8 @@ void Router::add_recording_routes() {
          Acquisition& acq = available(acquisition_);
          if (!storage::find_session(c.db, c.id())) throw NotFound("no session");
          const storage::Id trial = acq.stop_trial(c.id());
-         auto t = *storage::find_trial(c.db, trial);
-         t.status = "rejected";
-         storage::Transaction tx(c.db);
-         storage::update_trial(c.db, t);
-         storage::audit(c.db, c.actor(), "abort", "trial", trial);
-         tx.commit();
-         acq.notify(c.id(), "trial", {{"trial_id", trial}, {"status", "rejected"}});
-         return json_response(to_json(t));
+         give_verdict(c, &acq, jobs_, *storage::find_trial(c.db, trial), "rejected", " (abort)");
+         return json_response(to_json(*storage::find_trial(c.db, trial)));
        }});
   add({"POST", "/api/v1/trials/{id}/accept", "accept a recorded trial in review (idempotent)",
        Role::experimenter, "", "",

@@ -122,6 +122,13 @@ TEST_F(Lab, ATrialCountsDownItsGetReadyTimeKeepsANoteAndMayBeAcceptedAtOnce) {
   EXPECT_EQ(review_is_not_a_verdict->status, 422);
   EXPECT_EQ(body(get(url)).at("note"), "fine");
 
+  // A bad body says where; nothing is recorded.
+  const auto too_long = post(s + "/trials/next", R"({"get_ready_s": 61})", "experimenter");
+  EXPECT_EQ(too_long->status, 422);
+  EXPECT_EQ(body(too_long).at("pointer"), "/get_ready_s");
+  EXPECT_EQ(post(s + "/trials/next", R"({"get_ready_s": )", "experimenter")->status, 400);
+  EXPECT_EQ(post(s + "/trials/repeat", R"({"seconds": 1})", "experimenter")->status, 422);
+  EXPECT_FALSE(body(get(s + "/recorder")).at("recording").get<bool>());
   // A body may be left out; the protocol's countdown is then 3 s.
   const auto next = client->Post(s + "/trials/next", auth("experimenter"), "", "");
   ASSERT_EQ(next->status, 202) << next->body;
@@ -469,7 +476,10 @@ TEST_F(Lab, ARunRecordsThePlanByItselfWaitsForVerdictsAndPausesResumesAndAborts)
   EXPECT_EQ(by_hand->status, 409) << by_hand->body;
   EXPECT_NE(body(by_hand).at("detail").get<std::string>().find("running its plan"),
             std::string::npos);
-  EXPECT_FALSE(body(get(s + "/recorder")).at("recording").get<bool>());  // it waits
+  // It waits: longer than the rest and a countdown, nothing else is recorded.
+  std::this_thread::sleep_for(std::chrono::milliseconds(700));
+  EXPECT_FALSE(body(get(s + "/recorder")).at("recording").get<bool>());
+  EXPECT_EQ(body(get(s + "/run")).at("last_trial_id"), first);
   // Rejected: recorded again as attempt 2.
   ASSERT_EQ(post("/api/v1/trials/" + std::to_string(first) + "/reject", "", "experimenter")->status,
             200);

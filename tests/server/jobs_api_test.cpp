@@ -111,12 +111,17 @@ TEST_F(Jobs, APcaJobGivesTheReferenceAndAnIdenticalRequestTheStoredResult) {
   std::string line;
   std::getline(rows, line);
   EXPECT_EQ(line, "participant,group,component,eigenvalue,explained_variance_ratio,cumulative");
-  for (std::size_t i = 0; std::getline(rows, line); ++i) {
+  std::size_t i = 0;
+  double cumulative = 0;
+  for (; std::getline(rows, line); ++i) {
     ASSERT_LT(i, 45u);
     const std::string ratio = line.substr(0, line.rfind(','));
+    cumulative += ref[i].get<double>();
     EXPECT_NEAR(std::stod(ratio.substr(ratio.rfind(',') + 1)), ref[i].get<double>(), 1e-6) << line;
+    EXPECT_NEAR(std::stod(line.substr(line.rfind(',') + 1)), cumulative, 1e-6) << line;
     EXPECT_EQ(line.rfind("P01,combined," + std::to_string(i + 1) + ",", 0), 0u) << line;
   }
+  EXPECT_EQ(i, 45u);  // one row per component
   const auto errors = get("/api/v1/jobs/" + std::to_string(id) + "/tables/reconstruction_rmse.csv");
   EXPECT_NE(errors->body.find("\nP01,combined,6,"), std::string::npos) << errors->body;
 

@@ -218,12 +218,11 @@ async function trialPage(id) {
 }
 
 // ---- results ----
-// A form for a job type's parameters, from its JSON Schema: simple fields as inputs, the rest
-// as JSON. Returns [element, read()].
 // A job's parameters as a form made from its schema: each field labelled by its title, with its
 // help and default; enums as selects, sets of values as boxes to tick, lists as comma-separated
 // text, objects as their own fields, JSON only for what has no better control. Returns the
-// fieldset and a function reading the parameters that differ from the defaults.
+// fieldset and a function reading the parameters that differ from the defaults. An object that
+// has no default (an optional step, like the training-curve sweep) is sent only when ticked.
 let fieldIds = 0;
 function paramsForm(schema, legend = 'Parameters') {
   const fields = Object.entries(schema.properties ?? {}).map(([name, p]) => {
@@ -236,8 +235,14 @@ function paramsForm(schema, legend = 'Parameters') {
     const row = (control, raw) => ({ name, p, raw, element: el('div', { class: 'param' }, el('label', { for: id, text: labelOf(name, p) }), control, note) });
     if (widget === 'object') {
       const [set, read] = paramsForm(p, labelOf(name, p));
-      if (help) set.append(el('p', { class: 'muted help', text: help }));
-      return { name, p, raw: read, element: set };
+      if (note) set.append(note);
+      if (p.default !== undefined) return { name, p, raw: read, element: set };
+      const include = el('input', { type: 'checkbox', 'aria-label': `include ${labelOf(name, p)}` });
+      const sync = () => { for (const c of set.querySelectorAll('input, select, textarea')) if (c !== include) c.disabled = !include.checked; };
+      include.addEventListener('change', sync);
+      set.querySelector('legend').prepend(include, ' ');
+      sync();
+      return { name, p, value: () => (include.checked ? read() : undefined), element: set };
     }
     if (widget === 'choices') {
       const boxes = p.items.enum.map((v) => el('input', { type: 'checkbox', value: v, checked: (p.default ?? []).includes(v), 'aria-label': `${labelOf(name, p)}: ${v}` }));
@@ -256,12 +261,16 @@ function paramsForm(schema, legend = 'Parameters') {
     if (widget === 'number') {
       const integer = (Array.isArray(p.type) ? p.type : [p.type]).includes('integer');
       const input = el('input', { id, type: 'number', step: integer ? 1 : 'any', min: p.minimum, max: p.maximum, value: p.default ?? '', ...described });
-      if (!(Array.isArray(p.type) && p.type.includes('null'))) return row(input, () => ({ value: input.value, none: false }));
+      const typed = () => {  // a number input reads '' for text that is not a number
+        if (input.validity.badInput) throw new SyntaxError(`${labelOf(name, p)}: not a number`);
+        return input.value;
+      };
+      if (!(Array.isArray(p.type) && p.type.includes('null'))) return row(input, () => ({ value: typed(), none: false }));
       const none = el('input', { type: 'checkbox', checked: p.default === null, 'aria-label': `${labelOf(name, p)}: none` });
       const sync = () => { input.disabled = none.checked; };
       none.addEventListener('change', sync);
       sync();
-      return row(el('span', { class: 'nullable' }, input, el('label', { class: 'none' }, none, ' none')), () => ({ value: input.value, none: none.checked }));
+      return row(el('span', { class: 'nullable' }, input, el('label', { class: 'none' }, none, ' none')), () => ({ value: none.checked ? '' : typed(), none: none.checked }));
     }
     if (widget === 'text' || widget === 'list') {
       const input = el('input', { id, type: 'text', placeholder: widget === 'list' ? 'comma-separated' : '', value: widget === 'list' && p.default ? p.default.join(', ') : '', ...described });
@@ -271,7 +280,7 @@ function paramsForm(schema, legend = 'Parameters') {
     return row(input, () => input.value);
   });
   const read = () => Object.fromEntries(fields
-    .map(({ name, p, raw }) => [name, valueOf(labelOf(name, p), p, raw())])
+    .map(({ name, p, raw, value }) => [name, value ? value() : valueOf(labelOf(name, p), p, raw())])
     .filter(([, v]) => v !== undefined));
   return [el('fieldset', { class: 'params' }, el('legend', { text: legend }), ...fields.map((f) => f.element)), read];
 }

@@ -31,26 +31,29 @@ export async function attempt(box, action) {
 // while it downloads (a session's wide CSV is tens of megabytes); a second click meanwhile waits.
 export function download(label, path, name, box) {
   const a = el('a', { href: '#', download: name, text: label, class: 'download' });
-  const progress = el('span', { class: 'muted progress-bytes', 'aria-live': 'polite' });
+  const progress = el('span', { class: 'muted progress-bytes' });  // seen, not read out at each step
+  const said = el('span', { class: 'sr-only', 'aria-live': 'polite' });  // its start and end
   a.addEventListener('click', async (e) => {
     e.preventDefault();
-    if (a.getAttribute('aria-busy') === 'true') return;
-    a.setAttribute('aria-busy', 'true');
+    if (a.getAttribute('aria-disabled') === 'true') return;
+    a.setAttribute('aria-disabled', 'true');
+    said.textContent = `downloading ${label}`;
     progress.textContent = ' (downloading…)';
-    let shown = 0;
+    let shownAt = 0;
     const href = await attempt(box, () => blobUrl(path, (bytes) => {
-      if (bytes - shown < 256 * 1024) return;  // a few words a second, not one per chunk
-      shown = bytes;
+      if (Date.now() - shownAt < 500) return;
+      shownAt = Date.now();
       progress.textContent = ` (${(bytes / 1e6).toFixed(1)} MB…)`;
     }));
-    a.removeAttribute('aria-busy');
+    a.removeAttribute('aria-disabled');
     progress.textContent = '';
+    said.textContent = href ? `${label} downloaded` : '';
     if (!href) return;
     const save = el('a', { href, download: name });
     save.click();
     setTimeout(() => URL.revokeObjectURL(href), 10000);
   });
-  return el('span', {}, a, progress, ' ');
+  return el('span', {}, a, progress, said, ' ');
 }
 
 // A stored UTC time as this browser's local date and time.

@@ -26,7 +26,8 @@ export const labelOf = (name, p) => p.title ?? name;
 export function defaultText(p) {
   if (p.default === undefined) return '';
   if (p.default === null) return 'default: none';
-  return `default: ${Array.isArray(p.default) ? p.default.join(', ') : p.default}`;
+  if (Array.isArray(p.default)) return `default: ${p.default.join(', ')}`;
+  return `default: ${typeof p.default === 'object' ? JSON.stringify(p.default) : p.default}`;
 }
 
 // raw: a select's option value (JSON text), a checkbox's checked, a number's {value, none}

@@ -162,7 +162,8 @@ export async function sessionPage(main, id) {
   const drawPlan = () => {
     const key = JSON.stringify(plan.trials);
     // Not while a note is being written there; not when nothing changed.
-    if (key === shownPlan || (planList.contains(document.activeElement) && document.activeElement.matches('input'))) return;
+    const writing = planList.contains(document.activeElement) && document.activeElement.closest('form.note, details[open]');
+    if (key === shownPlan || writing) return;
     shownPlan = key;
     const recording = plan.recorder?.recording ? plan.recorder.trial_id : null;
     const isCurrent = (t) => t.attempts.some((a) => a.trial_id === recording || a.status === 'review') ||
