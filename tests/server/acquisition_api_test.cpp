@@ -148,14 +148,7 @@ TEST_F(Lab, ATrialCountsDownItsGetReadyTimeKeepsANoteAndMayBeAcceptedAtOnce) {
                       {"get_ready_s", 0},
                       {"auto_accept", true},
                       {"movements", {{{"id", "P1"}, {"name", "flat hand"}, {"kind", "posture"}}}}};
-  const auto pr = post("/api/v1/protocols", protocol.dump(), "experimenter");
-  ASSERT_EQ(pr->status, 201) << pr->body;
-  const json p = create_participant("P02");
-  const auto sr =
-      post("/api/v1/sessions",
-           json{{"participant_id", p.at("id")}, {"protocol_id", body(pr).at("id")}}.dump());
-  ASSERT_EQ(sr->status, 201) << sr->body;
-  const std::string quick = "/api/v1/sessions/" + std::to_string(body(sr).at("id").get<int>());
+  const std::string quick = new_session("P02", "", protocol);
   capture_boresight(quick);
   const auto at_once = client->Post(quick + "/trials/next", auth("experimenter"), "", "");
   ASSERT_EQ(at_once->status, 202) << at_once->body;
@@ -355,15 +348,8 @@ TEST_F(Lab, AStoredPipelineRunsByItselfWhenTheSessionsPlanIsComplete) {
                       {"movements",
                        {{{"id", "P1"}, {"name", "flat hand"}, {"kind", "posture"}},
                         {{"id", "G1"}, {"name", "power grasp"}, {"kind", "grasp"}}}}};
-  const auto pr = post("/api/v1/protocols", protocol.dump(), "experimenter");
-  ASSERT_EQ(pr->status, 201) << pr->body;
-  const json p = create_participant("P07");
-  const auto sr =
-      post("/api/v1/sessions",
-           json{{"participant_id", p.at("id")}, {"protocol_id", body(pr).at("id")}}.dump());
-  ASSERT_EQ(sr->status, 201) << sr->body;
-  const int session = body(sr).at("id");
-  const std::string s = "/api/v1/sessions/" + std::to_string(session);
+  const std::string s = new_session("P07", "", protocol);
+  const int session = std::stoi(s.substr(s.rfind('/') + 1));
   capture_boresight(s);
   // A movement without target angles shows none, never an invented one.
   EXPECT_TRUE(body(get(s + "/plan")).at("next").at("target_deg").is_null());
@@ -435,15 +421,7 @@ TEST_F(Lab, ARunRecordsThePlanByItselfWaitsForVerdictsAndPausesResumesAndAborts)
                       {"movements",
                        {{{"id", "P1"}, {"name", "flat hand"}, {"kind", "posture"}},
                         {{"id", "G1"}, {"name", "power grasp"}, {"kind", "grasp"}}}}};
-  const auto pr = post("/api/v1/protocols", protocol.dump(), "experimenter");
-  ASSERT_EQ(pr->status, 201) << pr->body;
-  const json p = create_participant("P01");
-  const auto sr = post(
-      "/api/v1/sessions",
-      json{{"participant_id", p.at("id")}, {"protocol_id", body(pr).at("id")}, {"tracker", "fast"}}
-          .dump());
-  ASSERT_EQ(sr->status, 201) << sr->body;
-  const std::string s = "/api/v1/sessions/" + std::to_string(body(sr).at("id").get<int>());
+  const std::string s = new_session("P01", "fast", protocol);
   EXPECT_EQ(post(s + "/run", "{}", "experimenter")->status, 409);  // no boresight yet
   capture_boresight(s);
   EXPECT_EQ(body(get(s + "/run")).at("state"), "none");

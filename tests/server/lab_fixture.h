@@ -20,11 +20,18 @@ class Lab : public Rest {
   httplib::Result put(const std::string& path, const json& body) {
     return client->Put(path, auth("admin"), body.dump(), "application/json");
   }
-  // A new participant's session recording from `tracker` ("" for the built-in simulator).
-  std::string new_session(const std::string& code, const std::string& tracker = "") {
+  // A new participant's session recording from `tracker` ("" for the built-in simulator), on
+  // the default protocol or on `protocol`, stored first.
+  std::string new_session(const std::string& code, const std::string& tracker = "",
+                          const json& protocol = nullptr) {
     const json p = create_participant(code);
     json s{{"participant_id", p.at("id")}};
     if (!tracker.empty()) s["tracker"] = tracker;
+    if (!protocol.is_null()) {
+      const auto stored = post("/api/v1/protocols", protocol.dump(), "experimenter");
+      EXPECT_EQ(stored->status, 201) << stored->body;
+      s["protocol_id"] = body(stored).at("id");
+    }
     const auto r = post("/api/v1/sessions", s.dump());
     EXPECT_EQ(r->status, 201) << r->body;
     return "/api/v1/sessions/" + std::to_string(body(r).at("id").get<int>());

@@ -151,10 +151,8 @@ void SessionRunner::run_plan() {
         } catch (const api::Conflict&) {
           // it ended meanwhile
         }
-        if (auto t = storage::find_trial(db, trial)) {
-          t->status = "rejected";
-          storage::update_trial(db, *t);
-        }
+        if (const auto t = storage::find_trial(db, trial))  // unless it changed meanwhile
+          storage::set_trial_status(db, trial, t->status, "rejected");
         break;
       }
     }
