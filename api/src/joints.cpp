@@ -73,6 +73,17 @@ TrialJoints trial_joints(const io::TrialSamples& trial, const analysis::Boresigh
 }
 
 // The session's boresight when both stages exist (SPEC §3: only then is it complete).
+figures::HandSize session_hand(storage::Database& db, storage::Id session) {
+  figures::HandSize size;
+  const auto s = storage::find_session(db, session);
+  const auto p = s ? storage::find_participant(db, s->participant_id) : std::nullopt;
+  if (p) {
+    size.length_cm = p->hand_length_cm.value_or(size.length_cm);
+    size.breadth_cm = p->hand_breadth_cm.value_or(size.breadth_cm);
+  }
+  return size;
+}
+
 std::optional<analysis::Boresight> session_boresight(storage::Database& db, storage::Id session) {
   const auto stage1 = storage::latest_boresight(db, session, 1);
   const auto stage2 = storage::latest_boresight(db, session, 2);

@@ -75,6 +75,19 @@ nlohmann::json without_targets(nlohmann::json doc) {
 
 }  // namespace
 
+storage::Id store_protocol_version(storage::Database& db, const ProtocolSpec& spec,
+                                   const nlohmann::json& doc) {
+  const auto latest = storage::find_latest_protocol(db, spec.name);
+  const storage::Id id = storage::insert_protocol(
+      db, {0, spec.name, latest ? latest->version + 1 : 1, doc.dump(), ""});
+  if (latest) {
+    std::vector<std::string> kept;
+    for (const MovementSpec& m : spec.movements) kept.push_back(m.id);
+    storage::copy_pictures(db, latest->id, id, kept);
+  }
+  return id;
+}
+
 storage::Id ensure_default_protocol(storage::Database& db) {
   static const nlohmann::json doc =
       nlohmann::json::parse(*embedded_file(std::string(kDefaultProtocol) + ".json"));
@@ -88,10 +101,8 @@ storage::Id ensure_default_protocol(storage::Database& db) {
   storage::Transaction tx(db);  // two servers starting together store it once
   const auto existing = storage::find_latest_protocol(db, kDefaultProtocol);
   if (kept(existing)) return existing->id;
-  parse_protocol(doc, kDefaultProtocol);  // the shipped document obeys the schema
-  const int version = existing ? existing->version + 1 : 1;
-  const storage::Id id =
-      storage::insert_protocol(db, storage::Protocol{0, kDefaultProtocol, version, doc.dump(), ""});
+  // The shipped document obeys the schema.
+  const storage::Id id = store_protocol_version(db, parse_protocol(doc, kDefaultProtocol), doc);
   storage::audit(db, "handlab", "create", "protocol", id,
                  existing ? "default protocol: a new version with target postures"
                           : "seeded default protocol");

@@ -7,6 +7,7 @@
 #include <cctype>
 #include <charconv>
 #include <iostream>
+#include <sstream>
 
 namespace handlab::api {
 namespace {
@@ -25,6 +26,20 @@ bool body_required(const Route& r) {
   const nlohmann::json schema = text ? nlohmann::json::parse(*text) : nlohmann::json();
   return !text || !schema.value("required", nlohmann::json::array()).empty() ||
          schema.value("minProperties", 0) > 0;
+}
+
+// The media types a route's request_type lists (space-separated).
+std::vector<std::string> media_types(const std::string& request_type) {
+  std::vector<std::string> out;
+  std::istringstream in(request_type);
+  for (std::string t; in >> t;) out.push_back(t);
+  return out;
+}
+
+std::string join(const std::vector<std::string>& v, const std::string& between) {
+  std::string out;
+  for (const auto& s : v) out += (out.empty() ? "" : between) + s;
+  return out;
 }
 
 std::vector<std::string_view> segments(std::string_view path) {
@@ -204,10 +219,11 @@ std::variant<Router::Admitted, Response> Router::admit(const Request& request,
     a.principal = *who;
   }
   const std::string& type = a.route->request_type;
-  if (!type.empty() && request.content_type != type &&
+  if (!type.empty() && std::ranges::count(media_types(type), request.content_type) == 0 &&
       !(type == "application/json" && request.content_type.empty() && no_body(request)))
     return problem(415, "Unsupported Media Type",
-                   "the body must be " + type + ", got '" + request.content_type + "'");
+                   "the body must be " + join(media_types(type), " or ") + ", got '" +
+                       request.content_type + "'");
   return a;
 }
 
@@ -320,7 +336,9 @@ nlohmann::json Router::openapi() const {
       nlohmann::json media = nlohmann::json::object();
       if (!r.request_schema.empty())
         media["schema"] = {{"$ref", "/api/v1/schemas/" + r.request_schema}};
-      op["requestBody"] = {{"required", body_required(r)}, {"content", {{r.request_type, media}}}};
+      nlohmann::json content = nlohmann::json::object();
+      for (const std::string& type : media_types(r.request_type)) content[type] = media;
+      op["requestBody"] = {{"required", body_required(r)}, {"content", content}};
     }
     paths[r.pattern][method] = op;
   }

@@ -462,7 +462,8 @@ void Router::add_data_routes() {
          const std::string code = storage::find_participant(c.db, session->participant_id)->code;
          const io::TrialSamples samples = trial_samples(c.db, *t, code);
          // Per DoF its series, and per frame the 16 segments' start and end.
-         const auto motion = [](const analysis::Quats& joints) {
+         const figures::HandSize hand = session_hand(c.db, t->session_id);
+         const auto motion = [&hand](const analysis::Quats& joints) {
            analysis::Vec3s euler;
            analysis::euler_xzy(joints, euler);
            const auto dofs = display_dofs_deg(euler);
@@ -472,7 +473,7 @@ void Router::add_data_routes() {
            for (std::size_t f = 0; f < (dofs.empty() ? 0 : dofs[0].size()); ++f) {
              std::array<double, analysis::kDisplayDofs> posture{};
              for (std::size_t d = 0; d < dofs.size(); ++d) posture[d] = dofs[d][f];
-             points.push_back(figures::hand_points(posture));
+             points.push_back(figures::hand_points(posture, hand));
            }
            return nlohmann::json{{"dof_deg", std::move(dof)}, {"points_cm", std::move(points)}};
          };

@@ -3,6 +3,7 @@
 #include <handlab/api/errors.h>
 #include <handlab/api/figures/figure.h>
 #include <handlab/api/io/stream_frame.h>
+#include <handlab/api/joints.h>
 #include <handlab/api/pipelines.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/reduced.h>
@@ -97,6 +98,7 @@ json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
   json items = json::array();
   std::optional<json> next;
   int done = 0, review = 0, to_do = 0, repeats = 0;
+  const auto pictures = storage::picture_movements(c.db, s.session.protocol_id);
   for (const MovementSpec& m : s.spec.movements)
     for (int rep = 1; rep <= m.trials; ++rep) {
       json attempts = json::array();
@@ -116,6 +118,10 @@ json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
                 {"seconds", m.duration_s}, {"status", status},
                 {"attempts", attempts},    {"target_deg", posture_json(m.target_deg)}};
       if (!m.target_note.empty()) item["target_note"] = m.target_note;
+      item["picture"] = std::ranges::count(pictures, m.id) == 0
+                            ? json()
+                            : json("/api/v1/protocols/" + std::to_string(s.session.protocol_id) +
+                                   "/movements/" + m.id + "/picture");
       if (status == "done")
         ++done;
       else if (status == "review")
@@ -127,8 +133,10 @@ json plan_json(Context& c, const SessionSetup& s, Acquisition* acq) {
     }
   const bool ready = storage::latest_boresight(c.db, s.session.id, 1) &&
                      storage::latest_boresight(c.db, s.session.id, 2);
+  const figures::HandSize hand = session_hand(c.db, s.session.id);
   return {{"session_id", s.session.id},
           {"protocol", s.spec.name},
+          {"hand", {{"hand_length_cm", hand.length_cm}, {"hand_breadth_cm", hand.breadth_cm}}},
           {"tracker", s.tracker},
           {"boresight_ready", ready},
           {"recorder", acq ? recorder_json(acq->state(s.session.id)) : json()},
@@ -405,13 +413,17 @@ void Router::add_recording_routes() {
        }});
   add({"POST", "/api/v1/hand-points",
        "joint positions (cm) of a posture of the 21 display DoF, as the figures and the browser "
-       "draw the hand: per station, its segment's start and end",
+       "draw the hand: per station, its segment's start and end (a hand of the length and "
+       "breadth given, else the nominal 19.2 × 8.0 cm)",
        Role::viewer, "application/json", "hand-points.schema.json", [](Context& c) {
          std::array<double, 21> posture{};
          const json& given = c.body.at("posture_deg");
          for (std::size_t d = 0; d < posture.size(); ++d)
            posture[d] = given.value(std::string(analysis::kDisplayDofTable[d].name), 0.0);
-         return json_response({{"points_cm", figures::hand_points(posture)}});
+         figures::HandSize size;
+         size.length_cm = c.body.value("hand_length_cm", size.length_cm);
+         size.breadth_cm = c.body.value("hand_breadth_cm", size.breadth_cm);
+         return json_response({{"points_cm", figures::hand_points(posture, size)}});
        }});
   // ---- reduced-sensor mode ----
   add({"PUT", "/api/v1/sessions/{id}/model",

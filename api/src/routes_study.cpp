@@ -43,6 +43,39 @@ void unique_code(storage::Database& db, const std::string& code, storage::Id exc
                    ")");
 }
 
+nlohmann::json protocol_json(storage::Database& db, const storage::Protocol& p) {
+  nlohmann::json j = to_json(p);
+  j["pictures"] = storage::picture_movements(db, p.id);
+  return j;
+}
+
+// The protocol version and movement a picture route names (404 when it has no such movement).
+std::pair<storage::Protocol, std::string> protocol_movement(Context& c) {
+  storage::Protocol p =
+      found(storage::find_protocol(c.db, c.id()), "protocol " + c.params.at("id"));
+  const std::string& m = c.params.at("movement");
+  if (!parse_protocol(nlohmann::json::parse(p.document), p.name).movement(m))
+    throw NotFound("protocol " + p.name + " v" + std::to_string(p.version) + " has no movement '" +
+                   m + "'");
+  return {std::move(p), m};
+}
+
+// Refuses a body that is not the PNG or JPEG its media type says, by the file's own signature.
+std::optional<Response> refused_picture(const storage::Picture& p) {
+  if (p.data.empty()) return problem(400, "Bad Request", "the picture is empty");
+  if (p.data.size() > kPictureLimit)
+    return problem(413, "Payload Too Large",
+                   "a picture may have at most " + std::to_string(kPictureLimit) + " bytes");
+  const bool png = p.media_type == "image/png";
+  const std::string_view signature = png ? "\x89PNG\r\n\x1a\n" : "\xff\xd8\xff";
+  if (!p.data.starts_with(signature))
+    return problem(415, "Unsupported Media Type",
+                   std::string("the body is not a ") + (png ? "PNG" : "JPEG") +
+                       " image: its first bytes are not the " + (png ? "PNG" : "JPEG") +
+                       " signature");
+  return std::nullopt;
+}
+
 }  // namespace
 
 void Router::add_study_routes() {
@@ -100,18 +133,57 @@ void Router::add_study_routes() {
        Role::experimenter, "application/json", "protocol.schema.json", [](Context& c) {
          const ProtocolSpec spec = parse_protocol(c.body, "request body");
          storage::Transaction tx(c.db);
-         const auto latest = storage::find_latest_protocol(c.db, spec.name);
-         const int version = latest ? latest->version + 1 : 1;
-         const storage::Id id =
-             storage::insert_protocol(c.db, {0, spec.name, version, c.body.dump(), ""});
+         const storage::Id id = store_protocol_version(c.db, spec, c.body);
+         const storage::Protocol stored = *storage::find_protocol(c.db, id);
          storage::audit(c.db, c.actor(), "create", "protocol", id,
-                        spec.name + " v" + std::to_string(version));
+                        spec.name + " v" + std::to_string(stored.version));
          tx.commit();
-         return json_response(to_json(*storage::find_protocol(c.db, id)), 201);
+         return json_response(protocol_json(c.db, stored), 201);
        }});
-  add({"GET", "/api/v1/protocols/{id}", "one protocol version with its document", Role::viewer, "",
-       "", [](Context& c) {
-         return json_response(to_json(found(storage::find_protocol(c.db, c.id()), "protocol")));
+  add({"GET", "/api/v1/protocols/{id}",
+       "one protocol version with its document and the movements that have a picture", Role::viewer,
+       "", "", [](Context& c) {
+         return json_response(
+             protocol_json(c.db, found(storage::find_protocol(c.db, c.id()), "protocol")));
+       }});
+
+  // ---- a movement's picture, shown on the cue screen ----
+  const std::string picture = "/api/v1/protocols/{id}/movements/{movement}/picture";
+  add({"PUT", picture,
+       "attach a picture (PNG or JPEG, at most 2 MiB) to a movement of a protocol version",
+       Role::experimenter, "image/png image/jpeg", "",
+       [](Context& c) {
+         const auto [protocol, movement] = protocol_movement(c);
+         const storage::Picture p{c.request.content_type, c.request.body, ""};
+         if (auto refused = refused_picture(p)) return *refused;
+         storage::Transaction tx(c.db);
+         storage::put_picture(c.db, protocol.id, movement, p);
+         storage::audit(
+             c.db, c.actor(), "picture", "protocol", protocol.id,
+             movement + ": " + p.media_type + ", " + std::to_string(p.data.size()) + " bytes");
+         tx.commit();
+         return json_response({{"protocol_id", protocol.id},
+                               {"movement", movement},
+                               {"media_type", p.media_type},
+                               {"bytes", p.data.size()}});
+       },
+       kPictureLimit});
+  add({"GET", picture, "a movement's picture", Role::viewer, "", "", [](Context& c) {
+         const auto [protocol, movement] = protocol_movement(c);
+         const storage::Picture p = found(storage::find_picture(c.db, protocol.id, movement),
+                                          "picture of movement '" + movement + "'");
+         return Response{200, p.media_type, p.data, {{"Cache-Control", "no-cache"}}, {}};
+       }});
+  add({"DELETE", picture, "remove a movement's picture", Role::experimenter, "", "",
+       [](Context& c) {
+         const auto [protocol, movement] = protocol_movement(c);
+         storage::Transaction tx(c.db);
+         if (!storage::delete_picture(c.db, protocol.id, movement))
+           throw NotFound("movement '" + movement + "' of protocol " + std::to_string(protocol.id) +
+                          " has no picture");
+         storage::audit(c.db, c.actor(), "delete picture", "protocol", protocol.id, movement);
+         tx.commit();
+         return Response{204, "application/json", "", {}, {}};
        }});
 
   // ---- sessions ----

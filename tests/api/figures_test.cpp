@@ -105,5 +105,27 @@ TEST(Figures, TheHandDrawingFollowsTheModelsAxes) {
   EXPECT_EQ(j.at("bones").size(), 16u);
 }
 
+// Issue 15 item 2: the hand is drawn at the participant's size. Length is the wrist to the
+// middle fingertip, breadth across the metacarpal heads (HandSize); each scales its own axis.
+TEST(Figures, TheHandIsDrawnAtTheParticipantsLengthAndBreadth) {
+  const auto nominal = hand_points({});
+  EXPECT_NEAR(nominal[9][3], 19.2, 1e-12);  // M_DP's end: the middle fingertip
+  const auto knuckles = [](const std::vector<std::array<double, 6>>& p) {
+    return p[4][1] - p[13][1];  // index to little knuckle, across the hand
+  };
+  EXPECT_NEAR(knuckles(nominal), 5.6, 1e-12);
+  const auto small = hand_points({}, {17.28, 7.2});  // 0.9 of the nominal length and breadth
+  EXPECT_NEAR(small[9][3], 17.28, 1e-12);
+  EXPECT_NEAR(knuckles(small), 5.04, 1e-12);
+  const auto broad = hand_points({}, {19.2, 10.0});  // as long, broader
+  EXPECT_NEAR(broad[9][3], 19.2, 1e-12);
+  EXPECT_NEAR(knuckles(broad), 7.0, 1e-12);
+  // Bent, the segments keep their scaled lengths.
+  std::array<double, 21> fist{};
+  fist[5] = 90;
+  const auto bent = hand_points(fist, {17.28, 7.2});
+  EXPECT_NEAR(bent[4][5] - bent[4][2], -4.6 * 0.9, 1e-9);
+}
+
 }  // namespace
 }  // namespace handlab::api::figures

@@ -85,6 +85,12 @@ TEST_F(Jobs, APcaJobGivesTheReferenceAndAnIdenticalRequestTheStoredResult) {
   EXPECT_EQ(provenance.at("inputs").size(), 2u);  // P01's two trials, by trial id
   EXPECT_TRUE(provenance.at("inputs")[0].contains("trial_id"));
   EXPECT_FALSE(provenance.at("started_at").is_null());
+  // Two movements of 40 frames each: fewer frames than PCA of 45 features assumes (issue 15
+  // item 8), said in the result; the movements and trials are enough.
+  ASSERT_EQ(result.at("warnings").size(), 1u) << result.at("warnings");
+  EXPECT_EQ(result.at("warnings")[0].get<std::string>().rfind("frames: 80 where 450 or more", 0),
+            0u)
+      << result.at("warnings");
 
   const json again = finished(submit(request));
   ASSERT_EQ(again.at("status"), "succeeded");
@@ -170,6 +176,7 @@ TEST_F(Jobs, TablesAreServedAsCsv) {
   const json j = finished(id);
   ASSERT_EQ(j.at("status"), "succeeded") << j.dump();
   EXPECT_EQ(j.at("tables"), (json{"validation"}));
+  EXPECT_EQ(j.at("result").at("warnings"), json::array());  // validation assumes nothing more
   const auto csv = get("/api/v1/jobs/" + std::to_string(id) + "/tables/validation.csv", "viewer");
   EXPECT_EQ(csv->status, 200);
   EXPECT_EQ(csv->get_header_value("Content-Type"), "text/csv");

@@ -140,6 +140,49 @@ TEST_F(Lab, ANetworkSourceRecordsPostedFramesAndNamesTheBadLine) {
   EXPECT_EQ(post(other + "/stream", lines, "experimenter", "application/x-ndjson")->status, 409);
 }
 
+// Issue 15 item 5: the live stream reports each station's health about once a second of device
+// time: its rate of good samples, how many were missing, how many damaged, and frames lost.
+TEST_F(Lab, TheLiveStreamReportsEachStationsHealth) {
+  const std::string s = glove_session("P01");
+  std::vector<std::pair<std::string, json>> events;
+  std::thread reader([&] {
+    events = read_live(server->port(), s + "/live", tokens["analyst"], [](const auto& e) {
+      return std::any_of(e.begin(), e.end(), [](const auto& ev) { return ev.first == "health"; });
+    });
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // subscribed
+  // 1.5 s at 100 Hz, frame 40 lost; station 9 missing in every other frame.
+  std::ostringstream ndjson;
+  for (int f = 0; f < 150; ++f) {
+    if (f == 40) continue;
+    json q = identity_quaternions();
+    if (f % 2 == 1) q[8] = nullptr;
+    ndjson << json{{"frame", f}, {"t", f / 100.0}, {"q", q}}.dump() << "\n";
+  }
+  const auto r = post(s + "/stream", ndjson.str(), "experimenter", "application/x-ndjson");
+  ASSERT_EQ(r->status, 200) << r->body;
+  reader.join();
+  const auto health =
+      std::find_if(events.begin(), events.end(), [](const auto& e) { return e.first == "health"; });
+  ASSERT_NE(health, events.end());
+  const json& h = health->second;
+  // The first second: frames 0..100 but 40, the window closing at the first frame 1 s on.
+  EXPECT_EQ(h.at("frames"), 100);
+  EXPECT_NEAR(h.at("seconds").get<double>(), 1.0, 1e-9);
+  EXPECT_NEAR(h.at("rate_hz").get<double>(), 99.0, 1e-9);  // 99 intervals in 1 s
+  EXPECT_EQ(h.at("dropped"), 1);
+  ASSERT_EQ(h.at("stations").size(), 16u);
+  const json& ref = h.at("stations")[0];
+  EXPECT_EQ(ref.at("station"), 1);
+  EXPECT_EQ(ref.at("missing"), 0);
+  EXPECT_EQ(ref.at("damaged"), 0);
+  EXPECT_NEAR(ref.at("rate_hz").get<double>(), 99.0, 1e-9);
+  const json& nine = h.at("stations")[8];
+  EXPECT_EQ(nine.at("station"), 9);
+  EXPECT_EQ(nine.at("missing"), 50);  // odd frames 1..99, 50 of them (frame 40 is even)
+  EXPECT_NEAR(nine.at("rate_hz").get<double>(), 99.0 * 50 / 100, 1e-9);
+}
+
 // Issue 13 item 11: a few bad samples in the boresight window are left out (and counted); only a
 // window with too few good frames is refused.
 TEST_F(Lab, ABoresightCaptureSkipsBadSamplesAndRefusesOnlyTooFewGoodOnes) {

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 #include <handlab/api/auth.h>
 #include <handlab/api/export.h>
+#include <handlab/api/figures/figure.h>
 #include <handlab/api/joints.h>
 #include <handlab/api/rest.h>
 #include <httplib.h>
@@ -256,6 +257,89 @@ TEST_F(Rest, ProtocolsAreValidatedAndVersioned) {
   const json twice = body(post("/api/v1/protocols", bad.dump()));
   EXPECT_EQ(twice.at("errors"), json::parse(R"([{"pointer": "/movements/1/id",
       "detail": "movement id 'A' is used twice"}])"));
+}
+
+// A movement's picture: PNG or JPEG by its own signature, capped, per protocol version, carried
+// over to a new version for the movements it keeps, and named by the session's plan.
+TEST_F(Rest, MovementPicturesAreCheckedStoredAndCarriedToANewVersion) {
+  json doc = json::parse(R"({"name": "pictured", "rate_hz": 100, "trials_per_movement": 1,
+      "trial_duration_s": 1, "movements": [
+      {"id": "A", "name": "fist", "kind": "posture"}, {"id": "B", "name": "pinch", "kind": "grasp"}]})");
+  const auto stored = post("/api/v1/protocols", doc.dump());
+  ASSERT_EQ(stored->status, 201) << stored->body;
+  const json v1 = body(stored);
+  const std::string protocol = "/api/v1/protocols/" + std::to_string(v1.at("id").get<int>());
+  EXPECT_EQ(v1.at("pictures"), json::array());
+  const std::string png = api::figures::svg_to_png(
+      R"(<svg xmlns="http://www.w3.org/2000/svg" width="4" height="3"><rect width="4" height="3"/></svg>)");
+  const std::string jpeg = "\xff\xd8\xff\xe0" + std::string(16, 'j');
+  const auto put = [&](const std::string& movement, const std::string& bytes,
+                       const std::string& type, const std::string& role = "experimenter") {
+    return client->Put(protocol + "/movements/" + movement + "/picture", auth(role), bytes, type);
+  };
+  auto r = put("A", png, "image/png");
+  ASSERT_EQ(r->status, 200) << r->body;
+  EXPECT_EQ(body(r).at("bytes"), png.size());
+  ASSERT_EQ(put("B", jpeg, "image/jpeg")->status, 200);
+
+  const auto got = get(protocol + "/movements/A/picture", "viewer");
+  ASSERT_EQ(got->status, 200);
+  EXPECT_EQ(got->get_header_value("Content-Type"), "image/png");
+  EXPECT_EQ(got->body, png);
+  EXPECT_EQ(body(get(protocol)).at("pictures"), json::array({"A", "B"}));
+
+  // What is refused, and why.
+  r = put("A", jpeg, "image/png");
+  EXPECT_EQ(r->status, 415);
+  EXPECT_NE(body(r).at("detail").get<std::string>().find("PNG signature"), std::string::npos);
+  EXPECT_EQ(put("A", "<svg xmlns='http://www.w3.org/2000/svg'/>", "image/png")->status, 415);
+  r = put("A", "<svg xmlns='http://www.w3.org/2000/svg'/>", "image/svg+xml");
+  EXPECT_EQ(r->status, 415);
+  EXPECT_NE(body(r).at("detail").get<std::string>().find("image/png or image/jpeg"),
+            std::string::npos);
+  EXPECT_EQ(put("A", "", "image/png")->status, 400);
+  EXPECT_EQ(put("A", png + std::string(2u << 20, '\0'), "image/png")->status, 413);
+  EXPECT_EQ(put("A", png, "image/png", "viewer")->status, 403);
+  r = put("C", png, "image/png");
+  EXPECT_EQ(r->status, 404);
+  EXPECT_NE(body(r).at("detail").get<std::string>().find("no movement 'C'"), std::string::npos);
+  EXPECT_EQ(
+      client->Put("/api/v1/protocols/999/movements/A/picture", auth("admin"), png, "image/png")
+          ->status,
+      404);
+  EXPECT_EQ(get(protocol + "/movements/A/picture")->body, png);  // the refusals changed nothing
+
+  // Version 2 keeps A and drops B: it has A's picture only; version 1 keeps both.
+  doc["movements"].erase(1);
+  const json v2 = body(post("/api/v1/protocols", doc.dump()));
+  EXPECT_EQ(v2.at("version"), 2);
+  EXPECT_EQ(v2.at("pictures"), json::array({"A"}));
+  const std::string protocol2 = "/api/v1/protocols/" + std::to_string(v2.at("id").get<int>());
+  EXPECT_EQ(get(protocol2 + "/movements/A/picture")->body, png);
+  EXPECT_EQ(body(get(protocol)).at("pictures"), json::array({"A", "B"}));
+
+  // The plan of a session on version 2 says where its movement's picture is.
+  // It also gives the participant's hand size, to draw targets at.
+  const json p =
+      body(post("/api/v1/participants", json{{"code", "P01"}, {"hand_length_cm", 17.5}}.dump()));
+  const json s =
+      body(post("/api/v1/sessions",
+                json{{"participant_id", p.at("id")}, {"protocol_id", v2.at("id")}}.dump()));
+  const json plan =
+      body(get("/api/v1/sessions/" + std::to_string(s.at("id").get<int>()) + "/plan"));
+  EXPECT_EQ(plan.at("trials")[0].at("picture"), protocol2 + "/movements/A/picture");
+  EXPECT_EQ(plan.at("hand"), json::parse(R"({"hand_length_cm": 17.5, "hand_breadth_cm": 8.0})"));
+  json drawn = plan.at("hand");
+  drawn["posture_deg"] = json::object();
+  const json points = body(post("/api/v1/hand-points", drawn.dump(), "viewer")).at("points_cm");
+  EXPECT_NEAR(points[9][3].get<double>(), 17.5, 1e-12);  // the middle fingertip, hand straight
+  drawn["hand_breadth_cm"] = 25;
+  EXPECT_EQ(post("/api/v1/hand-points", drawn.dump(), "viewer")->status, 422);
+
+  EXPECT_EQ(client->Delete(protocol2 + "/movements/A/picture", auth("experimenter"))->status, 204);
+  EXPECT_EQ(get(protocol2 + "/movements/A/picture")->status, 404);
+  EXPECT_EQ(client->Delete(protocol2 + "/movements/A/picture", auth("experimenter"))->status, 404);
+  EXPECT_EQ(get(protocol + "/movements/A/picture")->body, png);  // version 1's is its own
 }
 
 TEST_F(Rest, ImportListFetchSamplesJointsAndExport) {

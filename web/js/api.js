@@ -26,11 +26,14 @@ export class ApiError extends Error {
   }
 }
 
-// JSON in, JSON out (null for 204); throws ApiError.
+// JSON in (or a file, sent as its own type), JSON out (null for 204); throws ApiError.
 export async function api(method, path, body) {
   const headers = authHeaders();
   const init = { method, headers };
-  if (body !== undefined) {
+  if (body instanceof Blob) {
+    headers['Content-Type'] = body.type;
+    init.body = body;
+  } else if (body !== undefined) {
     headers['Content-Type'] = 'application/json';
     init.body = JSON.stringify(body);
   }

@@ -48,6 +48,8 @@ async function participantsPage() {
     if (!items) return;
     list.replaceChildren(...items.map((p) => el('tr', {},
       el('td', { text: p.code }), el('td', { text: p.handedness ?? '' }), el('td', { text: p.age_range ?? '' }),
+      el('td', { text: [p.hand_length_cm, p.hand_breadth_cm].some((v) => v != null)
+        ? `${p.hand_length_cm ?? '?'} × ${p.hand_breadth_cm ?? '?'}` : '' }),
       el('td', { text: p.notes }),
       el('td', {}, el('button', { type: 'button', text: 'Edit', 'aria-label': `edit ${p.code}`, on: { click: () => edit(p) } }), ' ',
         el('button', { type: 'button', text: 'New session', on: { click: () => { location.hash = `#/sessions/${p.id}`; } } })))));
@@ -56,14 +58,23 @@ async function participantsPage() {
   const edit = (p) => {
     const age = el('input', { name: 'age_range', value: p.age_range ?? '', placeholder: '20-29' });
     const notes = el('input', { name: 'notes', value: p.notes ?? '' });
+    // The hand is drawn at its measured size (the nominal 19.2 × 8.0 cm where blank).
+    const size = (name, max) => el('input', { name, type: 'number', step: 'any', min: 0, max, class: 'short', inputmode: 'decimal', value: p[name] ?? '' });
+    const length = size('hand_length_cm', 40);
+    const breadth = size('hand_breadth_cm', 20);
     const which = el('select', { name: 'handedness' }, ...['right', 'left', 'ambidextrous'].map((h) => el('option', { text: h, selected: h === p.handedness })));
     const editBox = errorBox();
     const form = el('form', { class: 'card edit' }, el('h3', { text: `Edit ${p.code}` }),
-      el('label', {}, 'Handedness ', which), el('label', {}, 'Age range ', age), el('label', {}, 'Notes ', notes),
+      el('label', {}, 'Handedness ', which), el('label', {}, 'Age range ', age),
+      el('label', {}, 'Hand length (cm, wrist crease to middle fingertip) ', length),
+      el('label', {}, 'Hand breadth (cm, across the knuckles) ', breadth), el('label', {}, 'Notes ', notes),
       el('button', { type: 'submit', class: 'primary', text: 'Save' }), editBox);
     form.addEventListener('submit', async (e) => {
       e.preventDefault();
-      const record = { code: p.code, handedness: which.value, age_range: age.value || null, notes: notes.value };
+      const cm = (input) => (input.value === '' ? null : Number(input.value));
+      // PUT replaces the record: what the form does not show is sent back as it was.
+      const record = { code: p.code, handedness: which.value, age_range: age.value || null, sex: p.sex ?? null,
+        hand_length_cm: cm(length), hand_breadth_cm: cm(breadth), notes: notes.value };
       if (await attempt(editBox, () => api('PUT', `/api/v1/participants/${p.id}`, record))) {
         form.remove();
         refresh();
@@ -84,7 +95,7 @@ async function participantsPage() {
     }
   });
   main.replaceChildren(el('h2', { text: 'Participants' }), form,
-    el('table', {}, el('thead', {}, el('tr', {}, ...['Code', 'Hand', 'Age', 'Notes', 'Actions'].map((t) => el('th', { text: t })))), list));
+    el('table', {}, el('thead', {}, el('tr', {}, ...['Code', 'Hand', 'Age', 'Hand size (cm)', 'Notes', 'Actions'].map((t) => el('th', { text: t })))), list));
   await refresh();
 }
 
@@ -332,9 +343,10 @@ async function jobPage(id) {
   const bar = el('progress', { max: 1, value: 0 });
   const figures = el('div', { class: 'figures' });
   const downloads = el('p');
+  const warnings = el('div', { class: 'warnings', role: 'status' });  // input thinner than the method assumes
   const cancel = el('button', { type: 'button', text: 'Cancel', on: { click: () => attempt(box, () => api('POST', `${url}/cancel`)) } });
   main.replaceChildren(el('h2', { text: `Job ${id}` }), el('p', {}, el('a', { href: '#/results', text: 'all jobs' })),
-    state, bar, el('div', { class: 'controls' }, cancel), box, downloads, figures);
+    state, bar, el('div', { class: 'controls' }, cancel), box, warnings, downloads, figures);
   const mine = current();
   const show = async () => {
     const job = await attempt(box, () => api('GET', url));
@@ -343,6 +355,9 @@ async function jobPage(id) {
     bar.value = job.progress;
     cancel.disabled = !['queued', 'running'].includes(job.status);
     if (job.status !== 'succeeded') return;
+    const thin = job.result?.warnings ?? [];
+    warnings.replaceChildren(...(thin.length ? [el('strong', { text: 'Read these numbers with care: the input is thinner than the method assumes.' }),
+      el('ul', {}, ...thin.map((w) => el('li', { text: w })))] : []));
     downloads.replaceChildren('Download: ', download('result.json', url, `job-${id}.json`, box),
       ...job.tables.map((t) => download(`${t}.csv`, `${url}/tables/${t}.csv`, `${t}.csv`, box)));
     figures.replaceChildren(...await Promise.all(job.figures.map(async (f) => {

@@ -3,7 +3,7 @@
 // get-ready time, then the hold — all from the session's live events; between trials, a rest
 // and what comes next. The session id comes after the '#'; the token from the console that
 // opened it. The words come first: the 3D hand loads after them.
-import { api, authHeaders, token } from './api.js';
+import { api, authHeaders, blobUrl, token } from './api.js';
 import { ServerClock, trialPhase } from './clock.js';
 import { readEvents } from './sse.js';
 
@@ -13,6 +13,7 @@ const movement = document.getElementById('movement');
 const trial = document.getElementById('trial');
 const note = document.getElementById('target-note');
 const countdown = document.getElementById('countdown');
+const picture = document.getElementById('picture');
 const clock = new ServerClock();
 let ticker = null;
 
@@ -26,6 +27,16 @@ import('./hand3d.js').then(({ HandView }) => {
 const showPosture = (points) => {
   posture = points;
   hand?.setHand('target', points);
+};
+// A movement's own picture (its protocol's, a PNG or JPEG), or none.
+let pictureUrl = null;
+const showPicture = (url, name) => {
+  if (pictureUrl) URL.revokeObjectURL(pictureUrl);
+  pictureUrl = url;
+  picture.hidden = !url;
+  picture.alt = url ? `a picture of ${name}` : '';
+  if (url) picture.src = url;
+  else picture.removeAttribute('src');
 };
 
 // Counts down in whole seconds on the server's clock: `phase(now)` gives the label and when it
@@ -64,13 +75,18 @@ async function show(id, repetition, plan, next = false) {
   const place = `trial ${repetition} of ${trialsOf(plan, id)}`;
   movement.textContent = next ? 'Rest' : item.name;
   trial.textContent = next ? `Next: ${item.movement} ${item.name}, ${place}` : `${item.movement}, ${place}`;
-  note.textContent = item.target_deg ? (item.target_note ?? '') : 'No target posture is defined for this movement.';
-  if (!item.target_deg) {
-    showPosture(null);
+  note.textContent = item.target_deg ? (item.target_note ?? '')
+    : item.picture ? 'No 3D target is defined for this movement: see its picture.'
+      : 'No target posture is defined for this movement.';
+  const [drawn, url] = await Promise.all([
+    item.target_deg ? api('POST', '/api/v1/hand-points', { posture_deg: item.target_deg, ...plan.hand }) : null,
+    item.picture ? blobUrl(item.picture).catch(() => null) : null]);
+  if (mine !== shown) {
+    if (url) URL.revokeObjectURL(url);
     return;
   }
-  const { points_cm: points } = await api('POST', '/api/v1/hand-points', { posture_deg: item.target_deg });
-  if (mine === shown) showPosture(points);
+  showPosture(drawn?.points_cm ?? null);
+  showPicture(url, item.name);
 }
 const showing = (...args) => show(...args).catch(() => {});  // the next event tries again
 
@@ -85,6 +101,7 @@ async function showNext() {
     movement.textContent = 'All trials are done';
     trial.textContent = note.textContent = '';
     showPosture(null);
+    showPicture(null);
   }
 }
 

@@ -12,6 +12,9 @@ const SPACING_CM = 14;  // hands side by side, across the screen from whichever 
 const RADII = [null, [1.0, 0.9], [0.85, 0.75], [0.75, 0.65],
   ...[0, 1, 2, 3].flatMap((f) => [[0.85 - 0.05 * f, 0.75 - 0.05 * f], [0.75 - 0.05 * f, 0.65 - 0.05 * f], [0.65 - 0.05 * f, 0.5 - 0.04 * f]])];
 const PALM_HALF_WIDTH_CM = 3.0;  // the wrist's half breadth, across the hand
+// The nominal hand's span from the index to the little knuckle (api/src/figures/hand.cpp): a
+// hand drawn broader or narrower (the participant's) has its segments and palm as much thicker.
+const KNUCKLE_SPAN_CM = Math.hypot(8.5 - 7.5, 2.2 + 3.4);
 // Standard views (orbit angles about the hand's own axes: +x fingers, +y thumb side, +z dorsum).
 export const VIEWS = {
   dorsal: { theta: -Math.PI / 2, phi: 0.05 },  // from above the back of the hand
@@ -199,7 +202,6 @@ export class HandView {
       }
       const bone = new THREE.Mesh(this.bones[s], material);
       const joint = new THREE.Mesh(this.joint, material);
-      joint.scale.setScalar(RADII[s][1]);
       h.group.add(bone, joint);
       h.bones.push(bone);
       h.joints.push(joint);
@@ -245,6 +247,8 @@ export class HandView {
     const right = new THREE.Vector3(-Math.sin(this.orbit.theta), Math.cos(this.orbit.theta), 0);
     for (const h of this.hands.values()) {
       h.group.position.copy(right).multiplyScalar(SPACING_CM * this.placeOf(h));
+      const start = (s) => new THREE.Vector3(h.points[s][0], h.points[s][1], h.points[s][2]);
+      const thick = start(4).distanceTo(start(13)) / KNUCKLE_SPAN_CM || 1;
       h.points.forEach((p, s) => {
         const bone = h.bones[s];
         if (!bone) return;
@@ -252,13 +256,13 @@ export class HandView {
         const b = new THREE.Vector3(p[3], p[4], p[5]);
         const along = b.clone().sub(a);
         bone.position.copy(a.clone().add(b).multiplyScalar(0.5));
-        bone.scale.set(1, Math.max(along.length(), 0.01), 1);
+        bone.scale.set(thick, Math.max(along.length(), 0.01), thick);
         bone.quaternion.setFromUnitVectors(up, along.normalize());
         h.joints[s].position.copy(b);
+        h.joints[s].scale.setScalar(RADII[s][1] * thick);
       });
-      const start = (s) => new THREE.Vector3(h.points[s][0], h.points[s][1], h.points[s][2]);
       const wrist = start(0);
-      const across = start(4).sub(start(13)).normalize().multiplyScalar(PALM_HALF_WIDTH_CM);
+      const across = start(4).sub(start(13)).normalize().multiplyScalar(PALM_HALF_WIDTH_CM * thick);
       const rim = [wrist.clone().sub(across), start(13), start(10), start(7), start(4), start(1), wrist.clone().add(across)];
       const position = h.palm.geometry.getAttribute('position');
       [wrist, ...rim].forEach((v, i) => position.setXYZ(i, v.x, v.y, v.z));

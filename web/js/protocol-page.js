@@ -1,7 +1,7 @@
 // The protocols page: the stored protocols, and an editor that saves a new version, as a form
 // built from protocol.schema.json (movements in a table, each one's target posture drawn as it
 // is typed) or as JSON. Every problem the form or the server finds is shown beside its field.
-import { all, api, ApiError, clearError, showError } from './api.js';
+import { all, api, ApiError, blobUrl, clearError, showError } from './api.js';
 import { attempt, el, errorBox } from './dom.js';
 import { HandView } from './hand3d.js';
 import { documentOf, FieldError, fieldsOf, formOf, labelOf, locate } from './protocol.js';
@@ -299,6 +299,52 @@ function editor(schema, onSaved) {
   };
 }
 
+// The pictures of a stored version's movements, shown on the cue screen beside the hand: each
+// one shown, replaced from a PNG or JPEG file, or removed. Later versions take them over.
+function picturesPanel(p, close) {
+  const box = errorBox();
+  const urls = [];  // blob URLs, freed when the panel goes
+  const row = (m) => {
+    const url = `/api/v1/protocols/${p.id}/movements/${encodeURIComponent(m.id)}/picture`;
+    const who = `${m.id} ${m.name}`;
+    const img = el('img', { class: 'thumb', alt: `the picture of ${who}`, hidden: true });
+    const none = el('span', { class: 'muted', text: 'no picture' });
+    const remove = el('button', { type: 'button', text: 'Remove', 'aria-label': `remove the picture of ${who}`, hidden: true });
+    const shown = (has) => {
+      img.hidden = remove.hidden = !has;
+      none.hidden = has;
+    };
+    const show = async () => {
+      const blob = await attempt(box, () => blobUrl(url));
+      if (!blob) return;
+      urls.push(blob);
+      img.src = blob;
+      shown(true);
+    };
+    const file = el('input', { type: 'file', accept: 'image/png,image/jpeg', 'aria-label': `a picture for ${who} (PNG or JPEG, at most 2 MB)`,
+      on: { change: async (e) => {
+        const f = e.target.files[0];
+        e.target.value = '';
+        const named = (e) => Object.assign(e, { where: who });  // which movement's file it was
+        if (f && await attempt(box, () => api('PUT', url, f).catch((e) => { throw named(e); }))) await show();
+      } } });
+    remove.addEventListener('click', async () => {
+      if (await attempt(box, () => api('DELETE', url)) !== undefined) shown(false);
+    });
+    shown(false);
+    if (p.pictures?.includes(m.id)) show();
+    return el('tr', {}, el('td', { text: who }), el('td', {}, img, none), el('td', {}, file, remove));
+  };
+  const element = el('section', { class: 'card wide', 'aria-labelledby': 'pictures-heading' },
+    el('h3', { id: 'pictures-heading', text: `Pictures of ${p.name} v${p.version}` }),
+    el('p', { class: 'muted', text: 'Each movement may have a picture (PNG or JPEG, at most 2 MB), shown to the participant beside the 3D hand. A new version of this protocol keeps the pictures of the movements it has.' }),
+    box,
+    el('table', {}, el('thead', {}, el('tr', {}, ...['Movement', 'Picture', 'Change'].map((t) => el('th', { text: t })))),
+      el('tbody', {}, ...p.document.movements.map(row))),
+    el('button', { type: 'button', text: 'Close the pictures', on: { click: () => close() } }));
+  return { element, dispose: () => urls.forEach((u) => URL.revokeObjectURL(u)) };
+}
+
 export async function protocolsPage(main, mine) {
   const box = errorBox();
   const schemaBox = errorBox();
@@ -320,7 +366,25 @@ export async function protocolsPage(main, mine) {
       edit.open(`Editing ${p.name} v${p.version}`, p.document);
       edit.element.scrollIntoView();
       edit.focusName();
-    } } })))));
+    } } }),
+    el('button', { type: 'button', text: 'Pictures', 'aria-label': `pictures of ${p.name} v${p.version}`, on: { click: () => openPictures(p.id) } })))));
+  // One version's pictures at a time, read afresh (the list's copy may be older).
+  let pictures = null;
+  const pictureSlot = el('div');
+  const closePictures = () => {
+    pictures?.dispose();
+    pictures = null;
+    pictureSlot.replaceChildren();
+  };
+  const openPictures = async (id) => {
+    const p = await attempt(box, () => api('GET', `/api/v1/protocols/${id}`));
+    if (!p || !mine()) return;
+    closePictures();
+    pictures = picturesPanel(p, closePictures);
+    pictureSlot.append(pictures.element);
+    pictures.element.scrollIntoView();
+    pictures.element.querySelector('input[type=file]')?.focus();
+  };
   renderList(protocols ?? []);
   const fallback = protocols?.find((p) => p.name === 'shenoy2022') ?? protocols?.[0];
   const blank = { name: '', rate_hz: 100, trials_per_movement: 3, trial_duration_s: 5, movements: [] };
@@ -331,7 +395,10 @@ export async function protocolsPage(main, mine) {
         fallback ? { ...fallback.document, name: '', title: '' } : blank);
       edit.focusName();
     } } })),
-    schemaBox, edit?.element ?? '');
+    pictureSlot, schemaBox, edit?.element ?? '');
   if (edit) edit.open(fallback ? `Editing ${fallback.name} v${fallback.version}` : 'New protocol', fallback?.document ?? blank);
-  return () => edit?.dispose();
+  return () => {
+    edit?.dispose();
+    closePictures();
+  };
 }

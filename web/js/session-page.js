@@ -5,6 +5,7 @@ import { api, authHeaders } from './api.js';
 import { attempt, download, el, errorBox, localTime } from './dom.js';
 import { ServerClock, trialPhase } from './clock.js';
 import { HandView } from './hand3d.js';
+import { healthSummary, stationHealth } from './health.js';
 import { FINGERS, planTrial, trialName } from './names.js';
 import { readEvents } from './sse.js';
 import { StripChart } from './strip.js';
@@ -51,6 +52,8 @@ export async function sessionPage(main, id) {
   const runLine = el('p', { class: 'run-state' });
   const planList = el('ol', { class: 'plan', tabindex: 0, 'aria-label': 'the trials of the plan' });
   const frameLine = el('p', { class: 'muted frames', text: 'no live frames yet' });
+  const healthLine = el('p', { class: 'health', text: 'Sensor health: waiting for a second of frames' });
+  const stationList = el('ol', { class: 'stations', 'aria-label': 'each station\'s health in the last second' });
   const gapLine = el('p', { class: 'target-gap' });  // how far the hand is from the target
   const handBox = el('div', { class: 'hand', 'data-frames-drawn': '0' });
   const chartBox = el('div', { class: 'chart' });
@@ -277,7 +280,7 @@ export async function sessionPage(main, id) {
           ...[['long', 'long CSV', 'csv'], ['wide', 'wide CSV', 'csv'], ['bids', 'Motion-BIDS', 'tar']].map(([format, label, ext]) =>
             download(label, `/api/v1/exports?session=${id}&format=${format}`, `session-${id}-${format}.${ext}`, exportBox))),
         exportBox, planList),
-      el('section', { 'aria-label': 'live view' }, handBox, gapLine, frameLine,
+      el('section', { 'aria-label': 'live view' }, handBox, gapLine, frameLine, healthLine, stationList,
         el('label', {}, 'Strip chart of the ', finger), chartBox)));
 
   // Who, what and when: read once.
@@ -306,7 +309,7 @@ export async function sessionPage(main, id) {
       gapLine.textContent = 'No target posture is defined for this movement.';
       return;
     }
-    const answer = await api('POST', '/api/v1/hand-points', { posture_deg: target.deg }).catch(() => null);
+    const answer = await api('POST', '/api/v1/hand-points', { posture_deg: target.deg, ...plan?.hand }).catch(() => null);
     if (answer && target?.trialId === r.trial_id) hand.setHand('target', answer.points_cm, { over: 'measured' });
   };
   const hideTarget = () => {
@@ -352,6 +355,10 @@ export async function sessionPage(main, id) {
         lastDofs = dofs;
         chart.push(data.t, dofs);
       }
+    } else if (event === 'health') {
+      healthLine.textContent = `Sensor health: ${healthSummary(data)}`;
+      stationList.replaceChildren(...stationHealth(data).map((st) =>
+        el('li', { class: `station-${st.state}`, title: st.text, text: st.state === 'ok' ? st.name : `${st.name} ${st.state}` })));
     } else if (event === 'trial') {
       const name = trialName({ ...data, name: plan?.trials.find((t) => t.movement === data.movement)?.name });
       if (data.status === 'recording') {

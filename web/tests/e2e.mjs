@@ -158,8 +158,11 @@ try {
   await page.click('form.edit button[type=submit]');
   await page.locator('form.edit .error').filter({ hasText: '/age_range' }).waitFor();
   await page.fill('form.edit input[name=age_range]', '20-29');
+  await page.fill('form.edit input[name=hand_length_cm]', '17.5');
+  await page.fill('form.edit input[name=hand_breadth_cm]', '7.6');
   await page.click('form.edit button[type=submit]');
   await page.getByRole('cell', { name: '20-29' }).waitFor();
+  await page.getByRole('cell', { name: '17.5 × 7.6' }).waitFor();
   await audit(page, 'the participants page');
 
   // Protocols: the default opens in a form built from the schema. A new version with two
@@ -207,6 +210,34 @@ try {
   await page.getByRole('button', { name: 'Form' }).click();
   await page.locator('section .error').filter({ hasText: '/tempo is not a field of the form' }).waitFor();
   check(await page.getByRole('button', { name: 'JSON' }).getAttribute('aria-pressed') === 'true', 'the editor stays in JSON');
+  // A picture for Pataka in the default protocol, from a PNG file: shown in its row, and later
+  // on the cue screen beside the 3D hand. A file that is not what it says is refused.
+  const picture = Buffer.from((await page.evaluate(() => {
+    const c = document.createElement('canvas');
+    c.width = 120;
+    c.height = 90;
+    const g = c.getContext('2d');
+    g.fillStyle = '#e69f00';
+    g.fillRect(0, 0, 120, 90);
+    g.fillStyle = '#161616';
+    g.fillRect(20, 30, 80, 40);
+    return c.toDataURL('image/png');
+  })).split(',')[1], 'base64');
+  await page.getByRole('button', { name: 'pictures of shenoy2022 v1' }).click();
+  await page.getByLabel('a picture for P1 Pataka (PNG or JPEG, at most 2 MB)').setInputFiles({ name: 'pataka.png', mimeType: 'image/png', buffer: picture });
+  await page.waitForFunction(() => document.querySelector('img.thumb[alt="the picture of P1 Pataka"]')?.naturalWidth === 120);
+  await page.locator('input[type=file]').nth(1).setInputFiles({ name: 'fake.png', mimeType: 'image/png', buffer: Buffer.from('<svg onload="alert(1)"/>') });
+  await page.locator('section .error').filter({ hasText: 'not the PNG signature (at P2 Tripataka)' }).waitFor();
+  await page.screenshot({ path: path.join(artifacts, 'protocol-pictures.png'), fullPage: true });
+  await audit(page, 'the pictures of a protocol');
+  // The same picture on every other movement, so that the cue screen shows one whichever comes.
+  const stored = (await (await fetch(`${base}/api/v1/protocols`, { headers })).json()).items.find((p) => p.name === 'shenoy2022');
+  for (const m of stored.document.movements.slice(1)) {
+    const r = await fetch(`${base}/api/v1/protocols/${stored.id}/movements/${m.id}/picture`, {
+      method: 'PUT', headers: { ...headers, 'Content-Type': 'image/png' }, body: picture });
+    check(r.ok, `a picture for ${m.id}: ${r.status}`);
+  }
+  await page.getByRole('button', { name: 'Close the pictures' }).click();
   await page.click('nav a[href="#/participants"]');
   await page.getByRole('cell', { name: 'S01', exact: true }).waitFor();
   await page.getByRole('row', { name: /^S01/ }).getByRole('button', { name: 'New session' }).click();
@@ -235,6 +266,9 @@ try {
   }
   await page.getByText('Boresight: both stages captured.').waitFor();
   await page.locator('.hand-empty').waitFor({ state: 'hidden' });
+  // Each station's health, about once a second of frames.
+  await page.locator('p.health').filter({ hasText: /^Sensor health: \d+\.\d Hz, 0 dropped in the last 1\.\d s; all 16 stations sound$/ }).waitFor();
+  check(await page.locator('.stations li.station-ok').count() === 16, 'all 16 stations are shown sound');
   for (const [view, said] of [['radial', 'radial'], ['dorsal', 'dorsal'], ['own', "the participant's own"]]) {
     await page.getByRole('button', { name: `${said} view of the hand` }).click();
     await page.waitForTimeout(200);  // a frame drawn from there
@@ -364,6 +398,7 @@ try {
   check(/^Hold: [1-5]$/.test(left), `the cue screen counts down the trial under way (${left})`);
   // The words come first; the 3D hand with the movement's target once three.js has loaded.
   await cue.waitForFunction(() => document.getElementById('hand').dataset.hands === 'target', null, { timeout: 20000 });
+  await cue.waitForFunction(() => document.getElementById('picture').naturalWidth === 120);  // the movement's own picture
   await cue.screenshot({ path: path.join(artifacts, 'cue.png') });
   await audit(cue, 'the cue screen');
   await cue.locator('#countdown').filter({ hasText: 'Thank you' }).waitFor({ timeout: 20000 });

@@ -16,14 +16,17 @@ const std::vector<Bone>& hand_bones() {
   return bones;
 }
 
-std::vector<std::array<double, 6>> hand_points(const std::array<double, 21>& posture_deg) {
+std::vector<std::array<double, 6>> hand_points(const std::array<double, 21>& posture_deg,
+                                               HandSize size) {
+  const double along = size.length_cm / HandSize{}.length_cm;
+  const double across = size.breadth_cm / HandSize{}.breadth_cm;
   analysis::Posture p;
   std::copy(posture_deg.begin(), posture_deg.end(), p.begin());
   const auto seg = analysis::segment_orientations(p, analysis::identity());
   std::vector<std::array<double, 6>> out(analysis::kStations);
   for (const Bone& b : hand_bones()) {
     const auto s = static_cast<std::size_t>(b.station - 1);
-    const analysis::Vec3 offset(b.base[0], b.base[1], b.base[2]);
+    const analysis::Vec3 offset(b.base[0] * along, b.base[1] * across, b.base[2] * along);
     analysis::Vec3 start;
     if (b.parent == 0) {
       start = analysis::rotate(seg[0], offset);
@@ -32,7 +35,8 @@ std::vector<std::array<double, 6>> hand_points(const std::array<double, 21>& pos
       start = analysis::Vec3(e[3], e[4], e[5]) +
               analysis::rotate(seg[static_cast<std::size_t>(b.parent - 1)], offset);
     }
-    const analysis::Vec3 end = start + analysis::rotate(seg[s], analysis::Vec3(b.length, 0, 0));
+    const analysis::Vec3 end =
+        start + analysis::rotate(seg[s], analysis::Vec3(b.length * along, 0, 0));
     out[s] = {start[0], start[1], start[2], end[0], end[1], end[2]};
   }
   return out;

@@ -7,8 +7,11 @@
 #include <handlab/api/version.h>
 #include <openssl/evp.h>
 
+#include <algorithm>
+#include <limits>
 #include <map>
 #include <memory>
+#include <set>
 #include <stdexcept>
 
 #include "common.h"
@@ -30,14 +33,63 @@ JobOutput run_sensor_reduction_job(const nlohmann::json& params, const JobInput&
 
 namespace {
 
+// What a method assumes of its input. Less is still run, with a warning in the result: its
+// numbers are then shaky, not wrong.
+struct Assumes {
+  std::size_t movements = 0;  // distinct movements
+  std::size_t trials = 0;     // trials of every movement (per participant)
+  std::size_t frames = 0;     // in all
+  const char* why = "";
+};
+
 struct JobType {
   const char* name;
   JobOutput (*run)(const nlohmann::json&, const JobInput&, const JobControl&);
+  Assumes assumes;
 };
 constexpr JobType kJobTypes[] = {
-    {"autoencoder", run_autoencoder_job},           {"joint-angles", run_joint_angles_job},
-    {"joint-ranking", run_joint_ranking_job},       {"pca", run_pca_job},
-    {"sensor-reduction", run_sensor_reduction_job}, {"validation", run_validation_job}};
+    {"autoencoder",
+     run_autoencoder_job,
+     {5, 1, 2000, "a network learns the hand's synergies from many movements' frames"}},
+    {"joint-angles", run_joint_angles_job, {}},
+    {"joint-ranking",
+     run_joint_ranking_job,
+     {2, 2, 0,
+      "a forest ranks joints by how they tell movements apart, tested on trials it did not "
+      "see"}},
+    {"pca",
+     run_pca_job,
+     {2, 1, 450,
+      "PCA of 45 exponential-map features wants ten frames or more per feature, from several "
+      "movements"}},
+    {"sensor-reduction",
+     run_sensor_reduction_job,
+     {5, 1, 2000, "a network learns the hand's synergies from many movements' frames"}},
+    {"validation", run_validation_job, {}}};
+
+// Where the input is thinner than the method assumes, one line each.
+std::vector<std::string> thin_input(const Assumes& a, const JobInput& input) {
+  std::map<std::string, std::size_t> trials;  // per participant and movement
+  std::set<std::string> movements;
+  std::size_t frames = 0;
+  for (const JobTrial& t : input.trials) {
+    ++trials[t.samples.id.participant + " " + t.samples.id.movement];
+    movements.insert(t.samples.id.movement);
+    frames += static_cast<std::size_t>(t.samples.t.size());
+  }
+  std::vector<std::string> out;
+  const auto said = [&](std::size_t have, std::size_t want, const std::string& what) {
+    if (have < want)
+      out.push_back(what + std::to_string(have) + " where " + std::to_string(want) +
+                    " or more are assumed: " + a.why);
+  };
+  said(movements.size(), a.movements, "movements: ");
+  std::size_t fewest = std::numeric_limits<std::size_t>::max();
+  for (const auto& [key, n] : trials) fewest = std::min(fewest, n);
+  said(fewest, a.trials, "trials of a participant's movement, at the fewest: ");
+  said(frames, a.frames, "frames: ");
+  return out;
+}
 
 const JobType& job_type(const std::string& type) {
   for (const auto& t : kJobTypes)
@@ -158,6 +210,7 @@ JobOutput run_job(const std::string& type, const nlohmann::json& params, const J
   validate_job_params(type, params);
   if (input.trials.empty()) throw InputError(input.source, 0, "", "the job has no trials");
   JobOutput out = t.run(params, input, control);
+  out.result["warnings"] = thin_input(t.assumes, input);
   out.result["figures"] = nlohmann::json::array();
   for (const auto& f : out.figures) out.result["figures"].push_back(f.name);
   out.result["tables"] = nlohmann::json::array();

@@ -6,17 +6,6 @@
 #include <optional>
 
 namespace handlab::server::acquisition {
-namespace {
-
-// A station's sample as import takes it (SPEC §2): a unit quaternion within 1e-3, finite, and a
-// finite position.
-bool sound_sample(const api::TrackerFrame& f, std::size_t s) {
-  return analysis::checked_unit(f.q[s]) &&
-         (!f.has_position || std::all_of(f.position[s].begin(), f.position[s].end(),
-                                         [](double v) { return std::isfinite(v); }));
-}
-
-}  // namespace
 
 TrialRecorder::TrialRecorder(storage::Database& db, api::TrackerSource& source,
                              RecorderOptions options)
@@ -147,7 +136,7 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
     refused_counter = -1;
     last_counter = f->frame_counter;
     for (std::size_t s = 0; s < 16; ++s)
-      if (f->present[s] && !sound_sample(*f, s)) {
+      if (f->present[s] && !api::sound_sample(*f, s)) {
         f->present[s] = false;
         ++result.damaged_records;
       }

@@ -67,16 +67,64 @@ struct SessionAcquisition::Live {
   std::optional<analysis::Boresight> boresight;
   analysis::Quat device_to_source = analysis::identity();
   std::shared_ptr<const api::ReducedSensorModel> model;  // reduced-sensor mode
+  api::figures::HandSize hand;  // the participant's, read again at each boresight
   double period_s;
   std::optional<double> last_s;  // device time of the last published frame
 
+  // Each station's health over about a second of device time, published as a "health" event
+  // (every frame counts, not only those the display gets). Touched by the feed's thread only.
+  struct Health {
+    double first_s = 0.0, last_s = 0.0;
+    std::uint64_t frames = 0, dropped = 0;
+    std::array<std::uint64_t, 16> good{}, missing{}, damaged{};
+  } health;
+
   explicit Live(double display_hz) : period_s(1.0 / display_hz) {}
 
+  void count_health(const api::TrackerFrame& f) {
+    Health& h = health;
+    if (h.frames > 0 && f.device_time_s < h.last_s) h = {};  // the device started over
+    if (h.frames == 0) h.first_s = f.device_time_s;
+    h.last_s = f.device_time_s;
+    if (h.frames > 0) h.dropped += f.dropped_before;
+    ++h.frames;
+    for (std::size_t s = 0; s < 16; ++s) {
+      if (!f.present[s])
+        ++h.missing[s];
+      else if (api::sound_sample(f, s))
+        ++h.good[s];
+      else
+        ++h.damaged[s];
+    }
+    const double span_s = h.last_s - h.first_s;
+    if (span_s < 1.0 || h.frames < 2) return;
+    const double rate_hz = static_cast<double>(h.frames - 1) / span_s;
+    json stations = json::array();
+    for (std::size_t s = 0; s < 16; ++s)
+      stations.push_back(
+          {{"station", s + 1},
+           {"rate_hz", rate_hz * static_cast<double>(h.good[s]) / static_cast<double>(h.frames)},
+           {"missing", h.missing[s]},
+           {"damaged", h.damaged[s]}});
+    hub.publish("health", json{{"seconds", span_s},
+                               {"frames", h.frames},
+                               {"rate_hz", rate_hz},
+                               {"dropped", h.dropped},
+                               {"stations", std::move(stations)}}
+                              .dump());
+    h = {};
+  }
+
   void frame(const api::TrackerFrame& f) {
-    if (hub.subscribers() == 0) return;
+    if (hub.subscribers() == 0) {
+      health = {};  // a new subscriber gets a whole window
+      return;
+    }
+    count_health(f);
     std::optional<analysis::Boresight> b;
     analysis::Quat c;
     std::shared_ptr<const api::ReducedSensorModel> m;
+    api::figures::HandSize size;
     {
       std::lock_guard lock(mutex);
       if (last_s && f.device_time_s < *last_s + period_s * 0.999 && f.device_time_s >= *last_s)
@@ -85,6 +133,7 @@ struct SessionAcquisition::Live {
       b = boresight;
       c = device_to_source;
       m = model;
+      size = hand;
     }
     json q = json::array();
     bool complete = true;
@@ -93,7 +142,7 @@ struct SessionAcquisition::Live {
       q.push_back(f.present[s] ? json{f.q[s][0], f.q[s][1], f.q[s][2], f.q[s][3]} : json());
     }
     // The 21 DoF (degrees) of one frame's joints, and the hand drawn from them (cm).
-    const auto angles = [](const analysis::Quats& joints, json& dof, json& points) {
+    const auto angles = [&size](const analysis::Quats& joints, json& dof, json& points) {
       analysis::Vec3s euler;
       analysis::euler_xzy(joints, euler);
       const auto dofs = api::display_dofs_deg(euler);
@@ -103,7 +152,7 @@ struct SessionAcquisition::Live {
         posture[d] = dofs[d][0];
         dof[std::string(analysis::kDisplayDofTable[d].name)] = dofs[d][0];
       }
-      points = api::figures::hand_points(posture);
+      points = api::figures::hand_points(posture, size);
     };
     json dof = nullptr, points = nullptr, predicted = nullptr, predicted_points = nullptr;
     analysis::Quats raw(16, 4);
@@ -278,6 +327,7 @@ std::shared_ptr<SessionAcquisition::Live> SessionAcquisition::live(storage::Id s
     std::lock_guard lock(l->mutex);
     l->boresight = api::session_boresight(*db_, session);
     l->model = api::attached_model(*db_, session);
+    l->hand = api::session_hand(*db_, session);
     if (s)
       l->device_to_source = analysis::Quat(s->device_to_source[0], s->device_to_source[1],
                                            s->device_to_source[2], s->device_to_source[3])
@@ -621,8 +671,10 @@ void SessionAcquisition::notify(storage::Id session, const std::string& event, c
     const auto l = live(session);
     if (event == "boresight") {
       const auto b = api::session_boresight(*db_, session);
+      const auto hand = api::session_hand(*db_, session);
       std::lock_guard live_lock(l->mutex);
       l->boresight = b;
+      l->hand = hand;
     } else if (event == "model") {
       auto m = api::attached_model(*db_, session);
       std::lock_guard live_lock(l->mutex);

@@ -1,6 +1,7 @@
 #pragma once
 // The `joints` use case: a recording in, the joint kinematics of every frame out (SPEC §1–4).
 #include <handlab/analysis/kinematics.h>
+#include <handlab/api/figures/figure.h>
 #include <handlab/api/io/recording_csv.h>
 #include <handlab/storage/study.h>
 
@@ -64,6 +65,10 @@ std::array<std::vector<double>, analysis::kDisplayDofs> display_dofs_deg(
 
 // A stored session's boresight (SPEC §3), when both stages have been captured.
 std::optional<analysis::Boresight> session_boresight(storage::Database& db, storage::Id session);
+
+// The size to draw a session's hand at: its participant's measured hand length and breadth,
+// the nominal hand's where they were not measured.
+figures::HandSize session_hand(storage::Database& db, storage::Id session);
 
 // Writes one row per frame and joint: the TrialJoints of each trial, Euler angles in degrees.
 // The input is checked (joints_filter) before the first byte is written, so an InputError leaves

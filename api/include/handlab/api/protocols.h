@@ -41,6 +41,14 @@ nlohmann::json posture_json(const std::optional<analysis::Posture>& p);
 // InputError with the JSON pointer of the first problem; `source` names the document.
 ProtocolSpec parse_protocol(const nlohmann::json& doc, const std::string& source);
 
+// Stores `doc` (read as `spec`) as the next version of its protocol, which keeps the pictures
+// of the movements it has in common with the latest; returns its id. In the caller's transaction.
+storage::Id store_protocol_version(storage::Database& db, const ProtocolSpec& spec,
+                                   const nlohmann::json& doc);
+
+// The largest movement picture accepted, in bytes.
+inline constexpr std::size_t kPictureLimit = 2u << 20;
+
 // Stores the default protocol unless a protocol of that name exists, or as a new version when
 // the latest stored is version 1 as HandLab shipped it, without target postures, unedited;
 // returns the id of its latest version. Sessions keep the version they have.

@@ -83,7 +83,7 @@ struct Route {
   std::string pattern;  // e.g. /api/v1/participants/{id}
   std::string summary;
   std::optional<Role> role;    // nullopt: public (no token needed)
-  std::string request_type;    // "", "application/json" or "text/csv"
+  std::string request_type;    // "", "application/json", "text/csv", or types between spaces
   std::string request_schema;  // schema file for JSON bodies, e.g. "participant.schema.json"
   std::function<Response(Context&)> handler;
   // The largest body the route reads, in bytes as it gets them (after any Content-Encoding is

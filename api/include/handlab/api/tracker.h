@@ -6,6 +6,7 @@
 
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <stdexcept>
@@ -31,6 +32,16 @@ struct TrackerFrame {
   bool has_position = false;
   std::array<std::array<double, 3>, 16> position{};  // cm
 };
+
+// Whether station s's sample is one import would take (SPEC §2): a unit quaternion within
+// 1e-3, finite, and a finite position. A present sample that is not is a damaged record.
+inline bool sound_sample(const TrackerFrame& f, std::size_t s) {
+  if (!analysis::checked_unit(f.q[s])) return false;
+  if (!f.has_position) return true;
+  for (double v : f.position[s])
+    if (!std::isfinite(v)) return false;
+  return true;
+}
 
 inline constexpr std::string_view kBoresightCue = "boresight";
 

@@ -58,6 +58,19 @@ std::optional<Protocol> find_protocol(Database& db, Id id);
 std::optional<Protocol> find_latest_protocol(Database& db, const std::string& name);
 std::vector<Protocol> list_protocols(Database& db, Page page);
 
+// A movement's picture (PNG or JPEG bytes, as the route checked them), per protocol version.
+struct Picture {
+  std::string media_type;  // image/png | image/jpeg
+  std::string data;
+  std::string created_at;
+};
+void put_picture(Database& db, Id protocol, const std::string& movement, const Picture& p);
+std::optional<Picture> find_picture(Database& db, Id protocol, const std::string& movement);
+std::vector<std::string> picture_movements(Database& db, Id protocol);  // in id order
+bool delete_picture(Database& db, Id protocol, const std::string& movement);
+// Gives version `to` the pictures `from` has of the movements listed.
+void copy_pictures(Database& db, Id from, Id to, const std::vector<std::string>& movements);
+
 // ---- sessions ----
 struct Session {
   Id id = 0;

@@ -45,8 +45,18 @@ struct Bone {
   double length;   // along the segment's +X, cm
 };
 const std::vector<Bone>& hand_bones();
-// Joint positions (cm) of a posture: per station, the segment's start and end, REF at origin.
-std::vector<std::array<double, 6>> hand_points(const std::array<double, 21>& posture_deg);
+// A hand's size as anthropometry measures it: length from the wrist crease to the middle
+// fingertip, breadth across the metacarpal heads. The nominal bones are a 19.2 cm hand (9.0 cm
+// to the middle knuckle, then 5.0 + 3.0 + 2.2) 8.0 cm broad (5.6 cm between the index and little
+// knuckles' centres, and 1.2 cm of bone and skin beyond each).
+struct HandSize {
+  double length_cm = 19.2;
+  double breadth_cm = 8.0;
+};
+// Joint positions (cm) of a posture: per station, the segment's start and end, REF at origin;
+// lengths along the hand scaled to `size`'s length, offsets across it to its breadth.
+std::vector<std::array<double, 6>> hand_points(const std::array<double, 21>& posture_deg,
+                                               HandSize size = {});
 
 struct Axis {
   std::string label;  // with its unit, e.g. "angle (deg)"
