@@ -23,7 +23,6 @@ TEST_F(Lab, TrialsNeedBothBoresightStagesThenRecordRepeatAndTakeVerdicts) {
   EXPECT_TRUE(plan.at("next").at("target_note").get<std::string>().starts_with("Approximate"));
 
   const int trial = start(s, {{"movement", "P1"}, {"seconds", 0.3}}).at("trial_id");
-  EXPECT_EQ(post(s + "/trials", R"({"movement": "P2"})", "experimenter")->status, 409);
   const json done = finished(trial);
   EXPECT_EQ(done.at("status"), "review");  // recorded; waits for a verdict (issue 15 item 3)
   EXPECT_EQ(done.at("frame_count"), 30);   // 0.3 s at the protocol's 100 Hz
@@ -61,6 +60,9 @@ TEST_F(Lab, TrialsNeedBothBoresightStagesThenRecordRepeatAndTakeVerdicts) {
   // Repeat: the last trial is rejected and recorded again as a new attempt.
   const auto repeat = record(s, "repeat");
   ASSERT_EQ(repeat->status, 202) << repeat->body;
+  // One trial at a time: another while its 5 s record is refused (a 0.3 s one may end first on
+  // a loaded machine).
+  EXPECT_EQ(post(s + "/trials", R"({"movement": "P2"})", "experimenter")->status, 409);
   const json again = finished(body(repeat).at("trial_id"));
   EXPECT_EQ(again.at("attempt"), 2);
   EXPECT_EQ(again.at("frame_count"), 500);  // the protocol's 5 s

@@ -94,7 +94,7 @@ try {
     body: JSON.stringify({ type: 'sensor-reduction', participants: ['P01', 'P02'], params: { input_joints: six, epochs: 5 } }),
   })).json();
 
-  const context = await browser.newContext({ viewport: { width: 1400, height: 1000 } });
+  const context = await browser.newContext({ viewport: { width: 1400, height: 900 } });
   const page = await context.newPage();
   // Script errors; the refused requests this test makes on purpose show up as failed loads.
   page.on('console', (m) => {
@@ -430,7 +430,41 @@ try {
   await page.getByRole('button', { name: /^Stop/ }).click();
   await page.locator('p.quality').filter({ hasText: /interrupted: / }).waitFor();
   await page.evaluate(() => window.scrollTo(0, 0));
-  await page.setViewportSize({ width: 1400, height: 1000 });
+  await page.setViewportSize({ width: 1400, height: 900 });
+
+  // On a 1024×768 touch screen: the same runner, driven by taps; every control of a trial is a
+  // touch target of 44 px or more (WCAG 2.5.5), and nothing is wider than the screen.
+  const fast = await fetch(`${base}/api/v1/trackers/simulated`, {
+    method: 'PUT', headers, body: JSON.stringify({ kind: 'simulated', speed: 10 }) });
+  check(fast.ok, `the simulated tracker fast again: ${fast.status}`);
+  {
+    const touch = await browser.newContext({ viewport: { width: 1024, height: 768 }, hasTouch: true });
+    await touch.addInitScript((t) => sessionStorage.setItem('handlab.token', t), token);
+    const tablet = await touch.newPage();
+    tablet.on('pageerror', (e) => consoleErrors.push(e.message));
+    await tablet.goto(sessionUrl);
+    await tablet.getByRole('heading', { name: /^S01 · session \d+$/ }).waitFor();
+    const done = async () => Number((await tablet.locator('.progress').textContent()).match(/^(\d+) done/)[1]);
+    const before = await done();
+    const tap = async (name) => {
+      const button = tablet.getByRole('button', { name });
+      await tablet.waitForFunction((b) => !b.disabled, await button.elementHandle(), { timeout: 20000 });
+      await button.tap();
+    };
+    await tap(/^Start next/);
+    await tablet.locator('p.quality').filter({ hasText: /recorded: .+ Accept or repeat\?$/ }).waitFor({ timeout: 30000 });
+    for (const name of [/^Start next/, /^Stop/, /^Accept A$/, /^Repeat/]) {
+      const box = await tablet.getByRole('button', { name }).boundingBox();
+      check(box.width >= 44 && box.height >= 44, `${name} is a 44 px touch target (${box.width}×${box.height})`);
+    }
+    await tap(/^Accept A$/);
+    await tablet.locator('.progress').filter({ hasText: new RegExp(`^${before + 1} done`) }).waitFor();
+    await tap('radial view of the hand');
+    check(await tablet.evaluate(() => document.documentElement.scrollWidth) <= 1024, 'the console fits a 1024 px touch screen');
+    await tablet.screenshot({ path: path.join(artifacts, 'console-1024x768-touch.png') });
+    await audit(tablet, 'the session runner on a 1024×768 touch screen');
+    await touch.close();
+  }
 
   // A tracker that cannot connect: the runner says why, beside the control, and stays usable.
   await fetch(`${base}/api/v1/trackers/desk`, {
