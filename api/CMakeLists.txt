@@ -11,7 +11,7 @@ set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.sche
     schemas/jobs/joint-angles.schema.json schemas/jobs/validation.schema.json
     schemas/jobs/joint-ranking.schema.json schemas/jobs/sensor-reduction.schema.json
     schemas/jobs/autoencoder.schema.json schemas/session-model.schema.json schemas/hand-points.schema.json
-    schemas/token.schema.json schemas/login.schema.json
+    schemas/token.schema.json schemas/login.schema.json schemas/answers.schema.json
     api/protocols/shenoy2022.json)
 set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)
 list(TRANSFORM HANDLAB_EMBEDDED_FILES PREPEND ${CMAKE_SOURCE_DIR}/ OUTPUT_VARIABLE embedded_deps)
@@ -45,6 +45,7 @@ add_library(handlab_api
   src/import.cpp
   src/export.cpp
   src/auth.cpp
+  src/openapi.cpp
   src/rest.cpp
   src/routes_study.cpp
   src/routes_data.cpp

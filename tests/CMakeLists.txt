@@ -74,6 +74,10 @@ endif()
 if(NOT HANDLAB_SANITIZE)
   find_program(HANDLAB_NODE node REQUIRED)
   add_test(NAME web.unit COMMAND ${HANDLAB_NODE} --test ${CMAKE_SOURCE_DIR}/web/tests/unit/)
+  # The served OpenAPI document against two standard tools (web/package.json's devDependencies).
+  add_test(NAME web.openapi
+           COMMAND ${HANDLAB_NODE} ${CMAKE_SOURCE_DIR}/web/tests/openapi.mjs $<TARGET_FILE:handlab>)
+  set_tests_properties(web.openapi PROPERTIES TIMEOUT 120)
   add_test(NAME web.browser
            COMMAND ${HANDLAB_NODE} ${CMAKE_SOURCE_DIR}/web/tests/e2e.mjs $<TARGET_FILE:handlab>)
   set_tests_properties(web.browser PROPERTIES TIMEOUT 300

@@ -19,20 +19,11 @@ constexpr auto kReplaceBadUtf8 = nlohmann::json::error_handler_t::replace;
 // with the protocol's settings), also when the request names no Content-Type.
 bool no_body(const Request& r) { return r.body.empty() && !r.body_stream && !r.body_reader; }
 
-// Whether a route's JSON body may be left out: its schema requires nothing.
-bool body_required(const Route& r) {
-  if (r.request_type != "application/json" || r.request_schema.empty()) return true;
-  const auto text = schema_text(r.request_schema);
-  const nlohmann::json schema = text ? nlohmann::json::parse(*text) : nlohmann::json();
-  return !text || !schema.value("required", nlohmann::json::array()).empty() ||
-         schema.value("minProperties", 0) > 0;
-}
-
-// The media types a route's request_type lists (space-separated).
-std::vector<std::string> media_types(const std::string& request_type) {
+// The words of `text`, split at spaces.
+std::vector<std::string> words(const std::string& text) {
   std::vector<std::string> out;
-  std::istringstream in(request_type);
-  for (std::string t; in >> t;) out.push_back(t);
+  std::istringstream in(text);
+  for (std::string w; in >> w;) out.push_back(w);
   return out;
 }
 
@@ -161,26 +152,46 @@ storage::Page Context::page() const {
   return p;
 }
 
+std::vector<std::string> Route::request_types() const { return words(request_type); }
+
+Route& Route::returns_media(int status, const std::string& types) {
+  if (types.empty()) answers.push_back({status, "", ""});
+  for (std::string& t : words(types)) answers.push_back({status, std::move(t), ""});
+  return *this;
+}
+
+std::string answer_schema(const std::string& definition) {
+  return "answers.schema.json#/definitions/" + definition;
+}
+
 Router::Router(DatabaseProvider db, Acquisition* acquisition, JobScheduler* jobs)
     : db_(std::move(db)), acquisition_(acquisition), jobs_(jobs) {
-  add({"GET", "/healthz", "liveness and database health", std::nullopt, "", "", [](Context& c) {
+  add({"GET", "/healthz", "liveness and database health", std::nullopt, "", "",
+       [](Context& c) {
          const bool ok = c.db.healthy();
          return json_response(health_json(ok), ok ? 200 : 503);
-       }});
+       }})
+      .returns(200, "health");
   add({"GET", "/api/v1/version", "version, build and database schema", std::nullopt, "", "",
-       [](Context& c) { return json_response(version_json(c.db.schema_version())); }});
-  add({"GET", "/api/v1/openapi.json", "this API as OpenAPI 3.0", Role::viewer, "", "",
-       [this](Context&) { return json_response(openapi()); }});
-  add({"GET", "/api/v1/schemas", "names of the JSON Schemas", Role::viewer, "", "", [](Context&) {
+       [](Context& c) { return json_response(version_json(c.db.schema_version())); }})
+      .returns(200, "version");
+  add({"GET", "/api/v1/openapi.json", "this API as OpenAPI 3.1, every schema included",
+       std::nullopt, "", "", [this](Context&) { return json_response(openapi()); }})
+      .returns(200, "document");
+  add({"GET", "/api/v1/schemas", "names of the JSON Schemas", Role::viewer, "", "",
+       [](Context&) {
          nlohmann::json names = nlohmann::json::array();
          for (auto n : schema_names()) names.push_back(n);
          return json_response({{"items", names}});
-       }});
-  add({"GET", "/api/v1/schemas/{name}", "one JSON Schema", Role::viewer, "", "", [](Context& c) {
+       }})
+      .returns(200, "names");
+  add({"GET", "/api/v1/schemas/{name}", "one JSON Schema", Role::viewer, "", "",
+       [](Context& c) {
          const auto text = schema_text(c.params.at("name"));
          if (!text) throw NotFound("no schema '" + c.params.at("name") + "'");
          return Response{200, "application/schema+json", std::string(*text), {}, {}};
-       }});
+       }})
+      .returns_media(200, "application/schema+json");
   add_study_routes();
   add_data_routes();
   add_recording_routes();
@@ -219,10 +230,10 @@ std::variant<Router::Admitted, Response> Router::admit(const Request& request,
     a.principal = *who;
   }
   const std::string& type = a.route->request_type;
-  if (!type.empty() && std::ranges::count(media_types(type), request.content_type) == 0 &&
+  if (!type.empty() && std::ranges::count(a.route->request_types(), request.content_type) == 0 &&
       !(type == "application/json" && request.content_type.empty() && no_body(request)))
     return problem(415, "Unsupported Media Type",
-                   "the body must be " + join(media_types(type), " or ") + ", got '" +
+                   "the body must be " + join(a.route->request_types(), " or ") + ", got '" +
                        request.content_type + "'");
   return a;
 }
@@ -305,48 +316,6 @@ Response Router::handle(const Request& request) const {
   } catch (...) {
     return problem(500, "Internal Server Error", "the server failed; see its log");
   }
-}
-
-nlohmann::json Router::openapi() const {
-  nlohmann::json paths = nlohmann::json::object();
-  for (const Route& r : routes_) {
-    std::string method = r.method;
-    std::transform(method.begin(), method.end(), method.begin(), ::tolower);
-    nlohmann::json op{
-        {"summary", r.summary},
-        {"responses",
-         {{"200", {{"description", "success"}}},
-          {"default",
-           {{"description",
-             "problem",
-             {"content", {{"application/problem+json", nlohmann::json::object()}}}}}}}}};
-    if (r.role) {
-      op["security"] = {{{"bearer", nlohmann::json::array()}}};
-      op["x-handlab-role"] = to_string(*r.role);
-    }
-    nlohmann::json parameters = nlohmann::json::array();
-    for (auto seg : segments(r.pattern))
-      if (seg.size() > 2 && seg.front() == '{')
-        parameters.push_back({{"name", std::string(seg.substr(1, seg.size() - 2))},
-                              {"in", "path"},
-                              {"required", true},
-                              {"schema", {{"type", "string"}}}});
-    if (!parameters.empty()) op["parameters"] = parameters;
-    if (!r.request_type.empty()) {
-      nlohmann::json media = nlohmann::json::object();
-      if (!r.request_schema.empty())
-        media["schema"] = {{"$ref", "/api/v1/schemas/" + r.request_schema}};
-      nlohmann::json content = nlohmann::json::object();
-      for (const std::string& type : media_types(r.request_type)) content[type] = media;
-      op["requestBody"] = {{"required", body_required(r)}, {"content", content}};
-    }
-    paths[r.pattern][method] = op;
-  }
-  return {
-      {"openapi", "3.0.3"},
-      {"info", {{"title", "HandLab"}, {"version", version_json(0).at("version")}}},
-      {"components", {{"securitySchemes", {{"bearer", {{"type", "http"}, {"scheme", "bearer"}}}}}}},
-      {"paths", paths}};
 }
 
 }  // namespace handlab::api

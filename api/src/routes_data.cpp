@@ -276,16 +276,19 @@ nlohmann::json trial_dofs_json(storage::Database& db, const storage::Trial& t,
 void Router::add_data_routes() {
   add({"GET", "/api/v1/sessions/{id}/boresights",
        "the boresight in force for each stage and whether the session is ready to record",
-       Role::viewer, "", "", [](Context& c) {
+       Role::viewer, "", "",
+       [](Context& c) {
          if (!storage::find_session(c.db, c.id())) throw NotFound("no session");
          const auto b1 = storage::latest_boresight(c.db, c.id(), 1);
          const auto b2 = storage::latest_boresight(c.db, c.id(), 2);
          return json_response(
              {{"stage1", boresight_json(b1)}, {"stage2", boresight_json(b2)}, {"ready", b1 && b2}});
-       }});
+       }})
+      .returns(200, "boresights");
   add({"POST", "/api/v1/sessions/{id}/boresights",
        "store one boresight stage from a posted still window (or averaged quaternions)",
-       Role::experimenter, "application/json", "boresight.schema.json", [this](Context& c) {
+       Role::experimenter, "application/json", "boresight.schema.json",
+       [this](Context& c) {
          if (!storage::find_session(c.db, c.id())) throw NotFound("no session");
          storage::Boresight b;
          b.session_id = c.id();
@@ -293,10 +296,12 @@ void Router::add_data_routes() {
          b.window_s = c.body.value("window_s", 1.0);
          b.quaternions = boresight_from_body(c.body, b.stage);
          return store_boresight(c, acquisition_, b);
-       }});
+       }})
+      .returns(201, "boresight");
   add({"POST", "/api/v1/sessions/{id}/boresights/capture",
        "capture one boresight stage from the session's tracker: a still window of the flat hand",
-       Role::experimenter, "application/json", "boresight-capture.schema.json", [this](Context& c) {
+       Role::experimenter, "application/json", "boresight-capture.schema.json",
+       [this](Context& c) {
          if (!acquisition_) throw Unavailable("acquisition is not available in this server");
          const auto session = storage::find_session(c.db, c.id());
          if (!session) throw NotFound("no session " + std::to_string(c.id()));
@@ -354,10 +359,12 @@ void Router::add_data_routes() {
                                  {"frames", captured.size()},
                                  {"moved_deg", moved_deg},
                                  {"max_motion_deg", limit}});
-       }});
+       }})
+      .returns(201, "boresight_capture");
   add({"GET", "/api/v1/trials/{id}/samples",
        "a trial's samples (?boresighted=true applies the session's boresight; ?format=csv)",
-       Role::analyst, "", "", [](Context& c) {
+       Role::analyst, "", "",
+       [](Context& c) {
          const auto trial = storage::find_trial(c.db, c.id());
          if (!trial) throw NotFound("no trial " + std::to_string(c.id()));
          const bool boresighted = flag(c, "boresighted");
@@ -387,11 +394,14 @@ void Router::add_data_routes() {
                          [samples, id = trial->id, boresighted](const Chunk& write) {
                            write_samples_json(*samples, id, boresighted, write);
                          });
-       }});
+       }})
+      .returns(200, "samples")
+      .returns_media(200, "text/csv");
 
   add({"GET", "/api/v1/sessions/{id}/joints",
        "joint angles of a session's accepted trials (?filter_hz=5, ?format=json|csv)",
-       Role::analyst, "", "", [](Context& c) {
+       Role::analyst, "", "",
+       [](Context& c) {
          const auto session = storage::find_session(c.db, c.id());
          if (!session) throw NotFound("no session " + std::to_string(c.id()));
          const std::string code = storage::find_participant(c.db, session->participant_id)->code;
@@ -450,12 +460,15 @@ void Router::add_data_routes() {
            }
            write(text + "]}");
          });
-       }});
+       }})
+      .returns(200, "joints")
+      .returns_media(200, "text/csv");
 
   add({"GET", "/api/v1/trials/{id}/motion",
        "a trial for replay: per frame the 21 DoF (deg) and the hand's joint positions (cm), "
        "measured and, in reduced-sensor mode, predicted (?filter_hz)",
-       Role::analyst, "", "", [](Context& c) {
+       Role::analyst, "", "",
+       [](Context& c) {
          const auto t = storage::find_trial(c.db, c.id());
          if (!t) throw NotFound("no trial " + std::to_string(c.id()));
          const auto session = storage::find_session(c.db, t->session_id);
@@ -502,7 +515,8 @@ void Router::add_data_routes() {
            out["model_job_id"] = p->job_id;
          }
          return json_response(out);
-       }});
+       }})
+      .returns(200, "motion");
 
   add({"POST", "/api/v1/imports",
        "import a long or wide CSV (SPEC §8; ?protocol=NAME, ?rate=HZ); atomic", Role::experimenter,
@@ -525,11 +539,13 @@ void Router::add_data_routes() {
                                {"session_ids", s.session_ids}},
                               201);
        },
-       Route::kUpload});
+       Route::kUpload})
+      .returns(201, "import_result");
 
   add({"GET", "/api/v1/exports",
        "export sessions (?session=ID | ?participant=CODE; ?format=long|wide|bids)", Role::analyst,
-       "", "", [](Context& c) {
+       "", "",
+       [](Context& c) {
          ExportSelection selection;
          selection.session_id = c.query_id("session");
          selection.participant_code = c.query("participant");
@@ -554,7 +570,8 @@ void Router::add_data_routes() {
              csv_export(c.db, selection,
                         format == "long" ? io::CsvLayout::long_form : io::CsvLayout::wide_form),
              csv_name("export-" + format));
-       }});
+       }})
+      .returns_media(200, "text/csv application/x-tar");
 }
 
 }  // namespace handlab::api

@@ -93,16 +93,19 @@ std::pair<Pipeline, std::optional<storage::Id>> requested_pipeline(Context& c) {
 
 void Router::add_job_routes() {
   add({"GET", "/api/v1/job-types", "the analysis job types and their parameter schemas",
-       Role::viewer, "", "", [](Context&) {
+       Role::viewer, "", "",
+       [](Context&) {
          json items = json::array();
          for (const auto& t : job_types())
            items.push_back({{"type", t}, {"params_schema", "jobs." + t + ".schema.json"}});
          return json_response({{"items", items}});
-       }});
+       }})
+      .returns(200, "job_types");
   add({"POST", "/api/v1/jobs",
        "queue an analysis job over sessions' accepted trials (202); an identical request on "
        "unchanged samples is answered from the stored result",
-       Role::analyst, "application/json", "job-request.schema.json", [this](Context& c) {
+       Role::analyst, "application/json", "job-request.schema.json",
+       [this](Context& c) {
          const std::string type = c.body.at("type");
          const auto types = job_types();
          if (std::find(types.begin(), types.end(), type) == types.end())
@@ -123,15 +126,18 @@ void Router::add_job_routes() {
          Response r = json_response(job_json(c.db, *storage::find_job(c.db, id), false), 202);
          r.headers.emplace_back("Location", "/api/v1/jobs/" + std::to_string(id));
          return r;
-       }});
+       }})
+      .returns(202, "job");
   add({"GET", "/api/v1/pipelines", "list stored pipelines (every version)", Role::viewer, "", "",
        [](Context& c) {
          return json_response(page_json(storage::list_pipelines(c.db, c.page()), c.page()));
-       }});
+       }})
+      .returns(200, "pipeline_page");
   add({"POST", "/api/v1/pipelines",
        "store a pipeline version (201; 200 when this version is stored with the same document; "
        "409 for a version that is stored with another document or older than the newest)",
-       Role::analyst, "application/json", "pipeline.schema.json", [](Context& c) {
+       Role::analyst, "application/json", "pipeline.schema.json",
+       [](Context& c) {
          const Pipeline p = parse_pipeline(c.body, "request body");
          storage::Transaction tx(c.db);
          if (const auto same = storage::find_pipeline_version(c.db, p.name, p.version)) {
@@ -150,17 +156,21 @@ void Router::add_job_routes() {
                         p.name + " v" + std::to_string(p.version));
          tx.commit();
          return json_response(to_json(*storage::find_pipeline(c.db, id)), 201);
-       }});
+       }})
+      .returns(201, "pipeline")
+      .returns(200, "pipeline");
   add({"GET", "/api/v1/pipelines/{id}", "one stored pipeline version", Role::viewer, "", "",
        [](Context& c) {
          const auto p = storage::find_pipeline(c.db, c.id());
          if (!p) throw NotFound("no pipeline " + std::to_string(c.id()));
          return json_response(to_json(*p));
-       }});
+       }})
+      .returns(200, "pipeline");
   add({"POST", "/api/v1/pipeline-runs",
        "queue a pipeline's steps as jobs over sessions, in prerequisite order (202); steps whose "
        "parameters and samples are unchanged are answered from their stored results",
-       Role::analyst, "application/json", "pipeline-run.schema.json", [this](Context& c) {
+       Role::analyst, "application/json", "pipeline-run.schema.json",
+       [this](Context& c) {
          const auto [pipeline, stored] = requested_pipeline(c);
          const std::vector<storage::Id> sessions = requested_sessions(c);
          storage::Transaction tx(c.db);
@@ -171,7 +181,8 @@ void Router::add_job_routes() {
              json_response(pipeline_run_json(c.db, *storage::find_pipeline_run(c.db, run)), 202);
          r.headers.emplace_back("Location", "/api/v1/pipeline-runs/" + std::to_string(run));
          return r;
-       }});
+       }})
+      .returns(202, "pipeline_run");
   add({"GET", "/api/v1/pipeline-runs",
        "list pipeline runs, by hand and on session completion (?pipeline=ID)", Role::viewer, "", "",
        [](Context& c) {
@@ -183,14 +194,18 @@ void Router::add_job_routes() {
               {"next_after", runs.size() == static_cast<std::size_t>(c.page().limit)
                                  ? json(runs.back().id)
                                  : json(nullptr)}});
-       }});
+       }})
+      .returns(200, "pipeline_run_page");
   add({"GET", "/api/v1/pipeline-runs/{id}", "one pipeline run with the status of its jobs",
-       Role::viewer, "", "", [](Context& c) {
+       Role::viewer, "", "",
+       [](Context& c) {
          const auto r = storage::find_pipeline_run(c.db, c.id());
          if (!r) throw NotFound("no pipeline run " + std::to_string(c.id()));
          return json_response(pipeline_run_json(c.db, *r));
-       }});
-  add({"GET", "/api/v1/jobs", "list jobs (?status, ?type)", Role::viewer, "", "", [](Context& c) {
+       }})
+      .returns(200, "pipeline_run");
+  add({"GET", "/api/v1/jobs", "list jobs (?status, ?type)", Role::viewer, "", "",
+       [](Context& c) {
          json items = json::array();
          const auto jobs = storage::list_jobs(
              c.db,
@@ -203,11 +218,14 @@ void Router::add_job_routes() {
               {"next_after", jobs.size() == static_cast<std::size_t>(c.page().limit)
                                  ? json(jobs.back().id)
                                  : json(nullptr)}});
-       }});
+       }})
+      .returns(200, "job_page");
   add({"GET", "/api/v1/jobs/{id}", "one job with its result document", Role::viewer, "", "",
-       [](Context& c) { return json_response(job_json(c.db, existing(c), true)); }});
+       [](Context& c) { return json_response(job_json(c.db, existing(c), true)); }})
+      .returns(200, "job");
   add({"POST", "/api/v1/jobs/{id}/cancel", "stop a queued or running job (409 once it has ended)",
-       Role::analyst, "", "", [this](Context& c) {
+       Role::analyst, "", "",
+       [this](Context& c) {
          const storage::Job j = existing(c);
          if (!storage::request_job_cancel(c.db, j.id))
            throw Conflict("job " + std::to_string(j.id) + " has already " +
@@ -215,11 +233,13 @@ void Router::add_job_routes() {
          storage::audit(c.db, c.actor(), "cancel", "job", j.id);
          if (jobs_) jobs_->notify();
          return json_response(job_json(c.db, *storage::find_job(c.db, j.id), false));
-       }});
+       }})
+      .returns(200, "job");
   add({"GET", "/api/v1/jobs/{id}/figures/{file}",
        "a figure of the job as NAME.svg, NAME.png, NAME.pdf, or NAME.json (the data it was drawn "
        "from)",
-       Role::viewer, "", "", [](Context& c) {
+       Role::viewer, "", "",
+       [](Context& c) {
          const storage::Job j = existing(c);
          const std::string& file = c.params.at("file");
          const auto dot = file.rfind('.');
@@ -240,9 +260,12 @@ void Router::add_job_routes() {
            throw NotFound("figures come as .svg, .png, .pdf or .json");
          r.headers.emplace_back("Cache-Control", "private, max-age=31536000, immutable");
          return r;
-       }});
+       }})
+      .returns(200, "figure")
+      .returns_media(200, "image/svg+xml image/png application/pdf");
   add({"GET", "/api/v1/jobs/{id}/tables/{file}", "a table of the job as NAME.csv", Role::viewer, "",
-       "", [](Context& c) {
+       "",
+       [](Context& c) {
          const storage::Job j = existing(c);
          const std::string& file = c.params.at("file");
          const auto csv = file.ends_with(".csv")
@@ -252,10 +275,12 @@ void Router::add_job_routes() {
          Response r{200, "text/csv", *csv, {}, {}};
          r.headers.emplace_back("Content-Disposition", "attachment; filename=\"" + file + "\"");
          return r;
-       }});
+       }})
+      .returns_media(200, "text/csv");
   add({"GET", "/api/v1/jobs/{id}/events",
        "Server-Sent Events: progress of the job until it ends (then an end event)", Role::viewer,
-       "", "", [this](Context& c) {
+       "", "",
+       [this](Context& c) {
          const storage::Id id = existing(c).id;
          Response r{200, "text/event-stream", "", {}, {}};
          r.headers.emplace_back("Cache-Control", "no-store");
@@ -280,7 +305,8 @@ void Router::add_job_routes() {
            }
          };
          return r;
-       }});
+       }})
+      .returns_media(200, "text/event-stream");
 }
 
 }  // namespace handlab::api

@@ -80,7 +80,9 @@ std::vector<storage::Trial> session_trials(storage::Database& db, storage::Id se
 }
 
 json recorder_json(const RecorderState& r) {
-  json j{{"recording", r.recording}, {"trial_id", r.trial_id}, {"tracker", r.tracker}};
+  json j{{"recording", r.recording},
+         {"trial_id", r.trial_id ? json(r.trial_id) : json()},
+         {"tracker", r.tracker}};
   if (r.trial_id) {
     j["movement"] = r.movement;
     j["repetition"] = r.repetition;
@@ -288,24 +290,30 @@ json model_json(storage::Database& db, storage::Id session) {
 void Router::add_recording_routes() {
   // ---- trackers ----
   add({"GET", "/api/v1/trackers", "the configured trackers with their state and counters",
-       Role::viewer, "", "", [this](Context&) {
+       Role::viewer, "", "",
+       [this](Context&) {
          json items = json::array();
          for (const auto& t : available(acquisition_).trackers()) items.push_back(tracker_json(t));
          return json_response({{"items", items}});
-       }});
+       }})
+      .returns(200, "tracker_list");
   add({"GET", "/api/v1/trackers/{name}", "one tracker's configuration, state and counters",
-       Role::viewer, "", "", [this](Context& c) {
+       Role::viewer, "", "",
+       [this](Context& c) {
          return json_response(tracker_json(available(acquisition_).tracker(tracker_name(c))));
-       }});
+       }})
+      .returns(200, "tracker");
   add({"PUT", "/api/v1/trackers/{name}",
        "configure a tracker (simulated, liberty, replay or network); a connected one reconnects",
-       Role::admin, "application/json", "tracker.schema.json", [this](Context& c) {
+       Role::admin, "application/json", "tracker.schema.json",
+       [this](Context& c) {
          const std::string name = tracker_name(c);
          const TrackerInfo t = available(acquisition_).configure_tracker(name, c.body);
          storage::audit(c.db, c.actor(), "configure", "tracker", std::nullopt,
                         name + ": " + c.body.dump());
          return json_response(tracker_json(t));
-       }});
+       }})
+      .returns(200, "tracker");
   add({"DELETE", "/api/v1/trackers/{name}", "remove a tracker's configuration", Role::admin, "", "",
        [this](Context& c) {
          const std::string name = tracker_name(c);
@@ -314,43 +322,52 @@ void Router::add_recording_routes() {
          if (!storage::delete_tracker(c.db, name)) throw NotFound("no tracker '" + name + "'");
          storage::audit(c.db, c.actor(), "delete", "tracker", std::nullopt, name);
          return Response{204, "", "", {}, {}};
-       }});
+       }})
+      .returns_media(204);
   add({"POST", "/api/v1/trackers/{name}/connect",
        "connect a tracker for a session (frames flow to its live stream; 503 with the device's "
        "error)",
-       Role::experimenter, "application/json", "tracker-connect.schema.json", [this](Context& c) {
+       Role::experimenter, "application/json", "tracker-connect.schema.json",
+       [this](Context& c) {
          const std::string name = tracker_name(c);
          return json_response(tracker_json(
              available(acquisition_).connect(name, c.body.at("session").get<storage::Id>())));
-       }});
+       }})
+      .returns(200, "tracker");
   add({"POST", "/api/v1/trackers/{name}/disconnect", "close a tracker's connection",
-       Role::experimenter, "", "", [this](Context& c) {
+       Role::experimenter, "", "",
+       [this](Context& c) {
          const std::string name = tracker_name(c);
          available(acquisition_).disconnect(name);
          return json_response(tracker_json(available(acquisition_).tracker(name)));
-       }});
+       }})
+      .returns(200, "tracker");
 
   // ---- the session's plan and its trials ----
   add({"GET", "/api/v1/sessions/{id}/plan",
        "the protocol's trials in order with their attempts, progress and the next to record",
        Role::viewer, "", "",
-       [this](Context& c) { return json_response(plan_json(c, setup(c), acquisition_)); }});
+       [this](Context& c) { return json_response(plan_json(c, setup(c), acquisition_)); }})
+      .returns(200, "plan");
   add({"POST", "/api/v1/sessions/{id}/trials",
        "record a new attempt of a movement from the session's tracker after the get-ready "
        "countdown (202: the trial exists, recording in the background; 409 before both "
        "boresight stages or while the plan runs); it ends in review unless the protocol "
        "accepts automatically",
-       Role::experimenter, "application/json", "trial-start.schema.json", [this](Context& c) {
+       Role::experimenter, "application/json", "trial-start.schema.json",
+       [this](Context& c) {
          const SessionSetup s = setup(c);
          return start(
              c, available(acquisition_),
              trial_request(s, c.body.at("movement").get<std::string>(),
                            c.body.value("repetition", 1), c.body.value("seconds", 0.0), c.body));
-       }});
+       }})
+      .returns(202, "trial_started");
   add({"POST", "/api/v1/sessions/{id}/trials/next",
        "record the plan's next trial, the first neither done nor in review (409 when there is "
        "none); the body may be left out",
-       Role::experimenter, "application/json", "trial-next.schema.json", [this](Context& c) {
+       Role::experimenter, "application/json", "trial-next.schema.json",
+       [this](Context& c) {
          const SessionSetup s = setup(c);
          const json plan = plan_json(c, s, acquisition_);
          if (plan.at("next").is_null())
@@ -362,11 +379,13 @@ void Router::add_recording_routes() {
          return start(
              c, available(acquisition_),
              trial_request(s, plan["next"]["movement"], plan["next"]["repetition"], 0, c.body));
-       }});
+       }})
+      .returns(202, "trial_started");
   add({"POST", "/api/v1/sessions/{id}/trials/repeat",
        "reject the session's last trial (in review or accepted) and record it again as a new "
        "attempt; the body may be left out",
-       Role::experimenter, "application/json", "trial-next.schema.json", [this](Context& c) {
+       Role::experimenter, "application/json", "trial-next.schema.json",
+       [this](Context& c) {
          const SessionSetup s = setup(c);
          Acquisition& acq = available(acquisition_);
          require_no_run(acq, s.session.id);
@@ -379,16 +398,19 @@ void Router::add_recording_routes() {
          if (last.status == "done" || last.status == "review")
            give_verdict(c, &acq, jobs_, last, "rejected", " (repeat)");
          return start(c, acq, trial_request(s, last.movement, last.repetition, 0, c.body));
-       }});
+       }})
+      .returns(202, "trial_started");
   add({"POST", "/api/v1/sessions/{id}/trials/stop",
        "end the session's recording now (the trial keeps its frames as interrupted)",
-       Role::experimenter, "", "", [this](Context& c) {
+       Role::experimenter, "", "",
+       [this](Context& c) {
          Acquisition& acq = available(acquisition_);
          if (!storage::find_session(c.db, c.id())) throw NotFound("no session");
          const storage::Id trial = acq.stop_trial(c.id());
          storage::audit(c.db, c.actor(), "stop", "trial", trial);
          return json_response(to_json(*storage::find_trial(c.db, trial)));
-       }});
+       }})
+      .returns(200, "trial");
   add({"POST", "/api/v1/sessions/{id}/trials/abort",
        "end the session's recording now and reject the trial", Role::experimenter, "", "",
        [this](Context& c) {
@@ -397,25 +419,31 @@ void Router::add_recording_routes() {
          const storage::Id trial = acq.stop_trial(c.id());
          give_verdict(c, &acq, jobs_, *storage::find_trial(c.db, trial), "rejected", " (abort)");
          return json_response(to_json(*storage::find_trial(c.db, trial)));
-       }});
+       }})
+      .returns(200, "trial");
   add({"POST", "/api/v1/trials/{id}/accept", "accept a recorded trial in review (idempotent)",
        Role::experimenter, "", "",
-       [this](Context& c) { return set_verdict(c, acquisition_, jobs_, "done"); }});
+       [this](Context& c) { return set_verdict(c, acquisition_, jobs_, "done"); }})
+      .returns(200, "trial");
   add({"POST", "/api/v1/trials/{id}/reject", "reject a recorded trial (idempotent)",
        Role::experimenter, "", "",
-       [this](Context& c) { return set_verdict(c, acquisition_, jobs_, "rejected"); }});
+       [this](Context& c) { return set_verdict(c, acquisition_, jobs_, "rejected"); }})
+      .returns(200, "trial");
   add({"PATCH", "/api/v1/trials/{id}", "accept (done) or reject a recorded trial, or note on it",
-       Role::experimenter, "application/json", "trial-update.schema.json", [this](Context& c) {
+       Role::experimenter, "application/json", "trial-update.schema.json",
+       [this](Context& c) {
          return set_verdict(c, acquisition_, jobs_, c.body.value("status", ""),
                             c.body.contains("note")
                                 ? std::optional(c.body.at("note").get<std::string>())
                                 : std::nullopt);
-       }});
+       }})
+      .returns(200, "trial");
   add({"POST", "/api/v1/hand-points",
        "joint positions (cm) of a posture of the 21 display DoF, as the figures and the browser "
        "draw the hand: per station, its segment's start and end (a hand of the length and "
        "breadth given, else the nominal 19.2 × 8.0 cm)",
-       Role::viewer, "application/json", "hand-points.schema.json", [](Context& c) {
+       Role::viewer, "application/json", "hand-points.schema.json",
+       [](Context& c) {
          std::array<double, 21> posture{};
          const json& given = c.body.at("posture_deg");
          for (std::size_t d = 0; d < posture.size(); ++d)
@@ -424,12 +452,14 @@ void Router::add_recording_routes() {
          size.length_cm = c.body.value("hand_length_cm", size.length_cm);
          size.breadth_cm = c.body.value("hand_breadth_cm", size.breadth_cm);
          return json_response({{"points_cm", figures::hand_points(posture, size)}});
-       }});
+       }})
+      .returns(200, "hand_points");
   // ---- reduced-sensor mode ----
   add({"PUT", "/api/v1/sessions/{id}/model",
        "attach a succeeded sensor-reduction job's network: the live stream and every trial "
        "recorded from then on carry the whole hand it predicts from the layout's stations",
-       Role::experimenter, "application/json", "session-model.schema.json", [this](Context& c) {
+       Role::experimenter, "application/json", "session-model.schema.json",
+       [this](Context& c) {
          const auto session = storage::find_session(c.db, c.id());
          if (!session) throw NotFound("no session " + std::to_string(c.id()));
          const storage::Id job = c.body.at("job_id");
@@ -446,27 +476,34 @@ void Router::add_recording_routes() {
          tx.commit();
          if (acquisition_) acquisition_->notify(session->id, "model", {{"job_id", job}});
          return json_response(model_json(c.db, session->id));
-       }});
+       }})
+      .returns(200, "model");
   add({"GET", "/api/v1/sessions/{id}/model", "the sensor-reduction model attached to the session",
-       Role::viewer, "", "", [](Context& c) {
+       Role::viewer, "", "",
+       [](Context& c) {
          if (!storage::find_session(c.db, c.id()))
            throw NotFound("no session " + std::to_string(c.id()));
          return json_response(model_json(c.db, c.id()));
-       }});
+       }})
+      .returns(200, "model");
   add({"DELETE", "/api/v1/sessions/{id}/model", "detach the session's sensor-reduction model",
-       Role::experimenter, "", "", [this](Context& c) {
+       Role::experimenter, "", "",
+       [this](Context& c) {
          if (!storage::clear_session_model(c.db, c.id()))
            throw NotFound("session " + std::to_string(c.id()) + " has no model attached");
          storage::audit(c.db, c.actor(), "update", "session", c.id(), "model detached");
          if (acquisition_) acquisition_->notify(c.id(), "model", {{"job_id", nullptr}});
          return Response{204, "", "", {}, {}};
-       }});
+       }})
+      .returns_media(204);
   add({"GET", "/api/v1/sessions/{id}/recorder", "what the session's recorder is doing",
-       Role::viewer, "", "", [this](Context& c) {
+       Role::viewer, "", "",
+       [this](Context& c) {
          Acquisition& acq = available(acquisition_);
          if (!storage::find_session(c.db, c.id())) throw NotFound("no session");
          return json_response(recorder_json(acq.state(c.id())));
-       }});
+       }})
+      .returns(200, "recorder");
 
   // ---- the plan run by itself ----
   add({"POST", "/api/v1/sessions/{id}/run",
@@ -474,7 +511,8 @@ void Router::add_recording_routes() {
        "(rest_s, default 3) and the trial's get-ready countdown, the trial, then its verdict "
        "(state review: accepted, the run goes on; rejected, it records the trial again); an "
        "interrupted or aborted trial pauses the run",
-       Role::experimenter, "application/json", "session-run.schema.json", [this](Context& c) {
+       Role::experimenter, "application/json", "session-run.schema.json",
+       [this](Context& c) {
          Acquisition& acq = available(acquisition_);
          const SessionSetup s = setup(c);
          require_boresight(c, s.session.id);
@@ -487,30 +525,35 @@ void Router::add_recording_routes() {
              acq.start_run(s.session.id, std::move(plan), c.body.value("rest_s", 3.0));
          storage::audit(c.db, c.actor(), "run", "session", s.session.id);
          return json_response(state, 202);
-       }});
+       }})
+      .returns(202, "run");
   for (const std::string action : {"pause", "resume", "abort"})
     add({"POST", "/api/v1/sessions/{id}/run/" + action,
          action == "pause"    ? "pause the run after the trial being recorded"
          : action == "resume" ? "go on with the run (an interrupted trial is recorded again)"
                               : "end the run now (the trial being recorded is rejected)",
-         Role::experimenter, "", "", [this, action](Context& c) {
+         Role::experimenter, "", "",
+         [this, action](Context& c) {
            Acquisition& acq = available(acquisition_);
            const SessionSetup s = setup(c);
            const json state = acq.control_run(s.session.id, action);
            storage::audit(c.db, c.actor(), action, "session", s.session.id);
            return json_response(state);
-         }});
+         }})
+        .returns(200, "run");
   add({"GET", "/api/v1/sessions/{id}/run", "the state of the session's run", Role::viewer, "", "",
        [this](Context& c) {
          const SessionSetup s = setup(c);
          return json_response(available(acquisition_).run_state(s.session.id));
-       }});
+       }})
+      .returns(200, "run");
 
   // ---- live ----
   add({"GET", "/api/v1/sessions/{id}/live",
        "Server-Sent Events: frame (display rate, with joint angles once boresighted), trial, "
        "boresight, tracker and lagged events; an experimenter's stream connects the tracker",
-       Role::analyst, "", "", [this](Context& c) {
+       Role::analyst, "", "",
+       [this](Context& c) {
          const SessionSetup s = setup(c);
          std::shared_ptr<LiveStream> stream = available(acquisition_).subscribe(s.session.id);
          try {  // frames start flowing, unless the tracker serves another session now
@@ -532,7 +575,8 @@ void Router::add_recording_routes() {
            }
          };
          return r;
-       }});
+       }})
+      .returns_media(200, "text/event-stream");
   add({"POST", "/api/v1/sessions/{id}/stream",
        "frames from a network source as NDJSON, one per line: {\"frame\", \"t\", \"q\": 16 × "
        "[w,x,y,z] | null, \"p\"?}; the session's tracker must be of kind network",
@@ -589,7 +633,8 @@ void Router::add_recording_routes() {
          }
          return json_response({{"accepted_frames", accepted}});
        },
-       Route::kUpload});
+       Route::kUpload})
+      .returns(200, "stream_result");
 }
 
 }  // namespace handlab::api

@@ -80,11 +80,14 @@ std::optional<Response> refused_picture(const storage::Picture& p) {
 
 void Router::add_study_routes() {
   // ---- participants ----
-  add({"GET", "/api/v1/participants", "list participants", Role::viewer, "", "", [](Context& c) {
+  add({"GET", "/api/v1/participants", "list participants", Role::viewer, "", "",
+       [](Context& c) {
          return json_response(page_json(storage::list_participants(c.db, c.page()), c.page()));
-       }});
+       }})
+      .returns(200, "participant_page");
   add({"POST", "/api/v1/participants", "create a participant", Role::experimenter,
-       "application/json", "participant.schema.json", [](Context& c) {
+       "application/json", "participant.schema.json",
+       [](Context& c) {
          storage::Participant p = participant_from(c.body);
          storage::Transaction tx(c.db);
          unique_code(c.db, p.code);
@@ -94,13 +97,17 @@ void Router::add_study_routes() {
          Response r = json_response(to_json(*storage::find_participant(c.db, id)), 201);
          r.headers.emplace_back("Location", "/api/v1/participants/" + std::to_string(id));
          return r;
-       }});
-  add({"GET", "/api/v1/participants/{id}", "one participant", Role::viewer, "", "", [](Context& c) {
+       }})
+      .returns(201, "participant");
+  add({"GET", "/api/v1/participants/{id}", "one participant", Role::viewer, "", "",
+       [](Context& c) {
          return json_response(
              to_json(found(storage::find_participant(c.db, c.id()), "participant")));
-       }});
+       }})
+      .returns(200, "participant");
   add({"PUT", "/api/v1/participants/{id}", "replace a participant's record", Role::experimenter,
-       "application/json", "participant.schema.json", [](Context& c) {
+       "application/json", "participant.schema.json",
+       [](Context& c) {
          const auto old = found(storage::find_participant(c.db, c.id()), "participant");
          storage::Participant p = participant_from(c.body);
          p.id = old.id;
@@ -110,9 +117,11 @@ void Router::add_study_routes() {
          storage::audit(c.db, c.actor(), "update", "participant", p.id, c.body.dump());
          tx.commit();
          return json_response(to_json(*storage::find_participant(c.db, p.id)));
-       }});
+       }})
+      .returns(200, "participant");
   add({"DELETE", "/api/v1/participants/{id}", "delete a participant without sessions", Role::admin,
-       "", "", [](Context& c) {
+       "", "",
+       [](Context& c) {
          const auto p = found(storage::find_participant(c.db, c.id()), "participant");
          if (!storage::list_sessions(c.db, p.id, {0, 1}).empty())
            throw Conflict("participant " + p.code + " has sessions; delete them first");
@@ -121,16 +130,19 @@ void Router::add_study_routes() {
          storage::audit(c.db, c.actor(), "delete", "participant", p.id, p.code);
          tx.commit();
          return Response{204, "application/json", "", {}, {}};
-       }});
+       }})
+      .returns_media(204);
 
   // ---- protocols ----
   add({"GET", "/api/v1/protocols", "list protocols (every version)", Role::viewer, "", "",
        [](Context& c) {
          ensure_default_protocol(c.db);
          return json_response(page_json(storage::list_protocols(c.db, c.page()), c.page()));
-       }});
+       }})
+      .returns(200, "protocol_page");
   add({"POST", "/api/v1/protocols", "store a protocol; an existing name gets a new version",
-       Role::experimenter, "application/json", "protocol.schema.json", [](Context& c) {
+       Role::experimenter, "application/json", "protocol.schema.json",
+       [](Context& c) {
          const ProtocolSpec spec = parse_protocol(c.body, "request body");
          storage::Transaction tx(c.db);
          const storage::Id id = store_protocol_version(c.db, spec, c.body);
@@ -139,13 +151,16 @@ void Router::add_study_routes() {
                         spec.name + " v" + std::to_string(stored.version));
          tx.commit();
          return json_response(protocol_json(c.db, stored), 201);
-       }});
+       }})
+      .returns(201, "protocol");
   add({"GET", "/api/v1/protocols/{id}",
        "one protocol version with its document and the movements that have a picture", Role::viewer,
-       "", "", [](Context& c) {
+       "", "",
+       [](Context& c) {
          return json_response(
              protocol_json(c.db, found(storage::find_protocol(c.db, c.id()), "protocol")));
-       }});
+       }})
+      .returns(200, "protocol");
 
   // ---- a movement's picture, shown on the cue screen ----
   const std::string picture = "/api/v1/protocols/{id}/movements/{movement}/picture";
@@ -167,13 +182,16 @@ void Router::add_study_routes() {
                                {"media_type", p.media_type},
                                {"bytes", p.data.size()}});
        },
-       kPictureLimit});
-  add({"GET", picture, "a movement's picture", Role::viewer, "", "", [](Context& c) {
+       kPictureLimit})
+      .returns(200, "picture");
+  add({"GET", picture, "a movement's picture", Role::viewer, "", "",
+       [](Context& c) {
          const auto [protocol, movement] = protocol_movement(c);
          const storage::Picture p = found(storage::find_picture(c.db, protocol.id, movement),
                                           "picture of movement '" + movement + "'");
          return Response{200, p.media_type, p.data, {{"Cache-Control", "no-cache"}}, {}};
-       }});
+       }})
+      .returns_media(200, "image/png image/jpeg");
   add({"DELETE", picture, "remove a movement's picture", Role::experimenter, "", "",
        [](Context& c) {
          const auto [protocol, movement] = protocol_movement(c);
@@ -184,16 +202,19 @@ void Router::add_study_routes() {
          storage::audit(c.db, c.actor(), "delete picture", "protocol", protocol.id, movement);
          tx.commit();
          return Response{204, "application/json", "", {}, {}};
-       }});
+       }})
+      .returns_media(204);
 
   // ---- sessions ----
   add({"GET", "/api/v1/sessions", "list sessions (?participant=ID)", Role::viewer, "", "",
        [](Context& c) {
          return json_response(page_json(
              storage::list_sessions(c.db, c.query_id("participant"), c.page()), c.page()));
-       }});
+       }})
+      .returns(200, "session_page");
   add({"POST", "/api/v1/sessions", "create a session", Role::experimenter, "application/json",
-       "session.schema.json", [](Context& c) {
+       "session.schema.json",
+       [](Context& c) {
          storage::Session s;
          s.participant_id = c.body.at("participant_id").get<storage::Id>();
          if (!storage::find_participant(c.db, s.participant_id))
@@ -225,12 +246,16 @@ void Router::add_study_routes() {
          Response r = json_response(to_json(*storage::find_session(c.db, id)), 201);
          r.headers.emplace_back("Location", "/api/v1/sessions/" + std::to_string(id));
          return r;
-       }});
-  add({"GET", "/api/v1/sessions/{id}", "one session", Role::viewer, "", "", [](Context& c) {
+       }})
+      .returns(201, "session");
+  add({"GET", "/api/v1/sessions/{id}", "one session", Role::viewer, "", "",
+       [](Context& c) {
          return json_response(to_json(found(storage::find_session(c.db, c.id()), "session")));
-       }});
+       }})
+      .returns(200, "session");
   add({"PATCH", "/api/v1/sessions/{id}", "change a session's operator, tracker or notes",
-       Role::experimenter, "application/json", "session-update.schema.json", [](Context& c) {
+       Role::experimenter, "application/json", "session-update.schema.json",
+       [](Context& c) {
          const auto s = found(storage::find_session(c.db, c.id()), "session");
          storage::Transaction tx(c.db);
          storage::update_session_notes(c.db, s.id, c.body.value("operator", s.operator_name),
@@ -239,7 +264,8 @@ void Router::add_study_routes() {
          storage::audit(c.db, c.actor(), "update", "session", s.id, c.body.dump());
          tx.commit();
          return json_response(to_json(*storage::find_session(c.db, s.id)));
-       }});
+       }})
+      .returns(200, "session");
   add({"DELETE", "/api/v1/sessions/{id}",
        "delete a session; one with recorded data only with ?force=true", Role::admin, "", "",
        [this](Context& c) {
@@ -256,29 +282,37 @@ void Router::add_study_routes() {
                         std::to_string(frames) + " frames");
          tx.commit();
          return Response{204, "application/json", "", {}, {}};
-       }});
+       }})
+      .returns_media(204);
 
   // ---- trials ----
   add({"GET", "/api/v1/trials", "list trials (?session, ?participant, ?movement, ?status)",
-       Role::viewer, "", "", [](Context& c) {
+       Role::viewer, "", "",
+       [](Context& c) {
          storage::TrialFilter f{
              c.query_id("session"), c.query_id("participant"), c.query("movement"),
              c.query_one_of("status",
                             {"planned", "recording", "review", "done", "interrupted", "rejected"})};
          return json_response(page_json(storage::list_trials(c.db, f, c.page()), c.page()));
-       }});
-  add({"GET", "/api/v1/trials/{id}", "one trial", Role::viewer, "", "", [](Context& c) {
+       }})
+      .returns(200, "trial_page");
+  add({"GET", "/api/v1/trials/{id}", "one trial", Role::viewer, "", "",
+       [](Context& c) {
          return json_response(to_json(found(storage::find_trial(c.db, c.id()), "trial")));
-       }});
+       }})
+      .returns(200, "trial");
 
   // ---- tokens ----
   add({"GET", "/api/v1/tokens", "list access tokens (never the tokens themselves)", Role::admin, "",
-       "", [](Context& c) {
+       "",
+       [](Context& c) {
          return json_response(page_json(storage::list_tokens(c.db, c.page()), c.page()));
-       }});
+       }})
+      .returns(200, "token_page");
   add({"POST", "/api/v1/tokens",
        "create an access token: the answer's \"token\" is shown once, only its SHA-256 is stored",
-       Role::admin, "application/json", "token.schema.json", [](Context& c) {
+       Role::admin, "application/json", "token.schema.json",
+       [](Context& c) {
          const std::string token = random_token();
          const std::optional<int> days = c.body.contains("expires_days")
                                              ? std::optional(c.body.at("expires_days").get<int>())
@@ -291,11 +325,13 @@ void Router::add_study_routes() {
          Response r = json_response(out, 201);
          r.headers.emplace_back("Cache-Control", "no-store");
          return r;
-       }});
+       }})
+      .returns(201, "token_created");
   add({"POST", "/api/v1/login",
        "exchange the one-time login code of a first run (printed by handlab serve) for an admin "
        "token, shown once",
-       std::nullopt, "application/json", "login.schema.json", [](Context& c) {
+       std::nullopt, "application/json", "login.schema.json",
+       [](Context& c) {
          const auto token = redeem_login_code(c.db, c.body.at("code").get<std::string>());
          if (!token)
            return problem(401, "Unauthorized",
@@ -304,19 +340,23 @@ void Router::add_study_routes() {
          Response r = json_response({{"token", *token}, {"role", "admin"}}, 201);
          r.headers.emplace_back("Cache-Control", "no-store");
          return r;
-       }});
+       }})
+      .returns(201, "login");
   add({"DELETE", "/api/v1/tokens/{id}", "revoke an access token: refused (401) from now on",
-       Role::admin, "", "", [](Context& c) {
+       Role::admin, "", "",
+       [](Context& c) {
          found(storage::find_token(c.db, c.id()), "token " + std::to_string(c.id()));
          revoke_token(c.db, c.id(), c.actor());  // false: revoked already, and so it stays
          return json_response(to_json(*storage::find_token(c.db, c.id())));
-       }});
+       }})
+      .returns(200, "token");
 
   // ---- audit ----
   add({"GET", "/api/v1/audit", "the audit trail of every change", Role::admin, "", "",
        [](Context& c) {
          return json_response(page_json(storage::list_audit(c.db, c.page()), c.page()));
-       }});
+       }})
+      .returns(200, "audit_page");
 }
 
 }  // namespace handlab::api

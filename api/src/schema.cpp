@@ -232,9 +232,18 @@ const valijson::Schema& parsed(std::string_view name) {
   static std::map<std::string, std::unique_ptr<valijson::Schema>, std::less<>> cache;
   std::lock_guard lock(mutex);
   if (auto it = cache.find(name); it != cache.end()) return *it->second;
-  const auto text = schema_text(name);
+  // "file#/definitions/D": that definition, its file's other definitions beside it.
+  const std::string_view file = name.substr(0, name.find('#'));
+  const auto text = schema_text(file);
   if (!text) throw std::invalid_argument("unknown schema " + std::string(name));
   nlohmann::json doc = nlohmann::json::parse(*text);
+  if (file.size() < name.size()) {
+    const std::string ref(name.substr(file.size()));
+    if (!ref.starts_with("#/definitions/") ||
+        !doc.value("definitions", nlohmann::json::object()).contains(ref.substr(14)))
+      throw std::invalid_argument("unknown schema " + std::string(name));
+    doc = {{"$ref", ref}, {"definitions", doc.at("definitions")}};
+  }
   guard_costly_keywords(doc);
   auto schema = std::make_unique<valijson::Schema>();
   valijson::SchemaParser parser;

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "contract.h"
 #include "running_server.h"
 #include "test_data.h"
 
@@ -40,6 +41,7 @@ class Rest : public ::testing::Test {
     configure(c);
     server = std::make_unique<test::RunningServer>(c);
     client = std::make_unique<httplib::Client>("127.0.0.1", server->port());
+    client->set_logger(test::check_answer);  // every answer against its declared contract
     // A whole session's joints under the sanitizers on a loaded machine takes more than the
     // default 5 s: a slow answer is not a wrong one.
     client->set_read_timeout(120);

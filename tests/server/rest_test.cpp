@@ -5,10 +5,13 @@
 #include <handlab/api/figures/figure.h>
 #include <handlab/api/joints.h>
 #include <handlab/api/rest.h>
+#include <handlab/api/schema.h>
 #include <httplib.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
@@ -630,17 +633,44 @@ TEST(RestMemory, ExportsAndJointsOfAnySizeTakeBoundedMemory) {
 }
 
 TEST_F(Rest, OpenApiDocumentsEveryRouteAndOnlyRealOnes) {
-  const json doc = body(get("/api/v1/openapi.json", "viewer"));
-  EXPECT_EQ(doc.at("openapi"), "3.0.3");
+  const auto served = client->Get("/api/v1/openapi.json");  // no token needed, as /healthz
+  ASSERT_EQ(served->status, 200);
+  const json doc = json::parse(served->body);
+  EXPECT_EQ(doc.at("openapi"), "3.1.0");
   api::Router router([]() -> storage::Database& { throw std::logic_error("not used"); });
   std::size_t operations = 0;
   for (const auto& route : router.routes()) {
     std::string method = route.method;
     std::transform(method.begin(), method.end(), method.begin(), ::tolower);
-    EXPECT_TRUE(doc.at("paths").contains(route.pattern) &&
+    ASSERT_TRUE(doc.at("paths").contains(route.pattern) &&
                 doc.at("paths").at(route.pattern).contains(method))
         << route.method << " " << route.pattern;
+    // Each operation says what it answers on success, and an error is a problem document.
+    const json& responses = doc["paths"][route.pattern][method].at("responses");
+    EXPECT_TRUE(std::any_of(responses.items().begin(), responses.items().end(),
+                            [](const auto& r) { return r.key().starts_with("2"); }))
+        << route.method << " " << route.pattern;
+    EXPECT_EQ(responses.at("4XX").at("$ref"), "#/components/responses/problem");
   }
+  // Self-contained: every $ref points inside the document, at something there.
+  std::vector<std::string> refs;
+  const std::function<void(const json&)> collect = [&](const json& node) {
+    if (node.is_object() && node.contains("$ref")) refs.push_back(node.at("$ref"));
+    if (node.is_structured())
+      for (const json& child : node) collect(child);
+  };
+  collect(doc);
+  EXPECT_GT(refs.size(), 100u);
+  for (const std::string& ref : refs) {
+    ASSERT_TRUE(ref.starts_with("#/")) << ref;
+    EXPECT_TRUE(doc.contains(json::json_pointer(ref.substr(1)))) << ref;
+  }
+  // The request schemas are the files of schemas/, their definitions beside them.
+  const json& schemas = doc.at("components").at("schemas");
+  EXPECT_EQ(schemas.at("participant").at("properties").at("code"),
+            json::parse(*api::schema_text("participant.schema.json"))["properties"]["code"]);
+  EXPECT_TRUE(schemas.contains("protocol.movement"));
+  EXPECT_TRUE(schemas.contains("answers.trial"));
   for (const auto& [path, methods] : doc.at("paths").items()) {
     std::string concrete = path;
     for (std::size_t b; (b = concrete.find('{')) != std::string::npos;)
@@ -658,7 +688,7 @@ TEST_F(Rest, OpenApiDocumentsEveryRouteAndOnlyRealOnes) {
       ASSERT_TRUE(r) << m << " " << concrete;
       EXPECT_NE(r->status, 404) << m << " " << concrete << ": " << r->body;  // the server has it
       EXPECT_NE(r->status, 405) << m << " " << concrete;
-      if (op.contains("security")) {
+      if (!op.at("security").empty()) {  // a token it needs; [] for a public route
         EXPECT_EQ(r->status, 401) << m << " " << concrete;
       }
     }

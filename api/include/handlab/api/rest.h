@@ -78,6 +78,15 @@ struct Context {
   std::string actor() const { return principal.actor(); }
 };
 
+// What a route answers on success: a status, a media type and, for JSON, the definition of
+// schemas/answers.schema.json its body obeys. The OpenAPI document declares them; the REST
+// tests check every answer against them.
+struct Answer {
+  int status = 200;
+  std::string type = "application/json";
+  std::string definition;  // e.g. "participant"; empty: no body, or not JSON
+};
+
 struct Route {
   std::string method;
   std::string pattern;  // e.g. /api/v1/participants/{id}
@@ -92,7 +101,21 @@ struct Route {
   std::size_t max_body = kJsonBodyLimit;
   static constexpr std::size_t kJsonBodyLimit = 1u << 20;
   static constexpr std::size_t kUpload = std::numeric_limits<std::size_t>::max();  // the server's
+  std::vector<Answer> answers = {};
+
+  std::vector<std::string> request_types() const;  // request_type's media types
+
+  // Declares a JSON answer of `status` obeying answers.schema.json#/definitions/`definition`.
+  Route& returns(int status, std::string definition) {
+    answers.push_back({status, "application/json", std::move(definition)});
+    return *this;
+  }
+  // Declares an answer of `status` in each of the media types listed (between spaces), or none.
+  Route& returns_media(int status, const std::string& types = "");
 };
+
+// The schema name of an answer's definition, for validate(): "answers.schema.json#/definitions/D".
+std::string answer_schema(const std::string& definition);
 
 // Gives the calling thread's connection (server: one per handler thread).
 using DatabaseProvider = std::function<storage::Database&()>;
@@ -111,7 +134,7 @@ class Router {
   // The route for the request's method and path, or null.
   const Route* route(const Request& request) const;
   const std::vector<Route>& routes() const { return routes_; }
-  // The OpenAPI 3.0 document of routes().
+  // The OpenAPI 3.1 document of routes(), with every schema in its components.
   nlohmann::json openapi() const;
 
  private:
@@ -122,7 +145,7 @@ class Router {
   };
   // Finds the route and checks the token and content type; a Response is the refusal.
   std::variant<Admitted, Response> admit(const Request& request, storage::Database& db) const;
-  void add(Route r) { routes_.push_back(std::move(r)); }
+  Route& add(Route r) { return routes_.emplace_back(std::move(r)); }
   void add_study_routes();
   void add_data_routes();
   void add_recording_routes();

@@ -34,8 +34,8 @@ struct SchemaViolation {
   std::string message;
 };
 
-// Every violation of `doc` against the named schema, the most specific (deepest) first; empty
-// when valid.
+// Every violation of `doc` against the named schema (a file, or one of its definitions as
+// "answers.schema.json#/definitions/trial"), the most specific (deepest) first; empty when valid.
 // Thread-safe. Throws std::invalid_argument for an unknown schema name.
 // Each `pattern` of a schema is matched only on strings within its `maxLength` (std::regex
 // recurses per character and overflows the stack on long input); every schema has a maxLength
