@@ -118,6 +118,22 @@ json path_parameters(const Route& r) {
   return out;
 }
 
+}  // namespace
+
+std::vector<QueryParam> query_parameters(const Route& r) {
+  std::vector<QueryParam> out = r.queries;
+  if (r.pages()) {
+    out.push_back(
+        {"after", {{"type", "integer"}, {"minimum", 0}}, "the next_after of the page before"});
+    out.push_back({"limit",
+                   {{"type", "integer"}, {"minimum", 1}, {"maximum", 1000}, {"default", 100}},
+                   "the most items a page holds"});
+  }
+  return out;
+}
+
+namespace {
+
 // The body of a media type that is not JSON.
 json media_schema(const std::string& type) {
   if (type.starts_with("text/")) return {{"type", "string"}};
@@ -157,8 +173,13 @@ json Router::openapi() const {
     tags.insert(tag_of(r));
     op["security"] = r.role ? json{{{"bearer", json::array()}}} : json::array();
     if (r.role) op["x-handlab-role"] = to_string(*r.role);
-    if (json parameters = path_parameters(r); !parameters.empty())
-      op["parameters"] = std::move(parameters);
+    json parameters = path_parameters(r);
+    for (const QueryParam& q : query_parameters(r))
+      parameters.push_back({{"name", q.name},
+                            {"in", "query"},
+                            {"description", q.description},
+                            {"schema", q.schema}});
+    if (!parameters.empty()) op["parameters"] = std::move(parameters);
     if (!r.request_type.empty()) {
       json content = json::object();
       for (const std::string& type : r.request_types())

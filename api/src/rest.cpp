@@ -160,6 +160,11 @@ Route& Route::returns_media(int status, const std::string& types) {
   return *this;
 }
 
+bool Route::pages() const {
+  return std::ranges::any_of(answers,
+                             [](const Answer& a) { return a.definition.ends_with("_page"); });
+}
+
 std::string answer_schema(const std::string& definition) {
   return "answers.schema.json#/definitions/" + definition;
 }

@@ -396,7 +396,11 @@ void Router::add_data_routes() {
                          });
        }})
       .returns(200, "samples")
-      .returns_media(200, "text/csv");
+      .returns_media(200, "text/csv")
+      .query("format", nlohmann::json::parse(R"({"enum": ["json", "csv"], "default": "json"})"),
+             "json, or CSV with a row per frame and station")
+      .query("boresighted", nlohmann::json::parse(R"({"enum": ["true", "false"]})"),
+             "true: with the session's boresight applied (SPEC §3)");
 
   add({"GET", "/api/v1/sessions/{id}/joints",
        "joint angles of a session's accepted trials (?filter_hz=5, ?format=json|csv)",
@@ -462,7 +466,11 @@ void Router::add_data_routes() {
          });
        }})
       .returns(200, "joints")
-      .returns_media(200, "text/csv");
+      .returns_media(200, "text/csv")
+      .query("format", nlohmann::json::parse(R"({"enum": ["json", "csv"], "default": "json"})"),
+             "json, or CSV with a row per frame and joint")
+      .query("filter_hz", nlohmann::json::parse(R"({"type": "number", "exclusiveMinimum": 0})"),
+             "the low-pass cut-off (SPEC §4); left out: unfiltered");
 
   add({"GET", "/api/v1/trials/{id}/motion",
        "a trial for replay: per frame the 21 DoF (deg) and the hand's joint positions (cm), "
@@ -516,7 +524,9 @@ void Router::add_data_routes() {
          }
          return json_response(out);
        }})
-      .returns(200, "motion");
+      .returns(200, "motion")
+      .query("filter_hz", nlohmann::json::parse(R"({"type": "number", "exclusiveMinimum": 0})"),
+             "the low-pass cut-off (SPEC §4); left out: unfiltered");
 
   add({"POST", "/api/v1/imports",
        "import a long or wide CSV (SPEC §8; ?protocol=NAME, ?rate=HZ); atomic", Role::experimenter,
@@ -540,7 +550,11 @@ void Router::add_data_routes() {
                               201);
        },
        Route::kUpload})
-      .returns(201, "import_result");
+      .returns(201, "import_result")
+      .query("protocol", nlohmann::json::parse(R"({"type": "string", "default": "shenoy2022"})"),
+             "the protocol whose movements the file's are")
+      .query("rate", nlohmann::json::parse(R"({"type": "number", "exclusiveMinimum": 0})"),
+             "the sample rate (Hz); left out: from the file's times");
 
   add({"GET", "/api/v1/exports",
        "export sessions (?session=ID | ?participant=CODE; ?format=long|wide|bids)", Role::analyst,
@@ -571,7 +585,14 @@ void Router::add_data_routes() {
                         format == "long" ? io::CsvLayout::long_form : io::CsvLayout::wide_form),
              csv_name("export-" + format));
        }})
-      .returns_media(200, "text/csv application/x-tar");
+      .returns_media(200, "text/csv application/x-tar")
+      .query("session", nlohmann::json::parse(R"({"type": "integer", "minimum": 1})"),
+             "one session")
+      .query("participant", nlohmann::json::parse(R"({"type": "string"})"),
+             "a participant's sessions, by code")
+      .query("format",
+             nlohmann::json::parse(R"({"enum": ["long", "wide", "bids"], "default": "long"})"),
+             "long or wide CSV (SPEC §8), or Motion-BIDS as a tar");
 }
 
 }  // namespace handlab::api

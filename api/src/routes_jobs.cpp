@@ -195,7 +195,9 @@ void Router::add_job_routes() {
                                  ? json(runs.back().id)
                                  : json(nullptr)}});
        }})
-      .returns(200, "pipeline_run_page");
+      .returns(200, "pipeline_run_page")
+      .query("pipeline", nlohmann::json::parse(R"({"type": "integer", "minimum": 1})"),
+             "one pipeline's runs");
   add({"GET", "/api/v1/pipeline-runs/{id}", "one pipeline run with the status of its jobs",
        Role::viewer, "", "",
        [](Context& c) {
@@ -219,7 +221,12 @@ void Router::add_job_routes() {
                                  ? json(jobs.back().id)
                                  : json(nullptr)}});
        }})
-      .returns(200, "job_page");
+      .returns(200, "job_page")
+      .query("status",
+             nlohmann::json::parse(
+                 R"({"enum": ["queued", "running", "succeeded", "failed", "cancelled"]})"),
+             "only jobs in this state")
+      .query("type", nlohmann::json::parse(R"({"type": "string"})"), "only jobs of this type");
   add({"GET", "/api/v1/jobs/{id}", "one job with its result document", Role::viewer, "", "",
        [](Context& c) { return json_response(job_json(c.db, existing(c), true)); }})
       .returns(200, "job");

@@ -211,7 +211,9 @@ void Router::add_study_routes() {
          return json_response(page_json(
              storage::list_sessions(c.db, c.query_id("participant"), c.page()), c.page()));
        }})
-      .returns(200, "session_page");
+      .returns(200, "session_page")
+      .query("participant", nlohmann::json::parse(R"({"type": "integer", "minimum": 1})"),
+             "one participant's sessions");
   add({"POST", "/api/v1/sessions", "create a session", Role::experimenter, "application/json",
        "session.schema.json",
        [](Context& c) {
@@ -283,7 +285,9 @@ void Router::add_study_routes() {
          tx.commit();
          return Response{204, "application/json", "", {}, {}};
        }})
-      .returns_media(204);
+      .returns_media(204)
+      .query("force", nlohmann::json::parse(R"({"enum": ["true"]})"),
+             "also a session with recorded trials, and its samples");
 
   // ---- trials ----
   add({"GET", "/api/v1/trials", "list trials (?session, ?participant, ?movement, ?status)",
@@ -295,7 +299,17 @@ void Router::add_study_routes() {
                             {"planned", "recording", "review", "done", "interrupted", "rejected"})};
          return json_response(page_json(storage::list_trials(c.db, f, c.page()), c.page()));
        }})
-      .returns(200, "trial_page");
+      .returns(200, "trial_page")
+      .query("session", nlohmann::json::parse(R"({"type": "integer", "minimum": 1})"),
+             "one session's trials")
+      .query("participant", nlohmann::json::parse(R"({"type": "integer", "minimum": 1})"),
+             "one participant's trials")
+      .query("movement", nlohmann::json::parse(R"({"type": "string"})"), "one movement")
+      .query(
+          "status",
+          nlohmann::json::parse(
+              R"({"enum": ["planned", "recording", "review", "done", "interrupted", "rejected"]})"),
+          "only trials in this state");
   add({"GET", "/api/v1/trials/{id}", "one trial", Role::viewer, "", "",
        [](Context& c) {
          return json_response(to_json(found(storage::find_trial(c.db, c.id()), "trial")));

@@ -7,6 +7,7 @@
 #include <handlab/api/schema.h>
 #include <httplib.h>
 
+#include <algorithm>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
@@ -42,6 +43,19 @@ inline void check_answer(const httplib::Request& req, const httplib::Response& r
       ADD_FAILURE() << where << ": not a " << definition << " at '" << violations[0].pointer
                     << "': " << violations[0].message << "\n  " << res.body.substr(0, 600);
   };
+  // Every query parameter sent is one the route declares.
+  if (route && req.path.find('?') != std::string::npos) {
+    const auto declared = api::query_parameters(*route);
+    std::string query = req.path.substr(req.path.find('?') + 1);
+    for (std::size_t at = 0; at <= query.size();) {
+      const std::size_t amp = std::min(query.find('&', at), query.size());
+      const std::string name = query.substr(at, std::min(query.find('=', at), amp) - at);
+      if (!name.empty() && std::none_of(declared.begin(), declared.end(),
+                                        [&](const api::QueryParam& q) { return q.name == name; }))
+        ADD_FAILURE() << where << ": the query parameter '" << name << "' is not declared";
+      at = amp + 1;
+    }
+  }
   if (res.status >= 400) {
     EXPECT_EQ(type, "application/problem+json") << where;
     if (type == "application/problem+json") obeys("problem");

@@ -87,6 +87,13 @@ struct Answer {
   std::string definition;  // e.g. "participant"; empty: no body, or not JSON
 };
 
+// A query parameter a route reads: its name, JSON Schema and meaning.
+struct QueryParam {
+  std::string name;
+  nlohmann::json schema;
+  std::string description;
+};
+
 struct Route {
   std::string method;
   std::string pattern;  // e.g. /api/v1/participants/{id}
@@ -102,6 +109,7 @@ struct Route {
   static constexpr std::size_t kJsonBodyLimit = 1u << 20;
   static constexpr std::size_t kUpload = std::numeric_limits<std::size_t>::max();  // the server's
   std::vector<Answer> answers = {};
+  std::vector<QueryParam> queries = {};  // besides ?after and ?limit, which every list takes
 
   std::vector<std::string> request_types() const;  // request_type's media types
 
@@ -112,7 +120,17 @@ struct Route {
   }
   // Declares an answer of `status` in each of the media types listed (between spaces), or none.
   Route& returns_media(int status, const std::string& types = "");
+  // Declares a query parameter.
+  Route& query(std::string name, nlohmann::json schema, std::string description) {
+    queries.push_back({std::move(name), std::move(schema), std::move(description)});
+    return *this;
+  }
+  // Whether it answers a page of a list (?after, ?limit; {items, next_after}).
+  bool pages() const;
 };
+
+// The query parameters a route reads, those of a list's pages included.
+std::vector<QueryParam> query_parameters(const Route& r);
 
 // The schema name of an answer's definition, for validate(): "answers.schema.json#/definitions/D".
 std::string answer_schema(const std::string& definition);
