@@ -72,7 +72,6 @@ TrialJoints trial_joints(const io::TrialSamples& trial, const analysis::Boresigh
   return j;
 }
 
-// The session's boresight when both stages exist (SPEC §3: only then is it complete).
 figures::HandSize session_hand(storage::Database& db, storage::Id session) {
   figures::HandSize size;
   const auto s = storage::find_session(db, session);
@@ -84,6 +83,7 @@ figures::HandSize session_hand(storage::Database& db, storage::Id session) {
   return size;
 }
 
+// The session's boresight when both stages exist (SPEC §3: only then is it complete).
 std::optional<analysis::Boresight> session_boresight(storage::Database& db, storage::Id session) {
   const auto stage1 = storage::latest_boresight(db, session, 1);
   const auto stage2 = storage::latest_boresight(db, session, 2);

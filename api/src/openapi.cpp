@@ -107,13 +107,19 @@ json path_parameters(const Route& r) {
   for (auto it = std::sregex_iterator(r.pattern.begin(), r.pattern.end(), param);
        it != std::sregex_iterator(); ++it) {
     const std::string name = (*it)[1];
-    json schema = name == "id" ? json{{"type", "integer"}, {"minimum", 1}}
-                               : json{{"type", "string"}, {"maxLength", 255}};
+    // Every parameter name a route pattern uses.
+    static const std::map<std::string, std::pair<std::string, json>, std::less<>> kParams{
+        {"id", {"the record's id", {{"type", "integer"}, {"minimum", 1}}}},
+        {"movement",
+         {"the movement's id in the protocol", {{"type", "string"}, {"maxLength", 16}}}},
+        {"name", {"its name", {{"type", "string"}, {"maxLength", 255}}}},
+        {"file", {"the file: its name and extension", {{"type", "string"}, {"maxLength", 255}}}}};
+    const auto& [description, schema] = kParams.at(name);
     out.push_back({{"name", name},
                    {"in", "path"},
                    {"required", true},
-                   {"description", name == "id" ? "the record's id" : "the " + name + "'s name"},
-                   {"schema", std::move(schema)}});
+                   {"description", description},
+                   {"schema", schema}});
   }
   return out;
 }
@@ -144,7 +150,8 @@ json answers_of(const Route& r) {
   json out = json::object();
   for (const Answer& a : r.answers) {
     json& answer = out[std::to_string(a.status)];
-    answer["description"] = a.status == 204   ? "done; no body"
+    answer["description"] = a.status >= 400   ? "failing; the body says what fails"
+                            : a.status == 204 ? "done; no body"
                             : a.status == 201 ? "created"
                             : a.status == 202 ? "accepted; it goes on in the background"
                                               : "success";

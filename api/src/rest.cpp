@@ -176,7 +176,8 @@ Router::Router(DatabaseProvider db, Acquisition* acquisition, JobScheduler* jobs
          const bool ok = c.db.healthy();
          return json_response(health_json(ok), ok ? 200 : 503);
        }})
-      .returns(200, "health");
+      .returns(200, "health")
+      .returns(503, "health");
   add({"GET", "/api/v1/version", "version, build and database schema", std::nullopt, "", "",
        [](Context& c) { return json_response(version_json(c.db.schema_version())); }})
       .returns(200, "version");

@@ -399,7 +399,7 @@ void Router::add_data_routes() {
       .returns_media(200, "text/csv")
       .query("format", nlohmann::json::parse(R"({"enum": ["json", "csv"], "default": "json"})"),
              "json, or CSV with a row per frame and station")
-      .query("boresighted", nlohmann::json::parse(R"({"enum": ["true", "false"]})"),
+      .query("boresighted", nlohmann::json::parse(R"({"enum": ["true", "false", "1", "0"]})"),
              "true: with the session's boresight applied (SPEC §3)");
 
   add({"GET", "/api/v1/sessions/{id}/joints",

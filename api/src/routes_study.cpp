@@ -63,7 +63,7 @@ std::pair<storage::Protocol, std::string> protocol_movement(Context& c) {
 // Refuses a body that is not the PNG or JPEG its media type says, by the file's own signature.
 std::optional<Response> refused_picture(const storage::Picture& p) {
   if (p.data.empty()) return problem(400, "Bad Request", "the picture is empty");
-  if (p.data.size() > kPictureLimit)
+  if (p.data.size() > kPictureLimit)  // a backstop: the server refuses it before reading it
     return problem(413, "Payload Too Large",
                    "a picture may have at most " + std::to_string(kPictureLimit) + " bytes");
   const bool png = p.media_type == "image/png";

@@ -56,12 +56,15 @@ inline void check_answer(const httplib::Request& req, const httplib::Response& r
       at = amp + 1;
     }
   }
-  if (res.status >= 400) {
+  const bool declared_error =  // an error the route answers with its own document (/healthz)
+      route && std::any_of(route->answers.begin(), route->answers.end(),
+                           [&](const api::Answer& a) { return a.status == res.status; });
+  if (res.status >= 400 && !declared_error) {
     EXPECT_EQ(type, "application/problem+json") << where;
     if (type == "application/problem+json") obeys("problem");
     return;
   }
-  if (res.status < 200 || res.status >= 300 || !route) return;
+  if (res.status < 200 || (res.status >= 300 && !declared_error) || !route) return;
   bool declared = false;
   for (const api::Answer& a : route->answers) {
     if (a.status != res.status || (a.type != type && !(a.type.empty() && res.body.empty())))

@@ -78,8 +78,10 @@ async function show(id, repetition, plan, next = false) {
   note.textContent = item.target_deg ? (item.target_note ?? '')
     : item.picture ? 'No 3D target is defined for this movement: see its picture.'
       : 'No target posture is defined for this movement.';
+  // Each on its own: a hand that cannot be drawn still shows the picture, and neither is the
+  // previous movement's.
   const [drawn, url] = await Promise.all([
-    item.target_deg ? api('POST', '/api/v1/hand-points', { posture_deg: item.target_deg, ...plan.hand }) : null,
+    item.target_deg ? api('POST', '/api/v1/hand-points', { posture_deg: item.target_deg, ...plan.hand }).catch(() => null) : null,
     item.picture ? blobUrl(item.picture).catch(() => null) : null]);
   if (mine !== shown) {
     if (url) URL.revokeObjectURL(url);

@@ -47,10 +47,10 @@ struct JobType {
   JobOutput (*run)(const nlohmann::json&, const JobInput&, const JobControl&);
   Assumes assumes;
 };
+constexpr Assumes kNetworkAssumes{
+    5, 1, 2000, "a network learns the hand's synergies from many movements' frames"};
 constexpr JobType kJobTypes[] = {
-    {"autoencoder",
-     run_autoencoder_job,
-     {5, 1, 2000, "a network learns the hand's synergies from many movements' frames"}},
+    {"autoencoder", run_autoencoder_job, kNetworkAssumes},
     {"joint-angles", run_joint_angles_job, {}},
     {"joint-ranking",
      run_joint_ranking_job,
@@ -62,9 +62,7 @@ constexpr JobType kJobTypes[] = {
      {2, 1, 450,
       "PCA of 45 exponential-map features wants ten frames or more per feature, from several "
       "movements"}},
-    {"sensor-reduction",
-     run_sensor_reduction_job,
-     {5, 1, 2000, "a network learns the hand's synergies from many movements' frames"}},
+    {"sensor-reduction", run_sensor_reduction_job, kNetworkAssumes},
     {"validation", run_validation_job, {}}};
 
 // Where the input is thinner than the method assumes, one line each.

@@ -72,7 +72,8 @@ struct SessionAcquisition::Live {
   std::optional<double> last_s;  // device time of the last published frame
 
   // Each station's health over about a second of device time, published as a "health" event
-  // (every frame counts, not only those the display gets). Touched by the feed's thread only.
+  // (every frame counts, not only those the display gets). Under `mutex`: a session whose
+  // tracker changed may hear an old feed for a while too.
   struct Health {
     double first_s = 0.0, last_s = 0.0;
     std::uint64_t frames = 0, dropped = 0;
@@ -81,7 +82,8 @@ struct SessionAcquisition::Live {
 
   explicit Live(double display_hz) : period_s(1.0 / display_hz) {}
 
-  void count_health(const api::TrackerFrame& f) {
+  // Counts a frame; the health event's text when its window closes with it, else "".
+  std::string count_health(const api::TrackerFrame& f) {
     Health& h = health;
     if (h.frames > 0 && f.device_time_s < h.last_s) h = {};  // the device started over
     if (h.frames == 0) h.first_s = f.device_time_s;
@@ -97,7 +99,7 @@ struct SessionAcquisition::Live {
         ++h.damaged[s];
     }
     const double span_s = h.last_s - h.first_s;
-    if (span_s < 1.0 || h.frames < 2) return;
+    if (span_s < 1.0 || h.frames < 2) return "";
     const double rate_hz = static_cast<double>(h.frames - 1) / span_s;
     json stations = json::array();
     for (std::size_t s = 0; s < 16; ++s)
@@ -106,35 +108,41 @@ struct SessionAcquisition::Live {
            {"rate_hz", rate_hz * static_cast<double>(h.good[s]) / static_cast<double>(h.frames)},
            {"missing", h.missing[s]},
            {"damaged", h.damaged[s]}});
-    hub.publish("health", json{{"seconds", span_s},
-                               {"frames", h.frames},
-                               {"rate_hz", rate_hz},
-                               {"dropped", h.dropped},
-                               {"stations", std::move(stations)}}
-                              .dump());
+    std::string report = json{{"seconds", span_s},
+                              {"frames", h.frames},
+                              {"rate_hz", rate_hz},
+                              {"dropped", h.dropped},
+                              {"stations", std::move(stations)}}
+                             .dump();
     h = {};
+    return report;
   }
 
   void frame(const api::TrackerFrame& f) {
-    if (hub.subscribers() == 0) {
-      health = {};  // a new subscriber gets a whole window
-      return;
-    }
-    count_health(f);
+    const bool heard = hub.subscribers() > 0;
+    std::string report;
+    bool shown = false;
     std::optional<analysis::Boresight> b;
     analysis::Quat c;
     std::shared_ptr<const api::ReducedSensorModel> m;
     api::figures::HandSize size;
     {
       std::lock_guard lock(mutex);
-      if (last_s && f.device_time_s < *last_s + period_s * 0.999 && f.device_time_s >= *last_s)
+      if (!heard) {
+        health = {};  // a new subscriber gets a whole window
         return;
-      last_s = f.device_time_s;
+      }
+      report = count_health(f);
+      shown =
+          !(last_s && f.device_time_s < *last_s + period_s * 0.999 && f.device_time_s >= *last_s);
+      if (shown) last_s = f.device_time_s;
       b = boresight;
       c = device_to_source;
       m = model;
       size = hand;
     }
+    if (!report.empty()) hub.publish("health", report);
+    if (!shown) return;
     json q = json::array();
     bool complete = true;
     for (std::size_t s = 0; s < 16; ++s) {
