@@ -82,4 +82,11 @@ if(NOT HANDLAB_SANITIZE)
            COMMAND ${HANDLAB_NODE} ${CMAKE_SOURCE_DIR}/web/tests/e2e.mjs $<TARGET_FILE:handlab>)
   set_tests_properties(web.browser PROPERTIES TIMEOUT 300
                        ENVIRONMENT HANDLAB_ARTIFACTS=${CMAKE_BINARY_DIR}/test-artifacts)
+  # The clients (clients/) against a running server, with Debian's python3 and octave.
+  add_test(NAME clients.python COMMAND /usr/bin/python3
+           ${CMAKE_CURRENT_SOURCE_DIR}/clients/python_client.py $<TARGET_FILE:handlab>)
+  set_tests_properties(clients.python PROPERTIES TIMEOUT 300)
+  add_test(NAME clients.matlab COMMAND /usr/bin/python3
+           ${CMAKE_CURRENT_SOURCE_DIR}/clients/octave_client.py $<TARGET_FILE:handlab>)
+  set_tests_properties(clients.matlab PROPERTIES TIMEOUT 300)
 endif()

@@ -101,14 +101,15 @@ void Router::add_study_routes() {
       .returns(201, "participant");
   add({"GET", "/api/v1/participants/{id}", "one participant", Role::viewer, "", "",
        [](Context& c) {
-         return json_response(
-             to_json(found(storage::find_participant(c.db, c.id()), "participant")));
+         return json_response(to_json(
+             found(storage::find_participant(c.db, c.id()), "participant " + c.params.at("id"))));
        }})
       .returns(200, "participant");
   add({"PUT", "/api/v1/participants/{id}", "replace a participant's record", Role::experimenter,
        "application/json", "participant.schema.json",
        [](Context& c) {
-         const auto old = found(storage::find_participant(c.db, c.id()), "participant");
+         const auto old =
+             found(storage::find_participant(c.db, c.id()), "participant " + c.params.at("id"));
          storage::Participant p = participant_from(c.body);
          p.id = old.id;
          storage::Transaction tx(c.db);
@@ -122,7 +123,8 @@ void Router::add_study_routes() {
   add({"DELETE", "/api/v1/participants/{id}", "delete a participant without sessions", Role::admin,
        "", "",
        [](Context& c) {
-         const auto p = found(storage::find_participant(c.db, c.id()), "participant");
+         const auto p =
+             found(storage::find_participant(c.db, c.id()), "participant " + c.params.at("id"));
          if (!storage::list_sessions(c.db, p.id, {0, 1}).empty())
            throw Conflict("participant " + p.code + " has sessions; delete them first");
          storage::Transaction tx(c.db);
@@ -157,8 +159,8 @@ void Router::add_study_routes() {
        "one protocol version with its document and the movements that have a picture", Role::viewer,
        "", "",
        [](Context& c) {
-         return json_response(
-             protocol_json(c.db, found(storage::find_protocol(c.db, c.id()), "protocol")));
+         return json_response(protocol_json(
+             c.db, found(storage::find_protocol(c.db, c.id()), "protocol " + c.params.at("id"))));
        }})
       .returns(200, "protocol");
 
@@ -252,13 +254,14 @@ void Router::add_study_routes() {
       .returns(201, "session");
   add({"GET", "/api/v1/sessions/{id}", "one session", Role::viewer, "", "",
        [](Context& c) {
-         return json_response(to_json(found(storage::find_session(c.db, c.id()), "session")));
+         return json_response(
+             to_json(found(storage::find_session(c.db, c.id()), "session " + c.params.at("id"))));
        }})
       .returns(200, "session");
   add({"PATCH", "/api/v1/sessions/{id}", "change a session's operator, tracker or notes",
        Role::experimenter, "application/json", "session-update.schema.json",
        [](Context& c) {
-         const auto s = found(storage::find_session(c.db, c.id()), "session");
+         const auto s = found(storage::find_session(c.db, c.id()), "session " + c.params.at("id"));
          storage::Transaction tx(c.db);
          storage::update_session_notes(c.db, s.id, c.body.value("operator", s.operator_name),
                                        c.body.value("tracker", s.tracker),
@@ -271,7 +274,7 @@ void Router::add_study_routes() {
   add({"DELETE", "/api/v1/sessions/{id}",
        "delete a session; one with recorded data only with ?force=true", Role::admin, "", "",
        [this](Context& c) {
-         const auto s = found(storage::find_session(c.db, c.id()), "session");
+         const auto s = found(storage::find_session(c.db, c.id()), "session " + c.params.at("id"));
          if (acquisition_ && acquisition_->state(s.id).recording)
            throw Conflict("session " + std::to_string(s.id) + " is recording; stop it first");
          const std::int64_t frames = storage::session_frame_count(c.db, s.id);
@@ -312,7 +315,8 @@ void Router::add_study_routes() {
           "only trials in this state");
   add({"GET", "/api/v1/trials/{id}", "one trial", Role::viewer, "", "",
        [](Context& c) {
-         return json_response(to_json(found(storage::find_trial(c.db, c.id()), "trial")));
+         return json_response(
+             to_json(found(storage::find_trial(c.db, c.id()), "trial " + c.params.at("id"))));
        }})
       .returns(200, "trial");
 
