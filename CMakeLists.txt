@@ -26,6 +26,8 @@ find_package(SQLite3 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(OpenSSL REQUIRED)  # libcrypto: SHA-256 of access tokens and of job inputs
 find_package(ZLIB REQUIRED)     # gzip-compressed recordings
+find_package(libxdf REQUIRED)   # XDF recordings (LabRecorder), read through Debian's libxdf
+find_package(pugixml REQUIRED)  # its XML: libxdf's own parser, also for our check of the headers
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 # Debian's cpp-httplib is a compiled library; its .pc file carries the OpenSSL/zlib/Brotli defines

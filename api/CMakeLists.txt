@@ -32,11 +32,12 @@ add_library(handlab_api_io STATIC
   src/io/recording_csv.cpp
   src/io/boresight_csv.cpp
   src/io/stream_frame.cpp
+  src/io/xdf.cpp
   ${embedded_cpp})
 target_include_directories(handlab_api_io PUBLIC include)
 target_include_directories(handlab_api_io SYSTEM PRIVATE /usr/local/include)  # valijson headers
 target_link_libraries(handlab_api_io PUBLIC handlab_analysis nlohmann_json::nlohmann_json
-                      PRIVATE handlab_warnings)
+                      PRIVATE XDF::xdf pugixml::pugixml handlab_warnings)
 
 add_library(handlab_api
   src/version.cpp

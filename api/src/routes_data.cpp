@@ -529,8 +529,10 @@ void Router::add_data_routes() {
              "the low-pass cut-off (SPEC §4); left out: unfiltered");
 
   add({"POST", "/api/v1/imports",
-       "import a long or wide CSV (SPEC §8; ?protocol=NAME, ?rate=HZ); atomic", Role::experimenter,
-       "text/csv", "",
+       "import a recording, atomically: a long or wide CSV (SPEC §8; gzip as Content-Encoding) or "
+       "an XDF file (application/x-xdf: ?participant=CODE unless the file names one; trials cut "
+       "by its trial_start/trial_end markers or, with ?movement=ID, the whole file one trial)",
+       Role::experimenter, "text/csv application/x-xdf", "",
        [](Context& c) {
          ImportOptions options;
          options.protocol = c.query("protocol").value_or(options.protocol);
@@ -542,7 +544,21 @@ void Router::add_data_routes() {
            in_memory.str(c.request.body);
            in = &in_memory;
          }
-         const ImportSummary s = import_recording(c.db, *in, "upload", options);
+         ImportSummary s;
+         if (c.request.content_type == "application/x-xdf") {
+           options.participant = c.query("participant").value_or("");
+           options.movement = c.query("movement").value_or("");
+           const double repetition = number(c, "repetition").value_or(1.0);
+           if (!(repetition >= 1 && repetition <= 9999 && repetition == std::floor(repetition)))
+             throw InputError("query", 0, "repetition", "must be a whole number from 1 to 9999");
+           options.repetition = static_cast<int>(repetition);
+           options.stream = c.query("stream").value_or("");
+           options.channel_order = c.query("channel_order").value_or(options.channel_order);
+           const std::string bytes(std::istreambuf_iterator<char>(*in), {});
+           s = import_xdf(c.db, bytes, "upload", options);
+         } else {
+           s = import_recording(c.db, *in, "upload", options);
+         }
          return json_response({{"trials", s.trials},
                                {"frames", s.frames},
                                {"participants_created", s.participants_created},
@@ -554,7 +570,20 @@ void Router::add_data_routes() {
       .query("protocol", nlohmann::json::parse(R"({"type": "string", "default": "shenoy2022"})"),
              "the protocol whose movements the file's are")
       .query("rate", nlohmann::json::parse(R"({"type": "number", "exclusiveMinimum": 0})"),
-             "the sample rate (Hz); left out: from the file's times");
+             "the sample rate (Hz); left out: the file's (XDF) or the protocol's")
+      .query("participant", nlohmann::json::parse(R"({"type": "string", "maxLength": 32})"),
+             "XDF: the participant's code (found or created); left out: desc/subject/id of the "
+             "tracker stream")
+      .query("movement", nlohmann::json::parse(R"({"type": "string", "maxLength": 16})"),
+             "XDF: the file is one trial of this movement (its markers are not read)")
+      .query("repetition", nlohmann::json::parse(R"({"type": "integer", "minimum": 1})"),
+             "XDF: that trial's repetition (default 1)")
+      .query("stream", nlohmann::json::parse(R"({"type": "string", "maxLength": 500})"),
+             "XDF: the tracker stream's name; left out: the one stream of 64 channels")
+      .query("channel_order",
+             nlohmann::json::parse(R"({"enum": ["labels", "station-major"], "default": "labels"})"),
+             "XDF: how the 64 channels map to stations: by their labels s1_qw … s16_qz, or in "
+             "the order s1 w x y z, s2 w x y z, …");
 
   add({"GET", "/api/v1/exports",
        "export sessions (?session=ID | ?participant=CODE; ?format=long|wide|bids)", Role::analyst,

@@ -65,27 +65,60 @@ void AtomicFile::commit() {
 
 const char* const kImportUsage =
     R"(usage: handlab import FILE --db PATH [--protocol NAME] [--rate HZ]
+       handlab import FILE.xdf --db PATH [--participant CODE] [--movement ID [--repetition N]]
+                      [--stream NAME] [--channel-order labels|station-major] [--protocol NAME]
 
-Imports a recording (long or wide CSV, SPEC §8; FILE.gz is read as gzip) into the database: participants are found by
-code or created, each gets a new session, each trial a new attempt. Atomic: a file with one bad
-line imports nothing, and the message names the line and field (exit code 2).
+Imports a recording into the database. Atomic: a bad file imports nothing, and the message names
+where it is bad (exit code 2).
 
-  --db PATH        the database (created if missing)
-  --protocol NAME  protocol the movements belong to (default shenoy2022, its latest version)
-  --rate HZ        nominal sample rate (default: the protocol's)
+A long or wide CSV (SPEC §8; FILE.gz is read as gzip): participants are found by code or
+created, each gets a new session, each trial a new attempt.
+
+An XDF file (LabRecorder; found by its first bytes): its tracker stream of 64 channels
+(16 stations × qw, qx, qy, qz, labelled s1_qw … s16_qz) becomes one new session of the
+participant, its trials cut by a marker stream's "trial_start MOVEMENT REPETITION" … "trial_end",
+time stamps with the stream's clock offsets applied (kept in each trial's acquisition record).
+
+  --db PATH            the database (created if missing)
+  --protocol NAME      protocol the movements belong to (default shenoy2022, its latest version)
+  --rate HZ            nominal sample rate (default: the XDF stream's, else the protocol's)
+  --participant CODE   XDF: the participant (default: the tracker stream's desc/subject/id)
+  --movement ID        XDF: the whole file is one trial of this movement (markers not read)
+  --repetition N       XDF: that trial's repetition (default 1)
+  --stream NAME        XDF: the tracker stream (default: the one stream of 64 channels)
+  --channel-order O    XDF: labels (default) or station-major (s1 w x y z, s2 w x y z, ...)
 )";
 
 int import_command(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
-  const Args a = parse_args(argv, {"--db", "--protocol", "--rate"}, {});
+  const Args a = parse_args(argv,
+                            {"--db", "--protocol", "--rate", "--participant", "--movement",
+                             "--repetition", "--stream", "--channel-order"},
+                            {});
   if (a.positional.size() != 1) throw UsageError("expected one input file");
   api::ImportOptions options;
   options.protocol = a.get("--protocol", options.protocol);
   options.rate_hz = a.number("--rate", 0.0);
+  options.participant = a.get("--participant", "");
+  options.movement = a.get("--movement", "");
+  options.repetition = static_cast<int>(a.integer("--repetition", 1));
+  options.stream = a.get("--stream", "");
+  options.channel_order = a.get("--channel-order", options.channel_order);
   storage::Database db = open_db(a);
   const std::string& file = a.positional[0];
   try {
     const auto in = api::io::open_input(file);
-    const api::ImportSummary s = api::import_recording(db, *in, file, options);
+    std::string start(4, '\0');
+    in->read(start.data(), 4);
+    start.resize(static_cast<std::size_t>(in->gcount()));
+    api::ImportSummary s;
+    if (api::is_xdf(start)) {
+      const std::string bytes = start + std::string(std::istreambuf_iterator<char>(*in), {});
+      s = api::import_xdf(db, bytes, file, options);
+    } else {
+      in->clear();
+      in->seekg(0);  // a file or a decompressed string: both seek
+      s = api::import_recording(db, *in, file, options);
+    }
     out << "imported " << s.trials << " trials (" << s.frames << " frames) into "
         << s.session_ids.size() << " new session(s):";
     for (const auto id : s.session_ids) out << ' ' << id;

@@ -13,6 +13,9 @@ handlab_fuzzer(boresight_csv_fuzz LIBS handlab_api_io)
 handlab_fuzzer(liberty_codec_fuzz LIBS handlab_liberty_codec)
 handlab_fuzzer(json_body_fuzz LIBS handlab_api_io)
 handlab_fuzzer(stream_frame_fuzz LIBS handlab_api_io)
+handlab_fuzzer(xdf_fuzz LIBS handlab_api_io)
+add_executable(xdf_seed xdf_seed.cpp)  # its seed, by the tests' XDF writer
+target_include_directories(xdf_seed PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../support)
 
 get_property(fuzzers GLOBAL PROPERTY HANDLAB_FUZZERS)
-add_custom_target(fuzzers DEPENDS ${fuzzers})
+add_custom_target(fuzzers DEPENDS ${fuzzers} xdf_seed)

@@ -15,6 +15,7 @@
 #include <random>
 
 #include "test_data.h"
+#include "xdf_writer.h"
 
 namespace handlab::server {
 namespace {
@@ -189,6 +190,31 @@ TEST(CliData, BadImportStoresNothingAndNamesTheLine) {
   const CliRun e = handlab("export --db " + db + " --format wide -o -");
   EXPECT_EQ(e.code, 0);
   EXPECT_EQ(std::count(e.out.begin(), e.out.end(), '\n'), 1);  // the header only: nothing stored
+}
+
+TEST(CliData, AnXdfFileImportsItsTrialsAndABadOneSaysWhere) {
+  test::TempDir dir;
+  const test::SmallXdf study = test::small_xdf_study();
+  test::write_file(dir / "study.xdf", study.bytes);
+  const std::string db = quote((dir / "h.sqlite").string());
+  const CliRun r = handlab("import " + quote((dir / "study.xdf").string()) + " --db " + db +
+                           " --participant P07");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("imported 6 trials (120 frames) into 1 new session(s)"), std::string::npos)
+      << r.out;
+  EXPECT_EQ(r.err, "");  // libxdf's chatter is not shown
+  const CliRun one = handlab("import " + quote((dir / "study.xdf").string()) + " --db " + db +
+                             " --participant P07 --movement P5 --repetition 2");
+  EXPECT_NE(one.out.find("imported 1 trials (120 frames)"), std::string::npos) << one.out;
+
+  test::write_file(dir / "bad.xdf", study.bytes.substr(0, 3000));
+  const std::string before = handlab("export --db " + db + " --format long -o -").out;
+  const CliRun bad =
+      handlab("import " + quote((dir / "bad.xdf").string()) + " --db " + db + " --participant P08");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("bad.xdf: field 'byte "), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("runs past the end of the file"), std::string::npos) << bad.err;
+  EXPECT_EQ(handlab("export --db " + db + " --format long -o -").out, before);  // nothing stored
 }
 
 TEST(CliData, ServeRefusesMoreConnectionsThanItMayOpenFiles) {

@@ -21,6 +21,7 @@
 #include "child_process.h"
 #include "rest_fixture.h"
 #include "test_data.h"
+#include "xdf_writer.h"
 
 namespace handlab::server {
 namespace {
@@ -413,6 +414,49 @@ TEST_F(Rest, ABadImportStoresNothingAndSaysWhere) {
   EXPECT_TRUE(body(get("/api/v1/participants")).at("items").empty());
   EXPECT_TRUE(body(get("/api/v1/trials")).at("items").empty());
   EXPECT_EQ(post("/api/v1/imports", "{}", "experimenter")->status, 415);
+}
+
+// Issue 16 item 4: an XDF upload; its quaternions are the file's float32 values.
+TEST_F(Rest, AnXdfUploadImportsItsMarkedTrials) {
+  const test::SmallXdf study = test::small_xdf_study();
+  const auto r =
+      post("/api/v1/imports?participant=P07", study.bytes, "experimenter", "application/x-xdf");
+  ASSERT_EQ(r->status, 201) << r->body;
+  EXPECT_EQ(body(r).at("trials"), 6);
+  EXPECT_EQ(body(r).at("frames"), 120);
+  EXPECT_EQ(body(r).at("participants_created"), 1);
+  const json trials = body(get("/api/v1/trials")).at("items");
+  ASSERT_EQ(trials.size(), 6u);
+  for (std::size_t k = 0; k < 6; ++k) {
+    SCOPED_TRACE(k);
+    EXPECT_EQ(trials[k].at("movement"), k % 2 ? "O2" : "P1");
+    EXPECT_EQ(trials[k].at("repetition"), k / 2 + 1);
+    EXPECT_EQ(json::parse(trials[k].at("acquisition").get<std::string>()).at("source"), "xdf");
+    const json samples = body(get("/api/v1/trials/" + trials[k].at("id").dump() + "/samples"));
+    ASSERT_EQ(samples.at("frames"), 20);
+    for (std::size_t f = 0; f < 20; ++f)
+      for (std::size_t v = 0; v < 64; ++v)
+        ASSERT_EQ(samples.at("quaternions")[f][v / 4][v % 4].get<double>(),
+                  static_cast<double>(study.rows[k * 20 + f][v]))
+            << "frame " << f << " value " << v;
+  }
+  // Bad files: where and what, nothing stored.
+  const auto cut =
+      post("/api/v1/imports?participant=P08", study.bytes.substr(0, study.bytes.size() - 100),
+           "experimenter", "application/x-xdf");
+  EXPECT_EQ(cut->status, 400) << cut->body;
+  EXPECT_TRUE(body(cut).at("field").get<std::string>().starts_with("byte ")) << cut->body;
+  EXPECT_NE(body(cut).at("detail").get<std::string>().find("runs past the end of the file"),
+            std::string::npos);
+  const auto nobody = post("/api/v1/imports", study.bytes, "experimenter", "application/x-xdf");
+  EXPECT_EQ(nobody->status, 400);
+  EXPECT_EQ(body(nobody).at("field"), "participant");
+  EXPECT_EQ(post("/api/v1/imports?participant=P08&repetition=0.5", study.bytes, "experimenter",
+                 "application/x-xdf")
+                ->status,
+            400);
+  EXPECT_EQ(body(get("/api/v1/trials")).at("items").size(), 6u);
+  EXPECT_EQ(body(get("/api/v1/participants")).at("items").size(), 1u);
 }
 
 TEST_F(Rest, MutationsAreAudited) {

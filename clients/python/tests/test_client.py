@@ -9,6 +9,7 @@ import json
 import math
 import os
 import shutil
+import struct
 import tempfile
 import unittest
 
@@ -41,6 +42,50 @@ def read_long_csv(path):
             frame = out.setdefault(key, {}).setdefault(int(row["frame"]), {})
             frame[int(row["station"])] = tuple(float(row[c]) for c in ("qw", "qx", "qy", "qz"))
     return out
+
+
+def xdf_file(path, trials):
+    """An XDF file (the XDF 1.0 specification): a tracker stream of 64 float32 channels
+    labelled s1_qw … s16_qz and a marker stream, `trials` as (movement, repetition, samples), each
+    sample a list of 16 (w, x, y, z). Returns the float32 values as Python floats."""
+    def chunk(tag, content):
+        return b"\x04" + struct.pack("<IH", len(content) + 2, tag) + content
+
+    def header(stream, xml):
+        return chunk(2, struct.pack("<I", stream) + b'<?xml version="1.0"?><info>' + xml.encode()
+                     + b"</info>")
+
+    def stamp(t):
+        return b"\x08" + struct.pack("<d", t)
+
+    labels = "".join(f"<channel><label>s{s}_q{c}</label></channel>"
+                     for s in range(1, 17) for c in "wxyz")
+    out = [b"XDF:", chunk(1, b'<?xml version="1.0"?><info><version>1.0</version></info>'),
+           header(1, "<name>Liberty</name><channel_count>64</channel_count><nominal_srate>100"
+                     "</nominal_srate><channel_format>float32</channel_format><desc><channels>"
+                     + labels + "</channels></desc>"),
+           header(2, "<name>markers</name><channel_count>1</channel_count><nominal_srate>0"
+                     "</nominal_srate><channel_format>string</channel_format>")]
+    floats, t = [], 1.0
+
+    def marker(text):
+        return chunk(3, struct.pack("<IBB", 2, 1, 1) + stamp(t) + bytes([1, len(text)]) + text)
+
+    for movement, repetition, samples in trials:
+        out.append(marker(f"trial_start {movement} {repetition}".encode()))
+        body = struct.pack("<IBI", 1, 4, len(samples))
+        for sample in samples:
+            t += 0.01
+            values = struct.pack("<64f", *[v for q in sample for v in q])
+            floats.append(struct.unpack("<64f", values))
+            body += stamp(t) + values
+        out.append(chunk(3, body))
+        t += 0.005
+        out.append(marker(b"trial_end"))
+        t += 0.5
+    with open(path, "wb") as f:
+        f.write(b"".join(out))
+    return floats
 
 
 class ClientTest(unittest.TestCase):
@@ -125,6 +170,24 @@ class ClientTest(unittest.TestCase):
         self.assertEqual(len(sessions), 2)
         trial = next(t for t in self.lab.trials(session=sessions[1]) if t["movement"] == "O2")
         self.check_samples(self.lab.samples(trial["id"]), self.recording[("P02", "O2", 1)])
+
+    def test_an_xdf_recording_imports_its_marked_trials(self):
+        angle = [0.01 * i for i in range(10)]
+        quats = [[(math.cos(a + s / 10), math.sin(a + s / 10), 0.0, 0.0) for s in range(16)]
+                 for a in angle]
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "session.xdf")
+            floats = xdf_file(path, [("P1", 1, quats[:5]), ("O2", 1, quats[5:])])
+            sessions = self.lab.import_recording(path, participant="XDF1")
+            with self.assertRaises(handlab.ProblemError) as caught:  # the file names nobody
+                self.lab.import_recording(path)
+        self.assertEqual(caught.exception.problem["field"], "participant")
+        self.assertEqual(len(sessions), 1)
+        trials = self.lab.trials(session=sessions[0])
+        self.assertEqual([(t["movement"], t["frame_count"]) for t in trials], [("P1", 5), ("O2", 5)])
+        got = [q for t in trials for q in handlab.Client(URL, TOKEN, numpy=False)
+               .samples(t["id"])["quaternions"]]
+        self.assertEqual([[v for q in frame for v in q] for frame in got], [list(f) for f in floats])
 
     def test_a_bad_file_raises_a_problem_naming_its_line_and_stores_nothing(self):
         before = len(self.lab.sessions())
