@@ -12,6 +12,7 @@ set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.sche
     schemas/jobs/joint-ranking.schema.json schemas/jobs/sensor-reduction.schema.json
     schemas/jobs/autoencoder.schema.json schemas/session-model.schema.json schemas/hand-points.schema.json
     schemas/token.schema.json schemas/login.schema.json schemas/answers.schema.json
+    schemas/trial-event.schema.json
     api/protocols/shenoy2022.json)
 set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)
 list(TRANSFORM HANDLAB_EMBEDDED_FILES PREPEND ${CMAKE_SOURCE_DIR}/ OUTPUT_VARIABLE embedded_deps)

@@ -5,6 +5,8 @@
 
 #include <charconv>
 #include <cmath>
+#include <cstdio>
+#include <ctime>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -165,6 +167,60 @@ void export_csv(storage::Database& db, const ExportSelection& selection, io::Csv
   });
 }
 
+namespace {
+
+// The reference frame the ORNT channels' quaternions are in (channels.tsv's reference_frame
+// "source"): the tracker's own frame, as it reports it; the session's device_to_source C turns it
+// into SPEC §1's source frame.
+nlohmann::json reference_frame(const storage::Session& s) {
+  const auto& c = s.device_to_source;
+  const bool identity = c[0] == 1 && c[1] == 0 && c[2] == 0 && c[3] == 0;
+  nlohmann::json level{
+      {"RotationRule", "right-hand"},
+      {"RotationOrder", "n/a"},
+      {"Description",
+       "The transmitter's frame as the tracker reports it: each quaternion (w, x, y, z) "
+       "rotates the sensor's frame into it. " +
+           std::string(identity ? "It is the source frame of the HandLab SPEC: +X away from the "
+                                  "participant, +Y to their left, +Z up."
+                                : "The rotation C (w, x, y, z) = " + nlohmann::json(c).dump() +
+                                      " turns it into the HandLab SPEC's source frame (+X away "
+                                      "from the participant, +Y to their left, +Z up).")}};
+  if (identity) level["SpatialAxes"] = "FLU";
+  return {{"reference_frame",
+           {{"Description", "the frame the orientations are given in"},
+            {"Levels", {{"source", std::move(level)}}}}}};
+}
+
+// A value of a TSV column: no tab or line break inside.
+std::string tsv_field(std::string v) {
+  for (char& ch : v)
+    if (ch == '\t' || ch == '\n' || ch == '\r') ch = ' ';
+  return v;
+}
+
+// "2026-12-23T10:00:00.250Z" from milliseconds since 1970.
+std::string utc_of_ms(std::int64_t ms) {
+  const std::time_t seconds = static_cast<std::time_t>(ms / 1000);
+  std::tm tm{};
+  gmtime_r(&seconds, &tm);
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900,
+                tm.tm_mon + 1, tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec,
+                static_cast<int>(ms % 1000));
+  return buf;
+}
+
+const char* const kEventsSidecar = R"json({
+  "onset": {"Description": "seconds from the trial's first frame", "Units": "s"},
+  "duration": {"Description": "an operator's mark is an instant", "Units": "s"},
+  "trial_type": {"Description": "the operator's label for what happened"},
+  "host_time": {"Description": "when it was marked, on the HandLab server's clock, in UTC"}
+}
+)json";
+
+}  // namespace
+
 std::function<void(const FileWriter&)> bids_export(storage::Database& db,
                                                    const ExportSelection& selection) {
   auto trials = selected_trials(db, selection);
@@ -203,6 +259,7 @@ std::function<void(const FileWriter&)> bids_export(storage::Database& db,
     }
     if (!write("participants.tsv", participants)) return;
 
+    std::map<std::string, std::string> scans;  // per session directory: its scans.tsv rows
     for (const auto& t : trials) {
       const auto c = storage::read_samples(db, t.trial.id);
       const std::string sub = "sub-" + bids_label(t.participant);
@@ -231,25 +288,39 @@ std::function<void(const FileWriter&)> bids_export(storage::Database& db,
           channels += std::string(st.name) + "_quat_" + comp + "\tquat_" + comp + "\tORNT\t" +
                       std::string(st.name) + "\tn/a\tsource\n";
       if (!write(dir + stem + "_channels.tsv", channels)) return;
+      if (!write(dir + stem + "_channels.json", reference_frame(t.session).dump(2) + "\n")) return;
 
       const double rate = t.trial.nominal_rate_hz.value_or(0.0);
+      const std::string& system = t.trial.tracking_system;
       nlohmann::json sidecar{
           {"TaskName", t.trial.movement},
           {"SamplingFrequency", rate},
-          {"TrackingSystemName",
-           t.session.tracker.empty() ? "electromagnetic tracker" : t.session.tracker},
-          {"Manufacturer", "Polhemus"},
+          {"TrackingSystemName", system.empty() ? "n/a" : system},
           {"MotionChannelCount", 64},
           {"ORNTChannelCount", 64},
           {"RecordingDuration", rate > 0 ? static_cast<double>(c.frames()) / rate : 0.0},
-          {"TrackedPointsCount", kStations},
-          {"SpatialAxes", "FLU"},
-          {"RotationRule", "right-hand"},
-          {"RotationOrder", "n/a"}};
+          {"TrackedPointsCount", kStations}};
+      if (system.find("Polhemus") != std::string::npos) sidecar["Manufacturer"] = "Polhemus";
       if (t.trial.measured_rate_hz)
         sidecar["SamplingFrequencyEffective"] = *t.trial.measured_rate_hz;
       if (!write(dir + stem + "_motion.json", sidecar.dump(2) + "\n")) return;
+
+      const auto events = storage::trial_events(db, t.trial.id);
+      if (!events.empty()) {
+        std::string marks = "onset\tduration\ttrial_type\thost_time\n";
+        for (const auto& e : events) {
+          append_exact(marks, e.trial_time_s);
+          marks += "\t0\t" + tsv_field(e.label) + "\t" + utc_of_ms(e.host_time_ms) + "\n";
+        }
+        if (!write(dir + stem + "_events.tsv", marks) ||
+            !write(dir + stem + "_events.json", kEventsSidecar))
+          return;
+      }
+      scans[sub + "/" + ses + "/" + sub + "_" + ses + "_scans.tsv"] +=
+          "motion/" + stem + "_motion.tsv\t" + t.trial.started_at.value_or("n/a") + "\n";
     }
+    for (const auto& [path, rows] : scans)
+      if (!write(path, "filename\tacq_time\n" + rows)) return;
   };
 }
 

@@ -331,6 +331,8 @@ ImportSummary import_xdf(storage::Database& db, std::string_view bytes, const st
     row.movement = trial.movement;
     row.repetition = trial.repetition;
     row.nominal_rate_hz = importer.rate(s.nominal_rate_hz);
+    row.tracking_system =
+        "XDF stream '" + s.name + "'" + (s.type.empty() ? "" : " (" + s.type + ")");
     // An LSL offset is the recorder's time minus the stream's: the trial's device − host is its
     // negative. libxdf chose it by the stream's own time, which the corrected one is close to
     // (offsets are milliseconds, measured seconds apart).

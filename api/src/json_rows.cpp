@@ -37,6 +37,16 @@ nlohmann::json to_json(const storage::Session& s) {
           {"created_at", s.created_at}};
 }
 
+nlohmann::json to_json(const storage::TrialEvent& e) {
+  return {{"id", e.id},
+          {"trial_id", e.trial_id},
+          {"label", e.label},
+          {"host_time_ms", e.host_time_ms},
+          {"trial_time_s", e.trial_time_s},
+          {"created_by", e.created_by},
+          {"created_at", e.created_at}};
+}
+
 nlohmann::json to_json(const storage::Trial& t) {
   return {{"id", t.id},
           {"session_id", t.session_id},
@@ -57,6 +67,7 @@ nlohmann::json to_json(const storage::Trial& t) {
           {"clock_drift_ppm", or_null(t.clock_drift_ppm)},
           {"station_counts", or_null(t.station_counts)},
           {"acquisition", t.acquisition},
+          {"tracking_system", t.tracking_system},
           {"note", t.note}};
 }
 

@@ -15,6 +15,7 @@ nlohmann::json to_json(const storage::Participant& p);
 nlohmann::json to_json(const storage::Protocol& p);
 nlohmann::json to_json(const storage::Session& s);
 nlohmann::json to_json(const storage::Trial& t);
+nlohmann::json to_json(const storage::TrialEvent& e);
 nlohmann::json to_json(const storage::AuditEntry& a);
 nlohmann::json to_json(const storage::Token& t);  // never its hash
 nlohmann::json to_json(const storage::PipelineRow& p);

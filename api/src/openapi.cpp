@@ -28,8 +28,7 @@ std::string component_ref(const std::string& component) {
   return "#/components/schemas/" + component;
 }
 
-// A schema as a component: its local "#/definitions/D" refs point at the hoisted components,
-// and the keywords that belong to a file ($schema, $id, definitions) go.
+// A schema as a component: its local "#/definitions/D" refs point at the hoisted components.
 void rewrite(json& node, const std::string& component) {
   if (node.is_object()) {
     if (const auto ref = node.find("$ref"); ref != node.end() && ref->is_string()) {
@@ -37,7 +36,6 @@ void rewrite(json& node, const std::string& component) {
       if (target.starts_with("#/definitions/"))
         *ref = component_ref(component + "." + target.substr(14));
     }
-    for (const char* k : {"$schema", "$id", "definitions"}) node.erase(k);
   }
   if (node.is_structured())
     for (json& child : node) rewrite(child, component);
@@ -57,7 +55,8 @@ json schema_components() {
       out[component + "." + name] = std::move(d);
     }
     json root = doc;
-    rewrite(root, component);  // without $schema, $id and definitions
+    rewrite(root, component);
+    for (const char* k : {"$schema", "$id", "definitions"}) root.erase(k);  // the file's own
     if (root.size() > root.count("title") + root.count("description"))
       out[component] = std::move(root);
   }
@@ -146,7 +145,18 @@ json media_schema(const std::string& type) {
   return {{"type", "string"}, {"contentMediaType", type}};
 }
 
-json answers_of(const Route& r) {
+// A media type's schema, and the first of its examples when the schema has some.
+json media(json schema, const json& components) {
+  json out{{"schema", schema}};
+  if (const auto ref = schema.find("$ref"); ref != schema.end()) {
+    const std::string name = ref->get<std::string>().substr(component_ref("").size());
+    const json& target = components.at(name);
+    if (target.contains("examples")) out["example"] = target.at("examples").at(0);
+  }
+  return out;
+}
+
+json answers_of(const Route& r, const json& components) {
   json out = json::object();
   for (const Answer& a : r.answers) {
     json& answer = out[std::to_string(a.status)];
@@ -156,9 +166,10 @@ json answers_of(const Route& r) {
                             : a.status == 202 ? "accepted; it goes on in the background"
                                               : "success";
     if (a.type.empty()) continue;
-    answer["content"][a.type]["schema"] =
-        a.definition.empty() ? media_schema(a.type)
-                             : json{{"$ref", component_ref("answers." + a.definition)}};
+    answer["content"][a.type] =
+        media(a.definition.empty() ? media_schema(a.type)
+                                   : json{{"$ref", component_ref("answers." + a.definition)}},
+              components);
   }
   out["4XX"] = {{"$ref", "#/components/responses/problem"}};
   out["5XX"] = {{"$ref", "#/components/responses/problem"}};
@@ -168,6 +179,7 @@ json answers_of(const Route& r) {
 }  // namespace
 
 json Router::openapi() const {
+  json components = schema_components();
   json paths = json::object();
   std::set<std::string> tags;
   for (const Route& r : routes_) {
@@ -176,7 +188,7 @@ json Router::openapi() const {
     json op{{"operationId", operation_id(r)},
             {"summary", r.summary},
             {"tags", {tag_of(r)}},
-            {"responses", answers_of(r)}};
+            {"responses", answers_of(r, components)}};
     tags.insert(tag_of(r));
     op["security"] = r.role ? json{{{"bearer", json::array()}}} : json::array();
     if (r.role) op["x-handlab-role"] = to_string(*r.role);
@@ -190,10 +202,10 @@ json Router::openapi() const {
     if (!r.request_type.empty()) {
       json content = json::object();
       for (const std::string& type : r.request_types())
-        content[type]["schema"] =
-            type == "application/json" && !r.request_schema.empty()
-                ? json{{"$ref", component_ref(component_of(r.request_schema))}}
-                : media_schema(type);
+        content[type] = media(type == "application/json" && !r.request_schema.empty()
+                                  ? json{{"$ref", component_ref(component_of(r.request_schema))}}
+                                  : media_schema(type),
+                              components);
       op["requestBody"] = {{"required", body_required(r)}, {"content", std::move(content)}};
     }
     paths[r.pattern][method] = std::move(op);
@@ -244,7 +256,7 @@ json Router::openapi() const {
             {"content",
              {{"application/problem+json",
                {{"schema", {{"$ref", component_ref("answers.problem")}}}}}}}}}}},
-        {"schemas", schema_components()}}}};
+        {"schemas", std::move(components)}}}};
 }
 
 }  // namespace handlab::api

@@ -182,7 +182,11 @@ Router::Router(DatabaseProvider db, Acquisition* acquisition, JobScheduler* jobs
        [](Context& c) { return json_response(version_json(c.db.schema_version())); }})
       .returns(200, "version");
   add({"GET", "/api/v1/openapi.json", "this API as OpenAPI 3.1, every schema included",
-       std::nullopt, "", "", [this](Context&) { return json_response(openapi()); }})
+       std::nullopt, "", "",
+       [this](Context&) {
+         std::call_once(openapi_once_, [this] { openapi_text_ = openapi().dump(); });
+         return Response{200, "application/json", openapi_text_, {}, {}};
+       }})
       .returns(200, "document");
   add({"GET", "/api/v1/schemas", "names of the JSON Schemas", Role::viewer, "", "",
        [](Context&) {

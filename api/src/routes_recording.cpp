@@ -438,6 +438,57 @@ void Router::add_recording_routes() {
                                 : std::nullopt);
        }})
       .returns(200, "trial");
+  add({"POST", "/api/v1/trials/{id}/events",
+       "mark an event in a trial (a label; host and trial time kept, exported as BIDS events): "
+       "now, in the trial being recorded, or at trial_time_s of a recorded one",
+       Role::experimenter, "application/json", "trial-event.schema.json",
+       [this](Context& c) {
+         const auto t = storage::find_trial(c.db, c.id());
+         if (!t) throw NotFound("no trial " + std::to_string(c.id()));
+         storage::TrialEvent e;
+         e.trial_id = t->id;
+         e.label = c.body.at("label").get<std::string>();
+         e.host_time_ms = unix_time_ms();
+         e.created_by = c.actor();
+         if (c.body.contains("trial_time_s")) {
+           e.trial_time_s = c.body.at("trial_time_s").get<double>();
+           const double length = t->nominal_rate_hz && *t->nominal_rate_hz > 0
+                                     ? static_cast<double>(t->frame_count) / *t->nominal_rate_hz
+                                     : 0.0;
+           if (t->status != "recording" && e.trial_time_s > length)
+             throw InputError(
+                 "request body", 0, "/trial_time_s",
+                 "trial " + std::to_string(t->id) + " lasts " + std::to_string(length) + " s");
+         } else {
+           const RecorderState r =
+               acquisition_ ? acquisition_->state(t->session_id) : RecorderState{};
+           if (!r.recording || r.trial_id != t->id)
+             throw Conflict("trial " + std::to_string(t->id) +
+                            " is not being recorded: give trial_time_s to mark a time in it");
+           e.trial_time_s = static_cast<double>(e.host_time_ms - r.started_at_ms) / 1000.0;
+           if (e.trial_time_s < 0)
+             throw Conflict("trial " + std::to_string(t->id) +
+                            " has not started: its get-ready countdown ends in " +
+                            std::to_string(-e.trial_time_s) + " s");
+         }
+         e.created_at = storage::now_utc();
+         e.id = storage::insert_trial_event(c.db, e);
+         storage::audit(c.db, c.actor(), "mark", "trial", t->id, e.label);
+         const json out = to_json(e);
+         if (acquisition_) acquisition_->notify(t->session_id, "event", out);  // the console's
+         return json_response(out, 201);
+       }})
+      .returns(201, "trial_event");
+  add({"GET", "/api/v1/trials/{id}/events", "a trial's event markers, by trial time", Role::viewer,
+       "", "",
+       [](Context& c) {
+         if (!storage::find_trial(c.db, c.id()))
+           throw NotFound("no trial " + std::to_string(c.id()));
+         json items = json::array();
+         for (const auto& e : storage::trial_events(c.db, c.id())) items.push_back(to_json(e));
+         return json_response({{"items", std::move(items)}});
+       }})
+      .returns(200, "trial_events");
   add({"POST", "/api/v1/hand-points",
        "joint positions (cm) of a posture of the 21 display DoF, as the figures and the browser "
        "draw the hand: per station, its segment's start and end (a hand of the length and "

@@ -52,7 +52,7 @@ constexpr const char* kTrialColumns =
     "id, session_id, movement, repetition, attempt, status, started_at, ended_at, "
     "nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames, resync_events, "
     "device_errors, clock_offset_s, clock_drift_ppm, station_counts, acquisition, damaged_records, "
-    "note";
+    "note, tracking_system";
 
 std::optional<std::string> counts_text(const std::optional<std::array<std::int64_t, 16>>& c) {
   if (!c) return std::nullopt;
@@ -96,7 +96,8 @@ Trial trial_row(const Statement& s) {
           counts_of(s.opt_text(16)),
           s.text(17),
           s.int64(18),
-          s.text(19)};
+          s.text(19),
+          s.text(20)};
 }
 
 // ---- who records a trial ----
@@ -376,6 +377,10 @@ bool delete_session(Database& db, Id id) {
         "DELETE FROM sample_chunks WHERE trial_id IN (SELECT id FROM trials WHERE session_id = ?1)")
       .bind(1, id)
       .run();
+  db.statement(
+        "DELETE FROM trial_events WHERE trial_id IN (SELECT id FROM trials WHERE session_id = ?1)")
+      .bind(1, id)
+      .run();
   db.statement("DELETE FROM trials WHERE session_id = ?1").bind(1, id).run();
   db.statement("DELETE FROM boresights WHERE session_id = ?1").bind(1, id).run();
   db.statement("DELETE FROM sessions WHERE id = ?1").bind(1, id).run();
@@ -426,8 +431,8 @@ Id insert_trial(Database& db, const Trial& t) {
   db.statement(
         "INSERT INTO trials (session_id, movement, repetition, attempt, status, started_at, "
         "ended_at, nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames, acquisition, "
-        "recorder, heartbeat_ms) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, "
-        "?14)")
+        "recorder, heartbeat_ms, tracking_system) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, "
+        "?11, ?12, ?13, ?14, ?15)")
       .bind(1, t.session_id)
       .bind(2, t.movement)
       .bind(3, t.repetition)
@@ -442,6 +447,7 @@ Id insert_trial(Database& db, const Trial& t) {
       .bind(12, t.acquisition)
       .bind(13, recording ? std::optional(this_recorder()) : std::nullopt)
       .bind(14, recording ? std::optional(unix_ms()) : std::nullopt)
+      .bind(15, t.tracking_system)
       .run();
   return sqlite3_last_insert_rowid(db.handle());
 }
@@ -461,7 +467,7 @@ bool update_trial(Database& db, const Trial& t) {
         "UPDATE trials SET status = ?2, started_at = ?3, ended_at = ?4, nominal_rate_hz = ?5, "
         "measured_rate_hz = ?6, frame_count = ?7, dropped_frames = ?8, resync_events = ?9, "
         "device_errors = ?10, clock_offset_s = ?11, clock_drift_ppm = ?12, station_counts = ?13, "
-        "acquisition = ?14, damaged_records = ?15 WHERE id = ?1")
+        "acquisition = ?14, damaged_records = ?15, tracking_system = ?16 WHERE id = ?1")
       .bind(1, t.id)
       .bind(2, t.status)
       .bind(3, t.started_at)
@@ -477,8 +483,33 @@ bool update_trial(Database& db, const Trial& t) {
       .bind(13, counts_text(t.station_counts))
       .bind(14, t.acquisition)
       .bind(15, t.damaged_records)
+      .bind(16, t.tracking_system)
       .run();
   return changed(db);
+}
+
+Id insert_trial_event(Database& db, const TrialEvent& e) {
+  db.statement(
+        "INSERT INTO trial_events (trial_id, label, host_time_ms, trial_time_s, created_by, "
+        "created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6)")
+      .bind(1, e.trial_id)
+      .bind(2, e.label)
+      .bind(3, e.host_time_ms)
+      .bind(4, e.trial_time_s)
+      .bind(5, e.created_by)
+      .bind(6, e.created_at.empty() ? now_utc() : e.created_at)
+      .run();
+  return sqlite3_last_insert_rowid(db.handle());
+}
+
+std::vector<TrialEvent> trial_events(Database& db, Id trial) {
+  auto& s = db.statement(
+      "SELECT id, trial_id, label, host_time_ms, trial_time_s, created_by, created_at FROM "
+      "trial_events WHERE trial_id = ?1 ORDER BY trial_time_s, id");
+  return all<TrialEvent>(s.bind(1, trial), [](const Statement& r) {
+    return TrialEvent{r.int64(0), r.int64(1), r.text(2), r.int64(3),
+                      r.real(4),  r.text(5),  r.text(6)};
+  });
 }
 
 bool set_trial_status(Database& db, Id id, const std::string& from, const std::string& to) {

@@ -221,7 +221,18 @@ TEST_F(ImportExport, MotionBidsTree) {
   const auto sidecar = nlohmann::json::parse(files.at(stem + "_motion.json"));
   EXPECT_EQ(sidecar.at("SamplingFrequency"), 100.0);
   EXPECT_EQ(sidecar.at("TaskName"), "P1");
-  EXPECT_EQ(files.size(), 2u + 4u * 3u);
+  EXPECT_EQ(sidecar.at("TrackingSystemName"), "n/a");  // a CSV does not say what recorded it
+  EXPECT_FALSE(sidecar.contains("Manufacturer"));
+  const auto frame = nlohmann::json::parse(files.at(stem + "_channels.json")).at("reference_frame");
+  EXPECT_EQ(frame.at("Levels").at("source").at("SpatialAxes"), "FLU");  // C is the identity
+  // Each session's scans: its two trials, when they were recorded (an import does not say).
+  const std::string session = "sub-P01/ses-" + std::to_string(s.session_ids[0]);
+  const std::string& scans =
+      files.at(session + "/sub-P01_ses-" + std::to_string(s.session_ids[0]) + "_scans.tsv");
+  EXPECT_TRUE(scans.starts_with("filename\tacq_time\nmotion/sub-P01_ses-")) << scans;
+  EXPECT_EQ(std::count(scans.begin(), scans.end(), '\n'), 3);
+  EXPECT_NE(scans.find("_task-P1_run-1_tracksys-EMT_motion.tsv\tn/a\n"), std::string::npos);
+  EXPECT_EQ(files.size(), 2u + 4u * 4u + 2u);  // no events: none marked
 }
 
 }  // namespace

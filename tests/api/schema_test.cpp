@@ -152,6 +152,29 @@ TEST(Schemas, EveryPatternHasAMaxLengthAndEveryUniqueItemsAMaxItems) {
     EXPECT_NO_THROW(validate(name, json::object())) << name;
 }
 
+// The examples the OpenAPI document shows (issue 16 item 1) are documents their schema accepts.
+TEST(Schemas, EveryExampleIsValidAgainstItsOwnSchema) {
+  int examples = 0;
+  for (const auto name : schema_names()) {
+    const json schema = json::parse(*schema_text(name));
+    const auto check = [&](const json& node, const std::string& target) {
+      if (!node.contains("examples")) return;
+      for (const json& example : node.at("examples")) {
+        ++examples;
+        const auto violations = validate(target, example);
+        EXPECT_TRUE(violations.empty())
+            << target << ": " << example << ": " << violations.front().pointer << " "
+            << violations.front().message;
+      }
+    };
+    check(schema, std::string(name));
+    if (schema.contains("definitions"))
+      for (const auto& [definition, node] : schema.at("definitions").items())
+        check(node, std::string(name) + "#/definitions/" + definition);
+  }
+  EXPECT_GE(examples, 11);
+}
+
 TEST(Schemas, AHundredKilobyteDeviceIsAViolationNotACrash) {
   // std::regex overflowed its stack on this pattern against 100 kB (issue 13, item 17).
   const json tracker{{"kind", "liberty"}, {"device", "/dev/" + std::string(100000, 'a')}};

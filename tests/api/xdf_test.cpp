@@ -257,6 +257,9 @@ TEST_F(Xdf, BadFilesAreRefusedWithWhereAndWhatAndNothingIsStored) {
   not_unit.stream_header(1, test::XdfWriter::numeric_info("Liberty", study.labels, kRate));
   not_unit.float_samples(1, {1.0}, bent);
 
+  test::XdfWriter empty;  // a tracker stream without samples (libxdf 0.99.8 crashed on it)
+  empty.stream_header(1, test::XdfWriter::numeric_info("Liberty", study.labels, kRate));
+
   test::XdfWriter early;  // samples before their stream's header
   early.float_samples(3, {1.0}, {study.rows[0]});
 
@@ -270,6 +273,7 @@ TEST_F(Xdf, BadFilesAreRefusedWithWhereAndWhatAndNothingIsStored) {
       {"a chunk length of 1", patched(good, samples, std::string("\x01\x01", 2)), "byte ",
        "no room for a tag"},
       {"samples before their header", early.bytes(), "byte ", "no StreamHeader"},
+      {"a stream without samples", empty.bytes(), "stream", "has no samples"},
       {"no trial_end", no_end.bytes(), "markers", "has no trial_end"},
       {"an unknown movement", unknown.bytes(), "markers", "not in protocol"},
       {"not a unit quaternion", not_unit.bytes(), "sample 1", "station 3"},

@@ -1,7 +1,11 @@
 // Acquisition through the REST API, as the browser and scripts drive it: trackers, boresight
 // capture, the trial state machine, the run of a session's plan, and pipelines on its completion.
 #include <gtest/gtest.h>
+#include <handlab/api/export.h>
 
+#include <ctime>
+#include <map>
+#include <sstream>
 #include <thread>
 
 #include "lab_fixture.h"
@@ -235,6 +239,90 @@ TEST_F(Lab, StopKeepsAnInterruptedTrialAndAbortRejectsIt) {
   const auto aborted = post(s + "/trials/abort", "", "experimenter");
   ASSERT_EQ(aborted->status, 200) << aborted->body;
   EXPECT_EQ(body(get("/api/v1/trials/" + std::to_string(second))).at("status"), "rejected");
+}
+
+// Issue 16 item 5: an operator's marks in a trial, with host and trial time, as BIDS events;
+// the BIDS tree names the tracking system that recorded, and each session's scans.
+TEST_F(Lab, AnOperatorsMarksKeepHostAndTrialTimeAndBecomeBidsEvents) {
+  const std::string s = new_session("P01");
+  capture_boresight(s);
+  const int trial = start(s, {{"movement", "O1"}, {"seconds", 1.5}}).at("trial_id");
+  const std::string events = "/api/v1/trials/" + std::to_string(trial) + "/events";
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const std::int64_t before = api::unix_time_ms();
+  const auto mark = post(events, R"({"label": "thumb slipped"})", "experimenter");
+  ASSERT_EQ(mark->status, 201) << mark->body;
+  const json m = body(mark);
+  const auto started = body(get(s + "/recorder")).at("started_at_ms").get<std::int64_t>();
+  const auto host = m.at("host_time_ms").get<std::int64_t>();
+  EXPECT_GE(host, before);
+  EXPECT_LE(host, api::unix_time_ms());
+  EXPECT_DOUBLE_EQ(m.at("trial_time_s").get<double>(), static_cast<double>(host - started) / 1000);
+  EXPECT_GT(m.at("trial_time_s").get<double>(), 0.25);
+  EXPECT_EQ(post(events, R"({"label": "x"})", "viewer")->status, 403);
+  EXPECT_EQ(post(events, R"({"note": "x"})", "experimenter")->status, 422);
+
+  const json t = finished(trial);
+  ASSERT_EQ(t.at("status"), "review");
+  EXPECT_TRUE(t.at("tracking_system").get<std::string>().starts_with("HandLab simulated tracker"))
+      << t;
+  // After the trial, a mark says when in it, within its length.
+  EXPECT_EQ(post(events, R"({"label": "late"})", "experimenter")->status, 409);
+  EXPECT_EQ(post(events, R"({"label": "re-grasp", "trial_time_s": 0.1})", "experimenter")->status,
+            201);
+  const auto beyond = post(events, R"({"label": "x", "trial_time_s": 99})", "experimenter");
+  EXPECT_EQ(beyond->status, 422);
+  EXPECT_EQ(body(beyond).at("pointer"), "/trial_time_s");
+  const json listed = body(get(events, "viewer")).at("items");
+  ASSERT_EQ(listed.size(), 2u);
+  EXPECT_EQ(listed[0].at("label"), "re-grasp");  // by trial time
+  EXPECT_EQ(listed[1], m);
+  EXPECT_EQ(accept(trial), "done");
+
+  storage::Database db = storage::Database::open((dir / "h.sqlite").string());
+  std::map<std::string, std::string> files;
+  api::export_bids(db, {}, [&](const std::string& path, const std::string& content) {
+    files[path] = content;
+    return true;
+  });
+  const auto file = [&](const std::string& suffix) {
+    for (const auto& [path, content] : files)
+      if (path.ends_with(suffix)) return content;
+    ADD_FAILURE() << "no file " << suffix;
+    return std::string();
+  };
+  // events.tsv: a row a mark, by onset; host_time the mark's, in UTC.
+  std::istringstream rows(file("_events.tsv"));
+  std::string line;
+  std::getline(rows, line);
+  EXPECT_EQ(line, "onset\tduration\ttrial_type\thost_time");
+  for (const json& e : listed) {
+    ASSERT_TRUE(std::getline(rows, line));
+    std::istringstream fields(line);
+    std::string onset, duration, type, when;
+    std::getline(fields, onset, '\t');
+    std::getline(fields, duration, '\t');
+    std::getline(fields, type, '\t');
+    std::getline(fields, when, '\t');
+    EXPECT_EQ(std::stod(onset), e.at("trial_time_s").get<double>());
+    EXPECT_EQ(duration, "0");
+    EXPECT_EQ(type, e.at("label"));
+    std::tm tm{};
+    ASSERT_NE(strptime(when.c_str(), "%Y-%m-%dT%H:%M:%S", &tm), nullptr) << when;
+    const auto ms = static_cast<std::int64_t>(timegm(&tm)) * 1000 + std::stoi(when.substr(20, 3));
+    EXPECT_EQ(ms, e.at("host_time_ms").get<std::int64_t>()) << when;
+  }
+  EXPECT_TRUE(json::parse(file("_events.json")).contains("host_time"));
+  const json motion = json::parse(file("_motion.json"));
+  EXPECT_EQ(motion.at("TrackingSystemName"), t.at("tracking_system"));
+  EXPECT_FALSE(motion.contains("Manufacturer"));  // a simulated hand is not a Polhemus
+  const json frame = json::parse(file("_channels.json")).at("reference_frame");
+  EXPECT_EQ(frame.at("Levels").at("source").at("SpatialAxes"), "FLU");
+  std::string motion_tsv;
+  for (const auto& [path, content] : files)
+    if (path.ends_with("_motion.tsv")) motion_tsv = path.substr(path.rfind('/') + 1);
+  EXPECT_EQ(file("_scans.tsv"), "filename\tacq_time\nmotion/" + motion_tsv + "\t" +
+                                    t.at("started_at").get<std::string>() + "\n");
 }
 
 TEST_F(Lab, ATrackerSlowerThanTheProtocolIsRefusedWithBothRates) {

@@ -533,12 +533,13 @@ TEST(Migrations, TheTrialReviewRebuildKeepsTrialsSamplesAndForeignKeys) {
     Session s;
     s.participant_id = insert_participant(old, p);
     s.protocol_id = insert_protocol(old, Protocol{0, "test", 1, R"({"movements": []})", ""});
-    Trial t;
-    t.session_id = insert_session(old, s);
-    t.movement = "P1";
-    t.status = "done";
-    t.frame_count = 7;
-    trial = insert_trial(old, t);
+    // Version 12's columns (insert_trial writes today's).
+    const std::string insert =
+        "INSERT INTO trials (session_id, movement, repetition, attempt, status, frame_count) "
+        "VALUES (" +
+        std::to_string(insert_session(old, s)) + ", 'P1', 1, 1, 'done', 7)";
+    ASSERT_EQ(sqlite3_exec(old.handle(), insert.c_str(), nullptr, nullptr, nullptr), SQLITE_OK);
+    trial = sqlite3_last_insert_rowid(old.handle());
     append_samples(old, trial, chunk(0, 7, 3, false));
   }
   Database db = Database::open(path);

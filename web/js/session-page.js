@@ -104,6 +104,11 @@ export async function sessionPage(main, id) {
   const start = button('Start next', 'N', () => api('POST', `${base}/trials/next`), 'primary');
   const stop = button('Stop', 'S', () => api('POST', `${base}/trials/stop`));
   const accept = button('Accept', 'A', () => verdict(inReview().trial_id, 'accept'));
+  // An event mark in the trial being recorded: its label, at the server's now (BIDS events).
+  const markLabel = el('input', { type: 'text', id: `mark-${id}`, value: 'mark', maxlength: 200, class: 'mark-label' });
+  const mark = button('Mark', 'M', () => api('POST', `/api/v1/trials/${plan.recorder.trial_id}/events`,
+    { label: markLabel.value.trim() || 'mark' }));
+  const marks = el('ul', { class: 'marks', 'aria-live': 'polite', 'aria-label': 'event marks of the trial' });
   // Repeat asks first: it rejects an attempt. In a run, the run records it again.
   const confirmBox = el('div', { class: 'confirm', hidden: true, role: 'group', 'aria-label': 'confirm the repeat' });
   const repeat = el('button', {
@@ -223,6 +228,7 @@ export async function sessionPage(main, id) {
     }
     start.disabled = !plan.boresight_ready || recording || !plan.next || running || Boolean(review);
     stop.disabled = !recording;
+    mark.disabled = !recording;
     accept.disabled = !review;
     const t = last();
     repeat.disabled = recording || !t || !['review', 'done'].includes(t.status) || (running && run.state !== 'review');
@@ -267,7 +273,9 @@ export async function sessionPage(main, id) {
       el('section', {},
         el('div', { class: 'sticky-controls' },
           countdown, status,
-          el('div', { class: 'controls trial-controls' }, start, stop, accept, repeat), confirmBox, trialBox),
+          el('div', { class: 'controls trial-controls' }, start, stop, accept, repeat), confirmBox, trialBox,
+          el('div', { class: 'controls mark-controls' },
+            el('label', { for: `mark-${id}` }, 'Event label ', markLabel), mark), marks),
         trackerLine, trackerNews, refreshBox, el('h3', { text: 'Boresight' }), boresightLine,
         el('div', { class: 'controls' }, capture(1), capture(2)), boresightBox, ...stageLines,
         el('h3', { text: 'Trials' }), progress,
@@ -332,7 +340,7 @@ export async function sessionPage(main, id) {
   const keys = (e) => {
     if (e.target.closest('input, select, textarea, summary') || e.ctrlKey || e.metaKey || e.altKey || e.repeat) return;
     if (!handBox.isConnected) return;  // this page is no longer shown
-    const b = { n: start, s: stop, a: accept, r: repeat, p: runPlan, u: pause, e: resume }[e.key.toLowerCase()];
+    const b = { n: start, s: stop, a: accept, r: repeat, m: mark, p: runPlan, u: pause, e: resume }[e.key.toLowerCase()];
     if (b && !b.disabled) { e.preventDefault(); b.click(); }
   };
   document.addEventListener('keydown', keys);
@@ -363,6 +371,7 @@ export async function sessionPage(main, id) {
       const name = trialName({ ...data, name: plan?.trials.find((t) => t.movement === data.movement)?.name });
       if (data.status === 'recording') {
         status.textContent = '';
+        marks.replaceChildren();
         countTrial(data);
         showTarget(data);
       } else if (data.frames !== undefined) {  // the recorder's end of a trial says how it went
@@ -376,6 +385,8 @@ export async function sessionPage(main, id) {
           status.textContent = `${trialName(was)} ${data.status === 'done' ? 'accepted' : 'rejected'}.`;
       }
       refresh();
+    } else if (event === 'event') {
+      marks.append(el('li', { text: `${data.label} at ${data.trial_time_s.toFixed(2)} s` }));
     } else if (event === 'cue') {
       if (data.rest_ends_at_ms > clock.now()) countRest(data);
     } else if (['boresight', 'run', 'tracker'].includes(event)) {

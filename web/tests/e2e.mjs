@@ -281,10 +281,15 @@ try {
   const enabled = (key) => page.waitForFunction((k) => !document.querySelector(`button[aria-keyshortcuts="${k}"]`).disabled, key, { timeout: 20000 });
   // One trial: started by `trigger`, its get-ready countdown first, then recorded; it waits for
   // a verdict with its quality shown, Accept the only verdict button enabled.
-  const record = async (trigger) => {
+  // `during` runs once the trial records.
+  const record = async (trigger, during) => {
     await page.locator('p.quality').evaluate((e) => { e.textContent = ''; });
     await trigger();
     await page.locator('.countdown').filter({ hasText: /^Get ready: P\d+ in [1-3] s$/ }).waitFor({ timeout: 20000 });
+    if (during) {
+      await page.locator('.countdown').filter({ hasText: /^Recording P\d+: [\d.]+ s$/ }).waitFor({ timeout: 20000 });
+      await during();
+    }
     await page.locator('p.quality').filter({ hasText: /^P\d+ \S+ · rep \d · attempt \d recorded: \d+ frames at [\d.]+ Hz, 0 dropped, 0 damaged, all 16 stations\. Accept or repeat\?$/ }).waitFor({ timeout: 20000 });
     check(await accept.isEnabled() && await startNext.isDisabled(), 'a recorded trial waits for a verdict, nothing else starts');
   };
@@ -297,7 +302,15 @@ try {
   await accept.click();
   await progressIs('^1 done, 0 to review');
   await enabled('N');
-  await record(() => page.keyboard.press('n'));  // the keyboard shortcuts
+  await page.getByLabel('Event label').fill('thumb slipped');
+  await page.getByLabel('Event label').blur();  // the keys act outside inputs
+  await record(() => page.keyboard.press('n'), async () => {  // the keyboard shortcuts
+    await page.keyboard.press('m');  // an event mark while it records, said on the live stream
+    const marks = page.getByRole('list', { name: 'event marks of the trial' });
+    await marks.getByText(/^thumb slipped at \d+\.\d\d s$/).waitFor({ timeout: 10000 })
+      .catch(async (e) => { throw new Error(`${e.message}\nthe page says: ${await page.locator('.sticky-controls').innerText()}\nerrors: ${consoleErrors.join('; ')}`); });
+    check(await page.getByLabel('Event label').inputValue() === 'thumb slipped', 'the label stays for the next mark');
+  });
   await page.keyboard.press('a');
   await progressIs('^2 done');
   // Repeat asks first; Cancel leaves the trial as it is.

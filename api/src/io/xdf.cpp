@@ -34,10 +34,11 @@ std::size_t value_bytes(const std::string& format) {
   return it == sizes.end() ? SIZE_MAX : it->second;
 }
 
-// A stream libxdf is given: numbers in 64 channels (16 stations × w, x, y, z) or markers.
+// A stream libxdf is given: numbers in 64 channels (16 stations × w, x, y, z) or markers, with
+// samples (0.99.8 reads the first time stamp of a numeric stream that has none).
 bool usable(const XdfStream& s) {
-  return (s.format == "string" && s.channels == 1) ||
-         ((s.format == "float32" || s.format == "double64") && s.channels == 64);
+  return s.samples > 0 && ((s.format == "string" && s.channels == 1) ||
+                           ((s.format == "float32" || s.format == "double64") && s.channels == 64));
 }
 
 // Where a chunk's content lies in the file, for the copy libxdf reads.

@@ -203,6 +203,19 @@ std::string Feed::describe() const {
   return s.str();
 }
 
+std::string Feed::tracking_system() const {
+  std::string reported;
+  {
+    std::lock_guard lock(counters_->mutex);
+    reported = counters_->reported;
+  }
+  reported = reported.substr(0, reported.find_first_of("\r\n"));
+  // A Liberty's WhoAmI record begins with its station number ("0  Polhemus Liberty …").
+  const auto name = reported.find_first_not_of("0123456789 \t");
+  if (name == std::string::npos) return options_.tracking_system;
+  return reported.substr(name);
+}
+
 void Feed::fail_queues(const std::string& why) {
   std::vector<std::shared_ptr<FeedQueue>> queues;
   {
@@ -327,8 +340,10 @@ bool Feed::pump(api::TrackerSource& source) {
         s.transport = st.transport;
         s.link = st.link;
       }
-      if (s.description != st.description && !st.description.empty())
+      if (counters_->reported != st.description && !st.description.empty()) {
+        counters_->reported = st.description;
         s.description = options_.description + " (" + st.description + ")";
+      }
     }
     if (!f) {
       if (options_.stall.count() > 0 && Clock::now() - last_frame > options_.stall)

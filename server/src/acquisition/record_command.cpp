@@ -45,8 +45,9 @@ int record_command(std::span<char* const> argv, std::ostream& out, std::ostream&
   tracker.set_target(analysis::simulated_posture(movement));
   out << "recording" << std::endl;  // for scripts and tests that wait for the start
   acquisition::TrialRecorder recorder(db, tracker);
+  const std::string system = tracker.status().description;
   const auto r = recorder.record(
-      {session, movement, repetition, seconds, o.rate_hz, tracker.status().description});
+      {session, movement, repetition, seconds, o.rate_hz, system, 0, false, system});
   out << "trial " << r.trial_id << " " << r.status << ": " << r.frames << " frames, "
       << r.dropped_frames << " dropped, " << r.measured_rate_hz << " Hz\n";
   return kExitOk;

@@ -22,6 +22,7 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   t.nominal_rate_hz = plan.rate_hz;
   t.started_at = storage::now_utc();
   t.acquisition = plan.acquisition;
+  t.tracking_system = plan.tracking_system;
   // Runs one write transaction, again while another writer holds the database (up to
   // busy_patience; at the start only until aborted); throws its last error.
   const auto patiently = [this](bool abortable, const auto& write) {

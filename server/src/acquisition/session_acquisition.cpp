@@ -221,6 +221,7 @@ std::unique_ptr<Feed> make_feed(const std::string& name, const json& c, storage:
     s.speed = c.value("speed", 1.0);
     o.device_rate_hz = s.rate_hz;
     o.description = "simulated tracker '" + name + "' (seed " + std::to_string(s.seed) + ")";
+    o.tracking_system = "HandLab simulated tracker";
     factory = [s] { return std::make_shared<SimulatedTracker>(s); };
   } else if (kind == "liberty") {
     liberty::DriverOptions d;
@@ -240,11 +241,13 @@ std::unique_ptr<Feed> make_feed(const std::string& name, const json& c, storage:
     }
     o.device_rate_hz = d.rate_hz;
     o.description = "liberty '" + name + "' on " + d.device;
+    o.tracking_system = "Polhemus Liberty";
     factory = [d] { return std::make_shared<liberty::LibertyDriver>(d); };
   } else if (kind == "replay") {
     const auto from = c.at("session").get<storage::Id>();
     const double speed = c.value("speed", 1.0);
     o.description = "replay '" + name + "' of session " + std::to_string(from);
+    o.tracking_system = "HandLab replay of session " + std::to_string(from);
     o.stall = std::chrono::milliseconds(0);  // idle between cues
     factory = [db_path, from, speed] {
       return std::make_shared<ReplaySource>(db_path, from, speed);
@@ -252,6 +255,7 @@ std::unique_ptr<Feed> make_feed(const std::string& name, const json& c, storage:
   } else {  // network
     o.device_rate_hz = c.value("rate_hz", rate_hz);
     o.description = "network source '" + name + "'";
+    o.tracking_system = "network bridge '" + name + "'";
     o.stall = std::chrono::milliseconds(0);  // the bridge sends when it has frames
     network = std::make_shared<NetworkSource>(o.device_rate_hz);
     factory = [network] { return network; };
@@ -550,9 +554,9 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
   the->request = r;
   runs_.emplace(r.session, std::move(run));
   std::shared_ptr<Live> l = live(r.session);
-  const TrialPlan plan{r.session,     r.movement,    r.repetition,
-                       r.seconds,     r.rate_hz,     slot.feed->describe(),
-                       r.get_ready_s, !r.auto_accept};
+  const TrialPlan plan{r.session,     r.movement,     r.repetition,
+                       r.seconds,     r.rate_hz,      slot.feed->describe(),
+                       r.get_ready_s, !r.auto_accept, slot.feed->tracking_system()};
   auto started = std::make_shared<std::promise<storage::Id>>();
   auto id = started->get_future();
   the->thread = std::thread([the, plan, l, started, cue, done = options_.trial_done] {

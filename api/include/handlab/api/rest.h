@@ -12,6 +12,7 @@
 #include <istream>
 #include <limits>
 #include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -172,6 +173,8 @@ class Router {
   Acquisition* acquisition_;
   JobScheduler* jobs_;
   std::vector<Route> routes_;
+  mutable std::once_flag openapi_once_;  // the document, made at its first request
+  mutable std::string openapi_text_;
 };
 
 // Shared by the route files: a JSON response, and the problem+json shape.

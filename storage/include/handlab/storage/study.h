@@ -128,6 +128,7 @@ struct Trial {
   std::string acquisition;           // what the recorder did (source, device rate, decimation)
   std::int64_t damaged_records = 0;  // refused by the recorder, not stored
   std::string note;                  // the experimenter's, at most 2000 characters
+  std::string tracking_system;       // what recorded it, as it named itself (BIDS)
 };
 struct TrialFilter {
   std::optional<Id> session_id;
@@ -145,6 +146,18 @@ bool update_trial(Database& db, const Trial& t);
 // meanwhile, or there is no such trial).
 bool set_trial_status(Database& db, Id id, const std::string& from, const std::string& to);
 bool set_trial_note(Database& db, Id id, const std::string& note);  // false: no such trial
+
+// An operator's event marker in a trial: what, when on the server's clock, when in the trial.
+struct TrialEvent {
+  Id id = 0;
+  Id trial_id = 0;
+  std::string label;
+  std::int64_t host_time_ms = 0;  // ms since 1970
+  double trial_time_s = 0;        // from the trial's first frame
+  std::string created_by, created_at;
+};
+Id insert_trial_event(Database& db, const TrialEvent& e);
+std::vector<TrialEvent> trial_events(Database& db, Id trial);  // by trial time
 // After a crash: every trial still "recording" whose recorder is gone becomes "interrupted",
 // with the statistics its stored frames give (frame count, measured rate, clock, station counts,
 // drops; see measure_samples). Returns how many. A trial inserted "recording" notes its recorder

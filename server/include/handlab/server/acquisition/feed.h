@@ -23,7 +23,10 @@ namespace handlab::server::acquisition {
 using SourceFactory = std::function<std::shared_ptr<api::TrackerSource>()>;
 
 struct FeedOptions {
-  std::string description;        // e.g. "liberty /dev/ttyUSB0"
+  std::string description;  // e.g. "liberty /dev/ttyUSB0"
+  // What records, for BIDS's TrackingSystemName, until the device names itself (a Liberty's
+  // WhoAmI): e.g. "Polhemus Liberty".
+  std::string tracking_system;
   double device_rate_hz = 100.0;  // the source's frame rate
   double rate_hz = 100.0;         // delivered: all frames when ≥ the device's, else decimated
   std::chrono::milliseconds stall{2000};  // no frame for this long: the source has failed
@@ -38,6 +41,7 @@ struct FeedOptions {
 struct FeedCounters {
   mutable std::mutex mutex;
   api::TrackerStatus status;
+  std::string reported;  // how the device describes itself, when it does
 };
 
 // A lossless consumer of a feed's frames, as a TrackerSource.
@@ -95,6 +99,9 @@ class Feed {
   api::TrackerStatus status() const;
   // What is done to the source's frames, for the trial's record.
   std::string describe() const;
+  // The tracking system as the device names itself (the first line of its WhoAmI), else the
+  // options' tracking_system.
+  std::string tracking_system() const;
 
  private:
   void run();

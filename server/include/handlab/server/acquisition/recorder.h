@@ -37,6 +37,7 @@ struct TrialPlan {
   // the participant's get-ready countdown. Frames delivered meanwhile are not stored.
   double get_ready_s = 0;
   bool review = false;  // a complete trial ends as "review" (waits for a verdict), else "done"
+  std::string tracking_system = "";  // stored with the trial (BIDS TrackingSystemName)
 };
 
 struct TrialResult {
