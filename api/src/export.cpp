@@ -291,7 +291,12 @@ std::function<void(const FileWriter&)> bids_export(storage::Database& db,
       if (!write(dir + stem + "_channels.json", reference_frame(t.session).dump(2) + "\n")) return;
 
       const double rate = t.trial.nominal_rate_hz.value_or(0.0);
-      const std::string& system = t.trial.tracking_system;
+      // Trials recorded before HandLab kept the name: the session's tracker configuration.
+      const std::string& tracker = t.session.tracker;
+      const std::string system = !t.trial.tracking_system.empty() ? t.trial.tracking_system
+                                 : tracker.empty() || tracker == "import"
+                                     ? ""
+                                     : "tracker '" + tracker + "'";
       nlohmann::json sidecar{
           {"TaskName", t.trial.movement},
           {"SamplingFrequency", rate},

@@ -50,8 +50,13 @@ class Importer {
                        "movement '" + movement + "' is not in protocol '" + spec_.name + "'");
   }
 
-  storage::Id session_for(const std::string& code) {
+  storage::Id session_for(const std::string& code, std::size_t line = 0) {
     if (const auto it = session_of_.find(code); it != session_of_.end()) return it->second;
+    static const std::regex valid("[A-Za-z0-9_-]{1,32}");  // participant.schema.json's code
+    if (code.size() > 32 || !std::regex_match(code, valid))
+      throw InputError(
+          source_, line, "participant",
+          "participant code '" + excerpt(code) + "' is not 1 to 32 letters, digits, '_' or '-'");
     storage::Id participant;
     if (const auto p = storage::find_participant_by_code(db_, code)) {
       participant = p->id;
@@ -191,7 +196,7 @@ struct XdfTrial {
 std::vector<XdfTrial> marked_trials(const io::XdfRecording& r, const std::string& source) {
   std::vector<const io::XdfMarker*> marks;
   for (const auto& m : r.markers)
-    if (m.text.starts_with("trial_start") || m.text.starts_with("trial_end")) marks.push_back(&m);
+    if (m.text.starts_with("trial_start ") || m.text == "trial_end") marks.push_back(&m);
   std::stable_sort(marks.begin(), marks.end(),
                    [](const auto* a, const auto* b) { return a->time < b->time; });
   std::vector<XdfTrial> trials;
@@ -224,11 +229,11 @@ std::vector<XdfTrial> marked_trials(const io::XdfRecording& r, const std::string
 
 // A stream's clock offsets (recorder − stream time) for a trial: the one libxdf applied to its
 // first sample, and their slope over the file (least squares, ppm).
-std::pair<std::optional<double>, std::optional<double>> clock(
-    const std::vector<std::pair<double, double>>& offsets, double raw_first) {
+std::pair<std::optional<double>, std::optional<double>> trial_clock(
+    const std::vector<std::pair<double, double>>& offsets, double first) {
   if (offsets.empty()) return {};
   std::size_t k = 0;
-  while (k + 1 < offsets.size() && offsets[k + 1].first < raw_first) ++k;
+  while (k + 1 < offsets.size() && offsets[k + 1].first < first) ++k;
   std::optional<double> drift;
   if (offsets.size() >= 2) {
     double mt = 0, mv = 0;
@@ -250,7 +255,7 @@ ImportSummary import_recording(storage::Database& db, std::istream& in, const st
   io::stream_recording_csv(in, source, [&](io::TrialSamples&& trial) {
     importer.check_movement(trial.id.movement, trial.first_line);
     storage::Trial t;
-    t.session_id = importer.session_for(trial.id.participant);
+    t.session_id = importer.session_for(trial.id.participant, trial.first_line);
     t.movement = trial.id.movement;
     t.repetition = trial.id.trial;
     t.nominal_rate_hz = importer.rate();
@@ -266,6 +271,13 @@ ImportSummary import_xdf(storage::Database& db, std::string_view bytes, const st
   Importer importer(db, options, source);
   const io::XdfRecording r = io::read_xdf(bytes, source);
   const io::XdfStream& s = tracker_stream(r, source, options.stream);
+  for (std::size_t i = 1; i < s.time_stamps.size(); ++i)  // as libxdf left them
+    if (!(s.time_stamps[i] >= s.time_stamps[i - 1]))
+      throw InputError(source, 0, "sample " + std::to_string(i + 1),
+                       "stream '" + s.name + "': time stamp " + std::to_string(s.time_stamps[i]) +
+                           " s (clock offsets applied) is before the one before it, " +
+                           std::to_string(s.time_stamps[i - 1]) +
+                           " s: HandLab takes samples in time order");
   const std::array<int, 64> map = channel_map(s, options.channel_order, source);
   const std::string code = options.participant.empty() ? s.subject : options.participant;
   if (code.empty())
@@ -300,7 +312,7 @@ ImportSummary import_xdf(storage::Database& db, std::string_view bytes, const st
   if (!options.movement.empty()) {
     if (options.repetition < 1) throw InputError("options", 0, "repetition", "must be 1 or more");
     trials.push_back({options.movement, options.repetition, s.time_stamps.front(),
-                      s.time_stamps.back(), "the file"});
+                      s.time_stamps.back(), "the file as one trial"});
   } else {
     trials = marked_trials(r, source);
     if (trials.empty())
@@ -308,7 +320,8 @@ ImportSummary import_xdf(storage::Database& db, std::string_view bytes, const st
                        "no trial markers ('trial_start MOVEMENT REPETITION' … 'trial_end' in a "
                        "marker stream): give the movement of a file that is one trial");
   }
-  for (const XdfTrial& trial : trials) importer.check_movement(trial.movement, 0, "markers");
+  for (const XdfTrial& trial : trials)
+    importer.check_movement(trial.movement, 0, options.movement.empty() ? "markers" : "movement");
 
   storage::Transaction tx(db);
   const storage::Id session = importer.session_for(code);
@@ -316,9 +329,8 @@ ImportSummary import_xdf(storage::Database& db, std::string_view bytes, const st
     const auto first = std::lower_bound(s.time_stamps.begin(), s.time_stamps.end(), trial.start);
     const auto last = std::upper_bound(first, s.time_stamps.end(), trial.end);
     if (first == last)
-      throw InputError(
-          source, 0, "markers",
-          trial.where + ": no sample of stream '" + s.name + "' lies between it and its trial_end");
+      throw InputError(source, 0, "markers",
+                       trial.where + ": no sample of stream '" + s.name + "' lies in it");
     const auto i0 = static_cast<std::size_t>(first - s.time_stamps.begin());
     std::vector<double> t;
     std::vector<std::uint32_t> counter;
@@ -326,6 +338,8 @@ ImportSummary import_xdf(storage::Database& db, std::string_view bytes, const st
       t.push_back(*it - trial.start);
       counter.push_back(static_cast<std::uint32_t>(it - s.time_stamps.begin()));
     }
+    if (!(t.back() <= 86400))  // as a CSV's t: within a day of the trial's start
+      throw InputError(source, 0, "markers", trial.where + ": a trial of more than a day");
     storage::Trial row;
     row.session_id = session;
     row.movement = trial.movement;
@@ -336,7 +350,7 @@ ImportSummary import_xdf(storage::Database& db, std::string_view bytes, const st
     // An LSL offset is the recorder's time minus the stream's: the trial's device − host is its
     // negative. libxdf chose it by the stream's own time, which the corrected one is close to
     // (offsets are milliseconds, measured seconds apart).
-    const auto [offset, drift] = clock(s.clock_offsets, *first);
+    const auto [offset, drift] = trial_clock(s.clock_offsets, *first);
     if (offset) row.clock_offset_s = -*offset;
     if (drift) row.clock_drift_ppm = -*drift;
     nlohmann::json offsets = nlohmann::json::array();

@@ -245,6 +245,22 @@ std::variant<Router::Admitted, Response> Router::admit(const Request& request,
     return problem(415, "Unsupported Media Type",
                    "the body must be " + join(a.route->request_types(), " or ") + ", got '" +
                        request.content_type + "'");
+  // A parameter the route does not read is a mistake (?sesion=1 would list every trial).
+  if (!request.query.empty()) {
+    std::vector<std::string> takes;
+    for (const QueryParam& q : query_parameters(*a.route)) takes.push_back(q.name);
+    for (const auto& [name, value] : request.query)
+      if (std::ranges::count(takes, name) == 0) {
+        Response r = problem(400, "Bad Request",
+                             "unknown query parameter '" + excerpt(name) + "': " +
+                                 (takes.empty() ? "this route takes none"
+                                                : "this route takes " + join(takes, ", ")));
+        nlohmann::json p = nlohmann::json::parse(r.body);
+        p["field"] = excerpt(name);
+        r.body = p.dump(-1, ' ', false, kReplaceBadUtf8);
+        return r;
+      }
+  }
   return a;
 }
 

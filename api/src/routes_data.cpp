@@ -557,6 +557,11 @@ void Router::add_data_routes() {
            const std::string bytes(std::istreambuf_iterator<char>(*in), {});
            s = import_xdf(c.db, bytes, "upload", options);
          } else {
+           for (const char* xdf_only :
+                {"participant", "movement", "repetition", "stream", "channel_order"})
+             if (c.query(xdf_only))
+               throw InputError("query", 0, xdf_only,
+                                "is for XDF uploads: a CSV names its participants and trials");
            s = import_recording(c.db, *in, "upload", options);
          }
          return json_response({{"trials", s.trials},

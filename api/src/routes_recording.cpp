@@ -440,7 +440,8 @@ void Router::add_recording_routes() {
       .returns(200, "trial");
   add({"POST", "/api/v1/trials/{id}/events",
        "mark an event in a trial (a label; host and trial time kept, exported as BIDS events): "
-       "now, in the trial being recorded, or at trial_time_s of a recorded one",
+       "now, in the trial being recorded (its time from the end of the get-ready countdown), or "
+       "at trial_time_s of a recorded one",
        Role::experimenter, "application/json", "trial-event.schema.json",
        [this](Context& c) {
          const auto t = storage::find_trial(c.db, c.id());
@@ -455,7 +456,7 @@ void Router::add_recording_routes() {
            const double length = t->nominal_rate_hz && *t->nominal_rate_hz > 0
                                      ? static_cast<double>(t->frame_count) / *t->nominal_rate_hz
                                      : 0.0;
-           if (t->status != "recording" && e.trial_time_s > length)
+           if (t->status != "recording" && length > 0 && e.trial_time_s > length)
              throw InputError(
                  "request body", 0, "/trial_time_s",
                  "trial " + std::to_string(t->id) + " lasts " + std::to_string(length) + " s");
@@ -463,8 +464,11 @@ void Router::add_recording_routes() {
            const RecorderState r =
                acquisition_ ? acquisition_->state(t->session_id) : RecorderState{};
            if (!r.recording || r.trial_id != t->id)
-             throw Conflict("trial " + std::to_string(t->id) +
-                            " is not being recorded: give trial_time_s to mark a time in it");
+             throw Conflict("trial " + std::to_string(t->id) + " is not being recorded" +
+                            (r.recording ? " (session " + std::to_string(t->session_id) +
+                                               " records trial " + std::to_string(r.trial_id) + ")"
+                                         : "") +
+                            ": give trial_time_s to mark a time in it");
            e.trial_time_s = static_cast<double>(e.host_time_ms - r.started_at_ms) / 1000.0;
            if (e.trial_time_s < 0)
              throw Conflict("trial " + std::to_string(t->id) +
@@ -472,8 +476,10 @@ void Router::add_recording_routes() {
                             std::to_string(-e.trial_time_s) + " s");
          }
          e.created_at = storage::now_utc();
+         storage::Transaction tx(c.db);
          e.id = storage::insert_trial_event(c.db, e);
          storage::audit(c.db, c.actor(), "mark", "trial", t->id, e.label);
+         tx.commit();
          const json out = to_json(e);
          if (acquisition_) acquisition_->notify(t->session_id, "event", out);  // the console's
          return json_response(out, 201);

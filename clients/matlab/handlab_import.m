@@ -3,10 +3,14 @@ function ids = handlab_import(c, path, varargin)
 %   ids = handlab_import(c, 'recording.long.csv')
 %   ids = handlab_import(c, 'recording.wide.csv.gz', 'protocol', 'shenoy2022', 'rate', 100)
 %   ids = handlab_import(c, 'session.xdf', 'participant', 'P01')
+%   ids = handlab_import(c, 'one-trial.xdf', 'participant', 'P01', 'movement', 'P3')
 %
-%   A long or wide CSV (SPEC section 8), gzipped (.gz) or not, or an XDF file (.xdf, which needs
-%   'participant'). Atomic: a file with one bad line imports nothing, and the error names the
-%   line and the field.
+%   A long or wide CSV (SPEC section 8), gzipped (.gz) or not, or an XDF file (.xdf). Atomic: a
+%   file with one bad line imports nothing, and the error names the line and the field (the byte
+%   and chunk of an XDF file). For XDF only: 'participant' (default: the tracker stream's
+%   desc/subject/id), 'movement' and 'repetition' (the whole file is one trial; default: its
+%   trial markers), 'stream' and 'channel_order' (labels or station-major).
+  path = char(path);
   if ~exist(path, 'file')
     error('handlab:file', 'no file %s', path);
   end

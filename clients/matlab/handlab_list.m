@@ -13,12 +13,20 @@ function items = handlab_list(c, path, varargin)
              isequal(fieldnames(items), fieldnames(page.items))
         items = [items; page.items]; %#ok<AGROW>
       else
-        items = [num2cell(items(:)); num2cell(page.items(:))]; %#ok<AGROW>
+        items = [as_cells(items); as_cells(page.items)]; %#ok<AGROW>
       end
     end
     after = page.next_after;
     if isempty(after)
       return
     end
+  end
+end
+
+function c = as_cells(items)
+  if iscell(items)
+    c = items(:);
+  else
+    c = num2cell(items(:));
   end
 end

@@ -1,11 +1,11 @@
 function value = handlab_request(c, method, path, varargin)
 %HANDLAB_REQUEST One request to a HandLab server; its JSON answer, decoded.
 %   value = handlab_request(c, 'GET', '/api/v1/participants', 'query', {'limit', 10})
-%   value = handlab_request(c, 'POST', '/api/v1/jobs', 'json', jsontext)
+%   value = handlab_request(c, 'POST', '/api/v1/participants', 'json', struct('code', 'P03'))
 %   value = handlab_request(c, 'POST', '/api/v1/imports', 'file', path, 'type', 'text/csv')
 %
 %   Options: 'query' (a cell array of names and values; empty values are left out), 'json'
-%   (the body, JSON text), 'file' (the body, a file), 'type' (its Content-Type), 'headers' (a
+%   (the body: JSON text, or a struct to encode), 'file' (the body, a file), 'type' (its Content-Type), 'headers' (a
 %   cell array of names and values), 'raw' (true: return the answer's bytes, not decoded).
 %   A refusal raises an error 'handlab:httpNNN' whose message is the server's problem
 %   document: its status, title, detail and the place at fault (pointer, line, field).
@@ -13,12 +13,17 @@ function value = handlab_request(c, method, path, varargin)
   for i = 1:2:numel(varargin)
     o.(varargin{i}) = varargin{i + 1};
   end
+  o.file = char(o.file);
+  path = char(path);
   url = [c.url path query_string(o.query)];
   headers = o.headers;
   if ~isempty(c.token)
     headers = [headers, {'Authorization', ['Bearer ' c.token]}];
   end
   if ~isempty(o.json)
+    if ~ischar(o.json)  % a struct: its JSON (a one-element list stays a value: give text then)
+      o.json = jsonencode(o.json);
+    end
     o.type = 'application/json';
   end
   if strcmp(c.transport, 'curl')
@@ -76,15 +81,23 @@ end
 
 function [status, body] = with_curl(c, method, url, headers, o)
   out = [tempname() '.out'];
-  cleanup = {out};
-  args = {'curl', '-sS', '--max-time', num2str(c.timeout), '-X', method, '-o', out, ...
-          '-w', '%{http_code}'};
+  header_file = [tempname() '.headers'];  % not on the command line, where ps shows the token
+  cleanup = {out, header_file};
+  % c.timeout: to connect, and the longest time without a byte (an upload may take longer).
+  args = {'curl', '-sS', '--connect-timeout', num2str(c.timeout), '--speed-limit', '1', ...
+          '--speed-time', num2str(c.timeout), '-X', method, '-o', out, '-w', '%{http_code}', ...
+          '-H', ['@' header_file]};
   if ~isempty(o.type)
     headers = [headers, {'Content-Type', o.type}];
   end
-  for i = 1:2:numel(headers)
-    args = [args, {'-H', [headers{i} ': ' headers{i + 1}]}]; %#ok<AGROW>
+  f = fopen(header_file, 'w');  % empty, then only this user's, then the headers
+  fclose(f);
+  if ~ispc
+    system(['chmod 600 ' shell_quote(header_file)]);
   end
+  f = fopen(header_file, 'a');
+  fprintf(f, '%s: %s\n', headers{:});
+  fclose(f);
   if ~isempty(o.json)
     body_file = [tempname() '.json'];
     cleanup{end + 1} = body_file;

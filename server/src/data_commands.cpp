@@ -100,7 +100,11 @@ int import_command(std::span<char* const> argv, std::ostream& out, std::ostream&
   options.rate_hz = a.number("--rate", 0.0);
   options.participant = a.get("--participant", "");
   options.movement = a.get("--movement", "");
-  options.repetition = static_cast<int>(a.integer("--repetition", 1));
+  options.repetition = a.integer("--repetition", 1);
+  if (options.repetition < 1 || options.repetition > 9999)
+    throw UsageError("--repetition must be 1 to 9999");
+  if (a.has("--repetition") && !a.has("--movement"))
+    throw UsageError("--repetition goes with --movement (a file that is one trial)");
   options.stream = a.get("--stream", "");
   options.channel_order = a.get("--channel-order", options.channel_order);
   storage::Database db = open_db(a);
@@ -119,8 +123,8 @@ int import_command(std::span<char* const> argv, std::ostream& out, std::ostream&
       in->seekg(0);  // a file or a decompressed string: both seek
       s = api::import_recording(db, *in, file, options);
     }
-    out << "imported " << s.trials << " trials (" << s.frames << " frames) into "
-        << s.session_ids.size() << " new session(s):";
+    out << "imported " << s.trials << (s.trials == 1 ? " trial (" : " trials (") << s.frames
+        << " frames) into " << s.session_ids.size() << " new session(s):";
     for (const auto id : s.session_ids) out << ' ' << id;
     out << "; " << s.participants_created << " new participant(s)\n";
     return kExitOk;

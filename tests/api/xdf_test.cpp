@@ -260,6 +260,14 @@ TEST_F(Xdf, BadFilesAreRefusedWithWhereAndWhatAndNothingIsStored) {
   test::XdfWriter empty;  // a tracker stream without samples (libxdf 0.99.8 crashed on it)
   empty.stream_header(1, test::XdfWriter::numeric_info("Liberty", study.labels, kRate));
 
+  test::XdfWriter backwards;  // time stamps that go back
+  backwards.stream_header(1, test::XdfWriter::numeric_info("Liberty", study.labels, kRate));
+  backwards.float_samples(1, {1.0, 0.99}, {study.rows[0], study.rows[1]});
+
+  test::XdfWriter far;  // a clock offset of a year
+  far.stream_header(1, test::XdfWriter::numeric_info("Liberty", study.labels, kRate));
+  far.clock_offset(1, 0.0, 3.2e7);
+
   test::XdfWriter early;  // samples before their stream's header
   early.float_samples(3, {1.0}, {study.rows[0]});
 
@@ -274,6 +282,10 @@ TEST_F(Xdf, BadFilesAreRefusedWithWhereAndWhatAndNothingIsStored) {
        "no room for a tag"},
       {"samples before their header", early.bytes(), "byte ", "no StreamHeader"},
       {"a stream without samples", empty.bytes(), "stream", "has no samples"},
+      {"time stamps that go back", backwards.bytes(), "sample 2", "is before the one before it"},
+      {"a clock offset of a year", far.bytes(), "byte ", "not a finite number of at most a day"},
+      {"a participant code with a space", study.file("<subject><id>P 7</id></subject>"),
+       "participant", "is not 1 to 32 letters"},
       {"no trial_end", no_end.bytes(), "markers", "has no trial_end"},
       {"an unknown movement", unknown.bytes(), "markers", "not in protocol"},
       {"not a unit quaternion", not_unit.bytes(), "sample 1", "station 3"},
@@ -281,7 +293,7 @@ TEST_F(Xdf, BadFilesAreRefusedWithWhereAndWhatAndNothingIsStored) {
   for (const BadXdf& b : cases) {
     SCOPED_TRACE(b.name);
     ImportOptions options;
-    options.participant = "P07";
+    if (b.field != "participant") options.participant = "P07";
     try {
       import_xdf(db, b.bytes, "bad.xdf", options);
       ADD_FAILURE() << "no error";

@@ -205,7 +205,7 @@ TEST(CliData, AnXdfFileImportsItsTrialsAndABadOneSaysWhere) {
   EXPECT_EQ(r.err, "");  // libxdf's chatter is not shown
   const CliRun one = handlab("import " + quote((dir / "study.xdf").string()) + " --db " + db +
                              " --participant P07 --movement P5 --repetition 2");
-  EXPECT_NE(one.out.find("imported 1 trials (120 frames)"), std::string::npos) << one.out;
+  EXPECT_NE(one.out.find("imported 1 trial (120 frames)"), std::string::npos) << one.out;
 
   test::write_file(dir / "bad.xdf", study.bytes.substr(0, 3000));
   const std::string before = handlab("export --db " + db + " --format long -o -").out;

@@ -43,19 +43,6 @@ inline void check_answer(const httplib::Request& req, const httplib::Response& r
       ADD_FAILURE() << where << ": not a " << definition << " at '" << violations[0].pointer
                     << "': " << violations[0].message << "\n  " << res.body.substr(0, 600);
   };
-  // Every query parameter sent is one the route declares.
-  if (route && req.path.find('?') != std::string::npos) {
-    const auto declared = api::query_parameters(*route);
-    std::string query = req.path.substr(req.path.find('?') + 1);
-    for (std::size_t at = 0; at <= query.size();) {
-      const std::size_t amp = std::min(query.find('&', at), query.size());
-      const std::string name = query.substr(at, std::min(query.find('=', at), amp) - at);
-      if (!name.empty() && std::none_of(declared.begin(), declared.end(),
-                                        [&](const api::QueryParam& q) { return q.name == name; }))
-        ADD_FAILURE() << where << ": the query parameter '" << name << "' is not declared";
-      at = amp + 1;
-    }
-  }
   const bool declared_error =  // an error the route answers with its own document (/healthz)
       route && std::any_of(route->answers.begin(), route->answers.end(),
                            [&](const api::Answer& a) { return a.status == res.status; });

@@ -459,6 +459,31 @@ TEST_F(Rest, AnXdfUploadImportsItsMarkedTrials) {
   EXPECT_EQ(body(get("/api/v1/participants")).at("items").size(), 1u);
 }
 
+// A query parameter the route does not read is refused, naming it and those it takes: a typo
+// must not list everything.
+TEST_F(Rest, AnUnknownQueryParameterIsRefusedWithTheOnesTheRouteTakes) {
+  import_fixture();
+  const auto typo = get("/api/v1/trials?sesion=1");
+  ASSERT_EQ(typo->status, 400) << typo->body;
+  EXPECT_EQ(body(typo).at("field"), "sesion");
+  const std::string detail = body(typo).at("detail");
+  EXPECT_NE(detail.find("unknown query parameter 'sesion'"), std::string::npos) << detail;
+  EXPECT_NE(detail.find("session"), std::string::npos) << detail;
+  EXPECT_EQ(get("/api/v1/trials?session=1")->status, 200);
+  EXPECT_NE(body(get("/api/v1/participants/1?x=1"))
+                .at("detail")
+                .get<std::string>()
+                .find("this route takes none"),
+            std::string::npos);
+  // An XDF upload's options on a CSV: said, not ignored.
+  const auto csv =
+      post("/api/v1/imports?participant=P09",
+           test::read_file(test::data_path("vectors/pipeline_small/recording.long.csv")),
+           "experimenter", "text/csv");
+  EXPECT_EQ(csv->status, 400);
+  EXPECT_EQ(body(csv).at("field"), "participant");
+}
+
 TEST_F(Rest, MutationsAreAudited) {
   create_participant("P01");
   const json log = body(get("/api/v1/audit"));

@@ -9,6 +9,7 @@
 // [bytes]. Every number is little-endian. Nothing here comes from HandLab's reader.
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <string>
 #include <vector>

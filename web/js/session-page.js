@@ -106,7 +106,8 @@ export async function sessionPage(main, id) {
   const accept = button('Accept', 'A', () => verdict(inReview().trial_id, 'accept'));
   // An event mark in the trial being recorded: its label, at the server's now (BIDS events).
   const markLabel = el('input', { type: 'text', id: `mark-${id}`, value: 'mark', maxlength: 200, class: 'mark-label' });
-  const mark = button('Mark', 'M', () => api('POST', `/api/v1/trials/${plan.recorder.trial_id}/events`,
+  let recordingTrial = null;  // the trial being recorded, as the live stream or the plan says
+  const mark = button('Mark', 'M', () => api('POST', `/api/v1/trials/${recordingTrial}/events`,
     { label: markLabel.value.trim() || 'mark' }));
   const marks = el('ul', { class: 'marks', 'aria-live': 'polite', 'aria-label': 'event marks of the trial' });
   // Repeat asks first: it rejects an attempt. In a run, the run records it again.
@@ -228,6 +229,7 @@ export async function sessionPage(main, id) {
     }
     start.disabled = !plan.boresight_ready || recording || !plan.next || running || Boolean(review);
     stop.disabled = !recording;
+    if (recording) recordingTrial = plan.recorder.trial_id;
     mark.disabled = !recording;
     accept.disabled = !review;
     const t = last();
@@ -371,6 +373,8 @@ export async function sessionPage(main, id) {
       const name = trialName({ ...data, name: plan?.trials.find((t) => t.movement === data.movement)?.name });
       if (data.status === 'recording') {
         status.textContent = '';
+        recordingTrial = data.trial_id;
+        mark.disabled = false;
         marks.replaceChildren();
         countTrial(data);
         showTarget(data);
@@ -386,7 +390,8 @@ export async function sessionPage(main, id) {
       }
       refresh();
     } else if (event === 'event') {
-      marks.append(el('li', { text: `${data.label} at ${data.trial_time_s.toFixed(2)} s` }));
+      if (data.trial_id === recordingTrial)
+        marks.append(el('li', { text: `${data.label} at ${data.trial_time_s.toFixed(2)} s` }));
     } else if (event === 'cue') {
       if (data.rest_ends_at_ms > clock.now()) countRest(data);
     } else if (['boresight', 'run', 'tracker'].includes(event)) {

@@ -48,6 +48,11 @@ struct Chunk {
   std::size_t begin, end;
 };
 
+// What libxdf is given at most: its marker and clock-offset handling is quadratic in them.
+constexpr std::uint64_t kMaxMarkers = 100000, kMaxClockOffsets = 100000;
+// Clock offsets beyond a day are not a clock's (LSL measures milliseconds).
+constexpr double kMaxOffsetS = 86400;
+
 class Checker {
  public:
   Checker(std::string_view bytes, const std::string& source) : b_(bytes), source_(source) {}
@@ -183,10 +188,9 @@ class Checker {
     const std::string rate = info.child_value("nominal_srate");
     char* rate_end = nullptr;
     s.nominal_rate_hz = std::strtod(rate.c_str(), &rate_end);
-    if (rate.empty() || *rate_end != '\0' || !std::isfinite(s.nominal_rate_hz) ||
-        s.nominal_rate_hz < 0)
+    if (rate.empty() || *rate_end != '\0' || !(s.nominal_rate_hz >= 0 && s.nominal_rate_hz <= 1e6))
       fail(pos_, "stream " + std::to_string(id) + ": nominal_srate '" + excerpt(rate) +
-                     "' is not a rate in Hz (0 for an irregular stream)");
+                     "' is not a rate in Hz from 0 (an irregular stream) to 1000000");
     const pugi::xml_node desc = info.child("desc");
     for (pugi::xml_node c = desc.child("channels").child("channel"); c;
          c = c.next_sibling("channel"))
@@ -205,36 +209,43 @@ class Checker {
     const std::uint64_t count = varlen(end, "its sample count");
     const std::size_t width = value_bytes(s.format);
     for (std::uint64_t i = 0; i < count; ++i) {
-      const std::string sample = "sample " + std::to_string(i + 1) + " of " +
-                                 std::to_string(count) + " (stream " + std::to_string(s.id) + ")";
+      const auto sample_name = [&] {  // for messages only: made when one is needed
+        return "sample " + std::to_string(i + 1) + " of " + std::to_string(count) + " (stream " +
+               std::to_string(s.id) + ")";
+      };
       if (pos_ >= end)
-        fail(pos_, sample + " runs past the end of the chunk: it holds fewer samples than it says");
+        fail(pos_, sample_name() +
+                       " runs past the end of the chunk: it holds fewer samples than it says");
       const std::size_t at = pos_;
       const auto stamp = read<std::uint8_t>(end, "a time stamp");
       if (stamp == 8) {
-        const auto t = read<double>(end, (sample + ": its time stamp").c_str());
-        if (!std::isfinite(t)) fail(at + 1, sample + ": its time stamp is not a finite number");
+        const auto t = read<double>(end, "a sample's time stamp");
+        if (!std::isfinite(t))
+          fail(at + 1, sample_name() + ": its time stamp is not a finite number");
       } else if (stamp != 0) {
-        fail(at,
-             sample + ": a time stamp of " + std::to_string(stamp) + " bytes; XDF allows 0 or 8");
+        fail(at, sample_name() + ": a time stamp of " + std::to_string(stamp) +
+                     " bytes; XDF allows 0 or 8");
       }
       if (width == 0) {  // strings: [NumLengthBytes][Length][bytes] per channel
         for (int c = 0; c < s.channels; ++c) {
-          const std::uint64_t n = varlen(end, sample + ": a string's length");
+          const std::uint64_t n = varlen(end, "a string's length");
           if (n > end - pos_)
-            fail(pos_, sample + ": a string of " + std::to_string(n) +
+            fail(pos_, sample_name() + ": a string of " + std::to_string(n) +
                            " bytes runs past the end of the chunk");
           pos_ += static_cast<std::size_t>(n);
         }
       } else {
         const std::size_t n = width * static_cast<std::size_t>(s.channels);
         if (n > end - pos_)
-          fail(pos_, sample + ": its " + std::to_string(s.channels) + " values of " + s.format +
-                         " run past the end of the chunk");
+          fail(pos_, sample_name() + ": its " + std::to_string(s.channels) + " values of " +
+                         s.format + " run past the end of the chunk");
         pos_ += n;
       }
     }
     s.samples += count;
+    if (s.format == "string" && s.samples > kMaxMarkers)
+      fail(begin, "stream " + std::to_string(s.id) + " has more than " +
+                      std::to_string(kMaxMarkers) + " markers");
     chunks.push_back({kSamples, index, begin, end});
   }
 
@@ -243,9 +254,14 @@ class Checker {
     const std::size_t index = stream_of(end, false).second;
     const auto time = read<double>(end, "its collection time");
     const auto value = read<double>(end, "its offset");
-    if (!std::isfinite(time) || !std::isfinite(value))
-      fail(begin + 4, "a clock offset that is not a finite number");
-    recording.streams[index].clock_offsets.emplace_back(time, value);
+    if (!std::isfinite(time) || !(std::abs(value) <= kMaxOffsetS))
+      fail(begin + 4, "a clock offset of " + std::to_string(value) + " s at " +
+                          std::to_string(time) + " s: not a finite number of at most a day");
+    auto& offsets = recording.streams[index].clock_offsets;
+    if (offsets.size() == kMaxClockOffsets)
+      fail(begin, "more than " + std::to_string(kMaxClockOffsets) + " clock offsets of stream " +
+                      std::to_string(recording.streams[index].id));
+    offsets.emplace_back(time, value);
     chunks.push_back({kClockOffset, index, begin, end});
   }
 
@@ -359,7 +375,7 @@ XdfRecording read_xdf(std::string_view bytes, const std::string& source) {
   {
     static std::mutex mutex;  // one load at a time: std::cout's buffer is swapped meanwhile
     const std::lock_guard lock(mutex);
-    NullBuffer null;
+    static NullBuffer null;  // outlives a writer that took the buffer during the swap
     std::streambuf* const was = std::cout.rdbuf(&null);
     try {
       loaded = xdf.load_xdf("/proc/self/fd/" + std::to_string(fd));
@@ -378,7 +394,7 @@ XdfRecording read_xdf(std::string_view bytes, const std::string& source) {
   for (std::size_t k = 0; k < order.size(); ++k) {
     XdfStream& s = out.streams[order[k]];
     Xdf::Stream& x = xdf.streams[k];
-    if (s.format == "string" || s.samples == 0) continue;
+    if (s.format == "string") continue;
     const std::size_t n = x.time_stamps.size(), channels = static_cast<std::size_t>(s.channels);
     if (n != s.samples || x.time_series.size() != channels)
       throw std::runtime_error("libxdf decoded " + std::to_string(n) + " samples of stream " +

@@ -9,9 +9,11 @@ NaN), else as lists (missing samples as ``None``).
 from __future__ import annotations
 
 import csv
+import http.client
 import io
 import json
 import os
+import re
 import time
 import urllib.error
 import urllib.parse
@@ -31,7 +33,7 @@ __all__ = ["Client", "Event", "HandLabError", "Job", "JobFailed", "ProblemError"
 
 
 class HandLabError(Exception):
-    """Anything HandLab refused or could not do."""
+    """Anything HandLab refused or could not do, or a server that could not be reached."""
 
 
 class ProblemError(HandLabError):
@@ -91,7 +93,8 @@ class Client:
         """Sends one request and returns the open ``http.client.HTTPResponse`` (a context manager).
 
         ``path`` is under the server (``/api/v1/...``); ``query`` values of ``None`` are left out,
-        booleans are sent as ``true``/``false``. Raises :class:`ProblemError` for any 4xx or 5xx.
+        booleans are sent as ``true``/``false``. Raises :class:`ProblemError` for any 4xx or 5xx,
+        :class:`HandLabError` when no answer comes (no server there, a time-out).
         """
         all_headers = {"Accept": "application/json"}
         if self.token:
@@ -107,6 +110,9 @@ class Client:
         except urllib.error.HTTPError as e:
             with e:
                 raise ProblemError(method, path, e.code, _problem(e)) from None
+        except (urllib.error.URLError, OSError) as e:
+            reason = getattr(e, "reason", e)
+            raise HandLabError(f"{method} {path}: no answer from {self.url} ({reason})") from e
 
     def get(self, path: str, **query: Any) -> Json:
         """``GET path`` and its JSON answer."""
@@ -165,6 +171,19 @@ class Client:
         """One trial with its acquisition record (rates, drops, clock offset, …)."""
         return self.get(f"/api/v1/trials/{trial_id}")
 
+    def mark(self, trial_id: int, label: str,
+             trial_time_s: Optional[float] = None) -> Dict[str, Any]:
+        """Marks an event in a trial: now, in the trial being recorded, or at ``trial_time_s``
+        (seconds from its first frame) of a recorded one. Exported as BIDS events."""
+        body: Dict[str, Any] = {"label": label}
+        if trial_time_s is not None:
+            body["trial_time_s"] = trial_time_s
+        return self.post(f"/api/v1/trials/{trial_id}/events", body)
+
+    def trial_events(self, trial_id: int) -> List[Dict[str, Any]]:
+        """A trial's event marks, by trial time (``label``, ``trial_time_s``, ``host_time_ms``)."""
+        return self.get(f"/api/v1/trials/{trial_id}/events")["items"]
+
     # -- samples and joint angles -----------------------------------------------------------
 
     def samples(self, trial_id: int, boresighted: bool = False) -> Dict[str, Any]:
@@ -194,12 +213,19 @@ class Client:
     # -- files in and out -------------------------------------------------------------------
 
     def import_recording(self, path: PathLike, *, participant: Optional[str] = None,
-                         protocol: Optional[str] = None, rate: Optional[float] = None) -> List[int]:
+                         protocol: Optional[str] = None, rate: Optional[float] = None,
+                         movement: Optional[str] = None, repetition: Optional[int] = None,
+                         stream: Optional[str] = None,
+                         channel_order: Optional[str] = None) -> List[int]:
         """Imports a recording file and returns the ids of the sessions it made.
 
-        A long or wide CSV (SPEC §8), the same gzipped (``.gz``), or an XDF file (``.xdf``,
-        which needs ``participant``, a code). Atomic: a file with one bad line imports nothing,
-        and the :class:`ProblemError` names the line and field.
+        A long or wide CSV (SPEC §8), the same gzipped (``.gz``), or an XDF file (``.xdf``).
+        Atomic: a file with one bad line imports nothing, and the :class:`ProblemError` names
+        the line and field (the byte and chunk of an XDF file). For XDF only: ``participant``
+        (a code; default the tracker stream's ``desc/subject/id``), ``movement`` and
+        ``repetition`` (the whole file is one trial; default: the file's trial markers),
+        ``stream`` (the tracker stream's name) and ``channel_order`` (``labels`` or
+        ``station-major``).
         """
         name = os.fspath(path)
         headers = {"Content-Type": "text/csv", "Content-Length": str(os.path.getsize(name))}
@@ -207,7 +233,9 @@ class Client:
             headers["Content-Encoding"] = "gzip"
         elif name.endswith(".xdf"):
             headers["Content-Type"] = "application/x-xdf"
-        query = {"participant": participant, "protocol": protocol, "rate": rate}
+        query = {"participant": participant, "protocol": protocol, "rate": rate,
+                 "movement": movement, "repetition": repetition, "stream": stream,
+                 "channel_order": channel_order}
         with open(name, "rb") as f, self.request("POST", "/api/v1/imports", query=query, body=f,
                                                  headers=headers) as r:
             return json.load(r)["session_ids"]
@@ -248,16 +276,18 @@ class Client:
 
     # -- streams ----------------------------------------------------------------------------
 
-    def events(self, path: str, **query: Any) -> Iterator[Event]:
-        """The Server-Sent Events of ``path``, as they come; ends when the server ends it."""
+    def events(self, path: str, timeout: Optional[float] = None, **query: Any) -> Iterator[Event]:
+        """The Server-Sent Events of ``path``, as they come; ends when the server ends it.
+        ``timeout``: seconds to wait for each line (the server sends a keep-alive now and then)."""
         headers = {"Accept": "text/event-stream"}
-        with self.request("GET", path, query=query, headers=headers) as r:
+        with self.request("GET", path, query=query, headers=headers, timeout=timeout) as r:
             yield from _server_sent_events(r)
 
     def live(self, session_id: int) -> Iterator[Event]:
-        """A session's live stream: ``hello``, then ``frame`` (quaternions, and ``joints`` once
-        boresighted), ``health``, ``trial``, ``cue``, ``run``, ``boresight``, ``tracker`` and
-        ``lagged`` events. An experimenter's token connects the session's tracker."""
+        """A session's live stream: ``hello``, then ``frame`` (quaternions, and ``dof_deg`` once
+        boresighted), ``health``, ``trial``, ``event`` (a mark), ``cue``, ``run``, ``boresight``,
+        ``tracker`` and ``lagged`` events. An experimenter's token connects the session's
+        tracker."""
         return self.events(f"/api/v1/sessions/{session_id}/live")
 
 
@@ -291,16 +321,18 @@ class Job:
         """
         deadline = None if timeout is None else time.monotonic() + timeout
         while self.refresh()["status"] in ("queued", "running"):
-            if deadline is not None and time.monotonic() > deadline:
+            left = None if deadline is None else deadline - time.monotonic()
+            if left is not None and left <= 0:
                 raise TimeoutError(f"job {self.id} still {self.status} after {timeout} s")
-            try:
-                for e in self.client.events(f"/api/v1/jobs/{self.id}/events"):
+            try:  # each line within what is left (keep-alives come every few seconds)
+                wait = self.client.timeout if left is None else min(left, self.client.timeout)
+                for e in self.client.events(f"/api/v1/jobs/{self.id}/events", timeout=wait):
                     if progress and e.event == "progress":
                         progress(e.data["progress"], e.data["message"])
                     if e.event == "end" or (deadline is not None and time.monotonic() > deadline):
                         break
-            except (OSError, ConnectionError):  # the stream broke (a restart): ask again
-                time.sleep(1.0)
+            except (HandLabError, OSError, http.client.HTTPException):
+                time.sleep(min(1.0, max(0.0, left or 1.0)))  # cut off or timed out: ask again
         if self.status != "succeeded":
             raise JobFailed(self.document)
         return self.document["result"]
@@ -322,10 +354,12 @@ class Job:
 
     def table(self, name: str) -> List[Dict[str, Any]]:
         """A table of the job, one dict per row; a column whose every value is a number holds
-        ints or floats."""
+        ints or floats (not one with a leading zero, such as a code "007")."""
         with self.client.request("GET", f"/api/v1/jobs/{self.id}/tables/{name}.csv") as r:
             rows = list(csv.DictReader(io.TextIOWrapper(r, encoding="utf-8", newline="")))
         for column in rows[0].keys() if rows else ():
+            if any(_CODE.match(row[column]) for row in rows):
+                continue
             for kind in (int, float):
                 try:
                     values = [kind(row[column]) for row in rows]
@@ -340,6 +374,9 @@ class Job:
         """Stops the job if it is queued or running (a ProblemError 409 once it has ended)."""
         self.document = self.client.post(f"/api/v1/jobs/{self.id}/cancel")
         return self.document
+
+
+_CODE = re.compile(r"-?0[0-9]")  # "007": a code, not the number 7
 
 
 def _query_string(query: Optional[Mapping[str, Any]]) -> str:

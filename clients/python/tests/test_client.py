@@ -108,6 +108,21 @@ class ClientTest(unittest.TestCase):
     def test_the_version_needs_no_token(self):
         self.assertEqual(handlab.Client(URL).version()["name"], "handlab")
 
+    def test_no_server_is_a_handlab_error(self):
+        with self.assertRaises(handlab.HandLabError) as caught:
+            handlab.Client("http://127.0.0.1:9", TOKEN, timeout=5).participants()
+        self.assertIn("no answer from http://127.0.0.1:9", str(caught.exception))
+
+    def test_marks_in_a_recorded_trial_come_back_by_trial_time(self):
+        trial = self.trial_of("P01", "O2")["id"]
+        self.lab.mark(trial, "second", trial_time_s=0.3)
+        first = self.lab.mark(trial, "first", trial_time_s=0.1)
+        self.assertEqual(first["trial_time_s"], 0.1)
+        self.assertEqual([e["label"] for e in self.lab.trial_events(trial)], ["first", "second"])
+        with self.assertRaises(handlab.ProblemError) as caught:  # not being recorded: a time
+            self.lab.mark(trial, "now")
+        self.assertEqual(caught.exception.status, 409)
+
     def test_an_import_makes_a_session_per_participant_and_its_trials(self):
         self.assertEqual(len(self.sessions), 2)  # P01 and P02
         codes = {p["code"] for p in self.lab.participants()}
@@ -181,7 +196,10 @@ class ClientTest(unittest.TestCase):
             sessions = self.lab.import_recording(path, participant="XDF1")
             with self.assertRaises(handlab.ProblemError) as caught:  # the file names nobody
                 self.lab.import_recording(path)
-        self.assertEqual(caught.exception.problem["field"], "participant")
+            self.assertEqual(caught.exception.problem["field"], "participant")
+            one = self.lab.import_recording(path, participant="XDF1", movement="P3", repetition=2)
+        self.assertEqual([(t["movement"], t["repetition"], t["frame_count"])
+                          for t in self.lab.trials(session=one[0])], [("P3", 2, 10)])
         self.assertEqual(len(sessions), 1)
         trials = self.lab.trials(session=sessions[0])
         self.assertEqual([(t["movement"], t["frame_count"]) for t in trials], [("P1", 5), ("O2", 5)])
@@ -248,7 +266,9 @@ class ClientTest(unittest.TestCase):
         by_code = {r["participant"]: r for r in result["results"]}
         for code, index in (("P01", "0"), ("P02", "1")):
             want = oracle[index]["pca"]["explained_variance_ratio"]
-            for g, w in zip(by_code[code]["explained_variance_ratio"], want, strict=True):
+            got = by_code[code]["explained_variance_ratio"]
+            self.assertEqual(len(got), len(want))
+            for g, w in zip(got, want):
                 self.assertAlmostEqual(g, w, delta=1e-6)
         self.assertTrue(job.figure("scree", "png").startswith(b"\x89PNG\r\n\x1a\n"))
         self.assertIn(b"<svg", job.figure("scree"))
