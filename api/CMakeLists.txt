@@ -34,6 +34,7 @@ add_library(handlab_api_io STATIC
   src/io/boresight_csv.cpp
   src/io/stream_frame.cpp
   src/io/xdf.cpp
+  src/io/temp_file.cpp
   ${embedded_cpp})
 target_include_directories(handlab_api_io PUBLIC include)
 target_include_directories(handlab_api_io SYSTEM PRIVATE /usr/local/include)  # valijson headers

@@ -538,6 +538,10 @@ void Router::add_data_routes() {
          options.protocol = c.query("protocol").value_or(options.protocol);
          options.rate_hz = number(c, "rate").value_or(0.0);
          options.actor = c.actor();
+         const std::string source = c.query("name").value_or("upload");
+         if (source.empty() || source.size() > 255 ||
+             source.find_first_of("\r\n") != std::string::npos)
+           throw InputError("query", 0, "name", "must be a file name of 1 to 255 characters");
          std::istringstream in_memory;
          std::istream* in = c.request.body_stream;
          if (!in) {
@@ -555,14 +559,14 @@ void Router::add_data_routes() {
            options.stream = c.query("stream").value_or("");
            options.channel_order = c.query("channel_order").value_or(options.channel_order);
            const std::string bytes(std::istreambuf_iterator<char>(*in), {});
-           s = import_xdf(c.db, bytes, "upload", options);
+           s = import_xdf(c.db, bytes, source, options);
          } else {
            for (const char* xdf_only :
                 {"participant", "movement", "repetition", "stream", "channel_order"})
              if (c.query(xdf_only))
                throw InputError("query", 0, xdf_only,
                                 "is for XDF uploads: a CSV names its participants and trials");
-           s = import_recording(c.db, *in, "upload", options);
+           s = import_recording(c.db, *in, source, options);
          }
          return json_response({{"trials", s.trials},
                                {"frames", s.frames},
@@ -576,6 +580,9 @@ void Router::add_data_routes() {
              "the protocol whose movements the file's are")
       .query("rate", nlohmann::json::parse(R"({"type": "number", "exclusiveMinimum": 0})"),
              "the sample rate (Hz); left out: the file's (XDF) or the protocol's")
+      .query("name",
+             nlohmann::json::parse(R"({"type": "string", "minLength": 1, "maxLength": 255})"),
+             "the file's name, for messages and the sessions' notes (default: upload)")
       .query("participant", nlohmann::json::parse(R"({"type": "string", "maxLength": 32})"),
              "XDF: the participant's code (found or created); left out: desc/subject/id of the "
              "tracker stream")

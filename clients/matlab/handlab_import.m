@@ -21,7 +21,8 @@ function ids = handlab_import(c, path, varargin)
   elseif numel(path) > 4 && strcmpi(path(end-3:end), '.xdf')
     type = 'application/x-xdf';
   end
-  answer = handlab_request(c, 'POST', '/api/v1/imports', 'query', varargin, 'file', path, ...
-                           'type', type, 'headers', headers);
+  [~, base, ext] = fileparts(path);  % the file's name, for the server's messages
+  answer = handlab_request(c, 'POST', '/api/v1/imports', 'query', [{'name', [base ext]}, varargin], ...
+                           'file', path, 'type', type, 'headers', headers);
   ids = answer.session_ids(:);
 end

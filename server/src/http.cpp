@@ -1,4 +1,4 @@
-#include <fcntl.h>
+#include <handlab/api/io/temp_file.h>
 #include <handlab/api/pipelines.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
@@ -22,7 +22,6 @@
 #include <cstring>
 #include <deque>
 #include <ext/stdio_filebuf.h>
-#include <filesystem>
 #include <iostream>
 #include <map>
 #include <mutex>
@@ -475,22 +474,6 @@ std::optional<api::Response> read_body(const httplib::ContentReader& reader,
   return api::problem(400, "Bad Request", "the request body was cut short");
 }
 
-// A file for an upload with no name in the file system (O_TMPFILE, or its name removed at once
-// where that is not supported): nothing of it outlives the process, however that ends.
-int anonymous_file() {
-  const std::string dir = std::filesystem::temp_directory_path().string();
-  int fd = ::open(dir.c_str(), O_TMPFILE | O_RDWR | O_CLOEXEC, 0600);
-  if (fd < 0 && (errno == EOPNOTSUPP || errno == EISDIR)) {
-    std::string path = dir + "/handlab-upload-XXXXXX";
-    fd = ::mkostemp(path.data(), O_CLOEXEC);
-    if (fd >= 0) ::unlink(path.c_str());
-  }
-  if (fd < 0)
-    throw std::runtime_error("cannot create a temporary file for the upload in " + dir + ": " +
-                             std::strerror(errno));
-  return fd;
-}
-
 }  // namespace
 
 struct HttpServer::Impl {
@@ -653,7 +636,7 @@ struct HttpServer::Impl {
                                 const httplib::ContentReader& reader) {
                 if (!has_body(req)) return to_router(req, res);
                 __gnu_cxx::stdio_filebuf<char> file(
-                    anonymous_file(), std::ios::in | std::ios::out | std::ios::binary);
+                    api::io::anonymous_file(), std::ios::in | std::ios::out | std::ios::binary);
                 std::iostream spool(&file);
                 if (auto problem = read_body(reader, [&spool](const char* data, size_t n) {
                       return static_cast<bool>(spool.write(data, static_cast<std::streamsize>(n)));

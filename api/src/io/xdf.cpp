@@ -1,5 +1,5 @@
-#include <fcntl.h>
 #include <handlab/api/errors.h>
+#include <handlab/api/io/temp_file.h>
 #include <handlab/api/io/xdf.h>
 #include <unistd.h>
 #include <xdf.h>
@@ -7,7 +7,6 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
-#include <filesystem>
 #include <iostream>
 #include <map>
 #include <mutex>
@@ -330,16 +329,7 @@ class NullBuffer : public std::streambuf {
 
 // An unnamed file in the temporary directory holding `content`, open for reading.
 int temporary_file(const std::string& content) {
-  const std::string dir = std::filesystem::temp_directory_path().string();
-  int fd = ::open(dir.c_str(), O_TMPFILE | O_RDWR | O_CLOEXEC, 0600);
-  if (fd < 0) {
-    std::string path = dir + "/handlab-xdf-XXXXXX";
-    fd = ::mkostemp(path.data(), O_CLOEXEC);
-    if (fd >= 0) ::unlink(path.c_str());
-  }
-  if (fd < 0)
-    throw std::runtime_error("cannot create a temporary file in " + dir + ": " +
-                             std::strerror(errno));
+  const int fd = anonymous_file();
   for (std::size_t done = 0; done < content.size();) {
     const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
     if (n < 0 && errno == EINTR) continue;

@@ -90,6 +90,8 @@ function test_refusals_carry_the_problems_detail(c, data)
   check(strcmp(e.identifier, 'handlab:http400'), 'identifier %s', e.identifier);
   check(~isempty(strfind(e.message, 'line 8')) && ~isempty(strfind(e.message, 'qx')), ...
         'message: %s', e.message);
+  [~, base, ext] = fileparts(bad);
+  check(~isempty(strfind(e.message, [base ext ':8:'])), 'the file is not named: %s', e.message);
   check(numel(handlab_list(c, '/api/v1/sessions')) == before, 'a bad file stored sessions');
 
   e = error_of(@() handlab_job(c, 'pca', struct('by', 'nobody'), 'participants', {'P01'}));

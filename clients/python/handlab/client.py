@@ -233,9 +233,9 @@ class Client:
             headers["Content-Encoding"] = "gzip"
         elif name.endswith(".xdf"):
             headers["Content-Type"] = "application/x-xdf"
-        query = {"participant": participant, "protocol": protocol, "rate": rate,
-                 "movement": movement, "repetition": repetition, "stream": stream,
-                 "channel_order": channel_order}
+        query = {"name": os.path.basename(name), "participant": participant,
+                 "protocol": protocol, "rate": rate, "movement": movement,
+                 "repetition": repetition, "stream": stream, "channel_order": channel_order}
         with open(name, "rb") as f, self.request("POST", "/api/v1/imports", query=query, body=f,
                                                  headers=headers) as r:
             return json.load(r)["session_ids"]

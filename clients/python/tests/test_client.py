@@ -223,6 +223,7 @@ class ClientTest(unittest.TestCase):
         self.assertEqual(e.problem["line"], 8)
         self.assertEqual(e.problem["field"], "qx")
         self.assertIn("line 8", str(e))
+        self.assertIn("bad.long.csv:8:", e.problem["detail"])  # the file's own name
         self.assertEqual(len(self.lab.sessions()), before)
 
     def test_refusals_raise_problem_errors(self):
