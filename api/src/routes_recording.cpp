@@ -608,8 +608,8 @@ void Router::add_recording_routes() {
   // ---- live ----
   add({"GET", "/api/v1/sessions/{id}/live",
        "Server-Sent Events: hello, frame (display rate, with joint angles once boresighted), "
-       "health (each station, about once a second), trial, cue, run, boresight, model, tracker "
-       "and lagged; an experimenter's stream connects the tracker",
+       "health (each station, about once a second), trial, event (a mark), cue, run, boresight, "
+       "model, tracker and lagged; an experimenter's stream connects the tracker",
        Role::analyst, "", "",
        [this](Context& c) {
          const SessionSetup s = setup(c);
