@@ -309,11 +309,18 @@ async function resultsPage() {
     ...sessions.map((s) => el('option', { value: s.id, text: `${code.get(s.participant_id) ?? '?'} · session ${s.id}`, selected: true })));
   const formSlot = el('div');
   let read = () => ({});
+  let requested = null;  // the type whose form is shown or on its way
   const loadForm = async () => {
     const wanted = type.value;
+    if (wanted === requested) return;  // the same type chosen again: keep what was typed
+    requested = wanted;
     const t = types.items.find((x) => x.type === wanted);
     const schema = t && await attempt(box, () => api('GET', `/api/v1/schemas/${t.params_schema}`));
-    if (!schema || type.value !== wanted) return;  // another type was chosen meanwhile
+    if (type.value !== wanted) return;  // another type was chosen meanwhile
+    if (!schema) {
+      requested = null;  // choosing it again tries again
+      return;
+    }
     let form;
     [form, read] = paramsForm(schema);
     formSlot.replaceChildren(form);
