@@ -301,6 +301,14 @@ try {
   await page.screenshot({ path: path.join(artifacts, 'review.png') });
   await accept.click();
   await progressIs('^1 done, 0 to review');
+  // Marked in real time: at 10× a trial records for half a second, too short a window for a
+  // key press on a loaded machine.
+  const speed = async (x) => {
+    const r = await fetch(`${base}/api/v1/trackers/simulated`, {
+      method: 'PUT', headers, body: JSON.stringify({ kind: 'simulated', speed: x }) });
+    check(r.ok, `the simulated tracker at ${x}× real time: ${r.status}`);
+  };
+  await speed(1);
   await enabled('N');
   await page.getByLabel('Event label').fill('thumb slipped');
   await page.getByLabel('Event label').blur();  // the keys act outside inputs
@@ -313,6 +321,7 @@ try {
   });
   await page.keyboard.press('a');
   await progressIs('^2 done');
+  await speed(10);
   // Repeat asks first; Cancel leaves the trial as it is.
   await page.getByRole('button', { name: /^Repeat/ }).click();
   await page.getByRole('group', { name: 'confirm the repeat' }).filter({ hasText: /^Repeat P1 Pataka · rep 2 · attempt 1\?/ }).waitFor();
@@ -390,9 +399,7 @@ try {
 
   // The cue screen, in its own window, opened in the middle of a (real-time) trial: it counts
   // down the rest of it on the server's clock, then thanks the participant.
-  const realTime = await fetch(`${base}/api/v1/trackers/simulated`, {
-    method: 'PUT', headers, body: JSON.stringify({ kind: 'simulated', speed: 1 }) });
-  check(realTime.ok, `the simulated tracker in real time: ${realTime.status}`);
+  await speed(1);
   await enabled('N');
   await page.getByRole('button', { name: /^Start next/ }).click();
   await page.locator('.countdown').filter({ hasText: /^Recording / }).waitFor({ timeout: 20000 });
@@ -447,9 +454,7 @@ try {
 
   // On a 1024×768 touch screen: the same runner, driven by taps; every control of a trial is a
   // touch target of 44 px or more (WCAG 2.5.5), and nothing is wider than the screen.
-  const fast = await fetch(`${base}/api/v1/trackers/simulated`, {
-    method: 'PUT', headers, body: JSON.stringify({ kind: 'simulated', speed: 10 }) });
-  check(fast.ok, `the simulated tracker fast again: ${fast.status}`);
+  await speed(10);
   {
     const touch = await browser.newContext({ viewport: { width: 1024, height: 768 }, hasTouch: true });
     await touch.addInitScript((t) => sessionStorage.setItem('handlab.token', t), token);
