@@ -7,6 +7,7 @@
 //       writes the results beside it (cpp_*.f64) for the reference to compare, prints JSON
 #include <handlab/analysis/filter.h>
 #include <handlab/analysis/kinematics.h>
+#include <handlab/analysis/random.h>
 #include <handlab/analysis/rotation.h>
 #include <handlab/api/io/csv.h>
 
@@ -16,7 +17,6 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <random>
 #include <string>
 #include <vector>
 
@@ -31,8 +31,8 @@ constexpr double kRate = 100.0;
 // A smooth, hand-like motion per station: a fixed placement, then a slow oscillation
 // of up to ~40° about a random axis, plus sensor noise.
 Quats study(int participants, std::vector<std::string>* labels) {
-  std::mt19937_64 rng(2022);
-  std::normal_distribution<double> n;
+  Random rng(2022);
+  const auto n = [](Random& r) { return r.normal(); };
   const int trials = participants * kMovements * kTrials;
   Quats raw(static_cast<Eigen::Index>(trials) * kFramesPerTrial * kStations, 4);
   Eigen::Index row = 0;

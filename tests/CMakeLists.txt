@@ -90,3 +90,10 @@ if(NOT HANDLAB_SANITIZE)
            ${CMAKE_CURRENT_SOURCE_DIR}/clients/octave_client.py $<TARGET_FILE:handlab>)
   set_tests_properties(clients.matlab PROPERTIES TIMEOUT 300)
 endif()
+
+# Reproducible numbers (issue 17): the standard library's distributions, std::hash of strings and
+# std::random_device differ between standard libraries; analysis::Random gives the same numbers
+# everywhere, the system's random source gives secrets.
+add_test(NAME source.reproducible_random
+         COMMAND sh -c "! grep -rnE 'std::[a-z_0-9]+_distribution|std::random_device|std::hash<std::string>' --include=*.cpp --include=*.h analysis api server storage tests bench"
+         WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})

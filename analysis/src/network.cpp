@@ -1,4 +1,5 @@
 #include <handlab/analysis/network.h>
+#include <handlab/analysis/numerics.h>
 #include <handlab/analysis/random.h>
 
 #include <barrier>
@@ -265,20 +266,23 @@ TrainingCurve BasicNetwork<S>::fit(const Matrix& x, const Matrix& y, const Train
         }
         const double n = static_cast<double>(batch_rows);
         for (int h = 0; h < 2; ++h) zero_like(*this, g[h]);
-        // Halves of a small batch are not worth a hand-over between threads.
-        const bool both = parallel && batch_rows >= 64;
-        split = both ? batch_rows / 2 : batch_rows;
+        // A batch of 64 rows or more is summed in two halves whatever the thread count (on
+        // two threads, or one after the other), so that one and two threads give the same
+        // bits; halves of a smaller batch are not worth a hand-over between threads.
+        const bool halves = batch_rows >= 64, both = parallel && halves;
+        split = halves ? batch_rows / 2 : batch_rows;
         if (both) sync.arrive_and_wait();
         std::exception_ptr mine;  // the worker's half is awaited before anything is rethrown
         try {
           half_loss[0] = backprop(*this, xb, yb, 0, split, n, g[0]);
+          if (!both)
+            half_loss[1] = halves ? backprop(*this, xb, yb, split, batch_rows, n, g[1]) : 0;
         } catch (...) {
           mine = std::current_exception();
         }
         if (both) sync.arrive_and_wait();
         if (mine) std::rethrow_exception(mine);
         if (worker_error) std::rethrow_exception(worker_error);
-        if (!both) half_loss[1] = 0;
         total += (half_loss[0] + half_loss[1] + l2_term(*this, o.l2, n)) * n;
         ++step;
         const double c1 = 1.0 - std::pow(o.beta1, step), c2 = 1.0 - std::pow(o.beta2, step);

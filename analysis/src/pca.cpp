@@ -1,4 +1,5 @@
 #include <handlab/analysis/average.h>
+#include <handlab/analysis/numerics.h>
 #include <handlab/analysis/pca.h>
 #include <handlab/analysis/rotation.h>
 

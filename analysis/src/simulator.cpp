@@ -1,9 +1,9 @@
+#include <handlab/analysis/random.h>
 #include <handlab/analysis/rotation.h>
 #include <handlab/analysis/simulator.h>
 
 #include <cmath>
 #include <numbers>
-#include <random>
 
 namespace handlab::analysis {
 namespace {
@@ -11,11 +11,11 @@ namespace {
 constexpr double kRad = std::numbers::pi / 180.0;
 
 // A random rotation of angle ~ N(0, σ) about a uniformly random axis.
-Quat small_rotation(std::mt19937_64& rng, double sigma_deg) {
-  std::normal_distribution<double> n;
-  Vec3 axis(n(rng), n(rng), n(rng));
+Quat small_rotation(Random& rng, double sigma_deg) {
+  const double x = rng.normal(), y = rng.normal(), z = rng.normal();  // in this order
+  Vec3 axis(x, y, z);
   axis.normalize();
-  return exp(axis * (n(rng) * sigma_deg * kRad));
+  return exp(axis * (rng.normal() * sigma_deg * kRad));
 }
 
 }  // namespace
@@ -60,16 +60,14 @@ double minimum_jerk(double s) {
 }
 
 SimulatedParticipant simulated_participant(std::uint64_t seed, const SimulatorSettings& s) {
-  std::mt19937_64 rng(mix_seed(seed));
-  std::normal_distribution<double> n;
-  std::uniform_real_distribution<double> u(0.0, 2.0 * std::numbers::pi);
+  Random rng(mix_seed(seed));
   SimulatedParticipant p;
   p.placement = small_rotation(rng, s.placement_deg);
   for (auto& m : p.mount) m = small_rotation(rng, s.mount_deg);
-  p.target_scale = 1.0 + s.variation * n(rng);
-  for (auto& o : p.offset) o = s.variation * 10.0 * n(rng);  // σ = variation × 10°
-  p.tremor_hz = 8.0 + 4.0 * std::uniform_real_distribution<double>(0.0, 1.0)(rng);
-  for (auto& ph : p.tremor_phase) ph = u(rng);
+  p.target_scale = 1.0 + s.variation * rng.normal();
+  for (auto& o : p.offset) o = s.variation * 10.0 * rng.normal();  // σ = variation × 10°
+  p.tremor_hz = 8.0 + 4.0 * rng.uniform();
+  for (auto& ph : p.tremor_phase) ph = rng.uniform(0.0, 2.0 * std::numbers::pi);
   return p;
 }
 
@@ -90,30 +88,28 @@ std::array<Quat, kStations> sensor_frame(const Posture& target, const SimulatedP
     p[d] +=
         who.tremor_deg * std::sin(2.0 * std::numbers::pi * who.tremor_hz * t + who.tremor_phase[d]);
   const auto seg = segment_orientations(p, who.placement);
-  std::mt19937_64 rng(mix_seed(seed ^ mix_seed(frame)));
-  std::uniform_real_distribution<double> u(0.0, 1.0);
+  Random rng(mix_seed(seed ^ mix_seed(frame)));
   std::array<Quat, kStations> q;
   for (std::size_t st = 0; st < q.size(); ++st) {
     q[st] = mul(mul(seg[st], who.mount[st]), small_rotation(rng, s.noise_deg));
-    if (u(rng) < s.flip_probability) q[st] = -q[st];
+    if (rng.uniform() < s.flip_probability) q[st] = -q[st];
   }
   return q;
 }
 
 Posture default_target(std::uint64_t seed) {
-  std::mt19937_64 rng(mix_seed(seed));
-  std::uniform_real_distribution<double> flex(0.0, 90.0), abd(-15.0, 15.0), rot(-20.0, 20.0);
+  Random rng(mix_seed(seed));
   Posture p;
   for (std::size_t d = 0; d < p.size(); ++d) {
     switch (kDisplayDofTable[d].axis) {
       case EulerAxis::pitch:
-        p[d] = flex(rng);
+        p[d] = rng.uniform(0.0, 90.0);
         break;
       case EulerAxis::yaw:
-        p[d] = abd(rng);
+        p[d] = rng.uniform(-15.0, 15.0);
         break;
       case EulerAxis::roll:
-        p[d] = rot(rng);
+        p[d] = rng.uniform(-20.0, 20.0);
         break;
     }
   }

@@ -50,6 +50,8 @@ class AtomicFile {
   std::unique_ptr<Impl> impl_;
 };
 
+// --threads N of the job commands (1..64; default api::default_job_threads()).
+int job_threads(const Args& a);
 // The sessions of --session ID[,ID...] or of every session of --participant CODE, sorted.
 std::vector<std::int64_t> requested_sessions(const Args& a, storage::Database& db);
 // A job's result.json, each figure as NAME.svg, .png, .pdf and .json (its data), and each table

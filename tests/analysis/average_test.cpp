@@ -1,8 +1,7 @@
 #include <gtest/gtest.h>
 #include <handlab/analysis/average.h>
+#include <handlab/analysis/random.h>
 #include <handlab/analysis/rotation.h>
-
-#include <random>
 
 #include "test_data.h"
 
@@ -46,8 +45,8 @@ TEST(Markley, MeanOfARepeatedRotationIsThatRotationWhateverTheSigns) {
 }
 
 TEST(Markley, WeightedEqualsPlainForEqualWeightsAndIgnoresZeroWeights) {
-  std::mt19937_64 rng(5);
-  std::normal_distribution<double> n(0.0, 0.2);
+  Random rng(5);
+  const auto n = [](Random& r) { return 0.2 * r.normal(); };
   Quats q(20, 4);
   for (Eigen::Index i = 0; i < q.rows(); ++i)
     q.row(i) = exp(Vec3(0.3 + n(rng), n(rng), -0.2 + n(rng))).transpose();

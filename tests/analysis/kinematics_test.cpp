@@ -1,8 +1,7 @@
 #include <gtest/gtest.h>
 #include <handlab/analysis/kinematics.h>
+#include <handlab/analysis/random.h>
 #include <handlab/analysis/rotation.h>
-
-#include <random>
 
 #include "test_data.h"
 
@@ -10,8 +9,8 @@ namespace handlab::analysis {
 namespace {
 
 Quats random_frames(int frames, std::uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<double> n;
+  Random rng(seed);
+  const auto n = [](Random& r) { return r.normal(); };
   Quats q(frames * kStations, 4);
   for (Eigen::Index i = 0; i < q.rows(); ++i)
     q.row(i) = Quat(n(rng), n(rng), n(rng), n(rng)).normalized().transpose();

@@ -85,7 +85,7 @@ TEST(Network, LearnsALinearMapExactly) {
   EXPECT_LT(mean_squared_error<double>(y, net.predict(x)), 1e-12);
 }
 
-TEST(Network, ASeedAndAThreadCountReproduceTheNetworkBitForBit) {
+TEST(Network, ASeedReproducesTheNetworkBitForBitWhateverTheThreadCount) {
   const Network::Matrix x = random_matrix(1000, 6, 8).cast<float>(),
                         y = random_matrix(1000, 6, 9).cast<float>();
   TrainOptions o;
@@ -101,10 +101,10 @@ TEST(Network, ASeedAndAThreadCountReproduceTheNetworkBitForBit) {
   EXPECT_EQ(train(2, 1), train(2, 1));
   EXPECT_EQ(train(1, 1), train(1, 1));
   EXPECT_NE(train(2, 1).first, train(2, 2).first);
-  // One thread or two: the same network up to the order of a sum.
-  const auto one = Network::from_json(train(1, 1).first),
-             two = Network::from_json(train(2, 1).first);
-  EXPECT_LT((one.weights[0] - two.weights[0]).cwiseAbs().maxCoeff(), 1e-4);
+  EXPECT_EQ(train(1, 1), train(2, 1));  // batches of 256 rows: summed in halves either way
+  EXPECT_EQ(train(1, 1), train(4, 1));
+  o.batch = 40;  // halves of a small batch are not split off
+  EXPECT_EQ(train(1, 1), train(2, 1));
 }
 
 TEST(Network, JsonRoundTripsAndBadShapesAreRefused) {

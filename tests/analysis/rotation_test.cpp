@@ -1,7 +1,6 @@
 #include <gtest/gtest.h>
+#include <handlab/analysis/random.h>
 #include <handlab/analysis/rotation.h>
-
-#include <random>
 
 #include "test_data.h"
 
@@ -60,8 +59,8 @@ TEST(LogExp, ExpReferenceVectors) {
 }
 
 TEST(LogExp, ExpOfLogIsIdentityUpToSign) {
-  std::mt19937_64 rng(42);
-  std::normal_distribution<double> n;
+  Random rng(42);
+  const auto n = [](Random& r) { return r.normal(); };
   for (int i = 0; i < 2000; ++i) {
     const Quat q = Quat(n(rng), n(rng), n(rng), n(rng)).normalized();
     EXPECT_LE(quat_distance_up_to_sign(exp(log(q)), q), 1e-14) << q.transpose();
@@ -74,8 +73,8 @@ TEST(LogExp, ExpOfLogIsIdentityUpToSign) {
 }
 
 TEST(LogExp, AngleBetweenIsTheNormOfTheRelativeLog) {
-  std::mt19937_64 rng(7);
-  std::normal_distribution<double> n;
+  Random rng(7);
+  const auto n = [](Random& r) { return r.normal(); };
   for (int i = 0; i < 500; ++i) {
     const Quat q = Quat(n(rng), n(rng), n(rng), n(rng)).normalized();
     const Quat p = Quat(n(rng), n(rng), n(rng), n(rng)).normalized();
@@ -114,10 +113,11 @@ TEST(EulerXzy, ReferenceVectors) {
 }
 
 TEST(EulerXzy, RoundTripAwayFromGimbalLock) {
-  std::mt19937_64 rng(3);
-  std::uniform_real_distribution<double> full(-std::numbers::pi + 1e-9, std::numbers::pi);
-  std::uniform_real_distribution<double> half(-std::numbers::pi / 2 + 1e-3,
-                                              std::numbers::pi / 2 - 1e-3);
+  Random rng(3);
+  const auto full = [](Random& r) { return r.uniform(-std::numbers::pi + 1e-9, std::numbers::pi); };
+  const auto half = [](Random& r) {
+    return r.uniform(-std::numbers::pi / 2 + 1e-3, std::numbers::pi / 2 - 1e-3);
+  };
   for (int i = 0; i < 2000; ++i) {
     const double roll = full(rng), yaw = half(rng), pitch = full(rng);
     const EulerXZY e = euler_xzy(from_euler_xzy(roll, yaw, pitch));

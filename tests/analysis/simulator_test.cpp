@@ -1,9 +1,8 @@
 #include <gtest/gtest.h>
 #include <handlab/analysis/kinematics.h>
+#include <handlab/analysis/random.h>
 #include <handlab/analysis/rotation.h>
 #include <handlab/analysis/simulator.h>
-
-#include <random>
 
 namespace handlab::analysis {
 namespace {
@@ -11,10 +10,9 @@ namespace {
 constexpr double kDegPerRad = 180.0 / std::numbers::pi;
 
 Posture random_posture(std::uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> u(-60.0, 80.0);
+  Random rng(seed);
   Posture p;
-  for (auto& d : p) d = u(rng);
+  for (auto& d : p) d = rng.uniform(-60.0, 80.0);
   return p;
 }
 

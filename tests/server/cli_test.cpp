@@ -1,6 +1,7 @@
 // The `handlab` executable as a user runs it: exit codes, messages, files left behind.
 #include <gtest/gtest.h>
 #include <handlab/analysis/hand_model.h>
+#include <handlab/analysis/random.h>
 #include <handlab/analysis/rotation.h>
 #include <handlab/analysis/simulator.h>
 #include <handlab/storage/database.h>
@@ -12,7 +13,6 @@
 #include <filesystem>
 #include <map>
 #include <numbers>
-#include <random>
 
 #include "test_data.h"
 #include "xdf_writer.h"
@@ -451,6 +451,28 @@ TEST(CliJob, SensorReductionOnTheReferenceStudyIsAsGoodAsScikitLearn) {
   EXPECT_EQ(test::read_file(out / "rmse_by_combination.png").substr(1, 3), "PNG");
 }
 
+// Issue 17 item 5: a job's result is the same bytes on one thread or two; only provenance's
+// times and thread count differ.
+TEST(CliJob, SensorReductionGivesTheSameBytesOnOneThreadOrTwo) {
+  const nlohmann::json params{
+      {"input_joints", {"T_IP", "I_MCP", "I_PIP", "M_MCP", "L_MCP", "L_PIP"}}, {"epochs", 20}};
+  const auto run = [&](int threads) {
+    const CliRun r =
+        reference_job("sensor-reduction", params, "--json --threads " + std::to_string(threads));
+    EXPECT_EQ(r.code, 0) << r.err;
+    auto result = nlohmann::json::parse(r.out);
+    EXPECT_EQ(result.at("provenance").at("threads"), threads);
+    EXPECT_EQ(result.at("provenance").at("seeds"), (nlohmann::json{{"/params/seed", 0}}));
+    for (const char* varies : {"threads", "started_at", "seconds"})
+      result["provenance"].erase(varies);
+    return result.dump();
+  };
+  const std::string one = run(1);
+  EXPECT_GT(one.size(), 1000u);
+  EXPECT_EQ(one, run(2));
+  EXPECT_EQ(handlab("job run sensor-reduction --csv x.csv --json --threads 0").code, 2);
+}
+
 // The search: each candidate added to the top joints in turn, the best kept, then extended by
 // the joints its stations already measure.
 TEST(CliJob, SensorReductionSearchKeepsTheBestCombination) {
@@ -584,8 +606,9 @@ TEST(CliJob, JointAnglesRangeOfMotionIsTheOraclesAngles) {
 // A jig recording made by forward kinematics (SPEC §1: sensors on the segments, no boresight)
 // at known angles, with sensor noise of `noise_deg` per sample.
 std::string jig_recording(double noise_deg) {
-  std::mt19937_64 rng(7);
-  std::normal_distribution<double> n(0.0, noise_deg * std::numbers::pi / 180.0 / std::sqrt(3.0));
+  analysis::Random rng(7);
+  const double sigma = noise_deg * std::numbers::pi / 180.0 / std::sqrt(3.0);
+  const auto n = [&](analysis::Random& r) { return sigma * r.normal(); };
   std::string csv = "participant,movement,trial,frame,t,station,qw,qx,qy,qz\n";
   const std::pair<const char*, analysis::Posture> fixtures[] = {{"J1",
                                                                  [] {

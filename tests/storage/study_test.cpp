@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <handlab/analysis/random.h>
 #include <handlab/storage/study.h>
 #include <sqlite3.h>
 
@@ -6,7 +7,6 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
-#include <random>
 #include <thread>
 
 #include "test_data.h"
@@ -42,8 +42,8 @@ class Study : public ::testing::Test {
 };
 
 SampleChunk chunk(std::int64_t first, std::size_t frames, std::uint64_t seed, bool positions) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  analysis::Random rng(seed);
+  const auto u = [](analysis::Random& r) { return r.uniform(-1.0, 1.0); };
   SampleChunk c;
   c.first_frame = first;
   for (std::size_t f = 0; f < frames; ++f) {

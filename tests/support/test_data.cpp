@@ -1,7 +1,9 @@
 #include "test_data.h"
 
+#include <unistd.h>
+
+#include <atomic>
 #include <fstream>
-#include <random>
 #include <sstream>
 #include <stdexcept>
 
@@ -40,10 +42,11 @@ Eigen::VectorXd vector(const nlohmann::json& j) {
 }
 
 TempDir::TempDir() {
-  std::random_device rd;
+  // Unique by process and by a counter; a left-over directory of the same name is skipped.
+  static std::atomic<unsigned> made{0};
   const auto base = std::filesystem::temp_directory_path();
   for (int attempt = 0; attempt < 100; ++attempt) {
-    auto p = base / ("handlab-test-" + std::to_string(rd()));
+    auto p = base / ("handlab-test-" + std::to_string(::getpid()) + "-" + std::to_string(made++));
     if (std::filesystem::create_directory(p)) {
       path_ = p;
       return;

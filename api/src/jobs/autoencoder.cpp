@@ -74,7 +74,7 @@ JobOutput run_autoencoder_job(const json& given, const JobInput& input, const Jo
   o.batch = params.at("batch");
   o.epochs = params.at("epochs");
   o.seed = params.at("seed");
-  o.threads = detail::learning_threads();
+  o.threads = control.threads;
 
   std::vector<std::string> participants;
   for (const auto& t : input.trials)

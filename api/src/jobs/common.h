@@ -9,7 +9,4 @@ namespace handlab::api::detail {
 // The filter_hz parameter: null means unfiltered.
 std::optional<double> filter_param(const nlohmann::json& params);
 
-// The worker threads a learned job uses (both cores).
-int learning_threads();
-
 }  // namespace handlab::api::detail

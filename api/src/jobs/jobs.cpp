@@ -13,6 +13,7 @@
 #include <memory>
 #include <set>
 #include <stdexcept>
+#include <thread>
 
 #include "common.h"
 
@@ -202,12 +203,30 @@ void validate_job_params(const std::string& type, const nlohmann::json& params) 
   validate_or_throw("jobs." + type + ".schema.json", params, "params");
 }
 
+namespace {
+
+// Every seed of a job's parameters, by JSON pointer.
+void collect_seeds(const nlohmann::json& j, const std::string& at, nlohmann::json& seeds) {
+  if (!j.is_object()) return;
+  for (const auto& [key, value] : j.items()) {
+    if (key == "seed")
+      seeds[at + "/" + key] = value;
+    else
+      collect_seeds(value, at + "/" + key, seeds);
+  }
+}
+
+}  // namespace
+
 JobOutput run_job(const std::string& type, const nlohmann::json& params, const JobInput& input,
                   const JobControl& control) {
   const JobType& t = job_type(type);
   validate_job_params(type, params);
   if (input.trials.empty()) throw InputError(input.source, 0, "", "the job has no trials");
   JobOutput out = t.run(params, input, control);
+  nlohmann::json seeds = nlohmann::json::object();
+  collect_seeds(out.result.value("params", params), "/params", seeds);
+  out.result["provenance"] = {{"threads", control.threads}, {"seeds", std::move(seeds)}};
   out.result["warnings"] = thin_input(t.assumes, input);
   out.result["figures"] = nlohmann::json::array();
   for (const auto& f : out.figures) out.result["figures"].push_back(f.name);
@@ -268,6 +287,10 @@ storage::Id queue_job(storage::Database& db, const std::string& type, const nloh
   const storage::Id id = storage::insert_job(db, j);
   storage::audit(db, actor, "create", "job", id, detail);
   return id;
+}
+
+int default_job_threads() {
+  return static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 2u));
 }
 
 nlohmann::json job_provenance(const JobInput& input) {

@@ -43,7 +43,7 @@ JobOutput run_joint_ranking_job(const json& given, const JobInput& input,
   o.trees = params.at("trees");
   o.max_features = params.at("max_features");
   o.seed = seed;
-  o.threads = detail::learning_threads();
+  o.threads = control.threads;
   const analysis::RandomForest forest = analysis::RandomForest::fit(
       train, y_train, static_cast<int>(set.movements.size()), o, [&](int built) {
         control.check();

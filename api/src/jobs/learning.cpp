@@ -5,7 +5,6 @@
 
 #include <map>
 #include <numeric>
-#include <thread>
 
 #include "common.h"
 
@@ -77,13 +76,5 @@ LearningSet learning_set(const JobInput& input, const std::vector<analysis::Quat
                          (split == "trial" ? " (it needs 2 or more trials of a movement)" : ""));
   return s;
 }
-
-namespace detail {
-
-int learning_threads() {
-  return static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 2u));
-}
-
-}  // namespace detail
 
 }  // namespace handlab::api

@@ -95,7 +95,7 @@ Fit fit_network(const LearningSet& set, const std::vector<int>& inputs, const js
   o.epochs = params.at("epochs");
   o.l2 = params.at("l2");
   o.seed = params.at("seed");
-  o.threads = detail::learning_threads();
+  o.threads = control.threads;
   f.y_test = set.x(test, out);
   f.curve = f.net.fit(x_train, y_train, o, [&](int, double) {
     control.check();

@@ -1,7 +1,7 @@
+#include <handlab/analysis/random.h>
 #include <handlab/server/acquisition/liberty_emulator.h>
 
 #include <cctype>
-#include <random>
 
 namespace handlab::server::liberty {
 namespace {
@@ -139,9 +139,8 @@ void LibertyEmulator::error_reply(const std::string& c, std::vector<std::uint8_t
 void LibertyEmulator::emit_frame(double now_s, std::vector<std::uint8_t>& out) {
   const std::uint32_t frame = frame_++;
   const Faults& f = options_.faults;
-  std::mt19937_64 rng(analysis::mix_seed(options_.seed ^ analysis::mix_seed(frame + 0x5eed)));
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  if (u(rng) < f.drop_probability) return;
+  analysis::Random rng(analysis::mix_seed(options_.seed ^ analysis::mix_seed(frame + 0x5eed)));
+  if (rng.uniform() < f.drop_probability) return;
   const auto q = truth(frame);
   const double unit = metric_ ? 2.54 : 1.0;
   for (int st = 1; st <= options_.stations; ++st) {
@@ -149,7 +148,7 @@ void LibertyEmulator::emit_frame(double now_s, std::vector<std::uint8_t>& out) {
     Record r;
     r.station = st;
     r.command = continuous_ ? kCommandContinuous : kCommandSingle;
-    if (u(rng) < f.error_probability) r.error = 'A';
+    if (rng.uniform() < f.error_probability) r.error = 'A';
     const auto& s = q[static_cast<std::size_t>(st - 1)];
     r.quaternion = std::array<float, 4>{static_cast<float>(s[0]), static_cast<float>(s[1]),
                                         static_cast<float>(s[2]), static_cast<float>(s[3])};
@@ -160,8 +159,8 @@ void LibertyEmulator::emit_frame(double now_s, std::vector<std::uint8_t>& out) {
     r.frame_count = frame;
     if (binary_) {
       std::vector<std::uint8_t> rec = encode(r, items_);
-      if (u(rng) < f.corrupt_probability)
-        rec[static_cast<std::size_t>(u(rng) * static_cast<double>(rec.size()))] ^= 0x5A;
+      if (rng.uniform() < f.corrupt_probability)
+        rec[static_cast<std::size_t>(rng.uniform() * static_cast<double>(rec.size()))] ^= 0x5A;
       out.insert(out.end(), rec.begin(), rec.end());
     } else {
       append(out, format_ascii(r, items_));

@@ -31,6 +31,12 @@ nlohmann::json parse_params(const Args& a) {
 
 }  // namespace
 
+int job_threads(const Args& a) {
+  const int n = a.integer("--threads", api::default_job_threads());
+  if (n < 1 || n > 64) throw UsageError("--threads must be 1..64");
+  return n;
+}
+
 std::vector<std::int64_t> requested_sessions(const Args& a, storage::Database& db) {
   std::vector<std::int64_t> sessions;
   if (a.has("--session")) {
@@ -75,7 +81,7 @@ void write_job_files(const std::filesystem::path& dir, const nlohmann::json& res
 const char* const kJobUsage =
     R"(usage: handlab job run TYPE (--csv FILE | --db DB (--session ID[,ID...] | --participant CODE))
                         [--boresight B.csv] [--rate HZ] [--params JSON | --params-file F]
-                        [--out DIR] [--json]
+                        [--out DIR] [--json] [--threads N]
 
 Runs an analysis job without a server. TYPE is joint-angles, pca or
 validation.
@@ -89,6 +95,8 @@ validation.
   --out DIR         writes DIR/result.json, each figure as NAME.svg, .png, .pdf and .json
                     (its data), and each table as NAME.csv; the directory is created
   --json            prints the result document on standard output
+  --threads N       threads the job may use (default 2, or 1 on a one-core machine); the
+                    result is the same bits whatever N, and its provenance says which
 
 Bad input or parameters stop with what and where, exit code 2, and nothing written.
 )";
@@ -96,7 +104,7 @@ Bad input or parameters stop with what and where, exit code 2, and nothing writt
 int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   const Args a = parse_args(argv,
                             {"--csv", "--db", "--session", "--participant", "--boresight", "--rate",
-                             "--params", "--params-file", "--out"},
+                             "--params", "--params-file", "--out", "--threads"},
                             {"--json"});
   if (a.positional.size() != 2 || a.positional[0] != "run")
     throw UsageError("expected: handlab job run TYPE ...");
@@ -127,6 +135,7 @@ int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& er
     }
     const auto started = std::chrono::system_clock::now();
     api::JobControl control;
+    control.threads = job_threads(a);
     control.progress = [&err](double fraction, const std::string& message) {
       err << "handlab job: " << static_cast<int>(fraction * 100) << "% " << message << '\n';
     };
@@ -136,7 +145,7 @@ int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& er
     provenance["started_at"] = storage::now_utc();
     provenance["seconds"] =
         std::chrono::duration<double>(std::chrono::system_clock::now() - started).count();
-    result["provenance"] = std::move(provenance);
+    result["provenance"].update(provenance);
     if (a.has("--out")) {
       std::vector<storage::JobFigure> figures;
       for (const auto& f : output.figures)

@@ -107,7 +107,7 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
       provenance["attempt"] = job.attempts;
       provenance["started_at"] = started_at;
       provenance["ended_at"] = storage::now_utc();
-      result["provenance"] = std::move(provenance);
+      result["provenance"].update(provenance);
     }
     job.status = "succeeded";
     job.progress = 1.0;

@@ -34,7 +34,7 @@ void write_stored(storage::Database& db, storage::Id job, const fs::path& dir) {
 
 const char* const kPipelineUsage =
     R"(usage: handlab pipeline run FILE --db DB (--session ID[,ID...] | --participant CODE)
-                             [--out DIR] [--force]
+                             [--out DIR] [--force] [--threads N]
 
 Runs a pipeline (schemas/pipeline.schema.json: named, versioned steps, each a job with its
 parameters and the steps it comes after) over the accepted trials of the sessions. Each result
@@ -42,10 +42,13 @@ is stored in the database like a job of the server's; a step whose parameters an
 are unchanged since its stored result is skipped (--force runs it anyway).
 
   --out DIR   writes DIR/STEP/result.json, its figures (.svg, .png, .pdf, .json) and tables (.csv)
+  --threads N threads each step may use (default 2, or 1 on a one-core machine); the results
+              are the same bits whatever N
 )";
 
 int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
-  const Args a = parse_args(argv, {"--db", "--session", "--participant", "--out"}, {"--force"});
+  const Args a =
+      parse_args(argv, {"--db", "--session", "--participant", "--out", "--threads"}, {"--force"});
   if (a.positional.size() != 2 || a.positional[0] != "run")
     throw UsageError("expected: handlab pipeline run FILE ...");
   if (!a.has("--db")) throw UsageError("--db is required");
@@ -69,6 +72,7 @@ int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostrea
             << ", skipped\n";
       } else {
         api::JobControl control;
+        control.threads = job_threads(a);
         control.progress = [&](double f, const std::string& m) {
           err << "handlab pipeline: " << step.id << ": " << static_cast<int>(f * 100) << "% " << m
               << '\n';
@@ -79,7 +83,7 @@ int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostrea
         p["pipeline"] = {{"name", pipeline.name}, {"version", pipeline.version}, {"step", step.id}};
         p["started_at"] = started;
         p["ended_at"] = storage::now_utc();
-        o.result["provenance"] = std::move(p);
+        o.result["provenance"].update(p);
         storage::Job j;
         j.type = step.job;
         j.params = step.params.dump();

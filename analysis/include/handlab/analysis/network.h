@@ -6,8 +6,8 @@
 // The loss of a batch of n samples is ½·(1/n)·Σᵢ‖ŷᵢ − yᵢ‖² + (l2 / 2n)·Σ‖W‖², scikit-learn's
 // MLPRegressor's; the mean squared error (over every element) is reported beside it. Weights
 // start as scikit-learn's (Glorot uniform, ±√(6 / (fan_in + fan_out)), ±√(2 / …) before a
-// sigmoid). A batch's gradient is split between two threads, each half summed in a fixed
-// order: a seed and a thread count give the same network bit for bit.
+// sigmoid). A batch's gradient is summed in two halves, each in a fixed order, on two threads
+// or one: a seed gives the same network bit for bit whatever the thread count.
 #include <Eigen/Dense>
 #include <cstdint>
 #include <functional>

@@ -36,9 +36,14 @@ struct JobCancelled : std::runtime_error {
   JobCancelled() : std::runtime_error("cancelled") {}
 };
 
+// The threads a job may use (both cores, at most 2; 1 when the machine has one): a job's result
+// is the same bits whatever the count, which its provenance records.
+int default_job_threads();
+
 struct JobControl {
   std::function<void(double fraction, const std::string& message)> progress = [](double,
                                                                                  const auto&) {};
+  int threads = default_job_threads();
   std::function<bool()> cancelled = [] { return false; };
   void check() const {
     if (cancelled()) throw JobCancelled();
@@ -88,7 +93,8 @@ class JobScheduler {
 };
 
 // Provenance of a result: inputs (trial ids or ids in the file), SHA-256 of their samples,
-// HandLab version and build.
+// HandLab version and build. Merged into the result's own (run_job: the threads and every seed
+// of the parameters), beside the run's times, which only provenance holds.
 nlohmann::json job_provenance(const JobInput& input);
 
 // Joint quaternions (frames × 15, w ≥ 0) of every input trial, each filtered at filter_hz

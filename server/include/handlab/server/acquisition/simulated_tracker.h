@@ -23,19 +23,22 @@ class SimulatedTracker final : public api::TrackerSource {
  public:
   explicit SimulatedTracker(SimulatedTrackerOptions options);
 
-  // The hand starts a new movement towards `target` from the flat posture, now.
-  void set_target(const analysis::Posture& target);
+  // The hand starts a new movement towards `target` from the flat posture, now. On the
+  // boresight jig it is held flat, without the participant's own offsets: it stays still.
+  void set_target(const analysis::Posture& target, bool on_jig = false);
 
   std::optional<api::TrackerFrame> next(std::chrono::milliseconds timeout) override;
   api::TrackerStatus status() const override;
-  void cue(const api::Cue& c) override { set_target(c.target); }
+  void cue(const api::Cue& c) override { set_target(c.target, c.movement == api::kBoresightCue); }
 
  private:
   using Clock = std::chrono::steady_clock;
   SimulatedTrackerOptions options_;
-  analysis::SimulatedParticipant hand_;
-  mutable std::mutex mutex_;  // guards target_, movement_start_frame_, frame_, start_, status_
+  analysis::SimulatedParticipant hand_, on_jig_;  // on_jig_: without offsets
+  mutable std::mutex
+      mutex_;  // guards target_, jig_, movement_start_frame_, frame_, start_, status_
   analysis::Posture target_{};
+  bool jig_ = false;
   std::uint32_t movement_start_frame_ = 0;
   std::uint32_t frame_ = 0;
   Clock::time_point start_;
