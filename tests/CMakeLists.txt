@@ -28,6 +28,7 @@ handlab_test(api_tests
   SOURCES api/csv_test.cpp api/recording_csv_test.cpp api/boresight_csv_test.cpp api/joints_test.cpp
           api/protocols_test.cpp api/import_export_test.cpp api/figures_test.cpp
           api/reduced_test.cpp api/schema_test.cpp api/login_test.cpp api/xdf_test.cpp
+          api/learning_test.cpp
   LIBS handlab_api SQLite::SQLite3)
 
 handlab_test(storage_tests

@@ -40,17 +40,20 @@ void parallel_for(int n, int threads, Body body) {
   if (error) std::rethrow_exception(error);
 }
 
-// The features coded into bins, column-major, with the smallest and largest value of each bin.
+// The features coded into bins, column-major, with the smallest and largest value of each bin:
+// 8-bit codes of at most 256 bins, or (exact splits) 32-bit ranks of every distinct value.
+template <class Code>
 struct Coded {
   Eigen::Index n = 0;
   int p = 0;
-  std::vector<std::uint8_t> code;  // code[f·n + i]
+  std::vector<Code> code;  // code[f·n + i]
   std::vector<std::vector<float>> lo, hi;
   int bins(int f) const { return static_cast<int>(hi[static_cast<std::size_t>(f)].size()); }
 };
 
-Coded code_features(const FeatureMatrix& x, int max_bins, int threads) {
-  Coded c;
+template <class Code>
+Coded<Code> code_features(const FeatureMatrix& x, std::size_t max_bins, int threads) {
+  Coded<Code> c;
   c.n = x.rows();
   c.p = static_cast<int>(x.cols());
   c.code.resize(static_cast<std::size_t>(c.n) * static_cast<std::size_t>(c.p));
@@ -67,11 +70,12 @@ Coded code_features(const FeatureMatrix& x, int max_bins, int threads) {
     std::unique_copy(v.begin(), v.end(), std::back_inserter(distinct));
     auto& hi = c.hi[static_cast<std::size_t>(f)];
     auto& lo = c.lo[static_cast<std::size_t>(f)];
-    if (static_cast<int>(distinct.size()) <= max_bins) {
+    if (distinct.size() <= max_bins) {
       hi = distinct;
     } else {  // quantile cuts, each an actual value: bin b holds (hi[b−1], hi[b]]
-      for (int b = 1; b <= max_bins; ++b) {
-        const float cut = v[static_cast<std::size_t>(b * c.n / max_bins - 1)];
+      const auto bins = static_cast<Eigen::Index>(max_bins);
+      for (Eigen::Index b = 1; b <= bins; ++b) {
+        const float cut = v[static_cast<std::size_t>(b * c.n / bins - 1)];
         if (hi.empty() || cut > hi.back()) hi.push_back(cut);
       }
       if (hi.back() < v.back()) hi.back() = v.back();
@@ -80,10 +84,9 @@ Coded code_features(const FeatureMatrix& x, int max_bins, int threads) {
     lo[0] = v.front();
     for (std::size_t b = 1; b < hi.size(); ++b)
       lo[b] = *std::upper_bound(v.begin(), v.end(), hi[b - 1]);
-    std::uint8_t* out = c.code.data() + static_cast<std::size_t>(f) * static_cast<std::size_t>(c.n);
+    Code* out = c.code.data() + static_cast<std::size_t>(f) * static_cast<std::size_t>(c.n);
     for (Eigen::Index i = 0; i < c.n; ++i)
-      out[i] =
-          static_cast<std::uint8_t>(std::lower_bound(hi.begin(), hi.end(), col[i]) - hi.begin());
+      out[i] = static_cast<Code>(std::lower_bound(hi.begin(), hi.end(), col[i]) - hi.begin());
   });
   return c;
 }
@@ -95,12 +98,15 @@ double midpoint(float a, float b) {
   return t == static_cast<double>(b) || std::isinf(t) ? static_cast<double>(a) : t;
 }
 
+// scikit-learn's FEATURE_THRESHOLD: values this close are one value to a split.
+constexpr double kFeatureThreshold = 1e-7;
+
+template <class Code>
 class TreeBuilder {
  public:
-  TreeBuilder(const Coded& c, std::span<const int> y, int classes, int max_features)
+  TreeBuilder(const Coded<Code>& c, std::span<const int> y, int classes, int max_features)
       : c_(c), y_(y), k_(classes), max_features_(max_features) {
     weight_.resize(static_cast<std::size_t>(c.n));
-    hist_.resize(256 * static_cast<std::size_t>(classes));
     left_.resize(static_cast<std::size_t>(classes));
   }
 
@@ -141,7 +147,7 @@ class TreeBuilder {
         leaf.right = static_cast<int>(tree.leaf_mass.size());
         continue;
       }
-      const std::uint8_t* code =
+      const Code* code =
           c_.code.data() + static_cast<std::size_t>(s.feature) * static_cast<std::size_t>(c_.n);
       const auto mid = std::partition(rows_.begin() + e.begin, rows_.begin() + e.end,
                                       [&](std::uint32_t r) { return code[r] <= s.bin; });
@@ -180,9 +186,12 @@ class TreeBuilder {
     std::vector<double> counts;
     std::vector<bool> constant;  // features known to be constant here (from an ancestor)
   };
+  // Sort keys of a node's rows: (bin, class, bootstrap count), the bin in the high bits.
+  using Key = std::conditional_t<sizeof(Code) == 1, std::uint32_t, std::uint64_t>;
+  static constexpr int kBinShift = 8 * static_cast<int>(sizeof(Key) - sizeof(Code));
   struct Split {
     int feature = -1;
-    int bin = 0;  // rows with code ≤ bin go left
+    Code bin = 0;  // rows with code ≤ bin go left
     double threshold = 0.0;
     double proxy = -std::numeric_limits<double>::infinity();
     std::vector<int> new_constants;
@@ -213,17 +222,23 @@ class TreeBuilder {
   }
 
   // The best split of feature f in the node into `best` when better; false when the feature
-  // is constant in the node.
+  // is constant in the node (its values within kFeatureThreshold).
   bool evaluate(int f, const Pending& e, double w, double total_sq, Split& best) {
     const int bins = c_.bins(f);
-    const std::uint8_t* code =
+    const Code* code =
         c_.code.data() + static_cast<std::size_t>(f) * static_cast<std::size_t>(c_.n);
+    const auto& lo = c_.lo[static_cast<std::size_t>(f)];
+    const auto& hi = c_.hi[static_cast<std::size_t>(f)];
     std::fill(left_.begin(), left_.end(), 0.0);
     double sq_left = 0.0, sq_right = total_sq, w_left = 0.0;
-    int previous = -1, best_bin = -1, best_next = -1;
+    int first = -1, previous = -1, best_bin = -1, best_next = -1;
     double best_proxy = best.proxy;
-    // Candidate between bin `previous` (the last one on the left) and bin b.
+    // Candidate between bin `previous` (the last one on the left) and bin b, unless their
+    // values are one to scikit-learn.
     const auto candidate = [&](int b) {
+      if (static_cast<double>(lo[static_cast<std::size_t>(b)]) <=
+          static_cast<double>(hi[static_cast<std::size_t>(previous)]) + kFeatureThreshold)
+        return;
       const double proxy = sq_left / w_left + sq_right / (w - w_left);
       if (proxy > best_proxy) {
         best_proxy = proxy;
@@ -239,18 +254,22 @@ class TreeBuilder {
       w_left += n;
     };
     const auto m = static_cast<std::size_t>(e.end - e.begin);
-    int present = 0;
-    if (8 * m >= static_cast<std::size_t>(bins * k_)) {  // a class histogram per bin
-      std::fill_n(hist_.begin(), static_cast<std::size_t>(bins * k_), 0);
+    const auto cells = static_cast<std::size_t>(bins) * static_cast<std::size_t>(k_);
+    if (8 * m >= cells) {  // a class histogram per bin
+      if (hist_.size() < cells) hist_.resize(cells);
+      std::fill_n(hist_.begin(), cells, 0);
       for (int i = e.begin; i < e.end; ++i) {
         const std::uint32_t r = rows_[static_cast<std::size_t>(i)];
-        hist_[static_cast<std::size_t>(code[r] * k_ + y_[r])] += weight_[r];
+        hist_[static_cast<std::size_t>(code[r]) * static_cast<std::size_t>(k_) +
+              static_cast<std::size_t>(y_[r])] += weight_[r];
       }
       for (int b = 0; b < bins; ++b) {
-        const int* h = hist_.data() + static_cast<std::size_t>(b * k_);
+        const int* h = hist_.data() + static_cast<std::size_t>(b) * static_cast<std::size_t>(k_);
         if (std::all_of(h, h + k_, [](int v) { return v == 0; })) continue;
-        ++present;
-        if (previous >= 0) candidate(b);
+        if (previous >= 0)
+          candidate(b);
+        else
+          first = b;
         for (int k = 0; k < k_; ++k)
           if (h[k] != 0) add(k, h[k]);
         previous = b;
@@ -259,41 +278,78 @@ class TreeBuilder {
       keys_.clear();
       for (int i = e.begin; i < e.end; ++i) {
         const std::uint32_t r = rows_[static_cast<std::size_t>(i)];
-        keys_.push_back(static_cast<std::uint32_t>(code[r]) << 24 |
-                        static_cast<std::uint32_t>(y_[r]) << 16 | weight_[r]);
+        keys_.push_back(static_cast<Key>(code[r]) << kBinShift | static_cast<Key>(y_[r]) << 16 |
+                        weight_[r]);
       }
       std::sort(keys_.begin(), keys_.end());
-      for (const std::uint32_t key : keys_) {
-        const int b = static_cast<int>(key >> 24);
+      for (const Key key : keys_) {
+        const int b = static_cast<int>(key >> kBinShift);
         if (b != previous) {
-          ++present;
-          if (previous >= 0) candidate(b);
+          if (previous >= 0)
+            candidate(b);
+          else
+            first = b;
           previous = b;
         }
-        add(static_cast<int>(key >> 16 & 0xFF), key & 0xFFFF);
+        add(static_cast<int>(key >> 16 & 0xFF), static_cast<double>(key & 0xFFFF));
       }
     }
-    if (present < 2) return false;
+    if (static_cast<double>(hi[static_cast<std::size_t>(previous)]) <=
+        static_cast<double>(lo[static_cast<std::size_t>(first)]) + kFeatureThreshold)
+      return false;
     if (best_bin >= 0) {
       best.proxy = best_proxy;
       best.feature = f;
-      best.bin = best_bin;
+      best.bin = static_cast<Code>(best_bin);
       best.threshold =
-          midpoint(c_.hi[static_cast<std::size_t>(f)][static_cast<std::size_t>(best_bin)],
-                   c_.lo[static_cast<std::size_t>(f)][static_cast<std::size_t>(best_next)]);
+          midpoint(hi[static_cast<std::size_t>(best_bin)], lo[static_cast<std::size_t>(best_next)]);
     }
     return true;
   }
 
-  const Coded& c_;
+  const Coded<Code>& c_;
   std::span<const int> y_;
   int k_, max_features_;
   std::vector<std::uint16_t> weight_;  // bootstrap count of each row
   std::vector<std::uint32_t> rows_;    // the rows in the bag, grouped by node
   std::vector<int> hist_, candidates_;
   std::vector<double> left_;
-  std::vector<std::uint32_t> keys_;
+  std::vector<Key> keys_;
 };
+
+// The forest on features coded as Code (see Coded).
+template <class Code>
+void grow(RandomForest::Trees& trees, std::vector<std::vector<double>>& importance,
+          const FeatureMatrix& x, std::span<const int> y, int n_classes, int max_features,
+          const ForestOptions& o, const std::function<void(int)>& tree_done) {
+  const Coded<Code> coded =
+      code_features<Code>(x,
+                          o.splits == Splits::exact ? static_cast<std::size_t>(x.rows())
+                                                    : static_cast<std::size_t>(o.max_bins),
+                          o.threads);
+  std::vector<TreeBuilder<Code>> builders;  // one per worker, with its buffers
+  for (int w = 0; w < workers(o.trees, o.threads); ++w)
+    builders.emplace_back(coded, y, n_classes, max_features);
+  std::mutex done_mutex;
+  int built = 0;
+  std::atomic<bool> stopped{false};  // tree_done threw: no more trees, no more calls
+  parallel_for(o.trees, o.threads, [&](int t, int worker) {
+    if (stopped) return;
+    const auto i = static_cast<std::size_t>(t);
+    trees[i] = builders[static_cast<std::size_t>(worker)].build(
+        stream_seed(o.seed, static_cast<std::uint64_t>(t)), o.bootstrap, importance[i]);
+    if (tree_done) {
+      std::lock_guard lock(done_mutex);
+      if (stopped) return;
+      try {
+        tree_done(++built);
+      } catch (...) {
+        stopped = true;
+        throw;
+      }
+    }
+  });
+}
 
 }  // namespace
 
@@ -329,27 +385,15 @@ RandomForest RandomForest::fit(const FeatureMatrix& x, std::span<const int> y, i
   const int max_features = std::clamp(
       o.max_features > 0 ? o.max_features : static_cast<int>(std::sqrt(static_cast<double>(p))), 1,
       p);
-  const Coded coded = code_features(x, o.max_bins, o.threads);
-
   RandomForest forest;
   forest.classes_ = n_classes;
   forest.trees_.resize(static_cast<std::size_t>(o.trees));
   std::vector<std::vector<double>> importance(static_cast<std::size_t>(o.trees),
                                               std::vector<double>(static_cast<std::size_t>(p)));
-  std::vector<TreeBuilder> builders;  // one per worker, with its buffers
-  for (int w = 0; w < workers(o.trees, o.threads); ++w)
-    builders.emplace_back(coded, y, n_classes, max_features);
-  std::mutex done_mutex;
-  int built = 0;
-  parallel_for(o.trees, o.threads, [&](int t, int worker) {
-    const auto i = static_cast<std::size_t>(t);
-    forest.trees_[i] = builders[static_cast<std::size_t>(worker)].build(
-        stream_seed(o.seed, static_cast<std::uint64_t>(t)), o.bootstrap, importance[i]);
-    if (tree_done) {
-      std::lock_guard lock(done_mutex);
-      tree_done(++built);
-    }
-  });
+  if (o.splits == Splits::exact)
+    grow<std::uint32_t>(forest.trees_, importance, x, y, n_classes, max_features, o, tree_done);
+  else
+    grow<std::uint8_t>(forest.trees_, importance, x, y, n_classes, max_features, o, tree_done);
 
   // Each tree's importances normalised, averaged over the trees that split, normalised again.
   forest.importances_ = Eigen::VectorXd::Zero(p);

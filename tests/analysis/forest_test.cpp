@@ -75,6 +75,82 @@ TEST(Forest, OneTreeWithoutBootstrapIsScikitLearnsDecisionTree) {
   }
 }
 
+// Our tree against scikit-learn's from `sk_node` down: the same split (or one tied with it that
+// parts the rows alike, maybe with the sides swapped), impurity, weight and class fractions.
+void expect_same_tree(const DecisionTree& ours, int node, const json& sk, int sk_node,
+                      const std::string& where, int& compared) {
+  const auto& n = ours.nodes[static_cast<std::size_t>(node)];
+  const auto at = static_cast<std::size_t>(sk_node);
+  ++compared;
+  EXPECT_NEAR(n.impurity, sk.at("impurity")[at].get<double>(), 1e-12) << where;
+  EXPECT_EQ(n.weight, sk.at("weighted_n_node_samples")[at].get<double>()) << where;
+  const int sk_left = sk.at("children_left")[at], sk_right = sk.at("children_right")[at];
+  if (sk_left < 0 || n.feature < 0) {
+    ASSERT_EQ(n.feature < 0, sk_left < 0) << where << ": a leaf on one side only";
+    const auto counts = sk.at("value")[at].get<std::vector<double>>();
+    for (int m = n.left; m < n.right; ++m) {
+      const auto& [k, fraction] = ours.leaf_mass[static_cast<std::size_t>(m)];
+      EXPECT_NEAR(fraction, counts[static_cast<std::size_t>(k)] / n.weight, 1e-6) << where;
+    }
+    return;
+  }
+  bool same_sides = n.feature == sk.at("feature")[at] && n.threshold == sk.at("threshold")[at];
+  bool tied = false;
+  if (!same_sides && sk.at("tied_splits").contains(std::to_string(sk_node)))
+    for (const auto& alt : sk.at("tied_splits").at(std::to_string(sk_node)))
+      if (n.feature == alt[0] && n.threshold == alt[1].get<double>()) {
+        tied = true;
+        same_sides = alt[2];
+      }
+  ASSERT_TRUE(same_sides || tied) << where << ": ours splits feature " << n.feature << " at "
+                                  << n.threshold << ", scikit-learn's " << sk.at("feature")[at]
+                                  << " at " << sk.at("threshold")[at];
+  expect_same_tree(ours, n.left, sk, same_sides ? sk_left : sk_right, where + "L", compared);
+  expect_same_tree(ours, n.right, sk, same_sides ? sk_right : sk_left, where + "R", compared);
+}
+
+// Issue 17 item 4: exact splits on features of hundreds of distinct values are scikit-learn's,
+// node for node (tests/data/forest/make_exact_trees.py); 256 bins are not.
+TEST(Forest, ExactSplitsGrowScikitLearnsTreeNodeForNode) {
+  const json v = test::load_json("forest/exact_trees.json");
+  int binned_differs = 0;
+  for (const auto& c : v.at("cases")) {
+    SCOPED_TRACE(c.at("name").get<std::string>());
+    const auto rows = c.at("X").get<std::vector<std::vector<double>>>();
+    FeatureMatrix x(static_cast<Eigen::Index>(rows.size()),
+                    static_cast<Eigen::Index>(rows[0].size()));
+    for (std::size_t i = 0; i < rows.size(); ++i)
+      for (std::size_t f = 0; f < rows[i].size(); ++f)
+        x(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(f)) =
+            static_cast<float>(rows[i][f]);
+    const auto y = c.at("y").get<std::vector<int>>();
+    const int classes = *std::max_element(y.begin(), y.end()) + 1;
+    ForestOptions o;
+    o.trees = 1;
+    o.bootstrap = false;
+    o.max_features = static_cast<int>(x.cols());
+    o.splits = Splits::exact;
+    const RandomForest forest = RandomForest::fit(x, y, classes, o);
+    const DecisionTree& tree = forest.trees().at(0);
+    EXPECT_EQ(tree.nodes.size(), c.at("n_nodes").get<std::size_t>());
+    int compared = 0;
+    expect_same_tree(tree, 0, c, 0, "root ", compared);
+    EXPECT_EQ(compared, c.at("n_nodes").get<int>());
+    if (c.at("tied_splits").empty()) {  // else a tie may credit another feature
+      const auto expected = c.at("feature_importances").get<std::vector<double>>();
+      for (std::size_t f = 0; f < expected.size(); ++f)
+        EXPECT_NEAR(forest.feature_importances()[static_cast<Eigen::Index>(f)], expected[f], 1e-12)
+            << "feature " << f;
+    }
+    EXPECT_EQ(forest.predict(x), y);
+
+    o.splits = Splits::binned;
+    const DecisionTree binned = RandomForest::fit(x, y, classes, o).trees().at(0);
+    binned_differs += binned.nodes[0].threshold != tree.nodes[0].threshold;
+  }
+  EXPECT_GE(binned_differs, 3);  // the vectors tell the two apart
+}
+
 // Four classes in the quadrants of features 0 and 1, with three noise features.
 struct Toy {
   FeatureMatrix x;
@@ -150,7 +226,7 @@ TEST(Forest, WhatTheProgressCallbackThrowsStopsTheFit) {
                                    if (done == 3) throw std::runtime_error("cancelled");
                                  }),
                std::runtime_error);
-  EXPECT_LT(calls, 50);
+  EXPECT_EQ(calls, 3);  // not called again, whichever thread built the next tree
 }
 
 }  // namespace

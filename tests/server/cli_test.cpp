@@ -376,15 +376,20 @@ CliRun reference_job(const std::string& type, const nlohmann::json& params,
 }
 
 // Issue 6: the forest's accuracy within 1 point of scikit-learn's on the held-out trials, its
-// five most important joints the same, importances summing to 1, and a seed that reproduces it.
-TEST(CliJob, JointRankingOnTheReferenceStudyAgreesWithScikitLearn) {
+// five most important joints the same, importances summing to 1, and a seed that reproduces it;
+// with binned splits and (issue 17) exact ones.
+class JointRanking : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(JointRanking, OnTheReferenceStudyAgreesWithScikitLearn) {
   const auto run = [](const test::TempDir& out) {
-    const CliRun r = reference_job("joint-ranking", {}, "--out " + quote(out.path().string()));
+    const CliRun r = reference_job("joint-ranking", {{"splits", GetParam()}},
+                                   "--out " + quote(out.path().string()));
     EXPECT_EQ(r.code, 0) << r.err;
     return nlohmann::json::parse(test::read_file(out / "result.json"));
   };
   test::TempDir out, again;
   const auto result = run(out);
+  EXPECT_EQ(result.at("forest").at("splits"), GetParam());
   const auto oracle = test::load_json("reference-2p/reference-2p.oracle.json");
   const auto& reference = oracle.at("random_forest");
   EXPECT_EQ(result.at("split").at("train_rows"), reference.at("train_rows"));
@@ -407,6 +412,39 @@ TEST(CliJob, JointRankingOnTheReferenceStudyAgreesWithScikitLearn) {
   EXPECT_NE(svg.find("data-category=\"" + result.at("ranking")[0].get<std::string>() + "\""),
             std::string::npos);
   EXPECT_EQ(run(again).at("feature_importance"), result.at("feature_importance"));  // bit for bit
+}
+
+INSTANTIATE_TEST_SUITE_P(CliJob, JointRanking, ::testing::Values("binned", "exact"));
+
+// Issue 17 item 3: "cv": K gives K fold accuracies beside the held-out split's, their mean and
+// numpy's standard deviation; on whole trials they are near the held-out trials' accuracy.
+TEST(CliJob, JointRankingCrossValidatesInKFolds) {
+  for (const char* split : {"trial", "random"}) {
+    const CliRun r =
+        reference_job("joint-ranking", {{"cv", 3}, {"trees", 20}, {"split", split}}, "--json");
+    ASSERT_EQ(r.code, 0) << r.err;
+    const auto result = nlohmann::json::parse(r.out);
+    const auto& cv = result.at("cv");
+    EXPECT_EQ(cv.at("folds"), 3);
+    const auto acc = cv.at("fold_accuracy").get<std::vector<double>>();
+    ASSERT_EQ(acc.size(), 3u);
+    const double mean = (acc[0] + acc[1] + acc[2]) / 3;
+    EXPECT_NEAR(cv.at("accuracy_mean").get<double>(), mean, 1e-15);
+    double sq = 0;
+    for (const double a : acc) sq += (a - mean) * (a - mean);
+    EXPECT_NEAR(cv.at("accuracy_sd").get<double>(), std::sqrt(sq / 3), 1e-15);
+    for (const double a : acc) {
+      EXPECT_GT(a, 0.5) << split;  // 36 movements: chance is 3 %
+      EXPECT_LE(a, 1.0) << split;
+    }
+    if (std::string(split) == "trial")  // whole trials held out, as the held-out split does
+      EXPECT_NEAR(mean, result.at("accuracy").get<double>(), 0.1);
+    else  // neighbouring frames on both sides: near perfect, as the paper's
+      EXPECT_GT(mean, 0.95);
+  }
+  const CliRun bad = reference_job("joint-ranking", {{"cv", 1}}, "--json");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("/cv"), std::string::npos) << bad.err;
 }
 
 // Issue 6: the paper's six joints predict the other nine within 10 % of scikit-learn's
@@ -452,10 +490,12 @@ TEST(CliJob, SensorReductionOnTheReferenceStudyIsAsGoodAsScikitLearn) {
 }
 
 // Issue 17 item 5: a job's result is the same bytes on one thread or two; only provenance's
-// times and thread count differ.
+// times and thread count differ. With item 3's cross-validation: RMSE and VAF per fold.
 TEST(CliJob, SensorReductionGivesTheSameBytesOnOneThreadOrTwo) {
   const nlohmann::json params{
-      {"input_joints", {"T_IP", "I_MCP", "I_PIP", "M_MCP", "L_MCP", "L_PIP"}}, {"epochs", 20}};
+      {"input_joints", {"T_IP", "I_MCP", "I_PIP", "M_MCP", "L_MCP", "L_PIP"}},
+      {"epochs", 20},
+      {"cv", 2}};
   const auto run = [&](int threads) {
     const CliRun r =
         reference_job("sensor-reduction", params, "--json --threads " + std::to_string(threads));
@@ -468,7 +508,16 @@ TEST(CliJob, SensorReductionGivesTheSameBytesOnOneThreadOrTwo) {
     return result.dump();
   };
   const std::string one = run(1);
-  EXPECT_GT(one.size(), 1000u);
+  const auto cv = nlohmann::json::parse(one).at("cv");
+  EXPECT_EQ(cv.at("folds"), 2);
+  for (const char* name : {"rmse_deg", "vaf_percent"}) {
+    const auto folds = cv.at(std::string("fold_") + name).get<std::vector<double>>();
+    ASSERT_EQ(folds.size(), 2u) << name;
+    EXPECT_NEAR(cv.at(std::string(name) + "_mean").get<double>(), (folds[0] + folds[1]) / 2, 1e-12);
+    EXPECT_NEAR(cv.at(std::string(name) + "_sd").get<double>(), std::abs(folds[0] - folds[1]) / 2,
+                1e-12);
+  }
+  EXPECT_GT(cv.at("fold_vaf_percent")[0].get<double>(), 50.0);
   EXPECT_EQ(one, run(2));
   EXPECT_EQ(handlab("job run sensor-reduction --csv x.csv --json --threads 0").code, 2);
 }

@@ -13,44 +13,75 @@ namespace handlab::api {
 
 using nlohmann::json;
 
+namespace {
+
+// The frames of a learning set that `take` picks, as features and movement labels.
+struct Rows {
+  analysis::FeatureMatrix x;
+  std::vector<int> y;
+};
+template <class Take>
+Rows rows_where(const LearningSet& set, Take take) {
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < set.trial.size(); ++i) n += take(i);
+  Rows r{analysis::FeatureMatrix(static_cast<Eigen::Index>(n), set.x.cols()), {}};
+  r.y.reserve(n);
+  for (std::size_t i = 0; i < set.trial.size(); ++i)
+    if (take(i)) {
+      r.x.row(static_cast<Eigen::Index>(r.y.size())) =
+          set.x.row(static_cast<Eigen::Index>(i)).cast<float>();
+      r.y.push_back(set.movement[i]);
+    }
+  return r;
+}
+
+}  // namespace
+
 JobOutput run_joint_ranking_job(const json& given, const JobInput& input,
                                 const JobControl& control) {
   using analysis::kJoints;
-  json params{{"filter_hz", 5.0}, {"trees", 100},     {"max_features", 0},
-              {"seed", 0},        {"split", "trial"}, {"test_fraction", 0.2}};
+  json params{{"filter_hz", 5.0}, {"trees", 100},     {"max_features", 0},    {"splits", "binned"},
+              {"seed", 0},        {"split", "trial"}, {"test_fraction", 0.2}, {"cv", nullptr}};
   params.update(given);
   const auto seed = params.at("seed").get<std::uint64_t>();
   const std::vector<analysis::Quats> joints =
       job_joints(input, detail::filter_param(params), control, 0.2);
   const LearningSet set =
       learning_set(input, joints, params.at("split"), params.at("test_fraction"), seed);
+  const int folds = params.at("cv").is_null() ? 0 : params.at("cv").get<int>();
+  const std::vector<int> fold =
+      folds ? cv_folds(set, params.at("split"), folds, seed, input.source) : std::vector<int>{};
 
-  const std::size_t n_test = set.test_rows(), n_train = set.test.size() - n_test;
-  analysis::FeatureMatrix train(static_cast<Eigen::Index>(n_train), set.x.cols()),
-      test(static_cast<Eigen::Index>(n_test), set.x.cols());
-  std::vector<int> y_train, y_test;
-  for (std::size_t i = 0; i < set.test.size(); ++i) {
-    const auto row = set.x.row(static_cast<Eigen::Index>(i)).cast<float>();
-    if (set.test[i]) {
-      test.row(static_cast<Eigen::Index>(y_test.size())) = row;
-      y_test.push_back(set.movement[i]);
-    } else {
-      train.row(static_cast<Eigen::Index>(y_train.size())) = row;
-      y_train.push_back(set.movement[i]);
-    }
-  }
   analysis::ForestOptions o;
   o.trees = params.at("trees");
   o.max_features = params.at("max_features");
+  o.splits = params.at("splits") == "exact" ? analysis::Splits::exact : analysis::Splits::binned;
   o.seed = seed;
   o.threads = control.threads;
-  const analysis::RandomForest forest = analysis::RandomForest::fit(
-      train, y_train, static_cast<int>(set.movements.size()), o, [&](int built) {
-        control.check();
-        control.progress(0.2 + 0.75 * built / o.trees,
-                         "tree " + std::to_string(built) + " of " + std::to_string(o.trees));
-      });
-  const double accuracy = analysis::accuracy(y_test, forest.predict(test));
+  // The held-out split's forest, then one per fold; each its share of the progress.
+  const double share = 0.75 / (folds + 1);
+  int fits = 0;
+  const auto fit = [&](const Rows& train, const std::string& what) {
+    const double from = 0.2 + share * fits++;
+    return analysis::RandomForest::fit(
+        train.x, train.y, static_cast<int>(set.movements.size()), o, [&](int built) {
+          control.check();
+          control.progress(from + share * built / o.trees, what + "tree " + std::to_string(built) +
+                                                               " of " + std::to_string(o.trees));
+        });
+  };
+  const analysis::RandomForest forest =
+      fit(rows_where(set, [&](auto i) { return !set.test[i]; }), "");
+  const Rows test = rows_where(set, [&](auto i) { return set.test[i]; });
+  const double accuracy = analysis::accuracy(test.y, forest.predict(test.x));
+  std::vector<double> fold_accuracy;
+  for (int f = 0; f < folds; ++f) {
+    const std::string what =
+        "fold " + std::to_string(f + 1) + " of " + std::to_string(folds) + ": ";
+    const auto model = fit(rows_where(set, [&](auto i) { return fold[i] != f; }), what);
+    const Rows held = rows_where(set, [&](auto i) { return fold[i] == f; });
+    fold_accuracy.push_back(analysis::accuracy(held.y, model.predict(held.x)));
+  }
 
   const Eigen::VectorXd& fi = forest.feature_importances();
   std::vector<double> joint(kJoints, 0.0);
@@ -83,15 +114,18 @@ JobOutput run_joint_ranking_job(const json& given, const JobInput& input,
   for (const auto& t : forest.trees()) nodes += t.nodes.size();
   JobOutput out;
   out.figures.push_back(std::move(bars));
-  out.result = {{"job", "joint-ranking"},
-                {"params", params},
-                {"accuracy", accuracy},
-                {"feature_importance", std::vector<double>(fi.data(), fi.data() + fi.size())},
-                {"joint_importance", std::move(joint_importance)},
-                {"ranking", std::move(ranking)},
-                {"split", set.split},
-                {"classes", set.movements},
-                {"forest", {{"trees", o.trees}, {"nodes", nodes}, {"seed", seed}}}};
+  out.result = {
+      {"job", "joint-ranking"},
+      {"params", params},
+      {"accuracy", accuracy},
+      {"feature_importance", std::vector<double>(fi.data(), fi.data() + fi.size())},
+      {"joint_importance", std::move(joint_importance)},
+      {"ranking", std::move(ranking)},
+      {"split", set.split},
+      {"classes", set.movements},
+      {"forest",
+       {{"trees", o.trees}, {"nodes", nodes}, {"seed", seed}, {"splits", params.at("splits")}}}};
+  if (folds) out.result["cv"] = cv_summary(folds, "accuracy", fold_accuracy);
   control.progress(1.0, "done");
   return out;
 }

@@ -3,6 +3,8 @@
 #include <handlab/analysis/rotation.h>
 #include <handlab/api/errors.h>
 
+#include <cmath>
+#include <limits>
 #include <map>
 #include <numeric>
 
@@ -75,6 +77,50 @@ LearningSet learning_set(const JobInput& input, const std::vector<analysis::Quat
                          (n_test == 0 ? "test on" : "train on") +
                          (split == "trial" ? " (it needs 2 or more trials of a movement)" : ""));
   return s;
+}
+
+std::vector<int> cv_folds(const LearningSet& set, const std::string& split, int k,
+                          std::uint64_t seed, const std::string& source) {
+  const bool by_trial = split == "trial";
+  // The units dealt to the folds, per movement: trials, or frames.
+  std::vector<std::vector<std::size_t>> units(set.movements.size());
+  std::size_t last_trial = std::numeric_limits<std::size_t>::max();
+  for (std::size_t i = 0; i < set.trial.size(); ++i) {
+    auto& mine = units[static_cast<std::size_t>(set.movement[i])];
+    if (!by_trial)
+      mine.push_back(i);
+    else if (set.trial[i] != last_trial)  // a trial's frames are consecutive
+      mine.push_back(set.trial[i]);
+    last_trial = set.trial[i];
+  }
+  analysis::Random rng(analysis::stream_seed(seed, 0xCF));
+  std::vector<int> fold_of_unit(by_trial ? set.trial.back() + 1 : set.trial.size(), 0);
+  std::size_t dealt = 0;
+  for (auto& list : units) {
+    for (std::size_t i = list.size(); i > 1; --i)
+      std::swap(list[i - 1], list[rng.below(static_cast<std::uint32_t>(i))]);
+    for (const std::size_t u : list)
+      fold_of_unit[u] = static_cast<int>(dealt++ % static_cast<std::size_t>(k));
+  }
+  if (dealt < static_cast<std::size_t>(k))
+    throw InputError(source, 0, "/params/cv",
+                     std::to_string(k) + " folds need " + std::to_string(k) + " or more " +
+                         (by_trial ? "recorded trials" : "frames") + "; the input has " +
+                         std::to_string(dealt));
+  std::vector<int> fold(set.trial.size());
+  for (std::size_t i = 0; i < fold.size(); ++i) fold[i] = fold_of_unit[by_trial ? set.trial[i] : i];
+  return fold;
+}
+
+nlohmann::json cv_summary(int k, const std::string& name, const std::vector<double>& per_fold) {
+  double mean = 0.0, sq = 0.0;
+  for (const double v : per_fold) mean += v;
+  mean /= static_cast<double>(per_fold.size());
+  for (const double v : per_fold) sq += (v - mean) * (v - mean);
+  return {{"folds", k},
+          {"fold_" + name, per_fold},
+          {name + "_mean", mean},
+          {name + "_sd", std::sqrt(sq / static_cast<double>(per_fold.size()))}};
 }
 
 }  // namespace handlab::api

@@ -61,9 +61,11 @@ Eigen::MatrixXd angle_errors_deg(const Eigen::MatrixXd& y, const Eigen::MatrixXd
 
 double rms(const Eigen::MatrixXd& e) { return std::sqrt(e.array().square().mean()); }
 
-// With test_vaf, the test VAF (eq. 8, total) after every epoch (the sweeps' curves).
-Fit fit_network(const LearningSet& set, const std::vector<int>& inputs, const json& params,
-                const JobControl& control, std::vector<double>* test_vaf = nullptr) {
+// Trained on the rows `test` does not hold out, tested on the others. With test_vaf, the test
+// VAF (eq. 8, total) after every epoch (the sweeps' curves).
+Fit fit_network(const LearningSet& set, const std::vector<bool>& test_rows,
+                const std::vector<int>& inputs, const json& params, const JobControl& control,
+                std::vector<double>* test_vaf = nullptr) {
   Fit f;
   f.inputs = inputs;
   for (int j = 0; j < kJoints; ++j)
@@ -78,8 +80,8 @@ Fit fit_network(const LearningSet& set, const std::vector<int>& inputs, const js
     return c;
   };
   std::vector<Eigen::Index> train, test;
-  for (std::size_t i = 0; i < set.test.size(); ++i)
-    (set.test[i] ? test : train).push_back(static_cast<Eigen::Index>(i));
+  for (std::size_t i = 0; i < test_rows.size(); ++i)
+    (test_rows[i] ? test : train).push_back(static_cast<Eigen::Index>(i));
   const auto in = columns(f.inputs), out = columns(f.outputs);
   const analysis::Network::Matrix x_train = set.x(train, in).cast<float>(),
                                   y_train = set.x(train, out).cast<float>(),
@@ -137,7 +139,8 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
               {"hidden", 20},          {"activation", "sigmoid"},
               {"learning_rate", 0.01}, {"batch", 256},
               {"epochs", 250},         {"l2", 1e-4},
-              {"top_joints", 5},       {"candidates", 5}};
+              {"top_joints", 5},       {"candidates", 5},
+              {"cv", nullptr}};
   params.update(given);
   const auto joints = job_joints(input, detail::filter_param(params), control, 0.1);
   const LearningSet set = learning_set(input, joints, params.at("split"),
@@ -146,7 +149,8 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
   json combinations = json::array();
   Fit best;
   if (params.contains("input_joints")) {
-    best = fit_network(set, joints_of(params.at("input_joints"), "/input_joints"), params, control);
+    best = fit_network(set, set.test, joints_of(params.at("input_joints"), "/input_joints"), params,
+                       control);
   } else {
     // The ranking: given, or from the forest (as the joint-ranking job).
     std::vector<int> ranking;
@@ -174,7 +178,7 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
       inputs.push_back(ranking[top + c]);
       control.progress(0.15 + 0.75 * static_cast<double>(c) / static_cast<double>(n),
                        "network with " + joint_name(ranking[top + c]));
-      Fit f = fit_network(set, inputs, params, control);
+      Fit f = fit_network(set, set.test, inputs, params, control);
       combinations.push_back({{"input_joints", names(f.inputs)}, {"test_rmse_deg", f.test_rmse}});
       if (c == 0 || f.test_rmse < best.test_rmse) best = std::move(f);
     }
@@ -187,7 +191,7 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
           layout.count(kJointTable[static_cast<std::size_t>(j)].child))
         extended.push_back(j);
     if (extended.size() > best.inputs.size()) {
-      best = fit_network(set, extended, params, control);
+      best = fit_network(set, set.test, extended, params, control);
       combinations.push_back({{"input_joints", names(best.inputs)},
                               {"test_rmse_deg", best.test_rmse},
                               {"shared", true}});
@@ -214,7 +218,7 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
     const auto curve = [&](const std::string& group, const std::string& label, json p) {
       control.progress(0.9, "sweep: " + label);
       std::vector<double> vaf;
-      fit_network(set, best.inputs, p, control, &vaf);
+      fit_network(set, set.test, best.inputs, p, control, &vaf);
       sweeps[group].push_back({{"activation", p["activation"]},
                                {"learning_rate", p["learning_rate"]},
                                {"test_vaf_percent", vaf}});
@@ -230,6 +234,25 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
       p["learning_rate"] = lr;
       curve("learning_rates", "learning rate " + std::to_string(lr), p);
     }
+  }
+
+  // K-fold cross-validation of the chosen inputs: a network per fold, tested on it.
+  json cv = nullptr;
+  if (!params.at("cv").is_null()) {
+    const int folds = params.at("cv");
+    const std::vector<int> fold =
+        cv_folds(set, params.at("split"), folds, params.at("seed"), input.source);
+    std::vector<double> rmse, vaf;
+    for (int k = 0; k < folds; ++k) {
+      control.progress(0.9, "fold " + std::to_string(k + 1) + " of " + std::to_string(folds));
+      std::vector<bool> held(fold.size());
+      for (std::size_t i = 0; i < fold.size(); ++i) held[i] = fold[i] == k;
+      const Fit f = fit_network(set, held, best.inputs, params, control);
+      rmse.push_back(f.test_rmse);
+      vaf.push_back(analysis::variance_accounted_for(f.y_test, f.y_hat).total);
+    }
+    cv = cv_summary(folds, "rmse_deg", rmse);
+    cv.update(cv_summary(folds, "vaf_percent", vaf));
   }
 
   // Per movement × predicted joint, over the test rows.
@@ -332,6 +355,7 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
                 {"epochs", best.curve.loss.size()},
                 {"model", best.net.to_json()}};
   if (!sweeps.is_null()) out.result["sweeps"] = std::move(sweeps);
+  if (!cv.is_null()) out.result["cv"] = std::move(cv);
   control.progress(1.0, "done");
   return out;
 }

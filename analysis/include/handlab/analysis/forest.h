@@ -4,12 +4,14 @@
 // their leaves are pure, mean-decrease-in-impurity importances, class probabilities averaged
 // over the trees.
 //
-// Inside, each feature is coded once into at most 256 bins: a feature with at most 256 distinct
-// values gets one bin per value, so its splits are exactly scikit-learn's (midpoints between
-// consecutive values present in the node); one with more is cut at quantiles, and splits fall
-// between the bins present in the node. A node's candidate splits then come from a class
-// histogram per bin (large nodes) or a sort of the node's (bin, class) keys (small ones), instead
-// of a sort of the feature values at every node.
+// Inside, each feature is coded once into bins. With exact splits every distinct value is a bin
+// (a 32-bit rank), so the splits are scikit-learn's: midpoints between consecutive values present
+// in the node, values within 1e-7 of each other taken as one (its FEATURE_THRESHOLD). Binned
+// splits (the faster default) code a feature into at most 256 bins: one per value when it has at
+// most 256 distinct values (exact again), else cut at quantiles, splits falling between the bins
+// present in the node. A node's candidate splits come from a class histogram per bin (large
+// nodes) or a sort of the node's (bin, class) integer keys (small ones), instead of a sort of the
+// feature values at every node.
 #include <Eigen/Dense>
 #include <cstdint>
 #include <functional>
@@ -20,13 +22,16 @@ namespace handlab::analysis {
 
 using FeatureMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic>;  // samples × features
 
+enum class Splits { binned, exact };
+
 struct ForestOptions {
   int trees = 100;
   int max_features = 0;  // features tried per split; 0: ⌊√p⌋
   bool bootstrap = true;
   std::uint64_t seed = 0;
   int threads = 2;
-  int max_bins = 256;  // 2..256
+  Splits splits = Splits::binned;
+  int max_bins = 256;  // 2..256, binned splits
 };
 
 struct DecisionTree {
@@ -43,6 +48,7 @@ struct DecisionTree {
 
 class RandomForest {
  public:
+  using Trees = std::vector<DecisionTree>;
   // x: samples × features; y: labels 0..n_classes−1. tree_done(n) runs after each tree (on a
   // worker, one call at a time) with the number built; what it throws stops the fit and is
   // rethrown here (a cancelled job). Throws std::invalid_argument for unusable input.
@@ -54,11 +60,11 @@ class RandomForest {
   std::vector<int> predict(const FeatureMatrix& x) const;       // most probable, lowest on ties
   // Mean decrease in impurity per feature, normalised to sum 1 (all zero when no tree split).
   const Eigen::VectorXd& feature_importances() const { return importances_; }
-  const std::vector<DecisionTree>& trees() const { return trees_; }
+  const Trees& trees() const { return trees_; }
   int classes() const { return classes_; }
 
  private:
-  std::vector<DecisionTree> trees_;
+  Trees trees_;
   Eigen::VectorXd importances_;
   int classes_ = 0;
 };

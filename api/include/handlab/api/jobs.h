@@ -121,4 +121,13 @@ struct LearningSet {
 LearningSet learning_set(const JobInput& input, const std::vector<analysis::Quats>& joints,
                          const std::string& split, double test_fraction, std::uint64_t seed);
 
+// K-fold cross-validation: each frame's fold, 0..k−1. Frame-level ("random") splits are
+// stratified by movement (each movement's frames shuffled, then dealt to the folds in turn);
+// trial splits keep each recorded trial (participant, movement, repetition) in one fold, each
+// movement's trials shuffled and dealt in turn. Throws InputError when a fold would be empty.
+std::vector<int> cv_folds(const LearningSet& set, const std::string& split, int k,
+                          std::uint64_t seed, const std::string& source);
+// Mean and standard deviation (numpy's default, over the folds: ddof 0) of per-fold values.
+nlohmann::json cv_summary(int k, const std::string& name, const std::vector<double>& per_fold);
+
 }  // namespace handlab::api
