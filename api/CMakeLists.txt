@@ -10,10 +10,12 @@ set(HANDLAB_EMBEDDED_FILES schemas/protocol.schema.json schemas/participant.sche
     schemas/pipeline-run.schema.json schemas/jobs/pca.schema.json
     schemas/jobs/joint-angles.schema.json schemas/jobs/validation.schema.json
     schemas/jobs/joint-ranking.schema.json schemas/jobs/sensor-reduction.schema.json
-    schemas/jobs/autoencoder.schema.json schemas/session-model.schema.json schemas/hand-points.schema.json
+    schemas/jobs/autoencoder.schema.json schemas/jobs/report.schema.json
+    schemas/session-model.schema.json schemas/hand-points.schema.json
     schemas/token.schema.json schemas/login.schema.json schemas/answers.schema.json
     schemas/trial-event.schema.json
-    api/protocols/shenoy2022.json)
+    api/protocols/shenoy2022.json api/pipelines/shenoy2022.pipeline.json
+    api/pipelines/shenoy2022-grouped.pipeline.json)
 set(embedded_cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_files.cpp)
 list(TRANSFORM HANDLAB_EMBEDDED_FILES PREPEND ${CMAKE_SOURCE_DIR}/ OUTPUT_VARIABLE embedded_deps)
 add_custom_command(
@@ -65,6 +67,7 @@ add_library(handlab_api
   src/jobs/learning.cpp
   src/jobs/joint_ranking.cpp
   src/jobs/sensor_reduction.cpp
+  src/jobs/report.cpp
   src/jobs/autoencoder.cpp
   src/reduced.cpp
   src/figures/svg.cpp

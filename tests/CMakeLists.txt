@@ -36,7 +36,7 @@ handlab_test(storage_tests
   LIBS handlab_storage SQLite::SQLite3)
 
 handlab_test(server_tests
-  SOURCES server/cli_test.cpp server/http_test.cpp server/rest_test.cpp server/imports_api_test.cpp
+  SOURCES server/cli_test.cpp server/paper_test.cpp server/http_test.cpp server/rest_test.cpp server/imports_api_test.cpp
           server/liberty_codec_test.cpp server/liberty_emulator_test.cpp server/liberty_driver_test.cpp
           server/simulated_tracker_test.cpp server/recorder_test.cpp
           server/feed_test.cpp server/acquisition_api_test.cpp server/live_api_test.cpp

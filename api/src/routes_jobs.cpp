@@ -284,6 +284,24 @@ void Router::add_job_routes() {
          return r;
        }})
       .returns_media(200, "text/csv");
+  add({"GET", "/api/v1/jobs/{id}/documents/{file}",
+       "a document of the job, e.g. a report's report.html (self-contained, printable) or "
+       "report.pdf",
+       Role::viewer, "", "",
+       [](Context& c) {
+         const storage::Job j = existing(c);
+         const auto d = storage::find_job_document(c.db, j.id, c.params.at("file"));
+         if (!d)
+           throw NotFound("job " + std::to_string(j.id) + " has no document '" +
+                          c.params.at("file") + "'");
+         Response r{200, d->media_type, d->content, {}, {}};
+         // Our own markup and inline SVG, styled inline: nothing else runs or loads.
+         r.headers.emplace_back("Content-Security-Policy",
+                                "default-src 'none'; style-src 'unsafe-inline'; img-src data:");
+         r.headers.emplace_back("Cache-Control", "private, max-age=31536000, immutable");
+         return r;
+       }})
+      .returns_media(200, "text/html application/pdf");
   add({"GET", "/api/v1/jobs/{id}/events",
        "Server-Sent Events: progress of the job until it ends (then an end event)", Role::viewer,
        "", "",

@@ -54,10 +54,12 @@ class AtomicFile {
 int job_threads(const Args& a);
 // The sessions of --session ID[,ID...] or of every session of --participant CODE, sorted.
 std::vector<std::int64_t> requested_sessions(const Args& a, storage::Database& db);
-// A job's result.json, each figure as NAME.svg, .png, .pdf and .json (its data), and each table
-// as NAME.csv, into `dir` (created), each file replaced only when complete.
+// A job's result.json, each figure as NAME.svg, .png, .pdf and .json (its data), each table as
+// NAME.csv and each document by its name (report.html), into `dir` (created), each file replaced
+// only when complete.
 void write_job_files(const std::filesystem::path& dir, const nlohmann::json& result,
                      const std::vector<storage::JobFigure>& figures,
-                     const std::vector<std::pair<std::string, std::string>>& tables);
+                     const std::vector<std::pair<std::string, std::string>>& tables,
+                     const std::vector<storage::JobDocument>& documents);
 
 }  // namespace handlab::server::detail

@@ -716,6 +716,7 @@ struct HttpServer::Impl {
 HttpServer::HttpServer(HttpConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {
   storage::Database db = storage::Database::open(impl_->config.db_path);  // migrate once, here
   api::ensure_default_protocol(db);
+  api::ensure_preset_pipelines(db);
   if (const int n = storage::mark_interrupted_trials(db); n > 0)  // left by a crash
     std::cerr << "handlab serve: " << n << " trial(s) left recording are now interrupted\n";
   impl_->routes();

@@ -202,6 +202,34 @@ std::optional<std::string> find_job_table(Database& db, Id job, const std::strin
   return one<std::string>(s, [](const Statement& r) { return r.text(0); });
 }
 
+void put_job_document(Database& db, Id job, const JobDocument& d) {
+  db.statement(
+        "INSERT OR REPLACE INTO job_documents (job_id, name, media_type, content) "
+        "VALUES (?1, ?2, ?3, ?4)")
+      .bind(1, job)
+      .bind(2, d.name)
+      .bind(3, d.media_type)
+      .bind_blob(4, std::as_bytes(std::span(d.content.data(), d.content.size())))
+      .run();
+}
+
+std::vector<std::string> job_document_names(Database& db, Id job) {
+  auto& s = db.statement("SELECT name FROM job_documents WHERE job_id = ?1 ORDER BY name");
+  s.bind(1, job);
+  return all<std::string>(s, [](const Statement& r) { return r.text(0); });
+}
+
+std::optional<JobDocument> find_job_document(Database& db, Id job, const std::string& name) {
+  auto& s = db.statement(
+      "SELECT name, media_type, content FROM job_documents WHERE job_id = ?1 AND name = ?2");
+  s.bind(1, job).bind(2, name);
+  return one<JobDocument>(s, [](const Statement& r) {
+    const auto b = r.blob(2);
+    return JobDocument{r.text(0), r.text(1),
+                       std::string(reinterpret_cast<const char*>(b.data()), b.size())};
+  });
+}
+
 // ---- pipelines ----
 
 namespace {

@@ -55,8 +55,9 @@ TEST(CrossValidation, MoreFoldsThanTrialsIsBadInputAndTheSummaryIsNumpys) {
     FAIL() << "no error";
   } catch (const InputError& e) {
     EXPECT_EQ(e.field(), "/params/cv");
-    EXPECT_NE(std::string(e.what()).find("10 folds need 10 or more recorded trials; the input has 4"),
-              std::string::npos)
+    EXPECT_NE(
+        std::string(e.what()).find("10 folds need 10 or more recorded trials; the input has 4"),
+        std::string::npos)
         << e.what();
   }
   // numpy: np.mean([0.5, 0.75, 1.0]) = 0.75, np.std(...) = 0.2041241452319315

@@ -14,6 +14,7 @@
 #include <map>
 #include <numbers>
 
+#include "cli_run.h"
 #include "test_data.h"
 #include "xdf_writer.h"
 
@@ -21,28 +22,6 @@ namespace handlab::server {
 namespace {
 
 namespace fs = std::filesystem;
-
-struct CliRun {
-  int code;
-  std::string out, err;
-};
-
-std::string quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
-// `shell` runs before the command in the same shell (e.g. a ulimit).
-CliRun handlab(const std::string& args, const std::string& shell = "") {
-  test::TempDir io;
-  const std::string cmd = shell + quote(HANDLAB_BINARY) + " " + args + " >" +
-                          quote((io / "out").string()) + " 2>" + quote((io / "err").string()) +
-                          " </dev/null";
-  const int status = std::system(cmd.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, test::read_file(io / "out"),
-          test::read_file(io / "err")};
-}
 
 const std::string kLong = test::data_path("vectors/pipeline_small/recording.long.csv").string();
 
@@ -368,13 +347,6 @@ TEST(CliJob, PcaOnTheReferenceStudyMatchesScikitLearn) {
 }
 
 // `handlab job run TYPE` on the shared reference study.
-CliRun reference_job(const std::string& type, const nlohmann::json& params,
-                     const std::string& more) {
-  return handlab("job run " + type + " --csv " +
-                 quote(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()) +
-                 (params.empty() ? "" : " --params " + quote(params.dump())) + " " + more);
-}
-
 // Issue 6: the forest's accuracy within 1 point of scikit-learn's on the held-out trials, its
 // five most important joints the same, importances summing to 1, and a seed that reproduces it;
 // with binned splits and (issue 17) exact ones.
@@ -416,37 +388,6 @@ TEST_P(JointRanking, OnTheReferenceStudyAgreesWithScikitLearn) {
 
 INSTANTIATE_TEST_SUITE_P(CliJob, JointRanking, ::testing::Values("binned", "exact"));
 
-// Issue 17 item 3: "cv": K gives K fold accuracies beside the held-out split's, their mean and
-// numpy's standard deviation; on whole trials they are near the held-out trials' accuracy.
-TEST(CliJob, JointRankingCrossValidatesInKFolds) {
-  for (const char* split : {"trial", "random"}) {
-    const CliRun r =
-        reference_job("joint-ranking", {{"cv", 3}, {"trees", 20}, {"split", split}}, "--json");
-    ASSERT_EQ(r.code, 0) << r.err;
-    const auto result = nlohmann::json::parse(r.out);
-    const auto& cv = result.at("cv");
-    EXPECT_EQ(cv.at("folds"), 3);
-    const auto acc = cv.at("fold_accuracy").get<std::vector<double>>();
-    ASSERT_EQ(acc.size(), 3u);
-    const double mean = (acc[0] + acc[1] + acc[2]) / 3;
-    EXPECT_NEAR(cv.at("accuracy_mean").get<double>(), mean, 1e-15);
-    double sq = 0;
-    for (const double a : acc) sq += (a - mean) * (a - mean);
-    EXPECT_NEAR(cv.at("accuracy_sd").get<double>(), std::sqrt(sq / 3), 1e-15);
-    for (const double a : acc) {
-      EXPECT_GT(a, 0.5) << split;  // 36 movements: chance is 3 %
-      EXPECT_LE(a, 1.0) << split;
-    }
-    if (std::string(split) == "trial")  // whole trials held out, as the held-out split does
-      EXPECT_NEAR(mean, result.at("accuracy").get<double>(), 0.1);
-    else  // neighbouring frames on both sides: near perfect, as the paper's
-      EXPECT_GT(mean, 0.95);
-  }
-  const CliRun bad = reference_job("joint-ranking", {{"cv", 1}}, "--json");
-  EXPECT_EQ(bad.code, 2);
-  EXPECT_NE(bad.err.find("/cv"), std::string::npos) << bad.err;
-}
-
 // Issue 6: the paper's six joints predict the other nine within 10 % of scikit-learn's
 // MLPRegressor's test RMSE, on its 8 stations.
 TEST(CliJob, SensorReductionOnTheReferenceStudyIsAsGoodAsScikitLearn) {
@@ -487,39 +428,6 @@ TEST(CliJob, SensorReductionOnTheReferenceStudyIsAsGoodAsScikitLearn) {
   const std::string heat = test::read_file(out / "rmse_by_movement_joint.svg");
   EXPECT_NE(heat.find("data-row=\"P1\" data-category=\"T_CMC\""), std::string::npos);
   EXPECT_EQ(test::read_file(out / "rmse_by_combination.png").substr(1, 3), "PNG");
-}
-
-// Issue 17 item 5: a job's result is the same bytes on one thread or two; only provenance's
-// times and thread count differ. With item 3's cross-validation: RMSE and VAF per fold.
-TEST(CliJob, SensorReductionGivesTheSameBytesOnOneThreadOrTwo) {
-  const nlohmann::json params{
-      {"input_joints", {"T_IP", "I_MCP", "I_PIP", "M_MCP", "L_MCP", "L_PIP"}},
-      {"epochs", 20},
-      {"cv", 2}};
-  const auto run = [&](int threads) {
-    const CliRun r =
-        reference_job("sensor-reduction", params, "--json --threads " + std::to_string(threads));
-    EXPECT_EQ(r.code, 0) << r.err;
-    auto result = nlohmann::json::parse(r.out);
-    EXPECT_EQ(result.at("provenance").at("threads"), threads);
-    EXPECT_EQ(result.at("provenance").at("seeds"), (nlohmann::json{{"/params/seed", 0}}));
-    for (const char* varies : {"threads", "started_at", "seconds"})
-      result["provenance"].erase(varies);
-    return result.dump();
-  };
-  const std::string one = run(1);
-  const auto cv = nlohmann::json::parse(one).at("cv");
-  EXPECT_EQ(cv.at("folds"), 2);
-  for (const char* name : {"rmse_deg", "vaf_percent"}) {
-    const auto folds = cv.at(std::string("fold_") + name).get<std::vector<double>>();
-    ASSERT_EQ(folds.size(), 2u) << name;
-    EXPECT_NEAR(cv.at(std::string(name) + "_mean").get<double>(), (folds[0] + folds[1]) / 2, 1e-12);
-    EXPECT_NEAR(cv.at(std::string(name) + "_sd").get<double>(), std::abs(folds[0] - folds[1]) / 2,
-                1e-12);
-  }
-  EXPECT_GT(cv.at("fold_vaf_percent")[0].get<double>(), 50.0);
-  EXPECT_EQ(one, run(2));
-  EXPECT_EQ(handlab("job run sensor-reduction --csv x.csv --json --threads 0").code, 2);
 }
 
 // The search: each candidate added to the top joints in turn, the best kept, then extended by

@@ -78,4 +78,25 @@ std::string svg_to_pdf(const std::string& svg) {
   return pdf;
 }
 
+std::string svg_pages_to_pdf(const std::vector<std::string>& pages) {
+  if (pages.empty()) throw std::invalid_argument("a PDF needs a page");
+  std::string pdf;
+  {
+    const Handle first(pages.front());
+    const std::unique_ptr<cairo_surface_t, void (*)(cairo_surface_t*)> surface(
+        cairo_pdf_surface_create_for_stream(append, &pdf, first.width, first.height),
+        cairo_surface_destroy);
+    const std::unique_ptr<cairo_t, void (*)(cairo_t*)> cr(cairo_create(surface.get()),
+                                                          cairo_destroy);
+    for (const auto& page : pages) {
+      const Handle h(page);
+      cairo_pdf_surface_set_size(surface.get(), h.width, h.height);
+      h.render(cr.get());
+      cairo_show_page(cr.get());
+    }
+    cairo_surface_finish(surface.get());
+  }
+  return pdf;
+}
+
 }  // namespace handlab::api::figures

@@ -8,11 +8,8 @@
 #include <sstream>
 
 namespace handlab::api::figures {
-namespace {
 
-constexpr const char* kFont = "DejaVu Sans, Helvetica, Arial, sans-serif";
-
-std::string escape(const std::string& s) {
+std::string xml_escape(const std::string& s) {
   std::string out;
   for (char c : s) {
     switch (c) {
@@ -34,6 +31,10 @@ std::string escape(const std::string& s) {
   }
   return out;
 }
+
+namespace {
+
+constexpr const char* kFont = "DejaVu Sans, Helvetica, Arial, sans-serif";
 
 std::string num(double v) {  // coordinates: 0.01 px is plenty
   char buf[32];
@@ -116,7 +117,7 @@ class Svg {
   void text(double x, double y, const std::string& t, int size, const std::string& anchor,
             const std::string& extra = "") {
     s_ << "<text x=\"" << num(x) << "\" y=\"" << num(y) << "\" font-size=\"" << size
-       << "\" text-anchor=\"" << anchor << "\"" << extra << ">" << escape(t) << "</text>\n";
+       << "\" text-anchor=\"" << anchor << "\"" << extra << ">" << xml_escape(t) << "</text>\n";
   }
   std::ostringstream& raw() { return s_; }
   std::string finish() {
@@ -188,7 +189,7 @@ std::string xy_svg(const Figure& f) {
     const auto& s = f.series[i];
     const std::string& c = palette()[i % palette().size()];
     auto& out = svg.raw();
-    out << "<g class=\"series\" data-label=\"" << escape(s.label) << "\" data-points=\""
+    out << "<g class=\"series\" data-label=\"" << xml_escape(s.label) << "\" data-points=\""
         << s.x.size() << "\">\n";
     std::string points;
     for (std::size_t k = 0; k < s.x.size() && k < s.y.size(); ++k)
@@ -241,8 +242,8 @@ std::string box_svg(const Figure& f) {
     const double mid = x0 + w / 2;
     const std::string& colour = palette()[g % palette().size()];
     auto& out = svg.raw();
-    out << "<g class=\"box\" data-category=\"" << escape(b.category) << "\" data-group=\""
-        << escape(b.group) << "\">\n";
+    out << "<g class=\"box\" data-category=\"" << xml_escape(b.category) << "\" data-group=\""
+        << xml_escape(b.group) << "\">\n";
     svg.line(mid, y(b.low), mid, y(b.q1), "black", 1);
     svg.line(mid, y(b.q3), mid, y(b.high), "black", 1);
     svg.line(x0 + w * 0.25, y(b.low), x0 + w * 0.75, y(b.low), "black", 1);
@@ -283,14 +284,14 @@ std::string bar_svg(const Figure& f) {
     const Series& s = f.series[i];
     labels.push_back(s.label);
     auto& out = svg.raw();
-    out << "<g class=\"series\" data-label=\"" << escape(s.label) << "\" fill=\""
+    out << "<g class=\"series\" data-label=\"" << xml_escape(s.label) << "\" fill=\""
         << palette()[i % palette().size()] << "\">\n";
     for (std::size_t c = 0; c < s.y.size() && c < f.categories.size(); ++c) {
       const double top = y(std::max(s.y[c], 0.0)), base = y(std::min(s.y[c], 0.0));
       out << "<rect x=\""
           << num(p.left + slot * (static_cast<double>(c) + 0.1) + w * static_cast<double>(i))
           << "\" y=\"" << num(top) << "\" width=\"" << num(w * 0.9) << "\" height=\""
-          << num(std::max(0.5, base - top)) << "\" data-category=\"" << escape(f.categories[c])
+          << num(std::max(0.5, base - top)) << "\" data-category=\"" << xml_escape(f.categories[c])
           << "\" data-value=\"" << s.y[c] << "\"/>\n";
     }
     out << "</g>\n";
@@ -340,9 +341,9 @@ std::string heatmap_svg(const Figure& f) {
       const double t = (v - lo) / (hi - lo);
       out << "<rect x=\"" << num(left) << "\" y=\"" << num(top) << "\" width=\"" << num(cw)
           << "\" height=\"" << num(ch) << "\" fill=\""
-          << (std::isfinite(v) ? viridis(t) : "#ffffff") << "\" data-row=\"" << escape(f.rows[r])
-          << "\" data-category=\"" << escape(f.categories[c]) << "\" data-value=\"" << v
-          << "\"/>\n";
+          << (std::isfinite(v) ? viridis(t) : "#ffffff") << "\" data-row=\""
+          << xml_escape(f.rows[r]) << "\" data-category=\"" << xml_escape(f.categories[c])
+          << "\" data-value=\"" << v << "\"/>\n";
       if (std::isfinite(v) && font >= 7) {
         char buf[16];
         std::snprintf(buf, sizeof buf, "%.1f", v);
@@ -410,7 +411,7 @@ std::string hand_svg(const Figure& f) {
       const std::string colour =
           f.hands[h].label == "mean" ? "#7f7f7f" : palette()[h % palette().size()];
       auto& out = svg.raw();
-      out << "<g class=\"hand\" data-label=\"" << escape(f.hands[h].label) << "\" data-view=\""
+      out << "<g class=\"hand\" data-label=\"" << xml_escape(f.hands[h].label) << "\" data-view=\""
           << views[v].name << "\">\n";
       for (const auto& digit : digits) {
         std::string line;

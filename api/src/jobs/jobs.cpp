@@ -31,6 +31,8 @@ JobOutput run_autoencoder_job(const nlohmann::json& params, const JobInput& inpu
                               const JobControl& control);  // jobs/autoencoder.cpp
 JobOutput run_sensor_reduction_job(const nlohmann::json& params, const JobInput& input,
                                    const JobControl& control);  // jobs/sensor_reduction.cpp
+JobOutput run_report_job(const nlohmann::json& params, const JobInput& input,
+                         const JobControl& control);  // jobs/report.cpp
 
 namespace {
 
@@ -63,6 +65,7 @@ constexpr JobType kJobTypes[] = {
      {2, 1, 450,
       "PCA of 45 exponential-map features wants ten frames or more per feature, from several "
       "movements"}},
+    {"report", run_report_job, {}},
     {"sensor-reduction", run_sensor_reduction_job, kNetworkAssumes},
     {"validation", run_validation_job, {}}};
 
@@ -287,6 +290,21 @@ storage::Id queue_job(storage::Database& db, const std::string& type, const nloh
   const storage::Id id = storage::insert_job(db, j);
   storage::audit(db, actor, "create", "job", id, detail);
   return id;
+}
+
+std::function<std::optional<PriorOutput>(const std::string&, const nlohmann::json&)> stored_outputs(
+    storage::Database& db, const std::vector<storage::Id>& sessions,
+    const std::string& samples_sha256) {
+  return [&db, inputs = nlohmann::json{{"sessions", sessions}}, samples_sha256](
+             const std::string& type, const nlohmann::json& params) -> std::optional<PriorOutput> {
+    const auto job =
+        storage::find_result(db, job_request_key(type, params, inputs), samples_sha256);
+    if (!job || !job->result) return std::nullopt;
+    PriorOutput out{nlohmann::json::parse(*job->result), {}};
+    for (const auto& name : storage::job_figure_names(db, job->id))
+      out.figures.emplace_back(name, storage::find_job_figure(db, job->id, name)->svg);
+    return out;
+  };
 }
 
 int default_job_threads() {

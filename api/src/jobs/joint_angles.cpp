@@ -57,14 +57,23 @@ JobOutput run_joint_angles_job(const json& given, const JobInput& input,
       job_joints(input, detail::filter_param(params), control, 0.8);
 
   std::size_t example = 0;
+  std::string example_note;
   if (params.contains("example_trial")) {
-    const auto& e = params.at("example_trial");
-    const io::TrialId want{e.at("participant"), e.at("movement"), e.at("trial")};
-    const auto it = std::find_if(input.trials.begin(), input.trials.end(),
-                                 [&](const JobTrial& t) { return t.samples.id == want; });
+    const auto& e = params.at("example_trial");  // its movement, maybe a participant and trial
+    const auto it = std::find_if(input.trials.begin(), input.trials.end(), [&](const JobTrial& t) {
+      return t.samples.id.movement == e.at("movement") &&
+             e.value("participant", t.samples.id.participant) == t.samples.id.participant &&
+             e.value("trial", t.samples.id.trial) == t.samples.id.trial;
+    });
+    // A movement alone (a preset's) falls back to the first trial; a trial named in full must be
+    // there.
+    if (it == input.trials.end() && (e.contains("participant") || e.contains("trial")))
+      throw InputError("params", 0, "/example_trial", "no trial " + e.dump() + " in the input");
     if (it == input.trials.end())
-      throw InputError("params", 0, "/example_trial", io::describe(want) + " is not in the input");
-    example = static_cast<std::size_t>(it - input.trials.begin());
+      example_note = "no trial of " + e.at("movement").get<std::string>() +
+                     " in the input: the first trial is drawn";
+    else
+      example = static_cast<std::size_t>(it - input.trials.begin());
   }
 
   std::array<std::vector<double>, kDisplayDofs> all;
@@ -140,6 +149,7 @@ JobOutput run_joint_angles_job(const json& given, const JobInput& input,
                 {"rom", std::move(rom)},
                 {"rom_by_participant", std::move(rom_by_participant)},
                 {"trials", std::move(trials)}};
+  if (!example_note.empty()) out.result["example_trial"] = example_note;
   return out;
 }
 

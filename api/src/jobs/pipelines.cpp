@@ -10,6 +10,26 @@
 
 namespace handlab::api {
 
+void ensure_preset_pipelines(storage::Database& db) {
+  for (const char* name : kPresetPipelines) {
+    const nlohmann::json doc =
+        nlohmann::json::parse(*embedded_file(std::string(name) + ".pipeline.json"));
+    const Pipeline p = parse_pipeline(doc, name);  // the shipped document obeys the schema
+    const auto stored = [&] {
+      const auto latest = storage::find_latest_pipeline(db, name);
+      return latest && latest->version >= p.version;
+    };
+    if (stored()) continue;       // read first: once stored, no write lock is taken
+    storage::Transaction tx(db);  // two servers starting together store it once
+    if (stored()) continue;
+    const storage::Id id =
+        storage::insert_pipeline(db, {0, p.name, p.version, doc.dump(), p.run_on, "handlab", ""});
+    storage::audit(db, "handlab", "create", "pipeline", id,
+                   "preset " + p.name + " v" + std::to_string(p.version));
+    tx.commit();
+  }
+}
+
 Pipeline parse_pipeline(const nlohmann::json& doc, const std::string& source) {
   validate_or_throw("pipeline.schema.json", doc, source);
   Pipeline p;

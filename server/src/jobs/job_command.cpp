@@ -61,7 +61,8 @@ std::vector<std::int64_t> requested_sessions(const Args& a, storage::Database& d
 
 void write_job_files(const std::filesystem::path& dir, const nlohmann::json& result,
                      const std::vector<storage::JobFigure>& figures,
-                     const std::vector<std::pair<std::string, std::string>>& tables) {
+                     const std::vector<std::pair<std::string, std::string>>& tables,
+                     const std::vector<storage::JobDocument>& documents) {
   fs::create_directories(dir);
   const auto write = [&](const std::string& name, const std::string& content) {
     AtomicFile file((dir / name).string());
@@ -75,7 +76,8 @@ void write_job_files(const std::filesystem::path& dir, const nlohmann::json& res
     write(f.name + ".json", f.data);
   }
   for (const auto& [name, csv] : tables) write(name + ".csv", csv);
-  write("result.json", result.dump(1) + "\n");
+  for (const auto& d : documents) write(d.name, d.content);
+  if (!result.is_null()) write("result.json", result.dump(1) + "\n");
 }
 
 const char* const kJobUsage =
@@ -83,8 +85,8 @@ const char* const kJobUsage =
                         [--boresight B.csv] [--rate HZ] [--params JSON | --params-file F]
                         [--out DIR] [--json] [--threads N]
 
-Runs an analysis job without a server. TYPE is joint-angles, pca or
-validation.
+Runs an analysis job without a server. TYPE is one of GET /api/v1/job-types:
+joint-angles, validation, pca, autoencoder, joint-ranking, sensor-reduction or report.
 
   --csv FILE        a recording in the long or wide CSV of SPEC §8 (FILE.gz is read as gzip)
   --boresight B.csv with --csv: the boresight (station,qw,qx,qy,qz; default identity)
@@ -132,6 +134,8 @@ int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& er
       db = storage::Database::open(a.get("--db", ""));
       const auto sessions = requested_sessions(a, *db);
       input = api::job_input(*db, sessions);
+      input.prior =
+          api::stored_outputs(*db, sessions, api::job_provenance(input).at("samples_sha256"));
     }
     const auto started = std::chrono::system_clock::now();
     api::JobControl control;
@@ -151,7 +155,7 @@ int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& er
       for (const auto& f : output.figures)
         figures.push_back(
             {f.name, api::figures::to_svg(f), api::figures::to_json(f).dump(1) + "\n"});
-      write_job_files(a.get("--out", ""), result, figures, output.tables);
+      write_job_files(a.get("--out", ""), result, figures, output.tables, output.documents);
     }
     if (a.has("--json")) out << result.dump() << '\n';
     return kExitOk;

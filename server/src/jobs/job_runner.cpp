@@ -82,10 +82,11 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
   };
   try {
     const json inputs = json::parse(job.inputs);
-    const api::JobInput input =
-        api::job_input(db, inputs.at("sessions").get<std::vector<std::int64_t>>());
+    const auto sessions = inputs.at("sessions").get<std::vector<std::int64_t>>();
+    api::JobInput input = api::job_input(db, sessions);
     json provenance = api::job_provenance(input);
     const std::string hash = provenance.at("samples_sha256");
+    input.prior = api::stored_outputs(db, sessions, hash);
     json result;
     if (const auto cached = storage::find_result(db, job.request_key, hash)) {
       result = json::parse(*cached->result);
@@ -96,6 +97,8 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
       }
       for (const auto& name : storage::job_table_names(db, cached->id))
         storage::put_job_table(db, job.id, name, *storage::find_job_table(db, cached->id, name));
+      for (const auto& name : storage::job_document_names(db, cached->id))
+        storage::put_job_document(db, job.id, *storage::find_job_document(db, cached->id, name));
     } else {
       api::JobOutput output = api::run_job(job.type, json::parse(job.params), input, control);
       result = std::move(output.result);
@@ -103,6 +106,7 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
         storage::put_job_figure(db, job.id, f.name, api::figures::to_svg(f),
                                 api::figures::to_json(f).dump());
       for (const auto& [name, csv] : output.tables) storage::put_job_table(db, job.id, name, csv);
+      for (const auto& d : output.documents) storage::put_job_document(db, job.id, d);
       provenance["job_id"] = job.id;
       provenance["attempt"] = job.attempts;
       provenance["started_at"] = started_at;

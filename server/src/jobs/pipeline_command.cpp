@@ -27,17 +27,26 @@ void write_stored(storage::Database& db, storage::Id job, const fs::path& dir) {
   std::vector<std::pair<std::string, std::string>> tables;
   for (const auto& name : storage::job_table_names(db, job))
     tables.emplace_back(name, *storage::find_job_table(db, job, name));
-  write_job_files(dir, json::parse(*storage::find_job(db, job)->result), figures, tables);
+  std::vector<storage::JobDocument> documents;
+  for (const auto& name : storage::job_document_names(db, job))
+    documents.push_back(*storage::find_job_document(db, job, name));
+  write_job_files(dir, json::parse(*storage::find_job(db, job)->result), figures, tables,
+                  documents);
+  // A report's documents also at the top of the pipeline's output.
+  if (!documents.empty()) write_job_files(dir.parent_path(), nullptr, {}, {}, documents);
 }
 
 }  // namespace
 
 const char* const kPipelineUsage =
-    R"(usage: handlab pipeline run FILE --db DB (--session ID[,ID...] | --participant CODE)
+    R"(usage: handlab pipeline run FILE|NAME --db DB (--session ID[,ID...] | --participant CODE)
                              [--out DIR] [--force] [--threads N]
 
 Runs a pipeline (schemas/pipeline.schema.json: named, versioned steps, each a job with its
-parameters and the steps it comes after) over the accepted trials of the sessions. Each result
+parameters and the steps it comes after) over the accepted trials of the sessions: a file, or
+the newest stored version of NAME. The presets shenoy2022 (the paper's analysis, its frame-level
+splits) and shenoy2022-grouped (the same on trial-grouped splits) end with a report: DIR/report.html
+and DIR/report.pdf. Each result
 is stored in the database like a job of the server's; a step whose parameters and input samples
 are unchanged since its stored result is skipped (--force runs it anyway).
 
@@ -54,14 +63,24 @@ int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostrea
   if (!a.has("--db")) throw UsageError("--db is required");
   const std::string file = a.positional[1];
   try {
-    const auto in = api::io::open_input(file);
-    const json doc = api::parse_json(std::string(std::istreambuf_iterator<char>(*in), {}), file);
-    const api::Pipeline pipeline = api::parse_pipeline(doc, file);
     storage::Database db = storage::Database::open(a.get("--db", ""));
+    // A file, or the name of a stored pipeline (the presets are stored first).
+    json doc;
+    if (fs::exists(file) || file.find('/') != std::string::npos || file.ends_with(".json")) {
+      const auto in = api::io::open_input(file);
+      doc = api::parse_json(std::string(std::istreambuf_iterator<char>(*in), {}), file);
+    } else {
+      api::ensure_preset_pipelines(db);
+      const auto stored = storage::find_latest_pipeline(db, file);
+      if (!stored) throw UsageError("no file and no stored pipeline named '" + file + "'");
+      doc = json::parse(stored->document);
+    }
+    const api::Pipeline pipeline = api::parse_pipeline(doc, file);
     const auto sessions = requested_sessions(a, db);
-    const api::JobInput input = api::job_input(db, sessions);
+    api::JobInput input = api::job_input(db, sessions);
     json provenance = api::job_provenance(input);
     const std::string hash = provenance.at("samples_sha256");
+    input.prior = api::stored_outputs(db, sessions, hash);
     const json inputs{{"sessions", sessions}};
     for (const auto& step : pipeline.steps) {
       const std::string key = api::job_request_key(step.job, step.params, inputs);
@@ -104,6 +123,7 @@ int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostrea
           storage::put_job_figure(db, id, f.name, api::figures::to_svg(f),
                                   api::figures::to_json(f).dump());
         for (const auto& [name, csv] : o.tables) storage::put_job_table(db, id, name, csv);
+        for (const auto& d : o.documents) storage::put_job_document(db, id, d);
         storage::audit(db, "cli", "run", "job", id,
                        "pipeline " + pipeline.name + " step " + step.id);
         tx.commit();

@@ -26,9 +26,19 @@ struct JobTrial {
   std::int64_t trial_id = 0;  // stored trial, 0 for a file
 };
 
+// A job's output as stored: its result document and its figures' SVG by name.
+struct PriorOutput {
+  nlohmann::json result;
+  std::vector<std::pair<std::string, std::string>> figures;
+};
+
 struct JobInput {
   std::vector<JobTrial> trials;
   std::string source;  // for messages and provenance, e.g. a file name or "session 3"
+  // The stored output of an identical request on these samples (a pipeline's earlier step), if
+  // any: what a report reads instead of running that job again. Empty: none is looked up.
+  std::function<std::optional<PriorOutput>(const std::string& type, const nlohmann::json& params)>
+      prior;
 };
 
 // Thrown out of a job that saw cancelled() become true.
@@ -64,7 +74,14 @@ struct JobOutput {
   nlohmann::json result;  // {job, params (defaults filled in), figures, tables (names), …}
   std::vector<figures::Figure> figures;
   std::vector<std::pair<std::string, std::string>> tables;  // name → CSV text
+  std::vector<storage::JobDocument> documents;              // e.g. report.html, report.pdf
 };
+
+// JobInput::prior over a database: the stored result (with its figures) of the same request
+// on the same sessions and samples.
+std::function<std::optional<PriorOutput>(const std::string&, const nlohmann::json&)> stored_outputs(
+    storage::Database& db, const std::vector<storage::Id>& sessions,
+    const std::string& samples_sha256);
 
 // Runs a job on checked parameters (schemas/jobs/TYPE.schema.json; validate_job_params). The
 // caller adds provenance. Throws InputError for input the job cannot use, JobCancelled.

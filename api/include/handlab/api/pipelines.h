@@ -29,6 +29,12 @@ struct Pipeline {
 // acyclic prerequisites) and orders its steps. Throws InputError (source) with the JSON pointer.
 Pipeline parse_pipeline(const nlohmann::json& doc, const std::string& source);
 
+// The shipped presets (api/pipelines/*.pipeline.json: "shenoy2022", the paper's analysis with
+// its frame-level splits, and "shenoy2022-grouped", the same on trial-grouped splits), stored when
+// the database has no version of them as new. Run at every start, like the default protocol.
+inline constexpr const char* kPresetPipelines[] = {"shenoy2022", "shenoy2022-grouped"};
+void ensure_preset_pipelines(storage::Database& db);
+
 // Queues the pipeline's steps as jobs over the sessions, in order, and records the run (the
 // caller holds a transaction). Returns the run's id.
 storage::Id queue_pipeline_run(storage::Database& db, const Pipeline& pipeline,

@@ -272,6 +272,12 @@ std::optional<JobFigure> find_job_figure(Database& db, Id job, const std::string
 void put_job_table(Database& db, Id job, const std::string& name, const std::string& csv);
 std::vector<std::string> job_table_names(Database& db, Id job);
 std::optional<std::string> find_job_table(Database& db, Id job, const std::string& name);
+struct JobDocument {
+  std::string name, media_type, content;  // e.g. report.pdf, application/pdf, its bytes
+};
+void put_job_document(Database& db, Id job, const JobDocument& d);
+std::vector<std::string> job_document_names(Database& db, Id job);
+std::optional<JobDocument> find_job_document(Database& db, Id job, const std::string& name);
 
 // ---- pipelines ----
 struct PipelineRow {

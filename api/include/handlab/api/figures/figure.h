@@ -83,11 +83,15 @@ struct Figure {
 const std::vector<std::string>& palette();
 
 nlohmann::json to_json(const Figure& f);
+// Text for XML and HTML: & < > " escaped.
+std::string xml_escape(const std::string& s);
 std::string to_svg(const Figure& f);
 // Rasterised at `scale` × the SVG's size (librsvg + cairo). Throws std::runtime_error when the
 // SVG does not parse.
 std::string svg_to_png(const std::string& svg, double scale = 2.0);
 std::string svg_to_pdf(const std::string& svg);
+// One PDF of several pages, each an SVG at its own size (a report).
+std::string svg_pages_to_pdf(const std::vector<std::string>& pages);
 
 // Quartiles (linear interpolation, as numpy's default) and Tukey whiskers of `values`.
 Box box_of(std::vector<double> values, std::string category, std::string group);
