@@ -294,8 +294,9 @@ class TreeBuilder {
         add(static_cast<int>(key >> 16 & 0xFF), static_cast<double>(key & 0xFFFF));
       }
     }
-    if (static_cast<double>(hi[static_cast<std::size_t>(previous)]) <=
-        static_cast<double>(lo[static_cast<std::size_t>(first)]) + kFeatureThreshold)
+    if (first == previous ||  // one bin
+        static_cast<double>(hi[static_cast<std::size_t>(previous)]) <=
+            static_cast<double>(lo[static_cast<std::size_t>(first)]) + kFeatureThreshold)
       return false;
     if (best_bin >= 0) {
       best.proxy = best_proxy;

@@ -230,7 +230,9 @@ JobOutput run_job(const std::string& type, const nlohmann::json& params, const J
   nlohmann::json seeds = nlohmann::json::object();
   collect_seeds(out.result.value("params", params), "/params", seeds);
   out.result["provenance"] = {{"threads", control.threads}, {"seeds", std::move(seeds)}};
-  out.result["warnings"] = thin_input(t.assumes, input);
+  nlohmann::json warnings = out.result.value("warnings", nlohmann::json::array());
+  for (auto& w : thin_input(t.assumes, input)) warnings.push_back(std::move(w));
+  out.result["warnings"] = std::move(warnings);
   out.result["figures"] = nlohmann::json::array();
   for (const auto& f : out.figures) out.result["figures"].push_back(f.name);
   out.result["tables"] = nlohmann::json::array();

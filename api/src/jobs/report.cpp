@@ -86,8 +86,13 @@ std::vector<std::pair<std::string, std::string>> figure_svgs(const Part& p, cons
   return out;
 }
 
+// Parameters as "key: value" pairs, so that a caption wraps between them.
 std::string settings_of(const Part& p) {
-  return p.out ? p.out->result.value("params", json::object()).dump() : p.params.dump();
+  const json params = p.out ? p.out->result.value("params", json::object()) : p.params;
+  std::string out;
+  for (const auto& [key, value] : params.items())
+    out += (out.empty() ? "" : ", ") + key + ": " + value.dump();
+  return out.empty() ? "its defaults" : out;
 }
 
 // A number attribute of an SVG's root element (its width or height), or `otherwise`.
@@ -131,6 +136,11 @@ std::vector<std::string> wrap(const std::string& text, std::size_t width = 110) 
   std::istringstream words(text);
   std::string line;
   for (std::string w; words >> w;) {
+    for (; w.size() > width; w.erase(0, width)) {  // a word longer than a line is cut
+      if (!line.empty()) out.push_back(line);
+      line.clear();
+      out.push_back(w.substr(0, width));
+    }
     if (!line.empty() && line.size() + 1 + w.size() > width) {
       out.push_back(line);
       line.clear();
@@ -164,7 +174,7 @@ struct Table {
       for (const auto& c : cells) s += (s.empty() ? "" : " | ") + c;
       return s;
     };
-    out.push_back(row(head));
+    for (const auto& l : wrap(row(head))) out.push_back(l);
     for (const auto& r : rows)
       for (const auto& l : wrap(row(r))) out.push_back("  " + l);
     out.push_back("");
@@ -377,9 +387,10 @@ JobOutput run_report_job(const json& given, const JobInput& input, const JobCont
     first.push_back("");
   }
 
-  html += "<h2>Units</h2>\n<p>" + esc(units_text(parts)) + "</p>\n";
+  const std::string units = units_text(parts);
+  html += "<h2>Units</h2>\n<p>" + esc(units) + "</p>\n";
   first.push_back("# Units");
-  for (const auto& l : wrap(units_text(parts))) first.push_back(l);
+  for (const auto& l : wrap(units)) first.push_back(l);
   first.push_back("");
 
   html += "<h2>Numbers</h2>\n";
@@ -400,7 +411,8 @@ JobOutput run_report_job(const json& given, const JobInput& input, const JobCont
   for (const PaperFigure& f : kFigures) {
     const Part* p = find_part(parts, f.type);
     const std::string caption_head = "Fig. " + std::to_string(f.number) + ". " + f.what + ".";
-    const auto svgs = p ? figure_svgs(*p, f) : decltype(figure_svgs(*p, f)){};
+    const std::vector<std::pair<std::string, std::string>> svgs =
+        p ? figure_svgs(*p, f) : std::vector<std::pair<std::string, std::string>>{};
     if (svgs.empty()) {
       const std::string why = !p ? "the report's analyses leave out " + std::string(f.type)
                               : !p->missing.empty() ? p->missing
@@ -453,7 +465,11 @@ JobOutput run_report_job(const json& given, const JobInput& input, const JobCont
   JobOutput out;
   out.documents.push_back({"report.html", "text/html; charset=utf-8", std::move(html)});
   out.documents.push_back({"report.pdf", "application/pdf", figures::svg_pages_to_pdf(pages)});
+  json warnings = json::array();  // what the report could not show, also said in it
+  for (const Part& p : parts)
+    if (!p.missing.empty()) warnings.push_back(p.type + " was not run: " + p.missing);
   out.result = {{"job", "report"},
+                {"warnings", std::move(warnings)},
                 {"params", params},
                 {"documents", {"report.html", "report.pdf"}},
                 {"figures_drawn", std::move(drawn)},

@@ -156,15 +156,25 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
     std::vector<int> ranking;
     if (params.contains("ranking")) {
       ranking = joints_of(params.at("ranking"), "/ranking");
-    } else {
-      json forest{{"filter_hz", params.at("filter_hz")},
-                  {"split", params.at("split")},
-                  {"test_fraction", params.at("test_fraction")},
-                  {"seed", params.at("seed")}};
+    } else {  // the stored ranking of the same request (a pipeline's step), or a new one
+      const json forest =
+          params.value("ranking_params", json{{"filter_hz", params.at("filter_hz")},
+                                              {"split", params.at("split")},
+                                              {"test_fraction", params.at("test_fraction")},
+                                              {"seed", params.at("seed")}});
+      try {
+        validate_job_params("joint-ranking", forest);
+      } catch (const InputError& e) {
+        throw e.within("params", "/ranking_params");
+      }
+      std::optional<PriorOutput> stored;
+      if (input.prior) stored = input.prior("joint-ranking", forest);
       JobControl quiet;
       quiet.cancelled = control.cancelled;
-      ranking =
-          joints_of(run_joint_ranking_job(forest, input, quiet).result.at("ranking"), "/ranking");
+      quiet.threads = control.threads;
+      ranking = joints_of(stored ? stored->result.at("ranking")
+                                 : run_joint_ranking_job(forest, input, quiet).result.at("ranking"),
+                          "/ranking");
     }
     const auto top = static_cast<std::size_t>(params.at("top_joints").get<int>());
     const auto tier = static_cast<std::size_t>(params.at("candidates").get<int>());

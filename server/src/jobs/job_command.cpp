@@ -95,7 +95,8 @@ joint-angles, validation, pca, autoencoder, joint-ranking, sensor-reduction or r
                     of --participant CODE, each with its own boresight
   --params JSON     the job's parameters (schemas/jobs/TYPE.schema.json; defaults from SPEC)
   --out DIR         writes DIR/result.json, each figure as NAME.svg, .png, .pdf and .json
-                    (its data), and each table as NAME.csv; the directory is created
+                    (its data), each table as NAME.csv and each document (a report's
+                    report.html and report.pdf); the directory is created
   --json            prints the result document on standard output
   --threads N       threads the job may use (default 2, or 1 on a one-core machine); the
                     result is the same bits whatever N, and its provenance says which
@@ -121,6 +122,7 @@ int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& er
     api::validate_job_params(type, params);
     api::JobInput input;
     std::optional<storage::Database> db;
+    std::vector<std::int64_t> sessions;
     if (a.has("--csv")) {
       const std::string path = a.get("--csv", "");
       const auto recording = api::io::read_recording_csv(*api::io::open_input(path), path);
@@ -132,11 +134,11 @@ int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& er
       input = api::job_input(recording, b, a.number("--rate", 100.0), path);
     } else {
       db = storage::Database::open(a.get("--db", ""));
-      const auto sessions = requested_sessions(a, *db);
+      sessions = requested_sessions(a, *db);
       input = api::job_input(*db, sessions);
-      input.prior =
-          api::stored_outputs(*db, sessions, api::job_provenance(input).at("samples_sha256"));
     }
+    nlohmann::json provenance = api::job_provenance(input);
+    if (db) input.prior = api::stored_outputs(*db, sessions, provenance.at("samples_sha256"));
     const auto started = std::chrono::system_clock::now();
     api::JobControl control;
     control.threads = job_threads(a);
@@ -145,7 +147,6 @@ int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& er
     };
     api::JobOutput output = api::run_job(type, params, input, control);
     nlohmann::json& result = output.result;
-    nlohmann::json provenance = api::job_provenance(input);
     provenance["started_at"] = storage::now_utc();
     provenance["seconds"] =
         std::chrono::duration<double>(std::chrono::system_clock::now() - started).count();

@@ -33,7 +33,8 @@ void write_stored(storage::Database& db, storage::Id job, const fs::path& dir) {
   write_job_files(dir, json::parse(*storage::find_job(db, job)->result), figures, tables,
                   documents);
   // A report's documents also at the top of the pipeline's output.
-  if (!documents.empty()) write_job_files(dir.parent_path(), nullptr, {}, {}, documents);
+  if (storage::find_job(db, job)->type == "report" && dir.has_parent_path())
+    write_job_files(dir.parent_path(), nullptr, {}, {}, documents);
 }
 
 }  // namespace
@@ -50,7 +51,8 @@ and DIR/report.pdf. Each result
 is stored in the database like a job of the server's; a step whose parameters and input samples
 are unchanged since its stored result is skipped (--force runs it anyway).
 
-  --out DIR   writes DIR/STEP/result.json, its figures (.svg, .png, .pdf, .json) and tables (.csv)
+  --out DIR   writes DIR/STEP/result.json, its figures (.svg, .png, .pdf, .json), tables (.csv)
+              and documents; a report step's documents also as DIR/report.html and .pdf
   --threads N threads each step may use (default 2, or 1 on a one-core machine); the results
               are the same bits whatever N
 )";
@@ -62,6 +64,7 @@ int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostrea
     throw UsageError("expected: handlab pipeline run FILE ...");
   if (!a.has("--db")) throw UsageError("--db is required");
   const std::string file = a.positional[1];
+  const int threads = job_threads(a);
   try {
     storage::Database db = storage::Database::open(a.get("--db", ""));
     // A file, or the name of a stored pipeline (the presets are stored first).
@@ -91,7 +94,7 @@ int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostrea
             << ", skipped\n";
       } else {
         api::JobControl control;
-        control.threads = job_threads(a);
+        control.threads = threads;
         control.progress = [&](double f, const std::string& m) {
           err << "handlab pipeline: " << step.id << ": " << static_cast<int>(f * 100) << "% " << m
               << '\n';

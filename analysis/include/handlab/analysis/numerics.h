@@ -3,7 +3,8 @@
 // the order in which its sums are rounded. Pinned to one size (Eigen's own x86-64 defaults) before
 // main, a product gives the same bits on every x86-64 machine running the same build, whatever
 // its caches (the build itself has -ffp-contract=off: no fused multiply-adds chosen by the
-// compiler either).
+// compiler either). What stays the machine's: the C library's exp, log, sin and cos, which glibc
+// may take in a variant for the CPU (with FMA).
 #include <Eigen/Core>
 
 namespace handlab::analysis {
