@@ -713,12 +713,23 @@ struct HttpServer::Impl {
   }
 };
 
-HttpServer::HttpServer(HttpConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {
-  storage::Database db = storage::Database::open(impl_->config.db_path);  // migrate once, here
+namespace {
+
+// The database migrated and seeded (the default protocol, the preset pipelines; trials a crash
+// left recording marked) before the job workers and recorders start.
+HttpConfig prepared(HttpConfig config) {
+  storage::Database db = storage::Database::open(config.db_path);  // migrate once, here
   api::ensure_default_protocol(db);
   api::ensure_preset_pipelines(db);
   if (const int n = storage::mark_interrupted_trials(db); n > 0)  // left by a crash
     std::cerr << "handlab serve: " << n << " trial(s) left recording are now interrupted\n";
+  return config;
+}
+
+}  // namespace
+
+HttpServer::HttpServer(HttpConfig config)
+    : impl_(std::make_unique<Impl>(prepared(std::move(config)))) {
   impl_->routes();
 }
 
