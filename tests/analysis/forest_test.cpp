@@ -43,18 +43,22 @@ TEST(Gini, ImpuritiesAndSplitDecreasesAreTheReferences) {
   }
 }
 
+// A vector file's X (rows of feature values) as the forest's features.
+FeatureMatrix features(const json& rows) {
+  FeatureMatrix x(static_cast<Eigen::Index>(rows.size()),
+                  static_cast<Eigen::Index>(rows.at(0).size()));
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    for (std::size_t f = 0; f < rows[i].size(); ++f)
+      x(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(f)) = rows[i][f].get<float>();
+  return x;
+}
+
 // One tree on every row with every feature tried: scikit-learn's DecisionTreeClassifier.
 TEST(Forest, OneTreeWithoutBootstrapIsScikitLearnsDecisionTree) {
   const json v = test::load_json("vectors/gini.json");
   const double tol = v.at("tolerance");
   for (const auto& c : v.at("cases").at("tree")) {
-    const auto rows = c.at("X").get<std::vector<std::vector<double>>>();
-    FeatureMatrix x(static_cast<Eigen::Index>(rows.size()),
-                    static_cast<Eigen::Index>(rows[0].size()));
-    for (std::size_t i = 0; i < rows.size(); ++i)
-      for (std::size_t f = 0; f < rows[i].size(); ++f)
-        x(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(f)) =
-            static_cast<float>(rows[i][f]);
+    const FeatureMatrix x = features(c.at("X"));
     const auto y = c.at("y").get<std::vector<int>>();
     ForestOptions o;
     o.trees = 1;
@@ -116,13 +120,7 @@ TEST(Forest, ExactSplitsGrowScikitLearnsTreeNodeForNode) {
   int binned_differs = 0;
   for (const auto& c : v.at("cases")) {
     SCOPED_TRACE(c.at("name").get<std::string>());
-    const auto rows = c.at("X").get<std::vector<std::vector<double>>>();
-    FeatureMatrix x(static_cast<Eigen::Index>(rows.size()),
-                    static_cast<Eigen::Index>(rows[0].size()));
-    for (std::size_t i = 0; i < rows.size(); ++i)
-      for (std::size_t f = 0; f < rows[i].size(); ++f)
-        x(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(f)) =
-            static_cast<float>(rows[i][f]);
+    const FeatureMatrix x = features(c.at("X"));
     const auto y = c.at("y").get<std::vector<int>>();
     const int classes = *std::max_element(y.begin(), y.end()) + 1;
     ForestOptions o;
