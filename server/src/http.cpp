@@ -1,6 +1,5 @@
 #include <handlab/api/io/temp_file.h>
 #include <handlab/api/pipelines.h>
-#include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
 #include <handlab/server/acquisition/session_acquisition.h>
 #include <handlab/server/http.h>
@@ -715,27 +714,16 @@ struct HttpServer::Impl {
 
 namespace {
 
-// The database migrated and seeded (the default protocol, the preset pipelines; trials a crash
-// left recording marked) before the job workers and recorders start.
+// The database migrated and seeded (the shipped protocol and pipelines; trials a crash left
+// recording marked) before the job workers and recorders start.
 HttpConfig prepared(HttpConfig config) {
   storage::Database db = storage::Database::open(config.db_path);  // migrate once, here
-  api::ensure_default_protocol(db);
-  api::ensure_preset_pipelines(db);
+  api::ensure_shipped_documents(db);
   if (const int n = storage::mark_interrupted_trials(db); n > 0)  // left by a crash
     std::cerr << "handlab serve: " << n << " trial(s) left recording are now interrupted\n";
   return config;
 }
 
-}  // namespace
-
-HttpServer::HttpServer(HttpConfig config)
-    : impl_(std::make_unique<Impl>(prepared(std::move(config)))) {
-  impl_->routes();
-}
-
-HttpServer::~HttpServer() { stop(); }
-
-namespace {
 // The open files the server may hold: a socket per connection, and beside them a database
 // connection (file, WAL, shared memory) per handler and a few per recorder, job and device.
 // Raises the soft limit to the hard one when that is needed; throws when even that is short.
@@ -755,6 +743,13 @@ void ensure_file_limit(const HttpConfig& c) {
       std::to_string(limit.rlim_max) + ", ulimit -Hn): lower --max-connections or raise the limit");
 }
 }  // namespace
+
+HttpServer::HttpServer(HttpConfig config)
+    : impl_(std::make_unique<Impl>(prepared(std::move(config)))) {
+  impl_->routes();
+}
+
+HttpServer::~HttpServer() { stop(); }
 
 void HttpServer::bind() {
   auto& i = *impl_;

@@ -30,6 +30,11 @@ void ensure_preset_pipelines(storage::Database& db) {
   }
 }
 
+void ensure_shipped_documents(storage::Database& db) {
+  ensure_default_protocol(db);
+  ensure_preset_pipelines(db);
+}
+
 Pipeline parse_pipeline(const nlohmann::json& doc, const std::string& source) {
   validate_or_throw("pipeline.schema.json", doc, source);
   Pipeline p;

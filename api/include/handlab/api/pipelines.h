@@ -34,6 +34,8 @@ Pipeline parse_pipeline(const nlohmann::json& doc, const std::string& source);
 // the database has no version of them as new. Run at every start, like the default protocol.
 inline constexpr const char* kPresetPipelines[] = {"shenoy2022", "shenoy2022-grouped"};
 void ensure_preset_pipelines(storage::Database& db);
+// What a database holds from the start: the default protocol and the preset pipelines.
+void ensure_shipped_documents(storage::Database& db);
 
 // Queues the pipeline's steps as jobs over the sessions, in order, and records the run (the
 // caller holds a transaction). Returns the run's id.
