@@ -151,4 +151,37 @@ void filtfilt(const Iir& f, Eigen::VectorXd& x) {
   filtfilt(f, m);
 }
 
+double dc_group_delay_samples(const Iir& f) {
+  const auto centre = [](const Eigen::VectorXd& c) {
+    return Eigen::VectorXd::LinSpaced(c.size(), 0.0, static_cast<double>(c.size() - 1)).dot(c) /
+           c.sum();
+  };
+  return centre(f.b) - centre(f.a);
+}
+
+CausalFilter::CausalFilter(Iir f, Eigen::Index columns, int passes)
+    : f_(std::move(f)),
+      passes_(passes),
+      zi_(lfilter_zi(f_)),
+      state_(static_cast<Eigen::Index>(passes) * zi_.size(), columns) {
+  if (passes < 1) throw std::invalid_argument("CausalFilter: passes must be at least 1");
+}
+
+void CausalFilter::step(Eigen::Ref<Eigen::RowVectorXd> x) {
+  const Eigen::Index n = zi_.size();
+  if (x.size() != state_.cols())
+    throw std::invalid_argument("CausalFilter: a sample of " + std::to_string(x.size()) +
+                                " values where " + std::to_string(state_.cols()) + " were set");
+  for (int p = 0; p < passes_; ++p) {
+    auto z = state_.middleRows(p * n, n);
+    if (!started_) z = zi_ * x;  // the steady state of x (each pass's output is x again)
+    const Eigen::RowVectorXd in = x;
+    x = f_.b[0] * in + z.row(0);
+    for (Eigen::Index k = 0; k + 1 < n; ++k)
+      z.row(k) = f_.b[k + 1] * in + z.row(k + 1) - f_.a[k + 1] * x;
+    z.row(n - 1) = f_.b[n] * in - f_.a[n] * x;
+  }
+  started_ = true;
+}
+
 }  // namespace handlab::analysis

@@ -281,6 +281,7 @@ json model_json(storage::Database& db, storage::Id session) {
           {"stations", m.stations},
           {"input_joints", inputs},
           {"predicted_joints", outputs},
+          {"filter_hz", m.filter_hz ? json(*m.filter_hz) : json()},
           {"attached_by", attached->attached_by},
           {"attached_at", attached->attached_at}};
 }

@@ -96,5 +96,51 @@ TEST(Filtfilt, ColumnsAreFilteredIndependently) {
   }
 }
 
+TEST(CausalFilter, EqualsScipysLfilterRunOnceAndTwiceAndItsGroupDelay) {
+  const auto doc = test::load_json("filter/causal.json");
+  ASSERT_EQ(doc.at("cases").size(), 3u);
+  for (const auto& c : doc.at("cases")) {
+    SCOPED_TRACE(c.dump().substr(0, 40));
+    const Iir f = butterworth_lowpass(2, c.at("cutoff_hz").get<double>(), c.at("fs").get<double>());
+    EXPECT_NEAR(dc_group_delay_samples(f), c.at("dc_group_delay_samples").get<double>(), 1e-9);
+    const Eigen::VectorXd x = test::vector(c.at("x"));
+    for (const auto& [passes, name] : {std::pair{1, "once"}, std::pair{2, "twice"}}) {
+      const Eigen::VectorXd want = test::vector(c.at(name));
+      CausalFilter causal(f, 2, passes);  // two columns: the signal and its negative
+      EXPECT_DOUBLE_EQ(causal.delay_samples(), passes * dc_group_delay_samples(f));
+      double worst = 0.0;
+      for (Eigen::Index i = 0; i < x.size(); ++i) {
+        Eigen::RowVectorXd sample(2);
+        sample << x[i], -x[i];
+        causal.step(sample);
+        worst = std::max({worst, std::abs(sample[0] - want[i]), std::abs(sample[1] + want[i])});
+      }
+      EXPECT_LE(worst, 1e-12) << name;
+    }
+  }
+}
+
+TEST(CausalFilter, ARampLagsByTheGroupDelayAndAConstantPassesFromTheFirstSample) {
+  const Iir f = butterworth_lowpass(2, 5.0, 100.0);
+  CausalFilter causal(f, 1, 2);
+  Eigen::RowVectorXd v(1);
+  for (int i = 0; i < 50; ++i) {
+    v[0] = 3.0;
+    causal.step(v);
+    EXPECT_NEAR(v[0], 3.0, 1e-12) << i;
+  }
+  causal.reset();  // a ramp of slope 1 per sample, once settled, is the input delay_samples ago
+  for (int i = 0; i < 2000; ++i) {
+    v[0] = i;
+    causal.step(v);
+    if (i > 1000) {
+      EXPECT_NEAR(static_cast<double>(i) - v[0], causal.delay_samples(), 1e-6) << i;
+    }
+  }
+  Eigen::RowVectorXd two(2);
+  EXPECT_THROW(causal.step(two), std::invalid_argument);
+  EXPECT_THROW(CausalFilter(f, 1, 0), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace handlab::analysis

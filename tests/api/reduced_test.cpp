@@ -1,10 +1,13 @@
-// Reduced-sensor prediction: the input joints are the measured ones, the others are the network's
-// exp(ŷ) of their logs, and stations outside the layout do not matter.
+// Reduced-sensor prediction: the input joints are the measured ones filtered as the model's
+// training joints were, the others are the network's exp(ŷ) of their logs, and stations outside
+// the layout do not matter. Live, the filter is causal and the hand lags by the delay it reports.
 #include <gtest/gtest.h>
 #include <handlab/analysis/rotation.h>
 #include <handlab/analysis/simulator.h>
 #include <handlab/api/joints.h>
 #include <handlab/api/reduced.h>
+
+#include <cmath>
 
 namespace handlab::api {
 namespace {
@@ -27,13 +30,13 @@ TEST(ReducedSensors, InputsAreMeasuredOutputsPredictedAndOtherStationsIgnored) {
       raw.row(f * 16 + s) = frame[static_cast<std::size_t>(s)].transpose();
   }
   const analysis::Boresight b = analysis::identity_boresight();
-  const analysis::Quats all = predict_joints(m, raw, b);
+  const analysis::Quats all = predict_joints(m, raw, 100.0, b);
   analysis::Quats partial_raw = raw;
   for (int f = 0; f < 3; ++f)
     for (int s = 1; s <= 16; ++s)
       if (std::find(m.stations.begin(), m.stations.end(), s) == m.stations.end())
         partial_raw.row(f * 16 + s - 1).setConstant(std::nan(""));
-  EXPECT_EQ(predict_joints(m, partial_raw, b), all);
+  EXPECT_EQ(predict_joints(m, partial_raw, 100.0, b), all);
 
   io::TrialSamples samples;
   samples.t = {0, 0.01, 0.02};
@@ -48,7 +51,8 @@ TEST(ReducedSensors, InputsAreMeasuredOutputsPredictedAndOtherStationsIgnored) {
                   measured.row(f * 15 + m.inputs[static_cast<std::size_t>(i)]).transpose()))
               .transpose();
     const Eigen::MatrixXd out = m.net.predict(in);
-    for (int i : m.inputs) EXPECT_EQ(all.row(f * 15 + i), measured.row(f * 15 + i));
+    for (int i : m.inputs)
+      EXPECT_LT((all.row(f * 15 + i) - measured.row(f * 15 + i)).norm(), 1e-12);
     for (std::size_t o = 0; o < m.outputs.size(); ++o) {
       const analysis::Quat expected =
           analysis::exp(out.block<1, 3>(0, 3 * static_cast<Eigen::Index>(o)).transpose());
@@ -56,9 +60,116 @@ TEST(ReducedSensors, InputsAreMeasuredOutputsPredictedAndOtherStationsIgnored) {
     }
   }
   partial_raw.row(16 + 4).setConstant(std::nan(""));  // station 5 of frame 1: the layout's
-  const analysis::Quats missing = predict_joints(m, partial_raw, b);
+  const analysis::Quats missing = predict_joints(m, partial_raw, 100.0, b);
   EXPECT_FALSE(missing.middleRows(15, 15).allFinite());
   EXPECT_TRUE(missing.middleRows(0, 15).allFinite());
+}
+
+// A model whose training joints were filtered at 5 Hz, and 4 s of a simulated trial at 100 Hz
+// (the hand moves from rest to a posture in its first seconds).
+struct FilteredModel : ::testing::Test {
+  ReducedSensorModel m;
+  io::TrialSamples samples;
+  const analysis::Boresight b = analysis::identity_boresight();
+  static constexpr int kFrames = 400;
+
+  void SetUp() override {
+    m.inputs = {3, 6};  // I_MCP (stations 1, 5) and M_MCP (1, 8)
+    for (int j = 0; j < analysis::kJoints; ++j)
+      if (j != 3 && j != 6) m.outputs.push_back(j);
+    m.stations = {1, 5, 8};
+    m.filter_hz = 5.0;
+    m.net = analysis::BasicNetwork<double>(
+        6, {{8, analysis::Activation::tanh}, {39, analysis::Activation::linear}}, 3);
+    const analysis::SimulatorSettings settings;
+    const auto who = analysis::simulated_participant(6, settings);
+    samples.raw.resize(kFrames * 16, 4);
+    for (int f = 0; f < kFrames; ++f) {
+      samples.t.push_back(f * 0.01);
+      const auto frame =
+          analysis::sensor_frame(analysis::default_target(8), who, settings, f * 0.01, 5, f);
+      for (int s = 0; s < 16; ++s)
+        samples.raw.row(f * 16 + s) = frame[static_cast<std::size_t>(s)].transpose();
+    }
+  }
+  // The exponential map of joint j at frame f.
+  static Eigen::Vector3d map(const analysis::Quats& q, int f, int j) {
+    return analysis::log(analysis::Quat(q.row(f * 15 + j).transpose()));
+  }
+};
+
+TEST_F(FilteredModel, AStoredTrialsInputsAreFilteredAsTheTrainingJointsWere) {
+  const analysis::Quats all = predict_joints(m, samples.raw, 100.0, b);
+  // The training path (job_joints): every joint of the trial filtered (SPEC §4).
+  const analysis::Quats trained =
+      trial_joints(samples, b, analysis::butterworth_lowpass(2, 5.0, 100.0)).q;
+  const analysis::Quats raw_joints = trial_joints(samples, b, std::nullopt).q;
+  double moved = 0.0;
+  for (int f = 0; f < kFrames; ++f) {
+    Eigen::MatrixXd in(1, 6);
+    for (int i = 0; i < 2; ++i) {
+      const int j = m.inputs[static_cast<std::size_t>(i)];
+      EXPECT_LT((map(all, f, j) - map(trained, f, j)).norm(), 1e-9) << f;
+      moved = std::max(moved, (map(raw_joints, f, j) - map(trained, f, j)).norm());
+      in.block<1, 3>(0, 3 * i) = map(trained, f, j).transpose();
+    }
+    const Eigen::MatrixXd out = m.net.predict(in);
+    for (std::size_t o = 0; o < m.outputs.size(); ++o)
+      EXPECT_LT((map(all, f, m.outputs[o]) -
+                 out.block<1, 3>(0, 3 * static_cast<Eigen::Index>(o)).transpose())
+                    .norm(),
+                1e-9);
+  }
+  EXPECT_GT(moved, 1e-3);  // the filter did something: the noise it removed
+  analysis::Quats short_trial = samples.raw.topRows(9 * 16);  // padlen 9: too short
+  EXPECT_THROW(predict_joints(m, short_trial, 100.0, b), std::invalid_argument);
+}
+
+TEST_F(FilteredModel, LiveInputsAreFilteredCausallyAndLagByTheReportedDelay) {
+  LivePredictor live(std::make_shared<const ReducedSensorModel>(m), 100.0);
+  const analysis::Iir f5 = analysis::butterworth_lowpass(2, 5.0, 100.0);
+  EXPECT_NEAR(live.delay_s(), 2 * analysis::dc_group_delay_samples(f5) / 100.0, 1e-12);
+  EXPECT_NEAR(live.delay_s(), 0.0893, 0.001);  // 2 × 4.46 samples at 100 Hz (scipy)
+  const analysis::Quats trained = trial_joints(samples, b, f5).q;
+  const double lag = live.delay_s() * 100.0;  // in frames
+  double delayed = 0.0, undelayed = 0.0;
+  for (int f = 0; f < kFrames; ++f) {
+    const auto q = live.frame(samples.raw.middleRows(f * 16, 16), b, analysis::identity(), true);
+    ASSERT_TRUE(q) << f;
+    if (f < 50 || f >= kFrames - 20) continue;  // the ends of a filtfilt differ from any causal
+    const int before = static_cast<int>(std::floor(f - lag));
+    const double w = f - lag - before;
+    for (const int j : m.inputs) {
+      const Eigen::Vector3d then =
+          (1 - w) * map(trained, before, j) + w * map(trained, before + 1, j);
+      delayed = std::max(delayed, (map(*q, 0, j) - then).norm());
+      undelayed = std::max(undelayed, (map(*q, 0, j) - map(trained, f, j)).norm());
+    }
+    Eigen::MatrixXd in(1, 6);
+    for (int i = 0; i < 2; ++i)
+      in.block<1, 3>(0, 3 * i) = map(*q, 0, m.inputs[static_cast<std::size_t>(i)]).transpose();
+    const Eigen::MatrixXd out = m.net.predict(in);
+    for (std::size_t o = 0; o < m.outputs.size(); ++o)
+      EXPECT_LT((map(*q, 0, m.outputs[o]) -
+                 out.block<1, 3>(0, 3 * static_cast<Eigen::Index>(o)).transpose())
+                    .norm(),
+                1e-9);
+  }
+  // Measured: 0.06° once delayed, 7.3° without (the hand moves towards its posture).
+  EXPECT_LT(delayed, 0.2 * M_PI / 180);
+  EXPECT_LT(delayed, 0.05 * undelayed);
+}
+
+TEST_F(FilteredModel, ALiveFrameWithoutTheLayoutsStationsIsNotPredicted) {
+  LivePredictor live(std::make_shared<const ReducedSensorModel>(m), 100.0);
+  analysis::Quats frame = samples.raw.topRows(16);
+  EXPECT_TRUE(live.frame(frame, b, analysis::identity(), true));
+  EXPECT_FALSE(live.frame(frame, b, analysis::identity(), false));  // filtered, not predicted
+  frame.row(4).setConstant(std::nan(""));                           // station 5
+  EXPECT_FALSE(live.frame(frame, b, analysis::identity(), true));
+  frame.row(4) = samples.raw.row(4);
+  frame.row(10).setConstant(std::nan(""));  // station 11 is not the layout's
+  EXPECT_TRUE(live.frame(frame, b, analysis::identity(), true));
 }
 
 }  // namespace

@@ -286,6 +286,7 @@ TEST_F(Lab, AnAttachedSensorReductionModelPredictsTheWholeHandFromTheLayoutsStat
   ASSERT_EQ(attached->status, 200) << attached->body;
   const std::vector<int> layout{1, 3, 4, 5, 6, 8, 14, 15};
   EXPECT_EQ(body(attached).at("stations"), json(layout));
+  EXPECT_EQ(body(attached).at("filter_hz"), 5.0);  // the job's default: trained on filtered joints
   EXPECT_EQ(body(get(s + "/model")).at("job_id"), job);
 
   std::vector<std::pair<std::string, json>> events;
@@ -323,6 +324,8 @@ TEST_F(Lab, AnAttachedSensorReductionModelPredictsTheWholeHandFromTheLayoutsStat
     }
     if (name != "frame") continue;
     EXPECT_TRUE(data.at("dof_deg").is_null());  // 8 of 16 stations: nothing measured whole
+    // Two passes of butter(2, 5 Hz) at the protocol's 100 Hz: 2 × 4.464 samples (scipy).
+    EXPECT_NEAR(data.at("predicted_delay_ms").get<double>(), 89.29, 0.01);
     ASSERT_EQ(data.at("predicted_dof_deg").size(), 21u);
     for (const auto& [dof, v] : data.at("predicted_dof_deg").items())
       EXPECT_TRUE(v.is_number()) << dof;

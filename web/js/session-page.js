@@ -352,7 +352,9 @@ export async function sessionPage(main, id) {
   const onEvent = ({ event, data }) => {
     if (event === 'frame') {
       frames += 1;
-      frameLine.textContent = `live: frame ${data.frame} at ${data.t.toFixed(2)} s (${frames} received)`;
+      const lag = data.predicted_delay_ms == null ? ''
+        : ` · predicted hand ${Math.round(data.predicted_delay_ms)} ms behind (its inputs are low-passed as in training)`;
+      frameLine.textContent = `live: frame ${data.frame} at ${data.t.toFixed(2)} s (${frames} received)${lag}`;
       handBox.dataset.liveFrames = String(frames);
       hand.setHand('measured', data.points_cm);
       hand.setHand('predicted', data.predicted_points_cm ?? null);

@@ -66,8 +66,9 @@ struct SessionAcquisition::Live {
   std::mutex mutex;  // guards the rest
   std::optional<analysis::Boresight> boresight;
   analysis::Quat device_to_source = analysis::identity();
-  std::shared_ptr<const api::ReducedSensorModel> model;  // reduced-sensor mode
-  api::figures::HandSize hand;  // the participant's, read again at each boresight
+  std::optional<api::LivePredictor> predictor;  // reduced-sensor mode
+  double frame_rate_hz = 100.0;                 // the frames' (the protocol's)
+  api::figures::HandSize hand;                  // the participant's, read again at each boresight
   double period_s;
   std::optional<double> last_s;  // device time of the last published frame
 
@@ -81,6 +82,17 @@ struct SessionAcquisition::Live {
   } health;
 
   explicit Live(double display_hz) : period_s(1.0 / display_hz) {}
+
+  // Under `mutex`: predicts with m from now on (none: stops). A model whose filter cannot run at
+  // the frames' rate predicts nothing.
+  void use(std::shared_ptr<const api::ReducedSensorModel> m) {
+    predictor.reset();
+    if (m) try {
+        predictor.emplace(std::move(m), frame_rate_hz);
+      } catch (const std::invalid_argument& e) {
+        std::cerr << "handlab: reduced-sensor model not used live: " << e.what() << "\n";
+      }
+  }
 
   // Counts a frame; the health event's text when its window closes with it, else "".
   std::string count_health(const api::TrackerFrame& f) {
@@ -120,16 +132,27 @@ struct SessionAcquisition::Live {
 
   void frame(const api::TrackerFrame& f) {
     const bool heard = hub.subscribers() > 0;
+    analysis::Quats raw(16, 4);
+    bool complete = true;
+    for (int s = 0; s < 16; ++s) {
+      const auto i = static_cast<std::size_t>(s);
+      complete = complete && f.present[i];
+      const analysis::Quat v =
+          f.present[i] ? analysis::Quat(f.q[i]) : analysis::Quat::Constant(std::nan(""));
+      raw.row(s) = v.transpose();
+    }
     std::string report;
     bool shown = false;
     std::optional<analysis::Boresight> b;
     analysis::Quat c;
-    std::shared_ptr<const api::ReducedSensorModel> m;
+    std::optional<analysis::Quats> predicted_joints;
+    std::optional<double> delay_s;
     api::figures::HandSize size;
     {
       std::lock_guard lock(mutex);
       if (!heard) {
         health = {};  // a new subscriber gets a whole window
+        if (predictor) predictor->reset();
         return;
       }
       report = count_health(f);
@@ -138,17 +161,20 @@ struct SessionAcquisition::Live {
       if (shown) last_s = f.device_time_s;
       b = boresight;
       c = device_to_source;
-      m = model;
       size = hand;
+      // Every frame advances the predictor's filter; only a shown one is predicted.
+      if (b && predictor) try {
+          delay_s = predictor->delay_s();
+          predicted_joints = predictor->frame(raw, *b, c, shown);
+        } catch (const std::exception&) {  // a sample the kinematics refuse
+          predictor->reset();
+        }
     }
     if (!report.empty()) hub.publish("health", report);
     if (!shown) return;
     json q = json::array();
-    bool complete = true;
-    for (std::size_t s = 0; s < 16; ++s) {
-      complete = complete && f.present[s];
+    for (std::size_t s = 0; s < 16; ++s)
       q.push_back(f.present[s] ? json{f.q[s][0], f.q[s][1], f.q[s][2], f.q[s][3]} : json());
-    }
     // The 21 DoF (degrees) of one frame's joints, and the hand drawn from them (cm).
     const auto angles = [&size](const analysis::Quats& joints, json& dof, json& points) {
       analysis::Vec3s euler;
@@ -163,13 +189,6 @@ struct SessionAcquisition::Live {
       points = api::figures::hand_points(posture, size);
     };
     json dof = nullptr, points = nullptr, predicted = nullptr, predicted_points = nullptr;
-    analysis::Quats raw(16, 4);
-    for (int s = 0; s < 16; ++s) {
-      const auto i = static_cast<std::size_t>(s);
-      const analysis::Quat v =
-          f.present[i] ? analysis::Quat(f.q[i]) : analysis::Quat::Constant(std::nan(""));
-      raw.row(s) = v.transpose();
-    }
     // A sample the kinematics refuse (not a unit quaternion) leaves its angles out of the event.
     if (b && complete) try {  // measured joint angles need every station
         api::io::TrialSamples one;
@@ -179,18 +198,15 @@ struct SessionAcquisition::Live {
       } catch (const std::exception&) {
         dof = points = nullptr;
       }
-    if (b && m) try {
-        const analysis::Quats joints = api::predict_joints(*m, raw, *b, c);
-        if (joints.allFinite()) angles(joints, predicted, predicted_points);
-      } catch (const std::exception&) {
-        predicted = predicted_points = nullptr;
-      }
+    if (predicted_joints && predicted_joints->allFinite())
+      angles(*predicted_joints, predicted, predicted_points);
     json event{{"frame", f.frame_counter},           {"t", f.device_time_s},
                {"dropped_before", f.dropped_before}, {"q", std::move(q)},
                {"dof_deg", std::move(dof)},          {"points_cm", std::move(points)}};
-    if (m) {
+    if (delay_s) {
       event["predicted_dof_deg"] = std::move(predicted);
       event["predicted_points_cm"] = std::move(predicted_points);
+      event["predicted_delay_ms"] = *delay_s * 1000.0;
     }
     hub.publish("frame", event.dump());
   }
@@ -338,12 +354,14 @@ std::shared_ptr<SessionAcquisition::Live> SessionAcquisition::live(storage::Id s
     const auto s = storage::find_session(*db_, session);
     std::lock_guard lock(l->mutex);
     l->boresight = api::session_boresight(*db_, session);
-    l->model = api::attached_model(*db_, session);
     l->hand = api::session_hand(*db_, session);
-    if (s)
+    if (s) {
+      l->frame_rate_hz = protocol_rate(session);
+      l->use(api::attached_model(*db_, session));
       l->device_to_source = analysis::Quat(s->device_to_source[0], s->device_to_source[1],
                                            s->device_to_source[2], s->device_to_source[3])
                                 .normalized();
+    }
   }
   return l;
 }
@@ -690,7 +708,7 @@ void SessionAcquisition::notify(storage::Id session, const std::string& event, c
     } else if (event == "model") {
       auto m = api::attached_model(*db_, session);
       std::lock_guard live_lock(l->mutex);
-      l->model = std::move(m);
+      l->use(std::move(m));
     }
     l->hub.publish(event, data.dump());
   }

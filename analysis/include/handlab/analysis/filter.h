@@ -30,4 +30,29 @@ Eigen::VectorXd lfilter_zi(const Iir& f);
 void filtfilt(const Iir& f, Eigen::Ref<RowMatrix> x);
 void filtfilt(const Iir& f, Eigen::VectorXd& x);
 
+// The delay, in samples, that f gives a slow signal: its group delay at 0 Hz,
+// Σk·b[k]/Σb[k] − Σk·a[k]/Σa[k] (scipy.signal.group_delay at w = 0).
+double dc_group_delay_samples(const Iir& f);
+
+// f run forward only, sample by sample, on `columns` signals at once, `passes` times in cascade:
+// the causal stand-in for filtfilt when samples arrive one at a time. Two passes have filtfilt's
+// magnitude response |H|² and, instead of its zero phase, a delay of twice f's.
+class CausalFilter {
+ public:
+  CausalFilter(Iir f, Eigen::Index columns, int passes);
+  // Filters one sample of every column in place. The first sample after construction or
+  // reset() starts every pass in the steady state of that sample (lfilter_zi scaled by it), so
+  // a constant signal passes unchanged from the start.
+  void step(Eigen::Ref<Eigen::RowVectorXd> x);
+  void reset() { started_ = false; }
+  double delay_samples() const { return passes_ * dc_group_delay_samples(f_); }
+
+ private:
+  Iir f_;
+  int passes_;
+  Eigen::VectorXd zi_;
+  Eigen::MatrixXd state_;  // (passes · order) × columns, direct form II transposed
+  bool started_ = false;
+};
+
 }  // namespace handlab::analysis
