@@ -79,11 +79,20 @@ std::vector<Job> list_jobs(Database& db, const JobFilter& f, Page page) {
   return all<Job>(s, job_row);
 }
 
+void add_job_prerequisite(Database& db, Id job, Id after) {
+  db.statement("INSERT OR IGNORE INTO job_prerequisites (job_id, after_id) VALUES (?1, ?2)")
+      .bind(1, job)
+      .bind(2, after)
+      .run();
+}
+
 std::optional<Job> claim_job(Database& db) {
   auto& s = db.statement(
       "UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = ?1, "
-      "progress = 0, message = '' WHERE id = (SELECT id FROM jobs WHERE status = 'queued' "
-      "ORDER BY id LIMIT 1) RETURNING id");
+      "progress = 0, message = '' WHERE id = (SELECT q.id FROM jobs q WHERE q.status = 'queued' "
+      "AND NOT EXISTS (SELECT 1 FROM job_prerequisites p JOIN jobs a ON a.id = p.after_id "
+      "WHERE p.job_id = q.id AND a.status IN ('queued', 'running')) ORDER BY q.id LIMIT 1) "
+      "RETURNING id");
   s.bind(1, now_utc());
   const bool claimed = s.step();
   const Id id = claimed ? s.int64(0) : 0;

@@ -266,6 +266,39 @@ TEST_F(Study, TrackersAreNamedConfigurations) {
   EXPECT_FALSE(find_tracker(db, "rig-a").has_value());
 }
 
+// A pipeline's step waits for the steps it comes after, whichever worker asks: claimed once
+// they have ended, whatever their outcome.
+TEST_F(Study, AJobIsNotClaimedBeforeItsPrerequisitesHaveEnded) {
+  Job j;
+  j.type = "pca";
+  j.params = "{}";
+  j.inputs = R"({"sessions":[1]})";
+  j.request_key = "k";
+  const Id ranking = insert_job(db, j), reduction = insert_job(db, j), report = insert_job(db, j),
+           other = insert_job(db, j);
+  add_job_prerequisite(db, reduction, ranking);
+  add_job_prerequisite(db, report, ranking);
+  add_job_prerequisite(db, report, reduction);
+  EXPECT_EQ(claim_job(db)->id, ranking);
+  auto next = claim_job(db);  // a second worker: the others wait for `ranking`
+  ASSERT_TRUE(next);
+  EXPECT_EQ(next->id, other);
+  EXPECT_FALSE(claim_job(db).has_value());
+  Job done = *find_job(db, ranking);
+  done.status = "failed";
+  done.error = "no";
+  finish_job(db, done);
+  auto r = claim_job(db);
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->id, reduction);
+  EXPECT_FALSE(claim_job(db).has_value());  // the report waits for the reduction too
+  r->status = "succeeded";
+  r->result = "{}";
+  r->samples_sha256 = "abc";
+  finish_job(db, *r);
+  EXPECT_EQ(claim_job(db)->id, report);
+}
+
 TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
   Job j;
   j.type = "pca";

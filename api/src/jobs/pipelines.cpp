@@ -95,12 +95,16 @@ storage::Id queue_pipeline_run(storage::Database& db, const Pipeline& pipeline,
                                std::optional<storage::Id> completed_session,
                                std::optional<std::string> completion_key) {
   nlohmann::json jobs = nlohmann::json::array();
-  for (const auto& step : pipeline.steps)
-    jobs.push_back(
-        {{"step", step.id},
-         {"job_id", queue_job(db, step.job, step.params, sessions, std::nullopt, actor,
-                              step.job + " (pipeline " + pipeline.name + " v" +
-                                  std::to_string(pipeline.version) + " step " + step.id + ")")}});
+  std::map<std::string, storage::Id> job_of;  // steps come after their prerequisites
+  for (const auto& step : pipeline.steps) {
+    const storage::Id id =
+        queue_job(db, step.job, step.params, sessions, std::nullopt, actor,
+                  step.job + " (pipeline " + pipeline.name + " v" +
+                      std::to_string(pipeline.version) + " step " + step.id + ")");
+    for (const auto& after : step.after) storage::add_job_prerequisite(db, id, job_of.at(after));
+    job_of[step.id] = id;
+    jobs.push_back({{"step", step.id}, {"job_id", id}});
+  }
   storage::PipelineRun run;
   run.pipeline_id = pipeline_id;
   run.name = pipeline.name;

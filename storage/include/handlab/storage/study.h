@@ -246,8 +246,10 @@ struct JobFilter {
 Id insert_job(Database& db, const Job& j);
 std::optional<Job> find_job(Database& db, Id id);
 std::vector<Job> list_jobs(Database& db, const JobFilter& filter, Page page);
-// The oldest queued job, now running (attempts + 1, started now); nullopt when none waits.
-// Atomic across connections.
+// `job` is not claimed while `after` is queued or running (a pipeline step's prerequisite).
+void add_job_prerequisite(Database& db, Id job, Id after);
+// The oldest queued job whose prerequisites have all ended, now running (attempts + 1, started
+// now); nullopt when none waits. Atomic across connections.
 std::optional<Job> claim_job(Database& db);
 void set_job_progress(Database& db, Id id, double progress, const std::string& message);
 // Ends a running job: succeeded (result, samples hash) or failed/cancelled (error).
