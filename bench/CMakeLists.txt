@@ -26,3 +26,7 @@ add_executable(load_bench load_bench.cpp)
 target_link_libraries(load_bench PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json
                       handlab_warnings)
 set_target_properties(load_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+
+add_executable(paper_bench paper_bench.cpp)
+target_link_libraries(paper_bench PRIVATE handlab_api handlab_analysis handlab_warnings)
+set_target_properties(paper_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)

@@ -5,9 +5,9 @@
 //                        by every participant in their own way), makes the exponential maps of
 //                        its 5 Hz filtered joints as the learned jobs do, and writes them to
 //                        DIR/learn/ for the reference script; then times the random forest (100
-//                        trees, both cores) on every row, and its accuracy fitted on the trial
-//                        split; an epoch of the deep quaternion autoencoder; and the
-//                        sensor-reduction network. Prints JSON.
+//                        trees, both cores; binned and exact splits) on every row, and its
+//                        accuracy fitted on the trial split; an epoch of the deep quaternion
+//                        autoencoder; and the sensor-reduction network. Prints JSON.
 #include <handlab/analysis/forest.h>
 #include <handlab/analysis/network.h>
 #include <handlab/analysis/pca.h>
@@ -18,6 +18,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+
+#include "study.h"
 
 namespace {
 
@@ -30,47 +32,16 @@ void write(const std::filesystem::path& path, const std::vector<T>& v) {
             static_cast<std::streamsize>(v.size() * sizeof(T)));
 }
 
-// The study, as a job's input: movements P1..P26 and O1..O10, each a target posture of its own.
-api::JobInput simulated_study() {
-  constexpr int kParticipants = 4, kMovements = 36, kTrials = 3, kFrames = 500;
-  const analysis::SimulatorSettings settings;
-  api::JobInput in;
-  in.source = "simulated study";
-  for (int p = 0; p < kParticipants; ++p) {
-    const auto who = analysis::simulated_participant(analysis::mix_seed(100 + p), settings);
-    for (int m = 0; m < kMovements; ++m) {
-      const auto target = analysis::default_target(analysis::mix_seed(7 + m));
-      for (int t = 1; t <= kTrials; ++t) {
-        api::JobTrial trial;
-        char code[8];
-        std::snprintf(code, sizeof code, "P%02d", p + 1);
-        trial.samples.id = {code,
-                            m < 26 ? "P" + std::to_string(m + 1) : "O" + std::to_string(m - 25), t};
-        trial.samples.raw.resize(kFrames * analysis::kStations, 4);
-        const std::uint64_t seed = analysis::mix_seed((p * 100 + m) * 10 + t);
-        for (int f = 0; f < kFrames; ++f) {
-          const double time = f / 100.0;
-          trial.samples.t.push_back(time);
-          const auto frame = analysis::sensor_frame(target, who, settings, time, seed, f);
-          for (int s = 0; s < analysis::kStations; ++s)
-            trial.samples.raw.row(f * analysis::kStations + s) =
-                frame[static_cast<std::size_t>(s)].transpose();
-        }
-        in.trials.push_back(std::move(trial));
-      }
-    }
-  }
-  return in;
-}
-
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-nlohmann::json forest_bench(const api::LearningSet& set, const analysis::FeatureMatrix& x) {
+nlohmann::json forest_bench(const api::LearningSet& set, const analysis::FeatureMatrix& x,
+                            analysis::Splits splits) {
   const auto n = x.rows();
   analysis::ForestOptions o;  // 100 trees, √45 features per split, seed 0
   o.threads = 2;
+  o.splits = splits;
   const int classes = static_cast<int>(set.movements.size());
   auto t0 = std::chrono::steady_clock::now();
   const auto all = analysis::RandomForest::fit(x, set.movement, classes, o);
@@ -185,7 +156,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   const std::filesystem::path dir = argv[1];
-  const api::JobInput input = simulated_study();
+  const api::JobInput input = bench::simulated_study();
   const auto joints = api::job_joints(input, 5.0, {}, 1.0);
   const api::LearningSet set = api::learning_set(input, joints, "trial", 0.2, 0);
 
@@ -207,7 +178,8 @@ int main(int argc, char** argv) {
     write(dir / "learn" / "quat.f32", std::vector<float>(rows.data(), rows.data() + rows.size()));
   }
   std::cout << nlohmann::json{{"rows", n},
-                              {"forest", forest_bench(set, x)},
+                              {"forest", forest_bench(set, x, analysis::Splits::binned)},
+                              {"forest_exact", forest_bench(set, x, analysis::Splits::exact)},
                               {"autoencoder", autoencoder_bench(quat)},
                               {"sensor_net", sensor_net_bench(set)}}
                    .dump()
