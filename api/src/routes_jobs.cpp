@@ -29,7 +29,8 @@ json job_json(storage::Database& db, const storage::Job& j, bool with_result) {
            {"started_at", or_null(j.started_at)},
            {"ended_at", or_null(j.ended_at)},
            {"figures", storage::job_figure_names(db, j.id)},
-           {"tables", storage::job_table_names(db, j.id)}};
+           {"tables", storage::job_table_names(db, j.id)},
+           {"documents", storage::job_document_names(db, j.id)}};
   if (with_result) out["result"] = j.result ? json::parse(*j.result) : json(nullptr);
   return out;
 }

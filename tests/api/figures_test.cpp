@@ -3,6 +3,9 @@
 #include <gtest/gtest.h>
 #include <handlab/api/figures/figure.h>
 
+#include <chrono>
+#include <thread>
+
 namespace handlab::api::figures {
 namespace {
 
@@ -44,7 +47,12 @@ TEST(Figures, SvgParsesAndDrawsEverySeries) {
   EXPECT_EQ(png.substr(1, 3), "PNG");
   EXPECT_EQ(be32(png, 16), static_cast<std::uint32_t>(f.width * 2));
   EXPECT_EQ(be32(png, 20), static_cast<std::uint32_t>(f.height * 2));
-  EXPECT_EQ(svg_to_pdf(svg).substr(0, 5), "%PDF-");
+  const std::string pdf = svg_to_pdf(svg);
+  EXPECT_EQ(pdf.substr(0, 5), "%PDF-");
+  // No clock in the bytes: drawn again a second later, the file is the same (cairo writes the
+  // time of drawing, to the second, unless told otherwise).
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));
+  EXPECT_EQ(svg_to_pdf(svg), pdf);
   EXPECT_THROW(svg_to_png("<svg><g></svg>"), std::runtime_error);  // not well-formed
 
   const nlohmann::json j = to_json(f);

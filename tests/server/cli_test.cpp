@@ -327,9 +327,11 @@ TEST(CliJob, PcaOnTheReferenceStudyMatchesScikitLearn) {
     EXPECT_EQ(res.at("eigenpostures").size(), 4u);
   }
   // The figures, each as SVG, PNG, PDF and the data it was drawn from.
-  EXPECT_EQ(result.at("figures"),
-            (nlohmann::json{"scree", "rmse_vs_k", "eigenposture_1", "eigenposture_2",
-                            "eigenposture_3", "eigenposture_4"}));
+  // Fig. 12's hands: pooled, then each participant's (by: both).
+  nlohmann::json figures{"scree", "rmse_vs_k"};
+  for (const std::string who : {"", "P01_", "P02_"})
+    for (int pc = 1; pc <= 4; ++pc) figures.push_back("eigenposture_" + who + std::to_string(pc));
+  EXPECT_EQ(result.at("figures"), figures);
   EXPECT_NE(test::read_file(out / "eigenposture_1.svg").find("<g class=\"hand\""),
             std::string::npos);
   for (const std::string name : {"scree", "rmse_vs_k"}) {
@@ -413,6 +415,11 @@ TEST(CliJob, SensorReductionOnTheReferenceStudyIsAsGoodAsScikitLearn) {
   EXPECT_NEAR(result.at("vaf_percent").get<double>(), reference->at("vaf_total").get<double>(),
               2.0);
   EXPECT_EQ(result.at("rmse_by_movement_joint").size(), 36u);
+  // Fig. 17 on the training rows too: every movement, every predicted joint.
+  const auto& train = result.at("rmse_by_movement_joint_train");
+  ASSERT_EQ(train.size(), 36u);
+  for (const auto& [movement, joints] : train.items()) EXPECT_EQ(joints.size(), 9u) << movement;
+  EXPECT_TRUE(fs::exists(out / "rmse_by_movement_joint_train.svg"));
   double sq = 0;  // every joint has as many test frames: the total is the RMS of the joints'
   for (const auto& [joint, rmse] : result.at("rmse_by_joint").items())
     sq += rmse.get<double>() * rmse.get<double>();
@@ -462,8 +469,16 @@ TEST(CliJob, SensorReductionSearchKeepsTheBestCombination) {
   const auto& sweeps = result.at("sweeps");
   ASSERT_EQ(sweeps.at("activations").size(), 2u);
   ASSERT_EQ(sweeps.at("learning_rates").size(), 2u);
-  for (const auto& curve : sweeps.at("activations"))
+  for (const auto& curve : sweeps.at("activations")) {  // training and test curves (Fig. 15)
     EXPECT_EQ(curve.at("test_vaf_percent").size(), 5u);
+    ASSERT_EQ(curve.at("train_vaf_percent").size(), 5u);
+    EXPECT_NE(curve.at("train_vaf_percent"), curve.at("test_vaf_percent"));
+    for (const auto& v : curve.at("train_vaf_percent")) EXPECT_LE(v.get<double>(), 100.0);
+  }
+  for (const std::string name : {"vaf_by_learning_rate_train", "vaf_by_activation_train"})
+    EXPECT_EQ(nlohmann::json::parse(test::read_file(out / (name + ".json"))).at("series").size(),
+              2u)
+        << name;
   EXPECT_GT(sweeps.at("learning_rates")[1].at("test_vaf_percent")[4].get<double>(),
             sweeps.at("learning_rates")[0].at("test_vaf_percent")[4].get<double>());
   const auto fig = nlohmann::json::parse(test::read_file(out / "vaf_by_learning_rate.json"));
@@ -550,13 +565,27 @@ TEST(CliJob, JointAnglesRangeOfMotionIsTheOraclesAngles) {
     EXPECT_LE(rom.at("median").get<double>(), rom.at("q3").get<double>());
   }
   EXPECT_EQ(result.at("rom_by_participant").size(), 2u);
-  EXPECT_EQ(result.at("figures").size(), 6u);  // a time-series figure per digit and the box plot
-  const std::string box = test::read_file(out / "rom.svg");
-  int boxes = 0;
-  for (auto at = box.find("<g class=\"box\""); at != std::string::npos;
-       at = box.find("<g class=\"box\"", at + 1))
-    ++boxes;
-  EXPECT_EQ(boxes, 42);  // 21 DoF × 2 participants
+  // A time-series figure per digit, the box plot per participant and the pooled one (Fig. 10).
+  EXPECT_EQ(result.at("figures").size(), 7u);
+  const auto count = [](const std::string& svg, const std::string& what) {
+    int n = 0;
+    for (auto at = svg.find(what); at != std::string::npos; at = svg.find(what, at + 1)) ++n;
+    return n;
+  };
+  EXPECT_EQ(count(test::read_file(out / "rom.svg"), "<g class=\"box\""), 42);  // 21 DoF × 2
+  const std::string pooled = test::read_file(out / "rom_pooled.svg");
+  EXPECT_EQ(count(pooled, "<g class=\"box\""), 21);
+  EXPECT_EQ(count(pooled, "<circle"), 0);  // outliers are not drawn, as the paper
+  // Its boxes are the pooled quartiles of the result's rom.
+  const auto data = nlohmann::json::parse(test::read_file(out / "rom_pooled.json"));
+  ASSERT_EQ(data.at("boxes").size(), 21u);
+  for (const auto& b : data.at("boxes")) {
+    const auto& rom = result.at("rom").at(b.at("category").get<std::string>());
+    EXPECT_NEAR(b.at("median").get<double>(), rom.at("median").get<double>(), 1e-9);
+    EXPECT_NEAR(b.at("q1").get<double>(), rom.at("q1").get<double>(), 1e-9);
+    EXPECT_NEAR(b.at("q3").get<double>(), rom.at("q3").get<double>(), 1e-9);
+    EXPECT_TRUE(b.at("outliers").empty());
+  }
   EXPECT_EQ(test::read_file(out / "timeseries_thumb.png").substr(1, 3), "PNG");
 }
 

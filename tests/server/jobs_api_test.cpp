@@ -185,6 +185,32 @@ TEST_F(Jobs, TablesAreServedAsCsv) {
   EXPECT_EQ(get("/api/v1/jobs/" + std::to_string(id) + "/tables/other.csv")->status, 404);
 }
 
+// A report queued over REST: stored with its job, its documents served by name.
+TEST_F(Jobs, AReportsDocumentsAreServedWithTheJob) {
+  import_fixture();
+  const int id = submit(
+      {{"type", "report"},
+       {"sessions", {1}},
+       {"params", {{"title", "Two trials"}, {"analyses", {{"joint-angles", json::object()}}}}}});
+  const json j = finished(id);
+  ASSERT_EQ(j.at("status"), "succeeded") << j.dump();
+  EXPECT_EQ(j.at("documents"), (json{"report.html", "report.pdf"}));
+  const std::string base = "/api/v1/jobs/" + std::to_string(id) + "/documents/";
+  const auto html = get(base + "report.html", "viewer");
+  ASSERT_EQ(html->status, 200);
+  EXPECT_EQ(html->get_header_value("Content-Type"), "text/html; charset=utf-8");
+  EXPECT_EQ(html->get_header_value("Content-Security-Policy").rfind("default-src 'none'", 0), 0u);
+  EXPECT_NE(html->body.find("<h1>Two trials</h1>"), std::string::npos);
+  EXPECT_NE(html->body.find("<b>Fig. 9. "), std::string::npos);  // joint angles: Figs. 9, 10
+  EXPECT_NE(html->body.find("Fig. 11. Explained variance"), std::string::npos);  // not drawn
+  const auto pdf = get(base + "report.pdf", "viewer");
+  ASSERT_EQ(pdf->status, 200);
+  EXPECT_EQ(pdf->get_header_value("Content-Type"), "application/pdf");
+  EXPECT_EQ(pdf->body.substr(0, 5), "%PDF-");
+  EXPECT_EQ(get(base + "other.html", "viewer")->status, 404);
+  EXPECT_EQ(get("/api/v1/jobs/999/documents/report.html", "viewer")->status, 404);
+}
+
 TEST_F(Jobs, AJobOnBadDataFailsWithTheReason) {
   import_fixture();
   // Valid parameters the data cannot take: a 60 Hz low-pass of 100 Hz samples.

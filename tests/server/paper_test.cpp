@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <set>
 #include <sstream>
 #include <vector>
@@ -148,7 +149,18 @@ TEST(CliPipeline, TheShenoy2022PresetWritesTheReport) {
       nlohmann::json::parse(test::read_file(dir / "out" / "report" / "result.json"));
   EXPECT_EQ(report.at("figures_drawn").size(), 9u);
   int pages = 0;
-  for (const auto& f : report.at("figures_drawn")) pages += f.at("panels").get<int>();
+  std::map<int, int> panels;
+  for (const auto& f : report.at("figures_drawn")) {
+    pages += f.at("panels").get<int>();
+    panels[f.at("figure").get<int>()] = f.at("panels").get<int>();
+  }
+  EXPECT_EQ(panels[10], 1);          // pooled, as the paper
+  EXPECT_EQ(panels[12], 4 + 2 * 4);  // 4 eigenpostures pooled and of each of 2 participants
+  EXPECT_EQ(panels[15], 4);          // training and test VAF, per activation and learning rate
+  EXPECT_EQ(panels[17], 2);          // on the test and on the training rows
+  for (const char* title : {"all participants pooled (outliers not drawn)", "PC 1 of P01",
+                            "Training VAF of the network", "Training RMSE per movement"})
+    EXPECT_NE(html.find(title), std::string::npos) << title;
   EXPECT_GT(report.at("pages").get<int>(), pages);  // a page per panel, after the text
   for (const auto& a : report.at("analyses"))       // the steps' stored results, not run again
     EXPECT_EQ(a.at("source"), "stored result") << a.at("analysis");

@@ -366,7 +366,8 @@ async function jobPage(id) {
     warnings.replaceChildren(...(thin.length ? [el('strong', { text: 'Read these numbers with care: the input is thinner than the method assumes.' }),
       el('ul', {}, ...thin.map((w) => el('li', { text: w })))] : []));
     downloads.replaceChildren('Download: ', download('result.json', url, `job-${id}.json`, box),
-      ...job.tables.map((t) => download(`${t}.csv`, `${url}/tables/${t}.csv`, `${t}.csv`, box)));
+      ...job.tables.map((t) => download(`${t}.csv`, `${url}/tables/${t}.csv`, `${t}.csv`, box)),
+      ...(job.documents ?? []).map((d) => download(d, `${url}/documents/${d}`, `job-${id}-${d}`, box)));
     figures.replaceChildren(...await Promise.all(job.figures.map(async (f) => {
       const img = el('img', { alt: `figure ${f}`, 'data-figure': f });
       attempt(box, () => blobUrl(`${url}/figures/${f}.svg`)).then((src) => { if (src) img.src = src; });

@@ -63,20 +63,7 @@ std::string svg_to_png(const std::string& svg, double scale) {
   return png;
 }
 
-std::string svg_to_pdf(const std::string& svg) {
-  const Handle h(svg);
-  std::string pdf;
-  {
-    const std::unique_ptr<cairo_surface_t, void (*)(cairo_surface_t*)> surface(
-        cairo_pdf_surface_create_for_stream(append, &pdf, h.width, h.height),
-        cairo_surface_destroy);
-    const std::unique_ptr<cairo_t, void (*)(cairo_t*)> cr(cairo_create(surface.get()),
-                                                          cairo_destroy);
-    h.render(cr.get());
-    cairo_surface_finish(surface.get());
-  }
-  return pdf;
-}
+std::string svg_to_pdf(const std::string& svg) { return svg_pages_to_pdf({svg}); }
 
 std::string svg_pages_to_pdf(const std::vector<std::string>& pages) {
   if (pages.empty()) throw std::invalid_argument("a PDF needs a page");
@@ -86,6 +73,10 @@ std::string svg_pages_to_pdf(const std::vector<std::string>& pages) {
     const std::unique_ptr<cairo_surface_t, void (*)(cairo_surface_t*)> surface(
         cairo_pdf_surface_create_for_stream(append, &pdf, first.width, first.height),
         cairo_surface_destroy);
+    // No clock in the file: the same pages give the same bytes (a result's time is in its
+    // provenance). cairo would write the time of drawing.
+    cairo_pdf_surface_set_metadata(surface.get(), CAIRO_PDF_METADATA_CREATE_DATE,
+                                   "1970-01-01T00:00:00Z");
     const std::unique_ptr<cairo_t, void (*)(cairo_t*)> cr(cairo_create(surface.get()),
                                                           cairo_destroy);
     for (const auto& page : pages) {

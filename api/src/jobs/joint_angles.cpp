@@ -1,6 +1,7 @@
 // The `joint-angles` job (SPEC §1–2, §4; result names §10): the 21 display DoF of every trial,
 // their range of motion over the inputs and per participant, a trial's time series (paper
-// Fig. 9, one figure per digit) and the range of motion as box plots (Fig. 10).
+// Fig. 9, one figure per digit) and the range of motion as box plots: per participant (`rom`), and
+// pooled without outliers as the paper's Fig. 10 (`rom_pooled`).
 #include <handlab/analysis/rotation.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/jobs.h>
@@ -143,6 +144,16 @@ JobOutput run_joint_angles_job(const json& given, const JobInput& input,
     for (std::size_t d = 0; d < dofs.size(); ++d)
       box.boxes.push_back(
           figures::box_of(dofs[d], std::string(analysis::kDisplayDofTable[d].name), who));
+  out.figures.push_back(box);
+  // Fig. 10 as the paper draws it: every participant and trial pooled, outliers not drawn.
+  box.name = "rom_pooled";
+  box.title = "Range of motion of the 21 DoF, all participants pooled (outliers not drawn)";
+  box.boxes.clear();
+  for (std::size_t d = 0; d < all.size(); ++d) {
+    figures::Box b = figures::box_of(all[d], std::string(analysis::kDisplayDofTable[d].name), "");
+    b.outliers.clear();
+    box.boxes.push_back(std::move(b));
+  }
   out.figures.push_back(std::move(box));
   out.result = {{"job", "joint-angles"},
                 {"params", params},

@@ -7,6 +7,7 @@
 #include <handlab/api/jobs.h>
 #include <handlab/api/joints.h>
 
+#include <iterator>
 #include <map>
 #include <numbers>
 
@@ -108,29 +109,37 @@ std::vector<figures::Figure> pca_figures(const json& results,
   scree.title += who;
   rmse.title += who;
   std::vector<figures::Figure> out{scree, rmse};
-  // Fig. 12: the eigenpostures of the pooled (else the first) combined PCA, ±c·σ about the mean.
-  const auto source = std::find_if(results.begin(), results.end(), [&](const json& r) {
-    return r.at("group") == "combined" && (!pooled || r.at("participant") == "all");
-  });
-  if (source != results.end())
-    for (const auto& e : source->at("eigenpostures")) {
-      const auto posture = [](const json& dofs) {
-        std::array<double, 21> p{};
-        for (std::size_t d = 0; d < p.size(); ++d)
-          p[d] = dofs.at(std::string(analysis::kDisplayDofTable[d].name)).get<double>();
-        return p;
-      };
+  // Fig. 12: the eigenpostures of the pooled (else the first) combined PCA, ±c·σ about the mean,
+  // as eigenposture_PC; beside a pooled one, each participant's as eigenposture_CODE_PC.
+  const auto posture = [](const json& dofs) {
+    std::array<double, 21> p{};
+    for (std::size_t d = 0; d < p.size(); ++d)
+      p[d] = dofs.at(std::string(analysis::kDisplayDofTable[d].name)).get<double>();
+    return p;
+  };
+  std::vector<figures::Figure> participants;  // after the headline ones
+  bool first = true;
+  for (const auto& r : results) {
+    if (r.at("group") != "combined") continue;
+    const std::string code = r.at("participant");
+    const bool headline = pooled ? code == "all" : first;
+    first = false;
+    if (!headline && !pooled) continue;
+    for (const auto& e : r.at("eigenpostures")) {
+      const std::string pc = std::to_string(e.at("pc").get<int>());
       figures::Figure f;
-      f.name = "eigenposture_" + std::to_string(e.at("pc").get<int>());
+      f.name = "eigenposture_" + (headline ? pc : code + "_" + pc);
       f.kind = "hand";
-      f.title = "PC " + std::to_string(e.at("pc").get<int>()) + " of " +
-                source->at("participant").get<std::string>() + ": mean posture ± c·σ";
-      f.hands = {{"mean", posture(source->at("mean_posture_deg"))},
+      f.title = "PC " + pc + " of " + (code == "all" ? "all participants pooled" : code) +
+                ": mean posture ± c·σ";
+      f.hands = {{"mean", posture(r.at("mean_posture_deg"))},
                  {"+c·σ", posture(e.at("plus_deg"))},
                  {"−c·σ", posture(e.at("minus_deg"))}};
       f.height = 380;
-      out.push_back(std::move(f));
+      (headline ? out : participants).push_back(std::move(f));
     }
+  }
+  std::move(participants.begin(), participants.end(), std::back_inserter(out));
   return out;
 }
 

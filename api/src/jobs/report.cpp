@@ -48,22 +48,26 @@ struct PaperFigure {
 constexpr PaperFigure kFigures[] = {
     {9, "joint-angles", "timeseries_", true,
      "Joint angles of the example trial over time, one panel per digit"},
-    {10, "joint-angles", "rom", false,
-     "Range of motion of each DoF over every participant and trial (box plots)"},
+    {10, "joint-angles", "rom_pooled", false,
+     "Range of motion of each DoF, every participant and trial pooled (box plots: quartiles, "
+     "whiskers at 1.5 IQR, outliers not drawn, as the paper)"},
     {11, "pca", "scree", false,
      "Explained variance of PCA on exponential maps, for postures, grasps and combined"},
     {12, "pca", "eigenposture_", true,
-     "Eigenpostures: the mean posture moved along each principal component"},
+     "Eigenpostures: the mean posture moved along each principal component, pooled and per "
+     "participant"},
     {13, "autoencoder", "rmse_vs_k", false,
      "Reconstruction error of PCA (exponential maps) and the autoencoders against k"},
     {14, "joint-ranking", "joint_importance", false,
      "Normalised joint importance (random forest, mean decrease in Gini impurity)"},
     {15, "sensor-reduction", "vaf_by_", true,
-     "Test VAF of the network per epoch, for activation functions and for learning rates"},
+     "Training and test VAF of the network per epoch, for activation functions and for "
+     "learning rates"},
     {16, "sensor-reduction", "rmse_by_combination", false,
      "Test RMSE of the top joints with each further joint, and of the layout chosen"},
-    {17, "sensor-reduction", "rmse_by_movement_joint", false,
-     "RMSE per movement and predicted joint, with each movement's mean"},
+    {17, "sensor-reduction", "rmse_by_movement_joint", true,
+     "RMSE per movement and predicted joint, with each movement's mean, on the test and on the "
+     "training rows"},
 };
 
 const Part* find_part(const std::vector<Part>& parts, const std::string& type) {

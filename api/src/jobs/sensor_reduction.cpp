@@ -45,7 +45,8 @@ struct Fit {
   analysis::Network net;
   analysis::TrainingCurve curve;
   double train_rmse = 0, test_rmse = 0;
-  Eigen::MatrixXd y_test, y_hat;  // test rows × 3·outputs
+  Eigen::MatrixXd y_test, y_hat;     // test rows × 3·outputs
+  Eigen::MatrixXd train_errors_deg;  // training rows × outputs (eq. 6)
 };
 
 // Eq. 6 between expmaps y and ŷ (rows × 3·joints): the rotation angle of exp(y)⁻¹ ⊗ exp(ŷ).
@@ -61,11 +62,16 @@ Eigen::MatrixXd angle_errors_deg(const Eigen::MatrixXd& y, const Eigen::MatrixXd
 
 double rms(const Eigen::MatrixXd& e) { return std::sqrt(e.array().square().mean()); }
 
-// Trained on the rows `test` does not hold out, tested on the others. With test_vaf, the test
-// VAF (eq. 8, total) after every epoch (the sweeps' curves).
+// The VAF (eq. 8, total) on the training and on the test rows after every epoch (Fig. 15).
+struct VafCurves {
+  std::vector<double> train, test;
+};
+
+// Trained on the rows `test` does not hold out, tested on the others; with curves, the VAF
+// after every epoch (the sweeps').
 Fit fit_network(const LearningSet& set, const std::vector<bool>& test_rows,
                 const std::vector<int>& inputs, const json& params, const JobControl& control,
-                std::vector<double>* test_vaf = nullptr) {
+                VafCurves* curves = nullptr) {
   Fit f;
   f.inputs = inputs;
   for (int j = 0; j < kJoints; ++j)
@@ -99,14 +105,19 @@ Fit fit_network(const LearningSet& set, const std::vector<bool>& test_rows,
   o.seed = params.at("seed");
   o.threads = control.threads;
   f.y_test = set.x(test, out);
+  const Eigen::MatrixXd y_train_d = curves ? y_train.cast<double>() : Eigen::MatrixXd();
   f.curve = f.net.fit(x_train, y_train, o, [&](int, double) {
     control.check();
-    if (test_vaf)
-      test_vaf->push_back(
-          analysis::variance_accounted_for(f.y_test, f.net.predict(x_test).cast<double>()).total);
+    if (!curves) return;
+    const auto vaf = [&f](const Eigen::MatrixXd& y, const analysis::Network::Matrix& x) {
+      return analysis::variance_accounted_for(y, f.net.predict(x).cast<double>()).total;
+    };
+    curves->train.push_back(vaf(y_train_d, x_train));
+    curves->test.push_back(vaf(f.y_test, x_test));
   });
-  f.train_rmse =
-      rms(angle_errors_deg(y_train.cast<double>(), f.net.predict(x_train).cast<double>()));
+  f.train_errors_deg =
+      angle_errors_deg(y_train.cast<double>(), f.net.predict(x_train).cast<double>());
+  f.train_rmse = rms(f.train_errors_deg);
   f.y_hat = f.net.predict(x_test).cast<double>();
   f.test_rmse = rms(angle_errors_deg(f.y_test, f.y_hat));
   return f;
@@ -128,6 +139,45 @@ json names(const std::vector<int>& joints) {
   json out = json::array();
   for (const int j : joints) out.push_back(joint_name(j));
   return out;
+}
+
+// RMSE per movement × predicted joint of the rows' errors (rows × outputs, deg; movement[i] is
+// row i's), with each movement's mean over joints: a heat map, and its cells into `cells_out`.
+figures::Figure movement_joint_heat(const LearningSet& set, const std::vector<int>& outputs,
+                                    const Eigen::MatrixXd& errors, const std::vector<int>& movement,
+                                    json& cells_out) {
+  figures::Figure heat;
+  heat.kind = "heatmap";
+  heat.x = {"predicted joint", std::nullopt, std::nullopt, false, false};
+  heat.y = {"movement", std::nullopt, std::nullopt, false, false};
+  for (const int j : outputs) heat.categories.push_back(joint_name(j));
+  heat.categories.push_back("mean");
+  cells_out = json::object();
+  for (std::size_t m = 0; m < set.movements.size(); ++m) {
+    std::vector<double> sq(outputs.size(), 0.0);
+    std::size_t count = 0;
+    for (Eigen::Index i = 0; i < errors.rows(); ++i) {
+      if (movement[static_cast<std::size_t>(i)] != static_cast<int>(m)) continue;
+      ++count;
+      for (std::size_t k = 0; k < sq.size(); ++k)
+        sq[k] += errors(i, static_cast<Eigen::Index>(k)) * errors(i, static_cast<Eigen::Index>(k));
+    }
+    if (count == 0) continue;
+    json row = json::object();
+    std::vector<double> cells;
+    double all = 0;
+    for (std::size_t k = 0; k < sq.size(); ++k) {
+      cells.push_back(std::sqrt(sq[k] / static_cast<double>(count)));
+      row[joint_name(outputs[k])] = cells.back();
+      all += sq[k];
+    }
+    cells.push_back(std::sqrt(all / static_cast<double>(count * sq.size())));
+    cells_out[set.movements[m]] = std::move(row);
+    heat.rows.push_back(set.movements[m]);
+    heat.cells.push_back(std::move(cells));
+  }
+  heat.height = std::max(440.0, 120.0 + 16.0 * static_cast<double>(heat.rows.size()));
+  return heat;
 }
 
 }  // namespace
@@ -211,8 +261,8 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
     combinations.push_back(
         {{"input_joints", names(best.inputs)}, {"test_rmse_deg", best.test_rmse}});
 
-  // Fig. 15: test VAF after each epoch, per activation (at the sweep's first learning rate) and
-  // per learning rate (with the job's activation), for the chosen inputs.
+  // Fig. 15: training and test VAF after each epoch, per activation (at the sweep's first
+  // learning rate) and per learning rate (with the job's activation), for the chosen inputs.
   json sweeps = nullptr;
   if (params.contains("sweep")) {
     const json& sw = params.at("sweep");
@@ -227,11 +277,12 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
               {"learning_rates", json::array()}};
     const auto curve = [&](const std::string& group, const std::string& label, json p) {
       control.progress(0.9, "sweep: " + label);
-      std::vector<double> vaf;
+      VafCurves vaf;
       fit_network(set, set.test, best.inputs, p, control, &vaf);
       sweeps[group].push_back({{"activation", p["activation"]},
                                {"learning_rate", p["learning_rate"]},
-                               {"test_vaf_percent", vaf}});
+                               {"train_vaf_percent", vaf.train},
+                               {"test_vaf_percent", vaf.test}});
     };
     for (const auto& a : activations) {
       json p = base;
@@ -265,47 +316,23 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
     cv.update(cv_summary(folds, "vaf_percent", vaf));
   }
 
-  // Per movement × predicted joint, over the test rows.
-  const Eigen::MatrixXd errors = angle_errors_deg(best.y_test, best.y_hat);
-  std::vector<int> test_movement;
+  // Per movement × predicted joint, over the test rows and over the training rows (Fig. 17).
+  std::vector<int> test_movement, train_movement;
   for (std::size_t i = 0; i < set.test.size(); ++i)
-    if (set.test[i]) test_movement.push_back(set.movement[i]);
-  json by_movement = json::object(), by_joint = json::object();
+    (set.test[i] ? test_movement : train_movement).push_back(set.movement[i]);
+  const Eigen::MatrixXd errors = angle_errors_deg(best.y_test, best.y_hat);
+  json by_joint = json::object();
   for (std::size_t k = 0; k < best.outputs.size(); ++k)
     by_joint[joint_name(best.outputs[k])] =
         std::sqrt(errors.col(static_cast<Eigen::Index>(k)).array().square().mean());
-  figures::Figure heat;
+  json by_movement, by_movement_train;
+  figures::Figure heat = movement_joint_heat(set, best.outputs, errors, test_movement, by_movement);
   heat.name = "rmse_by_movement_joint";
-  heat.kind = "heatmap";
   heat.title = "Test RMSE per movement and predicted joint (deg), with row means";
-  heat.x = {"predicted joint", std::nullopt, std::nullopt, false, false};
-  heat.y = {"movement", std::nullopt, std::nullopt, false, false};
-  for (const int j : best.outputs) heat.categories.push_back(joint_name(j));
-  heat.categories.push_back("mean");
-  for (std::size_t m = 0; m < set.movements.size(); ++m) {
-    std::vector<double> sq(best.outputs.size(), 0.0);
-    std::size_t count = 0;
-    for (Eigen::Index i = 0; i < errors.rows(); ++i) {
-      if (test_movement[static_cast<std::size_t>(i)] != static_cast<int>(m)) continue;
-      ++count;
-      for (std::size_t k = 0; k < sq.size(); ++k)
-        sq[k] += errors(i, static_cast<Eigen::Index>(k)) * errors(i, static_cast<Eigen::Index>(k));
-    }
-    if (count == 0) continue;
-    json row = json::object();
-    std::vector<double> cells;
-    double all = 0;
-    for (std::size_t k = 0; k < sq.size(); ++k) {
-      cells.push_back(std::sqrt(sq[k] / static_cast<double>(count)));
-      row[joint_name(best.outputs[k])] = cells.back();
-      all += sq[k];
-    }
-    cells.push_back(std::sqrt(all / static_cast<double>(count * sq.size())));
-    by_movement[set.movements[m]] = std::move(row);
-    heat.rows.push_back(set.movements[m]);
-    heat.cells.push_back(std::move(cells));
-  }
-  heat.height = std::max(440.0, 120.0 + 16.0 * static_cast<double>(heat.rows.size()));
+  figures::Figure train_heat = movement_joint_heat(set, best.outputs, best.train_errors_deg,
+                                                   train_movement, by_movement_train);
+  train_heat.name = "rmse_by_movement_joint_train";
+  train_heat.title = "Training RMSE per movement and predicted joint (deg), with row means";
 
   figures::Figure bars;
   bars.name = "rmse_by_combination";
@@ -329,26 +356,29 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
   if (!sweeps.is_null())
     for (const auto& [group, key, title] :
          {std::tuple{"activations", "activation", "activation functions"},
-          std::tuple{"learning_rates", "learning_rate", "learning rates"}}) {
-      figures::Figure fig;
-      fig.name = std::string("vaf_by_") + key;
-      fig.title = std::string("Test VAF of the network for different ") + title;
-      fig.x = {"epoch", std::nullopt, std::nullopt, false, true};
-      fig.y = {"test VAF (%)", std::nullopt, 100.0, false, false};
-      for (const auto& c : sweeps.at(group)) {
-        figures::Series line{
-            c.at(key).is_string() ? c.at(key).get<std::string>() : c.at(key).dump(),
-            {},
-            c.at("test_vaf_percent").get<std::vector<double>>(),
-            figures::Mark::line};
-        for (std::size_t e = 0; e < line.y.size(); ++e)
-          line.x.push_back(static_cast<double>(e + 1));
-        fig.series.push_back(std::move(line));
+          std::tuple{"learning_rates", "learning_rate", "learning rates"}})
+      for (const auto& [rows, suffix] : {std::pair{"test", ""}, std::pair{"training", "_train"}}) {
+        figures::Figure fig;
+        fig.name = std::string("vaf_by_") + key + suffix;
+        fig.title = std::string(rows == std::string("test") ? "Test" : "Training") +
+                    " VAF of the network for different " + title;
+        fig.x = {"epoch", std::nullopt, std::nullopt, false, true};
+        fig.y = {std::string(rows) + " VAF (%)", std::nullopt, 100.0, false, false};
+        for (const auto& c : sweeps.at(group)) {
+          figures::Series line{
+              c.at(key).is_string() ? c.at(key).get<std::string>() : c.at(key).dump(),
+              {},
+              c.at(*suffix ? "train_vaf_percent" : "test_vaf_percent").get<std::vector<double>>(),
+              figures::Mark::line};
+          for (std::size_t e = 0; e < line.y.size(); ++e)
+            line.x.push_back(static_cast<double>(e + 1));
+          fig.series.push_back(std::move(line));
+        }
+        out.figures.push_back(std::move(fig));
       }
-      out.figures.push_back(std::move(fig));
-    }
   const std::set<int> stations = stations_of(best.inputs);
-  out.figures.insert(out.figures.begin(), {std::move(bars), std::move(heat)});
+  out.figures.insert(out.figures.begin(),
+                     {std::move(bars), std::move(heat), std::move(train_heat)});
   out.result = {{"job", "sensor-reduction"},
                 {"params", params},
                 {"input_joints", names(best.inputs)},
@@ -360,6 +390,7 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
                 {"vaf_per_column_percent", vaf.per_column},
                 {"combinations", std::move(combinations)},
                 {"rmse_by_movement_joint", std::move(by_movement)},
+                {"rmse_by_movement_joint_train", std::move(by_movement_train)},
                 {"rmse_by_joint", by_joint},
                 {"split", set.split},
                 {"epochs", best.curve.loss.size()},

@@ -89,6 +89,7 @@ std::string to_svg(const Figure& f);
 // Rasterised at `scale` × the SVG's size (librsvg + cairo). Throws std::runtime_error when the
 // SVG does not parse.
 std::string svg_to_png(const std::string& svg, double scale = 2.0);
+// PDFs hold no time of drawing: the same SVG gives the same bytes.
 std::string svg_to_pdf(const std::string& svg);
 // One PDF of several pages, each an SVG at its own size (a report).
 std::string svg_pages_to_pdf(const std::vector<std::string>& pages);
