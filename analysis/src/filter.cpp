@@ -159,13 +159,18 @@ double dc_group_delay_samples(const Iir& f) {
   return centre(f.b) - centre(f.a);
 }
 
+namespace {
+int at_least_one(int passes) {
+  if (passes < 1) throw std::invalid_argument("CausalFilter: passes must be at least 1");
+  return passes;
+}
+}  // namespace
+
 CausalFilter::CausalFilter(Iir f, Eigen::Index columns, int passes)
     : f_(std::move(f)),
-      passes_(passes),
+      passes_(at_least_one(passes)),
       zi_(lfilter_zi(f_)),
-      state_(static_cast<Eigen::Index>(passes) * zi_.size(), columns) {
-  if (passes < 1) throw std::invalid_argument("CausalFilter: passes must be at least 1");
-}
+      state_(static_cast<Eigen::Index>(passes_) * zi_.size(), columns) {}
 
 void CausalFilter::step(Eigen::Ref<Eigen::RowVectorXd> x) {
   const Eigen::Index n = zi_.size();

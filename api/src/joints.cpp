@@ -2,6 +2,7 @@
 #include <handlab/api/errors.h>
 #include <handlab/api/io/csv.h>
 #include <handlab/api/joints.h>
+#include <handlab/api/rest.h>
 
 #include <algorithm>
 #include <cmath>
@@ -81,6 +82,13 @@ figures::HandSize session_hand(storage::Database& db, storage::Id session) {
     size.breadth_cm = p->hand_breadth_cm.value_or(size.breadth_cm);
   }
   return size;
+}
+
+double session_rate_hz(storage::Database& db, storage::Id session) {
+  const auto s = storage::find_session(db, session);
+  if (!s) throw NotFound("no session " + std::to_string(session));
+  const auto protocol = storage::find_protocol(db, s->protocol_id);
+  return nlohmann::json::parse(protocol->document).value("rate_hz", 100.0);
 }
 
 // The session's boresight when both stages exist (SPEC §3: only then is it complete).

@@ -79,7 +79,8 @@ analysis::RowMatrix input_maps(const ReducedSensorModel& model, const analysis::
 }
 
 // Replaces q's input joints by the (filtered) maps `in` and its outputs by the network's
-// prediction from them; frames not usable become NaN.
+// prediction from them; frames not usable become NaN. The network gets the filtered maps as
+// they are; training gave it log(canonical(exp(map))), the same but for rotations near 180°.
 void complete(const ReducedSensorModel& model, const analysis::RowMatrix& in,
               const std::vector<bool>& usable, analysis::Quats& q) {
   const Eigen::MatrixXd out = model.net.predict(in);
@@ -106,8 +107,21 @@ analysis::Quats predict_joints(const ReducedSensorModel& model, const analysis::
   std::vector<bool> usable;
   analysis::Quats q = measured_joints(model, raw, boresight, device_to_source, usable);
   analysis::RowMatrix in = input_maps(model, q);
-  if (model.filter_hz)
-    analysis::filtfilt(analysis::butterworth_lowpass(2, *model.filter_hz, rate_hz), in);
+  if (model.filter_hz) {
+    const analysis::Iir f = analysis::butterworth_lowpass(2, *model.filter_hz, rate_hz);
+    if (in.rows() <= f.padlen())
+      throw std::invalid_argument("a trial of " + std::to_string(in.rows()) +
+                                  " frames is too short for the model's filter");
+    // Each run of usable frames on its own: a missing station must not bend its neighbours.
+    for (Eigen::Index start = 0, end = 0; start < in.rows(); start = end) {
+      for (end = start; end < in.rows() && usable[static_cast<std::size_t>(end)];) ++end;
+      if (end - start > f.padlen())
+        analysis::filtfilt(f, in.middleRows(start, end - start));
+      else  // too short to filter: not predicted, as a frame without the stations
+        for (Eigen::Index k = start; k < end; ++k) usable[static_cast<std::size_t>(k)] = false;
+      end = std::max(end, start + 1);  // past an unusable frame
+    }
+  }
   complete(model, in, usable, q);
   return q;
 }
@@ -122,12 +136,15 @@ LivePredictor::LivePredictor(std::shared_ptr<const ReducedSensorModel> model, do
 
 void LivePredictor::reset() {
   if (filter_) filter_->reset();
+  last_s_.reset();
 }
 
-std::optional<analysis::Quats> LivePredictor::frame(const analysis::Quats& raw,
+std::optional<analysis::Quats> LivePredictor::frame(const analysis::Quats& raw, double t_s,
                                                     const analysis::Boresight& boresight,
                                                     const analysis::Quat& device_to_source,
                                                     bool predict) {
+  if (last_s_ && (t_s < *last_s_ || t_s > *last_s_ + kGapS)) reset();
+  last_s_ = t_s;
   std::vector<bool> usable;
   analysis::Quats q = measured_joints(*model_, raw, boresight, device_to_source, usable);
   analysis::RowMatrix in = input_maps(*model_, q);
@@ -150,9 +167,8 @@ bool store_trial_prediction(storage::Database& db, storage::Id trial) {
   if (!model || !boresight || !session) return false;
   const storage::SampleChunk chunk = storage::read_samples(db, trial);
   const auto& c = session->device_to_source;
-  const double rate_hz = t->nominal_rate_hz.value_or(
-      json::parse(storage::find_protocol(db, session->protocol_id)->document)
-          .value("rate_hz", 100.0));
+  const double rate_hz =
+      t->nominal_rate_hz ? *t->nominal_rate_hz : session_rate_hz(db, t->session_id);
   analysis::Quats q;
   try {
     q = predict_joints(

@@ -239,8 +239,8 @@ std::string json_text(const nlohmann::json& j) {
 }
 
 // One trial of GET /sessions/{id}/joints as JSON: the 21 display DoF in degrees (SPEC §1), and
-// in reduced-sensor mode the whole hand as the session's model predicted it (its inputs filtered as
-// in its training, whatever ?filter_hz says).
+// in reduced-sensor mode the whole hand stored when the trial ended (store_trial_prediction: since
+// this release its inputs filtered as in the model's training), whatever ?filter_hz says.
 nlohmann::json trial_dofs_json(storage::Database& db, const storage::Trial& t,
                                const io::TrialSamples& samples, const analysis::Boresight& b,
                                const std::optional<analysis::Iir>& filter,

@@ -134,7 +134,8 @@ TEST_F(FilteredModel, LiveInputsAreFilteredCausallyAndLagByTheReportedDelay) {
   const double lag = live.delay_s() * 100.0;  // in frames
   double delayed = 0.0, undelayed = 0.0;
   for (int f = 0; f < kFrames; ++f) {
-    const auto q = live.frame(samples.raw.middleRows(f * 16, 16), b, analysis::identity(), true);
+    const auto q =
+        live.frame(samples.raw.middleRows(f * 16, 16), samples.t[f], b, analysis::identity(), true);
     ASSERT_TRUE(q) << f;
     if (f < 50 || f >= kFrames - 20) continue;  // the ends of a filtfilt differ from any causal
     const int before = static_cast<int>(std::floor(f - lag));
@@ -160,16 +161,52 @@ TEST_F(FilteredModel, LiveInputsAreFilteredCausallyAndLagByTheReportedDelay) {
   EXPECT_LT(delayed, 0.05 * undelayed);
 }
 
-TEST_F(FilteredModel, ALiveFrameWithoutTheLayoutsStationsIsNotPredicted) {
+// A restarted filter starts in the steady state of its first frame: that frame's inputs come
+// out as measured.
+TEST_F(FilteredModel, ALiveGapOrAFrameWithoutTheLayoutsStationsRestartsTheFilter) {
   LivePredictor live(std::make_shared<const ReducedSensorModel>(m), 100.0);
-  analysis::Quats frame = samples.raw.topRows(16);
-  EXPECT_TRUE(live.frame(frame, b, analysis::identity(), true));
-  EXPECT_FALSE(live.frame(frame, b, analysis::identity(), false));  // filtered, not predicted
-  frame.row(4).setConstant(std::nan(""));                           // station 5
-  EXPECT_FALSE(live.frame(frame, b, analysis::identity(), true));
-  frame.row(4) = samples.raw.row(4);
-  frame.row(10).setConstant(std::nan(""));  // station 11 is not the layout's
-  EXPECT_TRUE(live.frame(frame, b, analysis::identity(), true));
+  const analysis::Quats measured = trial_joints(samples, b, std::nullopt).q;
+  const auto at = [&](int f) { return analysis::Quats(samples.raw.middleRows(f * 16, 16)); };
+  // The input joints of a live result against frame f's measured ones.
+  const auto as_measured = [&](const std::optional<analysis::Quats>& q, int f) {
+    double worst = 0;
+    for (const int j : m.inputs)
+      worst = std::max(worst, (map(*q, 0, j) - map(measured, f, j)).norm());
+    return worst;
+  };
+  for (int f = 0; f < 100; ++f) live.frame(at(f), samples.t[f], b, analysis::identity(), false);
+  EXPECT_GT(as_measured(live.frame(at(100), 1.00, b, analysis::identity(), true), 100), 1e-4);
+  // 0.15 s without a frame: restarted.
+  EXPECT_LT(as_measured(live.frame(at(115), 1.15, b, analysis::identity(), true), 115), 1e-12);
+  EXPECT_GT(as_measured(live.frame(at(116), 1.16, b, analysis::identity(), true), 116), 1e-6);
+  // A frame without station 5 (the layout's) is not predicted, and the next one starts over.
+  analysis::Quats without = at(117);
+  without.row(4).setConstant(std::nan(""));
+  EXPECT_FALSE(live.frame(without, 1.17, b, analysis::identity(), true));
+  EXPECT_LT(as_measured(live.frame(at(118), 1.18, b, analysis::identity(), true), 118), 1e-12);
+  EXPECT_FALSE(live.frame(at(119), 1.19, b, analysis::identity(), false));  // filtered only
+  live.reset();                                                             // e.g. a new boresight
+  EXPECT_LT(as_measured(live.frame(at(120), 1.20, b, analysis::identity(), true), 120), 1e-12);
+  analysis::Quats other = at(121);
+  other.row(10).setConstant(std::nan(""));  // station 11 is not the layout's
+  EXPECT_TRUE(live.frame(other, 1.21, b, analysis::identity(), true));
+}
+
+// A stored trial with a layout station missing in one frame: that frame is not predicted, and
+// the frames around it are as if each side were a trial of its own.
+TEST_F(FilteredModel, AStoredTrialsGapDoesNotBendTheFramesAroundIt) {
+  analysis::Quats raw = samples.raw;
+  raw.row(200 * 16 + 4).setConstant(std::nan(""));  // station 5 of frame 200
+  const analysis::Quats all = predict_joints(m, raw, 100.0, b);
+  EXPECT_FALSE(all.middleRows(200 * 15, 15).allFinite());
+  const analysis::Quats before = predict_joints(m, raw.topRows(200 * 16), 100.0, b);
+  const analysis::Quats after = predict_joints(m, raw.bottomRows(199 * 16), 100.0, b);
+  EXPECT_LT((all.topRows(200 * 15) - before).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((all.bottomRows(199 * 15) - after).cwiseAbs().maxCoeff(), 1e-12);
+  raw.row(5 * 16 + 4).setConstant(std::nan(""));  // frames 0-4: too short to filter
+  const analysis::Quats short_run = predict_joints(m, raw, 100.0, b);
+  EXPECT_FALSE(short_run.topRows(5 * 15).array().isFinite().any());
+  EXPECT_TRUE(short_run.middleRows(6 * 15, 15).allFinite());
 }
 
 }  // namespace

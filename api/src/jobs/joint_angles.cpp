@@ -152,6 +152,7 @@ JobOutput run_joint_angles_job(const json& given, const JobInput& input,
   for (std::size_t d = 0; d < all.size(); ++d) {
     figures::Box b = figures::box_of(all[d], std::string(analysis::kDisplayDofTable[d].name), "");
     b.outliers.clear();
+    b.outlier_count = 0;
     box.boxes.push_back(std::move(b));
   }
   out.figures.push_back(std::move(box));

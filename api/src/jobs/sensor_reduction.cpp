@@ -357,18 +357,19 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
     for (const auto& [group, key, title] :
          {std::tuple{"activations", "activation", "activation functions"},
           std::tuple{"learning_rates", "learning_rate", "learning rates"}})
-      for (const auto& [rows, suffix] : {std::pair{"test", ""}, std::pair{"training", "_train"}}) {
+      for (const auto& [curve, suffix, rows] :
+           {std::tuple{"test_vaf_percent", "", "Test"},
+            std::tuple{"train_vaf_percent", "_train", "Training"}}) {
         figures::Figure fig;
         fig.name = std::string("vaf_by_") + key + suffix;
-        fig.title = std::string(rows == std::string("test") ? "Test" : "Training") +
-                    " VAF of the network for different " + title;
+        fig.title = std::string(rows) + " VAF of the network for different " + title;
         fig.x = {"epoch", std::nullopt, std::nullopt, false, true};
         fig.y = {std::string(rows) + " VAF (%)", std::nullopt, 100.0, false, false};
         for (const auto& c : sweeps.at(group)) {
           figures::Series line{
               c.at(key).is_string() ? c.at(key).get<std::string>() : c.at(key).dump(),
               {},
-              c.at(*suffix ? "train_vaf_percent" : "test_vaf_percent").get<std::vector<double>>(),
+              c.at(curve).get<std::vector<double>>(),
               figures::Mark::line};
           for (std::size_t e = 0; e < line.y.size(); ++e)
             line.x.push_back(static_cast<double>(e + 1));

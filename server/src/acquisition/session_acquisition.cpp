@@ -165,7 +165,7 @@ struct SessionAcquisition::Live {
       // Every frame advances the predictor's filter; only a shown one is predicted.
       if (b && predictor) try {
           delay_s = predictor->delay_s();
-          predicted_joints = predictor->frame(raw, *b, c, shown);
+          predicted_joints = predictor->frame(raw, f.device_time_s, *b, c, shown);
         } catch (const std::exception&) {  // a sample the kinematics refuse
           predictor->reset();
         }
@@ -341,10 +341,7 @@ bool SessionAcquisition::recording(storage::Id session) const {
 }
 
 double SessionAcquisition::protocol_rate(storage::Id session) {
-  const auto s = storage::find_session(*db_, session);
-  if (!s) throw api::NotFound("no session " + std::to_string(session));
-  const auto protocol = storage::find_protocol(*db_, s->protocol_id);
-  return json::parse(protocol->document).value("rate_hz", 100.0);
+  return api::session_rate_hz(*db_, session);
 }
 
 std::shared_ptr<SessionAcquisition::Live> SessionAcquisition::live(storage::Id session) {
@@ -705,6 +702,7 @@ void SessionAcquisition::notify(storage::Id session, const std::string& event, c
       std::lock_guard live_lock(l->mutex);
       l->boresight = b;
       l->hand = hand;
+      if (l->predictor) l->predictor->reset();  // its filter held joints of the old boresight
     } else if (event == "model") {
       auto m = api::attached_model(*db_, session);
       std::lock_guard live_lock(l->mutex);

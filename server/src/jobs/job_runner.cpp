@@ -51,6 +51,7 @@ void JobRunner::work() {
       continue;
     }
     run(db, std::move(*job));
+    notify();  // the steps that came after it may run now, on any idle worker
   }
 }
 

@@ -63,6 +63,10 @@ TrialJoints trial_joints(const io::TrialSamples& trial, const analysis::Boresigh
 std::array<std::vector<double>, analysis::kDisplayDofs> display_dofs_deg(
     const analysis::Vec3s& euler);
 
+// The sample rate of a session's recordings: its protocol's rate_hz. Throws NotFound for no such
+// session.
+double session_rate_hz(storage::Database& db, storage::Id session);
+
 // A stored session's boresight (SPEC §3), when both stages have been captured.
 std::optional<analysis::Boresight> session_boresight(storage::Database& db, storage::Id session);
 

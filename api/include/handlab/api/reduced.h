@@ -38,9 +38,10 @@ std::shared_ptr<const ReducedSensorModel> attached_model(storage::Database& db,
                                                          storage::Id session);
 
 // The 15 joint quaternions of each frame of a trial (raw: frames × 16 rows, absent stations
-// NaN) at rate_hz: inputs filtered as in training, outputs predicted from them; a frame missing
-// one of the model's stations is all NaN. Throws InputError when the trial is too short for the
-// filter (SPEC §4).
+// NaN) at rate_hz: inputs filtered as in training, outputs predicted from them. A frame missing
+// one of the model's stations is all NaN, and the filter runs over each stretch between such
+// frames on its own (a stretch too short for it is NaN too). Throws std::invalid_argument when
+// the trial is too short for the filter (SPEC §4) or the rate cannot have it.
 analysis::Quats predict_joints(const ReducedSensorModel& model, const analysis::Quats& raw,
                                double rate_hz, const analysis::Boresight& boresight,
                                const analysis::Quat& device_to_source = analysis::identity());
@@ -49,13 +50,15 @@ analysis::Quats predict_joints(const ReducedSensorModel& model, const analysis::
 class LivePredictor {
  public:
   LivePredictor(std::shared_ptr<const ReducedSensorModel> model, double rate_hz);
-  // One frame (16 × 4, absent stations NaN): its 15 joints when it carries the model's
-  // stations, predicted when `predict` (else only the filter advances). A frame without them
-  // restarts the filter, as does reset().
-  std::optional<analysis::Quats> frame(const analysis::Quats& raw,
+  // One frame (16 × 4, absent stations NaN) at device time t_s: its 15 joints when it carries
+  // the model's stations, predicted when `predict` (else only the filter advances). A frame
+  // without them restarts the filter, as do a gap of more than kGapS, time going back, and
+  // reset() (a new boresight). A restarted filter starts in the steady state of its first frame.
+  std::optional<analysis::Quats> frame(const analysis::Quats& raw, double t_s,
                                        const analysis::Boresight& boresight,
                                        const analysis::Quat& device_to_source, bool predict);
   void reset();
+  static constexpr double kGapS = 0.1;
   // How long ago the posture of the predicted hand was measured (a slow movement's lag).
   double delay_s() const { return delay_s_; }
 
@@ -63,6 +66,7 @@ class LivePredictor {
   std::shared_ptr<const ReducedSensorModel> model_;
   std::optional<analysis::CausalFilter> filter_;
   double delay_s_ = 0.0;
+  std::optional<double> last_s_;
 };
 
 // Predicts a stored trial with the session's model and boresight, and stores the prediction
