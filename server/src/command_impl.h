@@ -52,7 +52,11 @@ class AtomicFile {
 
 // --threads N of the job commands (1..64; default api::default_job_threads()).
 int job_threads(const Args& a);
-// The sessions of --session ID[,ID...] or of every session of --participant CODE, sorted.
+// The --db of a command that must not create it (backup, check, job run, pipeline run): a
+// missing file is a UsageError, not a new empty database.
+std::string existing_db(const Args& a);
+// The sessions of --session ID[,ID...] or of every session of --participant CODE (one of the
+// two), sorted.
 std::vector<std::int64_t> requested_sessions(const Args& a, storage::Database& db);
 // A job's result.json, each figure as NAME.svg, .png, .pdf and .json (its data), each table as
 // NAME.csv and each document by its name (report.html), into `dir` (created), each file replaced

@@ -289,17 +289,12 @@ int token_command(std::span<char* const> argv, std::ostream& out, std::ostream& 
 
 // ---- backup and check ----
 
-namespace {
-
-// The --db of a command that must not create it.
 std::string existing_db(const Args& a) {
   if (!a.has("--db")) throw UsageError("--db PATH is required");
   const std::string path = a.get("--db", "");
   if (!fs::is_regular_file(path)) throw UsageError("--db " + path + ": no such database file");
   return path;
 }
-
-}  // namespace
 
 const char* const kBackupUsage =
     R"(usage: handlab backup --db PATH -o FILE

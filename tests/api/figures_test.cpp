@@ -4,6 +4,7 @@
 #include <handlab/api/figures/figure.h>
 
 #include <chrono>
+#include <cstdio>
 #include <thread>
 
 namespace handlab::api::figures {
@@ -53,12 +54,44 @@ TEST(Figures, SvgParsesAndDrawsEverySeries) {
   // time of drawing, to the second, unless told otherwise).
   std::this_thread::sleep_for(std::chrono::milliseconds(1100));
   EXPECT_EQ(svg_to_pdf(svg), pdf);
+  // CSS pixels to points: a page of 794 × 1123 px (A4 at 96 dpi) is A4 (595 × 842 pt).
+  const std::string a4 = svg_pages_to_pdf(
+      {"<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"794\" height=\"1123\"><rect "
+       "width=\"10\" height=\"10\"/></svg>"});
+  EXPECT_NE(a4.find("/MediaBox [ 0 0 595.5 842.25 ]"), std::string::npos);
   EXPECT_THROW(svg_to_png("<svg><g></svg>"), std::runtime_error);  // not well-formed
 
   const nlohmann::json j = to_json(f);
   EXPECT_EQ(j.at("series").size(), 2u);
   EXPECT_EQ(j.at("series")[1].at("y")[3], -1);
   EXPECT_EQ(j.at("palette")[0], palette()[0]);
+}
+
+// Long category labels (Fig. 16's joint combinations) slant at −45° from under each bar: the
+// figure keeps room for them to the left and below, above the axis title.
+TEST(Figures, SlantedCategoryLabelsStayInsideTheFigure) {
+  Figure f;
+  f.name = "bars";
+  f.kind = "bar";
+  f.width = 900;
+  f.height = 520;
+  f.x = {"input joints", std::nullopt, std::nullopt, false, false};
+  f.y = {"test RMSE (deg)", 0.0, std::nullopt, false, false};
+  Series s{"test RMSE", {}, {}, Mark::points};
+  for (int c = 0; c < 11; ++c) {
+    f.categories.push_back("L_MCP+T_CMC+I_MCP+R_MCP+M_MCP+J" + std::to_string(c));
+    s.y.push_back(3.0 + c);
+  }
+  f.series.push_back(s);
+  const std::string svg = to_svg(f);
+  const double reach = 0.71 * 6.6 * static_cast<double>(f.categories[0].size());  // at −45°
+  const auto at = svg.find("rotate(-45 ");
+  ASSERT_NE(at, std::string::npos);
+  double x = 0, y = 0;
+  ASSERT_EQ(std::sscanf(svg.c_str() + at, "rotate(-45 %lf %lf)", &x, &y), 2);
+  EXPECT_GE(x - reach, 0.0);              // the first label's start is inside, on the left
+  EXPECT_LE(y + reach, f.height - 28.0);  // and above the axis title
+  EXPECT_NO_THROW(svg_to_png(svg, 1.0));
 }
 
 TEST(Figures, BoxStatisticsAreNumpysQuartilesWithTukeyWhiskers) {

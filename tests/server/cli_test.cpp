@@ -727,8 +727,13 @@ TEST(CliJob, BadParametersAndInputSayWhatAndWhere) {
   EXPECT_NE(r.err.find(":2:"), std::string::npos) << r.err;  // the line at fault
   EXPECT_EQ(handlab("job run nonsense --csv " + quote(kLong) + " --json").code, 2);
   EXPECT_EQ(handlab("job run pca --json").code, 2);  // no input
-  r = handlab("job run joint-angles --db " + quote((out / "h.sqlite").string()) +
-              " --session 1,abc --json");
+  const std::string db = quote((out / "h.sqlite").string());
+  r = handlab("job run joint-angles --db " + db + " --session 1 --json");
+  EXPECT_EQ(r.code, 2);  // a mistyped --db is not a new, empty database
+  EXPECT_NE(r.err.find("no such database file"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out / "h.sqlite"));
+  ASSERT_EQ(handlab("import " + quote(kLong) + " --db " + db).code, 0);
+  r = handlab("job run joint-angles --db " + db + " --session 1,abc --json");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--session needs session ids separated by commas, got 'abc'"),
             std::string::npos)

@@ -133,7 +133,19 @@ TEST(CliPipeline, TheShenoy2022PresetWritesTheReport) {
   for (int fig = 9; fig <= 17; ++fig)
     EXPECT_NE(html.find("<b>Fig. " + std::to_string(fig) + ". "), std::string::npos) << fig;
   EXPECT_NE(html.find("Table 1 needs jig (validation) trials"), std::string::npos);
-  EXPECT_NE(html.find("the paper reports 5.1°"), std::string::npos);
+  EXPECT_NE(html.find("The paper reports 5.1° for its layout"), std::string::npos);
+  {  // eq. 6's reading: √J × the RMSE over J predicted joints, and half that
+    const auto reduction =
+        nlohmann::json::parse(test::read_file(dir / "out" / "reduction" / "result.json"));
+    const double rmse = reduction.at("test_rmse_deg");
+    const double j = static_cast<double>(reduction.at("predicted_joints").size());
+    std::ostringstream eq6;
+    eq6.setf(std::ios::fixed);
+    eq6.precision(2);
+    eq6 << "read as eq. 6 it is " << std::sqrt(j) * rmse << "°, and with eq. 4's half angles "
+        << std::sqrt(j) * rmse / 2 << "°";
+    EXPECT_NE(html.find(eq6.str()), std::string::npos) << eq6.str();
+  }
   EXPECT_EQ(html.find("<script"), std::string::npos);  // self-contained, nothing to run
   const std::string pdf = test::read_file(dir / "out" / "report.pdf");
   EXPECT_EQ(pdf.substr(0, 5), "%PDF-");
@@ -169,7 +181,21 @@ TEST(CliPipeline, TheShenoy2022PresetWritesTheReport) {
   EXPECT_EQ(again.code, 0) << again.err;
   EXPECT_NE(again.out.find("step report (report): unchanged since job"), std::string::npos)
       << again.out;
-  EXPECT_EQ(handlab("pipeline run no-such-preset --db " + db + " --session 1").code, 2);
+  const CliRun unknown = handlab("pipeline run no-such-preset --db " + db + " --session 1");
+  EXPECT_EQ(unknown.code, 2);
+  EXPECT_NE(unknown.err.find("(stored: shenoy2022, shenoy2022-grouped)"), std::string::npos)
+      << unknown.err;
+  // A mistyped --db is not a new empty database; --session and --participant are one or other.
+  const fs::path typo = dir / "h.sqlite3";
+  const CliRun missing =
+      handlab("pipeline run shenoy2022 --db " + quote(typo.string()) + " --session 1");
+  EXPECT_EQ(missing.code, 2);
+  EXPECT_NE(missing.err.find("no such database file"), std::string::npos) << missing.err;
+  EXPECT_FALSE(fs::exists(typo));
+  const CliRun both =
+      handlab("pipeline run shenoy2022 --db " + db + " --session 1 --participant P01");
+  EXPECT_EQ(both.code, 2);
+  EXPECT_NE(both.err.find("not both"), std::string::npos) << both.err;
 }
 
 }  // namespace

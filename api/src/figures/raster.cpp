@@ -30,9 +30,10 @@ struct Handle {
     if (!(width > 0 && height > 0)) throw std::runtime_error("the SVG has no size");
   }
   ~Handle() { g_object_unref(h); }
-  void render(cairo_t* cr) const {
+  // Drawn into width·k × height·k units of cr.
+  void render(cairo_t* cr, double k = 1.0) const {
     GError* error = nullptr;
-    const RsvgRectangle viewport{0, 0, width, height};
+    const RsvgRectangle viewport{0, 0, width * k, height * k};
     if (!rsvg_handle_render_document(h, cr, &viewport, &error)) {
       const std::string why = error ? error->message : "unknown error";
       if (error) g_error_free(error);
@@ -69,9 +70,13 @@ std::string svg_pages_to_pdf(const std::vector<std::string>& pages) {
   if (pages.empty()) throw std::invalid_argument("a PDF needs a page");
   std::string pdf;
   {
+    // An SVG's px are CSS pixels (1/96 in), a PDF's units points (1/72 in): an A4 page of
+    // 794 × 1123 px prints on A4.
+    constexpr double kPointsPerPx = 72.0 / 96.0;
     const Handle first(pages.front());
     const std::unique_ptr<cairo_surface_t, void (*)(cairo_surface_t*)> surface(
-        cairo_pdf_surface_create_for_stream(append, &pdf, first.width, first.height),
+        cairo_pdf_surface_create_for_stream(append, &pdf, first.width * kPointsPerPx,
+                                            first.height * kPointsPerPx),
         cairo_surface_destroy);
     // No clock in the file: the same pages give the same bytes (a result's time is in its
     // provenance). cairo would write the time of drawing.
@@ -81,8 +86,8 @@ std::string svg_pages_to_pdf(const std::vector<std::string>& pages) {
                                                           cairo_destroy);
     for (const auto& page : pages) {
       const Handle h(page);
-      cairo_pdf_surface_set_size(surface.get(), h.width, h.height);
-      h.render(cr.get());
+      cairo_pdf_surface_set_size(surface.get(), h.width * kPointsPerPx, h.height * kPointsPerPx);
+      h.render(cr.get(), kPointsPerPx);
       cairo_show_page(cr.get());
     }
     cairo_surface_finish(surface.get());

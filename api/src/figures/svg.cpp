@@ -133,6 +133,19 @@ struct Frame {
   double left, right, top, bottom;
 };
 
+// The plot of a chart with its category labels slanted at −45° below it: room under it and to
+// its left for the longest label (11 px DejaVu Sans, about 6.6 px a character).
+Frame category_frame(const Figure& f, const std::vector<std::string>& categories,
+                     bool with_legend) {
+  std::size_t longest = 0;
+  for (const auto& c : categories) longest = std::max(longest, c.size());
+  const double extent = 0.71 * 6.6 * static_cast<double>(longest);
+  const double right = f.width - (with_legend ? 150.0 : 24.0);
+  const double slot = (right - 72) / std::max<double>(1, static_cast<double>(categories.size()));
+  return {std::max(72.0, extent - slot / 2 + 8), right, 44,
+          f.height - std::max(120.0, extent + 48)};
+}
+
 void draw_axes(Svg& svg, const Figure& f, const Frame& p, const Scale& y, bool x_numeric,
                const Scale* x) {
   svg.text((p.left + p.right) / 2, 26, f.title, 15, "middle", " font-weight=\"bold\"");
@@ -220,7 +233,7 @@ std::string box_svg(const Figure& f) {
     ys.insert(ys.end(), b.outliers.begin(), b.outliers.end());
   }
   const bool with_legend = groups.size() > 1;
-  const Frame p{72, f.width - (with_legend ? 150.0 : 24.0), 44, f.height - 120};
+  const Frame p = category_frame(f, categories, with_legend);
   const auto [y0, y1] = range(ys, f.y, true);
   const Scale y{y0, y1, p.bottom, p.top, f.y.log};
   Svg svg(f.width, f.height);
@@ -266,7 +279,7 @@ std::string bar_svg(const Figure& f) {
   std::vector<double> ys{0.0};
   for (const auto& s : f.series) ys.insert(ys.end(), s.y.begin(), s.y.end());
   const bool with_legend = f.series.size() > 1;
-  const Frame p{72, f.width - (with_legend ? 150.0 : 24.0), 44, f.height - 120};
+  const Frame p = category_frame(f, f.categories, with_legend);
   const auto [y0, y1] = range(ys, f.y, false);
   const Scale y{y0, y1 + (y1 - y0) * 0.05, p.bottom, p.top, false};
   Svg svg(f.width, f.height);

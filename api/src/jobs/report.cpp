@@ -190,8 +190,8 @@ std::vector<Table> tables_of(const std::vector<Part>& parts) {
   std::vector<Table> out;
   if (const Part* p = find_part(parts, "pca"); p && p->out) {
     Table evr{
-        "Explained variance ratio (%) of PCA on exponential maps per number of components k "
-        "(Fig. 11), per participant (\"all\": pooled) and group",
+        "Explained variance ratio (%) of each principal component k of PCA on exponential maps "
+        "(Fig. 11; not cumulative), per participant (\"all\": pooled) and group",
         {"participant", "group"},
         {}};
     Table rmse{"Reconstruction RMSE (deg) per k, PCA (Fig. 13)", {"participant", "group"}, {}};
@@ -255,9 +255,14 @@ std::vector<Table> tables_of(const std::vector<Part>& parts) {
     for (const auto& j : r.at("input_joints"))
       joints += (joints.empty() ? "" : ", ") + j.get<std::string>();
     for (const auto& s : r.at("stations")) stations += (stations.empty() ? "" : ", ") + s.dump();
+    bool shared = false;
+    for (const auto& c : r.at("combinations")) shared = shared || c.value("shared", false);
     Table t{
         "Reduced sensors (Figs. 16, 17): the joints chosen, the stations they need, and how "
-        "well the network predicts the others",
+        "well the network predicts the others" +
+            std::string(shared ? ". The best combination's stations also measured further "
+                                 "joints at no cost in sensors: those joined its inputs"
+                               : ""),
         {"input joints", "stations", "test RMSE (deg)", "train RMSE (deg)", "VAF (%)"},
         {{joints, stations, fixed(r.at("test_rmse_deg").get<double>(), 2),
           fixed(r.at("train_rmse_deg").get<double>(), 2),
@@ -279,17 +284,19 @@ std::vector<Table> tables_of(const std::vector<Part>& parts) {
 // literal half angle.
 std::string units_text(const std::vector<Part>& parts) {
   std::string t =
-      "Every RMSE here is SPEC §5's: the root of the mean squared full rotation angle between "
-      "measured and predicted joint orientations, over samples and joints, in degrees. Read "
-      "literally, the paper's eq. 6 sums the J joints' squared errors inside the root (√J × this "
-      "value), and its eq. 4 takes half angles (half again).";
+      "Every RMSE here is the root of the mean squared full rotation angle between measured and "
+      "predicted joint orientations, over samples and joints, in degrees. Read literally, the "
+      "paper's eq. 6 sums the J joints' squared errors inside the root, which gives √J times "
+      "this value, and its eq. 4 measures half the rotation angle, which halves that again. The "
+      "paper does not say which reading its numbers use.";
   if (const Part* p = find_part(parts, "sensor-reduction"); p && p->out) {
     const double rmse = p->out->result.at("test_rmse_deg");
     const auto joints = static_cast<double>(p->out->result.at("predicted_joints").size());
-    t += " For the reduced sensors' test RMSE of " + fixed(rmse, 2) + "° over " + fixed(joints, 0) +
-         " predicted joints: eq. 6 gives " + fixed(std::sqrt(joints) * rmse, 2) +
-         "°, with eq. 4's half angles " + fixed(std::sqrt(joints) * rmse / 2, 2) +
-         "°; the paper reports 5.1°.";
+    t += " The reduced sensors' test RMSE here is " + fixed(rmse, 2) + "° over " +
+         fixed(joints, 0) + " predicted joints; read as eq. 6 it is " +
+         fixed(std::sqrt(joints) * rmse, 2) + "°, and with eq. 4's half angles " +
+         fixed(std::sqrt(joints) * rmse / 2, 2) +
+         "°. The paper reports 5.1° for its layout: compare it with these two.";
   }
   return t;
 }
@@ -344,10 +351,13 @@ JobOutput run_report_job(const json& given, const JobInput& input, const JobCont
     frames += static_cast<std::size_t>(t.samples.t.size());
   }
   const std::string title = params.at("title");
-  const std::string summary = std::to_string(participants.size()) + " participants, " +
-                              std::to_string(movements.size()) + " movements, " +
-                              std::to_string(input.trials.size()) + " trials, " +
-                              std::to_string(frames) + " frames (" + input.source + ").";
+  const auto count = [](std::size_t n, const std::string& what) {
+    return std::to_string(n) + " " + what + (n == 1 ? "" : "s");
+  };
+  const std::string summary = count(participants.size(), "participant") + ", " +
+                              count(movements.size(), "movement") + ", " +
+                              count(input.trials.size(), "trial") + ", " + count(frames, "frame") +
+                              " (" + input.source + ").";
 
   std::string html =
       "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>" + esc(title) +

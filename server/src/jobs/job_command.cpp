@@ -39,6 +39,8 @@ int job_threads(const Args& a) {
 
 std::vector<std::int64_t> requested_sessions(const Args& a, storage::Database& db) {
   std::vector<std::int64_t> sessions;
+  if (a.has("--session") && a.has("--participant"))
+    throw UsageError("give --session or --participant, not both");
   if (a.has("--session")) {
     std::istringstream list(a.get("--session", ""));
     for (std::string id; std::getline(list, id, ',');) {
@@ -133,7 +135,7 @@ int job_command(std::span<char* const> argv, std::ostream& out, std::ostream& er
       }
       input = api::job_input(recording, b, a.number("--rate", 100.0), path);
     } else {
-      db = storage::Database::open(a.get("--db", ""));
+      db = storage::Database::open(existing_db(a));
       sessions = requested_sessions(a, *db);
       input = api::job_input(*db, sessions);
     }

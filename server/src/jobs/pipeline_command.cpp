@@ -10,6 +10,7 @@
 
 #include <filesystem>
 #include <iterator>
+#include <set>
 
 #include "../command_impl.h"
 
@@ -66,7 +67,7 @@ int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostrea
   const std::string file = a.positional[1];
   const int threads = job_threads(a);
   try {
-    storage::Database db = storage::Database::open(a.get("--db", ""));
+    storage::Database db = storage::Database::open(existing_db(a));
     // A file, or the name of a stored pipeline (the presets are stored first).
     json doc;
     if (fs::exists(file) || file.find('/') != std::string::npos || file.ends_with(".json")) {
@@ -75,7 +76,14 @@ int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostrea
     } else {
       api::ensure_preset_pipelines(db);
       const auto stored = storage::find_latest_pipeline(db, file);
-      if (!stored) throw UsageError("no file and no stored pipeline named '" + file + "'");
+      if (!stored) {
+        std::set<std::string> names;
+        for (const auto& p : storage::list_pipelines(db, {0, 1000})) names.insert(p.name);
+        std::string known;
+        for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
+        throw UsageError("no file and no stored pipeline named '" + file + "' (stored: " + known +
+                         ")");
+      }
       doc = json::parse(stored->document);
     }
     const api::Pipeline pipeline = api::parse_pipeline(doc, file);
