@@ -18,6 +18,16 @@ class Study : public ::testing::Test {
  protected:
   Database db = Database::open(":memory:");
 
+  // A queued pca job of session 1, request key "k".
+  static Job pca_job() {
+    Job j;
+    j.type = "pca";
+    j.params = "{}";
+    j.inputs = R"({"sessions":[1]})";
+    j.request_key = "k";
+    return j;
+  }
+
   Id participant(const std::string& code) {
     Participant p;
     p.code = code;
@@ -269,11 +279,7 @@ TEST_F(Study, TrackersAreNamedConfigurations) {
 // A pipeline's step waits for the steps it comes after, whichever worker asks: claimed once
 // they have ended, whatever their outcome.
 TEST_F(Study, AJobIsNotClaimedBeforeItsPrerequisitesHaveEnded) {
-  Job j;
-  j.type = "pca";
-  j.params = "{}";
-  j.inputs = R"({"sessions":[1]})";
-  j.request_key = "k";
+  const Job j = pca_job();
   const Id ranking = insert_job(db, j), reduction = insert_job(db, j), report = insert_job(db, j),
            other = insert_job(db, j);
   add_job_prerequisite(db, reduction, ranking);
@@ -300,11 +306,7 @@ TEST_F(Study, AJobIsNotClaimedBeforeItsPrerequisitesHaveEnded) {
 }
 
 TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
-  Job j;
-  j.type = "pca";
-  j.params = "{}";
-  j.inputs = R"({"sessions":[1]})";
-  j.request_key = "k";
+  const Job j = pca_job();
   const Id first = insert_job(db, j), second = insert_job(db, j), third = insert_job(db, j);
   EXPECT_TRUE(request_job_cancel(db, third));  // queued: cancelled at once
   EXPECT_EQ(find_job(db, third)->status, "cancelled");
