@@ -392,15 +392,17 @@ template class BasicNetwork<double>;
 Vaf variance_accounted_for(const Eigen::MatrixXd& y, const Eigen::MatrixXd& y_hat) {
   if (y.rows() != y_hat.rows() || y.cols() != y_hat.cols() || y.rows() < 1)
     throw std::invalid_argument("VAF needs predictions of the same shape as the targets");
-  const auto variance = [](const Eigen::MatrixXd& m) {
-    return ((m.rowwise() - m.colwise().mean()).array().square().colwise().sum() /
-            static_cast<double>(m.rows()))
-        .eval();
-  };
-  const Eigen::ArrayXXd vy = variance(y), ve = variance(y - y_hat);
+  // Per column, in two passes over contiguous memory (Eigen's rowwise-minus-colwise-mean
+  // expression is several times slower, and Fig. 15's curves call this after every epoch).
+  const auto variance = [](const auto& column) { return (column - column.mean()).square().mean(); };
+  Eigen::ArrayXd vy(y.cols()), ve(y.cols());
+  for (Eigen::Index c = 0; c < y.cols(); ++c) {
+    vy[c] = variance(y.col(c).array());
+    ve[c] = variance(y.col(c).array() - y_hat.col(c).array());
+  }
   Vaf out;
   for (Eigen::Index c = 0; c < y.cols(); ++c)
-    out.per_column.push_back((1.0 - ve(0, c) / vy(0, c)) * 100.0);
+    out.per_column.push_back((1.0 - ve[c] / vy[c]) * 100.0);
   out.total = (1.0 - ve.sum() / vy.sum()) * 100.0;
   return out;
 }
