@@ -101,16 +101,28 @@ BasicNetwork<S>::BasicNetwork(int inputs, std::vector<LayerSpec> layers, std::ui
 
 template <class S>
 typename BasicNetwork<S>::Matrix BasicNetwork<S>::predict(const Matrix& x) const {
+  Matrix out;
+  predict(x, out);
+  return out;
+}
+
+template <class S>
+void BasicNetwork<S>::predict(const Matrix& x, Matrix& out) const {
   if (x.cols() != inputs_)
     throw std::invalid_argument("the network takes " + std::to_string(inputs_) + " inputs");
-  Matrix a = x;
-  for (std::size_t l = 0; l < layers_.size(); ++l) {
-    Matrix z = a * weights[l];
-    z.rowwise() += biases[l].transpose();
-    activate(layers_[l].activation, z);
-    a = std::move(z);
+  constexpr Eigen::Index kBlock = 1024;
+  out.resize(x.rows(), layers_.back().units);  // kept when it has that size already
+  std::vector<Matrix> a(layers_.size() + 1);
+  for (Eigen::Index begin = 0; begin < x.rows(); begin += kBlock) {
+    const Eigen::Index n = std::min(kBlock, x.rows() - begin);
+    a[0] = x.middleRows(begin, n);
+    for (std::size_t l = 0; l < layers_.size(); ++l) {
+      a[l + 1].noalias() = a[l] * weights[l];
+      a[l + 1].rowwise() += biases[l].transpose();
+      activate(layers_[l].activation, a[l + 1]);
+    }
+    out.middleRows(begin, n) = a.back();
   }
-  return a;
 }
 
 namespace {

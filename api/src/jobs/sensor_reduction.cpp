@@ -106,14 +106,23 @@ Fit fit_network(const LearningSet& set, const std::vector<bool>& test_rows,
   o.threads = control.threads;
   f.y_test = set.x(test, out);
   const Eigen::MatrixXd y_train_d = curves ? y_train.cast<double>() : Eigen::MatrixXd();
+  // Buffers kept from epoch to epoch: allocating the predictions of every training row anew
+  // each time (tens of MiB) cost more in page faults than the epoch's training.
+  struct Predicted {
+    analysis::Network::Matrix y;
+    Eigen::MatrixXd y_d;
+  } train_hat, test_hat;
   f.curve = f.net.fit(x_train, y_train, o, [&](int, double) {
     control.check();
     if (!curves) return;
-    const auto vaf = [&f](const Eigen::MatrixXd& y, const analysis::Network::Matrix& x) {
-      return analysis::variance_accounted_for(y, f.net.predict(x).cast<double>()).total;
+    const auto vaf = [&f](const Eigen::MatrixXd& y, const analysis::Network::Matrix& x,
+                          Predicted& hat) {
+      f.net.predict(x, hat.y);
+      hat.y_d = hat.y.cast<double>();
+      return analysis::variance_accounted_for(y, hat.y_d).total;
     };
-    curves->train.push_back(vaf(y_train_d, x_train));
-    curves->test.push_back(vaf(f.y_test, x_test));
+    curves->train.push_back(vaf(y_train_d, x_train, train_hat));
+    curves->test.push_back(vaf(f.y_test, x_test, test_hat));
   });
   f.train_errors_deg =
       angle_errors_deg(y_train.cast<double>(), f.net.predict(x_train).cast<double>());

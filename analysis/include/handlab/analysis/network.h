@@ -60,6 +60,10 @@ class BasicNetwork {
   const std::vector<LayerSpec>& layers() const { return layers_; }
 
   Matrix predict(const Matrix& x) const;
+  // The same into `out`, whose memory is reused when it has the right size already (Fig. 15's
+  // curves predict the whole training set after every epoch). In blocks of rows, so that each
+  // layer's activations stay in cache; each row's numbers are the same either way.
+  void predict(const Matrix& x, Matrix& out) const;
   // The loss of (x, y) and its gradient with respect to every weight and bias.
   struct Gradient {
     std::vector<Matrix> weights;
