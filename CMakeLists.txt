@@ -36,6 +36,7 @@ find_package(PkgConfig REQUIRED)
 # Debian's cpp-httplib is a compiled library; its .pc file carries the OpenSSL/zlib/Brotli defines
 # the library was built with, which our translation units must match.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)  # PostgreSQL study databases
 pkg_check_modules(RSVG REQUIRED IMPORTED_TARGET librsvg-2.0 cairo)  # figures: SVG → PNG, PDF
 pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)     # a Liberty on USB
 

@@ -29,11 +29,24 @@ handlab_test(api_tests
           api/protocols_test.cpp api/import_export_test.cpp api/figures_test.cpp
           api/reduced_test.cpp api/schema_test.cpp api/login_test.cpp api/xdf_test.cpp
           api/learning_test.cpp
-  LIBS handlab_api SQLite::SQLite3)
+  LIBS handlab_api handlab_test_database SQLite::SQLite3)
+add_test(NAME api_tests.postgresql
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres $<TARGET_FILE:api_tests>
+                 --gtest_filter=Login.*:Protocols.*:ImportExport.*:*ImportDamaged*:Xdf.*)
+
+# A test's database: SQLite in memory, or a new one of tests/support/with_postgres's cluster.
+add_library(handlab_test_database STATIC support/test_database.cpp)
+target_include_directories(handlab_test_database PUBLIC support)
+target_link_libraries(handlab_test_database PUBLIC handlab_storage PRIVATE PkgConfig::LIBPQ
+                      handlab_warnings)
 
 handlab_test(storage_tests
   SOURCES storage/database_test.cpp storage/study_test.cpp storage/group_commit_test.cpp
-  LIBS handlab_storage SQLite::SQLite3)
+  LIBS handlab_storage handlab_test_database PkgConfig::LIBPQ SQLite::SQLite3)
+# The same tests on PostgreSQL, but those of SQLite's files (backup, upgrades of old files).
+add_test(NAME storage_tests.postgresql
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres $<TARGET_FILE:storage_tests>
+                 --gtest_filter=-Backup.*:Migrations.*:Database.RefusesADatabaseFromANewerHandLab:Database.UnopenablePath*)
 
 handlab_test(server_tests
   SOURCES server/cli_test.cpp server/paper_test.cpp server/http_test.cpp server/rest_test.cpp server/imports_api_test.cpp
@@ -41,9 +54,16 @@ handlab_test(server_tests
           server/simulated_tracker_test.cpp server/recorder_test.cpp
           server/feed_test.cpp server/acquisition_api_test.cpp server/live_api_test.cpp
           server/devices_api_test.cpp server/jobs_api_test.cpp
-  LIBS handlab_server PkgConfig::HTTPLIB SQLite::SQLite3)
+  LIBS handlab_server handlab_test_database PkgConfig::HTTPLIB SQLite::SQLite3)
 target_compile_definitions(server_tests PRIVATE HANDLAB_BINARY="$<TARGET_FILE:handlab>")
 add_dependencies(server_tests handlab)
+# The REST, job, recording and CLI data tests again on PostgreSQL (about 2 min; in the
+# release build only: the storage tests cover the engine under the sanitizers).
+if(NOT HANDLAB_SANITIZE AND NOT HANDLAB_TSAN)
+  add_test(NAME server_tests.postgresql
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres $<TARGET_FILE:server_tests>
+                   --gtest_filter=Rest.*:Jobs.*:Lab.*:CliData.ImportExport*:CliJob.StoredSessions*:CliJob.OnPostgres*:CliPipeline.RunsSteps*)
+endif()
 
 # A Liberty on USB through libusb against umockdev's emulated usbdevfs (Debian umockdev,
 # libumockdev-dev): the tests run with umockdev's preload library, after AddressSanitizer's
@@ -62,7 +82,7 @@ if(UMOCKDEV_FOUND AND NOT HANDLAB_TSAN)
                         PRIVATE handlab_warnings)
   add_executable(usb_tests usb/usb_test.cpp)
   target_include_directories(usb_tests PRIVATE server)  # the lab fixture
-  target_link_libraries(usb_tests PRIVATE handlab_mock_liberty handlab_test_support
+  target_link_libraries(usb_tests PRIVATE handlab_mock_liberty handlab_test_support handlab_test_database
                         PkgConfig::HTTPLIB SQLite::SQLite3 handlab_warnings)
   gtest_discover_tests(usb_tests TEST_PREFIX "usb." DISCOVERY_TIMEOUT 60 PROPERTIES
                        ENVIRONMENT "LD_PRELOAD=${HANDLAB_USB_PRELOAD}")

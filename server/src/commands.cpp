@@ -34,7 +34,8 @@ constexpr const char* kServeUsage =
 
 Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pages.
 
-  --db PATH      SQLite database file, created with its directory if missing
+  --db PATH      SQLite database file, created with its directory if missing, or a
+                 PostgreSQL URL (postgresql://USER@HOST/DB; the database must exist)
                  (default ./data/handlab.sqlite)
   --port N       TCP port; 0 picks a free one (default 8080)
   --bind ADDR    address to listen on (default 127.0.0.1; 0.0.0.0 for every interface)
@@ -84,7 +85,8 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   if (min_free_mb < 0 || min_free_mb > 1 << 20)
     throw UsageError("--min-free-mb must be 0..1048576");
   config.min_free_bytes = static_cast<std::uint64_t>(min_free_mb) << 20;
-  if (const fs::path dir = fs::path(config.db_path).parent_path(); !dir.empty())
+  if (const fs::path dir = fs::path(config.db_path).parent_path();
+      !storage::is_postgres_url(config.db_path) && !dir.empty())
     fs::create_directories(dir);
 
   // SIGINT/SIGTERM are taken by one thread that stops the server; every other thread blocks them.
@@ -102,7 +104,7 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
     server.stop();
   });
   out << "listening on http://" << config.bind << ":" << server.port() << " (database "
-      << config.db_path << ")" << std::endl;
+      << storage::without_password(config.db_path) << ")" << std::endl;
   try {  // A database without tokens: a one-time admin login, shown here only.
     storage::Database db = storage::Database::open(config.db_path);
     if (const auto code = api::first_run_login_code(db)) {

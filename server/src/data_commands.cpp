@@ -21,7 +21,9 @@ namespace fs = std::filesystem;
 storage::Database open_db(const Args& a) {
   if (!a.has("--db")) throw UsageError("--db PATH is required");
   const std::string path = a.get("--db", "");
-  if (const fs::path dir = fs::path(path).parent_path(); !dir.empty()) fs::create_directories(dir);
+  if (const fs::path dir = fs::path(path).parent_path();
+      !storage::is_postgres_url(path) && !dir.empty())
+    fs::create_directories(dir);
   return storage::Database::open(path);
 }
 
@@ -79,7 +81,7 @@ An XDF file (LabRecorder; found by its first bytes): its tracker stream of 64 ch
 participant, its trials cut by a marker stream's "trial_start MOVEMENT REPETITION" … "trial_end",
 time stamps with the stream's clock offsets applied (kept in each trial's acquisition record).
 
-  --db PATH            the database (created if missing)
+  --db PATH            the database (a file, created if missing, or postgresql://…)
   --protocol NAME      protocol the movements belong to (default shenoy2022, its latest version)
   --rate HZ            nominal sample rate (default: the XDF stream's, else the protocol's)
   --participant CODE   XDF: the participant (default: the tracker stream's desc/subject/id)
@@ -292,7 +294,8 @@ int token_command(std::span<char* const> argv, std::ostream& out, std::ostream& 
 std::string existing_db(const Args& a) {
   if (!a.has("--db")) throw UsageError("--db PATH is required");
   const std::string path = a.get("--db", "");
-  if (!fs::is_regular_file(path)) throw UsageError("--db " + path + ": no such database file");
+  if (!storage::is_postgres_url(path) && !fs::is_regular_file(path))
+    throw UsageError("--db " + path + ": no such database file");
   return path;
 }
 

@@ -40,3 +40,8 @@ INSERT INTO trials_new (id, session_id, movement, repetition, attempt, status, s
   FROM trials;
 DROP TABLE trials;
 ALTER TABLE trials_new RENAME TO trials;
+-- handlab: on PostgreSQL instead
+ALTER TABLE trials DROP CONSTRAINT trials_status_check;
+ALTER TABLE trials ADD CONSTRAINT trials_status_check
+  CHECK (status IN ('planned', 'recording', 'review', 'done', 'interrupted', 'rejected'));
+ALTER TABLE trials ADD COLUMN note TEXT NOT NULL DEFAULT '' CHECK (length(note) <= 2000);

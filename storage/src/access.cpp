@@ -10,15 +10,16 @@ using namespace detail;
 // ---- tokens ----
 
 Id insert_token(Database& db, const Token& t) {
-  db.statement(
-        "INSERT INTO tokens (name, role, hash, created_at, expires_at) VALUES (?1, ?2, ?3, ?4, ?5)")
+  return db
+      .statement(
+          "INSERT INTO tokens (name, role, hash, created_at, expires_at) VALUES (?1, ?2, ?3, ?4, "
+          "?5) RETURNING id")
       .bind(1, t.name)
       .bind(2, t.role)
       .bind_blob(3, std::as_bytes(std::span<const char>(t.hash)))
       .bind(4, now_utc())
       .bind(5, t.expires_at)
-      .run();
-  return sqlite3_last_insert_rowid(db.handle());
+      .returned_id();
 }
 
 namespace {
@@ -70,12 +71,13 @@ std::optional<std::string> latest_unused_login_code(Database& db) {
 }
 
 Id insert_login_code(Database& db, const std::string& hash, const std::string& role) {
-  db.statement("INSERT INTO login_codes (hash, role, created_at) VALUES (?1, ?2, ?3)")
+  return db
+      .statement(
+          "INSERT INTO login_codes (hash, role, created_at) VALUES (?1, ?2, ?3) RETURNING id")
       .bind_blob(1, std::as_bytes(std::span<const char>(hash)))
       .bind(2, role)
       .bind(3, now_utc())
-      .run();
-  return sqlite3_last_insert_rowid(db.handle());
+      .returned_id();
 }
 
 std::optional<std::string> unused_login_code(Database& db, const std::string& hash) {

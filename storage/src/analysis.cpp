@@ -42,10 +42,13 @@ Job job_row(const Statement& s) {
 }  // namespace
 
 Id insert_job(Database& db, const Job& j) {
-  db.statement(
-        "INSERT INTO jobs (type, params, inputs, request_key, status, progress, message, attempts, "
-        "time_limit_s, error, result, samples_sha256, created_by, created_at, started_at, "
-        "ended_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)")
+  return db
+      .statement(
+          "INSERT INTO jobs (type, params, inputs, request_key, status, progress, message, "
+          "attempts, "
+          "time_limit_s, error, result, samples_sha256, created_by, created_at, started_at, "
+          "ended_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, "
+          "?16) RETURNING id")
       .bind(1, j.type)
       .bind(2, j.params)
       .bind(3, j.inputs)
@@ -62,8 +65,7 @@ Id insert_job(Database& db, const Job& j) {
       .bind(14, now_utc())
       .bind(15, j.started_at)
       .bind(16, j.ended_at)
-      .run();
-  return sqlite3_last_insert_rowid(db.handle());
+      .returned_id();
 }
 
 std::optional<Job> find_job(Database& db, Id id) {
@@ -73,23 +75,27 @@ std::optional<Job> find_job(Database& db, Id id) {
 
 std::vector<Job> list_jobs(Database& db, const JobFilter& f, Page page) {
   auto& s = db.statement(select(kJobColumns,
-                                "FROM jobs WHERE id > ?1 AND (?3 IS NULL OR status = ?3) AND "
-                                "(?4 IS NULL OR type = ?4) ORDER BY id LIMIT ?2"));
+                                "FROM jobs WHERE id > ?1 AND (status = ?3 OR ?3 IS NULL) AND "
+                                "(type = ?4 OR ?4 IS NULL) ORDER BY id LIMIT ?2"));
   s.bind(1, page.after_id).bind(2, page.limit).bind(3, f.status).bind(4, f.type);
   return all<Job>(s, job_row);
 }
 
 void add_job_prerequisite(Database& db, Id job, Id after) {
-  db.statement("INSERT OR IGNORE INTO job_prerequisites (job_id, after_id) VALUES (?1, ?2)")
+  db.statement(
+        "INSERT INTO job_prerequisites (job_id, after_id) VALUES (?1, ?2) ON CONFLICT DO NOTHING")
       .bind(1, job)
       .bind(2, after)
       .run();
 }
 
 std::optional<Job> claim_job(Database& db) {
+  // `status = 'queued'` also outside the subquery: a PostgreSQL claim that waited for another
+  // connection's claim of the same row checks it again on the row as that one left it.
   auto& s = db.statement(
       "UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = ?1, "
-      "progress = 0, message = '' WHERE id = (SELECT q.id FROM jobs q WHERE q.status = 'queued' "
+      "progress = 0, message = '' WHERE status = 'queued' AND id = (SELECT q.id FROM jobs q "
+      "WHERE q.status = 'queued' "
       "AND NOT EXISTS (SELECT 1 FROM job_prerequisites p JOIN jobs a ON a.id = p.after_id "
       "WHERE p.job_id = q.id AND a.status IN ('queued', 'running')) ORDER BY q.id LIMIT 1) "
       "RETURNING id");
@@ -154,7 +160,7 @@ int requeue_running_jobs(Database& db, int max_attempts) {
         "UPDATE jobs SET status = CASE cancel_requested WHEN 1 THEN 'cancelled' ELSE 'queued' "
         "END, message = 'requeued after a restart' WHERE status = 'running'")
       .run();
-  return sqlite3_changes(db.handle());
+  return db.changes();
 }
 
 std::optional<Job> find_result(Database& db, const std::string& request_key,
@@ -169,7 +175,8 @@ std::optional<Job> find_result(Database& db, const std::string& request_key,
 void put_job_figure(Database& db, Id job, const std::string& name, const std::string& svg,
                     const std::string& data) {
   db.statement(
-        "INSERT OR REPLACE INTO job_figures (job_id, name, svg, data) VALUES (?1, ?2, ?3, ?4)")
+        "INSERT INTO job_figures (job_id, name, svg, data) VALUES (?1, ?2, ?3, ?4) ON CONFLICT "
+        "(job_id, name) DO UPDATE SET svg = excluded.svg, data = excluded.data")
       .bind(1, job)
       .bind(2, name)
       .bind(3, svg)
@@ -192,7 +199,9 @@ std::optional<JobFigure> find_job_figure(Database& db, Id job, const std::string
 }
 
 void put_job_table(Database& db, Id job, const std::string& name, const std::string& csv) {
-  db.statement("INSERT OR REPLACE INTO job_tables (job_id, name, csv) VALUES (?1, ?2, ?3)")
+  db.statement(
+        "INSERT INTO job_tables (job_id, name, csv) VALUES (?1, ?2, ?3) ON CONFLICT (job_id, name) "
+        "DO UPDATE SET csv = excluded.csv")
       .bind(1, job)
       .bind(2, name)
       .bind(3, csv)
@@ -213,8 +222,9 @@ std::optional<std::string> find_job_table(Database& db, Id job, const std::strin
 
 void put_job_document(Database& db, Id job, const JobDocument& d) {
   db.statement(
-        "INSERT OR REPLACE INTO job_documents (job_id, name, media_type, content) "
-        "VALUES (?1, ?2, ?3, ?4)")
+        "INSERT INTO job_documents (job_id, name, media_type, content) VALUES (?1, ?2, ?3, ?4) "
+        "ON CONFLICT (job_id, name) DO UPDATE SET media_type = excluded.media_type, "
+        "content = excluded.content")
       .bind(1, job)
       .bind(2, d.name)
       .bind(3, d.media_type)
@@ -272,17 +282,17 @@ PipelineRun pipeline_run_row(const Statement& s) {
 }  // namespace
 
 Id insert_pipeline(Database& db, const PipelineRow& p) {
-  db.statement(
-        "INSERT INTO pipelines (name, version, document, run_on, created_by, created_at) "
-        "VALUES (?1, ?2, ?3, ?4, ?5, ?6)")
+  return db
+      .statement(
+          "INSERT INTO pipelines (name, version, document, run_on, created_by, created_at) "
+          "VALUES (?1, ?2, ?3, ?4, ?5, ?6) RETURNING id")
       .bind(1, p.name)
       .bind(2, p.version)
       .bind(3, p.document)
       .bind(4, p.run_on)
       .bind(5, p.created_by)
       .bind(6, now_utc())
-      .run();
-  return sqlite3_last_insert_rowid(db.handle());
+      .returned_id();
 }
 
 std::optional<PipelineRow> find_pipeline(Database& db, Id id) {
@@ -317,10 +327,11 @@ std::vector<PipelineRow> latest_pipelines_run_on(Database& db, const std::string
 }
 
 Id insert_pipeline_run(Database& db, const PipelineRun& r) {
-  db.statement(
-        "INSERT INTO pipeline_runs (pipeline_id, name, version, trigger, completed_session, "
-        "completion_key, sessions, jobs, created_by, created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, "
-        "?7, ?8, ?9, ?10)")
+  return db
+      .statement(
+          "INSERT INTO pipeline_runs (pipeline_id, name, version, trigger, completed_session, "
+          "completion_key, sessions, jobs, created_by, created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, "
+          "?7, ?8, ?9, ?10) RETURNING id")
       .bind(1, r.pipeline_id)
       .bind(2, r.name)
       .bind(3, r.version)
@@ -331,8 +342,7 @@ Id insert_pipeline_run(Database& db, const PipelineRun& r) {
       .bind(8, r.jobs)
       .bind(9, r.created_by)
       .bind(10, now_utc())
-      .run();
-  return sqlite3_last_insert_rowid(db.handle());
+      .returned_id();
 }
 
 std::optional<PipelineRun> find_pipeline_run(Database& db, Id id) {
@@ -343,8 +353,8 @@ std::optional<PipelineRun> find_pipeline_run(Database& db, Id id) {
 std::vector<PipelineRun> list_pipeline_runs(Database& db, std::optional<Id> pipeline_id,
                                             Page page) {
   auto& s = db.statement(select(kPipelineRunColumns,
-                                "FROM pipeline_runs WHERE id > ?1 AND (?2 IS NULL OR "
-                                "pipeline_id = ?2) ORDER BY id LIMIT ?3"));
+                                "FROM pipeline_runs WHERE id > ?1 AND (pipeline_id = ?2 OR "
+                                "?2 IS NULL) ORDER BY id LIMIT ?3"));
   return all<PipelineRun>(s.bind(1, page.after_id).bind(2, pipeline_id).bind(3, page.limit),
                           pipeline_run_row);
 }
@@ -362,8 +372,9 @@ bool pipeline_ran_on_completion(Database& db, Id pipeline_id, Id session, const 
 
 void set_session_model(Database& db, Id session, Id job, const std::string& actor) {
   db.statement(
-        "INSERT OR REPLACE INTO session_models (session_id, job_id, attached_by, attached_at) "
-        "VALUES (?1, ?2, ?3, ?4)")
+        "INSERT INTO session_models (session_id, job_id, attached_by, attached_at) "
+        "VALUES (?1, ?2, ?3, ?4) ON CONFLICT (session_id) DO UPDATE SET job_id = excluded.job_id, "
+        "attached_by = excluded.attached_by, attached_at = excluded.attached_at")
       .bind(1, session)
       .bind(2, job)
       .bind(3, actor)
@@ -387,7 +398,8 @@ std::optional<SessionModel> find_session_model(Database& db, Id session) {
 
 void put_trial_prediction(Database& db, Id trial, Id job, const std::vector<double>& joints) {
   db.statement(
-        "INSERT OR REPLACE INTO trial_predictions (trial_id, job_id, joints) VALUES (?1, ?2, ?3)")
+        "INSERT INTO trial_predictions (trial_id, job_id, joints) VALUES (?1, ?2, ?3) ON CONFLICT "
+        "(trial_id) DO UPDATE SET job_id = excluded.job_id, joints = excluded.joints")
       .bind(1, trial)
       .bind(2, job)
       .bind_blob(3, as_blob(joints))

@@ -1,5 +1,4 @@
 #include <handlab/storage/group_commit.h>
-#include <sqlite3.h>
 
 #include <condition_variable>
 #include <map>
@@ -31,7 +30,7 @@ struct Group {
 std::shared_ptr<Group> group_of(Database& db) {
   static std::mutex mutex;
   static std::map<std::string, std::weak_ptr<Group>> groups;
-  const std::string key = detail::database_key(db.handle());
+  const std::string key = db.connection().key();
   std::lock_guard lock(mutex);
   std::erase_if(groups, [](const auto& g) { return g.second.expired(); });
   auto& slot = groups[key];
@@ -55,17 +54,14 @@ void write_pending(Database& db, Group& g, std::unique_lock<std::mutex>& lock) {
     // Each chunk in a savepoint of its own: whatever one chunk's fault (a constraint, its trial
     // deleted, memory), only its own rows are backed out, unless the error ended the whole
     // transaction (disk full, I/O): then every chunk of it is lost.
-    const auto exec = [&](const char* sql) {
-      if (const int rc = sqlite3_exec(db.handle(), sql, nullptr, nullptr, nullptr); rc != SQLITE_OK)
-        detail::fail(db.handle(), sql, rc);
-    };
+    const auto exec = [&](const char* sql) { db.connection().exec(sql, sql); };
     for (Pending* p : batch) {
       exec("SAVEPOINT chunk");
       try {
         append_samples(db, p->trial_id, p->chunk);
         exec("RELEASE chunk");
       } catch (...) {
-        if (sqlite3_get_autocommit(db.handle())) throw;
+        if (!db.connection().in_transaction()) throw;
         exec("ROLLBACK TO chunk");
         exec("RELEASE chunk");
         p->error = std::current_exception();

@@ -23,7 +23,7 @@ std::span<const std::byte> as_blob(const std::vector<T>& v) {
   return detail::bytes(std::span<const T>(v));
 }
 
-inline bool changed(Database& db) { return sqlite3_changes(db.handle()) > 0; }
+inline bool changed(const Database& db) { return db.changes() > 0; }
 
 // Resets a statement when it goes out of scope, also by an exception: a statement left on a
 // row keeps its connection's read snapshot, which then stops seeing new data and holds back

@@ -1,10 +1,12 @@
 #pragma once
-// Internal: prepared statements over sqlite3, used by the repository files of this module.
+// Internal: one connection to SQLite or PostgreSQL and its prepared statements, used by the
+// repository files of this module. Statements are written in SQLite's SQL with `?N` parameters;
+// the PostgreSQL side numbers them `$N` (postgres.cpp holds every difference of dialect).
 #include <handlab/storage/database.h>
-#include <sqlite3.h>
 
 #include <bit>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <span>
 #include <string>
@@ -12,56 +14,82 @@
 
 namespace handlab::storage::detail {
 
-[[noreturn]] void fail(sqlite3* db, const std::string& what, int code);
-
-// What names the database of a connection within this process: its file, or for an in-memory
-// database the connection itself.
-std::string database_key(sqlite3* db);
-
-// How long a connection waits for another one's write lock (sqlite3_busy_timeout).
+// How long a connection waits for another one's write lock.
 inline constexpr int kBusyTimeoutMs = 5000;
+
+// A migration whose SQLite statements cannot run on PostgreSQL (a table rebuilt because SQLite
+// cannot alter it) gives PostgreSQL's after this line; the rest is translated (postgres.cpp).
+inline constexpr std::string_view kPostgresVariant = "-- handlab: on PostgreSQL instead\n";
 
 // A prepared statement, reset and cleared for each use (Database caches them by SQL text).
 class Statement {
  public:
-  Statement(sqlite3* db, std::string_view sql);
-  ~Statement();
-  Statement(const Statement&) = delete;
-  Statement& operator=(const Statement&) = delete;
+  virtual ~Statement() = default;
 
-  Statement& reset();  // ready to bind and step again
+  virtual Statement& reset() = 0;  // ready to bind and step again
   // Binds by 1-based index; returns *this for chaining.
-  Statement& bind(int i, std::int64_t v);
+  virtual Statement& bind(int i, std::int64_t v) = 0;
   Statement& bind(int i, int v) { return bind(i, static_cast<std::int64_t>(v)); }
-  Statement& bind(int i, double v);
-  Statement& bind(int i, std::string_view v);
+  virtual Statement& bind(int i, double v) = 0;
+  virtual Statement& bind(int i, std::string_view v) = 0;
   Statement& bind(int i, const char* v) { return bind(i, std::string_view(v)); }
   Statement& bind(int i, const std::string& v) { return bind(i, std::string_view(v)); }
-  Statement& bind_blob(int i, std::span<const std::byte> v);
+  // The bytes must stay valid until the statement has stepped.
+  virtual Statement& bind_blob(int i, std::span<const std::byte> v) = 0;
   template <class T>
   Statement& bind(int i, const std::optional<T>& v) {
     return v ? bind(i, *v) : bind_null(i);
   }
-  Statement& bind_null(int i);
+  virtual Statement& bind_null(int i) = 0;
 
-  bool step();  // true: a row is ready; false: done. Throws StorageError.
+  virtual bool step() = 0;  // true: a row is ready; false: done. Throws StorageError.
   void run() { step(); }
+  // Runs an INSERT … RETURNING id and gives the new row's id.
+  std::int64_t returned_id();
 
-  std::int64_t int64(int col) const;
-  double real(int col) const;
-  std::string text(int col) const;
+  virtual std::int64_t int64(int col) const = 0;
+  virtual double real(int col) const = 0;
+  virtual std::string text(int col) const = 0;
+  virtual bool is_null(int col) const = 0;
+  // Valid until the next step or reset.
+  virtual std::span<const std::byte> blob(int col) const = 0;
   std::optional<std::string> opt_text(int col) const;
   std::optional<double> opt_real(int col) const;
   std::optional<std::int64_t> opt_int64(int col) const;
-  bool is_null(int col) const;
-  std::span<const std::byte> blob(int col) const;
-
-  sqlite3* db() const { return db_; }
-
- private:
-  sqlite3* db_;
-  sqlite3_stmt* stmt_ = nullptr;
 };
+
+// One open connection of either engine.
+class Connection {
+ public:
+  virtual ~Connection() = default;
+  virtual Engine engine() const = 0;
+  virtual std::unique_ptr<Statement> prepare(std::string_view sql) = 0;
+  // Runs statements without parameters or results (migrations, transaction control).
+  virtual void exec(std::string_view sql, const std::string& what) = 0;
+  // Rows changed by the last INSERT, UPDATE or DELETE.
+  virtual std::int64_t changes() const = 0;
+  // False once an error has ended the transaction that was open (SQLite: disk full, I/O).
+  virtual bool in_transaction() const = 0;
+  // What names the database of this connection within this process: its file or connection
+  // string, or for an in-memory database the connection itself.
+  virtual std::string key() const = 0;
+  // Begins a write transaction that waits for every other writer to this database (SQLite:
+  // BEGIN IMMEDIATE; PostgreSQL: a transaction-scoped advisory lock).
+  virtual void begin_write() = 0;
+  virtual int schema_version() = 0;
+  // Within a transaction: records the version a migration brought the schema to.
+  virtual void set_schema_version(int version) = 0;
+  // A migration's SQL in this engine's dialect.
+  virtual std::string migration_sql(std::string_view sqlite_sql) const = 0;
+  // A consistent view over several statements: begins one (nesting in a caller's
+  // transaction) and ends it.
+  virtual void begin_snapshot() = 0;
+  virtual void end_snapshot() noexcept = 0;
+  virtual sqlite3* sqlite() const { return nullptr; }
+};
+
+std::unique_ptr<Connection> open_sqlite(const std::string& path, bool read_only);
+std::unique_ptr<Connection> open_postgres(const std::string& url, bool read_only);
 
 // Little-endian byte views of arrays, for the sample blobs (x86-64 and ARM64 are little-endian).
 template <class T>

@@ -181,10 +181,11 @@ std::string utc_from_now(std::int64_t seconds) {
 
 Id insert_participant(Database& db, const Participant& p) {
   const std::string now = now_utc();
-  db.statement(
-        "INSERT INTO participants (code, handedness, age_range, sex, hand_length_cm, "
-        "hand_breadth_cm, notes, created_at, updated_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, "
-        "?8)")
+  return db
+      .statement(
+          "INSERT INTO participants (code, handedness, age_range, sex, hand_length_cm, "
+          "hand_breadth_cm, notes, created_at, updated_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, "
+          "?8) RETURNING id")
       .bind(1, p.code)
       .bind(2, p.handedness)
       .bind(3, p.age_range)
@@ -193,8 +194,7 @@ Id insert_participant(Database& db, const Participant& p) {
       .bind(6, p.hand_breadth_cm)
       .bind(7, p.notes)
       .bind(8, now)
-      .run();
-  return sqlite3_last_insert_rowid(db.handle());
+      .returned_id();
 }
 
 bool update_participant(Database& db, const Participant& p) {
@@ -238,14 +238,15 @@ bool delete_participant(Database& db, Id id) {
 // ---- protocols ----
 
 Id insert_protocol(Database& db, const Protocol& p) {
-  db.statement(
-        "INSERT INTO protocols (name, version, document, created_at) VALUES (?1, ?2, ?3, ?4)")
+  return db
+      .statement(
+          "INSERT INTO protocols (name, version, document, created_at) VALUES (?1, ?2, ?3, ?4) "
+          "RETURNING id")
       .bind(1, p.name)
       .bind(2, p.version)
       .bind(3, p.document)
       .bind(4, now_utc())
-      .run();
-  return sqlite3_last_insert_rowid(db.handle());
+      .returned_id();
 }
 
 std::optional<Protocol> find_protocol(Database& db, Id id) {
@@ -268,9 +269,11 @@ std::vector<Protocol> list_protocols(Database& db, Page page) {
 // ---- sessions ----
 
 Id insert_session(Database& db, const Session& s) {
-  db.statement(
-        "INSERT INTO sessions (participant_id, protocol_id, operator, tracker, hand, c_w, c_x, "
-        "c_y, c_z, notes, created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)")
+  return db
+      .statement(
+          "INSERT INTO sessions (participant_id, protocol_id, operator, tracker, hand, c_w, c_x, "
+          "c_y, c_z, notes, created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11) "
+          "RETURNING id")
       .bind(1, s.participant_id)
       .bind(2, s.protocol_id)
       .bind(3, s.operator_name)
@@ -282,8 +285,7 @@ Id insert_session(Database& db, const Session& s) {
       .bind(9, s.device_to_source[3])
       .bind(10, s.notes)
       .bind(11, now_utc())
-      .run();
-  return sqlite3_last_insert_rowid(db.handle());
+      .returned_id();
 }
 
 bool update_session_notes(Database& db, Id id, const std::string& operator_name,
@@ -305,7 +307,7 @@ std::optional<Session> find_session(Database& db, Id id) {
 std::vector<Session> list_sessions(Database& db, std::optional<Id> participant_id, Page page) {
   auto& s =
       db.statement(select(kSessionColumns,
-                          "FROM sessions WHERE id > ?1 AND (?3 IS NULL OR participant_id = ?3) "
+                          "FROM sessions WHERE id > ?1 AND (participant_id = ?3 OR ?3 IS NULL) "
                           "ORDER BY id LIMIT ?2"));
   return all<Session>(s.bind(1, page.after_id).bind(2, page.limit).bind(3, participant_id),
                       session_row);
@@ -349,16 +351,16 @@ std::int64_t session_frame_count(Database& db, Id id) {
 // ---- boresights ----
 
 Id insert_boresight(Database& db, const Boresight& b) {
-  db.statement(
-        "INSERT INTO boresights (session_id, stage, window_s, quaternions, captured_at) "
-        "VALUES (?1, ?2, ?3, ?4, ?5)")
+  return db
+      .statement(
+          "INSERT INTO boresights (session_id, stage, window_s, quaternions, captured_at) "
+          "VALUES (?1, ?2, ?3, ?4, ?5) RETURNING id")
       .bind(1, b.session_id)
       .bind(2, b.stage)
       .bind(3, b.window_s)
       .bind_blob(4, detail::bytes(std::span<const double>(b.quaternions)))
       .bind(5, b.captured_at.empty() ? now_utc() : b.captured_at)
-      .run();
-  return sqlite3_last_insert_rowid(db.handle());
+      .returned_id();
 }
 
 std::optional<Boresight> latest_boresight(Database& db, Id session_id, int stage) {
@@ -377,11 +379,13 @@ std::optional<Boresight> latest_boresight(Database& db, Id session_id, int stage
 
 Id insert_trial(Database& db, const Trial& t) {
   const bool recording = t.status == "recording";  // by this process
-  db.statement(
-        "INSERT INTO trials (session_id, movement, repetition, attempt, status, started_at, "
-        "ended_at, nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames, acquisition, "
-        "recorder, heartbeat_ms, tracking_system) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, "
-        "?11, ?12, ?13, ?14, ?15)")
+  return db
+      .statement(
+          "INSERT INTO trials (session_id, movement, repetition, attempt, status, started_at, "
+          "ended_at, nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames, acquisition, "
+          "recorder, heartbeat_ms, tracking_system) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, "
+          "?10, "
+          "?11, ?12, ?13, ?14, ?15) RETURNING id")
       .bind(1, t.session_id)
       .bind(2, t.movement)
       .bind(3, t.repetition)
@@ -397,8 +401,7 @@ Id insert_trial(Database& db, const Trial& t) {
       .bind(13, recording ? std::optional(this_recorder()) : std::nullopt)
       .bind(14, recording ? std::optional(unix_ms()) : std::nullopt)
       .bind(15, t.tracking_system)
-      .run();
-  return sqlite3_last_insert_rowid(db.handle());
+      .returned_id();
 }
 
 int next_attempt(Database& db, Id session_id, const std::string& movement, int repetition) {
@@ -438,17 +441,17 @@ bool update_trial(Database& db, const Trial& t) {
 }
 
 Id insert_trial_event(Database& db, const TrialEvent& e) {
-  db.statement(
-        "INSERT INTO trial_events (trial_id, label, host_time_ms, trial_time_s, created_by, "
-        "created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6)")
+  return db
+      .statement(
+          "INSERT INTO trial_events (trial_id, label, host_time_ms, trial_time_s, created_by, "
+          "created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6) RETURNING id")
       .bind(1, e.trial_id)
       .bind(2, e.label)
       .bind(3, e.host_time_ms)
       .bind(4, e.trial_time_s)
       .bind(5, e.created_by)
       .bind(6, e.created_at.empty() ? now_utc() : e.created_at)
-      .run();
-  return sqlite3_last_insert_rowid(db.handle());
+      .returned_id();
 }
 
 std::vector<TrialEvent> trial_events(Database& db, Id trial) {
@@ -516,9 +519,9 @@ std::optional<Trial> find_trial(Database& db, Id id) {
 std::vector<Trial> list_trials(Database& db, const TrialFilter& f, Page page) {
   auto& s = db.statement(select(
       kTrialColumns,
-      "FROM trials WHERE id > ?1 AND (?3 IS NULL OR session_id = ?3) AND (?4 IS NULL OR "
-      "session_id IN (SELECT id FROM sessions WHERE participant_id = ?4)) AND (?5 IS NULL OR "
-      "movement = ?5) AND (?6 IS NULL OR status = ?6) ORDER BY id LIMIT ?2"));
+      "FROM trials WHERE id > ?1 AND (session_id = ?3 OR ?3 IS NULL) AND (session_id IN "
+      "(SELECT id FROM sessions WHERE participant_id = ?4) OR ?4 IS NULL) AND (movement = ?5 OR "
+      "?5 IS NULL) AND (status = ?6 OR ?6 IS NULL) ORDER BY id LIMIT ?2"));
   s.bind(1, page.after_id)
       .bind(2, page.limit)
       .bind(3, f.session_id)
@@ -641,11 +644,11 @@ StoredFrames stored_frames(Database& db, Id trial_id) {
 
 SampleChunk read_samples(Database& db, Id trial_id) {
   // One snapshot for the count and the rows: a chunk committed between the two (a trial being
-  // recorded) would not fit the count. A savepoint nests in a caller's transaction too.
-  db.statement("SAVEPOINT read_samples").run();
+  // recorded) would not fit the count. It nests in a caller's transaction too.
+  db.connection().begin_snapshot();
   struct Release {
     Database& db;
-    ~Release() { sqlite3_exec(db.handle(), "RELEASE read_samples", nullptr, nullptr, nullptr); }
+    ~Release() { db.connection().end_snapshot(); }
   } const release{db};
   const StoredFrames stored = stored_frames(db, trial_id);
   const auto frames = static_cast<std::size_t>(stored.frames);

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "test_data.h"
+#include "test_database.h"
 
 namespace handlab::api {
 namespace {
@@ -16,7 +17,7 @@ const char* const kLongFixture = "vectors/pipeline_small/recording.long.csv";
 
 class ImportExport : public ::testing::Test {
  protected:
-  storage::Database db = storage::Database::open(":memory:");
+  storage::Database db = storage::Database::open(test::fresh_database());
   std::string long_text = test::read_file(test::data_path(kLongFixture));
 
   ImportSummary import_text(storage::Database& into, const std::string& text,
@@ -68,7 +69,7 @@ TEST_F(ImportExport, ImportExportImportGivesIdenticalSamplesInBothLayouts) {
   ASSERT_GT(exported.size(), 1000u);
 
   for (const auto layout : {io::CsvLayout::long_form, io::CsvLayout::wide_form}) {
-    storage::Database again = storage::Database::open(":memory:");
+    storage::Database again = storage::Database::open(test::fresh_database());
     import_text(again, export_text(db, layout));
     EXPECT_EQ(export_text(again, io::CsvLayout::long_form), exported);
   }

@@ -8,26 +8,30 @@
 #include <filesystem>
 #include <thread>
 
+#include "test_database.h"
+
 namespace handlab::api {
 namespace {
 
 TEST(Login, AnEmptyDatabaseGetsOneCodeThatBecomesAnAdminTokenOnce) {
-  storage::Database db = storage::Database::open(":memory:");
+  storage::Database db = storage::Database::open(test::fresh_database());
   const auto code = first_run_login_code(db);
   ASSERT_TRUE(code);
   EXPECT_TRUE(code->starts_with("lc_"));
   EXPECT_EQ(code->size(), 3u + 64u);
   EXPECT_FALSE(first_run_login_code(db)) << "a second start within minutes makes none";
 
-  // Only the hash is stored.
-  sqlite3_stmt* s = nullptr;
-  ASSERT_EQ(sqlite3_prepare_v2(db.handle(), "SELECT hash FROM login_codes", -1, &s, nullptr), 0);
-  ASSERT_EQ(sqlite3_step(s), SQLITE_ROW);
-  const std::string stored(static_cast<const char*>(sqlite3_column_blob(s, 0)),
-                           static_cast<std::size_t>(sqlite3_column_bytes(s, 0)));
-  sqlite3_finalize(s);
-  EXPECT_EQ(stored, token_hash(*code));
-  EXPECT_EQ(stored.find(code->substr(3)), std::string::npos);
+  // Only the hash is stored (looked at in SQLite's file).
+  if (sqlite3* raw = db.handle()) {
+    sqlite3_stmt* s = nullptr;
+    ASSERT_EQ(sqlite3_prepare_v2(raw, "SELECT hash FROM login_codes", -1, &s, nullptr), 0);
+    ASSERT_EQ(sqlite3_step(s), SQLITE_ROW);
+    const std::string stored(static_cast<const char*>(sqlite3_column_blob(s, 0)),
+                             static_cast<std::size_t>(sqlite3_column_bytes(s, 0)));
+    sqlite3_finalize(s);
+    EXPECT_EQ(stored, token_hash(*code));
+    EXPECT_EQ(stored.find(code->substr(3)), std::string::npos);
+  }
 
   EXPECT_FALSE(redeem_login_code(db, "lc_" + std::string(64, '0')));
   const auto token = redeem_login_code(db, *code);
@@ -40,12 +44,10 @@ TEST(Login, AnEmptyDatabaseGetsOneCodeThatBecomesAnAdminTokenOnce) {
 }
 
 TEST(Login, ACodeIsRefusedOnceItIsOldOrATokenExists) {
-  storage::Database db = storage::Database::open(":memory:");
+  storage::Database db = storage::Database::open(test::fresh_database());
   const auto old = first_run_login_code(db);
   ASSERT_TRUE(old);
-  ASSERT_EQ(sqlite3_exec(db.handle(), "UPDATE login_codes SET created_at = '2000-01-01T00:00:00Z'",
-                         nullptr, nullptr, nullptr),
-            SQLITE_OK);
+  db.execute("UPDATE login_codes SET created_at = '2000-01-01T00:00:00Z'");
   EXPECT_FALSE(redeem_login_code(db, *old)) << "over an hour old";
   const auto fresh = first_run_login_code(db);  // a later start replaces it
   ASSERT_TRUE(fresh);
@@ -55,19 +57,20 @@ TEST(Login, ACodeIsRefusedOnceItIsOldOrATokenExists) {
 }
 
 TEST(Login, TwoServersStartingTogetherMakeOneCode) {
-  const auto path = std::filesystem::temp_directory_path() / "handlab-login-test.sqlite";
-  std::filesystem::remove(path);
-  storage::Database::open(path.string());  // migrated once
+  const auto file = std::filesystem::temp_directory_path() / "handlab-login-test.sqlite";
+  std::filesystem::remove(file);
+  const std::string path = test::shared_database(file);
+  storage::Database::open(path);  // migrated once
   std::atomic<int> made{0};
   std::vector<std::thread> starts;
   for (int i = 0; i < 4; ++i)
     starts.emplace_back([&] {
-      storage::Database db = storage::Database::open(path.string());
+      storage::Database db = storage::Database::open(path);
       if (first_run_login_code(db)) ++made;
     });
   for (auto& t : starts) t.join();
   EXPECT_EQ(made, 1);
-  for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(path.string() + suffix);
+  for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(file.string() + suffix);
 }
 
 }  // namespace

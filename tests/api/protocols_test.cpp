@@ -6,6 +6,7 @@
 #include <tuple>
 
 #include "test_data.h"
+#include "test_database.h"
 
 namespace handlab::api {
 namespace {
@@ -17,7 +18,7 @@ nlohmann::json minimal() {
 }
 
 TEST(Protocols, DefaultIsSeededOnceWithTheSpecMovements) {
-  storage::Database db = storage::Database::open(":memory:");
+  storage::Database db = storage::Database::open(test::fresh_database());
   const storage::Id id = ensure_default_protocol(db);
   EXPECT_EQ(ensure_default_protocol(db), id);
   const auto stored = storage::find_protocol(db, id);
@@ -37,7 +38,7 @@ TEST(Protocols, DefaultIsSeededOnceWithTheSpecMovements) {
 // approximate, whose angles say what the movement's description says: which fingers are
 // extended (no joint bent more than 15°) and which are bent (their three flexions ≥ 90° in all).
 TEST(Protocols, EveryDefaultMovementHasATargetThatFitsItsDescription) {
-  storage::Database db = storage::Database::open(":memory:");
+  storage::Database db = storage::Database::open(test::fresh_database());
   const auto stored = storage::find_protocol(db, ensure_default_protocol(db));
   const ProtocolSpec p = parse_protocol(nlohmann::json::parse(stored->document), "stored");
   const auto flexion = [](const analysis::Posture& t, char finger, const char* joint) {
@@ -78,7 +79,7 @@ TEST(Protocols, EveryDefaultMovementHasATargetThatFitsItsDescription) {
 // A database seeded with version 1 (no targets) gets version 2 with them; its sessions keep
 // version 1; a lab's own later version of the protocol is left alone.
 TEST(Protocols, ASeededVersionOneGetsTheTargetsAsANewVersion) {
-  storage::Database db = storage::Database::open(":memory:");
+  storage::Database db = storage::Database::open(test::fresh_database());
   const std::string v1 = test::read_file(test::data_path("protocols/shenoy2022.v1.json"));
   const storage::Id first =
       storage::insert_protocol(db, storage::Protocol{0, kDefaultProtocol, 1, v1, ""});
@@ -93,7 +94,7 @@ TEST(Protocols, ASeededVersionOneGetsTheTargetsAsANewVersion) {
 
   nlohmann::json edited = nlohmann::json::parse(v1);
   edited["title"] = "our lab's shenoy2022";
-  storage::Database other = storage::Database::open(":memory:");
+  storage::Database other = storage::Database::open(test::fresh_database());
   storage::insert_protocol(other, storage::Protocol{0, kDefaultProtocol, 1, v1, ""});
   const storage::Id own =
       storage::insert_protocol(other, storage::Protocol{0, kDefaultProtocol, 2, edited.dump(), ""});

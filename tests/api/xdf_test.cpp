@@ -10,6 +10,7 @@
 #include <limits>
 
 #include "test_data.h"
+#include "test_database.h"
 #include "xdf_writer.h"
 
 namespace handlab::api {
@@ -114,7 +115,7 @@ struct Study {
 
 class Xdf : public ::testing::Test {
  protected:
-  storage::Database db = storage::Database::open(":memory:");
+  storage::Database db = storage::Database::open(test::fresh_database());
   Study study;
 
   std::size_t sessions() { return storage::list_sessions(db, std::nullopt, {0, 100}).size(); }

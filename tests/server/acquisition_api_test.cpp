@@ -279,7 +279,7 @@ TEST_F(Lab, AnOperatorsMarksKeepHostAndTrialTimeAndBecomeBidsEvents) {
   EXPECT_EQ(listed[1], m);
   EXPECT_EQ(accept(trial), "done");
 
-  storage::Database db = storage::Database::open((dir / "h.sqlite").string());
+  storage::Database db = storage::Database::open(db_path);
   std::map<std::string, std::string> files;
   api::export_bids(db, {}, [&](const std::string& path, const std::string& content) {
     files[path] = content;

@@ -16,6 +16,7 @@
 
 #include "cli_run.h"
 #include "test_data.h"
+#include "test_database.h"
 #include "xdf_writer.h"
 
 namespace handlab::server {
@@ -135,14 +136,14 @@ namespace {
 
 TEST(CliData, ImportExportRoundTripAndBids) {
   test::TempDir dir;
-  const std::string db = quote((dir / "h.sqlite").string());
+  const std::string db = quote(test::shared_database(dir / "h.sqlite"));
   const CliRun imported = handlab("import " + quote(kLong) + " --db " + db);
   EXPECT_EQ(imported.code, 0) << imported.err;
   EXPECT_NE(imported.out.find("imported 4 trials (160 frames)"), std::string::npos) << imported.out;
   const CliRun exported = handlab("export --db " + db + " --format long -o -");
   EXPECT_EQ(exported.code, 0) << exported.err;
   test::write_file(dir / "again.csv", exported.out);
-  const std::string db2 = quote((dir / "h2.sqlite").string());
+  const std::string db2 = quote(test::shared_database(dir / "h2.sqlite"));
   EXPECT_EQ(handlab("import " + quote((dir / "again.csv").string()) + " --db " + db2).code, 0);
   EXPECT_EQ(handlab("export --db " + db2 + " --format long -o -").out, exported.out);
 
@@ -523,7 +524,7 @@ TEST(CliJob, AutoencodersAreScoredBesidePca) {
 
 TEST(CliJob, StoredSessionsGiveTheOraclesPerParticipantPca) {
   test::TempDir dir;
-  const std::string db = (dir / "h.sqlite").string();
+  const std::string db = test::shared_database(dir / "h.sqlite");
   ASSERT_EQ(handlab("import " + quote(kLong) + " --db " + quote(db)).code, 0);
   const auto oracle = test::load_json("vectors/pipeline_small/oracle_steps.json");
   for (const char* code : {"P01", "P02"}) {
@@ -537,6 +538,23 @@ TEST(CliJob, StoredSessionsGiveTheOraclesPerParticipantPca) {
                   ref.at("pca").at("explained_variance_ratio")[i].get<double>(), 1e-6);
     EXPECT_EQ(res.at("n_samples"), ref.at("pca_input").size());
   }
+}
+
+// Issue 18: the same job on the same recording gives the same result on either engine.
+TEST(CliJob, OnPostgresAPcaJobEqualsTheSqliteOne) {
+  if (!test::postgres_host()) GTEST_SKIP() << "runs under tests/support/with_postgres";
+  test::TempDir dir;
+  std::vector<nlohmann::json> results;
+  for (const std::string& db : {(dir / "h.sqlite").string(), test::fresh_database()}) {
+    ASSERT_EQ(handlab("import " + quote(kLong) + " --db " + quote(db)).code, 0) << db;
+    const CliRun r = handlab("job run pca --db " + quote(db) + " --participant P01 --json");
+    ASSERT_EQ(r.code, 0) << r.err;
+    auto result = nlohmann::json::parse(r.out);
+    result.erase("provenance");  // its times and the database differ
+    results.push_back(result);
+  }
+  EXPECT_EQ(results[0].dump(), results[1].dump());
+  EXPECT_GT(results[0].at("results").at(0).at("n_samples").get<int>(), 0);
 }
 
 TEST(CliJob, JointAnglesRangeOfMotionIsTheOraclesAngles) {
@@ -664,7 +682,7 @@ TEST(CliJob, ValidationMeasuresTheSetAnglesOfAJig) {
 
 TEST(CliPipeline, RunsStepsInOrderAndSkipsWhatHasNotChanged) {
   test::TempDir dir;
-  const std::string db = (dir / "h.sqlite").string();
+  const std::string db = test::shared_database(dir / "h.sqlite");
   ASSERT_EQ(handlab("import " + quote(kLong) + " --db " + quote(db)).code, 0);  // sessions 1, 2
   const auto pipeline = [&](const std::string& pca_params) {
     test::write_file(dir / "p.json",

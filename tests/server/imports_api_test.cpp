@@ -155,7 +155,7 @@ std::map<std::string, std::string> untar(const std::string& tar) {
 // in-memory export and `handlab joints` on the file the session was imported from.
 TEST_F(Rest, ExportsAndJointsAreStreamedAndEqualTheirInMemoryForms) {
   const json imported = import_fixture();
-  storage::Database db = storage::Database::open((dir / "h.sqlite").string());
+  storage::Database db = storage::Database::open(db_path);
   for (const auto layout : {api::io::CsvLayout::long_form, api::io::CsvLayout::wide_form}) {
     const bool long_form = layout == api::io::CsvLayout::long_form;
     const auto r = get(std::string("/api/v1/exports?format=") + (long_form ? "long" : "wide"));

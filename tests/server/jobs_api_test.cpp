@@ -222,7 +222,7 @@ TEST_F(Jobs, AJobOnBadDataFailsWithTheReason) {
 
 TEST_F(Jobs, RunningJobsStopWhenCancelledOrOutOfTime) {
   {
-    storage::Database db = storage::Database::open((dir / "h.sqlite").string());
+    storage::Database db = storage::Database::open(db_path);
     std::istringstream text(
         api::io::read_gzip_file(test::data_path("reference-2p/reference-2p.wide.csv.gz").string()));
     api::import_recording(db, text, "reference-2p", {});

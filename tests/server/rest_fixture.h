@@ -12,6 +12,7 @@
 #include "contract.h"
 #include "running_server.h"
 #include "test_data.h"
+#include "test_database.h"
 
 namespace handlab::server {
 
@@ -19,14 +20,15 @@ class Rest : public ::testing::Test {
  protected:
   using json = nlohmann::json;
   test::TempDir dir;
-  std::map<std::string, std::string> tokens;  // role → token
+  std::string db_path = test::shared_database(dir / "h.sqlite");  // the server's --db
+  std::map<std::string, std::string> tokens;                      // role → token
   std::unique_ptr<test::RunningServer> server;
   std::unique_ptr<httplib::Client> client;
 
   virtual void configure(HttpConfig&) {}
   void SetUp() override {
     HttpConfig c;
-    c.db_path = (dir / "h.sqlite").string();
+    c.db_path = db_path;
     c.port = 0;
     c.threads = 4;
     c.max_body_bytes = 1 << 20;

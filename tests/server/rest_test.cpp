@@ -437,7 +437,7 @@ TEST_F(Rest, AdminsCreateListAndRevokeTokensAndTheAuditSaysWhichActed) {
 TEST_F(Rest, AnExpiredTokenIs401) {
   const std::string secret = "an-expired-token-0123456789abcdef";
   {
-    storage::Database db = storage::Database::open((dir / "h.sqlite").string());
+    storage::Database db = storage::Database::open(db_path);
     storage::insert_token(db, storage::Token{0, "old", "admin", api::token_hash(secret), "",
                                              std::nullopt, storage::utc_from_now(-1)});
   }

@@ -3,12 +3,13 @@
 #include <sqlite3.h>
 
 #include "test_data.h"
+#include "test_database.h"
 
 namespace handlab::storage {
 namespace {
 
 TEST(Database, InMemoryIsMigratedToTheLatestVersion) {
-  const Database db = Database::open(":memory:");
+  const Database db = Database::open(test::fresh_database());
   EXPECT_GE(Database::latest_schema_version(), 1);
   EXPECT_EQ(db.schema_version(), Database::latest_schema_version());
   EXPECT_TRUE(db.meta("created_at").has_value());
@@ -16,9 +17,10 @@ TEST(Database, InMemoryIsMigratedToTheLatestVersion) {
   EXPECT_TRUE(db.healthy());
 }
 
-TEST(Database, ReopeningAFileKeepsItsDataAndVersion) {
+TEST(Database, ReopeningKeepsItsDataAndVersion) {
   test::TempDir dir;
-  const std::string path = (dir / "h.sqlite").string();
+  const std::string path =
+      test::postgres_host() ? test::fresh_database() : (dir / "h.sqlite").string();
   std::string created;
   {
     const Database db = Database::open(path);
@@ -55,6 +57,48 @@ TEST(Database, UnopenablePathIsAStorageErrorWithCodes) {
     EXPECT_EQ(e.code(), SQLITE_CANTOPEN);
     EXPECT_EQ(e.extended_code() & 0xff, SQLITE_CANTOPEN);
   }
+}
+
+TEST(Database, OnPostgresRefusesADatabaseFromANewerHandLab) {
+  if (!test::postgres_host()) GTEST_SKIP() << "runs under tests/support/with_postgres";
+  const std::string url = test::fresh_database();
+  Database::open(url).execute("UPDATE handlab_schema_version SET version = " +
+                              std::to_string(Database::latest_schema_version() + 1));
+  try {
+    Database::open(url);
+    FAIL() << "opened a newer database";
+  } catch (const StorageError& e) {
+    EXPECT_EQ(e.code(), SQLITE_MISMATCH);
+    EXPECT_NE(std::string(e.what()).find("newer"), std::string::npos);
+  }
+}
+
+TEST(Database, OnPostgresAMissingDatabaseIsAStorageErrorThatNamesIt) {
+  if (!test::postgres_host()) GTEST_SKIP() << "runs under tests/support/with_postgres";
+  try {
+    Database::open(test::postgres_url("no_such_study"));
+    FAIL() << "opened";
+  } catch (const StorageError& e) {
+    EXPECT_EQ(e.code(), SQLITE_CANTOPEN);
+    EXPECT_NE(std::string(e.what()).find("'no_such_study'"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Database, PostgresUrlsAreToldFromPaths) {
+  EXPECT_TRUE(is_postgres_url("postgresql://u@host/db"));
+  EXPECT_TRUE(is_postgres_url("postgres:///db?host=/tmp"));
+  EXPECT_FALSE(is_postgres_url("postgresql.sqlite"));
+  EXPECT_FALSE(is_postgres_url(":memory:"));
+}
+
+TEST(Database, AUrlIsShownWithoutItsPassword) {
+  EXPECT_EQ(without_password("postgresql://lab:s3cr%40t@db.example.org:5432/study?sslmode=require"),
+            "postgresql://lab@db.example.org:5432/study?sslmode=require");
+  EXPECT_EQ(without_password("postgresql://lab@db/study"), "postgresql://lab@db/study");
+  EXPECT_EQ(without_password("postgresql://db:5432/study"), "postgresql://db:5432/study");
+  EXPECT_EQ(without_password("postgres:///study?host=/tmp&user=a@b"),
+            "postgres:///study?host=/tmp&user=a@b");
+  EXPECT_EQ(without_password("data/h:1.sqlite"), "data/h:1.sqlite");
 }
 
 }  // namespace

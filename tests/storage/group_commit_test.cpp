@@ -8,16 +8,17 @@
 #include <vector>
 
 #include "test_data.h"
+#include "test_database.h"
 
 namespace handlab::storage {
 namespace {
 
-// Writers of one database file, each on its own connection and thread, that hand in their
-// chunks while another connection holds the write lock; then it lets go.
+// Writers of one database, each on its own connection and thread, that hand in their chunks
+// while another connection holds the write lock; then it lets go.
 class GroupCommit : public ::testing::Test {
  protected:
   test::TempDir dir;
-  std::string path = (dir / "h.sqlite").string();
+  std::string path = test::postgres_host() ? test::fresh_database() : (dir / "h.sqlite").string();
   Database db = Database::open(path);
   Id session = 0;
 
@@ -49,7 +50,7 @@ class GroupCommit : public ::testing::Test {
 
   struct Outcome {
     std::vector<std::string> errors;  // per writer: what commit_samples threw, or empty
-    int commits = 0;                  // transactions the writers' connections committed
+    int commits = 0;  // transactions the writers' connections committed (counted on SQLite)
   };
   // Writer i stores frames(10, i) into trials[i]; all of them queue behind the held lock.
   Outcome write_while_held(const std::vector<Id>& trials) {
@@ -62,13 +63,14 @@ class GroupCommit : public ::testing::Test {
     for (std::size_t i = 0; i < trials.size(); ++i)
       writers.emplace_back([&, i] {
         Database own = Database::open(path);
-        sqlite3_commit_hook(
-            own.handle(),
-            [](void* n) {
-              ++*static_cast<std::atomic<int>*>(n);
-              return 0;
-            },
-            &commits);
+        if (own.handle())
+          sqlite3_commit_hook(
+              own.handle(),
+              [](void* n) {
+                ++*static_cast<std::atomic<int>*>(n);
+                return 0;
+              },
+              &commits);
         ++ready;
         try {
           commit_samples(own, trials[i], frames(10, static_cast<double>(i)));
@@ -89,7 +91,9 @@ TEST_F(GroupCommit, ChunksHandedInTogetherShareOneTransaction) {
   std::vector<Id> trials;
   for (int i = 0; i < 8; ++i) trials.push_back(trial(i + 1));
   const Outcome out = write_while_held(trials);
-  EXPECT_EQ(out.commits, 1);
+  if (db.engine() == Engine::sqlite) {
+    EXPECT_EQ(out.commits, 1);
+  }
   for (std::size_t i = 0; i < trials.size(); ++i) {
     EXPECT_EQ(out.errors[i], "");
     const SampleChunk c = read_samples(db, trials[i]);
@@ -101,16 +105,20 @@ TEST_F(GroupCommit, ChunksHandedInTogetherShareOneTransaction) {
 TEST_F(GroupCommit, AChunkAtFaultFailsAloneAndTheOthersAreStored) {
   const std::vector<Id> trials{trial(1), 9999, trial(2)};  // no trial 9999: a foreign key
   const Outcome out = write_while_held(trials);
-  EXPECT_EQ(out.commits, 1);
+  if (db.engine() == Engine::sqlite) {
+    EXPECT_EQ(out.commits, 1);
+  }
   EXPECT_EQ(out.errors[0], "");
-  EXPECT_NE(out.errors[1].find("FOREIGN KEY"), std::string::npos) << out.errors[1];
+  EXPECT_NE(out.errors[1].find(db.engine() == Engine::sqlite ? "FOREIGN KEY" : "foreign key"),
+            std::string::npos)
+      << out.errors[1];
   EXPECT_EQ(out.errors[2], "");
   EXPECT_EQ(read_samples(db, trials[0]).frames(), 10u);
   EXPECT_EQ(read_samples(db, trials[2]).frames(), 10u);
 }
 
 TEST_F(GroupCommit, AnInMemoryDatabaseStoresThroughItsOwnConnection) {
-  Database memory = Database::open(":memory:");
+  Database memory = Database::open(test::fresh_database());
   Participant p;
   p.code = "P01";
   Session s;

@@ -3,6 +3,7 @@
 #include <handlab/storage/study.h>
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -10,13 +11,14 @@
 #include <thread>
 
 #include "test_data.h"
+#include "test_database.h"
 
 namespace handlab::storage {
 namespace {
 
 class Study : public ::testing::Test {
  protected:
-  Database db = Database::open(":memory:");
+  Database db = Database::open(test::fresh_database());
 
   // A queued pca job of session 1, request key "k".
   static Job pca_job() {
@@ -254,7 +256,7 @@ TEST_F(Study, ATrialOfAnotherHostIsInterruptedOnlyOnceItsHeartbeatIsStale) {
     const std::string sql = "UPDATE trials SET recorder = '" + recorder +
                             "', heartbeat_ms = " + std::to_string(now - age_ms) +
                             " WHERE id = " + std::to_string(t.id);
-    ASSERT_EQ(sqlite3_exec(db.handle(), sql.c_str(), nullptr, nullptr, nullptr), SQLITE_OK);
+    db.execute(sql);
   };
   owned_by("elsewhere 5c1d 4242 77", 60'000);  // a minute ago: still recording there
   EXPECT_EQ(mark_interrupted_trials(db), 0);
@@ -303,6 +305,40 @@ TEST_F(Study, AJobIsNotClaimedBeforeItsPrerequisitesHaveEnded) {
   r->samples_sha256 = "abc";
   finish_job(db, *r);
   EXPECT_EQ(claim_job(db)->id, report);
+}
+
+// Workers on their own connections (on PostgreSQL: other servers) never claim one job twice.
+TEST(Jobs, ConnectionsClaimingAtOnceNeverShareAJob) {
+  test::TempDir dir;
+  const std::string path = test::shared_database(dir / "h.sqlite");
+  constexpr int kJobs = 60;
+  {
+    Database db = Database::open(path);
+    Job j;
+    j.type = "pca";
+    j.params = "{}";
+    j.inputs = R"({"sessions":[1]})";
+    for (int i = 0; i < kJobs; ++i) insert_job(db, j);
+  }
+  std::atomic<int> claimed{0};
+  std::vector<std::vector<Id>> got(4);
+  std::vector<std::thread> workers;
+  for (auto& mine : got)
+    workers.emplace_back([&] {
+      Database db = Database::open(path);
+      const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+      while (claimed < kJobs && std::chrono::steady_clock::now() < until)
+        if (const auto job = claim_job(db)) {
+          mine.push_back(job->id);
+          ++claimed;
+        }
+    });
+  for (auto& w : workers) w.join();
+  std::vector<Id> all;
+  for (const auto& mine : got) all.insert(all.end(), mine.begin(), mine.end());
+  std::sort(all.begin(), all.end());
+  EXPECT_EQ(all.size(), static_cast<std::size_t>(kJobs));
+  EXPECT_EQ(std::adjacent_find(all.begin(), all.end()), all.end()) << "a job claimed twice";
 }
 
 TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
@@ -373,7 +409,7 @@ TEST_F(Study, SamplesRoundTripExactlyAcrossChunks) {
 TEST_F(Study, ADamagedSampleChunkIsAnErrorNotAnOverread) {
   const Id t = trial(session(participant("P01")));
   append_samples(db, t, chunk(0, 5, 6, false));
-  sqlite3_exec(db.handle(), "UPDATE sample_chunks SET frame_count = 50", nullptr, nullptr, nullptr);
+  db.execute("UPDATE sample_chunks SET frame_count = 50");
   try {
     read_samples(db, t);
     FAIL() << "read a damaged chunk";
@@ -382,10 +418,11 @@ TEST_F(Study, ADamagedSampleChunkIsAnErrorNotAnOverread) {
   }
   // Nothing is left open by the error: no transaction, no statement on a row (either would
   // keep an old snapshot, blind to new data).
-  EXPECT_TRUE(sqlite3_get_autocommit(db.handle()));
-  for (sqlite3_stmt* st = sqlite3_next_stmt(db.handle(), nullptr); st;
-       st = sqlite3_next_stmt(db.handle(), st))
-    EXPECT_FALSE(sqlite3_stmt_busy(st)) << sqlite3_sql(st);
+  EXPECT_FALSE(db.in_transaction());
+  if (sqlite3* raw = db.handle()) {
+    for (sqlite3_stmt* st = sqlite3_next_stmt(raw, nullptr); st; st = sqlite3_next_stmt(raw, st))
+      EXPECT_FALSE(sqlite3_stmt_busy(st)) << sqlite3_sql(st);
+  }
 }
 
 TEST_F(Study, DeletingASessionRemovesItsTrialsAndSamples) {
@@ -470,16 +507,16 @@ TEST_F(Study, CheckNamesTheTrialAndChunkWhoseSizeDoesNotFitItsFrames) {
   append_samples(db, t, chunk(0, 5, 1, true));
   append_samples(db, t, chunk(5, 5, 2, true));
   EXPECT_TRUE(check_study(db).empty());
-  sqlite3_exec(db.handle(),
-               "UPDATE sample_chunks SET quaternions = zeroblob(100) WHERE first_frame = 5",
-               nullptr, nullptr, nullptr);
+  db.execute(
+      std::string("UPDATE sample_chunks SET quaternions = ") +
+      (db.engine() == Engine::sqlite ? "zeroblob(100)" : "decode(repeat('00', 100), 'hex')") +
+      " WHERE first_frame = 5");
   const auto problems = check_study(db);
   ASSERT_EQ(problems.size(), 1u);
   EXPECT_EQ(problems[0], "trial " + std::to_string(t) +
                              ", chunk at frame 5: quaternions has 100 bytes, 2560 expected for 5 "
                              "frames");
-  sqlite3_exec(db.handle(), "UPDATE sample_chunks SET positions = NULL WHERE first_frame = 0",
-               nullptr, nullptr, nullptr);
+  db.execute("UPDATE sample_chunks SET positions = NULL WHERE first_frame = 0");
   EXPECT_EQ(check_study(db).size(), 2u);  // and the positions of only some chunks
 }
 

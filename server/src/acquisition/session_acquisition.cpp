@@ -292,6 +292,7 @@ std::unique_ptr<Feed> make_feed(const std::string& name, const json& c, storage:
 // (TrialRecorder).
 void check_free_space(const std::string& db_path, const api::TrialRequest& r,
                       std::uint64_t keep_free) {
+  if (storage::is_postgres_url(db_path)) return;  // its disk is the database server's
   const fs::path dir = fs::absolute(db_path).parent_path();
   std::error_code error;
   const fs::space_info space = fs::space(dir, error);

@@ -1,0 +1,59 @@
+#include "test_database.h"
+
+#include <handlab/storage/database.h>
+#include <libpq-fe.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <mutex>
+#include <stdexcept>
+
+namespace handlab::test {
+
+std::optional<std::string> postgres_host() {
+  const char* host = std::getenv("HANDLAB_TEST_POSTGRES_HOST");
+  if (!host || !*host) return std::nullopt;
+  return std::string(host);
+}
+
+std::string postgres_url(const std::string& name) {
+  const auto host = postgres_host();
+  if (!host) throw std::logic_error("not running under tests/support/with_postgres");
+  return "postgresql://handlab@/" + name + "?host=" + *host;
+}
+
+void postgres_command(const std::string& sql) {
+  PGconn* c = PQconnectdb(postgres_url("postgres").c_str());
+  std::string error;
+  if (PQstatus(c) != CONNECTION_OK) {
+    error = PQerrorMessage(c);
+  } else {
+    PGresult* r = PQexec(c, sql.c_str());
+    if (PQresultStatus(r) != PGRES_COMMAND_OK) error = PQresultErrorMessage(r);
+    PQclear(r);
+  }
+  PQfinish(c);
+  if (!error.empty()) throw std::runtime_error(sql + ": " + error);
+}
+
+std::string fresh_database() {
+  if (!postgres_host()) return ":memory:";
+  // Copies of one migrated template: CREATE DATABASE … TEMPLATE is far quicker than migrating.
+  const std::string prefix = "handlab_test_" + std::to_string(::getpid());
+  static std::once_flag made;
+  std::call_once(made, [&] {
+    postgres_command("CREATE DATABASE " + prefix + "_template");
+    storage::Database::open(postgres_url(prefix + "_template"));  // migrated, then closed
+  });
+  static std::atomic<int> count{0};
+  const std::string name = prefix + "_" + std::to_string(++count);
+  postgres_command("CREATE DATABASE " + name + " TEMPLATE " + prefix + "_template");
+  return postgres_url(name);
+}
+
+std::string shared_database(const std::filesystem::path& file) {
+  return postgres_host() ? fresh_database() : file.string();
+}
+
+}  // namespace handlab::test
