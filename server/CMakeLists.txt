@@ -10,6 +10,7 @@ add_library(handlab_server
   src/jobs/job_command.cpp
   src/jobs/job_runner.cpp
   src/jobs/pipeline_command.cpp
+  src/jobs/worker_command.cpp
   src/acquisition/liberty_emulator.cpp
   src/acquisition/emulate_command.cpp
   src/acquisition/devices_command.cpp

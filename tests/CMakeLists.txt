@@ -38,7 +38,7 @@ add_test(NAME api_tests.postgresql
 add_library(handlab_test_database STATIC support/test_database.cpp)
 target_include_directories(handlab_test_database PUBLIC support)
 target_link_libraries(handlab_test_database PUBLIC handlab_storage PRIVATE PkgConfig::LIBPQ
-                      handlab_warnings)
+                      GTest::gtest handlab_warnings)
 
 handlab_test(storage_tests
   SOURCES storage/database_test.cpp storage/study_test.cpp storage/group_commit_test.cpp
@@ -47,6 +47,7 @@ handlab_test(storage_tests
 add_test(NAME storage_tests.postgresql
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres $<TARGET_FILE:storage_tests>
                  --gtest_filter=-Backup.*:Migrations.*:Database.RefusesADatabaseFromANewerHandLab:Database.UnopenablePath*)
+set_tests_properties(storage_tests.postgresql api_tests.postgresql PROPERTIES SKIP_RETURN_CODE 77)
 
 handlab_test(server_tests
   SOURCES server/cli_test.cpp server/paper_test.cpp server/http_test.cpp server/rest_test.cpp server/imports_api_test.cpp
@@ -62,7 +63,8 @@ add_dependencies(server_tests handlab)
 if(NOT HANDLAB_SANITIZE AND NOT HANDLAB_TSAN)
   add_test(NAME server_tests.postgresql
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres $<TARGET_FILE:server_tests>
-                   --gtest_filter=Rest.*:Jobs.*:Lab.*:CliData.ImportExport*:CliJob.StoredSessions*:CliJob.OnPostgres*:CliPipeline.RunsSteps*)
+                   --gtest_filter=Rest.*:Jobs.*:JobsRestart.*:JobsWorkers.*:Lab.*:CliData.ImportExport*:CliJob.StoredSessions*:CliJob.OnPostgres*:CliPipeline.RunsSteps*)
+  set_tests_properties(server_tests.postgresql PROPERTIES SKIP_RETURN_CODE 77)
 endif()
 
 # A Liberty on USB through libusb against umockdev's emulated usbdevfs (Debian umockdev,

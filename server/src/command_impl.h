@@ -24,6 +24,7 @@ extern const char* const kDevicesUsage;
 extern const char* const kRecordUsage;
 extern const char* const kJobUsage;
 extern const char* const kPipelineUsage;
+extern const char* const kWorkerUsage;
 int import_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int export_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int token_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
@@ -34,6 +35,7 @@ int devices_command(std::span<char* const> args, std::ostream& out, std::ostream
 int record_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int job_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 int pipeline_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
+int worker_command(std::span<char* const> args, std::ostream& out, std::ostream& err);
 
 // A file replaced only on success: written beside the target, renamed over it by commit().
 class AtomicFile {

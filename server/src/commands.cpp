@@ -30,7 +30,8 @@ int version(std::span<char* const> argv, std::ostream& out, std::ostream&) {
 
 constexpr const char* kServeUsage =
     R"(usage: handlab serve [--db PATH] [--port N] [--bind ADDR] [--web DIR] [--threads N] [--max-body-mb N]
-                    [--max-connections N] [--display-hz HZ] [--job-workers N] [--min-free-mb N]
+                    [--max-connections N] [--display-hz HZ] [--job-workers N] [--no-worker]
+                    [--min-free-mb N]
 
 Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pages.
 
@@ -45,6 +46,7 @@ Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pag
   --max-connections N  open connections (default 512; more are answered 503 at once)
   --display-hz HZ  frames per second on the live streams (default 25)
   --job-workers N  analysis jobs run at once (default 1)
+  --no-worker      run no jobs here: they are queued for handlab worker (or another server)
   --max-body-mb N  largest request body accepted, in MiB (default 512; larger get 413)
   --min-free-mb N  free space kept on the database's disk: a trial that would leave less is
                  refused with 409 (default 64)
@@ -58,7 +60,7 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   const Args a = parse_args(argv,
                             {"--db", "--port", "--bind", "--web", "--threads", "--max-body-mb",
                              "--max-connections", "--display-hz", "--job-workers", "--min-free-mb"},
-                            {});
+                            {"--no-worker"});
   if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
   HttpConfig config;
   config.bind = a.get("--bind", config.bind);
@@ -68,6 +70,7 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   config.job_workers = a.integer("--job-workers", config.job_workers);
   if (config.job_workers < 1 || config.job_workers > 64)
     throw UsageError("--job-workers must be 1..64");
+  if (a.has("--no-worker")) config.job_workers = 0;
   if (!(config.display_hz >= 1 && config.display_hz <= 240))
     throw UsageError("--display-hz must be 1..240");
   config.web_dir = a.get("--web", HANDLAB_DEFAULT_WEB_DIR);
@@ -215,6 +218,8 @@ const Command kCommands[] = {
      detail::job_command},
     {"pipeline", "run a pipeline of jobs over stored sessions, skipping unchanged steps",
      detail::kPipelineUsage, detail::pipeline_command},
+    {"worker", "run queued analysis jobs of a (PostgreSQL) database, from any machine",
+     detail::kWorkerUsage, detail::worker_command},
     {"version", "print the version and build id", "usage: handlab version\n", version},
 };
 

@@ -490,7 +490,7 @@ struct HttpServer::Impl {
 
   explicit Impl(HttpConfig c)
       : config(std::move(c)),
-        jobs(config.db_path, {config.job_workers, 3, std::chrono::milliseconds(1000)}),
+        jobs(config.db_path, config.job_workers),
         acquisition(config.db_path,
                     {config.display_hz, static_cast<std::size_t>(std::max(1, config.threads - 4)),
                      std::chrono::milliseconds(3000),

@@ -89,17 +89,19 @@ void add_job_prerequisite(Database& db, Id job, Id after) {
       .run();
 }
 
-std::optional<Job> claim_job(Database& db) {
+std::optional<Job> claim_job(Database& db, const std::vector<std::string>& types) {
+  std::optional<std::string> listed;  // ",pca,autoencoder,": the types this worker runs
+  for (const auto& t : types) listed = listed.value_or(",") + t + ",";
   // `status = 'queued'` also outside the subquery: a PostgreSQL claim that waited for another
   // connection's claim of the same row checks it again on the row as that one left it.
   auto& s = db.statement(
       "UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = ?1, "
-      "progress = 0, message = '' WHERE status = 'queued' AND id = (SELECT q.id FROM jobs q "
-      "WHERE q.status = 'queued' "
-      "AND NOT EXISTS (SELECT 1 FROM job_prerequisites p JOIN jobs a ON a.id = p.after_id "
-      "WHERE p.job_id = q.id AND a.status IN ('queued', 'running')) ORDER BY q.id LIMIT 1) "
-      "RETURNING id");
-  s.bind(1, now_utc());
+      "progress = 0, message = '', worker = ?3, heartbeat_ms = ?4 WHERE status = 'queued' AND "
+      "id = (SELECT q.id FROM jobs q WHERE q.status = 'queued' AND (?2 LIKE '%,' || q.type || "
+      "',%' OR ?2 IS NULL) AND NOT EXISTS (SELECT 1 FROM job_prerequisites p JOIN jobs a ON "
+      "a.id = p.after_id WHERE p.job_id = q.id AND a.status IN ('queued', 'running')) ORDER BY "
+      "q.id LIMIT 1) RETURNING id");
+  s.bind(1, now_utc()).bind(2, listed).bind(3, this_process()).bind(4, unix_ms());
   const bool claimed = s.step();
   const Id id = claimed ? s.int64(0) : 0;
   s.reset();
@@ -107,18 +109,72 @@ std::optional<Job> claim_job(Database& db) {
   return find_job(db, id);
 }
 
+void renew_job_leases(Database& db) {
+  db.statement("UPDATE jobs SET heartbeat_ms = ?2 WHERE status = 'running' AND worker = ?1")
+      .bind(1, this_process())
+      .bind(2, unix_ms())
+      .run();
+}
+
+int requeue_abandoned_jobs(Database& db, int max_attempts) {
+  struct Running {
+    Id id;
+    int attempts;
+    std::optional<std::int64_t> heartbeat_ms;
+  };
+  auto& s = db.statement(
+      "SELECT id, attempts, worker, heartbeat_ms FROM jobs WHERE status = 'running' ORDER BY id");
+  std::vector<Running> gone;
+  {
+    const Resetting done(s);
+    while (s.step())
+      if (process_gone(s.opt_text(2), s.opt_int64(3), kJobLeaseMs))
+        gone.push_back({s.int64(0), static_cast<int>(s.int64(1)), s.opt_int64(3)});
+  }
+  int requeued = 0;
+  for (const Running& r : gone) {
+    // Only if its heartbeat is still the one seen: a worker that renewed it meanwhile is alive.
+    if (r.attempts >= max_attempts) {
+      db.statement(
+            "UPDATE jobs SET status = 'failed', ended_at = ?3, error = 'its worker stopped while "
+            "the job ran, ' || attempts || ' times' WHERE id = ?1 AND status = 'running' AND "
+            "heartbeat_ms IS NOT DISTINCT FROM ?2")
+          .bind(1, r.id)
+          .bind(2, r.heartbeat_ms)
+          .bind(3, now_utc())
+          .run();
+      continue;
+    }
+    db.statement(
+          "UPDATE jobs SET status = CASE cancel_requested WHEN 1 THEN 'cancelled' ELSE 'queued' "
+          "END, message = 'queued again: its worker stopped', worker = NULL, heartbeat_ms = NULL "
+          "WHERE id = ?1 AND status = 'running' AND heartbeat_ms IS NOT DISTINCT FROM ?2")
+        .bind(1, r.id)
+        .bind(2, r.heartbeat_ms)
+        .run();
+    if (changed(db)) ++requeued;
+  }
+  return requeued;
+}
+
+// Both only while this process is the job's worker: once another worker took it over (this
+// one's heartbeat late), this one's progress and end are not stored.
 void set_job_progress(Database& db, Id id, double progress, const std::string& message) {
-  db.statement("UPDATE jobs SET progress = ?2, message = ?3 WHERE id = ?1 AND status = 'running'")
+  db.statement(
+        "UPDATE jobs SET progress = ?2, message = ?3 WHERE id = ?1 AND status = 'running' AND "
+        "worker = ?4")
       .bind(1, id)
       .bind(2, progress)
       .bind(3, message)
+      .bind(4, this_process())
       .run();
 }
 
 void finish_job(Database& db, const Job& j) {
   db.statement(
         "UPDATE jobs SET status = ?2, progress = ?3, message = ?4, error = ?5, result = ?6, "
-        "samples_sha256 = ?7, ended_at = ?8 WHERE id = ?1")
+        "samples_sha256 = ?7, ended_at = ?8, worker = NULL WHERE id = ?1 AND status = 'running' "
+        "AND worker = ?9")
       .bind(1, j.id)
       .bind(2, j.status)
       .bind(3, j.progress)
@@ -127,6 +183,7 @@ void finish_job(Database& db, const Job& j) {
       .bind(6, j.result)
       .bind(7, j.samples_sha256)
       .bind(8, now_utc())
+      .bind(9, this_process())
       .run();
 }
 
@@ -147,20 +204,6 @@ bool job_cancel_requested(Database& db, Id id) {
   const bool yes = s.step() && s.int64(0) != 0;
   s.reset();
   return yes;
-}
-
-int requeue_running_jobs(Database& db, int max_attempts) {
-  db.statement(
-        "UPDATE jobs SET status = 'failed', ended_at = ?2, error = 'the server stopped while the "
-        "job ran, ' || attempts || ' times' WHERE status = 'running' AND attempts >= ?1")
-      .bind(1, max_attempts)
-      .bind(2, now_utc())
-      .run();
-  db.statement(
-        "UPDATE jobs SET status = CASE cancel_requested WHEN 1 THEN 'cancelled' ELSE 'queued' "
-        "END, message = 'requeued after a restart' WHERE status = 'running'")
-      .run();
-  return db.changes();
 }
 
 std::optional<Job> find_result(Database& db, const std::string& request_key,

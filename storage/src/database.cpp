@@ -18,6 +18,18 @@ bool is_postgres_url(std::string_view db) {
 
 std::string without_password(std::string_view db) {
   if (!is_postgres_url(db)) return std::string(db);
+  if (const auto q = db.find('?'); q != std::string_view::npos) {  // and ?password=… or &password=…
+    std::string out = without_password(db.substr(0, q)) + "?";
+    std::string_view rest = db.substr(q + 1);
+    while (!rest.empty()) {
+      const std::size_t amp = rest.find('&');
+      const std::string_view param = rest.substr(0, amp);
+      if (!param.starts_with("password=")) out += std::string(param) + "&";
+      rest = amp == std::string_view::npos ? "" : rest.substr(amp + 1);
+    }
+    out.pop_back();  // the last '&', or a '?' left alone
+    return out;
+  }
   const std::size_t user = db.find("://") + 3, at = db.find('@', user),
                     end = db.find_first_of("/?", user);
   if (at == std::string_view::npos || (end != std::string_view::npos && at > end))
@@ -152,7 +164,7 @@ Database Database::open_at_version(const std::string& path, int version) {
 
 Database Database::open_read_only(const std::string& path) { return Database(connect(path, true)); }
 
-detail::Statement& Database::statement(std::string_view sql) {
+detail::Statement& Database::statement(std::string_view sql) const {
   auto it = statements_.find(sql);
   if (it == statements_.end()) it = statements_.emplace(std::string(sql), db_->prepare(sql)).first;
   return it->second->reset();
@@ -171,15 +183,18 @@ int Database::latest_schema_version() {
 }
 
 std::optional<std::string> Database::meta(const std::string& key) const {
-  const auto s = db_->prepare("SELECT value FROM meta WHERE key = ?1");
-  s->bind(1, key);
-  if (!s->step()) return std::nullopt;
-  return s->text(0);
+  auto& s = statement("SELECT value FROM meta WHERE key = ?1");
+  s.bind(1, key);
+  std::optional<std::string> value;
+  if (s.step()) value = s.text(0);
+  s.reset();
+  return value;
 }
 
 bool Database::healthy() const noexcept {
   try {
-    return db_->prepare("SELECT 1")->step();
+    db_->exec("SELECT 1", "health check");
+    return true;
   } catch (...) {
     return false;
   }
@@ -200,12 +215,7 @@ Transaction::Transaction(Database& db)
 }
 
 Transaction::~Transaction() {
-  if (db_) {
-    try {
-      db_->connection().exec("ROLLBACK", "rollback");
-    } catch (...) {  // nothing was open any more (an error ended it): nothing to undo
-    }
-  }
+  if (db_) db_->connection().rollback();
   release_turn();
 }
 
@@ -213,12 +223,9 @@ void Transaction::commit() {
   if (!db_) throw std::logic_error("Transaction::commit() called twice");
   Database* db = std::exchange(db_, nullptr);
   try {
-    db->connection().exec("COMMIT", "commit");
+    db->connection().commit();
   } catch (...) {
-    try {
-      db->connection().exec("ROLLBACK", "rollback");
-    } catch (...) {
-    }
+    db->connection().rollback();
     release_turn();
     throw;
   }

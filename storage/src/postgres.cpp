@@ -18,15 +18,19 @@ namespace handlab::storage::detail {
 namespace {
 
 // SQLite's primary result codes, which StorageError's callers test.
-constexpr int kError = 1, kBusy = 5, kFull = 13, kCantOpen = 14, kConstraint = 19, kIoErr = 10;
+constexpr int kError = 1, kBusy = 5, kFull = 13, kCantOpen = 14, kConstraint = 19;
 
 // The SQLite code of the same kind as a SQLSTATE.
 int code_of(std::string_view sqlstate) {
-  if (sqlstate.starts_with("23")) return kConstraint;  // integrity constraint violation
-  if (sqlstate == "40001" || sqlstate == "40P01" || sqlstate == "55P03")
-    return kBusy;  // serialization failure, deadlock, lock not available: try again
-  if (sqlstate == "53100") return kFull;                                         // disk full
-  if (sqlstate.starts_with("08") || sqlstate.starts_with("57P")) return kIoErr;  // connection
+  // Integrity constraint violation; a data exception (text that is not UTF-8, a NUL): the
+  // caller's input is at fault.
+  if (sqlstate.starts_with("23") || sqlstate.starts_with("22")) return kConstraint;
+  // Serialization failure, deadlock, lock not available, too many connections; the connection
+  // lost or the server shutting down or starting (the next statement connects again): try again.
+  if (sqlstate == "40001" || sqlstate == "40P01" || sqlstate == "55P03" || sqlstate == "53300" ||
+      sqlstate.starts_with("08") || sqlstate.starts_with("57P"))
+    return kBusy;
+  if (sqlstate == "53100") return kFull;  // disk full
   return kError;
 }
 
@@ -102,8 +106,13 @@ class PostgresStatement final : public Statement {
     const auto end = std::to_chars(buf.data(), buf.data() + buf.size(), v).ptr;  // round trip
     return set(i, std::string(buf.data(), end));
   }
-  Statement& bind(int i, std::string_view v) override { return set(i, std::string(v)); }
+  Statement& bind(int i, std::string_view v) override {
+    if (v.find('\0') != std::string_view::npos)  // libpq's text ends there; SQLite keeps it
+      throw StorageError("text with a NUL character", kConstraint, kConstraint, "22021");
+    return set(i, std::string(v));
+  }
   Statement& bind_blob(int i, std::span<const std::byte> v) override {
+    if (!v.data()) return bind_null(i);  // as SQLite binds an empty vector's bytes
     set(i, std::string());
     blobs_.at(static_cast<std::size_t>(i - 1)) = v;
     is_blob_[static_cast<std::size_t>(i - 1)] = true;
@@ -116,6 +125,7 @@ class PostgresStatement final : public Statement {
   using Statement::bind;
 
   bool step() override;
+  void prepare();
 
   std::int64_t int64(int col) const override {
     const char* v = value(col);
@@ -166,6 +176,7 @@ class PostgresStatement final : public Statement {
 
   PostgresConnection& conn_;
   std::string name_, sql_;
+  std::uint64_t generation_ = 0;  // the connection's, when prepared
   std::vector<std::optional<std::string>> values_;
   std::vector<std::span<const std::byte>> blobs_;  // a bound bytea: sent as binary
   std::vector<bool> is_blob_;
@@ -183,7 +194,8 @@ constexpr std::int64_t kWriteLock = 0x48616e644c616221;
 
 class PostgresConnection final : public Connection {
  public:
-  PostgresConnection(PGconn* conn, std::string url) : conn_(conn), url_(std::move(url)) {}
+  PostgresConnection(PGconn* conn, std::string url, bool read_only)
+      : conn_(conn), url_(std::move(url)), read_only_(read_only) {}
   ~PostgresConnection() override { PQfinish(conn_); }
   PostgresConnection(const PostgresConnection&) = delete;
   PostgresConnection& operator=(const PostgresConnection&) = delete;
@@ -193,6 +205,7 @@ class PostgresConnection final : public Connection {
     return std::make_unique<PostgresStatement>(*this, sql);
   }
   void exec(std::string_view sql, const std::string& what) override {
+    reconnect_if_lost();
     const Result r(PQexec(conn_, std::string(sql).c_str()));
     check(conn_, r, what);
   }
@@ -204,15 +217,28 @@ class PostgresConnection final : public Connection {
   std::string key() const override { return "postgresql " + url_; }
   void begin_write() override {
     exec("BEGIN", "begin transaction");
+    transaction_ = true;
     try {
-      exec("SET LOCAL lock_timeout = '" + std::to_string(kBusyTimeoutMs) + "ms'",
-           "begin transaction");
       exec("SELECT pg_advisory_xact_lock(" + std::to_string(kWriteLock) + ")",
            "begin transaction: wait for the other writers");
     } catch (...) {
-      PQclear(PQexec(conn_, "ROLLBACK"));
+      rollback();
       throw;
     }
+  }
+  void commit() override {
+    transaction_ = false;
+    const Result r(PQexec(conn_, "COMMIT"));
+    check(conn_, r, "commit");
+    // A COMMIT of a transaction an error had ended is answered ROLLBACK: SQLite would have
+    // committed what came before the error, so it is an error here.
+    if (std::string_view(PQcmdStatus(r.get())) == "ROLLBACK")
+      throw StorageError("commit: a statement of the transaction had failed: rolled back", kError,
+                         kError, "25P02");
+  }
+  void rollback() noexcept override {
+    transaction_ = false;
+    if (PQstatus(conn_) == CONNECTION_OK) PQclear(PQexec(conn_, "ROLLBACK"));
   }
   int schema_version() override {
     const Result exists(PQexec(conn_, "SELECT to_regclass('handlab_schema_version') IS NULL"));
@@ -231,14 +257,16 @@ class PostgresConnection final : public Connection {
   }
   std::string migration_sql(std::string_view sql) const override {
     if (const auto at = sql.find(kPostgresVariant); at != std::string_view::npos)
-      return std::string(sql.substr(at + kPostgresVariant.size()));
-    static const std::array<std::pair<std::regex, const char*>, 7> kRules{{
+      sql = sql.substr(at + kPostgresVariant.size());
+    static const std::array<std::pair<std::regex, const char*>, 8> kRules{{
         {std::regex(R"(\bINTEGER PRIMARY KEY REFERENCES\b)"), "BIGINT PRIMARY KEY REFERENCES"},
         {std::regex(R"(\bINTEGER PRIMARY KEY\b)"),
          "BIGINT GENERATED BY DEFAULT AS IDENTITY PRIMARY KEY"},
         {std::regex(R"(\bINTEGER\b)"), "BIGINT"},
         {std::regex(R"(\bREAL\b)"), "DOUBLE PRECISION"},
         {std::regex(R"(\bBLOB\b)"), "BYTEA"},
+        // Text compared and sorted by its bytes, as SQLite's BINARY (not the cluster's locale).
+        {std::regex(R"(\bTEXT\b)"), "TEXT COLLATE \"C\""},
         {std::regex(R"(\)\s*STRICT(,\s*WITHOUT ROWID)?)"), ")"},
         {std::regex(R"(strftime\('%Y-%m-%dT%H:%M:%fZ', 'now'\))"),
          R"(to_char(now() AT TIME ZONE 'UTC', 'YYYY-MM-DD"T"HH24:MI:SS.MS"Z"'))"},
@@ -248,41 +276,88 @@ class PostgresConnection final : public Connection {
     return out;
   }
   void begin_snapshot() override {
-    nested_snapshot_ = in_transaction();
-    exec(nested_snapshot_ ? "SAVEPOINT snapshot" : "BEGIN ISOLATION LEVEL REPEATABLE READ",
-         "begin snapshot");
+    if (snapshots_++ == 0) snapshot_began_ = !in_transaction();
+    try {
+      exec(snapshots_ > 1 || !snapshot_began_ ? "SAVEPOINT snapshot"
+                                              : "BEGIN ISOLATION LEVEL REPEATABLE READ",
+           "begin snapshot");
+    } catch (...) {
+      --snapshots_;
+      throw;
+    }
   }
   void end_snapshot() noexcept override {
-    PQclear(PQexec(conn_, nested_snapshot_ ? "RELEASE snapshot" : "COMMIT"));
+    const bool outermost = --snapshots_ == 0;
+    PQclear(PQexec(conn_, outermost && snapshot_began_ ? "COMMIT" : "RELEASE snapshot"));
   }
 
   PGconn* raw() const { return conn_; }
+  // Each connection of this object, counted: a statement prepared on an earlier one is
+  // prepared again.
+  std::uint64_t generation() const { return generation_; }
+  // The session's settings: what SQLite does without being told.
+  void set_up(const std::string& what) {
+    PQsetNoticeProcessor(
+        conn_, [](void*, const char*) {}, nullptr);  // NOTICEs are not errors
+    exec(std::string("SET client_min_messages = warning; SET standard_conforming_strings = on; ") +
+             // Exact doubles and hex bytea, whatever the database's defaults.
+             "SET extra_float_digits = 3; SET bytea_output = hex; "
+             // A row or the writers' lock held elsewhere: busy after the timeout, as SQLite.
+             "SET lock_timeout = " +
+             std::to_string(kBusyTimeoutMs) +
+             (read_only_ ? "; SET default_transaction_read_only = on" : ""),
+         what);
+  }
+  // A connection the server dropped (a restart, a failover) is made again, between
+  // transactions; the statement that saw it drop has failed as busy.
+  void reconnect_if_lost() {
+    if (PQstatus(conn_) == CONNECTION_OK) return;
+    // Not within a transaction: its statements must all be on one connection, or none.
+    if (transaction_ || snapshots_ > 0)
+      fail(conn_, "PostgreSQL: the connection was lost during a transaction", nullptr);
+    PQreset(conn_);
+    if (PQstatus(conn_) != CONNECTION_OK) fail(conn_, "connect again to PostgreSQL", nullptr);
+    ++generation_;
+    set_up("connect again to PostgreSQL");
+  }
   void set_changes(std::int64_t n) { changes_ = n; }
   std::string next_statement_name() { return "handlab_" + std::to_string(++statements_); }
 
  private:
   PGconn* conn_;
   std::string url_;
+  bool read_only_;
+  bool transaction_ = false;  // begin_write's, open
   std::int64_t changes_ = 0;
-  std::uint64_t statements_ = 0;
-  bool nested_snapshot_ = false;
+  std::uint64_t statements_ = 0, generation_ = 0;
+  int snapshots_ = 0;            // begun and not ended
+  bool snapshot_began_ = false;  // the outermost began a transaction
 };
 
 PostgresStatement::PostgresStatement(PostgresConnection& conn, std::string_view sql)
     : conn_(conn), name_(conn.next_statement_name()), sql_(sql) {
-  const std::string text = numbered_parameters(sql);
-  const Result prepared(PQprepare(conn.raw(), name_.c_str(), text.c_str(), 0, nullptr));
-  check(conn.raw(), prepared, "prepare " + sql_);
-  const Result described(PQdescribePrepared(conn.raw(), name_.c_str()));
-  check(conn.raw(), described, "prepare " + sql_);
+  prepare();
+}
+
+// On the server, once per connection: after a reconnect, again.
+void PostgresStatement::prepare() {
+  const std::string text = numbered_parameters(sql_);
+  PGconn* c = conn_.raw();
+  const Result prepared(PQprepare(c, name_.c_str(), text.c_str(), 0, nullptr));
+  check(c, prepared, "prepare " + sql_);
+  const Result described(PQdescribePrepared(c, name_.c_str()));
+  check(c, described, "prepare " + sql_);
   values_.resize(static_cast<std::size_t>(PQnparams(described.get())));
   blobs_.resize(values_.size());
   is_blob_.resize(values_.size());
   decoded_.resize(static_cast<std::size_t>(PQnfields(described.get())));
+  generation_ = conn_.generation();
 }
 
 bool PostgresStatement::step() {
   if (!result_) {
+    conn_.reconnect_if_lost();
+    if (generation_ != conn_.generation()) prepare();
     const std::size_t n = values_.size();
     std::vector<const char*> values(n);
     std::vector<int> lengths(n), formats(n);
@@ -303,8 +378,10 @@ bool PostgresStatement::step() {
       const Result failed = std::move(result_);
       fail(conn_.raw(), sql_.substr(0, sql_.find_first_of("(\n")), failed.get());
     }
-    if (const char* n_changed = PQcmdTuples(result_.get()); *n_changed)
-      conn_.set_changes(std::atoll(n_changed));
+    if (const std::string_view command = PQcmdStatus(result_.get());
+        command.starts_with("INSERT") || command.starts_with("UPDATE") ||
+        command.starts_with("DELETE"))
+      conn_.set_changes(std::atoll(PQcmdTuples(result_.get())));
   }
   return ++row_ < PQntuples(result_.get());
 }
@@ -312,8 +389,11 @@ bool PostgresStatement::step() {
 }  // namespace
 
 std::unique_ptr<Connection> open_postgres(const std::string& url, bool read_only) {
-  PGconn* raw = PQconnectdb(url.c_str());
-  auto db = std::make_unique<PostgresConnection>(raw, url);  // closes on every exit below
+  // The URL's own connect_timeout, if it has one, comes after ours and wins.
+  const char* keys[] = {"connect_timeout", "dbname", nullptr};
+  const char* values[] = {"10", url.c_str(), nullptr};
+  PGconn* raw = PQconnectdbParams(keys, values, 1);
+  auto db = std::make_unique<PostgresConnection>(raw, url, read_only);  // closed on every exit
   // Named without the URL, which may hold a password.
   if (!raw) throw StorageError("open PostgreSQL: out of memory", kCantOpen, kCantOpen);
   const std::string what = std::string("open PostgreSQL database '") + PQdb(raw) + "'";
@@ -322,10 +402,7 @@ std::unique_ptr<Connection> open_postgres(const std::string& url, bool read_only
     while (!message.empty() && message.back() == '\n') message.pop_back();
     throw StorageError(what + ": " + message, kCantOpen, kCantOpen, "08001");
   }
-  PQsetNoticeProcessor(
-      raw, [](void*, const char*) {}, nullptr);  // NOTICEs are not errors
-  db->exec("SET client_min_messages = warning; SET standard_conforming_strings = on", what);
-  if (read_only) db->exec("SET default_transaction_read_only = on", what);
+  db->set_up(what);
   return db;
 }
 

@@ -1,5 +1,6 @@
 #pragma once
 // Internal: what the storage sources share to read rows and bind blobs.
+#include <cstdint>
 #include <cstring>
 #include <optional>
 #include <span>
@@ -53,6 +54,16 @@ std::vector<Row> all(Statement& s, Read read) {
   while (s.step()) rows.push_back(read(s));
   return rows;
 }
+
+// This process as a trial's recorder or a job's worker: "host boot pid start". The boot id and
+// the start time tell a running process from an earlier one that had the same pid.
+const std::string& this_process();
+std::int64_t unix_ms();
+// Whether the process noted so is gone: none was noted (a row from before they were), a process
+// of this host that is no longer running (or ran before the last boot), or on another host one
+// whose heartbeat is older than stale_ms.
+bool process_gone(const std::optional<std::string>& process,
+                  std::optional<std::int64_t> heartbeat_ms, std::int64_t stale_ms);
 
 inline std::string select(const char* columns, const char* rest) {
   return std::string("SELECT ") + columns + " " + rest;

@@ -76,6 +76,10 @@ class Connection {
   // Begins a write transaction that waits for every other writer to this database (SQLite:
   // BEGIN IMMEDIATE; PostgreSQL: a transaction-scoped advisory lock).
   virtual void begin_write() = 0;
+  // Ends the transaction begin_write began. commit() throws when it could not commit (the
+  // transaction is then rolled back); rollback() never throws.
+  virtual void commit() = 0;
+  virtual void rollback() noexcept = 0;
   virtual int schema_version() = 0;
   // Within a transaction: records the version a migration brought the schema to.
   virtual void set_schema_version(int version) = 0;

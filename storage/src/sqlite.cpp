@@ -106,6 +106,15 @@ class SqliteConnection final : public Connection {
                          : "memory " + std::to_string(reinterpret_cast<std::uintptr_t>(db_));
   }
   void begin_write() override { exec("BEGIN IMMEDIATE", "begin transaction"); }
+  void commit() override {
+    try {
+      exec("COMMIT", "commit");
+    } catch (...) {
+      rollback();
+      throw;
+    }
+  }
+  void rollback() noexcept override { sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr); }
   int schema_version() override {
     SqliteStatement s(db_, "PRAGMA user_version");
     return s.step() ? static_cast<int>(s.int64(0)) : 0;

@@ -100,7 +100,11 @@ Trial trial_row(const Statement& s) {
           s.text(20)};
 }
 
-// ---- who records a trial ----
+}  // namespace
+
+namespace detail {
+
+// ---- which process records a trial or runs a job ----
 
 std::string first_line(const std::string& path) {
   std::ifstream in(path);
@@ -122,9 +126,7 @@ std::string process_start(const std::string& pid) {
   return field;
 }
 
-// This process as a trial's recorder: "host boot pid start". The boot id and the start time
-// tell a running process from an earlier one that had the same pid.
-const std::string& this_recorder() {
+const std::string& this_process() {
   static const std::string id = [] {
     char host[256] = {};
     ::gethostname(host, sizeof host - 1);
@@ -141,24 +143,25 @@ std::int64_t unix_ms() {
       .count();
 }
 
-// A recorder of another host renews its heartbeat with each chunk; it may wait up to its busy
-// patience (120 s) for a database another writer holds, so only a much older one is gone.
-constexpr std::int64_t kHeartbeatStaleMs = 5 * 60 * 1000;
-
-// Whether a trial's recorder is gone: none was noted (a trial from before they were), a process
-// of this host that is no longer running (or ran before the last boot), or on another host one
-// whose heartbeat is stale.
-bool recorder_gone(const std::optional<std::string>& recorder,
-                   std::optional<std::int64_t> heartbeat_ms) {
+bool process_gone(const std::optional<std::string>& recorder,
+                  std::optional<std::int64_t> heartbeat_ms, std::int64_t stale_ms) {
   if (!recorder) return true;
-  std::istringstream theirs(*recorder), ours(this_recorder());
+  std::istringstream theirs(*recorder), ours(this_process());
   std::string host, boot, pid, start, our_host, our_boot;
   theirs >> host >> boot >> pid >> start;
   ours >> our_host >> our_boot;
   if (!host.empty() && host == our_host)
     return boot != our_boot || start.empty() || process_start(pid) != start;
-  return !heartbeat_ms || unix_ms() - *heartbeat_ms > kHeartbeatStaleMs;
+  return !heartbeat_ms || unix_ms() - *heartbeat_ms > stale_ms;
 }
+
+}  // namespace detail
+
+namespace {
+
+// A recorder of another host renews its heartbeat with each chunk; it may wait up to its busy
+// patience (120 s) for a database another writer holds, so only a much older one is gone.
+constexpr std::int64_t kHeartbeatStaleMs = 5 * 60 * 1000;
 
 }  // namespace
 
@@ -398,7 +401,7 @@ Id insert_trial(Database& db, const Trial& t) {
       .bind(10, t.frame_count)
       .bind(11, t.dropped_frames)
       .bind(12, t.acquisition)
-      .bind(13, recording ? std::optional(this_recorder()) : std::nullopt)
+      .bind(13, recording ? std::optional(this_process()) : std::nullopt)
       .bind(14, recording ? std::optional(unix_ms()) : std::nullopt)
       .bind(15, t.tracking_system)
       .returned_id();
@@ -485,8 +488,7 @@ int mark_interrupted_trials(Database& db) {
         "SELECT id, recorder, heartbeat_ms FROM trials WHERE status = 'recording' ORDER BY id");
     const detail::Resetting done(s);
     while (s.step())
-      if (recorder_gone(s.opt_text(1), s.is_null(2) ? std::nullopt : std::optional(s.int64(2))))
-        ids.push_back(s.int64(0));
+      if (process_gone(s.opt_text(1), s.opt_int64(2), kHeartbeatStaleMs)) ids.push_back(s.int64(0));
   }
   int marked = 0;
   for (const Id id : ids) {

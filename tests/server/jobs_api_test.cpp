@@ -246,9 +246,32 @@ TEST_F(Jobs, RunningJobsStopWhenCancelledOrOutOfTime) {
 }
 
 // The issue's "done when": the same job through the API survives a server restart mid-run.
+// The port of `handlab serve`'s first line ("listening on http://ADDR:PORT (database …)").
+int port_of(const std::string& line) {
+  const auto colon = line.rfind(':', line.find(" (database"));
+  return std::stoi(line.substr(colon + 1));
+}
+
+// A pca job of P01 and P02 by both groupings: its combined results are the reference's.
+void expect_reference_pca(const nlohmann::json& job) {
+  const auto oracle = test::load_json("reference-2p/reference-2p.oracle.json");
+  for (const auto& res : job.at("result").at("results")) {
+    if (res.at("group") != "combined") continue;
+    const std::string who = res.at("participant");
+    const auto& ref = who == "all" ? oracle.at("pca_pooled").at("pca")
+                                   : oracle.at("pca_per_participant")
+                                         .at(std::to_string(std::stoi(who.substr(1)) - 1))
+                                         .at("pca");
+    for (std::size_t k = 0; k < 6; ++k)
+      EXPECT_NEAR(res.at("reconstruction_rmse_deg")[k].get<double>(),
+                  ref.at("reconstruction")[k].at("rmse_deg").get<double>(), 1e-6)
+          << who;
+  }
+}
+
 TEST(JobsRestart, AJobRunningWhenTheServerIsKilledRunsAgainAfterTheRestart) {
   test::TempDir dir;
-  const std::string db = (dir / "h.sqlite").string();
+  const std::string db = test::shared_database(dir / "h.sqlite");
   const std::string token = "test-token-for-the-analyst-role-0123456789";
   {
     storage::Database d = storage::Database::open(db);
@@ -260,10 +283,6 @@ TEST(JobsRestart, AJobRunningWhenTheServerIsKilledRunsAgainAfterTheRestart) {
     ASSERT_EQ(import.first_line().rfind("imported 216 trials", 0), 0u) << import.first_line();
     ASSERT_EQ(import.stop(0), 0);
   }
-  const auto port_of = [](const std::string& line) {
-    const auto colon = line.rfind(':', line.find(" (database"));
-    return std::stoi(line.substr(colon + 1));
-  };
   const httplib::Headers auth{{"Authorization", "Bearer " + token}};
   auto server = std::make_unique<test::ChildProcess>(
       std::vector<std::string>{"serve", "--db", db, "--port", "0"});
@@ -294,19 +313,63 @@ TEST(JobsRestart, AJobRunningWhenTheServerIsKilledRunsAgainAfterTheRestart) {
   }
   ASSERT_EQ(job.at("status"), "succeeded") << job.dump().substr(0, 500);
   EXPECT_EQ(job.at("attempts"), 2);
-  const auto oracle = test::load_json("reference-2p/reference-2p.oracle.json");
-  for (const auto& res : job.at("result").at("results")) {
-    if (res.at("group") != "combined") continue;
-    const std::string who = res.at("participant");
-    const auto& ref = who == "all" ? oracle.at("pca_pooled").at("pca")
-                                   : oracle.at("pca_per_participant")
-                                         .at(std::to_string(std::stoi(who.substr(1)) - 1))
-                                         .at("pca");
-    for (std::size_t k = 0; k < 6; ++k)
-      EXPECT_NEAR(res.at("reconstruction_rmse_deg")[k].get<double>(),
-                  ref.at("reconstruction")[k].at("rmse_deg").get<double>(), 1e-6)
-          << who;
+  expect_reference_pca(job);
+}
+
+// Issue 18: two servers and workers on one database (PostgreSQL under with_postgres, else one
+// SQLite file): what one server stores the other lists, a job queued on one is run by a worker
+// (not by the servers, --no-worker), and a worker killed in the middle of the job is replaced:
+// the job succeeds once.
+TEST(JobsWorkers, TwoServersShareTheStudyAndAKilledWorkersJobIsFinishedByAnother) {
+  test::TempDir dir;
+  const std::string db = test::shared_database(dir / "h.sqlite");
+  const std::string token = "test-token-for-the-analyst-role-0123456789";
+  {
+    storage::Database d = storage::Database::open(db);
+    api::create_token(d, "analyst-bot", api::Role::analyst, token, "test");
   }
+  {
+    test::ChildProcess import(
+        {"import", test::data_path("reference-2p/reference-2p.wide.csv.gz").string(), "--db", db});
+    ASSERT_EQ(import.first_line().rfind("imported 216 trials", 0), 0u) << import.first_line();
+    ASSERT_EQ(import.stop(0), 0);
+  }
+  const httplib::Headers auth{{"Authorization", "Bearer " + token}};
+  test::ChildProcess one({"serve", "--db", db, "--port", "0", "--no-worker"}),
+      two({"serve", "--db", db, "--port", "0", "--no-worker"});
+  httplib::Client a("127.0.0.1", port_of(one.first_line())),
+      b("127.0.0.1", port_of(two.first_line()));
+  EXPECT_EQ(a.Get("/api/v1/sessions", auth)->body, b.Get("/api/v1/sessions", auth)->body);
+
+  const auto r = a.Post("/api/v1/jobs", auth,
+                        R"({"type": "pca", "participants": ["P01", "P02"],
+                            "params": {"by": "both"}})",
+                        "application/json");
+  ASSERT_EQ(r->status, 202) << r->body;
+  const std::string url =
+      "/api/v1/jobs/" + std::to_string(nlohmann::json::parse(r->body).at("id").get<int>());
+  const auto status = [&](httplib::Client& c) {
+    return nlohmann::json::parse(c.Get(url, auth)->body).at("status").get<std::string>();
+  };
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  EXPECT_EQ(status(b), "queued") << "no server runs jobs";
+
+  auto first = std::make_unique<test::ChildProcess>(std::vector<std::string>{"worker", "--db", db});
+  for (int i = 0; i < 2000 && status(b) != "running"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  ASSERT_EQ(status(b), "running");
+  first->stop(SIGKILL);  // mid-run
+  test::ChildProcess second({"worker", "--db", db, "--types", "pca,joint-angles"});
+  nlohmann::json job;
+  for (int i = 0; i < 6000; ++i) {
+    job = nlohmann::json::parse(a.Get(url, auth)->body);
+    if (job.at("status") == "succeeded" || job.at("status") == "failed") break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(job.at("status"), "succeeded") << job.dump().substr(0, 500);
+  EXPECT_EQ(job.at("attempts"), 2);
+  expect_reference_pca(job);
+  EXPECT_EQ(nlohmann::json::parse(b.Get(url, auth)->body).at("result"), job.at("result"));
 }
 
 }  // namespace

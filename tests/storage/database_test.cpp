@@ -99,6 +99,10 @@ TEST(Database, AUrlIsShownWithoutItsPassword) {
   EXPECT_EQ(without_password("postgres:///study?host=/tmp&user=a@b"),
             "postgres:///study?host=/tmp&user=a@b");
   EXPECT_EQ(without_password("data/h:1.sqlite"), "data/h:1.sqlite");
+  EXPECT_EQ(without_password("postgresql://lab@db/study?password=s3cret&sslmode=require"),
+            "postgresql://lab@db/study?sslmode=require");
+  EXPECT_EQ(without_password("postgresql://lab:pw@db/study?password=s3cret"),
+            "postgresql://lab@db/study");
 }
 
 }  // namespace

@@ -341,6 +341,16 @@ TEST(Jobs, ConnectionsClaimingAtOnceNeverShareAJob) {
   EXPECT_EQ(std::adjacent_find(all.begin(), all.end()), all.end()) << "a job claimed twice";
 }
 
+TEST_F(Study, AWorkerOfSomeTypesClaimsOnlyThose) {
+  Job pca = pca_job(), ranking = pca_job();
+  ranking.type = "joint-ranking";
+  const Id first = insert_job(db, pca), second = insert_job(db, ranking);
+  EXPECT_EQ(claim_job(db, {"joint-ranking", "autoencoder"})->id, second);
+  EXPECT_FALSE(claim_job(db, {"autoencoder"}).has_value());
+  EXPECT_FALSE(claim_job(db, {"pc"}).has_value());  // whole names only
+  EXPECT_EQ(claim_job(db)->id, first);
+}
+
 TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
   const Job j = pca_job();
   const Id first = insert_job(db, j), second = insert_job(db, j), third = insert_job(db, j);
@@ -367,11 +377,28 @@ TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
   EXPECT_EQ(find_result(db, "k", "abc")->id, first);
   EXPECT_FALSE(find_result(db, "k", "other samples").has_value());
 
-  // The server dies while `second` runs: it is queued again, and fails after max attempts.
-  EXPECT_EQ(requeue_running_jobs(db, 2), 1);
+  // `second` runs in this process, alive: it stays running, its heartbeat renewed.
+  EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
+  EXPECT_EQ(find_job(db, second)->status, "running");
+  // Its worker, on another host, stops beating: past the lease it is queued again, and it fails
+  // after max attempts.
+  const auto beat_from_elsewhere = [&](std::int64_t age_ms) {
+    const std::int64_t now = std::chrono::duration_cast<std::chrono::milliseconds>(
+                                 std::chrono::system_clock::now().time_since_epoch())
+                                 .count();
+    db.execute("UPDATE jobs SET worker = 'elsewhere b00t 4242 77', heartbeat_ms = " +
+               std::to_string(now - age_ms) + " WHERE id = " + std::to_string(second));
+  };
+  beat_from_elsewhere(kJobLeaseMs / 2);
+  EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
+  beat_from_elsewhere(2 * kJobLeaseMs);
+  EXPECT_EQ(requeue_abandoned_jobs(db, 2), 1);
   EXPECT_EQ(find_job(db, second)->status, "queued");
   EXPECT_EQ(claim_job(db)->attempts, 2);
-  EXPECT_EQ(requeue_running_jobs(db, 2), 0);
+  renew_job_leases(db);
+  EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
+  beat_from_elsewhere(2 * kJobLeaseMs);
+  EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
   const auto failed = find_job(db, second);
   EXPECT_EQ(failed->status, "failed");
   EXPECT_NE(failed->error->find("2 times"), std::string::npos);

@@ -1,13 +1,15 @@
 #include "test_database.h"
 
+#include <gtest/gtest.h>
 #include <handlab/storage/database.h>
 #include <libpq-fe.h>
 #include <unistd.h>
 
-#include <atomic>
 #include <cstdlib>
 #include <mutex>
 #include <stdexcept>
+#include <utility>
+#include <vector>
 
 namespace handlab::test {
 
@@ -41,14 +43,29 @@ std::string fresh_database() {
   if (!postgres_host()) return ":memory:";
   // Copies of one migrated template: CREATE DATABASE … TEMPLATE is far quicker than migrating.
   const std::string prefix = "handlab_test_" + std::to_string(::getpid());
-  static std::once_flag made;
-  std::call_once(made, [&] {
+  static std::mutex mutex;
+  static bool template_made = false;
+  // The databases of earlier tests, dropped (their connections are closed by now): a test
+  // binary's hundreds of copies would fill /tmp.
+  static std::vector<std::pair<std::string, std::string>> made;  // test, database
+  static int count = 0;
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  const std::string test = info ? std::string(info->test_suite_name()) + "." + info->name() : "";
+  std::lock_guard lock(mutex);
+  if (!template_made) {
     postgres_command("CREATE DATABASE " + prefix + "_template");
     storage::Database::open(postgres_url(prefix + "_template"));  // migrated, then closed
+    template_made = true;
+  }
+  std::erase_if(made, [&](const auto& m) {
+    if (m.first == test) return false;
+    postgres_command("DROP DATABASE IF EXISTS " + m.second + " WITH (FORCE)");
+    return true;
   });
-  static std::atomic<int> count{0};
   const std::string name = prefix + "_" + std::to_string(++count);
-  postgres_command("CREATE DATABASE " + name + " TEMPLATE " + prefix + "_template");
+  postgres_command("CREATE DATABASE " + name + " TEMPLATE " + prefix +
+                   "_template STRATEGY FILE_COPY");
+  made.emplace_back(test, name);
   return postgres_url(name);
 }
 

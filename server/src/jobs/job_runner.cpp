@@ -2,6 +2,7 @@
 #include <handlab/server/job_runner.h>
 
 #include <iostream>
+#include <optional>
 
 namespace handlab::server {
 
@@ -12,10 +13,11 @@ JobRunner::JobRunner(std::string db_path, JobRunnerOptions options)
     : db_path_(std::move(db_path)), options_(options) {
   {
     storage::Database db = storage::Database::open(db_path_);
-    if (const int n = storage::requeue_running_jobs(db, options_.max_attempts); n > 0)
+    if (const int n = storage::requeue_abandoned_jobs(db, options_.max_attempts); n > 0)
       std::cerr << "handlab: " << n << " job(s) left running by a stop are queued again\n";
   }
-  for (int i = 0; i < std::max(1, options_.workers); ++i) workers_.emplace_back([this] { work(); });
+  for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this] { work(); });
+  leases_ = std::thread([this] { keep_leases(); });
 }
 
 JobRunner::~JobRunner() {
@@ -25,6 +27,28 @@ JobRunner::~JobRunner() {
   }
   wake_.notify_all();
   for (auto& w : workers_) w.join();
+  leases_.join();
+}
+
+void JobRunner::keep_leases() {
+  std::optional<storage::Database> db;
+  std::unique_lock lock(mutex_);
+  while (!wake_.wait_for(lock, std::chrono::milliseconds(storage::kJobHeartbeatMs),
+                         [&] { return stop_.load(); })) {
+    lock.unlock();
+    try {
+      if (!db) db = storage::Database::open(db_path_);
+      storage::renew_job_leases(*db);
+      if (const int n = storage::requeue_abandoned_jobs(*db, options_.max_attempts); n > 0) {
+        std::cerr << "handlab: " << n << " job(s) of a stopped worker are queued again\n";
+        notify();
+      }
+    } catch (const storage::StorageError& e) {  // busy or unreachable: at the next beat
+      std::cerr << "handlab: job leases: " << e.what() << '\n';
+      if (db && !db->healthy()) db.reset();
+    }
+    lock.lock();
+  }
 }
 
 void JobRunner::notify() {
@@ -40,7 +64,7 @@ void JobRunner::work() {
   while (!stop_) {
     std::optional<storage::Job> job;
     try {
-      job = storage::claim_job(db);
+      job = storage::claim_job(db, options_.types);
     } catch (const storage::StorageError& e) {  // busy: try again shortly
       std::cerr << "handlab: job queue: " << e.what() << '\n';
     }
@@ -62,6 +86,7 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
   auto last_check = started;
   bool cancel = false;
   api::JobControl control;
+  control.threads = options_.threads;
   control.cancelled = [&] {
     if (stop_) return true;
     const auto now = Clock::now();

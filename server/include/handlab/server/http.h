@@ -15,7 +15,7 @@ struct HttpConfig {
   int max_connections = 512;  // open connections; more are answered 503 at once
   int header_timeout_s = 10;  // for a request's line and headers, in total
   double display_hz = 25.0;   // frames per second on the live streams
-  int job_workers = 1;        // analysis jobs run at once
+  int job_workers = 1;        // analysis jobs run at once; 0: none (handlab serve --no-worker)
   std::string web_dir;        // static files served at /, empty for none
   std::size_t max_body_bytes = 512u << 20;   // larger request bodies get 413
   std::uint64_t min_free_bytes = 64u << 20;  // kept free on the database's disk beside a trial

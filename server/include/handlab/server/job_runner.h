@@ -1,8 +1,10 @@
 #pragma once
 // The job workers: threads that take queued jobs from the database, run them (api/jobs.h) with
 // progress, cancellation and a time limit, and store the result with its provenance. Jobs live
-// in SQLite, so a restart loses none: what was running is queued again (or failed after
-// max_attempts). An identical request on unchanged samples is answered from the stored result.
+// in the database, so a stop loses none: a job whose worker is gone (this host's process that
+// ended, or another host's whose heartbeat is over 30 s old) is queued again by any runner on the
+// database (or failed after max_attempts). An identical request on unchanged samples is
+// answered from the stored result.
 #include <handlab/api/jobs.h>
 
 #include <atomic>
@@ -15,9 +17,12 @@
 namespace handlab::server {
 
 struct JobRunnerOptions {
-  int workers = 1;
+  JobRunnerOptions(int jobs = 1) : workers(jobs) {}  // NOLINT: {n} is the common case
+  int workers;           // jobs run at once; 0: none (the lease keeper alone)
   int max_attempts = 3;  // starts of one job before a restart fails it
   std::chrono::milliseconds poll{1000};
+  std::vector<std::string> types;            // the job types it runs; empty: every type
+  int threads = api::default_job_threads();  // each job's
 };
 
 class JobRunner final : public api::JobScheduler {
@@ -31,6 +36,7 @@ class JobRunner final : public api::JobScheduler {
 
  private:
   void work();
+  void keep_leases();  // renews this process's heartbeat, queues abandoned jobs again
   void run(storage::Database& db, storage::Job job);
 
   std::string db_path_;
@@ -40,6 +46,7 @@ class JobRunner final : public api::JobScheduler {
   bool pending_ = false;  // notify() since a worker last looked
   std::atomic<bool> stop_{false};
   std::vector<std::thread> workers_;
+  std::thread leases_;
 };
 
 }  // namespace handlab::server

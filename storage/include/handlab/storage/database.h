@@ -101,7 +101,7 @@ class Database {
   bool in_transaction() const;
 
   // Internal to this module: the cached prepared statement for `sql`, reset for use.
-  detail::Statement& statement(std::string_view sql);
+  detail::Statement& statement(std::string_view sql) const;
   detail::Connection& connection() const { return *db_; }
   // Rows changed by the last INSERT, UPDATE or DELETE.
   std::int64_t changes() const;
@@ -111,7 +111,7 @@ class Database {
  private:
   explicit Database(std::unique_ptr<detail::Connection> db);
   std::unique_ptr<detail::Connection> db_;
-  std::map<std::string, std::unique_ptr<detail::Statement>, std::less<>> statements_;
+  mutable std::map<std::string, std::unique_ptr<detail::Statement>, std::less<>> statements_;
 };
 
 // A write transaction that rolls back on scope exit unless committed: BEGIN IMMEDIATE on

@@ -248,9 +248,15 @@ std::optional<Job> find_job(Database& db, Id id);
 std::vector<Job> list_jobs(Database& db, const JobFilter& filter, Page page);
 // `job` is not claimed while `after` is queued or running (a pipeline step's prerequisite).
 void add_job_prerequisite(Database& db, Id job, Id after);
-// The oldest queued job whose prerequisites have all ended, now running (attempts + 1, started
-// now); nullopt when none waits. Atomic across connections.
-std::optional<Job> claim_job(Database& db);
+// The oldest queued job whose prerequisites have all ended (and of one of `types`, when given),
+// now running in this process (attempts + 1, started now, this process its worker with a
+// heartbeat of now); nullopt when none waits. Atomic across connections and servers.
+std::optional<Job> claim_job(Database& db, const std::vector<std::string>& types = {});
+// A worker renews its jobs' heartbeat at least every kJobHeartbeatMs; a job of another host whose
+// heartbeat is over kJobLeaseMs old is abandoned.
+inline constexpr std::int64_t kJobHeartbeatMs = 5'000, kJobLeaseMs = 30'000;
+// The heartbeat of every job this process runs, renewed now.
+void renew_job_leases(Database& db);
 void set_job_progress(Database& db, Id id, double progress, const std::string& message);
 // Ends a running job: succeeded (result, samples hash) or failed/cancelled (error).
 void finish_job(Database& db, const Job& j);
@@ -258,9 +264,10 @@ void finish_job(Database& db, const Job& j);
 // had already ended.
 bool request_job_cancel(Database& db, Id id);
 bool job_cancel_requested(Database& db, Id id);
-// After a crash: running jobs go back to the queue, or fail once they were started max_attempts
-// times. Returns how many were re-queued.
-int requeue_running_jobs(Database& db, int max_attempts);
+// Running jobs whose worker is gone (a process of this host that ended, or on another host one
+// whose heartbeat is older than the lease) go back to the queue, or fail once they were started
+// max_attempts times. Returns how many were queued again.
+int requeue_abandoned_jobs(Database& db, int max_attempts);
 // A succeeded job of the same request on the same samples, if any (the newest).
 std::optional<Job> find_result(Database& db, const std::string& request_key,
                                const std::string& samples_sha256);
