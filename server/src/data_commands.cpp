@@ -311,6 +311,8 @@ int backup_command(std::span<char* const> argv, std::ostream&, std::ostream& err
   const Args a = parse_args(argv, {"--db", "--output"}, {}, {{"-o", "--output"}});
   if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
   const std::string source = existing_db(a);
+  if (storage::is_postgres_url(source))
+    throw UsageError("--db: a PostgreSQL database is backed up with pg_dump");
   if (!a.has("--output")) throw UsageError("-o FILE is required");
   const std::string target = a.get("--output", "");
   if (fs::exists(target) && fs::equivalent(target, source))

@@ -389,14 +389,16 @@ bool PostgresStatement::step() {
 }  // namespace
 
 std::unique_ptr<Connection> open_postgres(const std::string& url, bool read_only) {
-  // The URL's own connect_timeout, if it has one, comes after ours and wins.
-  const char* keys[] = {"connect_timeout", "dbname", nullptr};
-  const char* values[] = {"10", url.c_str(), nullptr};
+  // The URL's own settings, if it has them, come after ours and win.
+  const char* keys[] = {"connect_timeout", "application_name", "dbname", nullptr};
+  const char* values[] = {"10", "handlab", url.c_str(), nullptr};
   PGconn* raw = PQconnectdbParams(keys, values, 1);
   auto db = std::make_unique<PostgresConnection>(raw, url, read_only);  // closed on every exit
   // Named without the URL, which may hold a password.
   if (!raw) throw StorageError("open PostgreSQL: out of memory", kCantOpen, kCantOpen);
-  const std::string what = std::string("open PostgreSQL database '") + PQdb(raw) + "'";
+  const char* name = PQdb(raw);  // none when libpq could not read the URL
+  const std::string what =
+      name ? std::string("open PostgreSQL database '") + name + "'" : "open PostgreSQL URL";
   if (PQstatus(raw) != CONNECTION_OK) {
     std::string message = PQerrorMessage(raw);
     while (!message.empty() && message.back() == '\n') message.pop_back();

@@ -166,8 +166,7 @@ using detail::fail;
 // What only SQLite's files have: the online backup, the integrity check, the reserve file.
 
 void Database::backup(const std::string& path) const {
-  if (!handle())
-    throw StorageError("backup: a PostgreSQL database is backed up with pg_dump", 1, 1);
+  if (!handle()) throw StorageError("a PostgreSQL database is backed up with pg_dump", 1, 1);
   sqlite3* raw = nullptr;
   const int rc =
       sqlite3_open_v2(path.c_str(), &raw,

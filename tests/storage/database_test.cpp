@@ -84,6 +84,53 @@ TEST(Database, OnPostgresAMissingDatabaseIsAStorageErrorThatNamesIt) {
   }
 }
 
+// A server restart or failover drops connections: the statement that meets the drop fails as
+// busy (try again), the next one connects again; within a transaction it is never made again.
+TEST(Database, OnPostgresALostConnectionIsMadeAgainBetweenTransactions) {
+  if (!test::postgres_host()) GTEST_SKIP() << "runs under tests/support/with_postgres";
+  const std::string url = test::fresh_database();
+  const std::string name = url.substr(url.find("@/") + 2, url.find('?') - url.find("@/") - 2);
+  const auto drop_connections = [&] {
+    test::postgres_command(
+        "SELECT pg_terminate_backend(pid, 5000) FROM pg_stat_activity WHERE datname = '" + name +
+        "'");
+  };
+  Database db = Database::open(url);
+  const auto created = db.meta("created_at");
+  ASSERT_TRUE(created);
+  drop_connections();
+  try {
+    db.meta("created_at");
+    FAIL() << "a dropped connection answered";
+  } catch (const StorageError& e) {
+    EXPECT_TRUE(e.is_busy()) << e.what();
+  }
+  EXPECT_EQ(db.meta("created_at"), created);  // connected again, its statement prepared again
+  EXPECT_TRUE(db.healthy());
+
+  {
+    Transaction tx(db);
+    drop_connections();
+    EXPECT_THROW(db.meta("created_at"), StorageError);
+    EXPECT_THROW(db.meta("created_at"), StorageError) << "not connected again mid-transaction";
+    EXPECT_THROW(tx.commit(), StorageError);
+  }
+  EXPECT_EQ(db.meta("created_at"), created);
+}
+
+TEST(Database, AUrlLibpqCannotReadIsAStorageError) {
+  for (const char* url : {"postgresql://lab@/study?host=/tmp&bogus=1",
+                          "postgresql://lab@[::1/study", "postgresql://lab@/study?host=%zz"}) {
+    try {
+      Database::open(url);
+      FAIL() << "opened " << url;
+    } catch (const StorageError& e) {
+      EXPECT_EQ(e.code(), SQLITE_CANTOPEN) << url;
+      EXPECT_NE(std::string(e.what()).find("open PostgreSQL"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(Database, PostgresUrlsAreToldFromPaths) {
   EXPECT_TRUE(is_postgres_url("postgresql://u@host/db"));
   EXPECT_TRUE(is_postgres_url("postgres:///db?host=/tmp"));

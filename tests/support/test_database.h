@@ -20,7 +20,8 @@ std::string shared_database(const std::filesystem::path& file);
 // The URL of database `name` of the test cluster (which must be running).
 std::string postgres_url(const std::string& name);
 
-// Runs one SQL command on the test cluster's `postgres` database (CREATE DATABASE and such).
+// Runs one SQL command on the test cluster's `postgres` database (CREATE DATABASE and such; a
+// query's rows are dropped).
 void postgres_command(const std::string& sql);
 
 }  // namespace handlab::test

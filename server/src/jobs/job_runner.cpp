@@ -1,6 +1,7 @@
 #include <handlab/api/errors.h>
 #include <handlab/server/job_runner.h>
 
+#include <cmath>
 #include <iostream>
 #include <optional>
 
@@ -44,7 +45,9 @@ void JobRunner::keep_leases() {
         notify();
       }
     } catch (const storage::StorageError& e) {  // busy or unreachable: at the next beat
-      std::cerr << "handlab: job leases: " << e.what() << '\n';
+      std::cerr << "handlab: job leases: the database is busy or unreachable (SQLSTATE "
+                << (e.sqlstate().empty() ? std::to_string(e.code()) : e.sqlstate())
+                << "), again in 5 s\n";
       if (db && !db->healthy()) db.reset();
     }
     lock.lock();
@@ -163,6 +166,9 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
   } catch (const storage::StorageError& e) {
     std::cerr << "handlab: job " << job.id << ": cannot store its end: " << e.what() << '\n';
   }
+  std::cerr << "handlab: job " << job.id << " (" << job.type << ", attempt " << job.attempts
+            << "): " << job.status << " after "
+            << std::lround(std::chrono::duration<double>(Clock::now() - started).count()) << " s\n";
 }
 
 }  // namespace handlab::server

@@ -35,11 +35,13 @@ int worker_command(std::span<char* const> argv, std::ostream& out, std::ostream&
   if (options.workers < 1 || options.workers > 64) throw UsageError("--jobs must be 1..64");
   options.threads = job_threads(a);
   std::istringstream types(a.get("--types", ""));
+  std::string listed;
   for (std::string t; std::getline(types, t, ',');) {
     if (const auto known = api::job_types();
         std::find(known.begin(), known.end(), t) == known.end())
       throw UsageError("--types: no job type '" + t + "'");
     options.types.push_back(t);
+    listed += (listed.empty() ? "" : ",") + t;
   }
   storage::Database::open(db);  // migrated, or the error now
 
@@ -48,8 +50,8 @@ int worker_command(std::span<char* const> argv, std::ostream& out, std::ostream&
   sigaddset(&signals, SIGINT);
   sigaddset(&signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  out << "handlab worker: running " << (options.types.empty() ? "every" : a.get("--types", ""))
-      << " job type of " << storage::without_password(db) << std::endl;
+  out << "handlab worker: running " << (listed.empty() ? "every job type" : "jobs of " + listed)
+      << " of " << storage::without_password(db) << std::endl;
   {
     const JobRunner runner(db, options);
     int sig = 0;
