@@ -269,21 +269,25 @@ void expect_reference_pca(const nlohmann::json& job) {
   }
 }
 
+constexpr const char* kAnalystToken = "test-token-for-the-analyst-role-0123456789";
+
+// The reference study (P01, P02) imported into `db` with `handlab import`, and kAnalystToken.
+void import_reference_study(const std::string& db) {
+  {
+    storage::Database d = storage::Database::open(db);
+    api::create_token(d, "analyst-bot", api::Role::analyst, kAnalystToken, "test");
+  }
+  test::ChildProcess import(
+      {"import", test::data_path("reference-2p/reference-2p.wide.csv.gz").string(), "--db", db});
+  ASSERT_EQ(import.first_line().rfind("imported 216 trials", 0), 0u) << import.first_line();
+  ASSERT_EQ(import.stop(0), 0);
+}
+
 TEST(JobsRestart, AJobRunningWhenTheServerIsKilledRunsAgainAfterTheRestart) {
   test::TempDir dir;
   const std::string db = test::shared_database(dir / "h.sqlite");
-  const std::string token = "test-token-for-the-analyst-role-0123456789";
-  {
-    storage::Database d = storage::Database::open(db);
-    api::create_token(d, "analyst-bot", api::Role::analyst, token, "test");
-  }
-  {
-    test::ChildProcess import(
-        {"import", test::data_path("reference-2p/reference-2p.wide.csv.gz").string(), "--db", db});
-    ASSERT_EQ(import.first_line().rfind("imported 216 trials", 0), 0u) << import.first_line();
-    ASSERT_EQ(import.stop(0), 0);
-  }
-  const httplib::Headers auth{{"Authorization", "Bearer " + token}};
+  ASSERT_NO_FATAL_FAILURE(import_reference_study(db));
+  const httplib::Headers auth{{"Authorization", "Bearer " + std::string(kAnalystToken)}};
   auto server = std::make_unique<test::ChildProcess>(
       std::vector<std::string>{"serve", "--db", db, "--port", "0"});
   httplib::Client client("127.0.0.1", port_of(server->first_line()));
@@ -323,18 +327,8 @@ TEST(JobsRestart, AJobRunningWhenTheServerIsKilledRunsAgainAfterTheRestart) {
 TEST(JobsWorkers, TwoServersShareTheStudyAndAKilledWorkersJobIsFinishedByAnother) {
   test::TempDir dir;
   const std::string db = test::shared_database(dir / "h.sqlite");
-  const std::string token = "test-token-for-the-analyst-role-0123456789";
-  {
-    storage::Database d = storage::Database::open(db);
-    api::create_token(d, "analyst-bot", api::Role::analyst, token, "test");
-  }
-  {
-    test::ChildProcess import(
-        {"import", test::data_path("reference-2p/reference-2p.wide.csv.gz").string(), "--db", db});
-    ASSERT_EQ(import.first_line().rfind("imported 216 trials", 0), 0u) << import.first_line();
-    ASSERT_EQ(import.stop(0), 0);
-  }
-  const httplib::Headers auth{{"Authorization", "Bearer " + token}};
+  ASSERT_NO_FATAL_FAILURE(import_reference_study(db));
+  const httplib::Headers auth{{"Authorization", "Bearer " + std::string(kAnalystToken)}};
   test::ChildProcess one({"serve", "--db", db, "--port", "0", "--no-worker"}),
       two({"serve", "--db", db, "--port", "0", "--no-worker"});
   httplib::Client a("127.0.0.1", port_of(one.first_line())),
