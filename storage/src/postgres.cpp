@@ -341,6 +341,7 @@ PostgresStatement::PostgresStatement(PostgresConnection& conn, std::string_view 
 
 // On the server, once per connection: after a reconnect, again.
 void PostgresStatement::prepare() {
+  conn_.reconnect_if_lost();
   const std::string text = numbered_parameters(sql_);
   PGconn* c = conn_.raw();
   const Result prepared(PQprepare(c, name_.c_str(), text.c_str(), 0, nullptr));
