@@ -45,10 +45,9 @@ Id insert_job(Database& db, const Job& j) {
   return db
       .statement(
           "INSERT INTO jobs (type, params, inputs, request_key, status, progress, message, "
-          "attempts, "
-          "time_limit_s, error, result, samples_sha256, created_by, created_at, started_at, "
-          "ended_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, "
-          "?16) RETURNING id")
+          "attempts, time_limit_s, error, result, samples_sha256, created_by, created_at, "
+          "started_at, ended_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, "
+          "?14, ?15, ?16) RETURNING id")
       .bind(1, j.type)
       .bind(2, j.params)
       .bind(3, j.inputs)

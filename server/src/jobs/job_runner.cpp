@@ -12,11 +12,7 @@ using Clock = std::chrono::steady_clock;
 
 JobRunner::JobRunner(std::string db_path, JobRunnerOptions options)
     : db_path_(std::move(db_path)), options_(options) {
-  {
-    storage::Database db = storage::Database::open(db_path_);
-    if (const int n = storage::requeue_abandoned_jobs(db, options_.max_attempts); n > 0)
-      std::cerr << "handlab: " << n << " job(s) left running by a stop are queued again\n";
-  }
+  storage::Database::open(db_path_);  // the error now, not in a thread
   for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this] { work(); });
   leases_ = std::thread([this] { keep_leases(); });
 }
@@ -31,11 +27,11 @@ JobRunner::~JobRunner() {
   leases_.join();
 }
 
+// At once (the jobs a stop left running), then at every heartbeat.
 void JobRunner::keep_leases() {
   std::optional<storage::Database> db;
   std::unique_lock lock(mutex_);
-  while (!wake_.wait_for(lock, std::chrono::milliseconds(storage::kJobHeartbeatMs),
-                         [&] { return stop_.load(); })) {
+  do {
     lock.unlock();
     try {
       if (!db) db = storage::Database::open(db_path_);
@@ -51,7 +47,8 @@ void JobRunner::keep_leases() {
       if (db && !db->healthy()) db.reset();
     }
     lock.lock();
-  }
+  } while (!wake_.wait_for(lock, std::chrono::milliseconds(storage::kJobHeartbeatMs),
+                           [&] { return stop_.load(); }));
 }
 
 void JobRunner::notify() {
