@@ -464,7 +464,8 @@ void Router::add_recording_routes() {
          } else {
            const RecorderState r =
                acquisition_ ? acquisition_->state(t->session_id) : RecorderState{};
-           if (!r.recording || r.trial_id != t->id)
+           // The stored status too: a recorder ends a trial by storing it, then clears its state.
+           if (t->status != "recording" || !r.recording || r.trial_id != t->id)
              throw Conflict("trial " + std::to_string(t->id) + " is not being recorded" +
                             (r.recording ? " (session " + std::to_string(t->session_id) +
                                                " records trial " + std::to_string(r.trial_id) + ")"
