@@ -326,11 +326,11 @@ TEST_F(Recording, KillNineLosesAtMostTheLastChunk) {
   test::ChildProcess recording({"record", "--db", path, "--session", std::to_string(session),
                                 "--movement", "P5", "--seconds", "5"});
   ASSERT_EQ(recording.first_line(), "recording");
-  const auto started = std::chrono::steady_clock::now();
   std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  // The recorder's host times are this steady clock's (CLOCK_MONOTONIC, one per machine).
+  const double killed_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
   ASSERT_EQ(recording.stop(SIGKILL), -SIGKILL);
-  const double elapsed =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
 
   storage::Database after = storage::Database::open(path);
   const auto trials = storage::list_trials(after, {session, {}, "P5", {}}, {});
@@ -339,7 +339,9 @@ TEST_F(Recording, KillNineLosesAtMostTheLastChunk) {
   EXPECT_EQ(storage::mark_interrupted_trials(after), 1);
   const auto t = storage::find_trial(after, trials[0].id);
   EXPECT_EQ(t->status, "interrupted");
-  const auto stored = static_cast<std::int64_t>(storage::read_samples(after, t->id).frames());
+  const storage::SampleChunk samples = storage::read_samples(after, t->id);
+  const auto stored = static_cast<std::int64_t>(samples.frames());
+  ASSERT_GT(stored, 0);
   EXPECT_EQ(t->frame_count, stored);
   // Its statistics come from what was stored (issue 13 item 12).
   ASSERT_TRUE(t->measured_rate_hz.has_value());
@@ -349,9 +351,11 @@ TEST_F(Recording, KillNineLosesAtMostTheLastChunk) {
   EXPECT_EQ(t->dropped_frames, 0);
   EXPECT_TRUE(t->clock_drift_ppm.has_value());
   EXPECT_EQ(stored % 10, 0);  // whole 100 ms chunks
-  // Frames due by the kill, less the chunk in progress and a little start-up.
-  EXPECT_GE(stored, static_cast<std::int64_t>(std::floor(elapsed * 100.0)) - 10 - 20);
-  EXPECT_LE(stored, static_cast<std::int64_t>(std::ceil(elapsed * 100.0)) + 1);
+  // Frames received from the first one to the kill, less the chunk in progress and one being
+  // committed (the device's start-up, slow under a sanitizer, is not the recorder's loss).
+  const double received_s = killed_s - samples.host_time.front();
+  EXPECT_GE(stored, static_cast<std::int64_t>(std::floor(received_s * 100.0)) + 1 - 20);
+  EXPECT_LE(stored, static_cast<std::int64_t>(std::ceil(received_s * 100.0)) + 1);
 }
 
 // Issue 13 item 10: `handlab record` started on the database while another process records
