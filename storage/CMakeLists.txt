@@ -7,7 +7,8 @@ set(HANDLAB_MIGRATIONS migrations/0001_meta.sql migrations/0002_study.sql
     migrations/0012_login_codes.sql
     migrations/0013_trial_review.sql migrations/0014_movement_pictures.sql
     migrations/0015_trial_events.sql migrations/0016_job_documents.sql
-    migrations/0017_job_prerequisites.sql migrations/0018_job_leases.sql)
+    migrations/0017_job_prerequisites.sql migrations/0018_job_leases.sql
+    migrations/0019_tracker_holders.sql)
 set(migrations_cpp ${CMAKE_CURRENT_BINARY_DIR}/migrations.cpp)
 add_custom_command(
   OUTPUT ${migrations_cpp}
@@ -17,7 +18,7 @@ add_custom_command(
   WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
   VERBATIM)
 
-add_library(handlab_storage src/database.cpp src/sqlite.cpp src/postgres.cpp src/study.cpp src/pictures.cpp src/access.cpp src/analysis.cpp src/group_commit.cpp
+add_library(handlab_storage src/database.cpp src/sqlite.cpp src/postgres.cpp src/study.cpp src/trackers.cpp src/pictures.cpp src/access.cpp src/analysis.cpp src/group_commit.cpp
             ${migrations_cpp})
 target_include_directories(handlab_storage PUBLIC include PRIVATE src)
 target_link_libraries(handlab_storage PRIVATE SQLite::SQLite3 PkgConfig::LIBPQ handlab_warnings)

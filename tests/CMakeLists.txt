@@ -54,7 +54,7 @@ handlab_test(server_tests
           server/liberty_codec_test.cpp server/liberty_emulator_test.cpp server/liberty_driver_test.cpp
           server/simulated_tracker_test.cpp server/recorder_test.cpp
           server/feed_test.cpp server/acquisition_api_test.cpp server/live_api_test.cpp
-          server/devices_api_test.cpp server/jobs_api_test.cpp
+          server/devices_api_test.cpp server/jobs_api_test.cpp server/servers_test.cpp
   LIBS handlab_server handlab_test_database PkgConfig::HTTPLIB SQLite::SQLite3)
 target_compile_definitions(server_tests PRIVATE HANDLAB_BINARY="$<TARGET_FILE:handlab>")
 add_dependencies(server_tests handlab)
@@ -63,7 +63,7 @@ add_dependencies(server_tests handlab)
 if(NOT HANDLAB_SANITIZE AND NOT HANDLAB_TSAN)
   add_test(NAME server_tests.postgresql
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres $<TARGET_FILE:server_tests>
-                   --gtest_filter=Rest.*:Jobs.*:JobsRestart.*:JobsWorkers.*:Lab.*:CliData.ImportExport*:CliJob.StoredSessions*:CliJob.OnPostgres*:CliPipeline.RunsSteps*)
+                   --gtest_filter=Rest.*:Jobs.*:JobsRestart.*:JobsWorkers.*:Servers.*:Lab.*:CliData.ImportExport*:CliJob.StoredSessions*:CliJob.OnPostgres*:CliPipeline.RunsSteps*)
   set_tests_properties(server_tests.postgresql PROPERTIES SKIP_RETURN_CODE 77)
 endif()
 

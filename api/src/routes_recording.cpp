@@ -9,6 +9,7 @@
 #include <handlab/api/reduced.h>
 #include <handlab/api/rest.h>
 #include <handlab/api/schema.h>
+#include <handlab/storage/trackers.h>
 
 #include <cmath>
 #include <functional>
@@ -28,11 +29,15 @@ Acquisition& available(Acquisition* a) {
 }
 
 json tracker_json(const TrackerInfo& t) {
+  json held_elsewhere = json::array();
+  for (const auto& h : t.held_elsewhere)
+    held_elsewhere.push_back({{"key", h.key}, {"holder", h.holder}, {"since", h.since}});
   return {{"name", t.name},
           {"config", t.config},
           {"state", t.state},
           {"error", t.error},
           {"session_id", t.session == 0 ? json() : json(t.session)},
+          {"held_elsewhere", held_elsewhere},
           {"status",
            {{"connected", t.status.connected},
             {"description", t.status.description},

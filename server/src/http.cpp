@@ -761,6 +761,7 @@ void HttpServer::bind() {
     throw std::runtime_error("cannot listen on " + i.config.bind + ":" +
                              std::to_string(i.config.port) + " (address in use or not available)");
   i.http.widen_backlog();
+  i.acquisition.serving_at(i.port);
 }
 
 int HttpServer::port() const { return impl_->port; }

@@ -88,18 +88,28 @@ void add_job_prerequisite(Database& db, Id job, Id after) {
       .run();
 }
 
+namespace {
+// Held (shared) by every connection of a worker process that claims jobs: when no connection
+// holds it, the process is gone (PostgreSQL; SQLite has no such locks).
+std::string presence_lock(const std::string& worker) { return "worker " + worker; }
+}  // namespace
+
 std::optional<Job> claim_job(Database& db, const std::vector<std::string>& types) {
+  db.lock_shared(presence_lock(this_process()));
   std::optional<std::string> listed;  // ",pca,autoencoder,": the types this worker runs
   for (const auto& t : types) listed = listed.value_or(",") + t + ",";
-  // `status = 'queued'` also outside the subquery: a PostgreSQL claim that waited for another
-  // connection's claim of the same row checks it again on the row as that one left it.
+  // PostgreSQL: a job another connection is claiming is skipped, not waited for; and
+  // `status = 'queued'` outside the subquery checks the row again as a claim that committed
+  // before this one's snapshot left it.
+  const bool postgres = db.engine() == Engine::postgresql;
   auto& s = db.statement(
-      "UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = ?1, "
-      "progress = 0, message = '', worker = ?3, heartbeat_ms = ?4 WHERE status = 'queued' AND "
-      "id = (SELECT q.id FROM jobs q WHERE q.status = 'queued' AND (?2 LIKE '%,' || q.type || "
-      "',%' OR ?2 IS NULL) AND NOT EXISTS (SELECT 1 FROM job_prerequisites p JOIN jobs a ON "
-      "a.id = p.after_id WHERE p.job_id = q.id AND a.status IN ('queued', 'running')) ORDER BY "
-      "q.id LIMIT 1) RETURNING id");
+      std::string("UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = ?1, "
+                  "progress = 0, message = '', worker = ?3, heartbeat_ms = ?4 WHERE status = "
+                  "'queued' AND id = (SELECT q.id FROM jobs q WHERE q.status = 'queued' AND (?2 "
+                  "LIKE '%,' || q.type || ',%' OR ?2 IS NULL) AND NOT EXISTS (SELECT 1 FROM "
+                  "job_prerequisites p JOIN jobs a ON a.id = p.after_id WHERE p.job_id = q.id AND "
+                  "a.status IN ('queued', 'running')) ORDER BY q.id LIMIT 1") +
+      (postgres ? " FOR UPDATE OF q SKIP LOCKED" : "") + ") RETURNING id");
   s.bind(1, now_utc()).bind(2, listed).bind(3, this_process()).bind(4, unix_ms());
   const bool claimed = s.step();
   const Id id = claimed ? s.int64(0) : 0;
@@ -124,12 +134,22 @@ int requeue_abandoned_jobs(Database& db, int max_attempts) {
   auto& s = db.statement(
       "SELECT id, attempts, worker, heartbeat_ms FROM jobs WHERE status = 'running' ORDER BY id");
   std::vector<Running> gone;
+  std::vector<std::pair<Running, std::string>> check;  // alive by their lease: is their process?
   {
     const Resetting done(s);
     while (s.step())
       if (process_gone(s.opt_text(2), s.opt_int64(3), kJobLeaseMs))
         gone.push_back({s.int64(0), static_cast<int>(s.int64(1)), s.opt_int64(3)});
+      else if (db.engine() == Engine::postgresql && s.opt_text(2) != this_process())
+        check.push_back({{s.int64(0), static_cast<int>(s.int64(1)), s.opt_int64(3)}, s.text(2)});
   }
+  // A worker none of whose connections holds its presence lock has died: its job goes at once,
+  // not when its lease expires.
+  for (const auto& [job, worker] : check)
+    if (db.try_lock(presence_lock(worker))) {
+      db.unlock(presence_lock(worker));
+      gone.push_back(job);
+    }
   int requeued = 0;
   for (const Running& r : gone) {
     // Only if its heartbeat is still the one seen: a worker that renewed it meanwhile is alive.

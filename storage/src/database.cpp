@@ -177,6 +177,19 @@ sqlite3* Database::handle() const { return db_->sqlite(); }
 void Database::execute(const std::string& sql) { db_->exec(sql, sql); }
 bool Database::in_transaction() const { return db_->in_transaction(); }
 
+namespace {
+// The same 64-bit key for a name on every machine and build: FNV-1a.
+std::int64_t lock_key(std::string_view name) {
+  std::uint64_t h = 14695981039346656037ull;
+  for (const char c : name) h = (h ^ static_cast<unsigned char>(c)) * 1099511628211ull;
+  return static_cast<std::int64_t>(h);
+}
+}  // namespace
+
+bool Database::try_lock(std::string_view name) { return db_->try_lock(lock_key(name)); }
+void Database::lock_shared(std::string_view name) { db_->lock_shared(lock_key(name)); }
+void Database::unlock(std::string_view name) { db_->unlock(lock_key(name)); }
+
 int Database::latest_schema_version() {
   const auto& all = detail::migrations();
   return all.empty() ? 0 : all.back().number;

@@ -7,7 +7,9 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <iostream>
 #include <limits>
+#include <map>
 #include <regex>
 #include <string>
 #include <vector>
@@ -291,6 +293,31 @@ class PostgresConnection final : public Connection {
     PQclear(PQexec(conn_, outermost && snapshot_began_ ? "COMMIT" : "RELEASE snapshot"));
   }
 
+  bool try_lock(std::int64_t key) override {
+    reconnect_if_lost();
+    if (locks_.contains(key)) return true;
+    if (!take_lock(key, false)) return false;
+    locks_.emplace(key, false);
+    return true;
+  }
+  void lock_shared(std::int64_t key) override {
+    reconnect_if_lost();
+    if (locks_.contains(key)) return;
+    take_lock(key, true);
+    locks_.emplace(key, true);
+  }
+  void unlock(std::int64_t key) override {
+    const auto it = locks_.find(key);
+    if (it == locks_.end()) return;
+    const bool shared = it->second;
+    locks_.erase(it);
+    if (PQstatus(conn_) == CONNECTION_OK)
+      exec(
+          std::string(shared ? "SELECT pg_advisory_unlock_shared(" : "SELECT pg_advisory_unlock(") +
+              std::to_string(key) + ")",
+          "release a lock");
+  }
+
   PGconn* raw() const { return conn_; }
   // Each connection of this object, counted: a statement prepared on an earlier one is
   // prepared again.
@@ -319,8 +346,24 @@ class PostgresConnection final : public Connection {
     if (PQstatus(conn_) != CONNECTION_OK) fail(conn_, "connect again to PostgreSQL", nullptr);
     ++generation_;
     set_up("connect again to PostgreSQL");
+    // The old session's locks went with it: taken again, unless another took one meanwhile.
+    std::erase_if(locks_, [this](const auto& lock) {
+      if (take_lock(lock.first, lock.second)) return false;
+      std::cerr << "handlab: PostgreSQL: a lock of the lost connection (" << lock.first
+                << ") was taken by another meanwhile\n";
+      return true;
+    });
   }
   void set_changes(std::int64_t n) { changes_ = n; }
+  // Exclusive: at once or false; shared: waits for an exclusive holder (lock_timeout).
+  bool take_lock(std::int64_t key, bool shared) {
+    const std::string sql =
+        shared ? "SELECT pg_advisory_lock_shared(" + std::to_string(key) + "), true"
+               : "SELECT pg_try_advisory_lock(" + std::to_string(key) + ")";
+    const Result r(PQexec(conn_, sql.c_str()));
+    check(conn_, r, "take a lock");
+    return *PQgetvalue(r.get(), 0, shared ? 1 : 0) == 't';
+  }
   std::string next_statement_name() { return "handlab_" + std::to_string(++statements_); }
 
  private:
@@ -330,8 +373,9 @@ class PostgresConnection final : public Connection {
   bool transaction_ = false;  // begin_write's, open
   std::int64_t changes_ = 0;
   std::uint64_t statements_ = 0, generation_ = 0;
-  int snapshots_ = 0;            // begun and not ended
-  bool snapshot_began_ = false;  // the outermost began a transaction
+  int snapshots_ = 0;                   // begun and not ended
+  bool snapshot_began_ = false;         // the outermost began a transaction
+  std::map<std::int64_t, bool> locks_;  // session locks held: key → shared
 };
 
 PostgresStatement::PostgresStatement(PostgresConnection& conn, std::string_view sql)

@@ -89,6 +89,13 @@ class Connection {
   // transaction) and ends it.
   virtual void begin_snapshot() = 0;
   virtual void end_snapshot() noexcept = 0;
+  // Session locks: held until unlocked or the connection ends (PostgreSQL's advisory locks,
+  // taken again when a lost connection is made again), exclusive (try_lock: at once or false) or
+  // shared (lock_shared: waits for an exclusive holder, busy after the timeout). Taking one held
+  // already does nothing. SQLite has none: always granted.
+  virtual bool try_lock(std::int64_t) { return true; }
+  virtual void lock_shared(std::int64_t) {}
+  virtual void unlock(std::int64_t) {}
   virtual sqlite3* sqlite() const { return nullptr; }
 };
 

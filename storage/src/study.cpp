@@ -697,37 +697,6 @@ SampleChunk read_samples(Database& db, Id trial_id) {
   return out;
 }
 
-// ---- trackers ----
-
-void upsert_tracker(Database& db, const TrackerRow& t) {
-  db.statement(
-        "INSERT INTO trackers (name, config, updated_at) VALUES (?1, ?2, ?3) ON CONFLICT (name) "
-        "DO UPDATE SET config = excluded.config, updated_at = excluded.updated_at")
-      .bind(1, t.name)
-      .bind(2, t.config)
-      .bind(3, now_utc())
-      .run();
-}
-
-namespace {
-TrackerRow tracker_row(const Statement& s) { return {s.text(0), s.text(1), s.text(2)}; }
-}  // namespace
-
-std::optional<TrackerRow> find_tracker(Database& db, const std::string& name) {
-  auto& s = db.statement("SELECT name, config, updated_at FROM trackers WHERE name = ?1");
-  return one<TrackerRow>(s.bind(1, name), tracker_row);
-}
-
-std::vector<TrackerRow> list_trackers(Database& db) {
-  return all<TrackerRow>(
-      db.statement("SELECT name, config, updated_at FROM trackers ORDER BY name"), tracker_row);
-}
-
-bool delete_tracker(Database& db, const std::string& name) {
-  db.statement("DELETE FROM trackers WHERE name = ?1").bind(1, name).run();
-  return changed(db);
-}
-
 // ---- maintenance ----
 
 std::vector<std::string> check_study(Database& db) {

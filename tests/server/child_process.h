@@ -57,4 +57,10 @@ class ChildProcess {
   std::string first_line_;
 };
 
+// The port of `handlab serve`'s first line ("listening on http://ADDR:PORT (database …)").
+inline int port_of(const std::string& line) {
+  const auto colon = line.rfind(':', line.find(" (database"));
+  return std::stoi(line.substr(colon + 1));
+}
+
 }  // namespace handlab::test

@@ -245,12 +245,7 @@ TEST_F(Jobs, RunningJobsStopWhenCancelledOrOutOfTime) {
   EXPECT_NE(out_of_time.at("error").get<std::string>().find("time limit"), std::string::npos);
 }
 
-// The "done when": the same job through the API survives a server restart mid-run.
-// The port of `handlab serve`'s first line ("listening on http://ADDR:PORT (database …)").
-int port_of(const std::string& line) {
-  const auto colon = line.rfind(':', line.find(" (database"));
-  return std::stoi(line.substr(colon + 1));
-}
+using test::port_of;
 
 // A pca job of P01 and P02 by both groupings: its combined results are the reference's.
 void expect_reference_pca(const nlohmann::json& job) {
@@ -283,6 +278,7 @@ void import_reference_study(const std::string& db) {
   ASSERT_EQ(import.stop(0), 0);
 }
 
+// The "done when": the same job through the API survives a server restart mid-run.
 TEST(JobsRestart, AJobRunningWhenTheServerIsKilledRunsAgainAfterTheRestart) {
   test::TempDir dir;
   const std::string db = test::shared_database(dir / "h.sqlite");

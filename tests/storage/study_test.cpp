@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 #include <handlab/analysis/random.h>
 #include <handlab/storage/study.h>
+#include <handlab/storage/trackers.h>
 #include <sqlite3.h>
 
 #include <algorithm>
@@ -18,7 +19,8 @@ namespace {
 
 class Study : public ::testing::Test {
  protected:
-  Database db = Database::open(test::fresh_database());
+  const std::string url = test::fresh_database();
+  Database db = Database::open(url);
 
   // A queued pca job of session 1, request key "k".
   static Job pca_job() {
@@ -278,6 +280,48 @@ TEST_F(Study, TrackersAreNamedConfigurations) {
   EXPECT_FALSE(find_tracker(db, "rig-a").has_value());
 }
 
+// Several servers on one PostgreSQL database: a tracker is held by one connection at a time,
+// until it lets go or the connection ends; the others are told which server holds it. A
+// simulated tracker is held per session (name#session). SQLite's file is one host's: no holds.
+TEST(Trackers, AreHeldByOneConnectionAtATimeAndNameTheirHolder) {
+  test::TempDir dir;
+  const std::string url = test::shared_database(dir / "study.db");
+  Database a = Database::open(url);
+  auto b = std::make_unique<Database>(Database::open(url));
+  if (a.engine() == Engine::sqlite) {
+    EXPECT_FALSE(hold_tracker(a, "rig-a", "server a"));
+    EXPECT_FALSE(hold_tracker(*b, "rig-a", "server b"));
+    EXPECT_FALSE(tracker_held_elsewhere(*b, "rig-a"));
+    EXPECT_TRUE(stored_holds(a, "rig-a").empty());
+    return;
+  }
+  EXPECT_FALSE(hold_tracker(*b, "rig-a", "server b"));
+  EXPECT_FALSE(hold_tracker(*b, "rig-a", "server b")) << "taken again by its holder";
+  EXPECT_FALSE(hold_tracker(*b, "sim#7", "server b"));
+  const auto other = hold_tracker(a, "rig-a", "server a");
+  ASSERT_TRUE(other);
+  EXPECT_EQ(other->key, "rig-a");
+  EXPECT_EQ(other->holder, "server b");
+  EXPECT_EQ(tracker_held_elsewhere(a, "rig-a")->holder, "server b");
+  EXPECT_FALSE(hold_tracker(a, "rig-b", "server a")) << "another tracker is free";
+  EXPECT_FALSE(hold_tracker(a, "sim#8", "server a")) << "another session's simulated tracker";
+  EXPECT_TRUE(hold_tracker(a, "sim#7", "server a"));
+  std::vector<std::string> keys;
+  for (const auto& h : stored_holds(a, "sim")) keys.push_back(h.key + " " + h.holder);
+  EXPECT_EQ(keys, (std::vector<std::string>{"sim#7 server b", "sim#8 server a"}));
+  EXPECT_TRUE(stored_holds(a, "si").empty());
+
+  release_tracker(*b, "rig-a");
+  EXPECT_FALSE(tracker_held_elsewhere(a, "rig-a"));
+  EXPECT_FALSE(hold_tracker(a, "rig-a", "server a")) << "let go";
+  EXPECT_EQ(tracker_held_elsewhere(*b, "rig-a")->holder, "server a");
+
+  b.reset();  // its process gone: its connection's holds go with it, its rows stay
+  EXPECT_FALSE(tracker_held_elsewhere(a, "sim#7"));
+  EXPECT_FALSE(hold_tracker(a, "sim#7", "server a"));
+  EXPECT_EQ(stored_holds(a, "sim").at(0).holder, "server a");
+}
+
 // A pipeline's step waits for the steps it comes after, whichever worker asks: claimed once
 // they have ended, whatever their outcome.
 TEST_F(Study, AJobIsNotClaimedBeforeItsPrerequisitesHaveEnded) {
@@ -380,8 +424,10 @@ TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
   // `second` runs in this process, alive: it stays running, its heartbeat renewed.
   EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
   EXPECT_EQ(find_job(db, second)->status, "running");
-  // Its worker, on another host, stops beating: past the lease it is queued again, and it fails
-  // after max attempts.
+  // Its worker, on another host (alive: on PostgreSQL a connection of it holds its presence
+  // lock), stops beating: past the lease it is queued again, and it fails after max attempts.
+  Database elsewhere = Database::open(url);
+  elsewhere.lock_shared("worker elsewhere b00t 4242 77");
   const auto beat_from_elsewhere = [&](std::int64_t age_ms) {
     const std::int64_t now = std::chrono::duration_cast<std::chrono::milliseconds>(
                                  std::chrono::system_clock::now().time_since_epoch())
@@ -411,6 +457,24 @@ TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
   EXPECT_EQ(job_table_names(db, first), std::vector<std::string>{"validation"});
   EXPECT_EQ(find_job_table(db, first, "validation"), "a,b\n1,2\n");
   EXPECT_FALSE(find_job_table(db, first, "other").has_value());
+}
+
+// On PostgreSQL a worker's death is seen at once, before its lease ends: every connection of a
+// worker that claimed a job holds its presence lock ("worker " + the process), and when none
+// does, its jobs go back to the queue.
+TEST_F(Study, OnPostgresTheJobOfAWorkerWhoseConnectionsAreAllGoneIsQueuedAgainAtOnce) {
+  if (db.engine() != Engine::postgresql) GTEST_SKIP() << "SQLite: by the lease only";
+  const Id id = insert_job(db, pca_job());
+  auto worker = std::make_unique<Database>(Database::open(url));
+  ASSERT_EQ(claim_job(*worker)->id, id);  // holds this process's presence lock
+  const std::string name = "elsewhere b00t 4242 77";
+  db.execute("UPDATE jobs SET worker = '" + name + "' WHERE id = " + std::to_string(id));
+  worker->lock_shared("worker " + name);
+  EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
+  EXPECT_EQ(find_job(db, id)->status, "running");
+  worker.reset();  // its process is killed: its connection ends, the lease is still fresh
+  EXPECT_EQ(requeue_abandoned_jobs(db, 2), 1);
+  EXPECT_EQ(find_job(db, id)->status, "queued");
 }
 
 TEST_F(Study, SamplesRoundTripExactlyAcrossChunks) {

@@ -12,6 +12,8 @@
 #include <handlab/server/acquisition/session_acquisition.h>
 #include <handlab/server/acquisition/simulated_tracker.h>
 #include <handlab/server/acquisition/sources.h>
+#include <handlab/storage/trackers.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -27,7 +29,8 @@ namespace handlab::server::acquisition {
 using nlohmann::json;
 namespace fs = std::filesystem;
 
-// A tracker in use: its feed, for one session at a time.
+// A tracker in use: its feed, for one session at a time. It holds the tracker on the database
+// against other servers (PostgreSQL) while it lives.
 struct SessionAcquisition::Slot {
   std::string name;
   std::string config_text;
@@ -35,7 +38,43 @@ struct SessionAcquisition::Slot {
   double rate_hz = 0;
   std::shared_ptr<NetworkSource> network;  // kind network: where POSTed frames go
   std::unique_ptr<Feed> feed;
+  storage::Database* holder_db = nullptr;  // holds `key` on it
+  std::string key;
+
+  Slot() = default;
+  Slot(const Slot&) = delete;
+  Slot& operator=(const Slot&) = delete;
+  ~Slot() {
+    feed.reset();  // the device is let go before the hold
+    if (holder_db) try {
+        storage::release_tracker(*holder_db, key);
+      } catch (const std::exception& e) {  // the connection's end lets it go
+        std::cerr << "handlab: release tracker '" << key << "': " << e.what() << "\n";
+      }
+  }
 };
+
+namespace {
+
+// A tracker's key in slots_ and on the database: a simulated tracker has one per session.
+std::string slot_key(const std::string& name, const json& config, storage::Id session) {
+  return config.at("kind") == "simulated" ? name + "#" + std::to_string(session) : name;
+}
+
+// "handlab on HOST (pid N)", or "handlab serve on HOST:PORT (pid N)".
+std::string holder_name(int port) {
+  char host[256] = {};
+  ::gethostname(host, sizeof host - 1);
+  return std::string(port > 0 ? "handlab serve on " : "handlab on ") + host +
+         (port > 0 ? ":" + std::to_string(port) : "") + " (pid " + std::to_string(::getpid()) + ")";
+}
+
+api::Conflict held_elsewhere(const std::string& name, const storage::TrackerHold& h) {
+  return api::Conflict("tracker '" + name + "' is in use by " + h.holder + " since " + h.since +
+                       ": record there, or disconnect it there first");
+}
+
+}  // namespace
 
 // A trial being recorded.
 struct SessionAcquisition::Run {
@@ -318,7 +357,13 @@ void check_free_space(const std::string& db_path, const api::TrialRequest& r,
 SessionAcquisition::SessionAcquisition(std::string db_path, AcquisitionOptions options)
     : db_path_(std::move(db_path)),
       options_(options),
-      db_(std::make_unique<storage::Database>(storage::Database::open(db_path_))) {}
+      db_(std::make_unique<storage::Database>(storage::Database::open(db_path_))),
+      holder_(holder_name(0)) {}
+
+void SessionAcquisition::serving_at(int port) {
+  std::lock_guard lock(mutex_);
+  holder_ = holder_name(port);
+}
 
 SessionAcquisition::~SessionAcquisition() {
   {
@@ -370,7 +415,7 @@ SessionAcquisition::Slot& SessionAcquisition::slot_for(const std::string& name, 
   if (!row) throw api::NotFound("no tracker '" + name + "' is configured (GET /api/v1/trackers)");
   const json config = json::parse(row->config);
   const bool per_session = config.at("kind") == "simulated";
-  const std::string key = per_session ? name + "#" + std::to_string(session) : name;
+  const std::string key = slot_key(name, config, session);
   auto& slot = slots_[key];
   if (slot && slot->session != session && recording(slot->session))
     throw api::Conflict("tracker '" + name + "' is recording for session " +
@@ -384,7 +429,11 @@ SessionAcquisition::Slot& SessionAcquisition::slot_for(const std::string& name, 
     fresh->name = name;
     fresh->config_text = row->config;
     fresh->rate_hz = rate_hz;
+    fresh->key = key;
     try {
+      if (const auto other = storage::hold_tracker(*db_, key, holder_))
+        throw held_elsewhere(name, *other);
+      fresh->holder_db = db_.get();
       fresh->feed = make_feed(name, config, session, rate_hz, db_path_, options_.tracker_idle,
                               fresh->network);
     } catch (...) {
@@ -442,6 +491,10 @@ api::TrackerInfo SessionAcquisition::info(const std::string& name, const std::st
   i.name = name;
   i.config = json::parse(config);
   i.state = "idle";
+  for (const auto& h : storage::stored_holds(*db_, name))
+    if (!slots_.contains(h.key))
+      if (auto other = storage::tracker_held_elsewhere(*db_, h.key))
+        i.held_elsewhere.push_back(std::move(*other));
   for (const auto& [key, slot] : slots_) {
     if (slot->name != name) continue;
     if (i.session != 0 && !recording(slot->session)) continue;  // prefer the one recording
@@ -673,6 +726,14 @@ std::unique_ptr<api::LiveStream> SessionAcquisition::subscribe(storage::Id sessi
   for (const auto& [id, l] : lives_) open += l->hub.subscribers();
   if (open >= options_.max_subscribers)
     throw api::Unavailable("too many live streams (" + std::to_string(open) + ")");
+  // Its frames come from its tracker: another server's, they are there.
+  if (const auto s = storage::find_session(*db_, session))
+    if (const auto row = storage::find_tracker(*db_, s->tracker)) {
+      const std::string key = slot_key(row->name, json::parse(row->config), session);
+      if (!slots_.contains(key))
+        if (const auto other = storage::tracker_held_elsewhere(*db_, key))
+          throw held_elsewhere(row->name, *other);
+    }
   return live(session)->hub.subscribe();
 }
 

@@ -4,6 +4,7 @@
 #include <handlab/analysis/simulator.h>
 #include <handlab/api/tracker.h>
 #include <handlab/storage/study.h>
+#include <handlab/storage/trackers.h>
 
 #include <chrono>
 #include <cstdint>
@@ -56,6 +57,8 @@ struct TrackerInfo {
   std::string error;        // the last connection error, if any
   storage::Id session = 0;  // the session it is attached to; 0 for none
   TrackerStatus status;     // counters since the tracker was connected
+  // Other servers on the database using it (a simulated tracker: one hold per session).
+  std::vector<storage::TrackerHold> held_elsewhere;
 };
 
 // One subscriber of a session's live stream: Server-Sent-Events text, one event at a time.

@@ -95,6 +95,16 @@ class Database {
   bool keep_reserve(std::uint64_t bytes = kReserveBytes) const;
   bool release_reserve() const;
 
+  // A lock of `name` across every process on the database, held by this connection until
+  // unlock() or the connection ends: a process that dies lets go at once (PostgreSQL's advisory
+  // locks). try_lock takes it alone, or is false when another connection holds it; lock_shared
+  // takes it beside other sharers, waiting for one that holds it alone (StorageError busy after
+  // the busy timeout). Taking a lock held already does nothing. SQLite (one host's file) has no
+  // locks: always granted there.
+  bool try_lock(std::string_view name);
+  void lock_shared(std::string_view name);
+  void unlock(std::string_view name);
+
   // Runs SQL without parameters or results (for tools, and tests that damage rows on purpose).
   void execute(const std::string& sql);
   // True while a transaction is open on this connection.

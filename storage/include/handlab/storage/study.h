@@ -209,17 +209,6 @@ struct StoredFrames {
 };
 StoredFrames stored_frames(Database& db, Id trial_id);
 
-// ---- trackers: named configurations a session records from ----
-struct TrackerRow {
-  std::string name;
-  std::string config;  // JSON, schemas/tracker.schema.json
-  std::string updated_at;
-};
-void upsert_tracker(Database& db, const TrackerRow& t);  // sets updated_at
-std::optional<TrackerRow> find_tracker(Database& db, const std::string& name);
-std::vector<TrackerRow> list_trackers(Database& db);
-bool delete_tracker(Database& db, const std::string& name);
-
 // ---- analysis jobs ----
 struct Job {
   Id id = 0;

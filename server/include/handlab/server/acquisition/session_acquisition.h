@@ -57,6 +57,9 @@ class SessionAcquisition final : public api::Acquisition {
   nlohmann::json run_state(storage::Id session) override;
 
   void close_streams();  // ends every live stream (server shutdown)
+  // Other servers on the database, asked for a tracker this one holds, name it "handlab serve on
+  // HOST:PORT (pid N)" once it serves at PORT (before, "handlab on HOST (pid N)").
+  void serving_at(int port);
 
  private:
   struct Slot;
@@ -75,8 +78,9 @@ class SessionAcquisition final : public api::Acquisition {
 
   std::string db_path_;
   AcquisitionOptions options_;
-  std::mutex mutex_;  // guards everything below
-  std::unique_ptr<storage::Database> db_;
+  std::mutex mutex_;                       // guards everything below
+  std::unique_ptr<storage::Database> db_;  // holds the trackers of slots_ (on PostgreSQL)
+  std::string holder_;
   std::map<std::string, std::unique_ptr<Slot>> slots_;  // by tracker name (+ "#session")
   std::map<storage::Id, std::unique_ptr<Run>> runs_;
   std::map<storage::Id, api::RecorderState> ended_;  // the last trial of a swept run
