@@ -26,9 +26,10 @@ add_library(handlab_server
   src/acquisition/record_command.cpp
   src/acquisition/session_acquisition.cpp
   src/acquisition/session_runner.cpp
-  src/http.cpp)
+  src/http.cpp
+  src/http_connection.cpp)
 target_include_directories(handlab_server PUBLIC include)
-target_link_libraries(handlab_server PUBLIC handlab_liberty_codec handlab_api handlab_storage handlab_analysis PRIVATE PkgConfig::HTTPLIB PkgConfig::LIBUSB
+target_link_libraries(handlab_server PUBLIC handlab_liberty_codec handlab_api handlab_storage handlab_analysis PRIVATE PkgConfig::HTTPLIB OpenSSL::SSL PkgConfig::LIBUSB
                       handlab_warnings)
 target_compile_definitions(handlab_server PRIVATE
                            HANDLAB_DEFAULT_WEB_DIR="${CMAKE_SOURCE_DIR}/web")

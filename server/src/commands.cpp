@@ -31,7 +31,7 @@ int version(std::span<char* const> argv, std::ostream& out, std::ostream&) {
 constexpr const char* kServeUsage =
     R"(usage: handlab serve [--db PATH] [--port N] [--bind ADDR] [--web DIR] [--threads N] [--max-body-mb N]
                     [--max-connections N] [--display-hz HZ] [--job-workers N] [--no-worker]
-                    [--min-free-mb N]
+                    [--min-free-mb N] [--tls-cert FILE --tls-key FILE]
 
 Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pages.
 
@@ -50,17 +50,20 @@ Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pag
   --max-body-mb N  largest request body accepted, in MiB (default 512; larger get 413)
   --min-free-mb N  free space kept on the database's disk: a trial that would leave less is
                  refused with 409 (default 64)
+  --tls-cert FILE  serve HTTPS (TLS 1.2 or later) with this PEM certificate chain
+  --tls-key FILE   and this PEM private key (both or neither)
 
 Every /api route but /api/v1/version needs a bearer token (handlab token create).
-Prints "listening on http://ADDR:PORT" once it accepts connections; stops cleanly on
+Prints "listening on http://ADDR:PORT" (https:// with TLS) once it accepts connections; stops cleanly on
 SIGINT or SIGTERM.
 )";
 
 int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
-  const Args a = parse_args(argv,
-                            {"--db", "--port", "--bind", "--web", "--threads", "--max-body-mb",
-                             "--max-connections", "--display-hz", "--job-workers", "--min-free-mb"},
-                            {"--no-worker"});
+  const Args a = parse_args(
+      argv,
+      {"--db", "--port", "--bind", "--web", "--threads", "--max-body-mb", "--max-connections",
+       "--display-hz", "--job-workers", "--min-free-mb", "--tls-cert", "--tls-key"},
+      {"--no-worker"});
   if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
   HttpConfig config;
   config.bind = a.get("--bind", config.bind);
@@ -88,6 +91,11 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   if (min_free_mb < 0 || min_free_mb > 1 << 20)
     throw UsageError("--min-free-mb must be 0..1048576");
   config.min_free_bytes = static_cast<std::uint64_t>(min_free_mb) << 20;
+  config.tls_cert = a.get("--tls-cert", "");
+  config.tls_key = a.get("--tls-key", "");
+  if (config.tls_cert.empty() != config.tls_key.empty())
+    throw UsageError("--tls-cert and --tls-key go together");
+  const std::string scheme = config.tls_cert.empty() ? "http" : "https";
   if (const fs::path dir = fs::path(config.db_path).parent_path();
       !storage::is_postgres_url(config.db_path) && !dir.empty())
     fs::create_directories(dir);
@@ -106,7 +114,7 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
     sigwait(&signals, &sig);
     server.stop();
   });
-  out << "listening on http://" << config.bind << ":" << server.port() << " (database "
+  out << "listening on " << scheme << "://" << config.bind << ":" << server.port() << " (database "
       << storage::without_password(config.db_path) << ")" << std::endl;
   try {  // A database without tokens: a one-time admin login, shown here only.
     storage::Database db = storage::Database::open(config.db_path);
@@ -115,7 +123,7 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
                          : config.bind == "::"    ? "::1"
                                                   : config.bind;
       if (host.find(':') != std::string::npos) host = "[" + host + "]";  // IPv6
-      out << "first run: log in as admin at http://" << host << ":" << server.port()
+      out << "first run: log in as admin at " << scheme << "://" << host << ":" << server.port()
           << "/#login=" << *code << " (once, within an hour; more with handlab token create)"
           << std::endl;
     }

@@ -7,8 +7,6 @@
 #include <handlab/storage/database.h>
 #include <handlab/storage/study.h>
 #include <httplib.h>
-#include <netdb.h>
-#include <poll.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -29,11 +27,13 @@
 #include <system_error>
 #include <thread>
 
+#include "http_connection.h"
+
 namespace handlab::server {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-constexpr std::size_t kMaxHeaderBytes = 64u << 10;  // a request's line and headers together
+using detail::Clock;
+using detail::Connection;
 constexpr auto kHandlerPatience = std::chrono::seconds(10);  // for a free handler, then 503
 
 // This thread's connection to `path` (for the recorder's callbacks; requests use their slot's).
@@ -50,158 +50,6 @@ std::string media_type(const std::string& content_type) {
   std::transform(t.begin(), t.end(), t.begin(), ::tolower);
   return t;
 }
-
-// Waits until `fd` is ready for `events` or `deadline` passes: false unless ready. Looks every
-// 100 ms whether the server is stopping (its listening socket closed), so that no connection
-// holds up a stop.
-bool wait_for(int fd, short events, Clock::time_point deadline, const std::atomic<int>& listener) {
-  while (listener != INVALID_SOCKET) {
-    const auto left =
-        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
-    if (left <= 0) return false;
-    pollfd p{fd, events, 0};
-    const int n = ::poll(&p, 1, static_cast<int>(std::min<long long>(left, 100)));
-    if (n > 0) return true;  // ready, or an error the next read or write reports
-    if (n < 0 && errno != EINTR) return false;
-  }
-  return false;
-}
-
-void address_of(int fd, bool peer, std::string& ip, int& port) {
-  sockaddr_storage a{};
-  socklen_t length = sizeof a;
-  auto* sa = reinterpret_cast<sockaddr*>(&a);
-  if ((peer ? ::getpeername(fd, sa, &length) : ::getsockname(fd, sa, &length)) != 0) return;
-  char host[NI_MAXHOST], service[NI_MAXSERV];
-  if (::getnameinfo(sa, length, host, sizeof host, service, sizeof service,
-                    NI_NUMERICHOST | NI_NUMERICSERV) == 0) {
-    ip = host;
-    port = std::atoi(service);
-  }
-}
-
-// One client connection, read and written with the limits cpp-httplib 0.11.4 lacks: a total
-// deadline and a size cap for each request's line and headers (it reads them a byte at a time
-// into an unbounded line), a timeout on every later read and write, and waits that end when the
-// server stops. It also carries what the request was admitted to before its body is read.
-class Connection final : public httplib::Stream {
- public:
-  struct Limits {
-    std::chrono::milliseconds headers;  // for a request's line and headers, in total
-    std::chrono::milliseconds read, write;
-  };
-  // Decided from a request's line and headers (Impl::admit).
-  struct Admission {
-    std::optional<api::Response> refusal;  // answered without reading the body
-    std::size_t body_limit = 0;            // bytes of body its route reads
-    bool body_pending = false;             // a body to read, not yet read whole
-  };
-
-  Connection(int fd, const Limits& limits, const std::atomic<int>& listener)
-      : fd_(fd), limits_(limits), listener_(listener) {}
-
-  // The connection on this thread (its requests are handled where they are read).
-  static Connection*& current() {
-    thread_local Connection* connection = nullptr;
-    return connection;
-  }
-
-  // Waits up to `idle` for the next request and starts the deadline of its headers.
-  bool next_request(std::chrono::milliseconds idle) {
-    if (pos_ == length_ && !wait_for(fd_, POLLIN, Clock::now() + idle, listener_)) return false;
-    in_headers_ = true;
-    header_bytes_ = 0;
-    headers_deadline_ = Clock::now() + limits_.headers;
-    return true;
-  }
-  // The request's headers are in: what is read from here on is its body.
-  void headers_read(httplib::Request& request) {
-    in_headers_ = false;
-    request_ = &request;
-    admission = {};
-    body_bytes_ = 0;
-  }
-  // More of a body came than it may take on the wire: its limit twice over (chunk framing, a
-  // compression that grew it) and 64 KiB. Its reads then fail, so that no part of httplib's
-  // reading of it (a chunk-size line that never ends) grows without bound.
-  bool body_over_cap() const { return body_bytes_ > 2 * admission.body_limit + (64u << 10); }
-  // Ends the connection after this answer, which says so: the request's body is left unread
-  // (in all or in part), and what follows it cannot be taken for the next request.
-  void close_after_answer() {
-    closing_ = true;
-    request_->headers.erase("Connection");  // httplib announces what the request asked for
-    request_->headers.emplace("Connection", "close");
-  }
-  bool closing() const { return closing_; }
-  // Reads and drops, for a moment, what the client still sends of a body left unread: closing
-  // with it unread would reset the connection, and the client could lose the answer.
-  void linger() {
-    ::shutdown(fd_, SHUT_WR);
-    const auto until = Clock::now() + std::chrono::seconds(1);
-    std::array<char, 16384> sink;
-    while (wait_for(fd_, POLLIN, until, listener_) &&
-           ::recv(fd_, sink.data(), sink.size(), 0) > 0) {
-    }
-  }
-
-  Admission admission;
-
-  bool is_readable() const override {
-    return pos_ < length_ || wait_for(fd_, POLLIN, read_deadline(), listener_);
-  }
-  bool is_writable() const override {
-    return wait_for(fd_, POLLOUT, Clock::now() + limits_.write, listener_);
-  }
-  ssize_t read(char* ptr, size_t size) override {
-    if (pos_ == length_) {
-      if (!wait_for(fd_, POLLIN, read_deadline(), listener_)) return -1;
-      const ssize_t n = ::recv(fd_, buffer_.data(), buffer_.size(), 0);
-      if (n <= 0) return n < 0 ? -1 : 0;
-      pos_ = 0;
-      length_ = static_cast<std::size_t>(n);
-    }
-    size = std::min(size, length_ - pos_);
-    if (in_headers_ ? (header_bytes_ += size) > kMaxHeaderBytes
-                    : (body_bytes_ += size, body_over_cap()))
-      return -1;
-    std::memcpy(ptr, buffer_.data() + pos_, size);
-    pos_ += size;
-    return static_cast<ssize_t>(size);
-  }
-  // All of it (httplib writes headers and bodies in one call each).
-  ssize_t write(const char* ptr, size_t size) override {
-    for (std::size_t sent = 0; sent < size;) {
-      if (!is_writable()) return -1;
-      const ssize_t n = ::send(fd_, ptr + sent, size - sent, MSG_NOSIGNAL | MSG_DONTWAIT);
-      if (n < 0 && errno != EAGAIN && errno != EINTR) return -1;
-      if (n > 0) sent += static_cast<std::size_t>(n);
-    }
-    return static_cast<ssize_t>(size);
-  }
-  void get_remote_ip_and_port(std::string& ip, int& port) const override {
-    address_of(fd_, true, ip, port);
-  }
-  void get_local_ip_and_port(std::string& ip, int& port) const override {
-    address_of(fd_, false, ip, port);
-  }
-  socket_t socket() const override { return fd_; }
-
- private:
-  Clock::time_point read_deadline() const {
-    return in_headers_ ? headers_deadline_ : Clock::now() + limits_.read;
-  }
-
-  int fd_;
-  Limits limits_;
-  const std::atomic<int>& listener_;
-  std::array<char, 4096> buffer_{};
-  std::size_t pos_ = 0, length_ = 0;
-  bool in_headers_ = false;
-  std::size_t header_bytes_ = 0, body_bytes_ = 0;
-  Clock::time_point headers_deadline_;
-  httplib::Request* request_ = nullptr;
-  bool closing_ = false;
-};
 
 void send(httplib::Response& res, const api::Response& r) {
   // A body left unread (a route that refused before reading it, or stopped at a bad line): what
@@ -370,6 +218,7 @@ class Server final : public httplib::Server {
   std::function<void(httplib::Request&, Connection&)> on_headers;
   // Called once the request is answered.
   std::function<void()> on_answered;
+  std::optional<detail::TlsContext> tls;  // HTTPS when set
 
   // httplib listens with a backlog of 5: a burst of connections beyond that waits for the
   // client's SYN to be sent again (a second or more). Linux takes a new backlog from listen().
@@ -388,10 +237,10 @@ class Server final : public httplib::Server {
     Connection connection(sock,
                           {header_timeout, std::chrono::seconds(read_timeout_sec_),
                            std::chrono::seconds(write_timeout_sec_)},
-                          svr_sock_);
+                          svr_sock_, tls ? tls->get() : nullptr);
     Connection::current() = &connection;
-    bool ok = true;
-    for (std::size_t n = 1; n <= keep_alive_max_count_; ++n) {
+    bool ok = connection.start();
+    for (std::size_t n = 1; ok && n <= keep_alive_max_count_; ++n) {
       if (!connection.next_request(std::chrono::seconds(keep_alive_timeout_sec_))) break;
       bool closed = false;
       ok = process_request(connection, n == keep_alive_max_count_, closed,
@@ -597,6 +446,7 @@ struct HttpServer::Impl {
     const auto max_connections = static_cast<std::size_t>(config.max_connections);
     http.new_task_queue = [max_connections] { return new ConnectionThreads(max_connections); };
     http.header_timeout = std::chrono::seconds(config.header_timeout_s);
+    if (!config.tls_cert.empty()) http.tls.emplace(config.tls_cert, config.tls_key);
     http.on_headers = [this](httplib::Request& req, Connection& c) { admit(req, c); };
     http.on_answered = [this] { handlers.release(); };
     http.set_pre_routing_handler([](const httplib::Request&, httplib::Response& res) {

@@ -581,5 +581,75 @@ TEST(Http, ServeCommandStartsAnswersAndStopsOnSigterm) {
   EXPECT_EQ(serve.stop(), 0);
 }
 
+// Issue 18 item 4: HTTPS between sites, with the server's certificate and key (PEM). A client
+// that trusts the certificate is answered, bodies both ways; plain HTTP on that port is told to
+// use https://, and a connection that never says hello is ended after the headers' deadline.
+TEST(Http, ServesHttpsWithItsCertificateAndEndsASilentHandshake) {
+  test::TempDir dir;
+  HttpConfig config = config_with_tokens(dir);
+  config.tls_cert = test::data_path("tls/localhost.crt").string();
+  config.tls_key = test::data_path("tls/localhost.key").string();
+  config.header_timeout_s = 1;
+  test::RunningServer s(config);
+  httplib::SSLClient c("127.0.0.1", s.port());
+  c.set_ca_cert_path(config.tls_cert.c_str());
+  c.enable_server_certificate_verification(true);
+  const auto health = c.Get("/healthz");
+  ASSERT_TRUE(health) << httplib::to_string(health.error());
+  EXPECT_EQ(health->status, 200);
+  const httplib::Headers auth{{"Authorization", std::string("Bearer ") + kAdminSecret}};
+  const std::string notes(10000, 'n');  // more than a read's buffer
+  const auto created =
+      c.Post("/api/v1/participants", auth, R"({"code": "P01", "notes": ")" + notes + R"("})",
+             "application/json");
+  ASSERT_TRUE(created);
+  ASSERT_EQ(created->status, 201) << created->body;
+  const auto read = c.Get("/api/v1/participants", auth);
+  ASSERT_TRUE(read);
+  EXPECT_EQ(nlohmann::json::parse(read->body).at("items")[0].at("notes"), notes);
+  const auto document = c.Get("/api/v1/openapi.json");  // many TLS records
+  ASSERT_TRUE(document);
+  EXPECT_GT(document->body.size(), 100000u);
+  EXPECT_EQ(nlohmann::json::parse(document->body).at("openapi"), "3.1.0");
+
+  httplib::Client plain("127.0.0.1", s.port());
+  const auto refused = plain.Get("/healthz");
+  ASSERT_TRUE(refused);
+  EXPECT_EQ(refused->status, 400);
+  EXPECT_EQ(refused->body, "this server speaks HTTPS: use https://\n");
+
+  const int fd = connect_to(s.port());  // says nothing
+  ASSERT_GE(fd, 0);
+  const auto since = std::chrono::steady_clock::now();
+  char byte;
+  EXPECT_LE(::recv(fd, &byte, 1, 0), 0);
+  EXPECT_LT(std::chrono::steady_clock::now() - since, std::chrono::seconds(5));
+  ::close(fd);
+  EXPECT_EQ(c.Get("/healthz")->status, 200);  // still serving
+}
+
+TEST(Http, AMissingCertificateOrAKeyThatIsNotOneIsRefusedByName) {
+  test::TempDir dir;
+  HttpConfig config = config_for(dir);
+  config.tls_cert = (dir / "none.crt").string();
+  config.tls_key = test::data_path("tls/localhost.key").string();
+  try {
+    HttpServer server(config);
+    FAIL() << "served";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("--tls-cert " + config.tls_cert), std::string::npos)
+        << e.what();
+  }
+  config.tls_cert = test::data_path("tls/localhost.crt").string();
+  config.tls_key = config.tls_cert;  // a certificate, not a key
+  try {
+    HttpServer server(config);
+    FAIL() << "served";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("--tls-key " + config.tls_key), std::string::npos)
+        << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace handlab::server

@@ -1,6 +1,6 @@
 #pragma once
-// The HTTP server: api::Router behind cpp-httplib. http.cpp is the one file that includes
-// httplib.h.
+// The HTTP server: api::Router behind cpp-httplib. http.cpp and its connections
+// (http_connection.cpp) are the files that include httplib.h.
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -19,9 +19,10 @@ struct HttpConfig {
   std::string web_dir;        // static files served at /, empty for none
   std::size_t max_body_bytes = 512u << 20;   // larger request bodies get 413
   std::uint64_t min_free_bytes = 64u << 20;  // kept free on the database's disk beside a trial
+  std::string tls_cert, tls_key;             // PEM files: HTTPS when set (both, or neither)
 };
 
-// Serves the REST API (/api/v1, /healthz) and the static web pages.
+// Serves the REST API (/api/v1, /healthz) and the static web pages, over HTTP or HTTPS.
 class HttpServer {
  public:
   // Opens (and migrates) the database once, seeds the default protocol. Throws StorageError.
