@@ -1,12 +1,13 @@
 // Many Liberty trackers recording at once on this machine: N emulators (240 Hz × 16 stations,
 // each on its own pseudo-terminal, or with --usb each a Liberty HS on USB that umockdev emulates,
 // read through libusb) read by N real drivers through their feeds, N recorders writing 100 ms
-// chunks into one SQLite database. For N = 1, 2, 4, … it reports dropped frames, the CPU time per
-// frame of the host side (the emulators' own threads excluded: the pty emulators', or umockdev's
-// that answers the USB ioctls), the latency from the emulator's write of a frame (USB: the
-// completion of the URB that holds its last byte) to the commit of the chunk that holds it, and
+// chunks into one SQLite database (or, with --db, the PostgreSQL database of that URL: run two
+// benches on one URL at once for two servers). For N = 1, 2, 4, … it reports dropped frames, the
+// CPU time per frame of the host side (the emulators' own threads excluded: the pty emulators', or
+// umockdev's that answers the USB ioctls), the latency from the emulator's write of a frame (USB:
+// the completion of the URB that holds its last byte) to the commit of the chunk that holds it, and
 // the store latency: from the host's receipt of a chunk's last frame to its commit.
-//   acquisition_bench [--seconds S] [--max N] [--counts 1,4,16] [--usb]
+//   acquisition_bench [--seconds S] [--max N] [--counts 1,4,16] [--usb] [--db postgresql://…]
 // prints one JSON object per N, until frames drop. --usb runs under umockdev's preload library.
 #include <handlab/server/acquisition/emulator_port.h>
 #include <handlab/server/acquisition/feed.h>
@@ -14,6 +15,7 @@
 #include <handlab/server/acquisition/recorder.h>
 #include <pthread.h>
 #include <sys/resource.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -85,20 +87,26 @@ struct Outcome {
   std::uint64_t resyncs = 0;
   double host_cpu_us_per_frame = 0, p50_ms = 0, p99_ms = 0, max_ms = 0;
   double store_p50_ms = 0, store_p99_ms = 0;
+  // Frames committed once every trial had started (a second after the last one's row): the
+  // steady state, without the storm of N connections and trial rows made in the same instant.
+  double steady_p99_ms = 0;
   double empty_reaps_per_frame = 0;  // USB: libusb's polls that found nothing (umockdev's spin)
 };
 
-Outcome run(int n, double seconds, const std::filesystem::path& dir, bool usb) {
-  const auto db_path = (dir / ("bench-" + std::to_string(n) + ".sqlite")).string();
-  std::filesystem::remove(db_path);
+Outcome run(int n, double seconds, const std::filesystem::path& dir, bool usb,
+            const std::string& url) {
+  const auto file = (dir / ("bench-" + std::to_string(n) + ".sqlite")).string();
+  const std::string db_path = url.empty() ? file : url;
+  std::filesystem::remove(file);
   storage::Id session = 0;
   {
     storage::Database db = storage::Database::open(db_path);
-    storage::Participant p;
-    p.code = "B01";
+    storage::Participant p;  // a new one on a database kept from run to run
+    p.code = "B" + std::to_string(n) + "-" + std::to_string(::getpid()) + "-" +
+             std::to_string(ns(Clock::now()));
     storage::Session s;
     s.participant_id = storage::insert_participant(db, p);
-    s.protocol_id = storage::insert_protocol(db, {0, "bench", 1, "{}", ""});
+    s.protocol_id = storage::insert_protocol(db, {0, p.code, 1, "{}", ""});
     session = storage::insert_session(db, s);
   }
   const std::size_t capacity = static_cast<std::size_t>((seconds + 30) * 240);
@@ -158,6 +166,8 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir, bool usb) {
   const double cpu0 = process_cpu_s();
   std::vector<std::vector<double>> latencies(static_cast<std::size_t>(n)),
       stores(static_cast<std::size_t>(n));
+  std::vector<std::vector<std::int64_t>> committed_at(static_cast<std::size_t>(n));  // per frame
+  std::atomic<std::int64_t> last_start{0};
   std::vector<server::acquisition::TrialResult> results(static_cast<std::size_t>(n));
   std::vector<std::thread> recorders;
   std::mutex failure_mutex;
@@ -169,6 +179,7 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir, bool usb) {
         Tracker& t = *trackers[static_cast<std::size_t>(i)];
         auto& lat = latencies[static_cast<std::size_t>(i)];
         auto& store = stores[static_cast<std::size_t>(i)];
+        auto& at = committed_at[static_cast<std::size_t>(i)];
         storage::Database db = storage::Database::open(db_path);
         const auto queue = t.feed->attach();
         server::acquisition::RecorderOptions o;
@@ -177,14 +188,20 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir, bool usb) {
           store.push_back((static_cast<double>(now) * 1e-9 - c.host_time.back()) * 1e3);
           for (const std::uint32_t counter : c.frame_counter)
             if (counter < t.written.size() &&
-                t.written[counter].load(std::memory_order_relaxed) > 0)
+                t.written[counter].load(std::memory_order_relaxed) > 0) {
               lat.push_back(
                   static_cast<double>(now - t.written[counter].load(std::memory_order_relaxed)) *
                   1e-6);
+              at.push_back(now);
+            }
         };
         server::acquisition::TrialRecorder recorder(db, *queue, o);
         results[static_cast<std::size_t>(i)] =
-            recorder.record({session, "P1", i + 1, seconds, 240.0, "bench"});
+            recorder.record({session, "P1", i + 1, seconds, 240.0, "bench"}, [&](storage::Id) {
+              const std::int64_t now = ns(Clock::now());
+              for (std::int64_t seen = last_start; seen < now;)
+                if (last_start.compare_exchange_weak(seen, now)) break;
+            });
         t.feed->detach(queue);
       } catch (const std::exception& e) {
         std::lock_guard lock(failure_mutex);
@@ -203,8 +220,11 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir, bool usb) {
   Outcome out;
   out.trackers = n;
   out.failed = failed;
-  std::vector<double> all, all_stores;
+  std::vector<double> all, all_stores, steady;
   for (int i = 0; i < n; ++i) {
+    const auto u = static_cast<std::size_t>(i);
+    for (std::size_t k = 0; k < latencies[u].size(); ++k)
+      if (committed_at[u][k] > last_start + 1'000'000'000) steady.push_back(latencies[u][k]);
     const auto& r = results[static_cast<std::size_t>(i)];
     out.frames += r.frames;
     out.expected += static_cast<std::int64_t>(std::llround(seconds * 240));
@@ -217,6 +237,7 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir, bool usb) {
   }
   std::sort(all.begin(), all.end());
   std::sort(all_stores.begin(), all_stores.end());
+  std::sort(steady.begin(), steady.end());
   const auto pct = [](const std::vector<double>& v, double p) {
     return v.empty() ? 0.0 : v[static_cast<std::size_t>(p * static_cast<double>(v.size() - 1))];
   };
@@ -224,6 +245,7 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir, bool usb) {
   out.p99_ms = pct(all, 0.99);
   out.store_p50_ms = pct(all_stores, 0.5);
   out.store_p99_ms = pct(all_stores, 0.99);
+  out.steady_p99_ms = pct(steady, 0.99);
   out.max_ms = all.empty() ? 0.0 : all.back();
   if (out.frames > 0)
     out.empty_reaps_per_frame =
@@ -238,9 +260,9 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir, bool usb) {
       t->emulator.join();
     }
   }
-  std::filesystem::remove(db_path);
-  std::filesystem::remove(db_path + "-wal");
-  std::filesystem::remove(db_path + "-shm");
+  std::filesystem::remove(file);
+  std::filesystem::remove(file + "-wal");
+  std::filesystem::remove(file + "-shm");
   return out;
 }
 
@@ -250,6 +272,7 @@ int main(int argc, char** argv) {
   double seconds = 5;
   int max = 64;
   bool usb = false;
+  std::string url;
   std::vector<int> counts{1, 2, 4, 8, 16, 24, 32, 48, 64, 96, 128};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -261,6 +284,7 @@ int main(int argc, char** argv) {
     const std::string value = argv[++i];
     if (a == "--seconds") seconds = std::stod(value);
     if (a == "--max") max = std::stoi(value);
+    if (a == "--db") url = value;
     if (a == "--counts") {
       counts.clear();
       for (std::size_t at = 0; at < value.size(); at = value.find(',', at) + 1) {
@@ -278,15 +302,16 @@ int main(int argc, char** argv) {
   const auto dir = std::filesystem::temp_directory_path();
   for (int n : counts) {
     if (n > max) break;
-    const Outcome o = run(n, seconds, dir, usb);
-    std::cout << "{\"transport\": \"" << (usb ? "usb" : "pty") << "\", \"trackers\": " << o.trackers
+    const Outcome o = run(n, seconds, dir, usb, url);
+    std::cout << "{\"transport\": \"" << (usb ? "usb" : "pty") << "\", \"database\": \""
+              << (url.empty() ? "sqlite" : "postgresql") << "\", \"trackers\": " << o.trackers
               << ", \"frames\": " << o.frames << ", \"expected\": " << o.expected
               << ", \"dropped\": " << o.dropped << ", \"failed\": " << o.failed
               << ", \"resyncs\": " << o.resyncs
               << ", \"host_cpu_us_per_frame\": " << o.host_cpu_us_per_frame
               << ", \"latency_ms\": {\"p50\": " << o.p50_ms << ", \"p99\": " << o.p99_ms
-              << ", \"max\": " << o.max_ms << "}, \"store_ms\": {\"p50\": " << o.store_p50_ms
-              << ", \"p99\": " << o.store_p99_ms
+              << ", \"steady_p99\": " << o.steady_p99_ms << ", \"max\": " << o.max_ms
+              << "}, \"store_ms\": {\"p50\": " << o.store_p50_ms << ", \"p99\": " << o.store_p99_ms
               << "}, \"empty_reaps_per_frame\": " << o.empty_reaps_per_frame << "}" << std::endl;
     if (o.failed > 0 || o.dropped > 0 || o.frames < o.expected) break;
   }

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <map>
 #include <mutex>
 #include <utility>
@@ -65,9 +66,18 @@ std::optional<std::int64_t> Statement::opt_int64(int col) const {
 // ThreadSanitizer does not see (pthread_mutex_clocklock), so it reported every turn as a race.
 class WriterTurn {
  public:
+  // In the order asked (first come, first served: a writer that comes back often, as group
+  // commit's, is not passed over by many others waiting once each); false after `timeout`.
   bool take(std::chrono::milliseconds timeout) {
     std::unique_lock lock(mutex_);
-    if (!free_.wait_for(lock, timeout, [this] { return !held_; })) return false;
+    const std::uint64_t ticket = next_++;
+    waiting_.push_back(ticket);
+    if (!free_.wait_for(lock, timeout, [&] { return !held_ && waiting_.front() == ticket; })) {
+      std::erase(waiting_, ticket);
+      free_.notify_all();  // the next in line may be another now
+      return false;
+    }
+    waiting_.pop_front();
     held_ = true;
     return true;
   }
@@ -76,13 +86,15 @@ class WriterTurn {
       std::lock_guard lock(mutex_);
       held_ = false;
     }
-    free_.notify_one();
+    free_.notify_all();  // the first in line takes it
   }
 
  private:
   std::mutex mutex_;
   std::condition_variable free_;
   bool held_ = false;
+  std::uint64_t next_ = 0;
+  std::deque<std::uint64_t> waiting_;
 };
 
 }  // namespace detail
@@ -213,14 +225,15 @@ bool Database::healthy() const noexcept {
   }
 }
 
-Transaction::Transaction(Database& db)
+Transaction::Transaction(Database& db, Writers writers)
     : db_(&db),
-      turn_(writer_turn(db.connection())),
+      alone_(writers == Writers::one_at_a_time || db.engine() == Engine::sqlite),
+      turn_(alone_ ? writer_turn(db.connection()) : nullptr),
       // Not had within the busy timeout (e.g. this thread holds another connection's
       // transaction on the same file): the engine's own waiting decides.
-      has_turn_(turn_->take(std::chrono::milliseconds(detail::kBusyTimeoutMs))) {
+      has_turn_(alone_ && turn_->take(std::chrono::milliseconds(detail::kBusyTimeoutMs))) {
   try {
-    db.connection().begin_write();
+    db.connection().begin_write(alone_);
   } catch (...) {
     release_turn();
     throw;

@@ -4,6 +4,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <vector>
 
 #include "sql.h"
@@ -25,6 +26,11 @@ struct Group {
   std::condition_variable changed;
   std::vector<Pending*> pending;  // handed in, not yet taken by a writer
   bool writing = false;
+  // PostgreSQL: the connection every writer of the group stores through (the writer's turn
+  // makes it exclusive), so that one server process, its statements prepared and its caches
+  // warm, does the writing, not each caller's in turn: 64 trackers starting at once made 64
+  // cold ones stall the first seconds' commits by up to a second.
+  std::optional<Database> writer;
 };
 
 std::shared_ptr<Group> group_of(Database& db) {
@@ -36,26 +42,45 @@ std::shared_ptr<Group> group_of(Database& db) {
   auto& slot = groups[key];
   auto group = slot.lock();
   if (!group) slot = group = std::make_shared<Group>();
+  db.group() = group;  // kept while a connection of the group lives
   return group;
+}
+
+// Each chunk in a transaction of its own (PostgreSQL, after its batch failed).
+void write_one_by_one(Database& db, const std::vector<Pending*>& batch) {
+  for (Pending* p : batch) try {
+      Transaction tx(db, Transaction::Writers::alongside);
+      append_samples(db, p->trial_id, p->chunk);
+      tx.commit();
+    } catch (...) {
+      p->error = std::current_exception();
+    }
 }
 
 // Stores, in one transaction on `db`, every chunk pending once the transaction has begun (so
 // what comes in while it waits for another process's writer goes in too), and marks them done.
+// Whatever one chunk's fault (a constraint, its trial deleted, memory), only that chunk fails,
+// unless the error ended the whole transaction (disk full, I/O): then every chunk of it fails.
+// On SQLite each chunk has a savepoint (in-process, nearly free); on PostgreSQL, where each is
+// a round trip, the batch goes without and, if it fails, each chunk is tried again alone.
 // Called and returns with `lock` held.
 void write_pending(Database& db, Group& g, std::unique_lock<std::mutex>& lock) {
   std::vector<Pending*> batch;
   std::exception_ptr failed;  // what failed the whole transaction
+  const bool savepoints = db.engine() == Engine::sqlite;
   lock.unlock();
   try {
-    Transaction tx(db);
+    // New rows only, of trials no one else writes samples of: beside other writers.
+    Transaction tx(db, Transaction::Writers::alongside);
     lock.lock();
     batch.swap(g.pending);
     lock.unlock();
-    // Each chunk in a savepoint of its own: whatever one chunk's fault (a constraint, its trial
-    // deleted, memory), only its own rows are backed out, unless the error ended the whole
-    // transaction (disk full, I/O): then every chunk of it is lost.
     const auto exec = [&](const char* sql) { db.connection().exec(sql, sql); };
     for (Pending* p : batch) {
+      if (!savepoints) {
+        append_samples(db, p->trial_id, p->chunk);
+        continue;
+      }
       exec("SAVEPOINT chunk");
       try {
         append_samples(db, p->trial_id, p->chunk);
@@ -70,6 +95,10 @@ void write_pending(Database& db, Group& g, std::unique_lock<std::mutex>& lock) {
     tx.commit();
   } catch (...) {
     failed = std::current_exception();
+  }
+  if (failed && !savepoints && !batch.empty()) {
+    write_one_by_one(db, batch);
+    failed = nullptr;
   }
   lock.lock();
   if (batch.empty()) batch.swap(g.pending);  // the transaction never began
@@ -89,7 +118,17 @@ void commit_samples(Database& db, Id trial_id, const SampleChunk& chunk) {
   g->changed.wait(lock, [&] { return me.done || !g->writing; });
   if (!me.done) {  // no one is writing: this caller stores what is pending, its own chunk too
     g->writing = true;
-    write_pending(db, *g, lock);
+    if (const std::string url = db.connection().url(); !url.empty() && !g->writer) {
+      lock.unlock();  // the others hand in meanwhile
+      std::optional<Database> opened;
+      try {
+        opened = Database::open(url);
+      } catch (const StorageError&) {  // then through the caller's own, and again next time
+      }
+      lock.lock();
+      g->writer = std::move(opened);
+    }
+    write_pending(g->writer ? *g->writer : db, *g, lock);
     g->writing = false;
     g->changed.notify_all();
   }

@@ -217,9 +217,11 @@ class PostgresConnection final : public Connection {
     return s == PQTRANS_INTRANS || s == PQTRANS_INERROR || s == PQTRANS_ACTIVE;
   }
   std::string key() const override { return "postgresql " + url_; }
-  void begin_write() override {
+  std::string url() const override { return url_; }
+  void begin_write(bool alone) override {
     exec("BEGIN", "begin transaction");
     transaction_ = true;
+    if (!alone) return;
     try {
       exec("SELECT pg_advisory_xact_lock(" + std::to_string(kWriteLock) + ")",
            "begin transaction: wait for the other writers");

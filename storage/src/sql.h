@@ -73,9 +73,12 @@ class Connection {
   // What names the database of this connection within this process: its file or connection
   // string, or for an in-memory database the connection itself.
   virtual std::string key() const = 0;
+  // The URL to open another connection to the same database (PostgreSQL); "" for none.
+  virtual std::string url() const { return ""; }
   // Begins a write transaction that waits for every other writer to this database (SQLite:
-  // BEGIN IMMEDIATE; PostgreSQL: a transaction-scoped advisory lock).
-  virtual void begin_write() = 0;
+  // BEGIN IMMEDIATE; PostgreSQL: a transaction-scoped advisory lock), or, `alone` false, only for
+  // those of the rows it writes (PostgreSQL; SQLite has one writer at a time whatever).
+  virtual void begin_write(bool alone) = 0;
   // Ends the transaction begin_write began. commit() throws when it could not commit (the
   // transaction is then rolled back); rollback() never throws.
   virtual void commit() = 0;

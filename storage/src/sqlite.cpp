@@ -105,7 +105,7 @@ class SqliteConnection final : public Connection {
     return file && *file ? std::string(file)
                          : "memory " + std::to_string(reinterpret_cast<std::uintptr_t>(db_));
   }
-  void begin_write() override { exec("BEGIN IMMEDIATE", "begin transaction"); }
+  void begin_write(bool) override { exec("BEGIN IMMEDIATE", "begin transaction"); }
   void commit() override {
     try {
       exec("COMMIT", "commit");

@@ -581,7 +581,11 @@ void append_samples(Database& db, Id trial_id, const SampleChunk& c) {
   else
     s.bind_blob(8, as_blob(c.positions));
   s.run();
-  db.statement("UPDATE trials SET heartbeat_ms = ?2 WHERE id = ?1 AND status = 'recording'")
+  // Once a second at most: a row rewritten with every chunk is work (and, on PostgreSQL, a new
+  // row version) for nothing, since a heartbeat counts as stale after minutes.
+  db.statement(
+        "UPDATE trials SET heartbeat_ms = ?2 WHERE id = ?1 AND status = 'recording' AND "
+        "(heartbeat_ms IS NULL OR heartbeat_ms + 1000 < ?2)")
       .bind(1, trial_id)
       .bind(2, unix_ms())
       .run();

@@ -117,11 +117,14 @@ class Database {
   std::int64_t changes() const;
   // The SQLite connection (for tests that look at the file's rows); nullptr on PostgreSQL.
   sqlite3* handle() const;
+  // Internal to this module: what group commit keeps for this connection while it lives.
+  std::shared_ptr<void>& group() const { return group_; }
 
  private:
   explicit Database(std::unique_ptr<detail::Connection> db);
   std::unique_ptr<detail::Connection> db_;
   mutable std::map<std::string, std::unique_ptr<detail::Statement>, std::less<>> statements_;
+  mutable std::shared_ptr<void> group_;
 };
 
 // A write transaction that rolls back on scope exit unless committed: BEGIN IMMEDIATE on
@@ -133,7 +136,11 @@ class Database {
 // going to whoever polls first, and refuse after the busy timeout under many writers.
 class Transaction {
  public:
-  explicit Transaction(Database& db);
+  // alongside: on PostgreSQL, a transaction that waits only for the writers of the rows it
+  // writes (row locks, constraints), not for every other (as appends of new rows that nothing
+  // reads back before they are committed); on SQLite the same as one_at_a_time.
+  enum class Writers { one_at_a_time, alongside };
+  explicit Transaction(Database& db, Writers writers = Writers::one_at_a_time);
   ~Transaction();
   Transaction(const Transaction&) = delete;
   Transaction& operator=(const Transaction&) = delete;
@@ -142,6 +149,7 @@ class Transaction {
  private:
   void release_turn() noexcept;
   Database* db_;
+  bool alone_;
   std::shared_ptr<detail::WriterTurn> turn_;
   bool has_turn_;
 };
