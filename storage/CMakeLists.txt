@@ -8,7 +8,8 @@ set(HANDLAB_MIGRATIONS migrations/0001_meta.sql migrations/0002_study.sql
     migrations/0013_trial_review.sql migrations/0014_movement_pictures.sql
     migrations/0015_trial_events.sql migrations/0016_job_documents.sql
     migrations/0017_job_prerequisites.sql migrations/0018_job_leases.sql
-    migrations/0019_tracker_holders.sql migrations/0020_raw_sample_storage.sql)
+    migrations/0019_tracker_holders.sql migrations/0020_raw_sample_storage.sql
+    migrations/0021_job_notifications.sql)
 set(migrations_cpp ${CMAKE_CURRENT_BINARY_DIR}/migrations.cpp)
 add_custom_command(
   OUTPUT ${migrations_cpp}

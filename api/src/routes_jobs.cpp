@@ -312,9 +312,12 @@ void Router::add_job_routes() {
          r.headers.emplace_back("Cache-Control", "no-store");
          // The producer runs on this handler thread: the thread's connection stays valid.
          storage::Database* db = &c.db;
-         r.stream = [db, id](const Chunk& write) {
+         r.stream = [db, id, jobs = jobs_](const Chunk& write) {
            std::string last;
-           for (int tick = 1;; ++tick) {
+           auto quiet_until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+           for (;;) {
+             // Read after taking the count: a change from here on ends the wait below at once.
+             const std::uint64_t seen = jobs ? jobs->changes_heard() : 0;
              const auto j = storage::find_job(*db, id);
              if (!j) return;
              const json e{
@@ -326,8 +329,14 @@ void Router::add_job_routes() {
                write("event: end\ndata: " + text + "\n\n");
                return;
              }
-             if (tick % 25 == 0 && !write(": keep-alive\n\n")) return;  // a gone client ends it
-             std::this_thread::sleep_for(std::chrono::milliseconds(200));
+             if (std::chrono::steady_clock::now() >= quiet_until) {  // a gone client ends it
+               if (!write(": keep-alive\n\n")) return;
+               quiet_until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+             }
+             if (jobs)
+               jobs->wait_for_change(seen, std::chrono::seconds(1));
+             else
+               std::this_thread::sleep_for(std::chrono::milliseconds(200));
            }
          };
          return r;

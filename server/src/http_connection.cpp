@@ -60,6 +60,7 @@ TlsContext::TlsContext(const std::string& cert_file, const std::string& key_file
     : ctx_(SSL_CTX_new(TLS_server_method()), &SSL_CTX_free) {
   if (!ctx_) throw std::runtime_error("TLS: " + openssl_error());
   SSL_CTX_set_min_proto_version(ctx_.get(), TLS1_2_VERSION);
+  SSL_CTX_set_options(ctx_.get(), SSL_OP_NO_RENEGOTIATION);
   SSL_CTX_set_mode(ctx_.get(), SSL_MODE_ENABLE_PARTIAL_WRITE | SSL_MODE_ACCEPT_MOVING_WRITE_BUFFER);
   if (SSL_CTX_use_certificate_chain_file(ctx_.get(), cert_file.c_str()) != 1)
     throw std::runtime_error("--tls-cert " + cert_file + ": " + openssl_error());
@@ -74,7 +75,11 @@ TlsContext::TlsContext(const std::string& cert_file, const std::string& key_file
 }
 
 Connection::Connection(int fd, const Limits& limits, const std::atomic<int>& listener, SSL_CTX* tls)
-    : fd_(fd), limits_(limits), listener_(listener), ssl_(tls ? SSL_new(tls) : nullptr) {}
+    : fd_(fd),
+      limits_(limits),
+      listener_(listener),
+      tls_(tls != nullptr),
+      ssl_(tls ? SSL_new(tls) : nullptr) {}
 
 Connection::~Connection() { SSL_free(ssl_); }
 
@@ -84,7 +89,8 @@ Connection*& Connection::current() {
 }
 
 bool Connection::start() {
-  if (!ssl_) return true;
+  if (!tls_) return true;
+  if (!ssl_) return false;
   // Non-blocking, so that no SSL call waits beyond a deadline: wait_for_tls does the waiting.
   if (::fcntl(fd_, F_SETFL, ::fcntl(fd_, F_GETFL) | O_NONBLOCK) != 0 || SSL_set_fd(ssl_, fd_) != 1)
     return false;
@@ -98,6 +104,7 @@ bool Connection::start() {
         "HTTP/1.1 400 Bad Request\r\nContent-Type: text/plain\r\nContent-Length: " +
         std::to_string(kText.size()) + "\r\nConnection: close\r\n\r\n" + std::string(kText);
     ::send(fd_, answer.data(), answer.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+    drain();  // its request unread, a close would reset the connection and lose the answer
     return false;
   }
   for (;;) {
@@ -114,8 +121,9 @@ bool Connection::wait_for_tls(int result, Clock::time_point deadline) const {
       return wait_for(fd_, POLLIN, deadline, listener_);
     case SSL_ERROR_WANT_WRITE:
       return wait_for(fd_, POLLOUT, deadline, listener_);
-    default:  // the peer closed, or a protocol error
+    default:  // the peer closed, or a protocol error: no close_notify after it
       ERR_clear_error();
+      tls_failed_ = true;
       return false;
   }
 }
@@ -142,7 +150,11 @@ void Connection::close_after_answer() {
 }
 
 void Connection::linger() {
-  if (ssl_) SSL_shutdown(ssl_);  // its close_notify, sent if it can be at once
+  if (ssl_ && !tls_failed_) SSL_shutdown(ssl_);  // its close_notify, sent if it can be at once
+  drain();
+}
+
+void Connection::drain() {
   ::shutdown(fd_, SHUT_WR);
   const auto until = Clock::now() + std::chrono::seconds(1);
   std::array<char, 16384> sink;
@@ -162,7 +174,7 @@ ssize_t Connection::read(char* ptr, size_t size) {
   if (pos_ == length_) {
     ssize_t n = 0;
     if (ssl_) {
-      for (;;) {
+      for (const auto deadline = read_deadline();;) {
         ERR_clear_error();
         const int r = SSL_read(ssl_, buffer_.data(), static_cast<int>(buffer_.size()));
         if (r > 0) {
@@ -170,7 +182,7 @@ ssize_t Connection::read(char* ptr, size_t size) {
           break;
         }
         if (SSL_get_error(ssl_, r) == SSL_ERROR_ZERO_RETURN) return 0;  // close_notify
-        if (!wait_for_tls(r, read_deadline())) return -1;
+        if (!wait_for_tls(r, deadline)) return -1;
       }
     } else {
       if (!wait_for(fd_, POLLIN, read_deadline(), listener_)) return -1;
@@ -190,15 +202,18 @@ ssize_t Connection::read(char* ptr, size_t size) {
 }
 
 ssize_t Connection::write(const char* ptr, size_t size) {
+  auto deadline = Clock::now() + limits_.write;  // renewed by progress only
   for (std::size_t sent = 0; sent < size;) {
     if (ssl_) {
       ERR_clear_error();
       const int r = SSL_write(ssl_, ptr + sent,
                               static_cast<int>(std::min<std::size_t>(size - sent, INT_MAX)));
-      if (r > 0)
+      if (r > 0) {
         sent += static_cast<std::size_t>(r);
-      else if (!wait_for_tls(r, Clock::now() + limits_.write))
+        deadline = Clock::now() + limits_.write;
+      } else if (!wait_for_tls(r, deadline)) {
         return -1;
+      }
       continue;
     }
     if (!is_writable()) return -1;

@@ -90,11 +90,15 @@ class Connection final : public httplib::Stream {
   bool buffered() const { return pos_ < length_ || (ssl_ && SSL_pending(ssl_) > 0); }
   // Waits for what an SSL call that returned `result` wants; false on an error or the deadline.
   bool wait_for_tls(int result, Clock::time_point deadline) const;
+  // Ends sending and reads and drops what comes for up to a second.
+  void drain();
 
   int fd_;
   Limits limits_;
   const std::atomic<int>& listener_;
+  bool tls_;
   SSL* ssl_ = nullptr;
+  mutable bool tls_failed_ = false;  // a fatal TLS error: no close_notify
   std::array<char, 4096> buffer_{};
   std::size_t pos_ = 0, length_ = 0;
   bool in_headers_ = false;

@@ -119,6 +119,7 @@ std::optional<Job> claim_job(Database& db, const std::vector<std::string>& types
 }
 
 void renew_job_leases(Database& db) {
+  db.lock_shared(presence_lock(this_process()));
   db.statement("UPDATE jobs SET heartbeat_ms = ?2 WHERE status = 'running' AND worker = ?1")
       .bind(1, this_process())
       .bind(2, unix_ms())
@@ -140,16 +141,15 @@ int requeue_abandoned_jobs(Database& db, int max_attempts) {
     while (s.step())
       if (process_gone(s.opt_text(2), s.opt_int64(3), kJobLeaseMs))
         gone.push_back({s.int64(0), static_cast<int>(s.int64(1)), s.opt_int64(3)});
-      else if (db.engine() == Engine::postgresql && s.opt_text(2) != this_process())
+      else if (db.engine() == Engine::postgresql && s.opt_text(2) != this_process() &&
+               s.opt_int64(3) && unix_ms() - *s.opt_int64(3) > 2 * kJobHeartbeatMs)
         check.push_back({{s.int64(0), static_cast<int>(s.int64(1)), s.opt_int64(3)}, s.text(2)});
   }
-  // A worker none of whose connections holds its presence lock has died: its job goes at once,
-  // not when its lease expires.
+  // A worker two beats late none of whose connections holds its presence lock has died: its
+  // job goes then, not when its lease expires (a worker whose connection was lost for a moment
+  // has beaten again by then).
   for (const auto& [job, worker] : check)
-    if (db.try_lock(presence_lock(worker))) {
-      db.unlock(presence_lock(worker));
-      gone.push_back(job);
-    }
+    if (!db.lock_held_elsewhere(presence_lock(worker))) gone.push_back(job);
   int requeued = 0;
   for (const Running& r : gone) {
     // Only if its heartbeat is still the one seen: a worker that renewed it meanwhile is alive.

@@ -199,8 +199,15 @@ std::int64_t lock_key(std::string_view name) {
 }  // namespace
 
 bool Database::try_lock(std::string_view name) { return db_->try_lock(lock_key(name)); }
+void Database::listen(std::string_view channel) { db_->listen(channel); }
+std::vector<std::string> Database::notifications(std::chrono::milliseconds timeout) {
+  return db_->notifications(timeout);
+}
 void Database::lock_shared(std::string_view name) { db_->lock_shared(lock_key(name)); }
 void Database::unlock(std::string_view name) { db_->unlock(lock_key(name)); }
+bool Database::lock_held_elsewhere(std::string_view name) {
+  return db_->lock_held_elsewhere(lock_key(name));
+}
 
 int Database::latest_schema_version() {
   const auto& all = detail::migrations();

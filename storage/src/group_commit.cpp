@@ -1,5 +1,6 @@
 #include <handlab/storage/group_commit.h>
 
+#include <chrono>
 #include <condition_variable>
 #include <map>
 #include <memory>
@@ -11,6 +12,8 @@
 
 namespace handlab::storage {
 namespace {
+
+using Clock = std::chrono::steady_clock;
 
 // A chunk handed in; it stays on its caller's stack until done.
 struct Pending {
@@ -31,6 +34,7 @@ struct Group {
   // warm, does the writing, not each caller's in turn: 64 trackers starting at once made 64
   // cold ones stall the first seconds' commits by up to a second.
   std::optional<Database> writer;
+  Clock::time_point writer_failed{};  // its last failed opening: tried again 10 s later
 };
 
 std::shared_ptr<Group> group_of(Database& db) {
@@ -44,6 +48,16 @@ std::shared_ptr<Group> group_of(Database& db) {
   if (!group) slot = group = std::make_shared<Group>();
   db.group() = group;  // kept while a connection of the group lives
   return group;
+}
+
+bool busy(const std::exception_ptr& error) {
+  try {
+    std::rethrow_exception(error);
+  } catch (const StorageError& e) {
+    return e.is_busy();
+  } catch (...) {
+    return false;
+  }
 }
 
 // Each chunk in a transaction of its own (PostgreSQL, after its batch failed).
@@ -96,7 +110,9 @@ void write_pending(Database& db, Group& g, std::unique_lock<std::mutex>& lock) {
   } catch (...) {
     failed = std::current_exception();
   }
-  if (failed && !savepoints && !batch.empty()) {
+  // One chunk's fault (a constraint): the others again, each alone. Busy or a lost connection
+  // fails them all at once, for their recorders to try again after their own patience.
+  if (failed && !savepoints && !batch.empty() && !busy(failed) && db.healthy()) {
     write_one_by_one(db, batch);
     failed = nullptr;
   }
@@ -118,15 +134,17 @@ void commit_samples(Database& db, Id trial_id, const SampleChunk& chunk) {
   g->changed.wait(lock, [&] { return me.done || !g->writing; });
   if (!me.done) {  // no one is writing: this caller stores what is pending, its own chunk too
     g->writing = true;
-    if (const std::string url = db.connection().url(); !url.empty() && !g->writer) {
+    if (const std::string url = db.connection().url();
+        !url.empty() && !g->writer && Clock::now() - g->writer_failed > std::chrono::seconds(10)) {
       lock.unlock();  // the others hand in meanwhile
       std::optional<Database> opened;
       try {
         opened = Database::open(url);
-      } catch (const StorageError&) {  // then through the caller's own, and again next time
+      } catch (const StorageError&) {  // then through the caller's own meanwhile
       }
       lock.lock();
       g->writer = std::move(opened);
+      if (!g->writer) g->writer_failed = Clock::now();
     }
     write_pending(g->writer ? *g->writer : db, *g, lock);
     g->writing = false;

@@ -2,6 +2,7 @@
 // parameters become `$N`, the migrations' types and functions are translated, writers take one
 // advisory lock (as SQLite's single writer), and errors are mapped to SQLite's codes by SQLSTATE.
 #include <libpq-fe.h>
+#include <poll.h>
 
 #include <array>
 #include <charconv>
@@ -12,6 +13,7 @@
 #include <map>
 #include <regex>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "sql.h"
@@ -308,6 +310,20 @@ class PostgresConnection final : public Connection {
     take_lock(key, true);
     locks_.emplace(key, true);
   }
+  bool lock_held_elsewhere(std::int64_t key) override {
+    reconnect_if_lost();
+    // A bigint key shows as its high half in classid, its low half in objid, objsubid 1.
+    const auto k = static_cast<std::uint64_t>(key);
+    const std::string sql =
+        "SELECT EXISTS (SELECT 1 FROM pg_locks WHERE locktype = 'advisory' AND granted AND "
+        "objsubid = 1 AND classid::bigint = " +
+        std::to_string(k >> 32) + " AND objid::bigint = " + std::to_string(k & 0xffffffffu) +
+        " AND pid <> pg_backend_pid() AND database = (SELECT oid FROM pg_database WHERE datname "
+        "= current_database()))";
+    const Result r(PQexec(conn_, sql.c_str()));
+    check(conn_, r, "look up a lock");
+    return *PQgetvalue(r.get(), 0, 0) == 't';
+  }
   void unlock(std::int64_t key) override {
     const auto it = locks_.find(key);
     if (it == locks_.end()) return;
@@ -318,6 +334,26 @@ class PostgresConnection final : public Connection {
           std::string(shared ? "SELECT pg_advisory_unlock_shared(" : "SELECT pg_advisory_unlock(") +
               std::to_string(key) + ")",
           "release a lock");
+  }
+
+  void listen(std::string_view channel) override {
+    exec("LISTEN " + std::string(channel), "listen for notifications");
+  }
+  std::vector<std::string> notifications(std::chrono::milliseconds timeout) override {
+    std::vector<std::string> out;
+    const auto take = [&] {
+      if (PQconsumeInput(conn_) != 1) fail(conn_, "PostgreSQL: read notifications", nullptr);
+      while (PGnotify* n = PQnotifies(conn_)) {
+        out.emplace_back(n->extra);
+        PQfreemem(n);
+      }
+    };
+    take();
+    if (!out.empty()) return out;
+    pollfd p{PQsocket(conn_), POLLIN, 0};
+    if (p.fd < 0) fail(conn_, "PostgreSQL: read notifications", nullptr);
+    if (::poll(&p, 1, static_cast<int>(timeout.count())) > 0) take();
+    return out;
   }
 
   PGconn* raw() const { return conn_; }
@@ -348,13 +384,15 @@ class PostgresConnection final : public Connection {
     if (PQstatus(conn_) != CONNECTION_OK) fail(conn_, "connect again to PostgreSQL", nullptr);
     ++generation_;
     set_up("connect again to PostgreSQL");
-    // The old session's locks went with it: taken again, unless another took one meanwhile.
-    std::erase_if(locks_, [this](const auto& lock) {
-      if (take_lock(lock.first, lock.second)) return false;
-      std::cerr << "handlab: PostgreSQL: a lock of the lost connection (" << lock.first
-                << ") was taken by another meanwhile\n";
-      return true;
-    });
+    // The old session's locks went with it: taken again, unless another took one meanwhile
+    // (each is in locks_ only once held again).
+    for (const auto& [key, shared] : std::exchange(locks_, {})) {
+      if (take_lock(key, shared))
+        locks_.emplace(key, shared);
+      else
+        std::cerr << "handlab: PostgreSQL: a lock of the lost connection (" << key
+                  << ") was taken by another meanwhile\n";
+    }
   }
   void set_changes(std::int64_t n) { changes_ = n; }
   // Exclusive: at once or false; shared: waits for an exclusive holder (lock_timeout).

@@ -99,6 +99,12 @@ class Connection {
   virtual bool try_lock(std::int64_t) { return true; }
   virtual void lock_shared(std::int64_t) {}
   virtual void unlock(std::int64_t) {}
+  // Whether another connection holds the lock (alone or shared), looked up without taking it.
+  virtual bool lock_held_elsewhere(std::int64_t) { return false; }
+  // PostgreSQL's LISTEN/NOTIFY: listen subscribes this connection to `channel`; notifications
+  // waits up to `timeout` for some and returns their payloads. SQLite has none: empty at once.
+  virtual void listen(std::string_view) {}
+  virtual std::vector<std::string> notifications(std::chrono::milliseconds) { return {}; }
   virtual sqlite3* sqlite() const { return nullptr; }
 };
 

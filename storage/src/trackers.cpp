@@ -53,20 +53,28 @@ std::optional<TrackerHold> hold_tracker(Database& db, const std::string& key,
                                         const std::string& holder) {
   if (db.engine() == Engine::sqlite) return std::nullopt;
   if (!db.try_lock(lock_name(key))) return stored_hold(db, key);
-  db.statement(
-        "INSERT INTO tracker_holders (tracker, holder, since) VALUES (?1, ?2, ?3) ON CONFLICT "
-        "(tracker) DO UPDATE SET holder = excluded.holder, since = excluded.since")
-      .bind(1, key)
-      .bind(2, holder)
-      .bind(3, now_utc())
-      .run();
+  try {
+    db.statement(
+          "INSERT INTO tracker_holders (tracker, holder, since) VALUES (?1, ?2, ?3) ON CONFLICT "
+          "(tracker) DO UPDATE SET holder = excluded.holder, since = excluded.since")
+        .bind(1, key)
+        .bind(2, holder)
+        .bind(3, now_utc())
+        .run();
+  } catch (...) {  // not held without its row
+    db.unlock(lock_name(key));
+    throw;
+  }
   return std::nullopt;
 }
 
-void release_tracker(Database& db, const std::string& key) {
+void release_tracker(Database& db, const std::string& key, const std::string& holder) {
   if (db.engine() == Engine::sqlite) return;
-  db.statement("DELETE FROM tracker_holders WHERE tracker = ?1").bind(1, key).run();
-  db.unlock(lock_name(key));
+  db.unlock(lock_name(key));  // first: a failure below leaves no hold behind
+  db.statement("DELETE FROM tracker_holders WHERE tracker = ?1 AND holder = ?2")
+      .bind(1, key)
+      .bind(2, holder)
+      .run();
 }
 
 std::vector<TrackerHold> stored_holds(Database& db, const std::string& tracker) {
@@ -78,10 +86,8 @@ std::vector<TrackerHold> stored_holds(Database& db, const std::string& tracker) 
 }
 
 std::optional<TrackerHold> tracker_held_elsewhere(Database& db, const std::string& key) {
-  if (db.engine() == Engine::sqlite) return std::nullopt;
-  if (!db.try_lock(lock_name(key))) return stored_hold(db, key);
-  db.unlock(lock_name(key));  // free: taken only to look
-  return std::nullopt;
+  if (db.engine() == Engine::sqlite || !db.lock_held_elsewhere(lock_name(key))) return std::nullopt;
+  return stored_hold(db, key);
 }
 
 }  // namespace handlab::storage

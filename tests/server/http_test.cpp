@@ -618,13 +618,17 @@ TEST(Http, ServesHttpsWithItsCertificateAndEndsASilentHandshake) {
   EXPECT_EQ(refused->status, 400);
   EXPECT_EQ(refused->body, "this server speaks HTTPS: use https://\n");
 
-  const int fd = connect_to(s.port());  // says nothing
-  ASSERT_GE(fd, 0);
-  const auto since = std::chrono::steady_clock::now();
-  char byte;
-  EXPECT_LE(::recv(fd, &byte, 1, 0), 0);
-  EXPECT_LT(std::chrono::steady_clock::now() - since, std::chrono::seconds(5));
-  ::close(fd);
+  // Silent from the start, or after the first bytes of a hello: ended within the deadline.
+  for (const std::string& said : {std::string(), std::string("\x16\x03\x01", 3)}) {
+    const int fd = connect_to(s.port());
+    ASSERT_GE(fd, 0);
+    ASSERT_EQ(::send(fd, said.data(), said.size(), 0), static_cast<ssize_t>(said.size()));
+    const auto since = std::chrono::steady_clock::now();
+    char byte;
+    EXPECT_LE(::recv(fd, &byte, 1, 0), 0);
+    EXPECT_LT(std::chrono::steady_clock::now() - since, std::chrono::seconds(5));
+    ::close(fd);
+  }
   EXPECT_EQ(c.Get("/healthz")->status, 200);  // still serving
 }
 

@@ -341,6 +341,14 @@ TEST(JobsWorkers, TwoServersShareTheStudyAndAKilledWorkersJobIsFinishedByAnother
   const auto status = [&](httplib::Client& c) {
     return nlohmann::json::parse(c.Get(url, auth)->body).at("status").get<std::string>();
   };
+  // Its progress streamed by a server that runs no jobs, from the workers' changes (on
+  // PostgreSQL told by the database as they commit), to the end.
+  std::string streamed;
+  std::jthread follow([&] {  // joined also when an assertion ends the test early
+    httplib::Client c("127.0.0.1", port_of(two.first_line()));
+    c.set_read_timeout(120, 0);
+    if (const auto events = c.Get(url + "/events", auth)) streamed = events->body;
+  });
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   EXPECT_EQ(status(b), "queued") << "no server runs jobs";
 
@@ -356,10 +364,18 @@ TEST(JobsWorkers, TwoServersShareTheStudyAndAKilledWorkersJobIsFinishedByAnother
     if (job.at("status") == "succeeded" || job.at("status") == "failed") break;
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
+  follow.join();
   ASSERT_EQ(job.at("status"), "succeeded") << job.dump().substr(0, 500);
   EXPECT_EQ(job.at("attempts"), 2);
   expect_reference_pca(job);
   EXPECT_EQ(nlohmann::json::parse(b.Get(url, auth)->body).at("result"), job.at("result"));
+  EXPECT_NE(streamed.find(R"("status":"queued")"), std::string::npos) << streamed;
+  EXPECT_NE(streamed.find(R"("status":"running")"), std::string::npos) << streamed;
+  EXPECT_NE(
+      streamed.find(
+          "event: end\ndata: {\"message\":\"done\",\"progress\":1.0,\"status\":\"succeeded\"}"),
+      std::string::npos)
+      << streamed;
 }
 
 }  // namespace

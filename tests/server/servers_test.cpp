@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 #include <string>
+#include <thread>
 
 #include "child_process.h"
 #include "test_data.h"
@@ -89,8 +90,12 @@ TEST(Servers, ATrackerIsHeldByOneServerAndTheOthersNameItUntilItLetsGoOrDies) {
 
   // A server that dies lets go with its connection.
   ASSERT_EQ(connect(*a, sessions[0])->status, 200);
-  a.reset();  // SIGKILL
-  const auto after = connect(b, sessions[1]);
+  a.reset();  // SIGKILL; its database session ends a moment later
+  auto after = connect(b, sessions[1]);
+  for (int i = 0; i < 100 && after->status == 409; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    after = connect(b, sessions[1]);
+  }
   EXPECT_EQ(after->status, 200) << after->body;
 }
 

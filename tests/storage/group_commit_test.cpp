@@ -56,6 +56,8 @@ class GroupCommit : public ::testing::Test {
   Outcome write_while_held(const std::vector<Id>& trials) {
     Database holder = Database::open(path);
     auto held = std::make_unique<Transaction>(holder);
+    // PostgreSQL's batches go beside other writers: held back by the rows they refer to.
+    if (holder.engine() == Engine::postgresql) holder.execute("SELECT id FROM trials FOR UPDATE");
     Outcome out;
     out.errors.resize(trials.size());
     std::atomic<int> commits = 0, ready = 0;

@@ -311,12 +311,15 @@ TEST(Trackers, AreHeldByOneConnectionAtATimeAndNameTheirHolder) {
   EXPECT_EQ(keys, (std::vector<std::string>{"sim#7 server b", "sim#8 server a"}));
   EXPECT_TRUE(stored_holds(a, "si").empty());
 
-  release_tracker(*b, "rig-a");
+  release_tracker(*b, "rig-a", "server b");
   EXPECT_FALSE(tracker_held_elsewhere(a, "rig-a"));
   EXPECT_FALSE(hold_tracker(a, "rig-a", "server a")) << "let go";
   EXPECT_EQ(tracker_held_elsewhere(*b, "rig-a")->holder, "server a");
 
   b.reset();  // its process gone: its connection's holds go with it, its rows stay
+  // (once its server process has ended, a moment after the connection closed)
+  for (int i = 0; i < 300 && tracker_held_elsewhere(a, "sim#7"); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   EXPECT_FALSE(tracker_held_elsewhere(a, "sim#7"));
   EXPECT_FALSE(hold_tracker(a, "sim#7", "server a"));
   EXPECT_EQ(stored_holds(a, "sim").at(0).holder, "server a");
@@ -459,22 +462,70 @@ TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
   EXPECT_FALSE(find_job_table(db, first, "other").has_value());
 }
 
-// On PostgreSQL a worker's death is seen at once, before its lease ends: every connection of a
-// worker that claimed a job holds its presence lock ("worker " + the process), and when none
-// does, its jobs go back to the queue.
-TEST_F(Study, OnPostgresTheJobOfAWorkerWhoseConnectionsAreAllGoneIsQueuedAgainAtOnce) {
+// On PostgreSQL a worker's death is seen two heartbeats late, before its lease ends: every
+// connection of a worker that claimed a job holds its presence lock ("worker " + the process), and
+// when none does, its jobs go back to the queue.
+TEST_F(Study, OnPostgresTheJobOfAWorkerWhoseConnectionsAreAllGoneIsQueuedAgainBeforeItsLease) {
   if (db.engine() != Engine::postgresql) GTEST_SKIP() << "SQLite: by the lease only";
   const Id id = insert_job(db, pca_job());
   auto worker = std::make_unique<Database>(Database::open(url));
   ASSERT_EQ(claim_job(*worker)->id, id);  // holds this process's presence lock
   const std::string name = "elsewhere b00t 4242 77";
-  db.execute("UPDATE jobs SET worker = '" + name + "' WHERE id = " + std::to_string(id));
+  const auto beat = [&](std::int64_t age_ms) {
+    const std::int64_t now = std::chrono::duration_cast<std::chrono::milliseconds>(
+                                 std::chrono::system_clock::now().time_since_epoch())
+                                 .count();
+    db.execute("UPDATE jobs SET worker = '" + name + "', heartbeat_ms = " +
+               std::to_string(now - age_ms) + " WHERE id = " + std::to_string(id));
+  };
   worker->lock_shared("worker " + name);
+  beat(3 * kJobHeartbeatMs);  // late, within its lease, its process there
   EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
   EXPECT_EQ(find_job(db, id)->status, "running");
-  worker.reset();  // its process is killed: its connection ends, the lease is still fresh
-  EXPECT_EQ(requeue_abandoned_jobs(db, 2), 1);
+  worker.reset();         // its process is killed: its connection ends
+  beat(kJobHeartbeatMs);  // one beat late: a connection lost for a moment, perhaps
+  EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
+  beat(3 * kJobHeartbeatMs);  // then gone, well before its lease ends
+  int requeued = 0;  // once its server process has ended, a moment after the connection closed
+  for (int i = 0; i < 300 && (requeued = requeue_abandoned_jobs(db, 2)) == 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  EXPECT_EQ(requeued, 1);
   EXPECT_EQ(find_job(db, id)->status, "queued");
+}
+
+// Issue 18: on PostgreSQL every server hears, as it commits, that a job's status, progress or
+// message changed (LISTEN/NOTIFY, the job's id), not that its heartbeat was renewed. SQLite
+// tells nothing, at once.
+TEST_F(Study, AJobsChangesAreToldToEveryListenerAsTheyCommit) {
+  Database listener = Database::open(url);
+  listener.listen(kJobChanges);
+  const Id id = insert_job(db, pca_job());
+  const auto heard = [&] {
+    std::vector<std::string> all;
+    for (const auto& n : listener.notifications(std::chrono::milliseconds(300))) all.push_back(n);
+    for (const auto& n : listener.notifications(std::chrono::milliseconds(0))) all.push_back(n);
+    return all;
+  };
+  if (db.engine() == Engine::sqlite) {
+    set_job_progress(db, id, 0.5, "half");
+    const auto since = std::chrono::steady_clock::now();
+    EXPECT_TRUE(listener.notifications(std::chrono::milliseconds(5000)).empty());
+    EXPECT_LT(std::chrono::steady_clock::now() - since, std::chrono::milliseconds(1000));
+    return;
+  }
+  EXPECT_TRUE(heard().empty()) << "a new job is not a change";
+  ASSERT_EQ(claim_job(db)->id, id);
+  EXPECT_EQ(heard(), std::vector<std::string>{std::to_string(id)});
+  {
+    Transaction tx(db);
+    set_job_progress(db, id, 0.5, "half");
+    EXPECT_TRUE(listener.notifications(std::chrono::milliseconds(200)).empty())
+        << "told before it commits";
+    tx.commit();
+  }
+  EXPECT_EQ(heard(), std::vector<std::string>{std::to_string(id)});
+  renew_job_leases(db);
+  EXPECT_TRUE(heard().empty()) << "a heartbeat alone";
 }
 
 TEST_F(Study, SamplesRoundTripExactlyAcrossChunks) {

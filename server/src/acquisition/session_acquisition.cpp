@@ -38,8 +38,8 @@ struct SessionAcquisition::Slot {
   double rate_hz = 0;
   std::shared_ptr<NetworkSource> network;  // kind network: where POSTed frames go
   std::unique_ptr<Feed> feed;
-  storage::Database* holder_db = nullptr;  // holds `key` on it
-  std::string key;
+  storage::Database* holder_db = nullptr;  // holds `key` on it, as `holder`
+  std::string key, holder;
 
   Slot() = default;
   Slot(const Slot&) = delete;
@@ -47,8 +47,8 @@ struct SessionAcquisition::Slot {
   ~Slot() {
     feed.reset();  // the device is let go before the hold
     if (holder_db) try {
-        storage::release_tracker(*holder_db, key);
-      } catch (const std::exception& e) {  // the connection's end lets it go
+        storage::release_tracker(*holder_db, key, holder);
+      } catch (const std::exception& e) {  // its row stays, named by the next holder's
         std::cerr << "handlab: release tracker '" << key << "': " << e.what() << "\n";
       }
   }
@@ -434,6 +434,7 @@ SessionAcquisition::Slot& SessionAcquisition::slot_for(const std::string& name, 
       if (const auto other = storage::hold_tracker(*db_, key, holder_))
         throw held_elsewhere(name, *other);
       fresh->holder_db = db_.get();
+      fresh->holder = holder_;
       fresh->feed = make_feed(name, config, session, rate_hz, db_path_, options_.tracker_idle,
                               fresh->network);
     } catch (...) {

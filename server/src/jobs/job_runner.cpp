@@ -25,6 +25,52 @@ JobRunner::~JobRunner() {
   wake_.notify_all();
   for (auto& w : workers_) w.join();
   leases_.join();
+  if (listener_.joinable()) listener_.join();
+}
+
+std::uint64_t JobRunner::changes_heard() {
+  std::lock_guard lock(changes_mutex_);
+  return heard_;
+}
+
+void JobRunner::heard() {
+  {
+    std::lock_guard lock(changes_mutex_);
+    ++heard_;
+  }
+  changed_.notify_all();
+}
+
+void JobRunner::wait_for_change(std::uint64_t seen, std::chrono::milliseconds timeout) {
+  if (storage::is_postgres_url(db_path_))
+    std::call_once(listening_, [this] { listener_ = std::thread([this] { listen(); }); });
+  std::unique_lock lock(changes_mutex_);
+  // Without the database's notifications, other processes' changes are looked for every 200 ms.
+  if (!hears_all_) timeout = std::min(timeout, std::chrono::milliseconds(200));
+  changed_.wait_for(lock, timeout, [&] { return heard_ != seen || stop_; });
+}
+
+void JobRunner::listen() {
+  std::optional<storage::Database> db;
+  while (!stop_) {
+    try {
+      if (!db) {
+        db = storage::Database::open(db_path_);
+        db->listen(storage::kJobChanges);
+        std::lock_guard lock(changes_mutex_);
+        hears_all_ = true;
+      }
+      if (!db->notifications(std::chrono::milliseconds(500)).empty()) heard();
+    } catch (const storage::StorageError& e) {  // lost: polled meanwhile, listened again
+      {
+        std::lock_guard lock(changes_mutex_);
+        hears_all_ = false;
+      }
+      if (db) std::cerr << "handlab: job notifications: " << e.what() << "; again in 1 s\n";
+      db.reset();
+      std::this_thread::sleep_for(std::chrono::seconds(1));
+    }
+  }
 }
 
 // At once (the jobs a stop left running), then at every heartbeat.
@@ -105,6 +151,7 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
     if (now - last_progress < std::chrono::milliseconds(200) && fraction < 1.0) return;
     last_progress = now;
     storage::set_job_progress(db, job.id, fraction, message);
+    heard();
   };
   try {
     const json inputs = json::parse(job.inputs);
@@ -160,6 +207,7 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
   }
   try {
     storage::finish_job(db, job);
+    heard();
   } catch (const storage::StorageError& e) {
     std::cerr << "handlab: job " << job.id << ": cannot store its end: " << e.what() << '\n';
   }

@@ -102,11 +102,18 @@ storage::Id queue_job(storage::Database& db, const std::string& type, const nloh
                       const std::vector<storage::Id>& sessions, std::optional<double> time_limit_s,
                       const std::string& actor, const std::string& detail);
 
-// Wakes the job workers (a job was queued or asked to stop). Implemented by server/.
+// Wakes the job workers (a job was queued or asked to stop), and tells of jobs that changed.
+// Implemented by server/.
 class JobScheduler {
  public:
   virtual ~JobScheduler() = default;
   virtual void notify() = 0;
+  // A count of the job changes heard (a status, progress or message): this process's, and on
+  // PostgreSQL every server's and worker's.
+  virtual std::uint64_t changes_heard() = 0;
+  // Returns once changes_heard() has passed `seen`, or after at most `timeout` (sooner when
+  // other processes' changes cannot be heard: the caller then looks at the database again).
+  virtual void wait_for_change(std::uint64_t seen, std::chrono::milliseconds timeout) = 0;
 };
 
 // Provenance of a result: inputs (trial ids or ids in the file), SHA-256 of their samples,

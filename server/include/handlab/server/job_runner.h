@@ -33,10 +33,14 @@ class JobRunner final : public api::JobScheduler {
   JobRunner& operator=(const JobRunner&) = delete;
 
   void notify() override;
+  std::uint64_t changes_heard() override;
+  void wait_for_change(std::uint64_t seen, std::chrono::milliseconds timeout) override;
 
  private:
   void work();
   void keep_leases();  // renews this process's heartbeat, queues abandoned jobs again
+  void listen();       // PostgreSQL: hears every process's job changes until stopped
+  void heard();        // a job changed
   void run(storage::Database& db, storage::Job job);
 
   std::string db_path_;
@@ -47,6 +51,14 @@ class JobRunner final : public api::JobScheduler {
   std::atomic<bool> stop_{false};
   std::vector<std::thread> workers_;
   std::thread leases_;
+  // Job changes heard, under changes_mutex_; the listener starts with the first wait on
+  // PostgreSQL, and hears_all_ is true while it listens.
+  std::mutex changes_mutex_;
+  std::condition_variable changed_;
+  std::uint64_t heard_ = 0;
+  bool hears_all_ = false;
+  std::once_flag listening_;
+  std::thread listener_;
 };
 
 }  // namespace handlab::server

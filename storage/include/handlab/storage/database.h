@@ -2,6 +2,7 @@
 // The store: SQLite (a file, the embedded default) or PostgreSQL (a postgresql:// URL, for
 // several servers and workers on one study). This module is the only code that holds SQL or
 // includes <sqlite3.h> or <libpq-fe.h>.
+#include <chrono>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -104,6 +105,15 @@ class Database {
   bool try_lock(std::string_view name);
   void lock_shared(std::string_view name);
   void unlock(std::string_view name);
+  // Whether another connection holds it (alone or shared), looked up without taking it: false
+  // on SQLite.
+  bool lock_held_elsewhere(std::string_view name);
+
+  // PostgreSQL's LISTEN/NOTIFY: listen() subscribes this connection to `channel`; notifications()
+  // waits up to `timeout` and returns the payloads that came meanwhile (or before). SQLite has
+  // none: empty at once. Throws StorageError when the connection is lost.
+  void listen(std::string_view channel);
+  std::vector<std::string> notifications(std::chrono::milliseconds timeout);
 
   // Runs SQL without parameters or results (for tools, and tests that damage rows on purpose).
   void execute(const std::string& sql);
@@ -129,11 +139,12 @@ class Database {
 
 // A write transaction that rolls back on scope exit unless committed: BEGIN IMMEDIATE on
 // SQLite; on PostgreSQL a transaction that first takes the database's write lock (an advisory
-// lock), so writers follow each other as on SQLite, whichever server or worker they are in.
-// Not nestable; commit() once. The destructor never throws. The write transactions of one process
-// on one database file first take turns (waiting at most the busy timeout), so they follow each
-// other at once: SQLite's busy handler would have them poll with sleeps of up to 100 ms, the lock
-// going to whoever polls first, and refuse after the busy timeout under many writers.
+// lock), so writers follow each other as on SQLite, whichever server or worker they are in
+// (unless Writers::alongside). Not nestable; commit() once. The destructor never throws. The
+// write transactions of one process on one database first take turns, in the order they asked
+// (waiting at most the busy timeout), so they follow each other at once: SQLite's busy handler
+// would have them poll with sleeps of up to 100 ms, the lock going to whoever polls first, and
+// refuse after the busy timeout under many writers.
 class Transaction {
  public:
   // alongside: on PostgreSQL, a transaction that waits only for the writers of the rows it

@@ -247,15 +247,20 @@ inline constexpr std::int64_t kJobHeartbeatMs = 5'000, kJobLeaseMs = 30'000;
 // The heartbeat of every job this process runs, renewed now.
 void renew_job_leases(Database& db);
 void set_job_progress(Database& db, Id id, double progress, const std::string& message);
+// The channel on which PostgreSQL tells, as it commits, of a change of a job's status, progress
+// or message (the payload: its id). Database::listen and notifications hear it.
+inline constexpr const char* kJobChanges = "handlab_jobs";
 // Ends a running job: succeeded (result, samples hash) or failed/cancelled (error).
 void finish_job(Database& db, const Job& j);
 // Asks a queued or running job to stop; a queued one is cancelled at once. False when the job
 // had already ended.
 bool request_job_cancel(Database& db, Id id);
 bool job_cancel_requested(Database& db, Id id);
-// Running jobs whose worker is gone (a process of this host that ended, or on another host one
-// whose heartbeat is older than the lease) go back to the queue, or fail once they were started
-// max_attempts times. Returns how many were queued again.
+// Running jobs whose worker is gone (a process of this host that ended; on PostgreSQL one two
+// heartbeats late none of whose connections holds its presence lock, the shared lock "worker " +
+// its process that claim_job and renew_job_leases take; else one whose heartbeat is older than
+// the lease) go back to the queue, or fail once they were started max_attempts times. Returns
+// how many were queued again.
 int requeue_abandoned_jobs(Database& db, int max_attempts);
 // A succeeded job of the same request on the same samples, if any (the newest).
 std::optional<Job> find_result(Database& db, const std::string& request_key,

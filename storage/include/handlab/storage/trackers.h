@@ -28,11 +28,12 @@ struct TrackerHold {
 // server's hold. SQLite's file is one host's: always taken, and nothing is stored.
 std::optional<TrackerHold> hold_tracker(Database& db, const std::string& key,
                                         const std::string& holder);
-void release_tracker(Database& db, const std::string& key);
+// Lets go of `key` and removes its row if `holder`'s.
+void release_tracker(Database& db, const std::string& key, const std::string& holder);
 // The holds stored of a tracker (name, or name#session), each as its holder stored it: held
 // now, or left by a server that died.
 std::vector<TrackerHold> stored_holds(Database& db, const std::string& tracker);
-// Another server's hold of `key`, if one is held now (a key this connection does not hold).
+// Another server's hold of `key`, if one is held now (looked up without taking it).
 std::optional<TrackerHold> tracker_held_elsewhere(Database& db, const std::string& key);
 
 }  // namespace handlab::storage
