@@ -31,8 +31,7 @@ struct Group {
   bool writing = false;
   // PostgreSQL: the connection every writer of the group stores through (the writer's turn
   // makes it exclusive), so that one server process, its statements prepared and its caches
-  // warm, does the writing, not each caller's in turn: 64 trackers starting at once made 64
-  // cold ones stall the first seconds' commits by up to a second.
+  // warm, does the writing, not each caller's cold one in turn.
   std::optional<Database> writer;
   Clock::time_point writer_failed{};  // its last failed opening: tried again 10 s later
 };
