@@ -53,7 +53,8 @@ Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pag
   --tls-cert FILE  serve HTTPS (TLS 1.2 or later) with this PEM certificate chain
   --tls-key FILE   and this PEM private key (both or neither)
 
-Every /api route but /api/v1/version needs a bearer token (handlab token create).
+Every /api route but /api/v1/version and /api/v1/openapi.json needs a bearer token (handlab
+token create).
 Prints "listening on http://ADDR:PORT" (https:// with TLS) once it accepts connections; stops cleanly on
 SIGINT or SIGTERM.
 )";

@@ -64,8 +64,12 @@ TlsContext::TlsContext(const std::string& cert_file, const std::string& key_file
   SSL_CTX_set_mode(ctx_.get(), SSL_MODE_ENABLE_PARTIAL_WRITE | SSL_MODE_ACCEPT_MOVING_WRITE_BUFFER);
   if (SSL_CTX_use_certificate_chain_file(ctx_.get(), cert_file.c_str()) != 1)
     throw std::runtime_error("--tls-cert " + cert_file + ": " + openssl_error());
+  // An encrypted key is refused, never asked for on the terminal (a service would hang there).
+  SSL_CTX_set_default_passwd_cb(ctx_.get(), [](char*, int, int, void*) { return 0; });
   if (SSL_CTX_use_PrivateKey_file(ctx_.get(), key_file.c_str(), SSL_FILETYPE_PEM) != 1)
-    throw std::runtime_error("--tls-key " + key_file + ": " + openssl_error());
+    throw std::runtime_error("--tls-key " + key_file +
+                             ": not the unencrypted PEM private key of --tls-cert " + cert_file +
+                             " (" + openssl_error() + ")");
   if (SSL_CTX_check_private_key(ctx_.get()) != 1)
     throw std::runtime_error("--tls-key " + key_file + " is not the key of --tls-cert " +
                              cert_file + ": " + openssl_error());

@@ -645,13 +645,18 @@ TEST(Http, AMissingCertificateOrAKeyThatIsNotOneIsRefusedByName) {
         << e.what();
   }
   config.tls_cert = test::data_path("tls/localhost.crt").string();
-  config.tls_key = config.tls_cert;  // a certificate, not a key
-  try {
-    HttpServer server(config);
-    FAIL() << "served";
-  } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("--tls-key " + config.tls_key), std::string::npos)
-        << e.what();
+  // A certificate, not a key; and an encrypted key, refused rather than asked for on a terminal.
+  for (const char* key : {"tls/localhost.crt", "tls/localhost.encrypted.key"}) {
+    config.tls_key = test::data_path(key).string();
+    try {
+      HttpServer server(config);
+      FAIL() << "served";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("--tls-key " + config.tls_key +
+                                           ": not the unencrypted PEM private key"),
+                std::string::npos)
+          << e.what();
+    }
   }
 }
 

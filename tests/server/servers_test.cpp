@@ -82,6 +82,11 @@ TEST(Servers, ATrackerIsHeldByOneServerAndTheOthersNameItUntilItLetsGoOrDies) {
       json::parse(a->client.Get("/api/v1/trackers/glove")->body).at("held_elsewhere").empty())
       << "its own hold is not elsewhere";
 
+  // Only its holder closes it.
+  const auto not_here = b.client.Post("/api/v1/trackers/glove/disconnect");
+  ASSERT_EQ(not_here->status, 409) << not_here->body;
+  EXPECT_NE(not_here->body.find(holder), std::string::npos) << not_here->body;
+
   // Let go: the other server takes it, and the first is refused in turn.
   ASSERT_EQ(a->client.Post("/api/v1/trackers/glove/disconnect")->status, 200);
   ASSERT_EQ(connect(b, sessions[1])->status, 200);

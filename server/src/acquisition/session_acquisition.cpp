@@ -554,9 +554,16 @@ api::TrackerInfo SessionAcquisition::connect(const std::string& name, storage::I
 void SessionAcquisition::disconnect(const std::string& name) {
   std::lock_guard lock(mutex_);
   if (!storage::find_tracker(*db_, name)) throw api::NotFound("no tracker '" + name + "'");
-  for (const auto& [key, slot] : slots_)
+  bool here = false;
+  for (const auto& [key, slot] : slots_) {
+    here = here || slot->name == name;
     if (slot->name == name && recording(slot->session))
       throw api::Conflict("tracker '" + name + "' is recording; stop it first");
+  }
+  if (!here)  // another server's connection is not this one's to close
+    for (const auto& h : storage::stored_holds(*db_, name))
+      if (const auto other = storage::tracker_held_elsewhere(*db_, h.key))
+        throw held_elsewhere(name, *other);
   std::erase_if(slots_, [&](const auto& kv) { return kv.second->name == name; });
 }
 

@@ -15,9 +15,9 @@ const char* const kWorkerUsage =
 
 Runs the database's queued analysis jobs until SIGINT or SIGTERM, beside or instead of the
 servers' own (handlab serve --no-worker). Each job is claimed by one worker; a worker renews
-its jobs' heartbeat every 5 s, and a job whose worker stopped (killed, its machine down: no
-heartbeat for 30 s; on the same machine at once) is queued again by another, at most 3 starts
-in all. Stopped with a signal, it queues its running jobs again.
+its jobs' heartbeat every 5 s, and a job whose worker stopped is queued again by another, at
+most 3 starts in all: on the same machine at once; on PostgreSQL once its heartbeat is 10 s
+late if none of the worker's connections is left; else after 30 s without a heartbeat. Stopped with a signal, it queues its running jobs again.
 
   --db DB          the study database: postgresql://USER@HOST/DB, or a SQLite file of this
                    machine (which must exist)

@@ -5,3 +5,5 @@ set -e
 openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 36500 \
   -subj "/CN=localhost" -addext "subjectAltName=DNS:localhost,IP:127.0.0.1" \
   -keyout localhost.key -out localhost.crt
+# The same key encrypted (passphrase "secret"), which the server must refuse, never prompt for.
+openssl pkey -in localhost.key -aes256 -passout pass:secret -out localhost.encrypted.key
