@@ -487,15 +487,21 @@ SessionAcquisition::Slot& SessionAcquisition::connected_slot(const std::string& 
   }
 }
 
+std::vector<storage::TrackerHold> SessionAcquisition::held_elsewhere_of(const std::string& name) {
+  std::vector<storage::TrackerHold> out;
+  for (const auto& h : storage::stored_holds(*db_, name))
+    if (!slots_.contains(h.key))
+      if (auto other = storage::tracker_held_elsewhere(*db_, h.key))
+        out.push_back(std::move(*other));
+  return out;
+}
+
 api::TrackerInfo SessionAcquisition::info(const std::string& name, const std::string& config) {
   api::TrackerInfo i;
   i.name = name;
   i.config = json::parse(config);
   i.state = "idle";
-  for (const auto& h : storage::stored_holds(*db_, name))
-    if (!slots_.contains(h.key))
-      if (auto other = storage::tracker_held_elsewhere(*db_, h.key))
-        i.held_elsewhere.push_back(std::move(*other));
+  i.held_elsewhere = held_elsewhere_of(name);
   for (const auto& [key, slot] : slots_) {
     if (slot->name != name) continue;
     if (i.session != 0 && !recording(slot->session)) continue;  // prefer the one recording
@@ -560,10 +566,9 @@ void SessionAcquisition::disconnect(const std::string& name) {
     if (slot->name == name && recording(slot->session))
       throw api::Conflict("tracker '" + name + "' is recording; stop it first");
   }
-  if (!here)  // another server's connection is not this one's to close
-    for (const auto& h : storage::stored_holds(*db_, name))
-      if (const auto other = storage::tracker_held_elsewhere(*db_, h.key))
-        throw held_elsewhere(name, *other);
+  if (!here)  // another server's is not this one's to close
+    if (const auto others = held_elsewhere_of(name); !others.empty())
+      throw held_elsewhere(name, others.front());
   std::erase_if(slots_, [&](const auto& kv) { return kv.second->name == name; });
 }
 

@@ -75,6 +75,8 @@ class SessionAcquisition final : public api::Acquisition {
   // sessions hold no thread or database connection.
   void sweep_ended_runs();                                                    // mutex_ held
   api::TrackerInfo info(const std::string& name, const std::string& config);  // mutex_ held
+  // Other servers' holds of tracker `name` (each session's, for a simulated one).  mutex_ held
+  std::vector<storage::TrackerHold> held_elsewhere_of(const std::string& name);
 
   std::string db_path_;
   AcquisitionOptions options_;
