@@ -28,6 +28,7 @@ json job_json(storage::Database& db, const storage::Job& j, bool with_result) {
            {"created_at", j.created_at},
            {"started_at", or_null(j.started_at)},
            {"ended_at", or_null(j.ended_at)},
+           {"worker", j.worker ? json{{"host", j.worker->host}, {"pid", j.worker->pid}} : json()},
            {"figures", storage::job_figure_names(db, j.id)},
            {"tables", storage::job_table_names(db, j.id)},
            {"documents", storage::job_document_names(db, j.id)}};

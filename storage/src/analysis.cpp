@@ -2,6 +2,8 @@
 // mode's models and predictions.
 #include <handlab/storage/study.h>
 
+#include <sstream>
+
 #include "rows.h"
 
 namespace handlab::storage {
@@ -15,7 +17,7 @@ namespace {
 constexpr const char* kJobColumns =
     "id, type, params, inputs, request_key, status, progress, message, attempts, time_limit_s, "
     "cancel_requested, error, result, samples_sha256, created_by, created_at, started_at, "
-    "ended_at";
+    "ended_at, worker";
 Job job_row(const Statement& s) {
   Job j;
   j.id = s.int64(0);
@@ -36,6 +38,13 @@ Job job_row(const Statement& s) {
   j.created_at = s.text(15);
   j.started_at = s.opt_text(16);
   j.ended_at = s.opt_text(17);
+  if (const auto worker = s.opt_text(18)) {  // "host boot pid start" (this_process)
+    std::istringstream fields(*worker);
+    std::string boot;
+    Job::Worker w;
+    fields >> w.host >> boot >> w.pid;
+    j.worker = w;
+  }
   return j;
 }
 
@@ -192,7 +201,7 @@ void set_job_progress(Database& db, Id id, double progress, const std::string& m
 void finish_job(Database& db, const Job& j) {
   db.statement(
         "UPDATE jobs SET status = ?2, progress = ?3, message = ?4, error = ?5, result = ?6, "
-        "samples_sha256 = ?7, ended_at = ?8, worker = NULL WHERE id = ?1 AND status = 'running' "
+        "samples_sha256 = ?7, ended_at = ?8 WHERE id = ?1 AND status = 'running' "
         "AND worker = ?9")
       .bind(1, j.id)
       .bind(2, j.status)

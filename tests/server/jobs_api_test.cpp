@@ -5,6 +5,7 @@
 #include <handlab/api/io/gzip.h>
 #include <handlab/api/jobs.h>
 
+#include <algorithm>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -376,6 +377,85 @@ TEST(JobsWorkers, TwoServersShareTheStudyAndAKilledWorkersJobIsFinishedByAnother
           "event: end\ndata: {\"message\":\"done\",\"progress\":1.0,\"status\":\"succeeded\"}"),
       std::string::npos)
       << streamed;
+}
+
+// Issue 18: two workers at once take the queue between them; one killed in the middle of a job
+// leaves it to the other, and every job succeeds once, its answer naming the worker that ran it.
+TEST(JobsWorkers, TwoWorkersShareTheQueueAndTheSurvivorFinishesTheKilledOnesJob) {
+  test::TempDir dir;
+  const std::string db = test::shared_database(dir / "h.sqlite");
+  ASSERT_NO_FATAL_FAILURE(import_reference_study(db));
+  const httplib::Headers auth{{"Authorization", "Bearer " + std::string(kAnalystToken)}};
+  test::ChildProcess one({"serve", "--db", db, "--port", "0", "--no-worker"}),
+      two({"serve", "--db", db, "--port", "0", "--no-worker"});
+  httplib::Client a("127.0.0.1", port_of(one.first_line())),
+      b("127.0.0.1", port_of(two.first_line()));
+  // Six requests that differ (no stored result answers one for another), queued on both servers.
+  std::vector<std::string> urls;
+  for (int k = 6; k < 12; ++k) {
+    const auto r = (k % 2 ? a : b)
+                       .Post("/api/v1/jobs", auth,
+                             R"({"type": "pca", "participants": ["P01", "P02"],
+                                 "params": {"by": "both", "max_k": )" +
+                                 std::to_string(k) + "}}",
+                             "application/json");
+    ASSERT_EQ(r->status, 202) << r->body;
+    urls.push_back("/api/v1/jobs/" +
+                   std::to_string(nlohmann::json::parse(r->body).at("id").get<int>()));
+  }
+  const auto jobs = [&] {
+    std::vector<nlohmann::json> out;
+    for (const auto& url : urls) out.push_back(nlohmann::json::parse(a.Get(url, auth)->body));
+    return out;
+  };
+  const auto by = [](const nlohmann::json& job, const test::ChildProcess& worker) {
+    return job.at("worker").is_object() && job.at("worker").at("pid") == worker.pid();
+  };
+
+  auto first = std::make_unique<test::ChildProcess>(std::vector<std::string>{"worker", "--db", db});
+  test::ChildProcess second({"worker", "--db", db});
+  const pid_t killed = first->pid();
+  // Killed once it has finished a job and runs another.
+  std::string running_when_killed;
+  for (int i = 0; i < 3000 && running_when_killed.empty(); ++i) {
+    const auto now = jobs();
+    const bool finished_one = std::any_of(now.begin(), now.end(), [&](const auto& j) {
+      return j.at("status") == "succeeded" && by(j, *first);
+    });
+    for (std::size_t k = 0; k < now.size() && finished_one; ++k)
+      if (now[k].at("status") == "running" && by(now[k], *first)) running_when_killed = urls[k];
+    if (running_when_killed.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_FALSE(running_when_killed.empty()) << "the first worker never ran a second job";
+  first->stop(SIGKILL);
+
+  std::vector<nlohmann::json> done;
+  for (int i = 0; i < 1200; ++i) {
+    done = jobs();
+    if (std::all_of(done.begin(), done.end(), [](const auto& j) {
+          return j.at("status") != "queued" && j.at("status") != "running";
+        }))
+      break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  int by_first = 0, by_second = 0;
+  for (std::size_t k = 0; k < done.size(); ++k) {
+    const auto& job = done[k];
+    ASSERT_EQ(job.at("status"), "succeeded") << job.dump().substr(0, 500);
+    expect_reference_pca(job);
+    ASSERT_TRUE(job.at("worker").is_object()) << job.dump().substr(0, 500);
+    if (urls[k] == running_when_killed) {
+      EXPECT_EQ(job.at("attempts"), 2) << "its first run was cut, its second finished";
+      EXPECT_TRUE(by(job, second)) << job.at("worker");
+    } else {
+      EXPECT_EQ(job.at("attempts"), 1) << urls[k];
+    }
+    by_first += job.at("worker").at("pid") == killed;
+    by_second += by(job, second);
+  }
+  EXPECT_GE(by_first, 1);
+  EXPECT_GE(by_second, 1);
+  EXPECT_EQ(by_first + by_second, 6);
 }
 
 }  // namespace

@@ -225,6 +225,12 @@ struct Job {
   std::optional<std::string> error, result, samples_sha256;
   std::string created_by, created_at;
   std::optional<std::string> started_at, ended_at;
+  // The process that runs the job, or ran it last (a worker or a server), once one claimed it.
+  struct Worker {
+    std::string host;
+    std::int64_t pid = 0;
+  };
+  std::optional<Worker> worker;
 };
 struct JobFilter {
   std::optional<std::string> status;
