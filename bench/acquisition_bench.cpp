@@ -169,6 +169,10 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir, bool usb,
   std::vector<std::vector<std::int64_t>> committed_at(static_cast<std::size_t>(n));  // per frame
   std::atomic<std::int64_t> last_start{0};
   std::vector<server::acquisition::TrialResult> results(static_cast<std::size_t>(n));
+  // Each recorder's connection, made when its tracker connected (as a server's), not when its
+  // trial starts.
+  std::vector<storage::Database> connections;
+  for (int i = 0; i < n; ++i) connections.push_back(storage::Database::open(db_path));
   std::vector<std::thread> recorders;
   std::mutex failure_mutex;
   std::string failure;
@@ -180,7 +184,7 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir, bool usb,
         auto& lat = latencies[static_cast<std::size_t>(i)];
         auto& store = stores[static_cast<std::size_t>(i)];
         auto& at = committed_at[static_cast<std::size_t>(i)];
-        storage::Database db = storage::Database::open(db_path);
+        storage::Database& db = connections[static_cast<std::size_t>(i)];
         const auto queue = t.feed->attach();
         server::acquisition::RecorderOptions o;
         o.committed = [&](const storage::SampleChunk& c) {

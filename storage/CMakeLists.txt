@@ -19,7 +19,7 @@ add_custom_command(
   WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
   VERBATIM)
 
-add_library(handlab_storage src/database.cpp src/sqlite.cpp src/postgres.cpp src/study.cpp src/trackers.cpp src/pictures.cpp src/access.cpp src/analysis.cpp src/group_commit.cpp
+add_library(handlab_storage src/database.cpp src/sqlite.cpp src/postgres.cpp src/study.cpp src/trackers.cpp src/pictures.cpp src/access.cpp src/analysis.cpp src/group_commit.cpp src/pool.cpp
             ${migrations_cpp})
 target_include_directories(handlab_storage PUBLIC include PRIVATE src)
 target_link_libraries(handlab_storage PRIVATE SQLite::SQLite3 PkgConfig::LIBPQ handlab_warnings)

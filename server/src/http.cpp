@@ -572,6 +572,7 @@ HttpConfig prepared(HttpConfig config) {
   api::ensure_shipped_documents(db);
   if (const int n = storage::mark_interrupted_trials(db); n > 0)  // left by a crash
     std::cerr << "handlab serve: " << n << " trial(s) left recording are now interrupted\n";
+  storage::forget_stale_tracker_holds(db);  // of servers that died holding trackers
   return config;
 }
 

@@ -198,7 +198,7 @@ void set_job_progress(Database& db, Id id, double progress, const std::string& m
       .run();
 }
 
-void finish_job(Database& db, const Job& j) {
+bool finish_job(Database& db, const Job& j) {
   db.statement(
         "UPDATE jobs SET status = ?2, progress = ?3, message = ?4, error = ?5, result = ?6, "
         "samples_sha256 = ?7, ended_at = ?8 WHERE id = ?1 AND status = 'running' "
@@ -213,6 +213,7 @@ void finish_job(Database& db, const Job& j) {
       .bind(8, now_utc())
       .bind(9, this_process())
       .run();
+  return changed(db);
 }
 
 bool request_job_cancel(Database& db, Id id) {

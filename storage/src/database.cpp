@@ -205,6 +205,10 @@ std::vector<std::string> Database::notifications(std::chrono::milliseconds timeo
 }
 void Database::lock_shared(std::string_view name) { db_->lock_shared(lock_key(name)); }
 void Database::unlock(std::string_view name) { db_->unlock(lock_key(name)); }
+void Database::lock_for_transaction(std::string_view name) {
+  db_->lock_for_transaction(lock_key(name));
+}
+bool Database::holds(std::string_view name) { return db_->holds(lock_key(name)); }
 bool Database::lock_held_elsewhere(std::string_view name) {
   return db_->lock_held_elsewhere(lock_key(name));
 }

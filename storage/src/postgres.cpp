@@ -232,6 +232,10 @@ class PostgresConnection final : public Connection {
       throw;
     }
   }
+  void lock_for_transaction(std::int64_t key) override {
+    exec("SELECT pg_advisory_xact_lock(" + std::to_string(key) + ")",
+         "wait for another writer of the same rows");
+  }
   void commit() override {
     transaction_ = false;
     const Result r(PQexec(conn_, "COMMIT"));
@@ -323,6 +327,15 @@ class PostgresConnection final : public Connection {
     const Result r(PQexec(conn_, sql.c_str()));
     check(conn_, r, "look up a lock");
     return *PQgetvalue(r.get(), 0, 0) == 't';
+  }
+  bool holds(std::int64_t key) override {
+    for (bool again = false;; again = true) {
+      reconnect_if_lost();
+      if (!locks_.contains(key)) return false;
+      const Result r(PQexec(conn_, "SELECT 1"));  // still the session that took it?
+      if (PQresultStatus(r.get()) == PGRES_TUPLES_OK) return true;
+      if (again || PQstatus(conn_) == CONNECTION_OK) check(conn_, r, "check a lock");
+    }
   }
   void unlock(std::int64_t key) override {
     const auto it = locks_.find(key);

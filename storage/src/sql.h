@@ -101,6 +101,11 @@ class Connection {
   virtual void unlock(std::int64_t) {}
   // Whether another connection holds the lock (alone or shared), looked up without taking it.
   virtual bool lock_held_elsewhere(std::int64_t) { return false; }
+  // Whether this connection holds it now: a connection lost unnoticed is made again first (its
+  // locks taken again, unless another took one meanwhile).
+  virtual bool holds(std::int64_t) { return true; }
+  // Within a write transaction: a lock held until it ends, waited for (busy after the timeout).
+  virtual void lock_for_transaction(std::int64_t) {}
   // PostgreSQL's LISTEN/NOTIFY: listen subscribes this connection to `channel`; notifications
   // waits up to `timeout` for some and returns their payloads. SQLite has none: empty at once.
   virtual void listen(std::string_view) {}

@@ -408,6 +408,8 @@ Id insert_trial(Database& db, const Trial& t) {
 }
 
 int next_attempt(Database& db, Id session_id, const std::string& movement, int repetition) {
+  db.lock_for_transaction("attempts of " + std::to_string(session_id) + " " +
+                          std::to_string(repetition) + " " + movement);
   auto& s = db.statement(
       "SELECT coalesce(max(attempt), 0) + 1 FROM trials WHERE session_id = ?1 AND movement = ?2 "
       "AND repetition = ?3");

@@ -68,6 +68,8 @@ std::optional<TrackerHold> hold_tracker(Database& db, const std::string& key,
   return std::nullopt;
 }
 
+bool holds_tracker(Database& db, const std::string& key) { return db.holds(lock_name(key)); }
+
 void release_tracker(Database& db, const std::string& key, const std::string& holder) {
   if (db.engine() == Engine::sqlite) return;
   db.unlock(lock_name(key));  // first: a failure below leaves no hold behind
@@ -88,6 +90,23 @@ std::vector<TrackerHold> stored_holds(Database& db, const std::string& tracker) 
 std::optional<TrackerHold> tracker_held_elsewhere(Database& db, const std::string& key) {
   if (db.engine() == Engine::sqlite || !db.lock_held_elsewhere(lock_name(key))) return std::nullopt;
   return stored_hold(db, key);
+}
+
+int forget_stale_tracker_holds(Database& db) {
+  if (db.engine() == Engine::sqlite) return 0;
+  auto& s = db.statement("SELECT tracker, holder, since FROM tracker_holders ORDER BY tracker");
+  int forgotten = 0;
+  for (const TrackerHold& h : all<TrackerHold>(s, hold_row)) {
+    if (db.lock_held_elsewhere(lock_name(h.key))) continue;
+    // Only the row seen: a server that took the hold meanwhile has stored a new one.
+    db.statement("DELETE FROM tracker_holders WHERE tracker = ?1 AND holder = ?2 AND since = ?3")
+        .bind(1, h.key)
+        .bind(2, h.holder)
+        .bind(3, h.since)
+        .run();
+    forgotten += changed(db) ? 1 : 0;
+  }
+  return forgotten;
 }
 
 }  // namespace handlab::storage

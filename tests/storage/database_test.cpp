@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 #include <handlab/storage/database.h>
+#include <handlab/storage/pool.h>
 #include <sqlite3.h>
 
 #include "test_data.h"
@@ -150,6 +151,42 @@ TEST(Database, AUrlIsShownWithoutItsPassword) {
             "postgresql://lab@db/study?sslmode=require");
   EXPECT_EQ(without_password("postgresql://lab:pw@db/study?password=s3cret"),
             "postgresql://lab@db/study");
+}
+
+}  // namespace
+}  // namespace handlab::storage
+
+namespace handlab::storage {
+namespace {
+
+// Recorders' connections kept between trials: given back and reused (a connection's own
+// temporary table tells which it is), at most the count kept ready; one given back
+// mid-transaction is closed, not reused.
+TEST(ConnectionPool, ReusesTheConnectionsGivenBackUpToItsCount) {
+  test::TempDir dir;
+  ConnectionPool pool(test::shared_database(dir / "pool.db"));
+  const auto marked = [](Database& db) {
+    try {
+      db.execute("SELECT x FROM marked");
+      return true;
+    } catch (const StorageError&) {
+      return false;
+    }
+  };
+  pool.keep_ready(1);
+  { pool.take()->execute("CREATE TEMP TABLE marked (x INTEGER)"); }
+  {
+    auto a = pool.take();
+    EXPECT_TRUE(marked(*a)) << "the one given back";
+    auto b = pool.take();
+    EXPECT_FALSE(marked(*b)) << "a new one beside it";
+  }  // b, given back first, is one too many: closed
+  {
+    auto a = pool.take();
+    EXPECT_TRUE(marked(*a));
+    a->execute("BEGIN");
+  }
+  EXPECT_FALSE(marked(*pool.take())) << "given back mid-transaction: closed";
 }
 
 }  // namespace

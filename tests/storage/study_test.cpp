@@ -3,6 +3,7 @@
 #include <handlab/storage/study.h>
 #include <handlab/storage/trackers.h>
 #include <sqlite3.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -166,6 +167,48 @@ TEST_F(Study, RepeatsAreNewAttempts) {
   EXPECT_THROW(update_trial(db, t), StorageError);
 }
 
+// Issue 18: recorders start their trials in transactions beside each other's (on PostgreSQL):
+// two that ask for the same trial's next attempt at once still get 1 and 2, the second waiting
+// for the first's commit; another trial's start does not wait.
+TEST_F(Study, OnPostgresTwoStartsOfOneTrialAtOnceGetTheNextAttemptsInTurn) {
+  if (db.engine() != Engine::postgresql) GTEST_SKIP() << "SQLite: one writer at a time";
+  const Id s = session(participant("P01"));
+  Database other = Database::open(url);
+  const auto start = [&](Database& d, const std::string& movement) {
+    Trial t;
+    t.session_id = s;
+    t.movement = movement;
+    t.repetition = 1;
+    t.attempt = next_attempt(d, s, movement, 1);
+    return insert_trial(d, t);
+  };
+  Id first = 0, second = 0, elsewhere = 0;
+  {
+    Transaction tx(db, Transaction::Writers::alongside);
+    first = start(db, "P3");
+    std::atomic<bool> other_done{false};
+    std::thread t([&] {
+      Transaction beside(other, Transaction::Writers::alongside);
+      elsewhere = start(other, "P4");  // another trial: not held up
+      beside.commit();
+      Transaction again(other, Transaction::Writers::alongside);
+      second = start(other, "P3");  // waits for tx
+      again.commit();
+      other_done = true;
+    });
+    for (int i = 0; i < 500 && elsewhere == 0; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    EXPECT_NE(elsewhere, 0) << "the start of another trial waited";
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    EXPECT_FALSE(other_done) << "the same trial's next attempt did not wait";
+    tx.commit();
+    t.join();
+  }
+  EXPECT_EQ(find_trial(db, first)->attempt, 1);
+  EXPECT_EQ(find_trial(db, second)->attempt, 2);
+  EXPECT_EQ(find_trial(db, elsewhere)->attempt, 1);
+}
+
 TEST_F(Study, TrialAcquisitionStatisticsRoundTrip) {
   Trial t = *find_trial(db, trial(session(participant("P01"))));
   EXPECT_FALSE(t.station_counts.has_value());
@@ -323,6 +366,48 @@ TEST(Trackers, AreHeldByOneConnectionAtATimeAndNameTheirHolder) {
   EXPECT_FALSE(tracker_held_elsewhere(a, "sim#7"));
   EXPECT_FALSE(hold_tracker(a, "sim#7", "server a"));
   EXPECT_EQ(stored_holds(a, "sim").at(0).holder, "server a");
+
+  // A server that died holding a tracker left its row: the next one to start forgets it, and
+  // only it.
+  auto c = std::make_unique<Database>(Database::open(url));
+  EXPECT_FALSE(hold_tracker(*c, "rig-c", "server c"));
+  Database starting = Database::open(url);
+  EXPECT_EQ(forget_stale_tracker_holds(starting), 0) << "every hold is held";
+  c.reset();
+  int forgotten = 0;
+  for (int i = 0; i < 300 && (forgotten = forget_stale_tracker_holds(starting)) == 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  EXPECT_EQ(forgotten, 1);
+  EXPECT_TRUE(stored_holds(a, "rig-c").empty());
+  EXPECT_EQ(stored_holds(a, "rig-a").size(), 1u);
+}
+
+// Issue 18: a server whose database connection was lost takes its holds again with the new
+// connection, unless another server took one meanwhile: it is told it no longer holds that one.
+TEST(Trackers, AHoldLostWithItsConnectionIsTakenAgainUnlessAnotherServerHasIt) {
+  if (!test::postgres_host()) GTEST_SKIP() << "runs under tests/support/with_postgres";
+  const std::string url = test::fresh_database();
+  Database a = Database::open(url + "&application_name=server-a"), b = Database::open(url);
+  EXPECT_FALSE(hold_tracker(a, "rig-a", "server a"));
+  EXPECT_FALSE(hold_tracker(a, "rig-b", "server a"));
+  EXPECT_TRUE(holds_tracker(a, "rig-a"));
+  EXPECT_FALSE(holds_tracker(b, "rig-a"));
+  const auto drop_a = [&] {
+    test::postgres_command(
+        "SELECT pg_terminate_backend(pid, 5000) FROM pg_stat_activity WHERE application_name = "
+        "'server-a'");
+  };
+  drop_a();
+  EXPECT_TRUE(holds_tracker(a, "rig-a")) << "taken again with the new connection";
+  EXPECT_TRUE(tracker_held_elsewhere(b, "rig-b")) << "every hold taken again";
+
+  drop_a();
+  for (int i = 0; i < 300 && tracker_held_elsewhere(b, "rig-a"); ++i)  // its backend gone
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  EXPECT_FALSE(hold_tracker(b, "rig-a", "server b"));  // meanwhile
+  EXPECT_FALSE(holds_tracker(a, "rig-a"));
+  EXPECT_TRUE(holds_tracker(a, "rig-b"));
+  EXPECT_EQ(hold_tracker(a, "rig-a", "server a")->holder, "server b");
 }
 
 // A pipeline's step waits for the steps it comes after, whichever worker asks: claimed once
@@ -398,6 +483,24 @@ TEST_F(Study, AWorkerOfSomeTypesClaimsOnlyThose) {
   EXPECT_EQ(claim_job(db)->id, first);
 }
 
+// Issue 18: a worker whose job was taken over (its lease lapsed, another worker runs it now)
+// stores neither its progress nor its end.
+TEST_F(Study, AJobTakenOverByAnotherWorkerKeepsThatWorkersState) {
+  const Id id = insert_job(db, pca_job());
+  Job mine = *claim_job(db);
+  db.execute("UPDATE jobs SET worker = 'elsewhere b00t 4242 77', attempts = 2 WHERE id = " +
+             std::to_string(id));
+  set_job_progress(db, id, 0.5, "half");
+  mine.status = "succeeded";
+  mine.result = "{}";
+  EXPECT_FALSE(finish_job(db, mine));
+  const Job now = *find_job(db, id);
+  EXPECT_EQ(now.status, "running");
+  EXPECT_EQ(now.message, "");
+  EXPECT_EQ(now.worker->host, "elsewhere");
+  EXPECT_EQ(now.worker->pid, 4242);
+}
+
 TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
   const Job j = pca_job();
   const Id first = insert_job(db, j), second = insert_job(db, j), third = insert_job(db, j);
@@ -420,8 +523,10 @@ TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
   a->status = "succeeded";
   a->result = R"({"job":"pca"})";
   a->samples_sha256 = "abc";
-  finish_job(db, *a);
+  EXPECT_TRUE(finish_job(db, *a));
   EXPECT_EQ(find_result(db, "k", "abc")->id, first);
+  ASSERT_TRUE(find_job(db, first)->worker);  // it keeps the name of the process that ran it
+  EXPECT_EQ(find_job(db, first)->worker->pid, ::getpid());
   EXPECT_FALSE(find_result(db, "k", "other samples").has_value());
 
   // `second` runs in this process, alive: it stays running, its heartbeat renewed.

@@ -25,10 +25,11 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   t.tracking_system = plan.tracking_system;
   // Runs one write transaction, again while another writer holds the database (up to
   // busy_patience; at the start only until aborted); throws its last error.
-  const auto patiently = [this](bool abortable, const auto& write) {
+  using Writers = storage::Transaction::Writers;
+  const auto patiently = [this](bool abortable, Writers writers, const auto& write) {
     for (const auto until = std::chrono::steady_clock::now() + options_.busy_patience;;) {
       try {
-        storage::Transaction tx(db_);
+        storage::Transaction tx(db_, writers);
         write();
         tx.commit();
         return;
@@ -39,7 +40,9 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
     }
   };
   db_.keep_reserve();
-  patiently(true, [&] {
+  // Beside other recorders' starts (on PostgreSQL): many trials starting at once would otherwise
+  // wait for each other's commits, their frames meanwhile waiting in the queue.
+  patiently(true, Writers::alongside, [&] {
     t.attempt = storage::next_attempt(db_, plan.session, plan.movement, plan.repetition);
     t.id = storage::insert_trial(db_, t);
   });
@@ -196,7 +199,9 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
       static_cast<std::int64_t>(after.damaged_records - before.damaged_records);
   t.damaged_records = result.damaged_records;
   t.station_counts = station_counts;
-  const auto store_end = [&] { patiently(false, [&] { storage::update_trial(db_, t); }); };
+  const auto store_end = [&] {
+    patiently(false, Writers::one_at_a_time, [&] { storage::update_trial(db_, t); });
+  };
   try {
     try {
       store_end();

@@ -78,7 +78,7 @@ api::Conflict held_elsewhere(const std::string& name, const storage::TrackerHold
 
 // A trial being recorded.
 struct SessionAcquisition::Run {
-  storage::Database db;
+  storage::ConnectionPool::Lease db;  // given back to the pool after the recorder has gone
   std::shared_ptr<FeedQueue> queue;
   Feed* feed;
   TrialRecorder recorder;
@@ -91,8 +91,8 @@ struct SessionAcquisition::Run {
   api::TrialRequest request;
 
   api::RecorderState state() const;
-  Run(const std::string& path, Feed& f, const api::Cue& cue)
-      : db(storage::Database::open(path)), queue(f.attach(cue)), feed(&f), recorder(db, *queue) {}
+  Run(storage::ConnectionPool& p, Feed& f, const api::Cue& cue)
+      : db(p.take()), queue(f.attach(cue)), feed(&f), recorder(*db, *queue) {}
   ~Run() {
     recorder.abort();
     if (thread.joinable()) thread.join();
@@ -358,6 +358,7 @@ SessionAcquisition::SessionAcquisition(std::string db_path, AcquisitionOptions o
     : db_path_(std::move(db_path)),
       options_(options),
       db_(std::make_unique<storage::Database>(storage::Database::open(db_path_))),
+      recorders_(db_path_),
       holder_(holder_name(0)) {}
 
 void SessionAcquisition::serving_at(int port) {
@@ -442,6 +443,13 @@ SessionAcquisition::Slot& SessionAcquisition::slot_for(const std::string& name, 
       throw;
     }
     slot = std::move(fresh);
+  } else if (slot->holder_db && !recording(slot->session) && !storage::holds_tracker(*db_, key)) {
+    // Its hold went with a lost database connection: taken again, unless another server has
+    // it now (the device is closed here then).
+    if (const auto other = storage::hold_tracker(*db_, key, holder_)) {
+      slots_.erase(key);
+      throw held_elsewhere(name, *other);
+    }
   }
   if (slot->session != session) {
     slot->session = session;
@@ -461,6 +469,7 @@ SessionAcquisition::Slot& SessionAcquisition::slot_for(const std::string& name, 
                       (l == lives_.end() || l->second->hub.subscribers() == 0);
     it = idle ? slots_.erase(it) : std::next(it);
   }
+  recorders_.keep_ready(slots_.size());  // a connection ready for each tracker's next trial
   return *slots_.at(key);
 }
 
@@ -570,6 +579,7 @@ void SessionAcquisition::disconnect(const std::string& name) {
     if (const auto others = held_elsewhere_of(name); !others.empty())
       throw held_elsewhere(name, others.front());
   std::erase_if(slots_, [&](const auto& kv) { return kv.second->name == name; });
+  recorders_.keep_ready(slots_.size());
 }
 
 std::vector<api::TrackerFrame> SessionAcquisition::capture(storage::Id session,
@@ -623,14 +633,14 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
                             it->second->request.movement + " · rep " +
                             std::to_string(it->second->request.repetition) + "; stop it first");
     }
-    runs_.erase(it);  // joins the thread, closes its connection
+    runs_.erase(it);  // joins the thread, gives back its connection
   }
   check_free_space(db_path_, r, options_.min_free_bytes);
   // Cued as the trial is asked for, and again after its get-ready countdown: the movement (a
   // simulated hand, a replayed trial) starts with the trial's first frame.
   const api::Cue cue{r.movement, r.repetition, r.target};
   Slot& slot = connected_slot(r.tracker, r.session, r.rate_hz, lock);
-  auto run = std::make_unique<Run>(db_path_, *slot.feed, cue);
+  auto run = std::make_unique<Run>(recorders_, *slot.feed, cue);
   Run* the = run.get();
   the->tracker = r.tracker;
   the->request = r;
@@ -653,7 +663,7 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
             the->trial_id = trial;
             announced = true;
             event["trial_id"] = trial;
-            if (const auto t = storage::find_trial(the->db, trial)) event["attempt"] = t->attempt;
+            if (const auto t = storage::find_trial(*the->db, trial)) event["attempt"] = t->attempt;
             event["status"] = "recording";
             event["seconds"] = plan.seconds;
             event["get_ready_s"] = plan.get_ready_s;
@@ -670,7 +680,7 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
       event["dropped_frames"] = result.dropped_frames;
       event["measured_rate_hz"] = result.measured_rate_hz;
       if (result.status != "interrupted") try {  // reduced-sensor mode: the whole hand beside it
-          event["predicted"] = api::store_trial_prediction(the->db, result.trial_id);
+          event["predicted"] = api::store_trial_prediction(*the->db, result.trial_id);
         } catch (const std::exception& e) {
           std::cerr << "handlab: prediction of trial " << result.trial_id << ": " << e.what()
                     << '\n';

@@ -153,6 +153,11 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
     storage::set_job_progress(db, job.id, fraction, message);
     heard();
   };
+  struct {
+    std::vector<storage::JobFigure> figures;
+    std::vector<std::pair<std::string, std::string>> tables;  // name, CSV
+    std::vector<storage::JobDocument> documents;
+  } files;
   try {
     const json inputs = json::parse(job.inputs);
     const auto sessions = inputs.at("sessions").get<std::vector<std::int64_t>>();
@@ -164,22 +169,19 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
     if (const auto cached = storage::find_result(db, job.request_key, hash)) {
       result = json::parse(*cached->result);
       result["provenance"]["cached_from_job"] = cached->id;
-      for (const auto& name : storage::job_figure_names(db, cached->id)) {
-        const auto f = storage::find_job_figure(db, cached->id, name);
-        storage::put_job_figure(db, job.id, f->name, f->svg, f->data);
-      }
+      for (const auto& name : storage::job_figure_names(db, cached->id))
+        files.figures.push_back(*storage::find_job_figure(db, cached->id, name));
       for (const auto& name : storage::job_table_names(db, cached->id))
-        storage::put_job_table(db, job.id, name, *storage::find_job_table(db, cached->id, name));
+        files.tables.emplace_back(name, *storage::find_job_table(db, cached->id, name));
       for (const auto& name : storage::job_document_names(db, cached->id))
-        storage::put_job_document(db, job.id, *storage::find_job_document(db, cached->id, name));
+        files.documents.push_back(*storage::find_job_document(db, cached->id, name));
     } else {
       api::JobOutput output = api::run_job(job.type, json::parse(job.params), input, control);
       result = std::move(output.result);
       for (const auto& f : output.figures)
-        storage::put_job_figure(db, job.id, f.name, api::figures::to_svg(f),
-                                api::figures::to_json(f).dump());
-      for (const auto& [name, csv] : output.tables) storage::put_job_table(db, job.id, name, csv);
-      for (const auto& d : output.documents) storage::put_job_document(db, job.id, d);
+        files.figures.push_back({f.name, api::figures::to_svg(f), api::figures::to_json(f).dump()});
+      files.tables = std::move(output.tables);
+      files.documents = std::move(output.documents);
       provenance["job_id"] = job.id;
       provenance["attempt"] = job.attempts;
       provenance["started_at"] = started_at;
@@ -205,14 +207,37 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
     job.status = "failed";
     job.error = e.what();
   }
+  // The files with the end, in one transaction, and only while this process is still the job's
+  // worker: one whose lease lapsed (its job run again elsewhere) stores nothing. Files that
+  // cannot be stored (a full disk) fail the job.
+  bool ours = true;
+  const auto store = [&](bool with_files) {
+    storage::Transaction tx(db);
+    if (with_files) {
+      for (const auto& f : files.figures)
+        storage::put_job_figure(db, job.id, f.name, f.svg, f.data);
+      for (const auto& [name, csv] : files.tables) storage::put_job_table(db, job.id, name, csv);
+      for (const auto& d : files.documents) storage::put_job_document(db, job.id, d);
+    }
+    ours = storage::finish_job(db, job);
+    if (ours) tx.commit();
+  };
   try {
-    storage::finish_job(db, job);
+    try {
+      store(true);
+    } catch (const storage::StorageError& e) {
+      job.status = "failed";
+      job.result.reset();
+      job.error = std::string("cannot store its results: ") + e.what();
+      store(false);
+    }
     heard();
   } catch (const storage::StorageError& e) {
     std::cerr << "handlab: job " << job.id << ": cannot store its end: " << e.what() << '\n';
   }
   std::cerr << "handlab: job " << job.id << " (" << job.type << ", attempt " << job.attempts
-            << "): " << job.status << " after "
+            << "): " << (ours ? job.status : "run again by another worker: nothing stored")
+            << " after "
             << std::lround(std::chrono::duration<double>(Clock::now() - started).count()) << " s\n";
 }
 

@@ -108,6 +108,14 @@ class Database {
   // Whether another connection holds it (alone or shared), looked up without taking it: false
   // on SQLite.
   bool lock_held_elsewhere(std::string_view name);
+  // Whether this connection holds it now (a lost connection is made again first, and its locks
+  // taken again unless another connection took one meanwhile): true on SQLite.
+  bool holds(std::string_view name);
+  // Within a write transaction: waits for the lock of `name` and holds it until the transaction
+  // ends (PostgreSQL's transaction-scoped advisory lock; StorageError busy after the busy
+  // timeout), so that transactions that write alongside others still follow each other where
+  // they touch the same thing. SQLite's write transactions are alone anyway: nothing to wait for.
+  void lock_for_transaction(std::string_view name);
 
   // PostgreSQL's LISTEN/NOTIFY: listen() subscribes this connection to `channel`; notifications()
   // waits up to `timeout` and returns the payloads that came meanwhile (or before). SQLite has

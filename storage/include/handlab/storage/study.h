@@ -137,7 +137,9 @@ struct TrialFilter {
   std::optional<std::string> status;
 };
 Id insert_trial(Database& db, const Trial& t);
-// The next attempt number for a (session, movement, repetition): 1 + the highest so far.
+// The next attempt number for a (session, movement, repetition): 1 + the highest so far. In a
+// write transaction: the number stays this one's until it ends (other transactions that ask for
+// the same trial's wait), also in one that writes alongside others.
 int next_attempt(Database& db, Id session_id, const std::string& movement, int repetition);
 // Everything but the identity and the note (the recorder's end of a trial must not undo a note
 // written meanwhile).
@@ -256,8 +258,9 @@ void set_job_progress(Database& db, Id id, double progress, const std::string& m
 // The channel on which PostgreSQL tells, as it commits, of a change of a job's status, progress
 // or message (the payload: its id). Database::listen and notifications hear it.
 inline constexpr const char* kJobChanges = "handlab_jobs";
-// Ends a running job: succeeded (result, samples hash) or failed/cancelled (error).
-void finish_job(Database& db, const Job& j);
+// Ends a running job: succeeded (result, samples hash) or failed/cancelled (error). False when
+// this process is no longer its worker (another took it over): nothing changed.
+bool finish_job(Database& db, const Job& j);
 // Asks a queued or running job to stop; a queued one is cancelled at once. False when the job
 // had already ended.
 bool request_job_cancel(Database& db, Id id);

@@ -28,6 +28,9 @@ struct TrackerHold {
 // server's hold. SQLite's file is one host's: always taken, and nothing is stored.
 std::optional<TrackerHold> hold_tracker(Database& db, const std::string& key,
                                         const std::string& holder);
+// Whether db's connection still holds `key` (a lost connection takes its holds again, unless
+// another server took one meanwhile): true on SQLite.
+bool holds_tracker(Database& db, const std::string& key);
 // Lets go of `key` and removes its row if `holder`'s.
 void release_tracker(Database& db, const std::string& key, const std::string& holder);
 // The holds stored of a tracker (name, or name#session), each as its holder stored it: held
@@ -35,5 +38,8 @@ void release_tracker(Database& db, const std::string& key, const std::string& ho
 std::vector<TrackerHold> stored_holds(Database& db, const std::string& tracker);
 // Another server's hold of `key`, if one is held now (looked up without taking it).
 std::optional<TrackerHold> tracker_held_elsewhere(Database& db, const std::string& key);
+// Removes the rows of holds no other connection holds now (left by servers that died), on a
+// connection that holds none itself (a server's start); returns how many.
+int forget_stale_tracker_holds(Database& db);
 
 }  // namespace handlab::storage

@@ -7,6 +7,7 @@
 // session has a live hub for its Server-Sent-Events subscribers.
 #include <handlab/api/acquisition.h>
 #include <handlab/server/acquisition/session_runner.h>
+#include <handlab/storage/pool.h>
 
 #include <functional>
 #include <map>
@@ -82,6 +83,7 @@ class SessionAcquisition final : public api::Acquisition {
   AcquisitionOptions options_;
   std::mutex mutex_;                       // guards everything below
   std::unique_ptr<storage::Database> db_;  // holds the trackers of slots_ (on PostgreSQL)
+  storage::ConnectionPool recorders_;      // the recorders' connections, kept between trials
   std::string holder_;
   std::map<std::string, std::unique_ptr<Slot>> slots_;  // by tracker name (+ "#session")
   std::map<storage::Id, std::unique_ptr<Run>> runs_;
