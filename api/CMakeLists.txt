@@ -30,6 +30,7 @@ add_custom_command(
 # their own, so the fuzz targets (tests/fuzz) build them without the rest of api.
 add_library(handlab_api_io STATIC
   src/errors.cpp
+  src/log.cpp
   src/schema.cpp
   src/io/csv.cpp
   src/io/recording_csv.cpp

@@ -25,6 +25,8 @@ add_library(handlab_server
   src/acquisition/recorder.cpp
   src/acquisition/record_command.cpp
   src/acquisition/session_acquisition.cpp
+  src/acquisition/session_live.cpp
+  src/acquisition/tracker_feed.cpp
   src/acquisition/session_runner.cpp
   src/http.cpp
   src/http_connection.cpp)

@@ -28,11 +28,10 @@ handlab_test(api_tests
   SOURCES api/csv_test.cpp api/recording_csv_test.cpp api/boresight_csv_test.cpp api/joints_test.cpp
           api/protocols_test.cpp api/import_export_test.cpp api/figures_test.cpp
           api/reduced_test.cpp api/schema_test.cpp api/login_test.cpp api/xdf_test.cpp
-          api/learning_test.cpp
+          api/learning_test.cpp api/log_test.cpp
   LIBS handlab_api handlab_test_database SQLite::SQLite3)
 add_test(NAME api_tests.postgresql
-         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres $<TARGET_FILE:api_tests>
-                 --gtest_filter=Login.*:Protocols.*:ImportExport.*:*ImportDamaged*:Xdf.*)
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres $<TARGET_FILE:api_tests>)
 
 # A test's database: SQLite in memory, or a new one of tests/support/with_postgres's cluster.
 add_library(handlab_test_database STATIC support/test_database.cpp)
@@ -45,7 +44,7 @@ handlab_test(storage_tests
   LIBS handlab_storage handlab_test_database PkgConfig::LIBPQ SQLite::SQLite3)
 # The same tests on PostgreSQL, but those of SQLite's files (backup, upgrades of old files).
 add_test(NAME storage_tests.postgresql
-         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres $<TARGET_FILE:storage_tests>
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres --tls $<TARGET_FILE:storage_tests>
                  --gtest_filter=-Backup.*:Migrations.*:Database.RefusesADatabaseFromANewerHandLab:Database.UnopenablePath*)
 set_tests_properties(storage_tests.postgresql api_tests.postgresql PROPERTIES SKIP_RETURN_CODE 77)
 
@@ -58,13 +57,14 @@ handlab_test(server_tests
   LIBS handlab_server handlab_test_database PkgConfig::HTTPLIB SQLite::SQLite3)
 target_compile_definitions(server_tests PRIVATE HANDLAB_BINARY="$<TARGET_FILE:handlab>")
 add_dependencies(server_tests handlab)
-# The REST, job, recording and CLI data tests again on PostgreSQL (about 2 min; in the
-# release build only: the storage tests cover the engine under the sanitizers).
+# Every test with a database again on PostgreSQL (about 3.5 min; in the release build only: the
+# storage tests cover the engine under the sanitizers), but the device codecs, drivers and feeds
+# (no database) and those of SQLite's disk (KeepFree, SmallDisk).
 if(NOT HANDLAB_SANITIZE AND NOT HANDLAB_TSAN)
   add_test(NAME server_tests.postgresql
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres $<TARGET_FILE:server_tests>
-                   --gtest_filter=Rest.*:Jobs.*:JobsRestart.*:JobsWorkers.*:Servers.*:Lab.*:CliData.ImportExport*:CliJob.StoredSessions*:CliJob.OnPostgres*:CliPipeline.RunsSteps*)
-  set_tests_properties(server_tests.postgresql PROPERTIES SKIP_RETURN_CODE 77)
+                   --gtest_filter=-LibertyCodec.*:LibertyEmulator*:LibertyDriver.*:SimulatedTracker.*:Feed.*:LiveHub.*:SerialLine.*:KeepFree.*:SmallDisk.*)
+  set_tests_properties(server_tests.postgresql PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
 endif()
 
 # A Liberty on USB through libusb against umockdev's emulated usbdevfs (Debian umockdev,

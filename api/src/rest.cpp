@@ -1,4 +1,5 @@
 #include <handlab/api/errors.h>
+#include <handlab/api/log.h>
 #include <handlab/api/rest.h>
 #include <handlab/api/schema.h>
 #include <handlab/api/version.h>
@@ -6,7 +7,6 @@
 #include <algorithm>
 #include <cctype>
 #include <charconv>
-#include <iostream>
 #include <sstream>
 
 namespace handlab::api {
@@ -103,6 +103,7 @@ Response problem(int status, const std::string& title, const std::string& detail
                    {"status", status},
                    {"detail", excerpt(detail, InputError::kMaxMessage)}};
   if (!pointer.empty()) p["pointer"] = pointer;
+  if (!current_request_id().empty()) p["request_id"] = current_request_id();
   return {status, "application/problem+json", p.dump(-1, ' ', false, kReplaceBadUtf8), {}, {}};
 }
 
@@ -333,11 +334,11 @@ Response Router::handle(const Request& request) const {
       r.headers.emplace_back("Retry-After", "2");
       return r;
     }
-    std::cerr << "handlab: storage error on " << request.method << " " << request.path << ": "
-              << e.what() << " (code " << e.extended_code() << ")\n";
+    log_error("storage error on " + request.method + " " + request.path + ": " + e.what() +
+              " (code " + std::to_string(e.extended_code()) + ")");
     return problem(500, "Internal Server Error", "storage failed; see the server log");
   } catch (const std::exception& e) {
-    std::cerr << "handlab: " << request.method << " " << request.path << ": " << e.what() << '\n';
+    log_error(request.method + " " + request.path + ": " + e.what());
     return problem(500, "Internal Server Error", "the server failed; see its log");
   } catch (...) {
     return problem(500, "Internal Server Error", "the server failed; see its log");

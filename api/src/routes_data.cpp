@@ -313,7 +313,7 @@ void Router::add_data_routes() {
          b.session_id = session->id;
          b.stage = c.body.at("stage").get<int>();
          b.window_s = c.body.value("window_s", spec.boresight_window_s);
-         const std::string tracker = session->tracker.empty() ? "simulated" : session->tracker;
+         const std::string tracker = tracker_of(*session);
          const auto captured =
              acquisition_->capture(session->id, tracker, b.window_s, spec.rate_hz);
          // A frame with a missing, non-finite or non-unit sample of the stage (a damaged record,

@@ -4,6 +4,7 @@
 #include <handlab/api/figures/figure.h>
 #include <handlab/api/io/stream_frame.h>
 #include <handlab/api/joints.h>
+#include <handlab/api/log.h>
 #include <handlab/api/pipelines.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/reduced.h>
@@ -28,6 +29,14 @@ Acquisition& available(Acquisition* a) {
   return *a;
 }
 
+// The stations (1..16) of a device's active-station bitmask (bit s: station s + 1).
+std::vector<int> station_numbers(std::uint16_t mask) {
+  std::vector<int> out;
+  for (int s = 0; s < 16; ++s)
+    if (mask & (1u << s)) out.push_back(s + 1);
+  return out;
+}
+
 json tracker_json(const TrackerInfo& t) {
   json held_elsewhere = json::array();
   for (const auto& h : t.held_elsewhere)
@@ -45,6 +54,7 @@ json tracker_json(const TrackerInfo& t) {
             {"link", t.status.link},
             {"rate_hz", t.status.rate_hz},
             {"active_stations", t.status.active_stations},
+            {"active_station_numbers", station_numbers(t.status.active_stations)},
             {"frames", t.status.frames},
             {"dropped_frames", t.status.dropped_frames},
             {"resync_events", t.status.resync_events},
@@ -70,7 +80,7 @@ SessionSetup setup(Context& c) {
   if (!session) throw NotFound("no session " + std::to_string(c.id()));
   const auto protocol = storage::find_protocol(c.db, session->protocol_id);
   return {*session, parse_protocol(json::parse(protocol->document), protocol->name),
-          session->tracker.empty() ? "simulated" : session->tracker};
+          tracker_of(*session)};
 }
 
 // Every trial of a session, in id order.
@@ -248,8 +258,8 @@ void give_verdict(Context& c, Acquisition* acq, JobScheduler* jobs, const storag
   if (verdict && to == "done") try {  // the verdict stands whatever the pipelines do
       if (!run_completion_pipelines(c.db, t.session_id, c.actor()).empty() && jobs) jobs->notify();
     } catch (const std::exception& e) {
-      std::cerr << "handlab: pipelines on completion of session " << t.session_id << ": "
-                << e.what() << '\n';
+      log_error("pipelines on completion of session " + std::to_string(t.session_id) + ": " +
+                e.what());
     }
 }
 
@@ -336,8 +346,15 @@ void Router::add_recording_routes() {
        Role::experimenter, "application/json", "tracker-connect.schema.json",
        [this](Context& c) {
          const std::string name = tracker_name(c);
-         return json_response(tracker_json(
-             available(acquisition_).connect(name, c.body.at("session").get<storage::Id>())));
+         const auto session = storage::find_session(c.db, c.body.at("session").get<storage::Id>());
+         if (!session)
+           throw InputError("request body", 0, "/session",
+                            "no session " + c.body.at("session").dump());
+         if (tracker_of(*session) != name)
+           throw Conflict("session " + std::to_string(session->id) + " records from tracker '" +
+                          tracker_of(*session) + "', not '" + name +
+                          "': connect that one, or change the session's tracker first");
+         return json_response(tracker_json(available(acquisition_).connect(name, session->id)));
        }})
       .returns(200, "tracker");
   add({"POST", "/api/v1/trackers/{name}/disconnect", "close a tracker's connection",

@@ -3,6 +3,7 @@
 #include <handlab/api/io/boresight_csv.h>
 #include <handlab/api/io/recording_csv.h>
 #include <handlab/api/joints.h>
+#include <handlab/api/log.h>
 #include <handlab/api/version.h>
 #include <handlab/server/commands.h>
 #include <handlab/server/http.h>
@@ -31,7 +32,7 @@ int version(std::span<char* const> argv, std::ostream& out, std::ostream&) {
 constexpr const char* kServeUsage =
     R"(usage: handlab serve [--db PATH] [--port N] [--bind ADDR] [--web DIR] [--threads N] [--max-body-mb N]
                     [--max-connections N] [--display-hz HZ] [--job-workers N] [--no-worker]
-                    [--min-free-mb N] [--tls-cert FILE --tls-key FILE]
+                    [--min-free-mb N] [--tls-cert FILE --tls-key FILE] [--log-level LEVEL]
 
 Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pages.
 
@@ -52,6 +53,8 @@ Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pag
                  refused with 409 (default 64)
   --tls-cert FILE  serve HTTPS (TLS 1.2 or later) with this PEM certificate chain
   --tls-key FILE   and this PEM private key (both or neither)
+  --log-level LEVEL  debug, info (default), warning or error: the least the log on standard
+                 error says (each line naming its request, as the answer's X-Request-Id does)
 
 Every /api route but /api/v1/version and /api/v1/openapi.json needs a bearer token (handlab
 token create).
@@ -63,9 +66,14 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   const Args a = parse_args(
       argv,
       {"--db", "--port", "--bind", "--web", "--threads", "--max-body-mb", "--max-connections",
-       "--display-hz", "--job-workers", "--min-free-mb", "--tls-cert", "--tls-key"},
+       "--display-hz", "--job-workers", "--min-free-mb", "--tls-cert", "--tls-key", "--log-level"},
       {"--no-worker"});
   if (!a.positional.empty()) throw UsageError("unexpected argument '" + a.positional[0] + "'");
+  try {
+    api::set_log_level(api::log_level_from(a.get("--log-level", "info")));
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--log-level: ") + e.what());
+  }
   HttpConfig config;
   config.bind = a.get("--bind", config.bind);
   config.port = a.integer("--port", config.port);

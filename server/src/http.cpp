@@ -1,4 +1,5 @@
 #include <handlab/api/io/temp_file.h>
+#include <handlab/api/log.h>
 #include <handlab/api/pipelines.h>
 #include <handlab/api/rest.h>
 #include <handlab/server/acquisition/session_acquisition.h>
@@ -58,6 +59,7 @@ void send(httplib::Response& res, const api::Response& r) {
     c->close_after_answer();
   res.status = r.status;
   for (const auto& [k, v] : r.headers) res.set_header(k, v);
+  if (!api::current_request_id().empty()) res.set_header("X-Request-Id", api::current_request_id());
   // Answers of the API are what they say they are, and for this request only.
   res.set_header("X-Content-Type-Options", "nosniff");
   res.set_header("Cache-Control", "no-store");
@@ -71,7 +73,7 @@ void send(httplib::Response& res, const api::Response& r) {
               return sink.is_writable() && sink.write(piece.data(), piece.size());
             });
           } catch (const std::exception& e) {
-            std::cerr << "handlab serve: a streamed answer failed: " << e.what() << '\n';
+            api::log_warning(std::string("a streamed answer failed: ") + e.what());
             return false;
           }
           sink.done();
@@ -357,8 +359,8 @@ struct HttpServer::Impl {
                .empty())
         jobs.notify();
     } catch (const std::exception& e) {
-      std::cerr << "handlab: pipelines on completion of session " << session << ": " << e.what()
-                << '\n';
+      api::log_error("pipelines on completion of session " + std::to_string(session) + ": " +
+                     e.what());
     }
   }
 
@@ -451,6 +453,7 @@ struct HttpServer::Impl {
     http.on_headers = [this](httplib::Request& req, Connection& c) { admit(req, c); };
     http.on_answered = [this] { handlers.release(); };
     http.set_pre_routing_handler([](const httplib::Request&, httplib::Response& res) {
+      api::set_request_id(api::new_request_id());  // this connection thread's, until its next
       const auto& refusal = Connection::current()->admission.refusal;
       if (!refusal) return httplib::Server::HandlerResponse::Unhandled;
       send(res, *refusal);
@@ -557,7 +560,7 @@ struct HttpServer::Impl {
             what = e.what();
           } catch (...) {
           }
-          std::cerr << "handlab serve: " << req.method << " " << req.path << ": " << what << '\n';
+          api::log_error(req.method + " " + req.path + ": " + what);
           send(res, api::problem(500, "Internal Server Error", "the server failed; see its log"));
         });
   }
@@ -571,7 +574,7 @@ HttpConfig prepared(HttpConfig config) {
   storage::Database db = storage::Database::open(config.db_path);  // migrate once, here
   api::ensure_shipped_documents(db);
   if (const int n = storage::mark_interrupted_trials(db); n > 0)  // left by a crash
-    std::cerr << "handlab serve: " << n << " trial(s) left recording are now interrupted\n";
+    api::log_warning(std::to_string(n) + " trial(s) left recording are now interrupted");
   storage::forget_stale_tracker_holds(db);  // of servers that died holding trackers
   return config;
 }

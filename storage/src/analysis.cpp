@@ -2,7 +2,7 @@
 // mode's models and predictions.
 #include <handlab/storage/study.h>
 
-#include <sstream>
+#include <cstdlib>
 
 #include "rows.h"
 
@@ -39,11 +39,13 @@ Job job_row(const Statement& s) {
   j.started_at = s.opt_text(16);
   j.ended_at = s.opt_text(17);
   if (const auto worker = s.opt_text(18)) {  // "host boot pid start" (this_process)
-    std::istringstream fields(*worker);
-    std::string boot;
-    Job::Worker w;
-    fields >> w.host >> boot >> w.pid;
-    j.worker = w;
+    std::vector<std::string> fields(1);
+    for (const char c : *worker)
+      if (c == ' ')
+        fields.emplace_back();
+      else
+        fields.back() += c;
+    if (fields.size() == 4) j.worker = Job::Worker{fields[0], std::atoll(fields[2].c_str())};
   }
   return j;
 }
@@ -147,12 +149,15 @@ int requeue_abandoned_jobs(Database& db, int max_attempts) {
   std::vector<std::pair<Running, std::string>> check;  // alive by their lease: is their process?
   {
     const Resetting done(s);
-    while (s.step())
-      if (process_gone(s.opt_text(2), s.opt_int64(3), kJobLeaseMs))
-        gone.push_back({s.int64(0), static_cast<int>(s.int64(1)), s.opt_int64(3)});
-      else if (db.engine() == Engine::postgresql && s.opt_text(2) != this_process() &&
-               s.opt_int64(3) && unix_ms() - *s.opt_int64(3) > 2 * kJobHeartbeatMs)
-        check.push_back({{s.int64(0), static_cast<int>(s.int64(1)), s.opt_int64(3)}, s.text(2)});
+    while (s.step()) {
+      const Running r{s.int64(0), static_cast<int>(s.int64(1)), s.opt_int64(3)};
+      const auto worker = s.opt_text(2);
+      if (process_gone(worker, r.heartbeat_ms, kJobLeaseMs))
+        gone.push_back(r);
+      else if (db.engine() == Engine::postgresql && worker != this_process() && r.heartbeat_ms &&
+               unix_ms() - *r.heartbeat_ms > 2 * kJobHeartbeatMs)
+        check.push_back({r, *worker});
+    }
   }
   // A worker two beats late none of whose connections holds its presence lock has died: its
   // job goes then, not when its lease expires (a worker whose connection was lost for a moment
@@ -175,7 +180,7 @@ int requeue_abandoned_jobs(Database& db, int max_attempts) {
     }
     db.statement(
           "UPDATE jobs SET status = CASE cancel_requested WHEN 1 THEN 'cancelled' ELSE 'queued' "
-          "END, message = 'queued again: its worker stopped', worker = NULL, heartbeat_ms = NULL "
+          "END, message = 'queued again: its worker stopped', heartbeat_ms = NULL "
           "WHERE id = ?1 AND status = 'running' AND heartbeat_ms IS NOT DISTINCT FROM ?2")
         .bind(1, r.id)
         .bind(2, r.heartbeat_ms)
@@ -187,14 +192,16 @@ int requeue_abandoned_jobs(Database& db, int max_attempts) {
 
 // Both only while this process is the job's worker: once another worker took it over (this
 // one's heartbeat late), this one's progress and end are not stored.
-void set_job_progress(Database& db, Id id, double progress, const std::string& message) {
+void set_job_progress(Database& db, const Job& claimed, double progress,
+                      const std::string& message) {
   db.statement(
         "UPDATE jobs SET progress = ?2, message = ?3 WHERE id = ?1 AND status = 'running' AND "
-        "worker = ?4")
-      .bind(1, id)
+        "worker = ?4 AND attempts = ?5")
+      .bind(1, claimed.id)
       .bind(2, progress)
       .bind(3, message)
       .bind(4, this_process())
+      .bind(5, claimed.attempts)
       .run();
 }
 
@@ -202,7 +209,7 @@ bool finish_job(Database& db, const Job& j) {
   db.statement(
         "UPDATE jobs SET status = ?2, progress = ?3, message = ?4, error = ?5, result = ?6, "
         "samples_sha256 = ?7, ended_at = ?8 WHERE id = ?1 AND status = 'running' "
-        "AND worker = ?9")
+        "AND worker = ?9 AND attempts = ?10")
       .bind(1, j.id)
       .bind(2, j.status)
       .bind(3, j.progress)
@@ -212,6 +219,7 @@ bool finish_job(Database& db, const Job& j) {
       .bind(7, j.samples_sha256)
       .bind(8, now_utc())
       .bind(9, this_process())
+      .bind(10, j.attempts)
       .run();
   return changed(db);
 }

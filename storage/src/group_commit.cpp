@@ -11,6 +11,12 @@
 #include "sql.h"
 
 namespace handlab::storage {
+
+// Group commit's own state of a connection, kept with it (Database is its only holder).
+struct detail::GroupCommitAccess {
+  static std::shared_ptr<void>& group(Database& db) { return db.group_; }
+};
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -45,7 +51,7 @@ std::shared_ptr<Group> group_of(Database& db) {
   auto& slot = groups[key];
   auto group = slot.lock();
   if (!group) slot = group = std::make_shared<Group>();
-  db.group() = group;  // kept while a connection of the group lives
+  detail::GroupCommitAccess::group(db) = group;  // kept while a connection of the group lives
   return group;
 }
 

@@ -221,7 +221,9 @@ class PostgresConnection final : public Connection {
   std::string key() const override { return "postgresql " + url_; }
   std::string url() const override { return url_; }
   void begin_write(bool alone) override {
-    exec("BEGIN", "begin transaction");
+    // READ COMMITTED whatever the database's default: each statement sees what others committed
+    // before it, once a lock it waited for is had.
+    exec("BEGIN ISOLATION LEVEL READ COMMITTED", "begin transaction");
     transaction_ = true;
     if (!alone) return;
     try {
@@ -329,13 +331,8 @@ class PostgresConnection final : public Connection {
     return *PQgetvalue(r.get(), 0, 0) == 't';
   }
   bool holds(std::int64_t key) override {
-    for (bool again = false;; again = true) {
-      reconnect_if_lost();
-      if (!locks_.contains(key)) return false;
-      const Result r(PQexec(conn_, "SELECT 1"));  // still the session that took it?
-      if (PQresultStatus(r.get()) == PGRES_TUPLES_OK) return true;
-      if (again || PQstatus(conn_) == CONNECTION_OK) check(conn_, r, "check a lock");
-    }
+    reconnect_if_lost();
+    return locks_.contains(key);
   }
   void unlock(std::int64_t key) override {
     const auto it = locks_.find(key);
@@ -488,8 +485,17 @@ bool PostgresStatement::step() {
 
 std::unique_ptr<Connection> open_postgres(const std::string& url, bool read_only) {
   // The URL's own settings, if it has them, come after ours and win.
-  const char* keys[] = {"connect_timeout", "application_name", "dbname", nullptr};
-  const char* values[] = {"10", "handlab", url.c_str(), nullptr};
+  // TCP keepalives every 10 s after 30 s idle, 3 unanswered ending it: a connection a network
+  // dropped silently (kept idle by a pool across a firewall) is found out in a minute, not
+  // after the system's two hours.
+  const char* keys[] = {"connect_timeout",
+                        "application_name",
+                        "keepalives_idle",
+                        "keepalives_interval",
+                        "keepalives_count",
+                        "dbname",
+                        nullptr};
+  const char* values[] = {"10", "handlab", "30", "10", "3", url.c_str(), nullptr};
   PGconn* raw = PQconnectdbParams(keys, values, 1);
   auto db = std::make_unique<PostgresConnection>(raw, url, read_only);  // closed on every exit
   // Named without the URL, which may hold a password.
@@ -500,6 +506,15 @@ std::unique_ptr<Connection> open_postgres(const std::string& url, bool read_only
   if (PQstatus(raw) != CONNECTION_OK) {
     std::string message = PQerrorMessage(raw);
     while (!message.empty() && message.back() == '\n') message.pop_back();
+    // What to do about the two a new site meets first.
+    if (name &&
+        message.find("database \"" + std::string(name) + "\" does not exist") != std::string::npos)
+      message += " (create it first: createdb " + std::string(name) + ")";
+    else if (message.find("No such file or directory") != std::string::npos ||
+             message.find("Connection refused") != std::string::npos)
+      message +=
+          " (is PostgreSQL running there? Name its socket directory with ?host=DIR, or its "
+          "machine as postgresql://USER@HOST:PORT/DB)";
     throw StorageError(what + ": " + message, kCantOpen, kCantOpen, "08001");
   }
   db->set_up(what);

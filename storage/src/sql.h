@@ -101,7 +101,7 @@ class Connection {
   virtual void unlock(std::int64_t) {}
   // Whether another connection holds the lock (alone or shared), looked up without taking it.
   virtual bool lock_held_elsewhere(std::int64_t) { return false; }
-  // Whether this connection holds it now: a connection lost unnoticed is made again first (its
+  // Whether this connection holds it now: a connection found lost is made again first (its
   // locks taken again, unless another took one meanwhile).
   virtual bool holds(std::int64_t) { return true; }
   // Within a write transaction: a lock held until it ends, waited for (busy after the timeout).

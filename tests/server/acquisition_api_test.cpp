@@ -353,6 +353,19 @@ TEST_F(Lab, TrackersAreConfiguredByNameAndReportTheirDevicesErrors) {
 
   const std::string s = new_session("P01", "rig");
   const int id = std::stoi(s.substr(s.rfind('/') + 1));
+  // Only the session's own tracker connects for it.
+  const auto other = post("/api/v1/trackers/simulated/connect", json{{"session", id}}.dump());
+  EXPECT_EQ(other->status, 409);
+  EXPECT_NE(other->body.find("records from tracker 'rig'"), std::string::npos) << other->body;
+  const std::string plain = new_session("P02");  // names none: the simulated tracker's
+  const auto simulated =
+      post("/api/v1/trackers/simulated/connect",
+           json{{"session", std::stoi(plain.substr(plain.rfind('/') + 1))}}.dump());
+  EXPECT_EQ(simulated->status, 200) << simulated->body;
+  EXPECT_EQ(post("/api/v1/trackers/simulated/disconnect", "", "experimenter")->status, 200);
+  const auto none = post("/api/v1/trackers/rig/connect", json{{"session", 9999}}.dump());
+  EXPECT_EQ(none->status, 422) << none->body;
+  EXPECT_NE(none->body.find("/session"), std::string::npos) << none->body;
   const auto connect = post("/api/v1/trackers/rig/connect", json{{"session", id}}.dump());
   EXPECT_EQ(connect->status, 503);
   EXPECT_NE(connect->body.find("cannot open /dev/nonexistent-liberty"), std::string::npos)

@@ -66,6 +66,14 @@ TEST(Http, UnknownRoutesAreProblemJson) {
   EXPECT_EQ(r->status, 404);
   EXPECT_EQ(r->get_header_value("Content-Type"), "application/problem+json");
   EXPECT_EQ(nlohmann::json::parse(r->body).at("status"), 404);
+  // Issue 19: every answer names its request, a problem document too (the server's log lines
+  // about it do: tests/api/log_test.cpp).
+  const std::string id = r->get_header_value("X-Request-Id");
+  EXPECT_EQ(id.size(), 16u) << id;
+  EXPECT_EQ(nlohmann::json::parse(r->body).at("request_id"), id);
+  const auto again = c.Get("/api/v1/nothing-here");
+  EXPECT_NE(again->get_header_value("X-Request-Id"), id) << "one id a request";
+  EXPECT_EQ(c.Get("/healthz")->get_header_value("X-Request-Id").size(), 16u);
 }
 
 // A loopback connection to `port` with 20 s timeouts, or -1.

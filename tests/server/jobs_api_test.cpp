@@ -317,25 +317,37 @@ TEST(JobsRestart, AJobRunningWhenTheServerIsKilledRunsAgainAfterTheRestart) {
   expect_reference_pca(job);
 }
 
+// Two servers that run no jobs (--no-worker) on one database, PostgreSQL under with_postgres,
+// else one SQLite file, holding the reference study.
+class JobsWorkers : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_NO_FATAL_FAILURE(import_reference_study(db));
+    one = std::make_unique<test::ChildProcess>(
+        std::vector<std::string>{"serve", "--db", db, "--port", "0", "--no-worker"});
+    two = std::make_unique<test::ChildProcess>(
+        std::vector<std::string>{"serve", "--db", db, "--port", "0", "--no-worker"});
+    a = std::make_unique<httplib::Client>("127.0.0.1", port_of(one->first_line()));
+    b = std::make_unique<httplib::Client>("127.0.0.1", port_of(two->first_line()));
+  }
+  test::TempDir dir;
+  const std::string db = test::shared_database(dir / "h.sqlite");
+  const httplib::Headers auth{{"Authorization", "Bearer " + std::string(kAnalystToken)}};
+  std::unique_ptr<test::ChildProcess> one, two;
+  std::unique_ptr<httplib::Client> a, b;
+};
+
 // Issue 18: two servers and workers on one database (PostgreSQL under with_postgres, else one
 // SQLite file): what one server stores the other lists, a job queued on one is run by a worker
 // (not by the servers, --no-worker), and a worker killed in the middle of the job is replaced:
 // the job succeeds once.
-TEST(JobsWorkers, TwoServersShareTheStudyAndAKilledWorkersJobIsFinishedByAnother) {
-  test::TempDir dir;
-  const std::string db = test::shared_database(dir / "h.sqlite");
-  ASSERT_NO_FATAL_FAILURE(import_reference_study(db));
-  const httplib::Headers auth{{"Authorization", "Bearer " + std::string(kAnalystToken)}};
-  test::ChildProcess one({"serve", "--db", db, "--port", "0", "--no-worker"}),
-      two({"serve", "--db", db, "--port", "0", "--no-worker"});
-  httplib::Client a("127.0.0.1", port_of(one.first_line())),
-      b("127.0.0.1", port_of(two.first_line()));
-  EXPECT_EQ(a.Get("/api/v1/sessions", auth)->body, b.Get("/api/v1/sessions", auth)->body);
+TEST_F(JobsWorkers, TwoServersShareTheStudyAndAKilledWorkersJobIsFinishedByAnother) {
+  EXPECT_EQ(a->Get("/api/v1/sessions", auth)->body, b->Get("/api/v1/sessions", auth)->body);
 
-  const auto r = a.Post("/api/v1/jobs", auth,
-                        R"({"type": "pca", "participants": ["P01", "P02"],
+  const auto r = a->Post("/api/v1/jobs", auth,
+                         R"({"type": "pca", "participants": ["P01", "P02"],
                             "params": {"by": "both"}})",
-                        "application/json");
+                         "application/json");
   ASSERT_EQ(r->status, 202) << r->body;
   const std::string url =
       "/api/v1/jobs/" + std::to_string(nlohmann::json::parse(r->body).at("id").get<int>());
@@ -346,22 +358,22 @@ TEST(JobsWorkers, TwoServersShareTheStudyAndAKilledWorkersJobIsFinishedByAnother
   // PostgreSQL told by the database as they commit), to the end.
   std::string streamed;
   std::jthread follow([&] {  // joined also when an assertion ends the test early
-    httplib::Client c("127.0.0.1", port_of(two.first_line()));
+    httplib::Client c("127.0.0.1", port_of(two->first_line()));
     c.set_read_timeout(120, 0);
     if (const auto events = c.Get(url + "/events", auth)) streamed = events->body;
   });
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
-  EXPECT_EQ(status(b), "queued") << "no server runs jobs";
+  EXPECT_EQ(status(*b), "queued") << "no server runs jobs";
 
   auto first = std::make_unique<test::ChildProcess>(std::vector<std::string>{"worker", "--db", db});
-  for (int i = 0; i < 2000 && status(b) != "running"; ++i)
+  for (int i = 0; i < 2000 && status(*b) != "running"; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  ASSERT_EQ(status(b), "running");
+  ASSERT_EQ(status(*b), "running");
   first->stop(SIGKILL);  // mid-run
   test::ChildProcess second({"worker", "--db", db, "--types", "pca,joint-angles"});
   nlohmann::json job;
   for (int i = 0; i < 6000; ++i) {
-    job = nlohmann::json::parse(a.Get(url, auth)->body);
+    job = nlohmann::json::parse(a->Get(url, auth)->body);
     if (job.at("status") == "succeeded" || job.at("status") == "failed") break;
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
@@ -369,7 +381,7 @@ TEST(JobsWorkers, TwoServersShareTheStudyAndAKilledWorkersJobIsFinishedByAnother
   ASSERT_EQ(job.at("status"), "succeeded") << job.dump().substr(0, 500);
   EXPECT_EQ(job.at("attempts"), 2);
   expect_reference_pca(job);
-  EXPECT_EQ(nlohmann::json::parse(b.Get(url, auth)->body).at("result"), job.at("result"));
+  EXPECT_EQ(nlohmann::json::parse(b->Get(url, auth)->body).at("result"), job.at("result"));
   EXPECT_NE(streamed.find(R"("status":"queued")"), std::string::npos) << streamed;
   EXPECT_NE(streamed.find(R"("status":"running")"), std::string::npos) << streamed;
   EXPECT_NE(
@@ -381,19 +393,11 @@ TEST(JobsWorkers, TwoServersShareTheStudyAndAKilledWorkersJobIsFinishedByAnother
 
 // Issue 18: two workers at once take the queue between them; one killed in the middle of a job
 // leaves it to the other, and every job succeeds once, its answer naming the worker that ran it.
-TEST(JobsWorkers, TwoWorkersShareTheQueueAndTheSurvivorFinishesTheKilledOnesJob) {
-  test::TempDir dir;
-  const std::string db = test::shared_database(dir / "h.sqlite");
-  ASSERT_NO_FATAL_FAILURE(import_reference_study(db));
-  const httplib::Headers auth{{"Authorization", "Bearer " + std::string(kAnalystToken)}};
-  test::ChildProcess one({"serve", "--db", db, "--port", "0", "--no-worker"}),
-      two({"serve", "--db", db, "--port", "0", "--no-worker"});
-  httplib::Client a("127.0.0.1", port_of(one.first_line())),
-      b("127.0.0.1", port_of(two.first_line()));
+TEST_F(JobsWorkers, TwoWorkersShareTheQueueAndTheSurvivorFinishesTheKilledOnesJob) {
   // Six requests that differ (no stored result answers one for another), queued on both servers.
   std::vector<std::string> urls;
   for (int k = 6; k < 12; ++k) {
-    const auto r = (k % 2 ? a : b)
+    const auto r = (k % 2 ? *a : *b)
                        .Post("/api/v1/jobs", auth,
                              R"({"type": "pca", "participants": ["P01", "P02"],
                                  "params": {"by": "both", "max_k": )" +
@@ -405,7 +409,7 @@ TEST(JobsWorkers, TwoWorkersShareTheQueueAndTheSurvivorFinishesTheKilledOnesJob)
   }
   const auto jobs = [&] {
     std::vector<nlohmann::json> out;
-    for (const auto& url : urls) out.push_back(nlohmann::json::parse(a.Get(url, auth)->body));
+    for (const auto& url : urls) out.push_back(nlohmann::json::parse(a->Get(url, auth)->body));
     return out;
   };
   const auto by = [](const nlohmann::json& job, const test::ChildProcess& worker) {
@@ -444,11 +448,12 @@ TEST(JobsWorkers, TwoWorkersShareTheQueueAndTheSurvivorFinishesTheKilledOnesJob)
     ASSERT_EQ(job.at("status"), "succeeded") << job.dump().substr(0, 500);
     expect_reference_pca(job);
     ASSERT_TRUE(job.at("worker").is_object()) << job.dump().substr(0, 500);
-    if (urls[k] == running_when_killed) {
+    // The job it ran when killed ran again, on the other (unless it ended in the instant
+    // before the signal: then it is the killed worker's, once).
+    if (job.at("attempts") != 1) {
+      EXPECT_EQ(urls[k], running_when_killed);
       EXPECT_EQ(job.at("attempts"), 2) << "its first run was cut, its second finished";
       EXPECT_TRUE(by(job, second)) << job.at("worker");
-    } else {
-      EXPECT_EQ(job.at("attempts"), 1) << urls[k];
     }
     by_first += job.at("worker").at("pid") == killed;
     by_second += by(job, second);

@@ -75,6 +75,7 @@ TEST(Servers, ATrackerIsHeldByOneServerAndTheOthersNameItUntilItLetsGoOrDies) {
   EXPECT_NE(live->body.find(holder), std::string::npos) << live->body;
   const json listed = json::parse(b.client.Get("/api/v1/trackers/glove")->body);
   ASSERT_EQ(listed.at("held_elsewhere").size(), 1u) << listed;
+  EXPECT_EQ(listed.at("state"), "held_elsewhere");
   EXPECT_EQ(listed.at("held_elsewhere")[0].at("key"), "glove");
   EXPECT_NE(listed.at("held_elsewhere")[0].at("holder").get<std::string>().find(holder),
             std::string::npos);

@@ -2,6 +2,9 @@
 #include <handlab/storage/database.h>
 #include <handlab/storage/pool.h>
 #include <sqlite3.h>
+#include <unistd.h>
+
+#include <cstdlib>
 
 #include "test_data.h"
 #include "test_database.h"
@@ -82,6 +85,13 @@ TEST(Database, OnPostgresAMissingDatabaseIsAStorageErrorThatNamesIt) {
   } catch (const StorageError& e) {
     EXPECT_EQ(e.code(), SQLITE_CANTOPEN);
     EXPECT_NE(std::string(e.what()).find("'no_such_study'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("createdb no_such_study"), std::string::npos) << e.what();
+  }
+  try {  // no server on that socket
+    Database::open("postgresql://handlab@/study?host=/nonexistent-handlab-sockets");
+    FAIL() << "opened";
+  } catch (const StorageError& e) {
+    EXPECT_NE(std::string(e.what()).find("?host=DIR"), std::string::npos) << e.what();
   }
 }
 
@@ -117,6 +127,37 @@ TEST(Database, OnPostgresALostConnectionIsMadeAgainBetweenTransactions) {
     EXPECT_THROW(tx.commit(), StorageError);
   }
   EXPECT_EQ(db.meta("created_at"), created);
+}
+
+// Issue 18 item 4: a study database between sites over TLS, chosen by the URL's sslmode
+// (libpq's): verify-full against the CA of the server's certificate connects; the same server
+// under a name its certificate does not hold, or without TLS (which it rejects), does not.
+TEST(Database, OnPostgresSslmodeInTheUrlConnectsOverVerifiedTls) {
+  const char* port = std::getenv("HANDLAB_TEST_POSTGRES_PORT");
+  if (!port || !*port) GTEST_SKIP() << "runs under tests/support/with_postgres --tls";
+  const std::string name = "handlab_tls_" + std::to_string(::getpid());
+  test::postgres_command("CREATE DATABASE " + name);
+  const std::string ca = test::data_path("tls/localhost.crt").string();
+  const auto url = [&](const std::string& host, const std::string& mode) {
+    return "postgresql://handlab@" + host + ":" + port + "/" + name + "?sslmode=" + mode +
+           "&sslrootcert=" + ca;
+  };
+  {
+    Database db = Database::open(url("127.0.0.1", "verify-full"));  // migrated over TLS
+    EXPECT_EQ(db.schema_version(), Database::latest_schema_version());
+    EXPECT_TRUE(db.healthy());
+  }
+  const auto refused = [](const std::string& u) {
+    try {
+      Database::open(u);
+      return std::string("opened");
+    } catch (const StorageError& e) {
+      return std::string(e.what());
+    }
+  };
+  EXPECT_NE(refused(url("127.0.0.2", "verify-full")).find("does not match host name"),
+            std::string::npos);
+  EXPECT_NE(refused(url("127.0.0.1", "disable")).find("no encryption"), std::string::npos);
 }
 
 TEST(Database, AUrlLibpqCannotReadIsAStorageError) {

@@ -182,7 +182,8 @@ TEST_F(Study, OnPostgresTwoStartsOfOneTrialAtOnceGetTheNextAttemptsInTurn) {
     t.attempt = next_attempt(d, s, movement, 1);
     return insert_trial(d, t);
   };
-  Id first = 0, second = 0, elsewhere = 0;
+  Id first = 0, second = 0;
+  std::atomic<Id> elsewhere = 0;
   {
     Transaction tx(db, Transaction::Writers::alongside);
     first = start(db, "P3");
@@ -198,7 +199,7 @@ TEST_F(Study, OnPostgresTwoStartsOfOneTrialAtOnceGetTheNextAttemptsInTurn) {
     });
     for (int i = 0; i < 500 && elsewhere == 0; ++i)
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    EXPECT_NE(elsewhere, 0) << "the start of another trial waited";
+    EXPECT_NE(elsewhere.load(), 0) << "the start of another trial waited";
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     EXPECT_FALSE(other_done) << "the same trial's next attempt did not wait";
     tx.commit();
@@ -206,7 +207,7 @@ TEST_F(Study, OnPostgresTwoStartsOfOneTrialAtOnceGetTheNextAttemptsInTurn) {
   }
   EXPECT_EQ(find_trial(db, first)->attempt, 1);
   EXPECT_EQ(find_trial(db, second)->attempt, 2);
-  EXPECT_EQ(find_trial(db, elsewhere)->attempt, 1);
+  EXPECT_EQ(find_trial(db, elsewhere.load())->attempt, 1);
 }
 
 TEST_F(Study, TrialAcquisitionStatisticsRoundTrip) {
@@ -396,6 +397,8 @@ TEST(Trackers, AHoldLostWithItsConnectionIsTakenAgainUnlessAnotherServerHasIt) {
     test::postgres_command(
         "SELECT pg_terminate_backend(pid, 5000) FROM pg_stat_activity WHERE application_name = "
         "'server-a'");
+    // The server finds out at its next statement (slot_for looks up the tracker first).
+    EXPECT_THROW(find_tracker(a, "rig-a"), StorageError);
   };
   drop_a();
   EXPECT_TRUE(holds_tracker(a, "rig-a")) << "taken again with the new connection";
@@ -490,7 +493,7 @@ TEST_F(Study, AJobTakenOverByAnotherWorkerKeepsThatWorkersState) {
   Job mine = *claim_job(db);
   db.execute("UPDATE jobs SET worker = 'elsewhere b00t 4242 77', attempts = 2 WHERE id = " +
              std::to_string(id));
-  set_job_progress(db, id, 0.5, "half");
+  set_job_progress(db, mine, 0.5, "half");
   mine.status = "succeeded";
   mine.result = "{}";
   EXPECT_FALSE(finish_job(db, mine));
@@ -518,7 +521,7 @@ TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
   EXPECT_EQ(b->id, second);
   EXPECT_FALSE(claim_job(db).has_value());  // nothing else queued
 
-  set_job_progress(db, first, 0.5, "half");
+  set_job_progress(db, *a, 0.5, "half");
   EXPECT_EQ(find_job(db, first)->message, "half");
   a->status = "succeeded";
   a->result = R"({"job":"pca"})";
@@ -612,7 +615,7 @@ TEST_F(Study, AJobsChangesAreToldToEveryListenerAsTheyCommit) {
     return all;
   };
   if (db.engine() == Engine::sqlite) {
-    set_job_progress(db, id, 0.5, "half");
+    set_job_progress(db, *find_job(db, id), 0.5, "half");
     const auto since = std::chrono::steady_clock::now();
     EXPECT_TRUE(listener.notifications(std::chrono::milliseconds(5000)).empty());
     EXPECT_LT(std::chrono::steady_clock::now() - since, std::chrono::milliseconds(1000));
@@ -623,7 +626,7 @@ TEST_F(Study, AJobsChangesAreToldToEveryListenerAsTheyCommit) {
   EXPECT_EQ(heard(), std::vector<std::string>{std::to_string(id)});
   {
     Transaction tx(db);
-    set_job_progress(db, id, 0.5, "half");
+    set_job_progress(db, *find_job(db, id), 0.5, "half");
     EXPECT_TRUE(listener.notifications(std::chrono::milliseconds(200)).empty())
         << "told before it commits";
     tx.commit();

@@ -22,7 +22,9 @@ std::optional<std::string> postgres_host() {
 std::string postgres_url(const std::string& name) {
   const auto host = postgres_host();
   if (!host) throw std::logic_error("not running under tests/support/with_postgres");
-  return "postgresql://handlab@/" + name + "?host=" + *host;
+  const char* port = std::getenv("HANDLAB_TEST_POSTGRES_PORT");  // with_postgres --tls's
+  return "postgresql://handlab@/" + name + "?host=" + *host +
+         (port && *port ? std::string("&port=") + port : "");
 }
 
 void postgres_command(const std::string& sql) {

@@ -259,8 +259,7 @@ export async function sessionPage(main, id) {
     const tr = await attempt(refreshBox, () => api('GET', `/api/v1/trackers/${plan.tracker}`));
     if (tr) {
       const st = tr.status;
-      let stations = 0;  // a bit per active station
-      for (let m = st.active_stations; m; m >>>= 1) stations += m & 1;
+      const stations = st.active_station_numbers.length;
       trackerLine.replaceChildren(`Tracker ${tr.name}: `, el('span', { class: `state state-${tr.state}`, text: tr.state }),
         ` ${st.rate_hz.toFixed(0)} Hz · ${stations} stations · ${st.dropped_frames} dropped · ${st.damaged_records} damaged · ${st.resync_events} resyncs`,
         tr.error ? el('span', { class: 'tracker-error', text: ` (${tr.error})` }) : '');

@@ -96,7 +96,7 @@ std::vector<std::string> thin_input(const Assumes& a, const JobInput& input) {
 const JobType& job_type(const std::string& type) {
   for (const auto& t : kJobTypes)
     if (type == t.name) return t;
-  throw std::invalid_argument("unknown job type '" + type + "'");
+  throw NotFound("unknown job type '" + type + "' (GET /api/v1/job-types)");
 }
 
 }  // namespace

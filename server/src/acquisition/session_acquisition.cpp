@@ -1,16 +1,12 @@
-#include <handlab/analysis/hand_model.h>
 #include <handlab/analysis/rotation.h>
 #include <handlab/api/errors.h>
-#include <handlab/api/figures/figure.h>
 #include <handlab/api/joints.h>
+#include <handlab/api/log.h>
 #include <handlab/api/reduced.h>
-#include <handlab/api/rest.h>
 #include <handlab/server/acquisition/feed.h>
 #include <handlab/server/acquisition/liberty_driver.h>
-#include <handlab/server/acquisition/live_hub.h>
 #include <handlab/server/acquisition/recorder.h>
 #include <handlab/server/acquisition/session_acquisition.h>
-#include <handlab/server/acquisition/simulated_tracker.h>
 #include <handlab/server/acquisition/sources.h>
 #include <handlab/storage/trackers.h>
 #include <unistd.h>
@@ -20,9 +16,11 @@
 #include <future>
 #include <iomanip>
 #include <iostream>
-#include <numbers>
 #include <sstream>
 #include <thread>
+
+#include "session_live.h"
+#include "tracker_feed.h"
 
 namespace handlab::server::acquisition {
 
@@ -49,7 +47,7 @@ struct SessionAcquisition::Slot {
     if (holder_db) try {
         storage::release_tracker(*holder_db, key, holder);
       } catch (const std::exception& e) {  // its row stays, named by the next holder's
-        std::cerr << "handlab: release tracker '" << key << "': " << e.what() << "\n";
+        api::log_warning("release tracker '" + key + "': " + e.what());
       }
   }
 };
@@ -99,231 +97,7 @@ struct SessionAcquisition::Run {
   }
 };
 
-// A session's live stream and what its frame events need.
-struct SessionAcquisition::Live {
-  LiveHub hub;
-  std::mutex mutex;  // guards the rest
-  std::optional<analysis::Boresight> boresight;
-  analysis::Quat device_to_source = analysis::identity();
-  std::optional<api::LivePredictor> predictor;  // reduced-sensor mode
-  double frame_rate_hz = 100.0;                 // the frames' (the protocol's)
-  api::figures::HandSize hand;                  // the participant's, read again at each boresight
-  double period_s;
-  std::optional<double> last_s;  // device time of the last published frame
-
-  // Each station's health over about a second of device time, published as a "health" event
-  // (every frame counts, not only those the display gets). Under `mutex`: a session whose
-  // tracker changed may hear an old feed for a while too.
-  struct Health {
-    double first_s = 0.0, last_s = 0.0;
-    std::uint64_t frames = 0, dropped = 0;
-    std::array<std::uint64_t, 16> good{}, missing{}, damaged{};
-  } health;
-
-  explicit Live(double display_hz) : period_s(1.0 / display_hz) {}
-
-  // Under `mutex`: predicts with m from now on (none: stops). A model whose filter cannot run at
-  // the frames' rate predicts nothing.
-  void use(std::shared_ptr<const api::ReducedSensorModel> m) {
-    predictor.reset();
-    if (m) try {
-        predictor.emplace(std::move(m), frame_rate_hz);
-      } catch (const std::invalid_argument& e) {
-        std::cerr << "handlab: reduced-sensor model not used live: " << e.what() << "\n";
-      }
-  }
-
-  // Counts a frame; the health event's text when its window closes with it, else "".
-  std::string count_health(const api::TrackerFrame& f) {
-    Health& h = health;
-    if (h.frames > 0 && f.device_time_s < h.last_s) h = {};  // the device started over
-    if (h.frames == 0) h.first_s = f.device_time_s;
-    h.last_s = f.device_time_s;
-    if (h.frames > 0) h.dropped += f.dropped_before;
-    ++h.frames;
-    for (std::size_t s = 0; s < 16; ++s) {
-      if (!f.present[s])
-        ++h.missing[s];
-      else if (api::sound_sample(f, s))
-        ++h.good[s];
-      else
-        ++h.damaged[s];
-    }
-    const double span_s = h.last_s - h.first_s;
-    if (span_s < 1.0 || h.frames < 2) return "";
-    const double rate_hz = static_cast<double>(h.frames - 1) / span_s;
-    json stations = json::array();
-    for (std::size_t s = 0; s < 16; ++s)
-      stations.push_back(
-          {{"station", s + 1},
-           {"rate_hz", rate_hz * static_cast<double>(h.good[s]) / static_cast<double>(h.frames)},
-           {"missing", h.missing[s]},
-           {"damaged", h.damaged[s]}});
-    std::string report = json{{"seconds", span_s},
-                              {"frames", h.frames},
-                              {"rate_hz", rate_hz},
-                              {"dropped", h.dropped},
-                              {"stations", std::move(stations)}}
-                             .dump();
-    h = {};
-    return report;
-  }
-
-  void frame(const api::TrackerFrame& f) {
-    const bool heard = hub.subscribers() > 0;
-    analysis::Quats raw(16, 4);
-    bool complete = true;
-    for (int s = 0; s < 16; ++s) {
-      const auto i = static_cast<std::size_t>(s);
-      complete = complete && f.present[i];
-      const analysis::Quat v =
-          f.present[i] ? analysis::Quat(f.q[i]) : analysis::Quat::Constant(std::nan(""));
-      raw.row(s) = v.transpose();
-    }
-    std::string report;
-    bool shown = false;
-    std::optional<analysis::Boresight> b;
-    analysis::Quat c;
-    std::optional<analysis::Quats> predicted_joints;
-    std::optional<double> delay_s;
-    api::figures::HandSize size;
-    {
-      std::lock_guard lock(mutex);
-      if (!heard) {
-        health = {};  // a new subscriber gets a whole window
-        if (predictor) predictor->reset();
-        return;
-      }
-      report = count_health(f);
-      shown =
-          !(last_s && f.device_time_s < *last_s + period_s * 0.999 && f.device_time_s >= *last_s);
-      if (shown) last_s = f.device_time_s;
-      b = boresight;
-      c = device_to_source;
-      size = hand;
-      // Every frame advances the predictor's filter; only a shown one is predicted.
-      if (b && predictor) try {
-          delay_s = predictor->delay_s();
-          predicted_joints = predictor->frame(raw, f.device_time_s, *b, c, shown);
-        } catch (const std::exception&) {  // a sample the kinematics refuse
-          predictor->reset();
-        }
-    }
-    if (!report.empty()) hub.publish("health", report);
-    if (!shown) return;
-    json q = json::array();
-    for (std::size_t s = 0; s < 16; ++s)
-      q.push_back(f.present[s] ? json{f.q[s][0], f.q[s][1], f.q[s][2], f.q[s][3]} : json());
-    // The 21 DoF (degrees) of one frame's joints, and the hand drawn from them (cm).
-    const auto angles = [&size](const analysis::Quats& joints, json& dof, json& points) {
-      analysis::Vec3s euler;
-      analysis::euler_xzy(joints, euler);
-      const auto dofs = api::display_dofs_deg(euler);
-      std::array<double, analysis::kDisplayDofs> posture{};
-      dof = json::object();
-      for (std::size_t d = 0; d < dofs.size(); ++d) {
-        posture[d] = dofs[d][0];
-        dof[std::string(analysis::kDisplayDofTable[d].name)] = dofs[d][0];
-      }
-      points = api::figures::hand_points(posture, size);
-    };
-    json dof = nullptr, points = nullptr, predicted = nullptr, predicted_points = nullptr;
-    // A sample the kinematics refuse (not a unit quaternion) leaves its angles out of the event.
-    if (b && complete) try {  // measured joint angles need every station
-        api::io::TrialSamples one;
-        one.t = {f.device_time_s};
-        one.raw = raw;
-        angles(api::trial_joints(one, *b, std::nullopt, c).q, dof, points);
-      } catch (const std::exception&) {
-        dof = points = nullptr;
-      }
-    if (predicted_joints && predicted_joints->allFinite())
-      angles(*predicted_joints, predicted, predicted_points);
-    json event{{"frame", f.frame_counter},           {"t", f.device_time_s},
-               {"dropped_before", f.dropped_before}, {"q", std::move(q)},
-               {"dof_deg", std::move(dof)},          {"points_cm", std::move(points)}};
-    if (delay_s) {
-      event["predicted_dof_deg"] = std::move(predicted);
-      event["predicted_points_cm"] = std::move(predicted_points);
-      event["predicted_delay_ms"] = *delay_s * 1000.0;
-    }
-    hub.publish("frame", event.dump());
-  }
-};
-
 namespace {
-
-std::uint16_t preamble(const std::string& two) {
-  return static_cast<std::uint16_t>(static_cast<unsigned char>(two[0]) |
-                                    static_cast<unsigned char>(two[1]) << 8);
-}
-
-// The feed of a (schema-checked) configuration, delivering rate_hz.
-std::unique_ptr<Feed> make_feed(const std::string& name, const json& c, storage::Id session,
-                                double rate_hz, const std::string& db_path,
-                                std::chrono::milliseconds idle,
-                                std::shared_ptr<NetworkSource>& network) {
-  const std::string kind = c.at("kind").get<std::string>();
-  FeedOptions o;
-  o.idle = idle;
-  o.rate_hz = rate_hz;
-  o.device_rate_hz = rate_hz;
-  SourceFactory factory;
-  if (kind == "simulated") {
-    SimulatedTrackerOptions s;
-    s.seed = c.value("seed", static_cast<std::uint64_t>(session));  // a participant a session
-    s.rate_hz = c.value("rate_hz", rate_hz);
-    s.speed = c.value("speed", 1.0);
-    o.device_rate_hz = s.rate_hz;
-    o.description = "simulated tracker '" + name + "' (seed " + std::to_string(s.seed) + ")";
-    o.tracking_system = "HandLab simulated tracker";
-    factory = [s] { return std::make_shared<SimulatedTracker>(s); };
-  } else if (kind == "liberty") {
-    liberty::DriverOptions d;
-    d.device = c.at("device").get<std::string>();
-    if (c.contains("baud")) d.baud = c.at("baud").get<int>();
-    d.rate_hz = c.value("device_rate_hz", 240.0);
-    d.rate_command = d.rate_hz == 120.0 ? 3 : 4;
-    d.drain = std::chrono::milliseconds(c.value("drain_ms", 300));
-    d.reply = std::chrono::milliseconds(c.value("reply_ms", 1000));
-    d.ascii = c.value("format", "binary") == "ascii";
-    d.max_counter_jump = c.value("max_counter_jump", d.max_counter_jump);
-    if (c.contains("idle_s"))
-      o.idle = std::chrono::milliseconds(std::llround(c.at("idle_s").get<double>() * 1000));
-    if (c.contains("preambles")) {
-      d.codec.preambles.clear();
-      for (const auto& p : c.at("preambles")) d.codec.preambles.push_back(preamble(p));
-    }
-    o.device_rate_hz = d.rate_hz;
-    o.description = "liberty '" + name + "' on " + d.device;
-    o.tracking_system = "Polhemus Liberty";
-    factory = [d] { return std::make_shared<liberty::LibertyDriver>(d); };
-  } else if (kind == "replay") {
-    const auto from = c.at("session").get<storage::Id>();
-    const double speed = c.value("speed", 1.0);
-    o.description = "replay '" + name + "' of session " + std::to_string(from);
-    o.tracking_system = "HandLab replay of session " + std::to_string(from);
-    o.stall = std::chrono::milliseconds(0);  // idle between cues
-    factory = [db_path, from, speed] {
-      return std::make_shared<ReplaySource>(db_path, from, speed);
-    };
-  } else {  // network
-    o.device_rate_hz = c.value("rate_hz", rate_hz);
-    o.description = "network source '" + name + "'";
-    o.tracking_system = "network bridge '" + name + "'";
-    o.stall = std::chrono::milliseconds(0);  // the bridge sends when it has frames
-    network = std::make_shared<NetworkSource>(o.device_rate_hz);
-    factory = [network] { return network; };
-  }
-  if (rate_hz > o.device_rate_hz) {  // the feed can keep fewer frames than come, not more
-    std::ostringstream why;
-    why << "tracker '" << name << "' delivers " << o.device_rate_hz
-        << " Hz, less than the protocol's " << rate_hz
-        << " Hz: lower the protocol's rate_hz or raise the tracker's rate";
-    throw api::Conflict(why.str());
-  }
-  return std::make_unique<Feed>(std::move(factory), o);
-}
 
 // Refuses a trial the disk of the database cannot take: its samples twice (the write-ahead log
 // holds them until a checkpoint), the recorder's reserve and `keep_free` beside them. A disk that
@@ -469,7 +243,7 @@ SessionAcquisition::Slot& SessionAcquisition::slot_for(const std::string& name, 
                       (l == lives_.end() || l->second->hub.subscribers() == 0);
     it = idle ? slots_.erase(it) : std::next(it);
   }
-  recorders_.keep_ready(slots_.size());  // a connection ready for each tracker's next trial
+  keep_recorder_connections();
   return *slots_.at(key);
 }
 
@@ -509,8 +283,8 @@ api::TrackerInfo SessionAcquisition::info(const std::string& name, const std::st
   api::TrackerInfo i;
   i.name = name;
   i.config = json::parse(config);
-  i.state = "idle";
   i.held_elsewhere = held_elsewhere_of(name);
+  i.state = i.held_elsewhere.empty() ? "idle" : "held_elsewhere";  // unless this server has it
   for (const auto& [key, slot] : slots_) {
     if (slot->name != name) continue;
     if (i.session != 0 && !recording(slot->session)) continue;  // prefer the one recording
@@ -579,7 +353,15 @@ void SessionAcquisition::disconnect(const std::string& name) {
     if (const auto others = held_elsewhere_of(name); !others.empty())
       throw held_elsewhere(name, others.front());
   std::erase_if(slots_, [&](const auto& kv) { return kv.second->name == name; });
-  recorders_.keep_ready(slots_.size());
+  keep_recorder_connections();
+}
+
+void SessionAcquisition::keep_recorder_connections() {
+  try {
+    recorders_.keep_ready(slots_.size());
+  } catch (const storage::StorageError& e) {  // a trial will connect when it starts
+    api::log_warning(std::string("a connection for the recorders: ") + e.what());
+  }
 }
 
 std::vector<api::TrackerFrame> SessionAcquisition::capture(storage::Id session,
@@ -682,14 +464,14 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
       if (result.status != "interrupted") try {  // reduced-sensor mode: the whole hand beside it
           event["predicted"] = api::store_trial_prediction(*the->db, result.trial_id);
         } catch (const std::exception& e) {
-          std::cerr << "handlab: prediction of trial " << result.trial_id << ": " << e.what()
-                    << '\n';
+          api::log_warning("prediction of trial " + std::to_string(result.trial_id) + ": " +
+                           e.what());
         }
       l->hub.publish("trial", event.dump());
       if (done && result.status == "done") done(plan.session);
     } catch (const std::exception& e) {
-      std::cerr << "handlab: recording in session " << plan.session << " failed: " << e.what()
-                << '\n';
+      api::log_error("recording in session " + std::to_string(plan.session) +
+                     " failed: " + e.what());
       if (!announced) started->set_exception(std::current_exception());
     }
     the->feed->detach(the->queue);
@@ -731,7 +513,7 @@ void SessionAcquisition::sweep_ended_runs() {
       continue;
     }
     ended_[it->first] = it->second->state();
-    it = runs_.erase(it);  // its thread has ended: joined at once, its connection closed
+    it = runs_.erase(it);  // its thread has ended: joined at once, its connection given back
   }
 }
 

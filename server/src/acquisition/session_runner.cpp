@@ -1,5 +1,5 @@
+#include <handlab/api/errors.h>
 #include <handlab/api/protocols.h>
-#include <handlab/api/rest.h>
 #include <handlab/server/acquisition/session_runner.h>
 
 #include <cmath>

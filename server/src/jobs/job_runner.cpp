@@ -1,4 +1,5 @@
 #include <handlab/api/errors.h>
+#include <handlab/api/log.h>
 #include <handlab/server/job_runner.h>
 
 #include <cmath>
@@ -66,7 +67,7 @@ void JobRunner::listen() {
         std::lock_guard lock(changes_mutex_);
         hears_all_ = false;
       }
-      if (db) std::cerr << "handlab: job notifications: " << e.what() << "; again in 1 s\n";
+      if (db) api::log_warning(std::string("job notifications: ") + e.what() + "; again in 1 s");
       db.reset();
       std::this_thread::sleep_for(std::chrono::seconds(1));
     }
@@ -83,13 +84,13 @@ void JobRunner::keep_leases() {
       if (!db) db = storage::Database::open(db_path_);
       storage::renew_job_leases(*db);
       if (const int n = storage::requeue_abandoned_jobs(*db, options_.max_attempts); n > 0) {
-        std::cerr << "handlab: " << n << " job(s) of a stopped worker are queued again\n";
+        api::log_info(std::to_string(n) + " job(s) of a stopped worker are queued again");
         notify();
       }
     } catch (const storage::StorageError& e) {  // busy or unreachable: at the next beat
-      std::cerr << "handlab: job leases: the database is busy or unreachable (SQLSTATE "
-                << (e.sqlstate().empty() ? std::to_string(e.code()) : e.sqlstate())
-                << "), again in 5 s\n";
+      api::log_warning("job leases: the database is busy or unreachable (SQLSTATE " +
+                       (e.sqlstate().empty() ? std::to_string(e.code()) : e.sqlstate()) +
+                       "), again in 5 s");
       if (db && !db->healthy()) db.reset();
     }
     lock.lock();
@@ -112,7 +113,7 @@ void JobRunner::work() {
     try {
       job = storage::claim_job(db, options_.types);
     } catch (const storage::StorageError& e) {  // busy: try again shortly
-      std::cerr << "handlab: job queue: " << e.what() << '\n';
+      api::log_warning(std::string("job queue: ") + e.what());
     }
     if (!job) {
       std::unique_lock lock(mutex_);
@@ -150,7 +151,7 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
     const auto now = Clock::now();
     if (now - last_progress < std::chrono::milliseconds(200) && fraction < 1.0) return;
     last_progress = now;
-    storage::set_job_progress(db, job.id, fraction, message);
+    storage::set_job_progress(db, job, fraction, message);
     heard();
   };
   struct {
@@ -207,24 +208,32 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
     job.status = "failed";
     job.error = e.what();
   }
-  // The files with the end, in one transaction, and only while this process is still the job's
-  // worker: one whose lease lapsed (its job run again elsewhere) stores nothing. Files that
-  // cannot be stored (a full disk) fail the job.
+  // The end with the files, in one transaction, and only while the job is still this claim's:
+  // one whose lease lapsed (its job run again elsewhere) stores nothing. Beside other writers:
+  // the end takes the job's row first, which orders two claims, and the files are the job's
+  // own rows. Files that cannot be stored (a full disk; still busy after a second try) fail
+  // the job.
   bool ours = true;
   const auto store = [&](bool with_files) {
-    storage::Transaction tx(db);
+    storage::Transaction tx(db, storage::Transaction::Writers::alongside);
+    ours = storage::finish_job(db, job);
+    if (!ours) return;
     if (with_files) {
       for (const auto& f : files.figures)
         storage::put_job_figure(db, job.id, f.name, f.svg, f.data);
       for (const auto& [name, csv] : files.tables) storage::put_job_table(db, job.id, name, csv);
       for (const auto& d : files.documents) storage::put_job_document(db, job.id, d);
     }
-    ours = storage::finish_job(db, job);
-    if (ours) tx.commit();
+    tx.commit();
   };
   try {
     try {
-      store(true);
+      try {
+        store(true);
+      } catch (const storage::StorageError& e) {
+        if (!e.is_busy()) throw;
+        store(true);
+      }
     } catch (const storage::StorageError& e) {
       job.status = "failed";
       job.result.reset();
@@ -233,12 +242,15 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
     }
     heard();
   } catch (const storage::StorageError& e) {
-    std::cerr << "handlab: job " << job.id << ": cannot store its end: " << e.what() << '\n';
+    api::log_error("job " + std::to_string(job.id) + ": cannot store its end: " + e.what());
   }
-  std::cerr << "handlab: job " << job.id << " (" << job.type << ", attempt " << job.attempts
-            << "): " << (ours ? job.status : "run again by another worker: nothing stored")
-            << " after "
-            << std::lround(std::chrono::duration<double>(Clock::now() - started).count()) << " s\n";
+  api::log_info(
+      "job " + std::to_string(job.id) + " (" + job.type + ", attempt " +
+      std::to_string(job.attempts) + "): " +
+      (ours ? job.status : "no longer this worker's (run again, or failed): nothing stored") +
+      " after " +
+      std::to_string(std::lround(std::chrono::duration<double>(Clock::now() - started).count())) +
+      " s");
 }
 
 }  // namespace handlab::server

@@ -35,6 +35,11 @@ struct RecorderState {
   std::int64_t started_at_ms = 0;
 };
 
+// The tracker a session records from: its own, or the built-in simulated one when it names none.
+inline std::string tracker_of(const storage::Session& s) {
+  return s.tracker.empty() ? "simulated" : s.tracker;
+}
+
 struct TrialRequest {
   storage::Id session = 0;
   std::string tracker;  // name of the session's tracker

@@ -1,6 +1,9 @@
 #pragma once
-// Error kinds that cross the api boundary. Bad input says where: source (file name or "request"),
-// line (1-based, 0 when not about one line) and field (column or JSON pointer; may be empty).
+// Error kinds that cross the api boundary, thrown by use cases and the acquisition behind them;
+// the router renders each as problem+json: InputError 422 (bad input, saying where: source
+// (file name or "request"), line (1-based, 0 when not about one line) and field (column or JSON
+// pointer; may be empty)), NotFound 404, Conflict 409 (not now, in this state), Unavailable 503
+// (a device or resource that is not there now).
 #include <cstddef>
 #include <stdexcept>
 #include <string>
@@ -43,6 +46,16 @@ class InputError : public std::runtime_error {
   std::string field_;
   std::string message_;
   std::vector<FieldProblem> problems_;
+};
+
+struct NotFound : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+struct Conflict : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+struct Unavailable : std::runtime_error {
+  using std::runtime_error::runtime_error;
 };
 
 }  // namespace handlab::api

@@ -89,7 +89,7 @@ JobOutput run_job(const std::string& type, const nlohmann::json& params, const J
                   const JobControl& control = {});
 
 // Checks parameters against the type's schema; throws InputError (source "params") with the
-// JSON pointer, or NotFound-like std::invalid_argument for an unknown type.
+// JSON pointer, or NotFound for an unknown type.
 void validate_job_params(const std::string& type, const nlohmann::json& params);
 
 // Identifies a request: SHA-256 of its type, parameters and inputs.

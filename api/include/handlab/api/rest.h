@@ -4,6 +4,7 @@
 // Independent of any HTTP library: server/http.cpp adapts requests and responses.
 #include <handlab/api/acquisition.h>
 #include <handlab/api/auth.h>
+#include <handlab/api/errors.h>
 #include <handlab/api/jobs.h>
 #include <handlab/storage/database.h>
 
@@ -48,17 +49,6 @@ struct Response {
   // handler's thread after sending the headers; it writes pieces until it returns or `write`
   // returns false. An exception then cuts the connection (the body stays incomplete).
   std::function<void(const Chunk& write)> stream;
-};
-
-// Thrown by handlers; the router renders each as problem+json.
-struct NotFound : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-struct Conflict : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-struct Unavailable : std::runtime_error {
-  using std::runtime_error::runtime_error;
 };
 
 // Everything a handler sees.

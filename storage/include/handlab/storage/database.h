@@ -20,6 +20,7 @@ namespace detail {
 class Connection;
 class Statement;
 class WriterTurn;
+struct GroupCommitAccess;
 }  // namespace detail
 
 enum class Engine { sqlite, postgresql };
@@ -135,14 +136,13 @@ class Database {
   std::int64_t changes() const;
   // The SQLite connection (for tests that look at the file's rows); nullptr on PostgreSQL.
   sqlite3* handle() const;
-  // Internal to this module: what group commit keeps for this connection while it lives.
-  std::shared_ptr<void>& group() const { return group_; }
 
  private:
+  friend struct detail::GroupCommitAccess;
   explicit Database(std::unique_ptr<detail::Connection> db);
   std::unique_ptr<detail::Connection> db_;
   mutable std::map<std::string, std::unique_ptr<detail::Statement>, std::less<>> statements_;
-  mutable std::shared_ptr<void> group_;
+  std::shared_ptr<void> group_;  // what group commit keeps for this connection while it lives
 };
 
 // A write transaction that rolls back on scope exit unless committed: BEGIN IMMEDIATE on

@@ -254,12 +254,15 @@ std::optional<Job> claim_job(Database& db, const std::vector<std::string>& types
 inline constexpr std::int64_t kJobHeartbeatMs = 5'000, kJobLeaseMs = 30'000;
 // The heartbeat of every job this process runs, renewed now.
 void renew_job_leases(Database& db);
-void set_job_progress(Database& db, Id id, double progress, const std::string& message);
+// Of the job as this process claimed it (its id and attempt).
+void set_job_progress(Database& db, const Job& claimed, double progress,
+                      const std::string& message);
 // The channel on which PostgreSQL tells, as it commits, of a change of a job's status, progress
 // or message (the payload: its id). Database::listen and notifications hear it.
 inline constexpr const char* kJobChanges = "handlab_jobs";
 // Ends a running job: succeeded (result, samples hash) or failed/cancelled (error). False when
-// this process is no longer its worker (another took it over): nothing changed.
+// the job is no longer this claim's (its attempt run again elsewhere, or by another of this
+// process's workers; failed after too many): nothing changed.
 bool finish_job(Database& db, const Job& j);
 // Asks a queued or running job to stop; a queued one is cancelled at once. False when the job
 // had already ended.

@@ -73,8 +73,10 @@ class SessionAcquisition final : public api::Acquisition {
   double protocol_rate(storage::Id session);        // mutex_ held
   bool recording(storage::Id session) const;        // mutex_ held
   // Joins the recordings that have ended, keeping what state() says of them, so that past
-  // sessions hold no thread or database connection.
-  void sweep_ended_runs();                                                    // mutex_ held
+  // sessions hold no thread (their connections go back to the pool).
+  void sweep_ended_runs();  // mutex_ held
+  // A connection ready for each tracker's next trial, as far as the database gives them.
+  void keep_recorder_connections();                                           // mutex_ held
   api::TrackerInfo info(const std::string& name, const std::string& config);  // mutex_ held
   // Other servers' holds of tracker `name` (each session's, for a simulated one).  mutex_ held
   std::vector<storage::TrackerHold> held_elsewhere_of(const std::string& name);

@@ -1,0 +1,138 @@
+#include "session_live.h"
+
+#include <handlab/analysis/hand_model.h>
+#include <handlab/analysis/rotation.h>
+#include <handlab/api/log.h>
+#include <handlab/api/joints.h>
+
+#include <cmath>
+#include <iostream>
+
+namespace handlab::server::acquisition {
+
+using nlohmann::json;
+
+void SessionAcquisition::Live::use(std::shared_ptr<const api::ReducedSensorModel> m) {
+  predictor.reset();
+  if (m) try {
+      predictor.emplace(std::move(m), frame_rate_hz);
+    } catch (const std::invalid_argument& e) {
+      api::log_warning(std::string("reduced-sensor model not used live: ") + e.what());
+    }
+}
+
+std::string SessionAcquisition::Live::count_health(const api::TrackerFrame& f) {
+  Health& h = health;
+  if (h.frames > 0 && f.device_time_s < h.last_s) h = {};  // the device started over
+  if (h.frames == 0) h.first_s = f.device_time_s;
+  h.last_s = f.device_time_s;
+  if (h.frames > 0) h.dropped += f.dropped_before;
+  ++h.frames;
+  for (std::size_t s = 0; s < 16; ++s) {
+    if (!f.present[s])
+      ++h.missing[s];
+    else if (api::sound_sample(f, s))
+      ++h.good[s];
+    else
+      ++h.damaged[s];
+  }
+  const double span_s = h.last_s - h.first_s;
+  if (span_s < 1.0 || h.frames < 2) return "";
+  const double rate_hz = static_cast<double>(h.frames - 1) / span_s;
+  json stations = json::array();
+  for (std::size_t s = 0; s < 16; ++s)
+    stations.push_back(
+        {{"station", s + 1},
+         {"rate_hz", rate_hz * static_cast<double>(h.good[s]) / static_cast<double>(h.frames)},
+         {"missing", h.missing[s]},
+         {"damaged", h.damaged[s]}});
+  std::string report = json{{"seconds", span_s},
+                            {"frames", h.frames},
+                            {"rate_hz", rate_hz},
+                            {"dropped", h.dropped},
+                            {"stations", std::move(stations)}}
+                           .dump();
+  h = {};
+  return report;
+}
+
+void SessionAcquisition::Live::frame(const api::TrackerFrame& f) {
+  const bool heard = hub.subscribers() > 0;
+  analysis::Quats raw(16, 4);
+  bool complete = true;
+  for (int s = 0; s < 16; ++s) {
+    const auto i = static_cast<std::size_t>(s);
+    complete = complete && f.present[i];
+    const analysis::Quat v =
+        f.present[i] ? analysis::Quat(f.q[i]) : analysis::Quat::Constant(std::nan(""));
+    raw.row(s) = v.transpose();
+  }
+  std::string report;
+  bool shown = false;
+  std::optional<analysis::Boresight> b;
+  analysis::Quat c;
+  std::optional<analysis::Quats> predicted_joints;
+  std::optional<double> delay_s;
+  api::figures::HandSize size;
+  {
+    std::lock_guard lock(mutex);
+    if (!heard) {
+      health = {};  // a new subscriber gets a whole window
+      if (predictor) predictor->reset();
+      return;
+    }
+    report = count_health(f);
+    shown = !(last_s && f.device_time_s < *last_s + period_s * 0.999 && f.device_time_s >= *last_s);
+    if (shown) last_s = f.device_time_s;
+    b = boresight;
+    c = device_to_source;
+    size = hand;
+    // Every frame advances the predictor's filter; only a shown one is predicted.
+    if (b && predictor) try {
+        delay_s = predictor->delay_s();
+        predicted_joints = predictor->frame(raw, f.device_time_s, *b, c, shown);
+      } catch (const std::exception&) {  // a sample the kinematics refuse
+        predictor->reset();
+      }
+  }
+  if (!report.empty()) hub.publish("health", report);
+  if (!shown) return;
+  json q = json::array();
+  for (std::size_t s = 0; s < 16; ++s)
+    q.push_back(f.present[s] ? json{f.q[s][0], f.q[s][1], f.q[s][2], f.q[s][3]} : json());
+  // The 21 DoF (degrees) of one frame's joints, and the hand drawn from them (cm).
+  const auto angles = [&size](const analysis::Quats& joints, json& dof, json& points) {
+    analysis::Vec3s euler;
+    analysis::euler_xzy(joints, euler);
+    const auto dofs = api::display_dofs_deg(euler);
+    std::array<double, analysis::kDisplayDofs> posture{};
+    dof = json::object();
+    for (std::size_t d = 0; d < dofs.size(); ++d) {
+      posture[d] = dofs[d][0];
+      dof[std::string(analysis::kDisplayDofTable[d].name)] = dofs[d][0];
+    }
+    points = api::figures::hand_points(posture, size);
+  };
+  json dof = nullptr, points = nullptr, predicted = nullptr, predicted_points = nullptr;
+  // A sample the kinematics refuse (not a unit quaternion) leaves its angles out of the event.
+  if (b && complete) try {  // measured joint angles need every station
+      api::io::TrialSamples one;
+      one.t = {f.device_time_s};
+      one.raw = raw;
+      angles(api::trial_joints(one, *b, std::nullopt, c).q, dof, points);
+    } catch (const std::exception&) {
+      dof = points = nullptr;
+    }
+  if (predicted_joints && predicted_joints->allFinite())
+    angles(*predicted_joints, predicted, predicted_points);
+  json event{{"frame", f.frame_counter},           {"t", f.device_time_s},
+             {"dropped_before", f.dropped_before}, {"q", std::move(q)},
+             {"dof_deg", std::move(dof)},          {"points_cm", std::move(points)}};
+  if (delay_s) {
+    event["predicted_dof_deg"] = std::move(predicted);
+    event["predicted_points_cm"] = std::move(predicted_points);
+    event["predicted_delay_ms"] = *delay_s * 1000.0;
+  }
+  hub.publish("frame", event.dump());
+}
+}  // namespace handlab::server::acquisition
