@@ -2,11 +2,10 @@
 
 #include <handlab/analysis/hand_model.h>
 #include <handlab/analysis/rotation.h>
-#include <handlab/api/log.h>
 #include <handlab/api/joints.h>
+#include <handlab/api/log.h>
 
 #include <cmath>
-#include <iostream>
 
 namespace handlab::server::acquisition {
 
