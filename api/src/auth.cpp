@@ -1,4 +1,5 @@
 #include <handlab/api/auth.h>
+#include <handlab/storage/access.h>
 #include <openssl/evp.h>
 #include <sys/random.h>
 

@@ -3,6 +3,7 @@
 #include <handlab/api/io/recording_csv.h>
 #include <handlab/api/io/xdf.h>
 #include <handlab/api/protocols.h>
+#include <handlab/storage/access.h>
 
 #include <algorithm>
 #include <charconv>

@@ -1,6 +1,7 @@
 #include "json_rows.h"
 
 #include <handlab/api/auth.h>
+#include <handlab/storage/analysis.h>
 
 namespace handlab::api {
 

@@ -1,5 +1,7 @@
 #pragma once
 // Internal: the JSON shapes of stored rows, and paginated lists.
+#include <handlab/storage/access.h>
+#include <handlab/storage/analysis.h>
 #include <handlab/storage/study.h>
 
 #include <nlohmann/json.hpp>

@@ -1,6 +1,7 @@
 #include <handlab/api/errors.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/schema.h>
+#include <handlab/storage/access.h>
 
 #include <set>
 

@@ -5,6 +5,7 @@
 #include <handlab/api/joints.h>
 #include <handlab/api/reduced.h>
 #include <handlab/api/rest.h>
+#include <handlab/storage/analysis.h>
 
 #include <cmath>
 #include <limits>

@@ -10,6 +10,8 @@
 #include <handlab/api/joints.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
+#include <handlab/storage/access.h>
+#include <handlab/storage/analysis.h>
 
 #include <algorithm>
 #include <array>

@@ -3,6 +3,8 @@
 #include <handlab/api/jobs.h>
 #include <handlab/api/pipelines.h>
 #include <handlab/api/rest.h>
+#include <handlab/storage/access.h>
+#include <handlab/storage/analysis.h>
 
 #include <thread>
 

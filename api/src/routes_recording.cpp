@@ -10,6 +10,8 @@
 #include <handlab/api/reduced.h>
 #include <handlab/api/rest.h>
 #include <handlab/api/schema.h>
+#include <handlab/storage/access.h>
+#include <handlab/storage/analysis.h>
 #include <handlab/storage/trackers.h>
 
 #include <cmath>

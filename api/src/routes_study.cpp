@@ -4,6 +4,7 @@
 #include <handlab/api/errors.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
+#include <handlab/storage/access.h>
 #include <handlab/storage/study.h>
 
 #include "json_rows.h"

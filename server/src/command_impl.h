@@ -1,6 +1,7 @@
 #pragma once
 // Internal: the subcommands, one function each (registered in commands.cpp).
 #include <handlab/server/cli.h>
+#include <handlab/storage/analysis.h>
 #include <handlab/storage/study.h>
 
 #include <filesystem>

@@ -7,6 +7,7 @@
 #include <handlab/api/version.h>
 #include <handlab/server/commands.h>
 #include <handlab/server/http.h>
+#include <handlab/storage/access.h>
 #include <signal.h>
 #include <unistd.h>
 

@@ -4,6 +4,7 @@
 #include <handlab/api/export.h>
 #include <handlab/api/import.h>
 #include <handlab/api/io/gzip.h>
+#include <handlab/storage/access.h>
 #include <unistd.h>
 
 #include <charconv>

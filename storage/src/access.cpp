@@ -1,4 +1,5 @@
 // Who may use the study: access tokens, first-run login codes, and the audit trail of changes.
+#include <handlab/storage/access.h>
 #include <handlab/storage/study.h>
 
 #include "rows.h"

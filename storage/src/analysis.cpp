@@ -1,5 +1,6 @@
 // Analysis jobs with their figures and tables, pipelines and their runs, and the reduced-sensor
 // mode's models and predictions.
+#include <handlab/storage/analysis.h>
 #include <handlab/storage/study.h>
 
 #include <cstdlib>

@@ -2,6 +2,7 @@
 #include <handlab/api/errors.h>
 #include <handlab/api/export.h>
 #include <handlab/api/import.h>
+#include <handlab/storage/access.h>
 
 #include <fstream>
 #include <map>

@@ -2,6 +2,7 @@
 // the kernel's random source, stored only as its SHA-256 and exchanged once.
 #include <gtest/gtest.h>
 #include <handlab/api/auth.h>
+#include <handlab/storage/access.h>
 #include <sqlite3.h>
 
 #include <atomic>

@@ -6,6 +6,7 @@
 #include <handlab/api/joints.h>
 #include <handlab/api/rest.h>
 #include <handlab/api/schema.h>
+#include <handlab/storage/access.h>
 #include <httplib.h>
 
 #include <algorithm>

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 #include <handlab/analysis/random.h>
+#include <handlab/storage/access.h>
+#include <handlab/storage/analysis.h>
 #include <handlab/storage/study.h>
 #include <handlab/storage/trackers.h>
 #include <sqlite3.h>

@@ -5,6 +5,8 @@
 #include <handlab/api/protocols.h>
 #include <handlab/api/schema.h>
 #include <handlab/api/version.h>
+#include <handlab/storage/access.h>
+#include <handlab/storage/analysis.h>
 #include <openssl/evp.h>
 
 #include <algorithm>

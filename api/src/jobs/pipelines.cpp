@@ -3,6 +3,8 @@
 #include <handlab/api/pipelines.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/schema.h>
+#include <handlab/storage/access.h>
+#include <handlab/storage/analysis.h>
 
 #include <map>
 

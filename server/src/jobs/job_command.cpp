@@ -6,6 +6,7 @@
 #include <handlab/api/jobs.h>
 #include <handlab/api/rest.h>
 #include <handlab/api/schema.h>
+#include <handlab/storage/analysis.h>
 
 #include <charconv>
 #include <chrono>

@@ -1,6 +1,7 @@
 #include <handlab/api/errors.h>
 #include <handlab/api/log.h>
 #include <handlab/server/job_runner.h>
+#include <handlab/storage/analysis.h>
 
 #include <cmath>
 #include <iostream>

@@ -7,6 +7,8 @@
 #include <handlab/api/jobs.h>
 #include <handlab/api/pipelines.h>
 #include <handlab/api/schema.h>
+#include <handlab/storage/access.h>
+#include <handlab/storage/analysis.h>
 
 #include <filesystem>
 #include <iterator>

@@ -1,5 +1,6 @@
 #pragma once
 // Bearer tokens with roles. Only a token's SHA-256 is stored; the token itself is shown once.
+#include <handlab/storage/access.h>
 #include <handlab/storage/study.h>
 
 #include <optional>

@@ -5,6 +5,7 @@
 #include <handlab/analysis/kinematics.h>
 #include <handlab/api/figures/figure.h>
 #include <handlab/api/io/recording_csv.h>
+#include <handlab/storage/analysis.h>
 #include <handlab/storage/study.h>
 
 #include <algorithm>

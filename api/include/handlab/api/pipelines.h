@@ -1,5 +1,6 @@
 #pragma once
 // Pipelines: a named, versioned list of jobs with prerequisites (schemas/pipeline.schema.json).
+#include <handlab/storage/analysis.h>
 #include <handlab/storage/study.h>
 
 #include <nlohmann/json.hpp>

@@ -6,6 +6,7 @@
 // database (or failed after max_attempts). An identical request on unchanged samples is
 // answered from the stored result.
 #include <handlab/api/jobs.h>
+#include <handlab/storage/analysis.h>
 
 #include <atomic>
 #include <condition_variable>
