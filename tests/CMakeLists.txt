@@ -40,7 +40,8 @@ target_link_libraries(handlab_test_database PUBLIC handlab_storage PRIVATE PkgCo
                       GTest::gtest handlab_warnings)
 
 handlab_test(storage_tests
-  SOURCES storage/database_test.cpp storage/study_test.cpp storage/group_commit_test.cpp
+  SOURCES storage/database_test.cpp storage/study_test.cpp storage/jobs_test.cpp
+          storage/trackers_test.cpp storage/group_commit_test.cpp
   LIBS handlab_storage handlab_test_database PkgConfig::LIBPQ SQLite::SQLite3)
 # The same tests on PostgreSQL, but those of SQLite's files (backup, upgrades of old files).
 add_test(NAME storage_tests.postgresql
