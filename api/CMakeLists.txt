@@ -40,7 +40,9 @@ add_library(handlab_api_io STATIC
   src/io/temp_file.cpp
   ${embedded_cpp})
 target_include_directories(handlab_api_io PUBLIC include)
-target_include_directories(handlab_api_io SYSTEM PRIVATE /usr/local/include)  # valijson headers
+# valijson's headers: Debian's libvalijson-dev, or its headers alone where scripts/setup put them.
+find_path(VALIJSON_INCLUDE_DIR valijson/validator.hpp PATHS /usr/local/include REQUIRED)
+target_include_directories(handlab_api_io SYSTEM PRIVATE ${VALIJSON_INCLUDE_DIR})
 target_link_libraries(handlab_api_io PUBLIC handlab_analysis nlohmann_json::nlohmann_json
                       PRIVATE XDF::xdf pugixml::pugixml handlab_warnings)
 
@@ -76,7 +78,7 @@ add_library(handlab_api
   src/figures/hand.cpp)
 target_include_directories(handlab_api PUBLIC include
                            PRIVATE src ${CMAKE_CURRENT_BINARY_DIR}/generated)
-target_include_directories(handlab_api SYSTEM PRIVATE /usr/local/include)  # valijson headers
+target_include_directories(handlab_api SYSTEM PRIVATE ${VALIJSON_INCLUDE_DIR})  # valijson
 target_link_libraries(handlab_api PUBLIC handlab_api_io handlab_analysis handlab_storage
                       nlohmann_json::nlohmann_json
                       PRIVATE OpenSSL::Crypto ZLIB::ZLIB PkgConfig::RSVG handlab_warnings)

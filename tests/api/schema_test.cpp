@@ -1,9 +1,11 @@
 // JSON from clients: parsing within bounds, and schemas whose costly keywords are bounded.
 #include <gtest/gtest.h>
 #include <handlab/api/errors.h>
+#include <handlab/api/jobs.h>
 #include <handlab/api/schema.h>
 
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <string>
 
@@ -216,6 +218,29 @@ TEST(Schemas, ManyBadItemsAreReportedAsTheFirstHundred) {
     EXPECT_LE(e.problems().size(), 100u);
     EXPECT_NE(e.message().find("more"), std::string::npos);
   }
+}
+
+// Issue 19: a job's defaults are its schema's, one source: every job type's defaults (with its
+// required parameters given) are valid parameters of that type, a given value wins, and the
+// defaults are the documents' own (read here from the schema files of the source tree).
+TEST(JobSchemas, EveryJobsDefaultsAreItsSchemasAndValid) {
+  for (const std::string& type : job_types()) {
+    const nlohmann::json schema = nlohmann::json::parse(
+        std::ifstream(test::data_path("../../schemas/jobs/" + type + ".schema.json")));
+    nlohmann::json required = nlohmann::json::object();
+    if (type == "validation")
+      required["fixtures"] =
+          nlohmann::json::parse(R"([{"movement": "J1", "set_deg": {"I_MCP_flexion": 30}}])");
+    const nlohmann::json params = job_params(type, required);
+    for (const auto& [key, property] : schema.at("properties").items())
+      if (property.contains("default")) {
+        EXPECT_EQ(params.at(key), property.at("default")) << type;
+      }
+    EXPECT_NO_THROW(validate_job_params(type, params)) << type << ": " << params.dump();
+  }
+  EXPECT_EQ(job_params("pca", {{"max_k", 9}}).at("max_k"), 9);
+  EXPECT_EQ(job_params("pca", {}).at("max_k"), 6);  // SPEC §5: k = 1..6
+  EXPECT_THROW(job_params("no-such-job", {}), NotFound);
 }
 
 }  // namespace

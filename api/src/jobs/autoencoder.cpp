@@ -51,18 +51,7 @@ std::vector<analysis::LayerSpec> architecture(const std::string& kind, int input
 }  // namespace
 
 JobOutput run_autoencoder_job(const json& given, const JobInput& input, const JobControl& control) {
-  json params{{"filter_hz", 5.0},
-              {"representations", {"quaternion", "expmap"}},
-              {"architectures", {"linear", "deep"}},
-              {"k", {1, 2, 3, 4, 5, 6}},
-              {"epochs", 50},
-              {"learning_rate", 1e-3},
-              {"batch", 256},
-              {"seed", 0},
-              {"split", "trial"},
-              {"test_fraction", 0.2},
-              {"keep_models", false}};
-  params.update(given);
+  json params = job_params("autoencoder", given);
   const auto representations = params.at("representations").get<std::vector<std::string>>();
   const auto architectures = params.at("architectures").get<std::vector<std::string>>();
   const auto ks = params.at("k").get<std::vector<int>>();

@@ -208,6 +208,26 @@ void validate_job_params(const std::string& type, const nlohmann::json& params) 
   validate_or_throw("jobs." + type + ".schema.json", params, "params");
 }
 
+nlohmann::json job_params(const std::string& type, const nlohmann::json& given) {
+  job_type(type);
+  // Read once per type: the schemas are built in.
+  static const std::map<std::string, nlohmann::json> defaults = [] {
+    std::map<std::string, nlohmann::json> out;
+    for (const auto& t : kJobTypes) {
+      const nlohmann::json schema =
+          nlohmann::json::parse(*schema_text("jobs." + std::string(t.name) + ".schema.json"));
+      nlohmann::json d = nlohmann::json::object();
+      for (const auto& [key, property] : schema.at("properties").items())
+        if (property.contains("default")) d[key] = property.at("default");
+      out.emplace(t.name, std::move(d));
+    }
+    return out;
+  }();
+  nlohmann::json params = defaults.at(type);
+  if (!given.is_null()) params.update(given);  // null: none given
+  return params;
+}
+
 namespace {
 
 // Every seed of a job's parameters, by JSON pointer.

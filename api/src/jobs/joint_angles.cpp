@@ -52,8 +52,7 @@ constexpr std::pair<const char*, const char*> kDigits[] = {
 
 JobOutput run_joint_angles_job(const json& given, const JobInput& input,
                                const JobControl& control) {
-  json params{{"filter_hz", 5.0}, {"include_series", false}};
-  params.update(given);
+  json params = job_params("joint-angles", given);
   const std::vector<analysis::Quats> joints =
       job_joints(input, detail::filter_param(params), control, 0.8);
 

@@ -40,9 +40,7 @@ Rows rows_where(const LearningSet& set, Take take) {
 JobOutput run_joint_ranking_job(const json& given, const JobInput& input,
                                 const JobControl& control) {
   using analysis::kJoints;
-  json params{{"filter_hz", 5.0}, {"trees", 100},     {"max_features", 0},    {"splits", "binned"},
-              {"seed", 0},        {"split", "trial"}, {"test_fraction", 0.2}, {"cv", nullptr}};
-  params.update(given);
+  json params = job_params("joint-ranking", given);
   const auto seed = params.at("seed").get<std::uint64_t>();
   const std::vector<analysis::Quats> joints =
       job_joints(input, detail::filter_param(params), control, 0.2);

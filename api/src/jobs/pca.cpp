@@ -144,10 +144,7 @@ std::vector<figures::Figure> pca_figures(const json& results,
 }
 
 JobOutput run_pca_job(const json& given, const JobInput& input, const JobControl& control) {
-  json params{
-      {"filter_hz", 5.0}, {"by", "participant"}, {"groups", {"combined", "postures", "grasps"}},
-      {"max_k", 6},       {"eigenpostures", 4},  {"eigenposture_c", 2.0}};
-  params.update(given);
+  json params = job_params("pca", given);
   const auto max_k = params.at("max_k").get<Eigen::Index>();
   const auto n_eigen = params.at("eigenpostures").get<Eigen::Index>();
   const double c = params.at("eigenposture_c").get<double>();

@@ -304,14 +304,7 @@ std::string units_text(const std::vector<Part>& parts) {
 }  // namespace
 
 JobOutput run_report_job(const json& given, const JobInput& input, const JobControl& control) {
-  json params{{"title", "Hand kinematics of the study"},
-              {"analyses",
-               {{"joint-angles", json::object()},
-                {"pca", {{"by", "both"}}},
-                {"autoencoder", json::object()},
-                {"joint-ranking", json::object()},
-                {"sensor-reduction", json::object()}}}};
-  params.update(given);
+  json params = job_params("report", given);
   const json& analyses = params.at("analyses");
   for (const auto& [type, p] : analyses.items()) try {
       validate_job_params(type, p);

@@ -193,14 +193,7 @@ figures::Figure movement_joint_heat(const LearningSet& set, const std::vector<in
 
 JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
                                    const JobControl& control) {
-  json params{{"filter_hz", 5.0},      {"split", "trial"},
-              {"test_fraction", 0.2},  {"seed", 0},
-              {"hidden", 20},          {"activation", "sigmoid"},
-              {"learning_rate", 0.01}, {"batch", 256},
-              {"epochs", 250},         {"l2", 1e-4},
-              {"top_joints", 5},       {"candidates", 5},
-              {"cv", nullptr}};
-  params.update(given);
+  json params = job_params("sensor-reduction", given);
   const auto joints = job_joints(input, detail::filter_param(params), control, 0.1);
   const LearningSet set = learning_set(input, joints, params.at("split"),
                                        params.at("test_fraction"), params.at("seed"));

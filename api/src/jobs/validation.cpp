@@ -28,8 +28,7 @@ std::optional<int> dof_index(const std::string& name) {
 }  // namespace
 
 JobOutput run_validation_job(const json& given, const JobInput& input, const JobControl& control) {
-  json params{{"filter_hz", nullptr}, {"window", json::object()}};
-  params.update(given);
+  json params = job_params("validation", given);
   const double from = params["window"].value("from_s", 0.0);
   const double to = params["window"].value("to_s", std::numeric_limits<double>::infinity());
   for (std::size_t i = 0; i < params["fixtures"].size(); ++i)

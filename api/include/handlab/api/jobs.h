@@ -92,6 +92,9 @@ JobOutput run_job(const std::string& type, const nlohmann::json& params, const J
 // Checks parameters against the type's schema; throws InputError (source "params") with the
 // JSON pointer, or NotFound for an unknown type.
 void validate_job_params(const std::string& type, const nlohmann::json& params);
+// The type's parameters as its schema's defaults (each property's "default"; one source for the
+// jobs and the documents), with `given` over them (top-level keys). NotFound for an unknown type.
+nlohmann::json job_params(const std::string& type, const nlohmann::json& given);
 
 // Identifies a request: SHA-256 of its type, parameters and inputs.
 std::string job_request_key(const std::string& type, const nlohmann::json& params,
