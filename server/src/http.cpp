@@ -245,6 +245,8 @@ class Server final : public httplib::Server {
     bool ok = connection.start();
     for (std::size_t n = 1; ok && n <= keep_alive_max_count_; ++n) {
       if (!connection.next_request(std::chrono::seconds(keep_alive_timeout_sec_))) break;
+      // Its id, before anything (a refusal from its headers, a parse error) can answer it.
+      api::set_request_id(api::new_request_id());
       bool closed = false;
       ok = process_request(connection, n == keep_alive_max_count_, closed,
                            [&](httplib::Request& request) {
@@ -453,7 +455,6 @@ struct HttpServer::Impl {
     http.on_headers = [this](httplib::Request& req, Connection& c) { admit(req, c); };
     http.on_answered = [this] { handlers.release(); };
     http.set_pre_routing_handler([](const httplib::Request&, httplib::Response& res) {
-      api::set_request_id(api::new_request_id());  // this connection thread's, until its next
       const auto& refusal = Connection::current()->admission.refusal;
       if (!refusal) return httplib::Server::HandlerResponse::Unhandled;
       send(res, *refusal);

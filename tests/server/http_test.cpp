@@ -221,6 +221,17 @@ TEST(Http, EveryRouteRefusesFromTheHeadersBeforeReadingTheBody) {
                             std::string(kAdminSecret) + "\r\n" + json +
                             "Content-Length: 2000000\r\n\r\n"),
             "HTTP/1.1 413 Payload Too Large");
+  // A refusal from the headers names its own request (the id in its header and its document).
+  httplib::Client c("127.0.0.1", s.port());
+  for (int i = 0; i < 2; ++i) {
+    const auto r =
+        c.Post("/api/v1/participants", {{"Authorization", std::string("Bearer ") + kViewerSecret}},
+               R"({"code": "P01"})", "application/json");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 403);
+    EXPECT_EQ(nlohmann::json::parse(r->body).value("request_id", ""),
+              r->get_header_value("X-Request-Id"));
+  }
   // No route outside the API takes a body.
   EXPECT_EQ(status_line(s.port(),
                         "POST /index.html HTTP/1.1\r\nHost: t\r\n"
