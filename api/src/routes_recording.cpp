@@ -16,7 +16,6 @@
 
 #include <cmath>
 #include <functional>
-#include <iostream>
 #include <regex>
 
 #include "json_rows.h"

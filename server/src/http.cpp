@@ -20,7 +20,6 @@
 #include <cstring>
 #include <deque>
 #include <ext/stdio_filebuf.h>
-#include <iostream>
 #include <map>
 #include <mutex>
 #include <optional>

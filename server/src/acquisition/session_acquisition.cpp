@@ -15,7 +15,6 @@
 #include <filesystem>
 #include <future>
 #include <iomanip>
-#include <iostream>
 #include <sstream>
 #include <thread>
 

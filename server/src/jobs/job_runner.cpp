@@ -4,7 +4,6 @@
 #include <handlab/storage/analysis.h>
 
 #include <cmath>
-#include <iostream>
 #include <optional>
 
 namespace handlab::server {
