@@ -58,6 +58,12 @@ add_library(handlab_api
   src/routes_study.cpp
   src/routes_data.cpp
   src/routes_recording.cpp
+  src/recording.cpp
+  src/trackers.cpp
+  src/boresight.cpp
+  src/stored_joints.cpp
+  src/job_requests.cpp
+  src/study.cpp
   src/routes_jobs.cpp
   src/json_rows.cpp
   src/io/tar.cpp

@@ -16,7 +16,7 @@ Id trial_with_chunks(Database& db, Id session, const std::string& movement, int 
   Trial t;
   t.session_id = session;
   t.movement = movement;
-  t.status = "done";
+  t.status = TrialStatus::done;
   t.frame_count = 500;
   const Id id = insert_trial(db, t);
   Transaction tx(db);

@@ -2,6 +2,8 @@
 #include <handlab/analysis/kinematics.h>
 #include <handlab/analysis/rotation.h>
 
+#include <cmath>
+#include <numbers>
 #include <stdexcept>
 #include <string>
 
@@ -13,22 +15,57 @@ Boresight identity_boresight() {
   return b;
 }
 
-// SPEC §3: b_s = Markley mean of station s over the still window.
-Boresight boresight_from_window(const Quats& window) {
+namespace {
+
+// Frames of a window of whole 16-station frames.
+Eigen::Index window_frames(const Quats& window) {
   if (window.rows() == 0 || window.rows() % kStations != 0)
     throw std::invalid_argument("boresight: the window must hold whole frames of 16 stations");
+  return window.rows() / kStations;
+}
+
+// Station s's samples of the window, into `column`; their Markley mean.
+Quat station_mean(const Quats& window, int s, Quats& column) {
   const Eigen::Index frames = window.rows() / kStations;
+  column.resize(frames, 4);
+  for (Eigen::Index f = 0; f < frames; ++f) column.row(f) = window.row(f * kStations + s);
+  const auto mean = markley_mean(column);
+  if (!mean)
+    throw std::invalid_argument("boresight: station " + std::to_string(s + 1) +
+                                " has no unique mean over the window");
+  return *mean;
+}
+
+}  // namespace
+
+// SPEC §3: b_s = Markley mean of station s over the still window.
+Boresight boresight_from_window(const Quats& window) {
+  window_frames(window);
   Boresight b;
-  Quats column(frames, 4);
-  for (int s = 0; s < kStations; ++s) {
-    for (Eigen::Index f = 0; f < frames; ++f) column.row(f) = window.row(f * kStations + s);
-    const auto mean = markley_mean(column);
-    if (!mean)
-      throw std::invalid_argument("boresight: station " + std::to_string(s + 1) +
-                                  " has no unique mean over the window");
-    b[static_cast<std::size_t>(s)] = *mean;
-  }
+  Quats column;
+  for (int s = 0; s < kStations; ++s)
+    b[static_cast<std::size_t>(s)] = station_mean(window, s, column);
   return b;
+}
+
+StageBoresight boresight_stage_from_window(const Quats& window, int stage, double max_motion_deg) {
+  window_frames(window);
+  StageBoresight out{identity_boresight(), {}};
+  out.moved_deg.fill(std::nan(""));
+  Quats column;
+  for (int s = 0; s < kStations; ++s) {
+    if (!in_boresight_stage(stage, s + 1)) continue;
+    const Quat mean = station_mean(window, s, column);
+    const double moved = max_deviation(column, mean) * 180.0 / std::numbers::pi;
+    out.moved_deg[static_cast<std::size_t>(s)] = moved;
+    if (moved > max_motion_deg)
+      throw std::invalid_argument("station " + std::to_string(s + 1) + " moved " +
+                                  std::to_string(moved) + " deg during the window (at most " +
+                                  std::to_string(max_motion_deg) +
+                                  " allowed): hold still and capture again");
+    out.b[static_cast<std::size_t>(s)] = mean;
+  }
+  return out;
 }
 
 void joint_quaternions(const Quats& raw, const Boresight& b, Quats& out) {

@@ -75,8 +75,8 @@ std::vector<storage::Trial> accepted_trials(storage::Database& db, storage::Id s
   std::vector<storage::Trial> out;
   std::map<std::pair<std::string, int>, std::size_t> newest;  // → index in out
   for (storage::Page page{0, 1000};;) {
-    const auto trials =
-        storage::list_trials(db, {session, std::nullopt, std::nullopt, "done"}, page);
+    const auto trials = storage::list_trials(
+        db, {session, std::nullopt, std::nullopt, storage::TrialStatus::done}, page);
     if (trials.empty()) break;
     page.after_id = trials.back().id;
     for (const auto& t : trials) {

@@ -84,7 +84,7 @@ class Importer {
   void store(storage::Trial t, const std::vector<double>& time, const double* q, const double* p,
              const std::vector<std::uint32_t>& counter = {}) {
     t.attempt = storage::next_attempt(db_, t.session_id, t.movement, t.repetition);
-    t.status = "done";
+    t.status = storage::TrialStatus::done;
     t.measured_rate_hz = measured_rate(time);
     t.frame_count = static_cast<std::int64_t>(time.size());
     const storage::Id trial_id = storage::insert_trial(db_, t);

@@ -54,7 +54,7 @@ nlohmann::json to_json(const storage::Trial& t) {
           {"movement", t.movement},
           {"repetition", t.repetition},
           {"attempt", t.attempt},
-          {"status", t.status},
+          {"status", name_of(t.status)},
           {"started_at", or_null(t.started_at)},
           {"ended_at", or_null(t.ended_at)},
           {"nominal_rate_hz", or_null(t.nominal_rate_hz)},

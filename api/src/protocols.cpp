@@ -119,7 +119,8 @@ bool session_plan_complete(storage::Database& db, storage::Id session) {
       parse_protocol(nlohmann::json::parse(protocol->document), protocol->name);
   std::set<std::pair<std::string, int>> done;
   for (storage::Page page{0, 1000};;) {
-    const auto trials = storage::list_trials(db, {session, {}, {}, "done"}, page);
+    const auto trials =
+        storage::list_trials(db, {session, {}, {}, storage::TrialStatus::done}, page);
     if (trials.empty()) break;
     page.after_id = trials.back().id;
     for (const auto& t : trials) done.emplace(t.movement, t.repetition);

@@ -203,10 +203,18 @@ Router::Router(DatabaseProvider db, Acquisition* acquisition, JobScheduler* jobs
          return Response{200, "application/schema+json", std::string(*text), {}, {}};
        }})
       .returns_media(200, "application/schema+json");
-  add_study_routes();
+  add_participant_routes();
+  add_protocol_routes();
+  add_session_routes();
+  add_access_routes();
   add_data_routes();
-  add_recording_routes();
+  add_transfer_routes();
+  add_tracker_routes();
+  add_trial_routes();
+  add_run_routes();
   add_job_routes();
+  add_job_output_routes();
+  add_pipeline_routes();
 }
 
 const Route* Router::route(const Request& request) const {
@@ -282,7 +290,7 @@ Response Router::handle(const Request& request) const {
     if (auto* r = std::get_if<Response>(&admitted)) return std::move(*r);
     auto& [route, params, principal] = std::get<Admitted>(admitted);
 
-    Context context{request, db, principal, std::move(params), nullptr};
+    Context context{request, db, principal, std::move(params), nullptr, acquisition_, jobs_};
     if (!route->request_type.empty()) {
       if (route->request_type == "application/json") {
         try {  // no body at all: {}, which the schema may allow

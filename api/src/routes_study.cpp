@@ -4,6 +4,7 @@
 #include <handlab/api/errors.h>
 #include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
+#include <handlab/api/study.h>
 #include <handlab/storage/access.h>
 #include <handlab/storage/study.h>
 
@@ -38,11 +39,7 @@ storage::Participant participant_from(const nlohmann::json& b) {
   return p;
 }
 
-void unique_code(storage::Database& db, const std::string& code, storage::Id except = 0) {
-  if (const auto other = storage::find_participant_by_code(db, code); other && other->id != except)
-    throw Conflict("participant code '" + code + "' is taken (id " + std::to_string(other->id) +
-                   ")");
-}
+Response no_content() { return Response{204, "application/json", "", {}, {}}; }
 
 nlohmann::json protocol_json(storage::Database& db, const storage::Protocol& p) {
   nlohmann::json j = to_json(p);
@@ -79,8 +76,7 @@ std::optional<Response> refused_picture(const storage::Picture& p) {
 
 }  // namespace
 
-void Router::add_study_routes() {
-  // ---- participants ----
+void Router::add_participant_routes() {
   add({"GET", "/api/v1/participants", "list participants", Role::viewer, "", "",
        [](Context& c) {
          return json_response(page_json(storage::list_participants(c.db, c.page()), c.page()));
@@ -89,14 +85,9 @@ void Router::add_study_routes() {
   add({"POST", "/api/v1/participants", "create a participant", Role::experimenter,
        "application/json", "participant.schema.json",
        [](Context& c) {
-         storage::Participant p = participant_from(c.body);
-         storage::Transaction tx(c.db);
-         unique_code(c.db, p.code);
-         const storage::Id id = storage::insert_participant(c.db, p);
-         storage::audit(c.db, c.actor(), "create", "participant", id, p.code);
-         tx.commit();
-         Response r = json_response(to_json(*storage::find_participant(c.db, id)), 201);
-         r.headers.emplace_back("Location", "/api/v1/participants/" + std::to_string(id));
+         const storage::Participant p = create_participant(c.services(), participant_from(c.body));
+         Response r = json_response(to_json(p), 201);
+         r.headers.emplace_back("Location", "/api/v1/participants/" + std::to_string(p.id));
          return r;
        }})
       .returns(201, "participant");
@@ -109,34 +100,21 @@ void Router::add_study_routes() {
   add({"PUT", "/api/v1/participants/{id}", "replace a participant's record", Role::experimenter,
        "application/json", "participant.schema.json",
        [](Context& c) {
-         const auto old =
-             found(storage::find_participant(c.db, c.id()), "participant " + c.params.at("id"));
          storage::Participant p = participant_from(c.body);
-         p.id = old.id;
-         storage::Transaction tx(c.db);
-         unique_code(c.db, p.code, p.id);
-         storage::update_participant(c.db, p);
-         storage::audit(c.db, c.actor(), "update", "participant", p.id, c.body.dump());
-         tx.commit();
-         return json_response(to_json(*storage::find_participant(c.db, p.id)));
+         p.id = c.id();
+         return json_response(to_json(replace_participant(c.services(), p)));
        }})
       .returns(200, "participant");
   add({"DELETE", "/api/v1/participants/{id}", "delete a participant without sessions", Role::admin,
        "", "",
        [](Context& c) {
-         const auto p =
-             found(storage::find_participant(c.db, c.id()), "participant " + c.params.at("id"));
-         if (!storage::list_sessions(c.db, p.id, {0, 1}).empty())
-           throw Conflict("participant " + p.code + " has sessions; delete them first");
-         storage::Transaction tx(c.db);
-         storage::delete_participant(c.db, p.id);
-         storage::audit(c.db, c.actor(), "delete", "participant", p.id, p.code);
-         tx.commit();
-         return Response{204, "application/json", "", {}, {}};
+         delete_participant(c.services(), c.id());
+         return no_content();
        }})
       .returns_media(204);
+}
 
-  // ---- protocols ----
+void Router::add_protocol_routes() {
   add({"GET", "/api/v1/protocols", "list protocols (every version)", Role::viewer, "", "",
        [](Context& c) {
          ensure_default_protocol(c.db);
@@ -146,14 +124,7 @@ void Router::add_study_routes() {
   add({"POST", "/api/v1/protocols", "store a protocol; an existing name gets a new version",
        Role::experimenter, "application/json", "protocol.schema.json",
        [](Context& c) {
-         const ProtocolSpec spec = parse_protocol(c.body, "request body");
-         storage::Transaction tx(c.db);
-         const storage::Id id = store_protocol_version(c.db, spec, c.body);
-         const storage::Protocol stored = *storage::find_protocol(c.db, id);
-         storage::audit(c.db, c.actor(), "create", "protocol", id,
-                        spec.name + " v" + std::to_string(stored.version));
-         tx.commit();
-         return json_response(protocol_json(c.db, stored), 201);
+         return json_response(protocol_json(c.db, store_protocol(c.services(), c.body)), 201);
        }})
       .returns(201, "protocol");
   add({"GET", "/api/v1/protocols/{id}",
@@ -207,8 +178,9 @@ void Router::add_study_routes() {
          return Response{204, "application/json", "", {}, {}};
        }})
       .returns_media(204);
+}
 
-  // ---- sessions ----
+void Router::add_session_routes() {
   add({"GET", "/api/v1/sessions", "list sessions (?participant=ID)", Role::viewer, "", "",
        [](Context& c) {
          return json_response(page_json(
@@ -222,34 +194,18 @@ void Router::add_study_routes() {
        [](Context& c) {
          storage::Session s;
          s.participant_id = c.body.at("participant_id").get<storage::Id>();
-         if (!storage::find_participant(c.db, s.participant_id))
-           throw InputError("request body", 0, "/participant_id",
-                            "no participant " + std::to_string(s.participant_id));
-         if (c.body.contains("protocol_id")) {
-           s.protocol_id = c.body.at("protocol_id").get<storage::Id>();
-           if (!storage::find_protocol(c.db, s.protocol_id))
-             throw InputError("request body", 0, "/protocol_id",
-                              "no protocol " + std::to_string(s.protocol_id));
-         } else {
-           s.protocol_id = ensure_default_protocol(c.db);
-         }
+         s.protocol_id = c.body.value("protocol_id", storage::Id{0});
          s.operator_name = c.body.value("operator", "");
          s.tracker = c.body.value("tracker", "");
          s.hand = c.body.value("hand", "right");
          s.notes = c.body.value("notes", "");
          if (c.body.contains("device_to_source")) {
            const auto q = c.body.at("device_to_source").get<std::vector<double>>();
-           const double n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
-           if (std::abs(std::sqrt(n2) - 1.0) > 1e-3)
-             throw InputError("request body", 0, "/device_to_source", "must be a unit quaternion");
            std::copy(q.begin(), q.end(), s.device_to_source.begin());
          }
-         storage::Transaction tx(c.db);
-         const storage::Id id = storage::insert_session(c.db, s);
-         storage::audit(c.db, c.actor(), "create", "session", id);
-         tx.commit();
-         Response r = json_response(to_json(*storage::find_session(c.db, id)), 201);
-         r.headers.emplace_back("Location", "/api/v1/sessions/" + std::to_string(id));
+         s = create_session(c.services(), s);
+         Response r = json_response(to_json(s), 201);
+         r.headers.emplace_back("Location", "/api/v1/sessions/" + std::to_string(s.id));
          return r;
        }})
       .returns(201, "session");
@@ -262,32 +218,19 @@ void Router::add_study_routes() {
   add({"PATCH", "/api/v1/sessions/{id}", "change a session's operator, tracker or notes",
        Role::experimenter, "application/json", "session-update.schema.json",
        [](Context& c) {
-         const auto s = found(storage::find_session(c.db, c.id()), "session " + c.params.at("id"));
-         storage::Transaction tx(c.db);
-         storage::update_session_notes(c.db, s.id, c.body.value("operator", s.operator_name),
-                                       c.body.value("tracker", s.tracker),
-                                       c.body.value("notes", s.notes));
-         storage::audit(c.db, c.actor(), "update", "session", s.id, c.body.dump());
-         tx.commit();
-         return json_response(to_json(*storage::find_session(c.db, s.id)));
+         const auto given = [&c](const char* key) -> std::optional<std::string> {
+           if (!c.body.contains(key)) return std::nullopt;
+           return c.body.at(key).get<std::string>();
+         };
+         return json_response(to_json(update_session(c.services(), c.id(), given("operator"),
+                                                     given("tracker"), given("notes"))));
        }})
       .returns(200, "session");
   add({"DELETE", "/api/v1/sessions/{id}",
        "delete a session; one with recorded data only with ?force=true", Role::admin, "", "",
-       [this](Context& c) {
-         const auto s = found(storage::find_session(c.db, c.id()), "session " + c.params.at("id"));
-         if (acquisition_ && acquisition_->state(s.id).recording)
-           throw Conflict("session " + std::to_string(s.id) + " is recording; stop it first");
-         const std::int64_t frames = storage::session_frame_count(c.db, s.id);
-         if (frames > 0 && c.query("force") != "true")
-           throw Conflict("session " + std::to_string(s.id) + " has " + std::to_string(frames) +
-                          " recorded frames; add ?force=true to delete them too");
-         storage::Transaction tx(c.db);
-         storage::delete_session(c.db, s.id);
-         storage::audit(c.db, c.actor(), "delete", "session", s.id,
-                        std::to_string(frames) + " frames");
-         tx.commit();
-         return Response{204, "application/json", "", {}, {}};
+       [](Context& c) {
+         delete_session(c.services(), c.id(), c.query("force") == "true");
+         return no_content();
        }})
       .returns_media(204)
       .query("force", nlohmann::json::parse(R"({"enum": ["true"]})"),
@@ -297,10 +240,8 @@ void Router::add_study_routes() {
   add({"GET", "/api/v1/trials", "list trials (?session, ?participant, ?movement, ?status)",
        Role::viewer, "", "",
        [](Context& c) {
-         storage::TrialFilter f{
-             c.query_id("session"), c.query_id("participant"), c.query("movement"),
-             c.query_one_of("status",
-                            {"planned", "recording", "review", "done", "interrupted", "rejected"})};
+         storage::TrialFilter f{c.query_id("session"), c.query_id("participant"),
+                                c.query("movement"), c.query_as("status", storage::kTrialStatus)};
          return json_response(page_json(storage::list_trials(c.db, f, c.page()), c.page()));
        }})
       .returns(200, "trial_page")
@@ -309,19 +250,16 @@ void Router::add_study_routes() {
       .query("participant", nlohmann::json::parse(R"({"type": "integer", "minimum": 1})"),
              "one participant's trials")
       .query("movement", nlohmann::json::parse(R"({"type": "string"})"), "one movement")
-      .query(
-          "status",
-          nlohmann::json::parse(
-              R"({"enum": ["planned", "recording", "review", "done", "interrupted", "rejected"]})"),
-          "only trials in this state");
+      .query("status", enum_schema(storage::kTrialStatus), "only trials in this state");
   add({"GET", "/api/v1/trials/{id}", "one trial", Role::viewer, "", "",
        [](Context& c) {
          return json_response(
              to_json(found(storage::find_trial(c.db, c.id()), "trial " + c.params.at("id"))));
        }})
       .returns(200, "trial");
+}
 
-  // ---- tokens ----
+void Router::add_access_routes() {
   add({"GET", "/api/v1/tokens", "list access tokens (never the tokens themselves)", Role::admin, "",
        "",
        [](Context& c) {

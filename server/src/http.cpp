@@ -471,52 +471,45 @@ struct HttpServer::Impl {
     const auto to_router = [this](const httplib::Request& req, httplib::Response& res) {
       send(res, router.handle(request_of(req)));
     };
+    // Each route says how its body is read (api::Route::Body).
     const auto with_body = [this](const httplib::Request& req, httplib::Response& res,
                                   const httplib::ContentReader& reader) {
       api::Request r = request_of(req);
-      if (has_body(req))
-        if (auto problem = read_body(reader, [&r](const char* data, size_t n) {
-              r.body.append(data, n);
-              return true;
+      const api::Route* route = router.route(r);
+      const auto kind = route ? route->body : api::Route::Body::whole;
+      // Streamed (a network source's frames, for as long as it runs): each piece goes to the
+      // route as it arrives, nothing is spooled.
+      if (kind == api::Route::Body::streamed) {
+        std::optional<api::Response> cut;
+        r.body_reader = [&](const api::Chunk& sink) {
+          cut = read_body(reader, [&sink](const char* data, size_t n) {
+            return sink(std::string_view(data, n));
+          });
+          return !cut;
+        };
+        api::Response answer = router.handle(r);
+        return send(res, cut && cut->status == 413 ? *cut : answer);  // not just "cut short"
+      }
+      if (!has_body(req)) return send(res, router.handle(r));
+      if (kind == api::Route::Body::spooled) {
+        __gnu_cxx::stdio_filebuf<char> file(api::io::anonymous_file(),
+                                            std::ios::in | std::ios::out | std::ios::binary);
+        std::iostream spool(&file);
+        if (auto problem = read_body(reader, [&spool](const char* data, size_t n) {
+              return static_cast<bool>(spool.write(data, static_cast<std::streamsize>(n)));
             }))
           return send(res, *problem);
+        if (!spool.seekg(0)) throw std::runtime_error("cannot read back the spooled upload");
+        r.body_stream = &spool;
+        return send(res, router.handle(r));
+      }
+      if (auto problem = read_body(reader, [&r](const char* data, size_t n) {
+            r.body.append(data, n);
+            return true;
+          }))
+        return send(res, *problem);
       send(res, router.handle(r));
     };
-    // Uploads are spooled to a temporary file and imported from there as a stream, so a
-    // paper-size recording never sits in memory.
-    http.Post("/api/v1/imports",
-              [this, to_router](const httplib::Request& req, httplib::Response& res,
-                                const httplib::ContentReader& reader) {
-                if (!has_body(req)) return to_router(req, res);
-                __gnu_cxx::stdio_filebuf<char> file(
-                    api::io::anonymous_file(), std::ios::in | std::ios::out | std::ios::binary);
-                std::iostream spool(&file);
-                if (auto problem = read_body(reader, [&spool](const char* data, size_t n) {
-                      return static_cast<bool>(spool.write(data, static_cast<std::streamsize>(n)));
-                    }))
-                  return send(res, *problem);
-                if (!spool.seekg(0))
-                  throw std::runtime_error("cannot read back the spooled upload");
-                api::Request r = request_of(req);
-                r.body_stream = &spool;
-                send(res, router.handle(r));
-              });
-    // Network sources stream frames for as long as they run: each piece goes to the route as it
-    // arrives, nothing is spooled.
-    http.Post(R"(/api/v1/sessions/[^/]+/stream)",
-              [this](const httplib::Request& req, httplib::Response& res,
-                     const httplib::ContentReader& reader) {
-                std::optional<api::Response> cut;
-                api::Request r = request_of(req);
-                r.body_reader = [&](const api::Chunk& sink) {
-                  cut = read_body(reader, [&sink](const char* data, size_t n) {
-                    return sink(std::string_view(data, n));
-                  });
-                  return !cut;
-                };
-                api::Response answer = router.handle(r);
-                send(res, cut && cut->status == 413 ? *cut : answer);  // not just "cut short"
-              });
     for (const char* pattern : {R"(/api/.*)", "/healthz"}) {
       http.Get(pattern, to_router);
       http.Post(pattern, with_body);

@@ -76,13 +76,20 @@ std::optional<std::array<std::int64_t, 16>> counts_of(const std::optional<std::s
   }
   return c;
 }
+// A stored status; a name that is none is a damaged row.
+TrialStatus trial_status_of(Id trial, const std::string& name) {
+  if (const auto status = kTrialStatus.parse(name)) return *status;
+  throw StorageError("trial " + std::to_string(trial) + " has an unknown status '" + name + "'", 11,
+                     11);  // SQLITE_CORRUPT
+}
+
 Trial trial_row(const Statement& s) {
   return {s.int64(0),
           s.int64(1),
           s.text(2),
           static_cast<int>(s.int64(3)),
           static_cast<int>(s.int64(4)),
-          s.text(5),
+          trial_status_of(s.int64(0), s.text(5)),
           s.opt_text(6),
           s.opt_text(7),
           s.opt_real(8),
@@ -381,7 +388,7 @@ std::optional<Boresight> latest_boresight(Database& db, Id session_id, int stage
 // ---- trials ----
 
 Id insert_trial(Database& db, const Trial& t) {
-  const bool recording = t.status == "recording";  // by this process
+  const bool recording = t.status == TrialStatus::recording;  // by this process
   return db
       .statement(
           "INSERT INTO trials (session_id, movement, repetition, attempt, status, started_at, "
@@ -393,7 +400,7 @@ Id insert_trial(Database& db, const Trial& t) {
       .bind(2, t.movement)
       .bind(3, t.repetition)
       .bind(4, t.attempt)
-      .bind(5, t.status)
+      .bind(5, name_of(t.status))
       .bind(6, t.started_at)
       .bind(7, t.ended_at)
       .bind(8, t.nominal_rate_hz)
@@ -426,7 +433,7 @@ bool update_trial(Database& db, const Trial& t) {
         "device_errors = ?10, clock_offset_s = ?11, clock_drift_ppm = ?12, station_counts = ?13, "
         "acquisition = ?14, damaged_records = ?15, tracking_system = ?16 WHERE id = ?1")
       .bind(1, t.id)
-      .bind(2, t.status)
+      .bind(2, name_of(t.status))
       .bind(3, t.started_at)
       .bind(4, t.ended_at)
       .bind(5, t.nominal_rate_hz)
@@ -469,11 +476,11 @@ std::vector<TrialEvent> trial_events(Database& db, Id trial) {
   });
 }
 
-bool set_trial_status(Database& db, Id id, const std::string& from, const std::string& to) {
+bool set_trial_status(Database& db, Id id, TrialStatus from, TrialStatus to) {
   db.statement("UPDATE trials SET status = ?3 WHERE id = ?1 AND status = ?2")
       .bind(1, id)
-      .bind(2, from)
-      .bind(3, to)
+      .bind(2, name_of(from))
+      .bind(3, name_of(to))
       .run();
   return changed(db);
 }
@@ -497,17 +504,17 @@ int mark_interrupted_trials(Database& db) {
     // Measured before the write transaction, which holds the database only for the update: the
     // recorder is gone, so nothing adds to the trial's samples meanwhile.
     auto t = find_trial(db, id);
-    if (!t || t->status != "recording") continue;  // its recorder finished meanwhile
+    if (!t || t->status != TrialStatus::recording) continue;  // its recorder finished meanwhile
     try {
       measure_samples(read_samples(db, id), *t);
     } catch (const StorageError& e) {  // a damaged chunk: marked without its statistics
       if (e.is_busy()) throw;
     }
-    t->status = "interrupted";
+    t->status = TrialStatus::interrupted;
     t->ended_at = now_utc();
     Transaction tx(db);
     const auto now = find_trial(db, id);
-    if (!now || now->status != "recording") continue;
+    if (!now || now->status != TrialStatus::recording) continue;
     update_trial(db, *t);
     tx.commit();
     ++marked;
@@ -531,7 +538,7 @@ std::vector<Trial> list_trials(Database& db, const TrialFilter& f, Page page) {
       .bind(3, f.session_id)
       .bind(4, f.participant_id)
       .bind(5, f.movement)
-      .bind(6, f.status);
+      .bind(6, f.status ? std::optional(name_of(*f.status)) : std::nullopt);
   return all<Trial>(s, trial_row);
 }
 

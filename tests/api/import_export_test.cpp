@@ -50,7 +50,7 @@ TEST_F(ImportExport, ImportStoresEveryTrialWithItsSamplesExactly) {
   ASSERT_EQ(trials.size(), 4u);
   for (std::size_t i = 0; i < trials.size(); ++i) {
     EXPECT_EQ(trials[i].movement, file.trials[i].id.movement);
-    EXPECT_EQ(trials[i].status, "done");
+    EXPECT_EQ(trials[i].status, storage::TrialStatus::done);
     EXPECT_EQ(trials[i].attempt, 1);
     EXPECT_EQ(trials[i].frame_count, 40);
     EXPECT_NEAR(*trials[i].measured_rate_hz, 100.0, 1e-9);

@@ -140,7 +140,7 @@ TEST_F(Xdf, TwoMovementsTimesThreeTrialsImportAsSixTrialsOfTheSourcesFloat32Valu
     SCOPED_TRACE(want.movement + " " + std::to_string(want.repetition));
     EXPECT_EQ(t.movement, want.movement);
     EXPECT_EQ(t.repetition, want.repetition);
-    EXPECT_EQ(t.status, "done");
+    EXPECT_EQ(t.status, storage::TrialStatus::done);
     EXPECT_EQ(*t.nominal_rate_hz, kRate);  // the stream's
     std::vector<std::size_t> inside;       // the samples stamped from its start to its end
     for (std::size_t i = 0; i < study.raw.size(); ++i)

@@ -235,7 +235,7 @@ TEST(RestMemory, ExportsAndJointsOfAnySizeTakeBoundedMemory) {
       t.session_id = session_id;
       t.movement = "P1";
       t.repetition = rep;
-      t.status = "done";
+      t.status = storage::TrialStatus::done;
       t.nominal_rate_hz = 100;
       const storage::Id trial = storage::insert_trial(db, t);
       storage::SampleChunk c;

@@ -58,12 +58,12 @@ TEST_F(Recording, StoresEveryFrameInChunksAndRepeatsAreNewAttempts) {
   SimulatedTracker tracker(fast()), twin(fast());
   TrialRecorder recorder(db, tracker);
   const TrialResult r = recorder.record({session, "P1", 1, 2.0, 100.0, "sim"});
-  EXPECT_EQ(r.status, "done");
+  EXPECT_EQ(r.status, storage::TrialStatus::done);
   EXPECT_EQ(r.frames, 200);
   EXPECT_EQ(r.dropped_frames, 0);
   EXPECT_NEAR(r.measured_rate_hz, 100.0, 1e-9);
   const auto t = storage::find_trial(db, r.trial_id);
-  EXPECT_EQ(t->status, "done");
+  EXPECT_EQ(t->status, storage::TrialStatus::done);
   EXPECT_EQ(t->frame_count, 200);
   EXPECT_EQ(t->station_counts,
             (std::array<std::int64_t, 16>{200, 200, 200, 200, 200, 200, 200, 200, 200, 200, 200,
@@ -95,10 +95,10 @@ TEST_F(Recording, AnotherWriterHoldingTheDatabaseDelaysTheTrialButLosesNothing) 
   TrialRecorder recorder(db, tracker, o);
   const TrialResult r = recorder.record({session, "P1", 1, 1.0, 100.0, "sim"});
   importer.join();
-  EXPECT_EQ(r.status, "done");
+  EXPECT_EQ(r.status, storage::TrialStatus::done);
   EXPECT_EQ(r.frames, 100);
   const auto t = storage::find_trial(db, r.trial_id);
-  EXPECT_EQ(t->status, "done");
+  EXPECT_EQ(t->status, storage::TrialStatus::done);
   EXPECT_EQ(storage::read_samples(db, r.trial_id).frames(), 100u);
 }
 
@@ -110,7 +110,7 @@ TEST_F(Recording, AnotherWriterHoldingTheDatabaseAtTheStartDelaysTheTrialButLose
   TrialResult r;
   EXPECT_NO_THROW(r = recorder.record({session, "P1", 1, 0.5, 100.0, "sim"}));
   importer.join();
-  EXPECT_EQ(r.status, "done");
+  EXPECT_EQ(r.status, storage::TrialStatus::done);
   EXPECT_EQ(r.frames, 50);
 }
 
@@ -138,7 +138,7 @@ TEST_F(Recording, SixtyFourRecordersOnOneFileStoreEveryFrame) {
   for (auto& t : threads) t.join();
   for (std::size_t i = 0; i < kRecorders; ++i) {
     EXPECT_EQ(failures[i], "") << "recorder " << i;
-    EXPECT_EQ(results[i].status, "done") << "recorder " << i;
+    EXPECT_EQ(results[i].status, storage::TrialStatus::done) << "recorder " << i;
     EXPECT_EQ(results[i].frames, 480) << "recorder " << i;
     if (results[i].trial_id != 0) {
       EXPECT_EQ(storage::read_samples(db, results[i].trial_id).frames(), 480u) << "recorder " << i;
@@ -156,7 +156,7 @@ TEST_F(Recording, AbortLeavesAnInterruptedTrialWithItsFrames) {
   });
   const TrialResult r = recorder.record({session, "O3", 2, 5.0, 100.0, "sim"});
   stopper.join();
-  EXPECT_EQ(r.status, "interrupted");
+  EXPECT_EQ(r.status, storage::TrialStatus::interrupted);
   EXPECT_GT(r.frames, 10);
   EXPECT_LT(r.frames, 500);
   EXPECT_EQ(static_cast<std::int64_t>(storage::read_samples(db, r.trial_id).frames()), r.frames);
@@ -194,7 +194,7 @@ TEST_F(Recording, ADeviceThatDiesInterruptsTheTrialAndDropsAreCounted) {
   DyingTracker tracker(42);
   TrialRecorder recorder(db, tracker);
   const TrialResult r = recorder.record({session, "P2", 1, 5.0, 100.0, "sim"});
-  EXPECT_EQ(r.status, "interrupted");
+  EXPECT_EQ(r.status, storage::TrialStatus::interrupted);
   EXPECT_EQ(r.frames, 42);
   EXPECT_EQ(r.dropped_frames, 3);
   const auto t = storage::find_trial(db, r.trial_id);
@@ -246,7 +246,7 @@ TEST_F(Recording, DamagedRecordsAreCountedAndNeverStored) {
   DamagingTracker tracker;
   TrialRecorder recorder(db, tracker);
   const TrialResult r = recorder.record({session, "P1", 1, 1.0, 100.0, "sim"});
-  EXPECT_EQ(r.status, "done");
+  EXPECT_EQ(r.status, storage::TrialStatus::done);
   EXPECT_EQ(r.frames, 100);
   EXPECT_EQ(r.damaged_records, 5);
   const auto t = storage::find_trial(db, r.trial_id);
@@ -311,7 +311,7 @@ TEST_F(Recording, AFrameCountThatStartsOverIsRecordedOn) {
     RestartingTracker tracker(reported);
     TrialRecorder recorder(db, tracker);
     const TrialResult r = recorder.record({session, "P1", 1, 1.0, 100.0, "sim"});
-    EXPECT_EQ(r.status, "done") << reported;
+    EXPECT_EQ(r.status, storage::TrialStatus::done) << reported;
     EXPECT_EQ(r.frames, 100) << reported;
     EXPECT_EQ(r.damaged_records, reported ? 0 : 1);
     const storage::SampleChunk c = storage::read_samples(db, r.trial_id);
@@ -335,10 +335,10 @@ TEST_F(Recording, KillNineLosesAtMostTheLastChunk) {
   storage::Database after = storage::Database::open(path);
   const auto trials = storage::list_trials(after, {session, {}, "P5", {}}, {});
   ASSERT_EQ(trials.size(), 1u);
-  EXPECT_EQ(trials[0].status, "recording");  // as the crash left it
+  EXPECT_EQ(trials[0].status, storage::TrialStatus::recording);  // as the crash left it
   EXPECT_EQ(storage::mark_interrupted_trials(after), 1);
   const auto t = storage::find_trial(after, trials[0].id);
-  EXPECT_EQ(t->status, "interrupted");
+  EXPECT_EQ(t->status, storage::TrialStatus::interrupted);
   const storage::SampleChunk samples = storage::read_samples(after, t->id);
   const auto stored = static_cast<std::int64_t>(samples.frames());
   ASSERT_GT(stored, 0);
@@ -374,13 +374,13 @@ TEST_F(Recording, AProcessStartingOnTheDatabaseLeavesALiveRecordersTrialAlone) {
   test::ChildProcess other({"record", "--db", path, "--session", std::to_string(session),
                             "--movement", "P2", "--seconds", "0.2"});
   ASSERT_EQ(other.first_line(), "recording");  // its start-up sweep is done
-  EXPECT_EQ(storage::find_trial(db, live)->status, "recording");
+  EXPECT_EQ(storage::find_trial(db, live)->status, storage::TrialStatus::recording);
   EXPECT_EQ(storage::mark_interrupted_trials(db), 0);  // nor does this process's
-  EXPECT_EQ(storage::find_trial(db, live)->status, "recording");
+  EXPECT_EQ(storage::find_trial(db, live)->status, storage::TrialStatus::recording);
   other.stop(SIGKILL);
   recording.join();
-  EXPECT_EQ(result.status, "done");
-  EXPECT_EQ(storage::find_trial(db, live)->status, "done");
+  EXPECT_EQ(result.status, storage::TrialStatus::done);
+  EXPECT_EQ(storage::find_trial(db, live)->status, storage::TrialStatus::done);
 }
 
 }  // namespace

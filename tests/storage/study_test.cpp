@@ -125,11 +125,25 @@ TEST_F(Study, RepeatsAreNewAttempts) {
   Trial dup = *find_trial(db, a1);
   EXPECT_THROW(insert_trial(db, dup), StorageError);  // same attempt again
   Trial t = *find_trial(db, a1);
-  t.status = "rejected";
+  t.status = TrialStatus::rejected;
   EXPECT_TRUE(update_trial(db, t));
-  EXPECT_EQ(list_trials(db, {s, std::nullopt, "P3", "rejected"}, {}).size(), 1u);
-  t.status = "lost";
-  EXPECT_THROW(update_trial(db, t), StorageError);
+  EXPECT_EQ(list_trials(db, {s, std::nullopt, "P3", TrialStatus::rejected}, {}).size(), 1u);
+  // A status that is none is refused by the database (its CHECK).
+  EXPECT_THROW(db.execute("UPDATE trials SET status = 'lost' WHERE id = " + std::to_string(t.id)),
+               StorageError);
+  EXPECT_EQ(find_trial(db, t.id)->status, TrialStatus::rejected);
+}
+
+TEST(TrialStatuses, EachIsStoredByItsOwnNameAndNoOther) {
+  const char* names[] = {"planned", "recording", "review", "done", "interrupted", "rejected"};
+  for (std::size_t i = 0; i < std::size(names); ++i) {
+    const auto status = kTrialStatus.parse(names[i]);
+    ASSERT_TRUE(status) << names[i];
+    EXPECT_EQ(name_of(*status), names[i]);
+  }
+  EXPECT_FALSE(kTrialStatus.parse("Done"));
+  EXPECT_FALSE(kTrialStatus.parse("to do"));
+  EXPECT_FALSE(kTrialStatus.parse(""));
 }
 
 // Issue 18: recorders start their trials in transactions beside each other's (on PostgreSQL):
@@ -179,7 +193,7 @@ TEST_F(Study, TrialAcquisitionStatisticsRoundTrip) {
   Trial t = *find_trial(db, trial(session(participant("P01"))));
   EXPECT_FALSE(t.station_counts.has_value());
   EXPECT_FALSE(t.clock_offset_s.has_value());
-  t.status = "done";
+  t.status = TrialStatus::done;
   t.resync_events = 3;
   t.device_errors = 2;
   t.clock_offset_s = -12.5;
@@ -203,7 +217,7 @@ TEST_F(Study, AnInterruptedTrialGetsTheStatisticsOfItsStoredFrames) {
   // Recorded at 100 Hz with two frames lost after counter 9, station 3 missing from 4 frames,
   // the device clock 100 ppm fast against the host's, 5 s behind it.
   Trial t = *find_trial(db, trial(sid));
-  t.status = "recording";
+  t.status = TrialStatus::recording;
   t.nominal_rate_hz = 100.0;
   ASSERT_TRUE(update_trial(db, t));
   SampleChunk c;
@@ -219,7 +233,7 @@ TEST_F(Study, AnInterruptedTrialGetsTheStatisticsOfItsStoredFrames) {
   append_samples(db, t.id, c);
   // Decimated from 240 to 100 Hz (the first frame of each 10 ms slot), 20 device frames lost.
   Trial d = *find_trial(db, trial(sid, "P2"));
-  d.status = "recording";
+  d.status = TrialStatus::recording;
   d.nominal_rate_hz = 100.0;
   ASSERT_TRUE(update_trial(db, d));
   SampleChunk e;
@@ -237,7 +251,7 @@ TEST_F(Study, AnInterruptedTrialGetsTheStatisticsOfItsStoredFrames) {
 
   EXPECT_EQ(mark_interrupted_trials(db), 2);
   const Trial back = *find_trial(db, t.id);
-  EXPECT_EQ(back.status, "interrupted");
+  EXPECT_EQ(back.status, TrialStatus::interrupted);
   EXPECT_EQ(back.frame_count, 18);
   EXPECT_EQ(back.dropped_frames, 2);
   ASSERT_TRUE(back.measured_rate_hz.has_value());
@@ -258,7 +272,7 @@ TEST_F(Study, AnInterruptedTrialGetsTheStatisticsOfItsStoredFrames) {
 // Issue 13 item 10: a trial recorded on another host is interrupted once its heartbeat is stale.
 TEST_F(Study, ATrialOfAnotherHostIsInterruptedOnlyOnceItsHeartbeatIsStale) {
   Trial t = *find_trial(db, trial(session(participant("P01"))));
-  t.status = "recording";
+  t.status = TrialStatus::recording;
   ASSERT_TRUE(update_trial(db, t));
   const auto owned_by = [&](const std::string& recorder, std::int64_t age_ms) {
     const std::int64_t now = std::chrono::duration_cast<std::chrono::milliseconds>(
@@ -271,10 +285,10 @@ TEST_F(Study, ATrialOfAnotherHostIsInterruptedOnlyOnceItsHeartbeatIsStale) {
   };
   owned_by("elsewhere 5c1d 4242 77", 60'000);  // a minute ago: still recording there
   EXPECT_EQ(mark_interrupted_trials(db), 0);
-  EXPECT_EQ(find_trial(db, t.id)->status, "recording");
+  EXPECT_EQ(find_trial(db, t.id)->status, TrialStatus::recording);
   owned_by("elsewhere 5c1d 4242 77", 6 * 60'000);
   EXPECT_EQ(mark_interrupted_trials(db), 1);
-  EXPECT_EQ(find_trial(db, t.id)->status, "interrupted");
+  EXPECT_EQ(find_trial(db, t.id)->status, TrialStatus::interrupted);
 }
 
 TEST_F(Study, SamplesRoundTripExactlyAcrossChunks) {
@@ -508,16 +522,18 @@ TEST(Migrations, TheTrialReviewRebuildKeepsTrialsSamplesAndForeignKeys) {
   Database db = Database::open(path);
   ASSERT_EQ(db.schema_version(), Database::latest_schema_version());
   Trial t = *find_trial(db, trial);
-  EXPECT_EQ(t.status, "done");
+  EXPECT_EQ(t.status, TrialStatus::done);
   EXPECT_EQ(t.note, "");
   EXPECT_EQ(read_samples(db, trial).frames(), 7u);
-  EXPECT_TRUE(set_trial_status(db, trial, "done", "review"));
-  EXPECT_FALSE(set_trial_status(db, trial, "done", "rejected"));  // it is no longer done
+  EXPECT_TRUE(set_trial_status(db, trial, TrialStatus::done, TrialStatus::review));
+  EXPECT_FALSE(set_trial_status(db, trial, TrialStatus::done,
+                                TrialStatus::rejected));  // it is no longer done
   EXPECT_TRUE(set_trial_note(db, trial, "moved at 2 s"));
   t.frame_count = 8;  // the recorder's own copy, without the note: the note stays
   EXPECT_TRUE(update_trial(db, t));
   EXPECT_EQ(find_trial(db, trial)->note, "moved at 2 s");
-  EXPECT_EQ(find_trial(db, trial)->status, "done");  // update_trial writes its copy's status
+  EXPECT_EQ(find_trial(db, trial)->status,
+            TrialStatus::done);  // update_trial writes its copy's status
   EXPECT_THROW(set_trial_note(db, trial, std::string(2001, 'x')), StorageError);
   // Foreign keys are on again: a trial with samples cannot go, a chunk of no trial cannot come.
   const std::string remove = "DELETE FROM trials WHERE id = " + std::to_string(trial);

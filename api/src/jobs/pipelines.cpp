@@ -128,7 +128,8 @@ std::vector<storage::Id> run_completion_pipelines(storage::Database& db, storage
   if (stored.empty() || !session_plan_complete(db, session)) return runs;
   std::string key;  // the accepted trials, in id order
   for (storage::Page page{0, 1000};;) {
-    const auto trials = storage::list_trials(db, {session, {}, {}, "done"}, page);
+    const auto trials =
+        storage::list_trials(db, {session, {}, {}, storage::TrialStatus::done}, page);
     if (trials.empty()) break;
     page.after_id = trials.back().id;
     for (const auto& t : trials) key += (key.empty() ? "" : ",") + std::to_string(t.id);

@@ -48,8 +48,8 @@ int record_command(std::span<char* const> argv, std::ostream& out, std::ostream&
   const std::string system = tracker.status().description;
   const auto r = recorder.record(
       {session, movement, repetition, seconds, o.rate_hz, system, 0, false, system});
-  out << "trial " << r.trial_id << " " << r.status << ": " << r.frames << " frames, "
-      << r.dropped_frames << " dropped, " << r.measured_rate_hz << " Hz\n";
+  out << "trial " << r.trial_id << " " << storage::name_of(r.status) << ": " << r.frames
+      << " frames, " << r.dropped_frames << " dropped, " << r.measured_rate_hz << " Hz\n";
   return kExitOk;
 }
 

@@ -18,7 +18,7 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   t.session_id = plan.session;
   t.movement = plan.movement;
   t.repetition = plan.repetition;
-  t.status = "recording";
+  t.status = storage::TrialStatus::recording;
   t.nominal_rate_hz = plan.rate_hz;
   t.started_at = storage::now_utc();
   t.acquisition = plan.acquisition;
@@ -182,7 +182,9 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   }
   result.frames = static_cast<std::int64_t>(chunk.first_frame);  // what is stored
 
-  result.status = failed || abort_ ? "interrupted" : plan.review ? "review" : "done";
+  result.status = failed || abort_ ? storage::TrialStatus::interrupted
+                  : plan.review    ? storage::TrialStatus::review
+                                   : storage::TrialStatus::done;
   const storage::ClockMeasure clock = storage::measure_clock(device, host);
   result.measured_rate_hz = clock.rate_hz.value_or(0.0);
   result.clock_drift_ppm = clock.drift_ppm.value_or(0.0);

@@ -409,7 +409,7 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
     if (it->second->recording) {
       // Its trial may be stored already, with the thread wrapping up: then it is done.
       const auto t = storage::find_trial(*db_, it->second->trial_id);
-      if (!t || t->status == "recording")
+      if (!t || t->status == storage::TrialStatus::recording)
         throw api::Conflict("session " + std::to_string(r.session) + " is recording " +
                             it->second->request.movement + " · rep " +
                             std::to_string(it->second->request.repetition) + "; stop it first");
@@ -456,18 +456,19 @@ storage::Id SessionAcquisition::start_trial(const api::TrialRequest& r) {
             the->feed->recue(the->queue, cue);
             the->queue->wait_active(std::chrono::seconds(1));
           });
-      event["status"] = result.status;
+      event["status"] = storage::name_of(result.status);
       event["frames"] = result.frames;
       event["dropped_frames"] = result.dropped_frames;
       event["measured_rate_hz"] = result.measured_rate_hz;
-      if (result.status != "interrupted") try {  // reduced-sensor mode: the whole hand beside it
+      if (result.status != storage::TrialStatus::interrupted)
+        try {  // reduced-sensor mode: the whole hand beside it
           event["predicted"] = api::store_trial_prediction(*the->db, result.trial_id);
         } catch (const std::exception& e) {
           api::log_warning("prediction of trial " + std::to_string(result.trial_id) + ": " +
                            e.what());
         }
       l->hub.publish("trial", event.dump());
-      if (done && result.status == "done") done(plan.session);
+      if (done && result.status == storage::TrialStatus::done) done(plan.session);
     } catch (const std::exception& e) {
       api::log_error("recording in session " + std::to_string(plan.session) +
                      " failed: " + e.what());

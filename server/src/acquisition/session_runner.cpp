@@ -152,15 +152,15 @@ void SessionRunner::run_plan() {
           // it ended meanwhile
         }
         if (const auto t = storage::find_trial(db, trial))  // unless it changed meanwhile
-          storage::set_trial_status(db, trial, t->status, "rejected");
+          storage::set_trial_status(db, trial, t->status, storage::TrialStatus::rejected);
         break;
       }
     }
     auto t = storage::find_trial(db, trial);
-    const bool reviewed = t && t->status == "review";
+    const bool reviewed = t && t->status == storage::TrialStatus::review;
     if (reviewed) {  // the experimenter's verdict: accept or reject
       announce("review");
-      while (t && t->status == "review") {
+      while (t && t->status == storage::TrialStatus::review) {
         std::unique_lock lock(mutex_);
         changed_.wait_for(lock, std::chrono::milliseconds(200), [&] { return abort_ || verdict_; });
         verdict_ = false;
@@ -175,9 +175,9 @@ void SessionRunner::run_plan() {
       announce("running");
     }
     std::lock_guard lock(mutex_);
-    if (t && t->status == "done")
+    if (t && t->status == storage::TrialStatus::done)
       ++index_;
-    else if (reviewed && t && t->status == "rejected" && !abort_)
+    else if (reviewed && t && t->status == storage::TrialStatus::rejected && !abort_)
       continue;  // the experimenter's verdict: record it again
     else if (!abort_)
       pause_ = true;  // interrupted or aborted: the operator decides; resuming records it again

@@ -84,7 +84,8 @@ void ReplaySource::load(const api::Cue& c) {
     for (const auto& t : trials) {
       if (t.repetition != c.repetition || t.frame_count == 0) continue;
       const auto rank = [](const storage::Trial& x) {  // accepted, then waiting for review, newest
-        return std::tuple(x.status == "done", x.status == "review", x.id);
+        return std::tuple(x.status == storage::TrialStatus::done,
+                          x.status == storage::TrialStatus::review, x.id);
       };
       if (!best || rank(t) > rank(*best)) best = t;
     }

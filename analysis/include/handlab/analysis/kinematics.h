@@ -18,6 +18,16 @@ Boresight identity_boresight();
 // has no unique mean (empty window or a degenerate spread).
 Boresight boresight_from_window(const Quats& window);
 
+// One stage of the two-stage boresight (SPEC §3; in_boresight_stage): the Markley mean of each
+// of the stage's stations over a still window (the others identity), and how far (degrees) each
+// moved from its mean (NaN for the others). Throws std::invalid_argument saying which station
+// has no unique mean, or moved more than max_motion_deg (hold still and capture again).
+struct StageBoresight {
+  Boresight b;
+  std::array<double, kStations> moved_deg;
+};
+StageBoresight boresight_stage_from_window(const Quats& window, int stage, double max_motion_deg);
+
 // Joint quaternions of a trial. raw: n_frames × 16 rows, frame-major, raw sensor orientations as
 // recorded (near-unit, checked on input; renormalised here, SPEC §2). The segment orientation is
 // q_s ⊗ conj(b_s) (SPEC §3), the joint

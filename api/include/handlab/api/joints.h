@@ -6,6 +6,7 @@
 #include <handlab/storage/study.h>
 
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <ostream>
 #include <string>
@@ -87,5 +88,37 @@ bool write_trial_joints_csv(const io::TrialSamples& trial, const analysis::Bores
                             const std::optional<analysis::Iir>& filter,
                             const JointsOptions& options, JointsSummary& summary,
                             const std::function<bool(std::string_view)>& write);
+
+// ---- the same over stored sessions (stored_joints.cpp) ----
+
+// A session's accepted trials (export.h: accepted_trials) in id order, with what their joints
+// need; made by session_joints, which checks everything first (the filter, each trial's length),
+// so an answer that starts goes through.
+struct SessionJoints {
+  storage::Id session = 0;
+  std::string participant;  // its code
+  std::vector<storage::Trial> trials;
+  std::optional<analysis::Boresight> boresight;  // none: raw orientations (identity)
+  std::optional<analysis::Iir> filter;
+  JointsOptions options;
+};
+SessionJoints session_joints(storage::Database& db, storage::Id session,
+                             std::optional<double> filter_hz);
+// Writes them a trial at a time, read and computed in turn: CSV (kJointsCsvHeader), or JSON of
+// answers.schema.json#/definitions/joints (the 21 display DoF in degrees and, in reduced-sensor
+// mode, the predicted ones). `write` returning false stops it.
+void write_session_joints_csv(storage::Database& db, const SessionJoints& j,
+                              const std::function<bool(std::string_view)>& write);
+void write_session_joints_json(storage::Database& db, const SessionJoints& j,
+                               const std::function<bool(std::string_view)>& write);
+
+// A trial for replay: per frame the 21 DoF (deg) and the hand's joint positions (cm), measured
+// and, in reduced-sensor mode, predicted. (answers: motion)
+nlohmann::json trial_motion(storage::Database& db, storage::Id trial,
+                            std::optional<double> filter_hz);
+
+// A trial's stored samples, with the session's boresight applied (SPEC §3) when `boresighted`
+// (Conflict when the session has no complete one).
+storage::SampleChunk stored_samples(storage::Database& db, storage::Id trial, bool boresighted);
 
 }  // namespace handlab::api

@@ -6,7 +6,9 @@
 #include <handlab/api/auth.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/jobs.h>
+#include <handlab/api/services.h>
 #include <handlab/storage/database.h>
+#include <handlab/storage/names.h>
 
 #include <functional>
 #include <initializer_list>
@@ -22,9 +24,6 @@
 #include <vector>
 
 namespace handlab::api {
-
-// A streamed piece of a body, in either direction; returns false to stop (the peer went away).
-using Chunk = std::function<bool(std::string_view)>;
 
 struct Request {
   std::string method;  // GET, POST, PATCH, DELETE
@@ -58,6 +57,8 @@ struct Context {
   const Principal& principal;
   std::map<std::string, std::string> params;  // {name} segments of the route
   nlohmann::json body;                        // parsed and schema-checked JSON body, if any
+  Acquisition* acquisition = nullptr;         // this server's; null: none
+  JobScheduler* jobs = nullptr;               // this process' job workers; null: none
 
   storage::Id id(const std::string& param = "id") const;  // a numeric path parameter
   std::optional<std::string> query(const std::string& name) const;
@@ -65,8 +66,20 @@ struct Context {
   std::optional<std::string> query_one_of(const std::string& name,
                                           std::initializer_list<const char*> allowed) const;
   std::optional<storage::Id> query_id(const std::string& name) const;
+  // query(name) as one of `names`' values (an InputError naming them otherwise).
+  template <class E, std::size_t N>
+  std::optional<E> query_as(const std::string& name, const storage::Names<E, N>& names) const {
+    const auto v = query(name);
+    if (!v) return std::nullopt;
+    if (const auto e = names.parse(*v)) return e;
+    std::string list;
+    for (const auto n : names.names) list += (list.empty() ? "" : ", ") + std::string(n);
+    throw InputError("query", 0, name, "must be one of " + list + ", got '" + *v + "'");
+  }
   storage::Page page() const;  // ?after=ID&limit=N (1..1000, default 100)
   std::string actor() const { return principal.actor(); }
+  // What the use cases work with, for this request.
+  Services services() const { return {db, acquisition, jobs, actor()}; }
 };
 
 // What a route answers on success: a status, a media type and, for JSON, the definition of
@@ -99,6 +112,12 @@ struct Route {
   std::size_t max_body = kJsonBodyLimit;
   static constexpr std::size_t kJsonBodyLimit = 1u << 20;
   static constexpr std::size_t kUpload = std::numeric_limits<std::size_t>::max();  // the server's
+  // How the HTTP layer hands the body over: whole in Request::body; spooled to a temporary file
+  // and read as Request::body_stream (uploads: a paper-size recording never sits in memory);
+  // or streamed to Request::body_reader piece by piece as it arrives (a network source's frames
+  // for as long as it runs).
+  enum class Body { whole, spooled, streamed };
+  Body body = Body::whole;
   std::vector<Answer> answers = {};
   std::vector<QueryParam> queries = {};  // besides ?after and ?limit, which every list takes
 
@@ -119,6 +138,14 @@ struct Route {
   // Whether it answers a page of a list (?after, ?limit; {items, next_after}).
   bool pages() const;
 };
+
+// The JSON Schema of a query parameter that is one of `names`.
+template <class E, std::size_t N>
+nlohmann::json enum_schema(const storage::Names<E, N>& names) {
+  nlohmann::json values = nlohmann::json::array();
+  for (const auto n : names.names) values.push_back(n);
+  return {{"enum", values}};
+}
 
 // The query parameters a route reads, those of a list's pages included.
 std::vector<QueryParam> query_parameters(const Route& r);
@@ -155,10 +182,18 @@ class Router {
   // Finds the route and checks the token and content type; a Response is the refusal.
   std::variant<Admitted, Response> admit(const Request& request, storage::Database& db) const;
   Route& add(Route r) { return routes_.emplace_back(std::move(r)); }
-  void add_study_routes();
-  void add_data_routes();
-  void add_recording_routes();
+  void add_participant_routes();
+  void add_protocol_routes();
+  void add_session_routes();
+  void add_access_routes();
+  void add_data_routes();      // boresights, samples, joint angles, motion
+  void add_transfer_routes();  // imports, exports
+  void add_tracker_routes();
+  void add_trial_routes();
+  void add_run_routes();
   void add_job_routes();
+  void add_job_output_routes();
+  void add_pipeline_routes();
   DatabaseProvider db_;
   Acquisition* acquisition_;
   JobScheduler* jobs_;

@@ -5,6 +5,7 @@
 // Every function runs on the given connection (see Database for threading) and throws
 // StorageError; a refused constraint (duplicate code, unknown reference) has is_constraint().
 #include <handlab/storage/database.h>
+#include <handlab/storage/names.h>
 
 #include <array>
 #include <cstdint>
@@ -108,15 +109,20 @@ Id insert_boresight(Database& db, const Boresight& b);
 std::optional<Boresight> latest_boresight(Database& db, Id session_id, int stage);
 
 // ---- trials ----
+// What became of a trial: planned, recording, review (recorded, waiting for a verdict), done
+// (accepted), interrupted, rejected.
+enum class TrialStatus { planned, recording, review, done, interrupted, rejected };
+inline constexpr Names<TrialStatus, 6> kTrialStatus{
+    {"planned", "recording", "review", "done", "interrupted", "rejected"}};
+inline std::string name_of(TrialStatus s) { return kTrialStatus(s); }
+
 struct Trial {
   Id id = 0;
   Id session_id = 0;
   std::string movement;
   int repetition = 1;
   int attempt = 1;
-  // planned | recording | review (recorded, waiting for a verdict) | done (accepted) |
-  // interrupted | rejected
-  std::string status = "planned";
+  TrialStatus status = TrialStatus::planned;
   std::optional<std::string> started_at, ended_at;
   std::optional<double> nominal_rate_hz, measured_rate_hz;
   std::int64_t frame_count = 0;
@@ -135,7 +141,7 @@ struct TrialFilter {
   std::optional<Id> session_id;
   std::optional<Id> participant_id;
   std::optional<std::string> movement;
-  std::optional<std::string> status;
+  std::optional<TrialStatus> status;
 };
 Id insert_trial(Database& db, const Trial& t);
 // The next attempt number for a (session, movement, repetition): 1 + the highest so far. In a
@@ -147,7 +153,7 @@ int next_attempt(Database& db, Id session_id, const std::string& movement, int r
 bool update_trial(Database& db, const Trial& t);
 // A verdict: the trial's status becomes `to` if it is still `from`; false otherwise (it changed
 // meanwhile, or there is no such trial).
-bool set_trial_status(Database& db, Id id, const std::string& from, const std::string& to);
+bool set_trial_status(Database& db, Id id, TrialStatus from, TrialStatus to);
 bool set_trial_note(Database& db, Id id, const std::string& note);  // false: no such trial
 
 // An operator's event marker in a trial: what, when on the server's clock, when in the trial.

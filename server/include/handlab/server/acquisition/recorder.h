@@ -42,7 +42,7 @@ struct TrialPlan {
 
 struct TrialResult {
   storage::Id trial_id = 0;
-  std::string status;  // done | review | interrupted
+  storage::TrialStatus status = storage::TrialStatus::interrupted;  // done | review | interrupted
   std::int64_t frames = 0;
   std::int64_t dropped_frames = 0;  // device frames lost (the source's dropped_before)
   // Records refused: by the source (a frame count that disagrees with its frame's) and by the
