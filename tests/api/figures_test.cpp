@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <set>
 #include <thread>
 
 namespace handlab::api::figures {
@@ -72,7 +73,7 @@ TEST(Figures, SvgParsesAndDrawsEverySeries) {
 TEST(Figures, SlantedCategoryLabelsStayInsideTheFigure) {
   Figure f;
   f.name = "bars";
-  f.kind = "bar";
+  f.kind = FigureKind::bar;
   f.width = 900;
   f.height = 520;
   f.x = {"input joints", std::nullopt, std::nullopt, false, false};
@@ -94,6 +95,43 @@ TEST(Figures, SlantedCategoryLabelsStayInsideTheFigure) {
   EXPECT_NO_THROW(svg_to_png(svg, 1.0));
 }
 
+// Issue 19: a figure's kind is a FigureKind, named once at the JSON edge; every kind is drawn
+// as itself, and a value that is no kind is refused, not drawn as an xy plot.
+TEST(Figures, EachKindHasOneNameAndAnUnknownKindIsRefused) {
+  Figure f;
+  f.name = "k";
+  f.series.push_back({"a", {1, 2}, {3, 4}, Mark::line_points});
+  f.categories = {"c1", "c2"};
+  f.rows = {"r1"};
+  f.cells = {{1.0, 2.0}};
+  f.boxes = {box_of({1, 2, 3}, "c1", "")};
+  f.hands = {{"mean", {}}};
+  // The header's names, and an element that only that kind's drawing has.
+  const std::pair<const char*, const char*> kinds[] = {{"xy", "<polyline"},
+                                                       {"box", "<g class=\"box\""},
+                                                       {"bar", "data-category=\"c2\""},
+                                                       {"heatmap", "data-row=\"r1\""},
+                                                       {"hand", "<g class=\"hand\""}};
+  std::set<std::string> drawings;
+  for (const auto& [name, mark] : kinds) {
+    const auto kind = figure_kind_from_string(name);
+    ASSERT_TRUE(kind) << name;
+    EXPECT_EQ(std::string(to_string(*kind)), name);
+    f.kind = *kind;
+    EXPECT_EQ(to_json(f).at("kind"), name);
+    const std::string svg = to_svg(f);
+    EXPECT_NE(svg.find(mark), std::string::npos) << name;
+    drawings.insert(svg);
+  }
+  EXPECT_EQ(drawings.size(), std::size(kinds));  // no two kinds drawn alike
+  for (const char* unknown : {"", "XY", "scatter", "box ", "heat map"})
+    EXPECT_FALSE(figure_kind_from_string(unknown)) << unknown;
+  f.kind = static_cast<FigureKind>(17);  // e.g. a kind added to the enum and not drawn
+  EXPECT_THROW(to_svg(f), std::invalid_argument);
+  EXPECT_THROW(to_json(f), std::invalid_argument);
+  EXPECT_THROW(to_string(f.kind), std::invalid_argument);
+}
+
 TEST(Figures, BoxStatisticsAreNumpysQuartilesWithTukeyWhiskers) {
   // numpy.percentile(v, [25, 50, 75]) of 1..9, 100 is 3.25, 5.5, 7.75; 1.5 IQR reaches 14.5.
   const Box b = box_of({9, 1, 2, 3, 4, 5, 6, 7, 8, 100}, "T_MCP_flexion", "P01");
@@ -112,7 +150,7 @@ TEST(Figures, BoxStatisticsAreNumpysQuartilesWithTukeyWhiskers) {
   EXPECT_EQ(capped.outliers.back(), 149.0);
 
   Figure f;
-  f.kind = "box";
+  f.kind = FigureKind::box;
   f.name = "rom";
   f.boxes = {b, box_of({1, 2, 3}, "T_MCP_flexion", "P02"), box_of({4, 5}, "T_IP_flexion", "P01")};
   const std::string svg = to_svg(f);
@@ -135,7 +173,7 @@ TEST(Figures, TheHandDrawingFollowsTheModelsAxes) {
   EXPECT_NEAR(bent[5][0], bent[4][3], 1e-9);  // the next phalanx starts at its end
 
   Figure f;
-  f.kind = "hand";
+  f.kind = FigureKind::hand;
   f.name = "pose";
   f.hands = {{"mean", {}}, {"+c·σ", fist}, {"−c·σ", {}}};
   const std::string svg = to_svg(f);

@@ -164,6 +164,13 @@ std::set<std::string> names_of(const json& list) {
   return {v.begin(), v.end()};
 }
 
+// The kind of the output's figure `name`, by its JSON name ("" when there is no such figure).
+std::string kind_of(const JobOutput& out, const std::string& name) {
+  for (const auto& f : out.figures)
+    if (f.name == name) return figures::to_json(f).at("kind");
+  return "";
+}
+
 // The participants' movements: P01 all but the jig, P02 all.
 std::vector<std::size_t> movements_of(const std::string& participant) {
   std::vector<std::size_t> out;
@@ -373,6 +380,9 @@ TEST_F(JobStudy, JointAnglesAreThePosturesSetAndTheirRangeOfMotion) {
   for (const char* f : {"timeseries_thumb", "timeseries_index", "timeseries_middle",
                         "timeseries_ring", "timeseries_little", "rom", "rom_pooled"})
     EXPECT_TRUE(figures.count(f)) << f;
+  EXPECT_EQ(kind_of(out, "timeseries_thumb"), "xy");
+  EXPECT_EQ(kind_of(out, "rom"), "box");
+  EXPECT_EQ(kind_of(out, "rom_pooled"), "box");
 
   // Filtered (SPEC §4, 5 Hz): the held posture is a constant, which a low-pass keeps.
   const JobOutput filtered = run_checked(
@@ -578,6 +588,8 @@ TEST_F(JobStudy, PcaFindsTheTwoSynergiesOfTheFirstParticipant) {
   const std::set<std::string> figures = names_of(out.result.at("figures"));
   for (const char* f : {"scree", "rmse_vs_k", "eigenposture_1", "eigenposture_2"})
     EXPECT_TRUE(figures.count(f)) << f;
+  EXPECT_EQ(kind_of(out, "scree"), "xy");
+  EXPECT_EQ(kind_of(out, "eigenposture_1"), "hand");
   EXPECT_EQ(out.result.at("tables"), (json{"explained_variance", "reconstruction_rmse"}));
 }
 
@@ -662,6 +674,7 @@ TEST_F(JobStudy, JointRankingRanksTheJointsByTheirImportance) {
   EXPECT_NEAR(cv.at("accuracy_mean").get<double>(), mean, 1e-12);
   EXPECT_NEAR(cv.at("accuracy_sd").get<double>(), std::abs(folds[0] - folds[1]) / 2, 1e-12);
   EXPECT_EQ(r.at("figures"), (json{"joint_importance"}));
+  EXPECT_EQ(kind_of(out, "joint_importance"), "bar");
 }
 
 // SPEC §6, §10: the paper's six joints need the eight stations SPEC §6 lists; the other nine are
@@ -705,6 +718,8 @@ TEST_F(JobStudy, SensorReductionPredictsTheOtherJointsFromTheLayoutsStations) {
   for (const char* f :
        {"rmse_by_combination", "rmse_by_movement_joint", "rmse_by_movement_joint_train"})
     EXPECT_TRUE(figures.count(f)) << f;
+  EXPECT_EQ(kind_of(out, "rmse_by_combination"), "bar");
+  EXPECT_EQ(kind_of(out, "rmse_by_movement_joint"), "heatmap");
 }
 
 // The search of the schema's description: the top joints with each candidate in turn, then

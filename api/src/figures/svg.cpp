@@ -6,6 +6,7 @@
 #include <limits>
 #include <map>
 #include <sstream>
+#include <stdexcept>
 
 namespace handlab::api::figures {
 
@@ -474,12 +475,54 @@ const std::vector<std::string>& palette() {
   return p;
 }
 
+namespace {
+
+constexpr FigureKind kFigureKinds[] = {FigureKind::xy, FigureKind::box, FigureKind::bar,
+                                       FigureKind::heatmap, FigureKind::hand};
+
+[[noreturn]] void unknown_kind(const Figure& f) {
+  throw std::invalid_argument("figure '" + f.name + "' has no kind HandLab draws (" +
+                              std::to_string(static_cast<int>(f.kind)) + ")");
+}
+
+}  // namespace
+
+const char* to_string(FigureKind k) {
+  switch (k) {
+    case FigureKind::xy:
+      return "xy";
+    case FigureKind::box:
+      return "box";
+    case FigureKind::bar:
+      return "bar";
+    case FigureKind::heatmap:
+      return "heatmap";
+    case FigureKind::hand:
+      return "hand";
+  }
+  throw std::invalid_argument("no figure kind " + std::to_string(static_cast<int>(k)));
+}
+
+std::optional<FigureKind> figure_kind_from_string(std::string_view name) {
+  for (const FigureKind k : kFigureKinds)
+    if (name == to_string(k)) return k;
+  return std::nullopt;
+}
+
 std::string to_svg(const Figure& f) {
-  if (f.kind == "box") return box_svg(f);
-  if (f.kind == "hand") return hand_svg(f);
-  if (f.kind == "bar") return bar_svg(f);
-  if (f.kind == "heatmap") return heatmap_svg(f);
-  return xy_svg(f);
+  switch (f.kind) {
+    case FigureKind::xy:
+      return xy_svg(f);
+    case FigureKind::box:
+      return box_svg(f);
+    case FigureKind::bar:
+      return bar_svg(f);
+    case FigureKind::heatmap:
+      return heatmap_svg(f);
+    case FigureKind::hand:
+      return hand_svg(f);
+  }
+  unknown_kind(f);
 }
 
 nlohmann::json to_json(const Figure& f) {
@@ -501,16 +544,16 @@ nlohmann::json to_json(const Figure& f) {
                      {"high", b.high},
                      {"outliers", b.outliers},
                      {"outlier_count", b.outlier_count}});
-  nlohmann::json j{{"name", f.name},     {"kind", f.kind},      {"title", f.title},
-                   {"x", axis(f.x)},     {"y", axis(f.y)},      {"width", f.width},
-                   {"height", f.height}, {"palette", palette()}};
-  if (f.kind == "box") {
+  nlohmann::json j{
+      {"name", f.name}, {"kind", to_string(f.kind)}, {"title", f.title},   {"x", axis(f.x)},
+      {"y", axis(f.y)}, {"width", f.width},          {"height", f.height}, {"palette", palette()}};
+  if (f.kind == FigureKind::box) {
     j["boxes"] = std::move(boxes);
-  } else if (f.kind == "heatmap") {
+  } else if (f.kind == FigureKind::heatmap) {
     j["categories"] = f.categories;
     j["rows"] = f.rows;
     j["cells"] = f.cells;
-  } else if (f.kind == "hand") {
+  } else if (f.kind == FigureKind::hand) {
     nlohmann::json hands = nlohmann::json::array(), bones = nlohmann::json::array();
     for (const auto& h : f.hands)
       hands.push_back({{"label", h.label}, {"posture_deg", h.posture_deg}});
@@ -523,7 +566,7 @@ nlohmann::json to_json(const Figure& f) {
     j["bones"] = std::move(bones);
   } else {
     j["series"] = std::move(series);
-    if (f.kind == "bar") j["categories"] = f.categories;
+    if (f.kind == FigureKind::bar) j["categories"] = f.categories;
   }
   return j;
 }

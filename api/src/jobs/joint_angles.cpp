@@ -134,7 +134,7 @@ JobOutput run_joint_angles_job(const json& given, const JobInput& input,
   }
   figures::Figure box;
   box.name = "rom";
-  box.kind = "box";
+  box.kind = figures::FigureKind::box;
   box.title = "Range of motion of the 21 DoF";
   box.y = {"angle (deg)", std::nullopt, std::nullopt, false, false};
   box.width = 900;

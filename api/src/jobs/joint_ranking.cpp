@@ -95,7 +95,7 @@ JobOutput run_joint_ranking_job(const json& given, const JobInput& input,
         joint[static_cast<std::size_t>(j)];
   figures::Figure bars;
   bars.name = "joint_importance";
-  bars.kind = "bar";
+  bars.kind = figures::FigureKind::bar;
   bars.title = "Joint importance (random forest, mean decrease in Gini impurity)";
   bars.x = {"joint", std::nullopt, std::nullopt, false, false};
   bars.y = {"normalised importance", 0.0, std::nullopt, false, false};

@@ -129,7 +129,7 @@ std::vector<figures::Figure> pca_figures(const json& results,
       const std::string pc = std::to_string(e.at("pc").get<int>());
       figures::Figure f;
       f.name = "eigenposture_" + (headline ? pc : code + "_" + pc);
-      f.kind = "hand";
+      f.kind = figures::FigureKind::hand;
       f.title = "PC " + pc + " of " + (code == "all" ? "all participants pooled" : code) +
                 ": mean posture ± c·σ";
       f.hands = {{"mean", posture(r.at("mean_posture_deg"))},

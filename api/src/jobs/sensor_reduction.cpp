@@ -156,7 +156,7 @@ figures::Figure movement_joint_heat(const LearningSet& set, const std::vector<in
                                     const Eigen::MatrixXd& errors, const std::vector<int>& movement,
                                     json& cells_out) {
   figures::Figure heat;
-  heat.kind = "heatmap";
+  heat.kind = figures::FigureKind::heatmap;
   heat.x = {"predicted joint", std::nullopt, std::nullopt, false, false};
   heat.y = {"movement", std::nullopt, std::nullopt, false, false};
   for (const int j : outputs) heat.categories.push_back(joint_name(j));
@@ -338,7 +338,7 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
 
   figures::Figure bars;
   bars.name = "rmse_by_combination";
-  bars.kind = "bar";
+  bars.kind = figures::FigureKind::bar;
   bars.title = "Test RMSE of each combination of input joints";
   bars.x = {"input joints", std::nullopt, std::nullopt, false, false};
   bars.y = {"test RMSE (deg)", 0.0, std::nullopt, false, false};

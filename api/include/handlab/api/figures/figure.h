@@ -1,17 +1,26 @@
 #pragma once
 // Figures: one model (data + styling) that renders to SVG on the server, to PNG and PDF through
-// librsvg + cairo, and to JSON for the browser to draw the same thing. Kinds: "xy" (lines and
-// points over a numeric or log axis), "box" (box plots over categories), "bar" (bars over
-// categories, a series' bars side by side), "heatmap" (a value per row × category, coloured
-// and written in its cell) and "hand" (the 21-DoF skeleton of SPEC §1 seen from the dorsal and
-// the radial side, postures overlaid).
+// librsvg + cairo, and to JSON for the browser to draw the same thing.
 #include <array>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace handlab::api::figures {
+
+// What a figure draws: xy (lines and points over a numeric or log axis), box (box plots over
+// categories), bar (bars over categories, a series' bars side by side), heatmap (a value per
+// row × category, coloured and written in its cell) and hand (the 21-DoF skeleton of SPEC §1
+// seen from the dorsal and the radial side, postures overlaid).
+enum class FigureKind { xy, box, bar, heatmap, hand };
+// The kind's name in a figure's JSON ("xy", "box", "bar", "heatmap", "hand"). Throws
+// std::invalid_argument for a value that is none of the enum's.
+const char* to_string(FigureKind k);
+// The kind of that name; nullopt for any other name (an unknown kind is refused, never drawn as
+// another).
+std::optional<FigureKind> figure_kind_from_string(std::string_view name);
 
 enum class Mark { line, points, line_points };
 
@@ -67,7 +76,7 @@ struct Axis {
 
 struct Figure {
   std::string name;  // file stem, e.g. "scree"
-  std::string kind = "xy";
+  FigureKind kind = FigureKind::xy;
   std::string title;
   Axis x, y;
   std::vector<Series> series;              // xy; bar: y per category (x unused)
@@ -82,9 +91,12 @@ struct Figure {
 // The Okabe–Ito palette (colour-blind safe), in series order.
 const std::vector<std::string>& palette();
 
+// The figure as the browser draws it, its kind by name. Throws std::invalid_argument for a kind
+// that is none of FigureKind's (as to_svg).
 nlohmann::json to_json(const Figure& f);
 // Text for XML and HTML: & < > " escaped.
 std::string xml_escape(const std::string& s);
+// Throws std::invalid_argument for a kind that is none of FigureKind's.
 std::string to_svg(const Figure& f);
 // Rasterised at `scale` × the SVG's size (librsvg + cairo). Throws std::runtime_error when the
 // SVG does not parse.
