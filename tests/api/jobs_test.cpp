@@ -3,8 +3,8 @@
 // and a rejected attempt), read back with job_input(db, sessions), each type run with run_job and
 // its result held against what SPEC §5, §6 and §10 say of it. The expected numbers come from the
 // postures the study was built from, by formulas written here (Eigen's AngleAxis rotations, the
-// covariance of the flexion angles), never from HandLab's own output. Also: parameters outside a
-// type's schema, cancellation, progress, an unknown type.
+// covariance of the flexion angles), never from HandLab's own output. Also: queue_job and
+// stored_outputs, parameters outside a type's schema, cancellation, progress, an unknown type.
 #include <gtest/gtest.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/jobs.h>
@@ -53,6 +53,12 @@ constexpr SpecJoint kSpecJoints[15] = {
     {"L_MCP", 1, 14, 17, 18, -1}, {"L_PIP", 14, 15, 19, -1, -1}, {"L_DIP", 15, 16, 20, -1, -1}};
 
 using Dofs = std::array<double, 21>;  // degrees, kSpecDofs order
+
+// The index of a DoF name in kSpecDofs; 21 for none.
+std::size_t spec_dof_index(const std::string& name) {
+  return static_cast<std::size_t>(std::find(std::begin(kSpecDofs), std::end(kSpecDofs), name) -
+                                  std::begin(kSpecDofs));
+}
 
 // P01 moves along two synergies of the fifteen flexions only (no abduction, no thumb rotation):
 // every joint then turns about the source's Y axis, its exponential map is (0, θ, 0), and PCA
@@ -283,7 +289,8 @@ class JobStudy : public ::testing::Test {
     EXPECT_EQ(r.at("params"), job_params(type, params)) << type;
     EXPECT_TRUE(r.at("provenance").contains("threads")) << type;
     EXPECT_TRUE(r.at("provenance").contains("seeds")) << type;
-    EXPECT_TRUE(r.at("warnings").is_array()) << type;
+    // The study has what every method assumes (movements, trials, frames): nothing to warn of.
+    EXPECT_EQ(r.at("warnings"), json::array()) << type;
     json names = json::array();
     for (const auto& f : out.figures) {
       names.push_back(f.name);
@@ -414,8 +421,7 @@ TEST_F(JobStudy, ValidationMeasuresTheJigsSetAngles) {
   for (const json& row : rows) {
     EXPECT_EQ(row.at("participant"), "P02");
     const std::string dof = row.at("dof");
-    const std::size_t d = static_cast<std::size_t>(
-        std::find(std::begin(kSpecDofs), std::end(kSpecDofs), dof) - std::begin(kSpecDofs));
+    const std::size_t d = spec_dof_index(dof);
     ASSERT_LT(d, 21u) << dof;
     const double scale = row.at("trial") == 2 ? 1.1 : 1.0;
     EXPECT_NEAR(row.at("measured_deg").get<double>(), scale * jig[d], 1e-9) << dof;
@@ -425,8 +431,7 @@ TEST_F(JobStudy, ValidationMeasuresTheJigsSetAngles) {
   // The worst error: the second trial holds the jig ×1.1 (I_PIP: 49.5 set as 47).
   double worst = 0;
   for (const auto& [name, value] : set.items()) {
-    const std::size_t d = static_cast<std::size_t>(
-        std::find(std::begin(kSpecDofs), std::end(kSpecDofs), name) - std::begin(kSpecDofs));
+    const std::size_t d = spec_dof_index(name);
     worst = std::max({worst, std::abs(jig[d] - value.get<double>()),
                       std::abs(1.1 * jig[d] - value.get<double>())});
   }
@@ -434,6 +439,33 @@ TEST_F(JobStudy, ValidationMeasuresTheJigsSetAngles) {
   ASSERT_EQ(out.tables.size(), 1u);
   EXPECT_EQ(std::count(out.tables[0].second.begin(), out.tables[0].second.end(), '\n'),
             static_cast<long>(rows.size() + 1));  // a header, a line per row
+
+  // The window: a movement's held part (from 0.6 s, after its 0.5 s move), each participant's
+  // own posture; from the start, the move is in the mean.
+  const json dofs{"I_MCP_flexion", "I_MCP_abduction", "T_CMC_rotation"};
+  json g1 = json::object();
+  for (const auto& d : dofs) g1[d.get<std::string>()] = 0;
+  const auto measured = [&](double from_s) {
+    const JobOutput o = run_job(
+        "validation",
+        {{"fixtures", {{{"movement", "G1"}, {"set_deg", g1}}}}, {"window", {{"from_s", from_s}}}},
+        input());
+    return o.result.at("rows");
+  };
+  const json held = measured(0.6), whole = measured(0.0);
+  ASSERT_EQ(held.size(), 2u * 2u * dofs.size());  // P01's and P02's two G1 trials
+  for (std::size_t i = 0; i < held.size(); ++i) {
+    const json& row = held[i];
+    const std::string dof = row.at("dof");
+    const std::size_t d = spec_dof_index(dof);
+    const Dofs p = angles_at(row.at("participant").get<std::string>(), 3,
+                             row.at("trial").get<int>(), kFrames - 1);
+    EXPECT_NEAR(row.at("measured_deg").get<double>(), p[d], 1e-9) << row.dump();
+    if (std::abs(p[d]) > 4) {  // the mean over the move is nearer the flat start (≈ ¾ of it)
+      EXPECT_LT(std::abs(whole[i].at("measured_deg").get<double>()), std::abs(p[d]) - 0.5)
+          << whole[i].dump();
+    }
+  }
 
   // A DoF that SPEC §1 does not name is refused where it is.
   try {
