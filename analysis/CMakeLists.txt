@@ -7,6 +7,7 @@ add_library(handlab_analysis
   src/simulator.cpp
   src/pca.cpp
   src/forest.cpp
-  src/network.cpp)
+  src/network.cpp
+  src/clock.cpp)
 target_include_directories(handlab_analysis PUBLIC include)
 target_link_libraries(handlab_analysis PUBLIC Eigen3::Eigen Threads::Threads PRIVATE handlab_warnings)

@@ -73,6 +73,7 @@ add_library(handlab_api
   src/jobs/report.cpp
   src/jobs/autoencoder.cpp
   src/reduced.cpp
+  src/trial_statistics.cpp
   src/figures/svg.cpp
   src/figures/raster.cpp
   src/figures/hand.cpp)

@@ -21,14 +21,14 @@ handlab_test(analysis_tests
   SOURCES analysis/quaternion_test.cpp analysis/rotation_test.cpp analysis/average_test.cpp
           analysis/filter_test.cpp analysis/kinematics_test.cpp analysis/pipeline_small_test.cpp
           analysis/simulator_test.cpp analysis/pca_test.cpp analysis/forest_test.cpp
-          analysis/network_test.cpp
+          analysis/network_test.cpp analysis/clock_test.cpp
   LIBS handlab_analysis)
 
 handlab_test(api_tests
   SOURCES api/csv_test.cpp api/recording_csv_test.cpp api/boresight_csv_test.cpp api/joints_test.cpp
           api/protocols_test.cpp api/import_export_test.cpp api/figures_test.cpp
           api/reduced_test.cpp api/schema_test.cpp api/login_test.cpp api/xdf_test.cpp
-          api/learning_test.cpp api/log_test.cpp
+          api/learning_test.cpp api/log_test.cpp api/trial_statistics_test.cpp
   LIBS handlab_api handlab_test_database SQLite::SQLite3)
 add_test(NAME api_tests.postgresql
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres $<TARGET_FILE:api_tests>)

@@ -2,6 +2,7 @@
 #include <handlab/api/log.h>
 #include <handlab/api/pipelines.h>
 #include <handlab/api/rest.h>
+#include <handlab/api/trial_statistics.h>
 #include <handlab/server/acquisition/session_acquisition.h>
 #include <handlab/server/http.h>
 #include <handlab/server/job_runner.h>
@@ -573,7 +574,7 @@ namespace {
 HttpConfig prepared(HttpConfig config) {
   storage::Database db = storage::Database::open(config.db_path);  // migrate once, here
   api::ensure_shipped_documents(db);
-  if (const int n = storage::mark_interrupted_trials(db); n > 0)  // left by a crash
+  if (const int n = api::mark_interrupted_trials(db); n > 0)  // left by a crash
     api::log_warning(std::to_string(n) + " trial(s) left recording are now interrupted");
   storage::forget_stale_tracker_holds(db);  // of servers that died holding trackers
   return config;

@@ -3,7 +3,6 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cmath>
 #include <cstring>
 #include <ctime>
 #include <fstream>
@@ -483,36 +482,23 @@ bool set_trial_note(Database& db, Id id, const std::string& note) {
   return changed(db);
 }
 
-int mark_interrupted_trials(Database& db) {
+std::vector<Id> orphaned_trials(Database& db) {
   std::vector<Id> ids;
-  {
-    auto& s = db.statement(
-        "SELECT id, recorder, heartbeat_ms FROM trials WHERE status = 'recording' ORDER BY id");
-    const detail::Resetting done(s);
-    while (s.step())
-      if (process_gone(s.opt_text(1), s.opt_int64(2), kHeartbeatStaleMs)) ids.push_back(s.int64(0));
-  }
-  int marked = 0;
-  for (const Id id : ids) {
-    // Measured before the write transaction, which holds the database only for the update: the
-    // recorder is gone, so nothing adds to the trial's samples meanwhile.
-    auto t = find_trial(db, id);
-    if (!t || t->status != "recording") continue;  // its recorder finished meanwhile
-    try {
-      measure_samples(read_samples(db, id), *t);
-    } catch (const StorageError& e) {  // a damaged chunk: marked without its statistics
-      if (e.is_busy()) throw;
-    }
-    t->status = "interrupted";
-    t->ended_at = now_utc();
-    Transaction tx(db);
-    const auto now = find_trial(db, id);
-    if (!now || now->status != "recording") continue;
-    update_trial(db, *t);
-    tx.commit();
-    ++marked;
-  }
-  return marked;
+  auto& s = db.statement(
+      "SELECT id, recorder, heartbeat_ms FROM trials WHERE status = 'recording' ORDER BY id");
+  const detail::Resetting done(s);
+  while (s.step())
+    if (process_gone(s.opt_text(1), s.opt_int64(2), kHeartbeatStaleMs)) ids.push_back(s.int64(0));
+  return ids;
+}
+
+bool settle_orphaned_trial(Database& db, const Trial& t) {
+  Transaction tx(db);
+  const auto now = find_trial(db, t.id);
+  if (!now || now->status != "recording") return false;
+  update_trial(db, t);
+  tx.commit();
+  return true;
 }
 
 std::optional<Trial> find_trial(Database& db, Id id) {
@@ -591,54 +577,6 @@ void append_samples(Database& db, Id trial_id, const SampleChunk& c) {
       .bind(1, trial_id)
       .bind(2, unix_ms())
       .run();
-}
-
-ClockMeasure measure_clock(const std::vector<double>& device, const std::vector<double>& host) {
-  ClockMeasure m;
-  const std::size_t n = device.size();
-  if (n >= 2 && device.back() > device.front())
-    m.rate_hz = static_cast<double>(n - 1) / (device.back() - device.front());
-  if (n < 3 || host.size() != n) return m;
-  double mh = 0, md = 0;
-  for (std::size_t i = 0; i < n; ++i) mh += host[i], md += device[i];
-  mh /= static_cast<double>(n);
-  md /= static_cast<double>(n);
-  double sxy = 0, sxx = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    sxy += (host[i] - mh) * (device[i] - md);
-    sxx += (host[i] - mh) * (host[i] - mh);
-  }
-  if (!(sxx > 0)) return m;
-  const double b = sxy / sxx;
-  m.drift_ppm = (b - 1.0) * 1e6;
-  m.offset_s = md + b * (host.front() - mh) - host.front();
-  return m;
-}
-
-void measure_samples(const SampleChunk& c, Trial& t) {
-  const std::size_t n = c.frames();
-  t.frame_count = static_cast<std::int64_t>(n);
-  const ClockMeasure m = measure_clock(c.device_time, c.host_time);
-  t.measured_rate_hz = m.rate_hz;
-  t.clock_offset_s = m.offset_s;
-  t.clock_drift_ppm = m.drift_ppm;
-  std::array<std::int64_t, 16> counts{};
-  for (std::size_t f = 0; f < n; ++f)
-    for (std::size_t s = 0; s < 16; ++s) counts[s] += !std::isnan(c.quaternions[(f * 16 + s) * 4]);
-  t.station_counts = counts;
-  t.dropped_frames = 0;
-  if (n < 2 || !m.rate_hz) return;
-  // Decimated from a faster device, kept frames are up to ceil(device / nominal rate) counts
-  // apart; only what lies beyond that was lost.
-  const double span_s = c.device_time.back() - c.device_time.front();
-  const double device_hz =
-      static_cast<double>(c.frame_counter.back() - c.frame_counter.front()) / span_s;
-  const double ratio = t.nominal_rate_hz ? device_hz / *t.nominal_rate_hz : 1.0;
-  const auto step = static_cast<std::int64_t>(std::max(1.0, std::ceil(ratio - 0.01)));
-  for (std::size_t f = 1; f < n; ++f) {
-    const std::int64_t gap = static_cast<std::int64_t>(c.frame_counter[f]) - c.frame_counter[f - 1];
-    t.dropped_frames += std::max<std::int64_t>(0, gap - step);
-  }
 }
 
 StoredFrames stored_frames(Database& db, Id trial_id) {

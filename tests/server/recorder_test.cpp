@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <handlab/api/trial_statistics.h>
 #include <handlab/server/acquisition/recorder.h>
 #include <handlab/server/acquisition/simulated_tracker.h>
 
@@ -336,7 +337,7 @@ TEST_F(Recording, KillNineLosesAtMostTheLastChunk) {
   const auto trials = storage::list_trials(after, {session, {}, "P5", {}}, {});
   ASSERT_EQ(trials.size(), 1u);
   EXPECT_EQ(trials[0].status, "recording");  // as the crash left it
-  EXPECT_EQ(storage::mark_interrupted_trials(after), 1);
+  EXPECT_EQ(api::mark_interrupted_trials(after), 1);
   const auto t = storage::find_trial(after, trials[0].id);
   EXPECT_EQ(t->status, "interrupted");
   const storage::SampleChunk samples = storage::read_samples(after, t->id);
@@ -375,7 +376,7 @@ TEST_F(Recording, AProcessStartingOnTheDatabaseLeavesALiveRecordersTrialAlone) {
                             "--movement", "P2", "--seconds", "0.2"});
   ASSERT_EQ(other.first_line(), "recording");  // its start-up sweep is done
   EXPECT_EQ(storage::find_trial(db, live)->status, "recording");
-  EXPECT_EQ(storage::mark_interrupted_trials(db), 0);  // nor does this process's
+  EXPECT_EQ(api::mark_interrupted_trials(db), 0);  // nor does this process's
   EXPECT_EQ(storage::find_trial(db, live)->status, "recording");
   other.stop(SIGKILL);
   recording.join();

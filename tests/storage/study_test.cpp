@@ -197,66 +197,41 @@ TEST_F(Study, TrialAcquisitionStatisticsRoundTrip) {
   EXPECT_EQ(back.acquisition, t.acquisition);
 }
 
-// Issue 13 item 12: a trial a crash left "recording" gets the statistics of its stored frames.
-TEST_F(Study, AnInterruptedTrialGetsTheStatisticsOfItsStoredFrames) {
+// Issue 13 item 12: trials a crash left "recording" are found, and each is stored settled only
+// while its row is still "recording" (api::mark_interrupted_trials measures them in between).
+TEST_F(Study, AnOrphanedTrialIsSettledOnlyWhileStillRecording) {
   const Id sid = session(participant("P01"));
-  // Recorded at 100 Hz with two frames lost after counter 9, station 3 missing from 4 frames,
-  // the device clock 100 ppm fast against the host's, 5 s behind it.
-  Trial t = *find_trial(db, trial(sid));
-  t.status = "recording";
-  t.nominal_rate_hz = 100.0;
-  ASSERT_TRUE(update_trial(db, t));
-  SampleChunk c;
-  for (std::uint32_t counter = 0; counter < 20; ++counter) {
-    if (counter == 10 || counter == 11) continue;
-    c.frame_counter.push_back(counter);
-    c.device_time.push_back(0.01 * counter);
-    c.host_time.push_back(5.0 + 0.01 * counter / (1 + 100e-6));
-    for (int s = 0; s < 16; ++s)
-      for (int k = 0; k < 4; ++k)
-        c.quaternions.push_back(s == 2 && counter < 4 ? std::nan("") : k == 0 ? 1.0 : 0.0);
+  Trial a = *find_trial(db, trial(sid, "P1"));
+  Trial b = *find_trial(db, trial(sid, "P2"));
+  trial(sid, "P3");  // not recording: never orphaned
+  for (Trial* t : {&b, &a}) {
+    t->status = "recording";
+    ASSERT_TRUE(update_trial(db, *t));
   }
-  append_samples(db, t.id, c);
-  // Decimated from 240 to 100 Hz (the first frame of each 10 ms slot), 20 device frames lost.
-  Trial d = *find_trial(db, trial(sid, "P2"));
-  d.status = "recording";
-  d.nominal_rate_hz = 100.0;
-  ASSERT_TRUE(update_trial(db, d));
-  SampleChunk e;
-  std::int64_t last_slot = -1;
-  for (std::uint32_t counter = 0; counter < 480; ++counter) {
-    const std::int64_t slot = counter * 100 / 240;
-    if (slot == last_slot || (counter >= 100 && counter < 120)) continue;
-    last_slot = slot;
-    e.frame_counter.push_back(counter);
-    e.device_time.push_back(counter / 240.0);
-    e.host_time.push_back(counter / 240.0);
-    for (int s = 0; s < 64; ++s) e.quaternions.push_back(s % 4 == 0 ? 1.0 : 0.0);
-  }
-  append_samples(db, d.id, e);
+  EXPECT_EQ(orphaned_trials(db), (std::vector<Id>{a.id, b.id}));  // by id
 
-  EXPECT_EQ(mark_interrupted_trials(db), 2);
-  const Trial back = *find_trial(db, t.id);
-  EXPECT_EQ(back.status, "interrupted");
-  EXPECT_EQ(back.frame_count, 18);
-  EXPECT_EQ(back.dropped_frames, 2);
-  ASSERT_TRUE(back.measured_rate_hz.has_value());
-  EXPECT_NEAR(*back.measured_rate_hz, 17 / 0.19, 1e-9);
-  ASSERT_TRUE(back.clock_drift_ppm.has_value());
-  EXPECT_NEAR(*back.clock_drift_ppm, 100.0, 1e-3);
-  EXPECT_NEAR(*back.clock_offset_s, -5.0, 1e-9);
-  ASSERT_TRUE(back.station_counts.has_value());
-  EXPECT_EQ((*back.station_counts)[0], 18);
-  EXPECT_EQ((*back.station_counts)[2], 14);
-  const Trial decimated = *find_trial(db, d.id);
-  EXPECT_EQ(decimated.frame_count, static_cast<std::int64_t>(e.frames()));
-  EXPECT_GE(decimated.dropped_frames, 17);  // at least the counts beyond decimation's step
-  EXPECT_LE(decimated.dropped_frames, 20);
-  EXPECT_EQ(mark_interrupted_trials(db), 0);
+  a.status = "interrupted";
+  a.frame_count = 7;
+  a.ended_at = "2026-01-02T03:04:05Z";
+  EXPECT_TRUE(settle_orphaned_trial(db, a));
+  EXPECT_EQ(find_trial(db, a.id)->status, "interrupted");
+  EXPECT_EQ(find_trial(db, a.id)->frame_count, 7);
+  EXPECT_FALSE(settle_orphaned_trial(db, a));  // no longer recording: not stored again
+
+  Trial finished = b;  // its recorder finished before the settling
+  finished.status = "done";
+  finished.frame_count = 3;
+  ASSERT_TRUE(update_trial(db, finished));
+  b.status = "interrupted";
+  b.frame_count = 99;
+  EXPECT_FALSE(settle_orphaned_trial(db, b));
+  EXPECT_EQ(find_trial(db, b.id)->status, "done");
+  EXPECT_EQ(find_trial(db, b.id)->frame_count, 3);
+  EXPECT_TRUE(orphaned_trials(db).empty());
 }
 
-// Issue 13 item 10: a trial recorded on another host is interrupted once its heartbeat is stale.
-TEST_F(Study, ATrialOfAnotherHostIsInterruptedOnlyOnceItsHeartbeatIsStale) {
+// Issue 13 item 10: a trial recorded on another host is orphaned once its heartbeat is stale.
+TEST_F(Study, ATrialOfAnotherHostIsOrphanedOnlyOnceItsHeartbeatIsStale) {
   Trial t = *find_trial(db, trial(session(participant("P01"))));
   t.status = "recording";
   ASSERT_TRUE(update_trial(db, t));
@@ -270,11 +245,9 @@ TEST_F(Study, ATrialOfAnotherHostIsInterruptedOnlyOnceItsHeartbeatIsStale) {
     db.execute(sql);
   };
   owned_by("elsewhere 5c1d 4242 77", 60'000);  // a minute ago: still recording there
-  EXPECT_EQ(mark_interrupted_trials(db), 0);
-  EXPECT_EQ(find_trial(db, t.id)->status, "recording");
+  EXPECT_TRUE(orphaned_trials(db).empty());
   owned_by("elsewhere 5c1d 4242 77", 6 * 60'000);
-  EXPECT_EQ(mark_interrupted_trials(db), 1);
-  EXPECT_EQ(find_trial(db, t.id)->status, "interrupted");
+  EXPECT_EQ(orphaned_trials(db), std::vector<Id>{t.id});
 }
 
 TEST_F(Study, SamplesRoundTripExactlyAcrossChunks) {

@@ -1,5 +1,6 @@
 // `handlab record`: one trial from the simulated tracker into a session, from the command line.
 #include <handlab/api/protocols.h>
+#include <handlab/api/trial_statistics.h>
 #include <handlab/server/acquisition/recorder.h>
 #include <handlab/server/acquisition/simulated_tracker.h>
 
@@ -27,7 +28,7 @@ int record_command(std::span<char* const> argv, std::ostream& out, std::ostream&
   if (!a.has("--db") || !a.has("--session") || !a.has("--movement"))
     throw UsageError("--db, --session and --movement are required");
   storage::Database db = storage::Database::open(a.get("--db", ""));
-  if (const int n = storage::mark_interrupted_trials(db); n > 0)
+  if (const int n = api::mark_interrupted_trials(db); n > 0)
     err << "handlab record: " << n << " trial(s) left recording by a crash are now interrupted\n";
   const storage::Id session = a.integer("--session", 0);
   if (!storage::find_session(db, session))

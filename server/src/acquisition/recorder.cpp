@@ -1,3 +1,4 @@
+#include <handlab/analysis/clock.h>
 #include <handlab/server/acquisition/recorder.h>
 #include <handlab/storage/group_commit.h>
 
@@ -183,7 +184,7 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   result.frames = static_cast<std::int64_t>(chunk.first_frame);  // what is stored
 
   result.status = failed || abort_ ? "interrupted" : plan.review ? "review" : "done";
-  const storage::ClockMeasure clock = storage::measure_clock(device, host);
+  const analysis::ClockMeasure clock = analysis::measure_clock(device, host);
   result.measured_rate_hz = clock.rate_hz.value_or(0.0);
   result.clock_drift_ppm = clock.drift_ppm.value_or(0.0);
   t.measured_rate_hz = clock.rate_hz;

@@ -161,13 +161,14 @@ struct TrialEvent {
 };
 Id insert_trial_event(Database& db, const TrialEvent& e);
 std::vector<TrialEvent> trial_events(Database& db, Id trial);  // by trial time
-// After a crash: every trial still "recording" whose recorder is gone becomes "interrupted",
-// with the statistics its stored frames give (frame count, measured rate, clock, station counts,
-// drops; see measure_samples). Returns how many. A trial inserted "recording" notes its recorder
-// (this process) and each chunk appended renews its heartbeat: a trial another live process (or
-// server) records is left alone; the recorder of another host is gone once its heartbeat is 5
-// minutes old.
-int mark_interrupted_trials(Database& db);
+// After a crash: the trials still "recording" whose recorder is gone, by id (api's
+// mark_interrupted_trials settles them). A trial inserted "recording" notes its recorder (this
+// process) and each chunk appended renews its heartbeat: a trial another live process (or server)
+// records is left alone; the recorder of another host is gone once its heartbeat is 5 minutes old.
+std::vector<Id> orphaned_trials(Database& db);
+// Stores t as update_trial does, in one transaction, only if its row is still "recording" (its
+// recorder did not finish meanwhile); returns whether it did.
+bool settle_orphaned_trial(Database& db, const Trial& t);
 std::optional<Trial> find_trial(Database& db, Id id);
 std::vector<Trial> list_trials(Database& db, const TrialFilter& filter, Page page);
 
@@ -192,17 +193,6 @@ void append_samples(Database& db, Id trial_id, const SampleChunk& chunk);
 // stations' quaternion and position.
 inline constexpr std::size_t kStoredFrameBytes = 4 + 8 + 8 + 16 * (4 + 3) * 8;
 
-// A trial's measured rate (frames per second of device time) and its device clock against the
-// host's (a least-squares line of device on host time: the offset device − host at the first
-// frame, the slope as ppm away from 1); each unset when the frames are too few.
-struct ClockMeasure {
-  std::optional<double> rate_hz, offset_s, drift_ppm;
-};
-ClockMeasure measure_clock(const std::vector<double>& device, const std::vector<double>& host);
-// What stored frames say of their recording, into t: frame count, measure_clock, station counts
-// (non-NaN samples) and dropped frames (frame-counter gaps beyond the step the decimation from
-// the device's rate, measured on the counters, to t.nominal_rate_hz leaves).
-void measure_samples(const SampleChunk& c, Trial& t);
 // All of a trial's samples in frame order, as one chunk.
 SampleChunk read_samples(Database& db, Id trial_id);
 // How many frames a trial has stored, and whether they carry positions, without reading them.

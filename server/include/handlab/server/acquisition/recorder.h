@@ -3,7 +3,7 @@
 // samples go to SQLite in chunks of at most chunk_s, each committed before the next is begun
 // (in one transaction with the chunks other recorders of the same file hand in meanwhile:
 // storage::commit_samples), so a crash loses at most the chunk in progress;
-// mark_interrupted_trials() settles what a crash left. A disk that fills up ends the trial
+// api::mark_interrupted_trials() settles what a crash left. A disk that fills up ends the trial
 // interrupted with the chunks stored: the room the recorder keeps (Database::keep_reserve) is
 // freed to store its end.
 #include <handlab/api/tracker.h>
