@@ -74,6 +74,7 @@ add_library(handlab_api
   src/jobs/autoencoder.cpp
   src/reduced.cpp
   src/trial_statistics.cpp
+  src/network_json.cpp
   src/figures/svg.cpp
   src/figures/raster.cpp
   src/figures/hand.cpp)

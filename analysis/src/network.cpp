@@ -100,6 +100,21 @@ BasicNetwork<S>::BasicNetwork(int inputs, std::vector<LayerSpec> layers, std::ui
 }
 
 template <class S>
+BasicNetwork<S>::BasicNetwork(int inputs, std::vector<LayerSpec> layers, std::vector<Matrix> w,
+                              std::vector<Vector> b)
+    : weights(std::move(w)), biases(std::move(b)), inputs_(inputs), layers_(std::move(layers)) {
+  if (weights.size() != layers_.size() || biases.size() != layers_.size())
+    throw std::invalid_argument("a network needs weights and biases for each of its layers");
+  Eigen::Index fan_in = inputs_;
+  for (std::size_t l = 0; l < layers_.size(); ++l) {
+    const Eigen::Index units = layers_[l].units;
+    if (weights[l].rows() != fan_in || weights[l].cols() != units || biases[l].size() != units)
+      throw std::invalid_argument("a layer's weights do not match its units");
+    fan_in = units;
+  }
+}
+
+template <class S>
 typename BasicNetwork<S>::Matrix BasicNetwork<S>::predict(const Matrix& x) const {
   Matrix out;
   predict(x, out);
@@ -194,9 +209,7 @@ TrainingCurve BasicNetwork<S>::fit(const Matrix& x, const Matrix& y, const Train
                                 " values per input row of " + std::to_string(inputs_));
   if (o.batch < 1 || o.epochs < 0 || !(o.learning_rate > 0))
     throw std::invalid_argument("training needs a batch of 1 or more and a positive learning rate");
-  const bool adam = o.optimizer == "adam";
-  if (!adam && o.optimizer != "sgd")
-    throw std::invalid_argument("unknown optimizer '" + o.optimizer + "'");
+  const bool adam = o.optimizer == Optimizer::adam;
 
   // The validation share (early stopping) is a seeded draw of rows, fixed for the run.
   std::vector<Eigen::Index> rows(static_cast<std::size_t>(x.rows()));
@@ -345,57 +358,6 @@ TrainingCurve BasicNetwork<S>::fit(const Matrix& x, const Matrix& y, const Train
   }
   training = curve;
   return curve;
-}
-
-template <class S>
-nlohmann::json BasicNetwork<S>::to_json() const {
-  nlohmann::json layers = nlohmann::json::array();
-  for (std::size_t l = 0; l < layers_.size(); ++l) {
-    const Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> w = weights[l];
-    layers.push_back(
-        {{"units", layers_[l].units},
-         {"activation", to_string(layers_[l].activation)},
-         {"weights", std::vector<double>(w.data(), w.data() + w.size())},
-         {"biases", std::vector<double>(biases[l].data(), biases[l].data() + biases[l].size())}});
-  }
-  return {{"inputs", inputs_},
-          {"layers", std::move(layers)},
-          {"seed", seed},
-          {"normalisation", "none"},
-          {"training",
-           {{"loss", training.loss},
-            {"validation_mse", training.validation_mse},
-            {"best_epoch", training.best_epoch}}}};
-}
-
-template <class S>
-BasicNetwork<S> BasicNetwork<S>::from_json(const nlohmann::json& j) {
-  BasicNetwork<S> net;
-  net.inputs_ = j.at("inputs");
-  net.seed = j.value("seed", std::uint64_t{0});
-  if (j.contains("training")) {
-    const auto& t = j.at("training");
-    net.training = {t.value("loss", std::vector<double>{}),
-                    t.value("validation_mse", std::vector<double>{}), t.value("best_epoch", 0)};
-  }
-  int fan_in = net.inputs_;
-  for (const auto& l : j.at("layers")) {
-    const LayerSpec spec{l.at("units").get<int>(), activation_from(l.at("activation"))};
-    const auto w = l.at("weights").get<std::vector<double>>();
-    const auto b = l.at("biases").get<std::vector<double>>();
-    if (w.size() != static_cast<std::size_t>(fan_in * spec.units) ||
-        b.size() != static_cast<std::size_t>(spec.units))
-      throw std::invalid_argument("a layer's weights do not match its units");
-    net.weights.push_back(
-        Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-            w.data(), fan_in, spec.units)
-            .template cast<S>());
-    net.biases.push_back(
-        Eigen::Map<const Eigen::VectorXd>(b.data(), spec.units).template cast<S>());
-    net.layers_.push_back(spec);
-    fan_in = spec.units;
-  }
-  return net;
 }
 
 template class BasicNetwork<float>;

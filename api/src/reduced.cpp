@@ -3,6 +3,7 @@
 #include <handlab/analysis/rotation.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/joints.h>
+#include <handlab/api/network_json.h>
 #include <handlab/api/reduced.h>
 #include <handlab/api/rest.h>
 #include <handlab/storage/analysis.h>
@@ -33,7 +34,7 @@ ReducedSensorModel load_reduced_model(storage::Database& db, storage::Id job_id)
   m.stations = r.at("stations").get<std::vector<int>>();
   const json& f = r.at("params").at("filter_hz");
   if (!f.is_null()) m.filter_hz = f.get<double>();
-  m.net = analysis::BasicNetwork<double>::from_json(r.at("model"));
+  m.net = network_from_json<double>(r.at("model"));
   return m;
 }
 

@@ -1,8 +1,12 @@
 // Dense networks: gradients against finite differences for every activation, problems with a
-// known answer (XOR, a linear map), bit-for-bit seeds, JSON round trips; VAF against vaf.json.
+// known answer (XOR, a linear map), bit-for-bit seeds, shapes refused; VAF against vaf.json.
+// (Their JSON: tests/api/network_json_test.cpp.)
 #include <gtest/gtest.h>
 #include <handlab/analysis/network.h>
 #include <handlab/analysis/random.h>
+
+#include <tuple>
+#include <vector>
 
 #include "test_data.h"
 
@@ -96,34 +100,63 @@ TEST(Network, ASeedReproducesTheNetworkBitForBitWhateverTheThreadCount) {
     TrainOptions t = o;
     t.threads = threads;
     const TrainingCurve c = net.fit(x, y, t);
-    return std::pair(net.to_json(), c.loss);
+    return std::tuple(net.weights, net.biases, c.loss);
   };
   EXPECT_EQ(train(2, 1), train(2, 1));
   EXPECT_EQ(train(1, 1), train(1, 1));
-  EXPECT_NE(train(2, 1).first, train(2, 2).first);
+  EXPECT_NE(std::get<0>(train(2, 1)), std::get<0>(train(2, 2)));
   EXPECT_EQ(train(1, 1), train(2, 1));  // batches of 256 rows: summed in halves either way
   EXPECT_EQ(train(1, 1), train(4, 1));
   o.batch = 40;  // halves of a small batch are not split off
   EXPECT_EQ(train(1, 1), train(2, 1));
 }
 
-TEST(Network, JsonRoundTripsAndBadShapesAreRefused) {
+TEST(Network, BadShapesAreRefused) {
   Net net(3, {{4, Activation::relu}, {2, Activation::exponential}}, 1);
   const Net::Matrix x = random_matrix(5, 3, 3);
-  TrainOptions o;
-  o.epochs = 2;
-  o.batch = 2;
-  net.fit(x, random_matrix(5, 2, 4).cwiseAbs(), o);
-  const Net back = Net::from_json(net.to_json());
-  EXPECT_EQ(net.predict(x), back.predict(x));
-  EXPECT_EQ(back.to_json(), net.to_json());  // with its seed and training curve
-  EXPECT_EQ(back.training.loss.size(), 2u);
   EXPECT_THROW(net.predict(random_matrix(5, 2, 3)), std::invalid_argument);
-  nlohmann::json bad = net.to_json();
-  bad["layers"][0]["units"] = 5;
-  EXPECT_THROW(Net::from_json(bad), std::invalid_argument);
   Net copy = net;
   EXPECT_THROW(copy.fit(x, random_matrix(4, 2, 1), {}), std::invalid_argument);
+}
+
+TEST(Network, OneOfGivenWeightsPredictsWithThemAndRefusesShapesThatDoNotFit) {
+  // y = relu(x·W + b) with W = [1 −1; 2 0], b = (0.5, 0): for x = (1, 1), (3.5, 0).
+  Net::Matrix w(2, 2);
+  w << 1, -1, 2, 0;
+  Net::Vector b(2);
+  b << 0.5, 0;
+  const std::vector<LayerSpec> relu{{2, Activation::relu}};
+  const Net net(2, relu, {w}, {b});
+  Net::Matrix x(1, 2);
+  x << 1, 1;
+  const Net::Matrix y = net.predict(x);
+  EXPECT_EQ(y(0, 0), 3.5);
+  EXPECT_EQ(y(0, 1), 0.0);
+
+  EXPECT_THROW(Net(3, relu, {w}, {b}), std::invalid_argument);  // W has 2 rows, not 3
+  EXPECT_THROW(Net(2, relu, {w}, {Net::Vector(3)}), std::invalid_argument);
+  EXPECT_THROW(Net(2, relu, {}, {}), std::invalid_argument);  // no weights for the layer
+  EXPECT_THROW(Net(2, {{3, Activation::relu}}, {w}, {b}), std::invalid_argument);
+}
+
+TEST(Network, SgdAndAdamAreDifferentOptimizersThatBothLearn) {
+  const Net::Matrix x = random_matrix(200, 2, 21);
+  Net::Matrix w(2, 1);
+  w << 0.7, -0.3;
+  const Net::Matrix y = x * w;
+  TrainOptions o;
+  o.epochs = 20;
+  o.batch = 20;
+  o.learning_rate = 0.05;
+  const auto trained = [&](Optimizer optimizer) {
+    Net net(2, {{1, Activation::linear}}, 3);
+    TrainOptions t = o;
+    t.optimizer = optimizer;
+    const TrainingCurve c = net.fit(x, y, t);
+    EXPECT_LT(c.loss.back(), c.loss.front());
+    return net.weights[0];
+  };
+  EXPECT_NE(trained(Optimizer::sgd), trained(Optimizer::adam));
 }
 
 TEST(Network, EarlyStoppingKeepsTheBestEpoch) {

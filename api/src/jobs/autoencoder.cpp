@@ -9,6 +9,7 @@
 #include <handlab/analysis/rotation.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/jobs.h>
+#include <handlab/api/network_json.h>
 
 #include <cmath>
 #include <map>
@@ -151,7 +152,7 @@ JobOutput run_autoencoder_job(const json& given, const JobInput& input, const Jo
                              {"epochs", curve.loss.size()},
                              {"loss", curve.loss}});
           if (params.at("keep_models").get<bool>())
-            models[who + "/" + rep + "/" + arch + "/" + std::to_string(k)] = net.to_json();
+            models[who + "/" + rep + "/" + arch + "/" + std::to_string(k)] = network_to_json(net);
           ++done;
         }
     }

@@ -9,6 +9,7 @@
 #include <handlab/analysis/rotation.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/jobs.h>
+#include <handlab/api/network_json.h>
 
 #include <cmath>
 #include <numbers>
@@ -397,7 +398,7 @@ JobOutput run_sensor_reduction_job(const json& given, const JobInput& input,
                 {"rmse_by_joint", by_joint},
                 {"split", set.split},
                 {"epochs", best.curve.loss.size()},
-                {"model", best.net.to_json()}};
+                {"model", network_to_json(best.net)}};
   if (!sweeps.is_null()) out.result["sweeps"] = std::move(sweeps);
   if (!cv.is_null()) out.result["cv"] = std::move(cv);
   control.progress(1.0, "done");

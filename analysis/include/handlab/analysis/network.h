@@ -11,7 +11,6 @@
 #include <Eigen/Dense>
 #include <cstdint>
 #include <functional>
-#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -26,8 +25,10 @@ struct LayerSpec {
   Activation activation = Activation::linear;
 };
 
+enum class Optimizer { adam, sgd };
+
 struct TrainOptions {
-  std::string optimizer = "adam";  // adam | sgd
+  Optimizer optimizer = Optimizer::adam;
   double learning_rate = 1e-3;
   double beta1 = 0.9, beta2 = 0.999, epsilon = 1e-8;  // Adam
   double l2 = 0.0;                                    // scikit-learn's alpha
@@ -54,6 +55,11 @@ class BasicNetwork {
   BasicNetwork() = default;
   // Layers after the input, the last being the output; weights drawn from `seed`.
   BasicNetwork(int inputs, std::vector<LayerSpec> layers, std::uint64_t seed);
+  // A network of given weights (a stored one): layer l's weights are (units of l − 1) × (units of
+  // l), its biases units of l. Throws std::invalid_argument when a count or a shape does not fit
+  // the layers. (api/network_json.h reads and writes networks as JSON.)
+  BasicNetwork(int inputs, std::vector<LayerSpec> layers, std::vector<Matrix> weights,
+               std::vector<Vector> biases);
 
   int inputs() const { return inputs_; }
   int outputs() const { return layers_.empty() ? inputs_ : layers_.back().units; }
@@ -74,11 +80,6 @@ class BasicNetwork {
   // Trains on (x, y); epoch_done(epoch, loss) after each epoch may throw to stop (rethrown).
   TrainingCurve fit(const Matrix& x, const Matrix& y, const TrainOptions& options,
                     const std::function<void(int, double)>& epoch_done = {});
-
-  // Architecture, weights (W: inputs × units, row-major), seed, normalisation (none: the
-  // inputs go in as given) and the last fit's training curve.
-  nlohmann::json to_json() const;
-  static BasicNetwork from_json(const nlohmann::json& j);
 
   std::vector<Matrix> weights;  // layer l: (units of l − 1) × (units of l)
   std::vector<Vector> biases;
