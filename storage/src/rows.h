@@ -68,5 +68,8 @@ bool process_gone(const std::optional<std::string>& process,
 inline std::string select(const char* columns, const char* rest) {
   return std::string("SELECT ") + columns + " " + rest;
 }
+inline std::string select(const std::string& columns, const char* rest) {
+  return select(columns.c_str(), rest);
+}
 
 }  // namespace handlab::storage::detail

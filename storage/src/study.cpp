@@ -47,12 +47,6 @@ Session session_row(const Statement& s) {
           s.text(11)};
 }
 
-constexpr const char* kTrialColumns =
-    "id, session_id, movement, repetition, attempt, status, started_at, ended_at, "
-    "nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames, resync_events, "
-    "device_errors, clock_offset_s, clock_drift_ppm, station_counts, acquisition, damaged_records, "
-    "note, tracking_system";
-
 std::optional<std::string> counts_text(const std::optional<std::array<std::int64_t, 16>>& c) {
   if (!c) return std::nullopt;
   std::string t = "[";
@@ -75,28 +69,67 @@ std::optional<std::array<std::int64_t, 16>> counts_of(const std::optional<std::s
   }
   return c;
 }
+// A column's value into a Trial member of its type.
+void read_value(const Statement& s, int i, std::int64_t& v) { v = s.int64(i); }
+void read_value(const Statement& s, int i, int& v) { v = static_cast<int>(s.int64(i)); }
+void read_value(const Statement& s, int i, std::string& v) { v = s.text(i); }
+void read_value(const Statement& s, int i, std::optional<std::string>& v) { v = s.opt_text(i); }
+void read_value(const Statement& s, int i, std::optional<double>& v) { v = s.opt_real(i); }
+void read_value(const Statement& s, int i, std::optional<std::array<std::int64_t, 16>>& v) {
+  v = counts_of(s.opt_text(i));
+}
+template <auto Member>
+void read_member(const Statement& s, int i, Trial& t) {
+  read_value(s, i, t.*Member);
+}
+
+// The columns of trials a Trial is read from, each named once beside the member it fills: the
+// SELECT lists them in this order (trial_columns) and trial_row reads each at its own index, so
+// a column added, moved or removed here cannot land in another member.
+struct TrialColumn {
+  const char* name;
+  void (*read)(const Statement&, int, Trial&);
+};
+constexpr TrialColumn kTrialColumns[] = {
+    {"id", read_member<&Trial::id>},
+    {"session_id", read_member<&Trial::session_id>},
+    {"movement", read_member<&Trial::movement>},
+    {"repetition", read_member<&Trial::repetition>},
+    {"attempt", read_member<&Trial::attempt>},
+    {"status", read_member<&Trial::status>},
+    {"started_at", read_member<&Trial::started_at>},
+    {"ended_at", read_member<&Trial::ended_at>},
+    {"nominal_rate_hz", read_member<&Trial::nominal_rate_hz>},
+    {"measured_rate_hz", read_member<&Trial::measured_rate_hz>},
+    {"frame_count", read_member<&Trial::frame_count>},
+    {"dropped_frames", read_member<&Trial::dropped_frames>},
+    {"resync_events", read_member<&Trial::resync_events>},
+    {"device_errors", read_member<&Trial::device_errors>},
+    {"clock_offset_s", read_member<&Trial::clock_offset_s>},
+    {"clock_drift_ppm", read_member<&Trial::clock_drift_ppm>},
+    {"station_counts", read_member<&Trial::station_counts>},
+    {"acquisition", read_member<&Trial::acquisition>},
+    {"damaged_records", read_member<&Trial::damaged_records>},
+    {"note", read_member<&Trial::note>},
+    {"tracking_system", read_member<&Trial::tracking_system>},
+};
+
+// "id, session_id, …": kTrialColumns' names, for a SELECT.
+const std::string& trial_columns() {
+  static const std::string columns = [] {
+    std::string c;
+    for (const TrialColumn& column : kTrialColumns)
+      c += (c.empty() ? "" : ", ") + std::string(column.name);
+    return c;
+  }();
+  return columns;
+}
+
 Trial trial_row(const Statement& s) {
-  return {s.int64(0),
-          s.int64(1),
-          s.text(2),
-          static_cast<int>(s.int64(3)),
-          static_cast<int>(s.int64(4)),
-          s.text(5),
-          s.opt_text(6),
-          s.opt_text(7),
-          s.opt_real(8),
-          s.opt_real(9),
-          s.int64(10),
-          s.int64(11),
-          s.int64(12),
-          s.int64(13),
-          s.opt_real(14),
-          s.opt_real(15),
-          counts_of(s.opt_text(16)),
-          s.text(17),
-          s.int64(18),
-          s.text(19),
-          s.text(20)};
+  Trial t;
+  int i = 0;
+  for (const TrialColumn& column : kTrialColumns) column.read(s, i++, t);
+  return t;
 }
 
 }  // namespace
@@ -502,13 +535,13 @@ bool settle_orphaned_trial(Database& db, const Trial& t) {
 }
 
 std::optional<Trial> find_trial(Database& db, Id id) {
-  auto& s = db.statement(select(kTrialColumns, "FROM trials WHERE id = ?1"));
+  auto& s = db.statement(select(trial_columns(), "FROM trials WHERE id = ?1"));
   return one<Trial>(s.bind(1, id), trial_row);
 }
 
 std::vector<Trial> list_trials(Database& db, const TrialFilter& f, Page page) {
   auto& s = db.statement(select(
-      kTrialColumns,
+      trial_columns(),
       "FROM trials WHERE id > ?1 AND (session_id = ?3 OR ?3 IS NULL) AND (session_id IN "
       "(SELECT id FROM sessions WHERE participant_id = ?4) OR ?4 IS NULL) AND (movement = ?5 OR "
       "?5 IS NULL) AND (status = ?6 OR ?6 IS NULL) ORDER BY id LIMIT ?2"));

@@ -175,6 +175,63 @@ TEST_F(Study, OnPostgresTwoStartsOfOneTrialAtOnceGetTheNextAttemptsInTurn) {
   EXPECT_EQ(find_trial(db, elsewhere.load())->attempt, 1);
 }
 
+// Every member of a Trial is read from its own column: each set to a value no other has, then
+// read back by find_trial and list_trials (a column read into the wrong member shows here).
+TEST_F(Study, EveryTrialMemberRoundTripsFromItsOwnColumn) {
+  const Id sid = session(participant("P01"));
+  Trial t;
+  t.session_id = sid;
+  t.movement = "P7";
+  t.repetition = 3;
+  t.attempt = 5;
+  t.status = "planned";
+  t.started_at = "2026-01-02T03:04:05Z";
+  t.nominal_rate_hz = 240.0;
+  t.acquisition = "liberty at 240 Hz";
+  t.tracking_system = "Polhemus Liberty";
+  t.id = insert_trial(db, t);
+  t.status = "review";
+  t.ended_at = "2026-01-02T03:05:06Z";
+  t.measured_rate_hz = 239.5;
+  t.frame_count = 1234;
+  t.dropped_frames = 17;
+  t.resync_events = 4;
+  t.device_errors = 6;
+  t.clock_offset_s = -12.5;
+  t.clock_drift_ppm = 41.25;
+  t.station_counts = std::array<std::int64_t, 16>{};
+  for (std::size_t s = 0; s < 16; ++s) (*t.station_counts)[s] = 100 + static_cast<int>(s);
+  t.damaged_records = 8;
+  ASSERT_TRUE(update_trial(db, t));
+  ASSERT_TRUE(set_trial_note(db, t.id, "a note"));
+  t.note = "a note";
+  const std::vector<Trial> listed = list_trials(db, {sid, {}, {}, {}}, {});
+  ASSERT_EQ(listed.size(), 1u);
+  for (const Trial& back : {*find_trial(db, t.id), listed[0]}) {
+    EXPECT_EQ(back.id, t.id);
+    EXPECT_EQ(back.session_id, sid);
+    EXPECT_EQ(back.movement, "P7");
+    EXPECT_EQ(back.repetition, 3);
+    EXPECT_EQ(back.attempt, 5);
+    EXPECT_EQ(back.status, "review");
+    EXPECT_EQ(back.started_at, "2026-01-02T03:04:05Z");
+    EXPECT_EQ(back.ended_at, "2026-01-02T03:05:06Z");
+    EXPECT_EQ(back.nominal_rate_hz, 240.0);
+    EXPECT_EQ(back.measured_rate_hz, 239.5);
+    EXPECT_EQ(back.frame_count, 1234);
+    EXPECT_EQ(back.dropped_frames, 17);
+    EXPECT_EQ(back.resync_events, 4);
+    EXPECT_EQ(back.device_errors, 6);
+    EXPECT_EQ(back.clock_offset_s, -12.5);
+    EXPECT_EQ(back.clock_drift_ppm, 41.25);
+    EXPECT_EQ(back.station_counts, t.station_counts);
+    EXPECT_EQ(back.acquisition, "liberty at 240 Hz");
+    EXPECT_EQ(back.damaged_records, 8);
+    EXPECT_EQ(back.note, "a note");
+    EXPECT_EQ(back.tracking_system, "Polhemus Liberty");
+  }
+}
+
 TEST_F(Study, TrialAcquisitionStatisticsRoundTrip) {
   Trial t = *find_trial(db, trial(session(participant("P01"))));
   EXPECT_FALSE(t.station_counts.has_value());
