@@ -54,8 +54,8 @@ struct SessionAcquisition::Slot {
 namespace {
 
 // A tracker's key in slots_ and on the database: a simulated tracker has one per session.
-std::string slot_key(const std::string& name, const json& config, storage::Id session) {
-  return config.at("kind") == "simulated" ? name + "#" + std::to_string(session) : name;
+std::string slot_key(const std::string& name, api::TrackerKind kind, storage::Id session) {
+  return kind == api::TrackerKind::simulated ? name + "#" + std::to_string(session) : name;
 }
 
 // "handlab on HOST (pid N)", or "handlab serve on HOST:PORT (pid N)".
@@ -188,8 +188,9 @@ SessionAcquisition::Slot& SessionAcquisition::slot_for(const std::string& name, 
   const auto row = storage::find_tracker(*db_, name);
   if (!row) throw api::NotFound("no tracker '" + name + "' is configured (GET /api/v1/trackers)");
   const json config = json::parse(row->config);
-  const bool per_session = config.at("kind") == "simulated";
-  const std::string key = slot_key(name, config, session);
+  const api::TrackerKind kind = api::tracker_kind(config);
+  const bool per_session = kind == api::TrackerKind::simulated;
+  const std::string key = slot_key(name, kind, session);
   auto& slot = slots_[key];
   if (slot && slot->session != session && recording(slot->session))
     throw api::Conflict("tracker '" + name + "' is recording for session " +
@@ -209,7 +210,7 @@ SessionAcquisition::Slot& SessionAcquisition::slot_for(const std::string& name, 
         throw held_elsewhere(name, *other);
       fresh->holder_db = db_.get();
       fresh->holder = holder_;
-      fresh->feed = make_feed(name, config, session, rate_hz, db_path_, options_.tracker_idle,
+      fresh->feed = make_feed(name, kind, config, session, rate_hz, db_path_, options_.tracker_idle,
                               fresh->network);
     } catch (...) {
       slots_.erase(key);  // no empty slot is left behind
@@ -311,7 +312,7 @@ api::TrackerInfo SessionAcquisition::tracker(const std::string& name) {
 
 api::TrackerInfo SessionAcquisition::configure_tracker(const std::string& name,
                                                        const json& config) {
-  if (config.at("kind") == "liberty") try {  // refused before anything is written to it
+  if (api::tracker_kind(config) == api::TrackerKind::liberty) try {  // refused before it is stored
       const std::string device = config.at("device").get<std::string>();
       if (!device.starts_with("usb")) liberty::terminal_device(device);  // USB: the schema's form
     } catch (const std::runtime_error& e) {
@@ -533,7 +534,8 @@ std::unique_ptr<api::LiveStream> SessionAcquisition::subscribe(storage::Id sessi
   // Its frames come from its tracker: another server's, they are there.
   if (const auto s = storage::find_session(*db_, session))
     if (const auto row = storage::find_tracker(*db_, s->tracker)) {
-      const std::string key = slot_key(row->name, json::parse(row->config), session);
+      const std::string key =
+          slot_key(row->name, api::tracker_kind(json::parse(row->config)), session);
       if (!slots_.contains(key))
         if (const auto other = storage::tracker_held_elsewhere(*db_, key))
           throw held_elsewhere(row->name, *other);
@@ -548,8 +550,7 @@ void SessionAcquisition::ingest(storage::Id session, const std::string& tracker,
     std::unique_lock lock(mutex_);
     const auto row = storage::find_tracker(*db_, tracker);
     if (!row) throw api::NotFound("no tracker '" + tracker + "'");
-    const json config = json::parse(row->config);
-    if (config.at("kind") != "network")
+    if (api::tracker_kind(json::parse(row->config)) != api::TrackerKind::network)
       throw api::Conflict("session " + std::to_string(session) + " records from tracker '" +
                           tracker + "', which is not a network source");
     network = connected_slot(tracker, session, protocol_rate(session), lock).network;

@@ -8,12 +8,21 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
 
 namespace handlab::api {
+
+// What a tracker configuration (schemas/tracker.schema.json) names in "kind".
+enum class TrackerKind { simulated, liberty, replay, network };
+// The kind of configuration `config`, its one reading: InputError (source "tracker
+// configuration", field "/kind") when "kind" is missing, not a string or none of the four.
+TrackerKind tracker_kind(const nlohmann::json& config);
+// "simulated", "liberty", "replay", "network": the name tracker_kind reads.
+std::string_view to_string(TrackerKind kind);
 
 // One frame: every active station's sample with the same device frame counter.
 struct TrackerFrame {
