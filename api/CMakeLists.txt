@@ -76,6 +76,7 @@ add_library(handlab_api
   src/trial_statistics.cpp
   src/network_json.cpp
   src/tracker_kind.cpp
+  src/live.cpp
   src/figures/svg.cpp
   src/figures/raster.cpp
   src/figures/hand.cpp)

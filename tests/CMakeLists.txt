@@ -30,6 +30,7 @@ handlab_test(api_tests
           api/reduced_test.cpp api/schema_test.cpp api/login_test.cpp api/xdf_test.cpp
           api/learning_test.cpp api/log_test.cpp api/trial_statistics_test.cpp
           api/network_json_test.cpp api/tracker_kind_test.cpp
+          api/live_test.cpp
   LIBS handlab_api handlab_test_database SQLite::SQLite3)
 add_test(NAME api_tests.postgresql
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres $<TARGET_FILE:api_tests>)

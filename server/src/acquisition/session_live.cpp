@@ -1,7 +1,5 @@
 #include "session_live.h"
 
-#include <handlab/analysis/hand_model.h>
-#include <handlab/analysis/rotation.h>
 #include <handlab/api/joints.h>
 #include <handlab/api/log.h>
 
@@ -21,7 +19,7 @@ void SessionAcquisition::Live::use(std::shared_ptr<const api::ReducedSensorModel
 }
 
 std::string SessionAcquisition::Live::count_health(const api::TrackerFrame& f) {
-  Health& h = health;
+  api::LiveHealth& h = health;
   if (h.frames > 0 && f.device_time_s < h.last_s) h = {};  // the device started over
   if (h.frames == 0) h.first_s = f.device_time_s;
   h.last_s = f.device_time_s;
@@ -37,20 +35,7 @@ std::string SessionAcquisition::Live::count_health(const api::TrackerFrame& f) {
   }
   const double span_s = h.last_s - h.first_s;
   if (span_s < 1.0 || h.frames < 2) return "";
-  const double rate_hz = static_cast<double>(h.frames - 1) / span_s;
-  json stations = json::array();
-  for (std::size_t s = 0; s < 16; ++s)
-    stations.push_back(
-        {{"station", s + 1},
-         {"rate_hz", rate_hz * static_cast<double>(h.good[s]) / static_cast<double>(h.frames)},
-         {"missing", h.missing[s]},
-         {"damaged", h.damaged[s]}});
-  std::string report = json{{"seconds", span_s},
-                            {"frames", h.frames},
-                            {"rate_hz", rate_hz},
-                            {"dropped", h.dropped},
-                            {"stations", std::move(stations)}}
-                           .dump();
+  std::string report = api::health_event(h).dump();
   h = {};
   return report;
 }
@@ -96,42 +81,24 @@ void SessionAcquisition::Live::frame(const api::TrackerFrame& f) {
   }
   if (!report.empty()) hub.publish("health", report);
   if (!shown) return;
-  json q = json::array();
-  for (std::size_t s = 0; s < 16; ++s)
-    q.push_back(f.present[s] ? json{f.q[s][0], f.q[s][1], f.q[s][2], f.q[s][3]} : json());
-  // The 21 DoF (degrees) of one frame's joints, and the hand drawn from them (cm).
-  const auto angles = [&size](const analysis::Quats& joints, json& dof, json& points) {
-    analysis::Vec3s euler;
-    analysis::euler_xzy(joints, euler);
-    const auto dofs = api::display_dofs_deg(euler);
-    std::array<double, analysis::kDisplayDofs> posture{};
-    dof = json::object();
-    for (std::size_t d = 0; d < dofs.size(); ++d) {
-      posture[d] = dofs[d][0];
-      dof[std::string(analysis::kDisplayDofTable[d].name)] = dofs[d][0];
-    }
-    points = api::figures::hand_points(posture, size);
-  };
-  json dof = nullptr, points = nullptr, predicted = nullptr, predicted_points = nullptr;
+  std::optional<api::LiveHand> measured;
   // A sample the kinematics refuse (not a unit quaternion) leaves its angles out of the event.
   if (b && complete) try {  // measured joint angles need every station
       api::io::TrialSamples one;
       one.t = {f.device_time_s};
       one.raw = raw;
-      angles(api::trial_joints(one, *b, std::nullopt, c).q, dof, points);
+      measured = api::live_hand(api::trial_joints(one, *b, std::nullopt, c).q, size);
     } catch (const std::exception&) {
-      dof = points = nullptr;
+      measured.reset();
     }
-  if (predicted_joints && predicted_joints->allFinite())
-    angles(*predicted_joints, predicted, predicted_points);
-  json event{{"frame", f.frame_counter},           {"t", f.device_time_s},
-             {"dropped_before", f.dropped_before}, {"q", std::move(q)},
-             {"dof_deg", std::move(dof)},          {"points_cm", std::move(points)}};
+  std::optional<api::LivePrediction> prediction;
   if (delay_s) {
-    event["predicted_dof_deg"] = std::move(predicted);
-    event["predicted_points_cm"] = std::move(predicted_points);
-    event["predicted_delay_ms"] = *delay_s * 1000.0;
+    prediction.emplace();
+    prediction->delay_s = *delay_s;
+    if (predicted_joints && predicted_joints->allFinite())
+      prediction->hand = api::live_hand(*predicted_joints, size);
   }
+  const json event = api::frame_event(f, measured, prediction);
   hub.publish("frame", event.dump());
 }
 }  // namespace handlab::server::acquisition

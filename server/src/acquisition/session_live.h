@@ -4,6 +4,7 @@
 // in reduced-sensor mode the predicted) joint angles and hand.
 #include <handlab/analysis/kinematics.h>
 #include <handlab/api/figures/figure.h>
+#include <handlab/api/live.h>
 #include <handlab/api/reduced.h>
 #include <handlab/server/acquisition/live_hub.h>
 #include <handlab/server/acquisition/session_acquisition.h>
@@ -32,11 +33,7 @@ struct SessionAcquisition::Live {
   // Each station's health over about a second of device time, published as a "health" event
   // (every frame counts, not only those the display gets). Under `mutex`: a session whose
   // tracker changed may hear an old feed for a while too.
-  struct Health {
-    double first_s = 0.0, last_s = 0.0;
-    std::uint64_t frames = 0, dropped = 0;
-    std::array<std::uint64_t, 16> good{}, missing{}, damaged{};
-  } health;
+  api::LiveHealth health;
 
   explicit Live(double display_hz) : period_s(1.0 / display_hz) {}
 
