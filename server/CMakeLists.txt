@@ -33,9 +33,31 @@ add_library(handlab_server
 target_include_directories(handlab_server PUBLIC include)
 target_link_libraries(handlab_server PUBLIC handlab_liberty_codec handlab_api handlab_storage handlab_analysis PRIVATE PkgConfig::HTTPLIB OpenSSL::SSL PkgConfig::LIBUSB
                       handlab_warnings)
-target_compile_definitions(handlab_server PRIVATE
-                           HANDLAB_DEFAULT_WEB_DIR="${CMAKE_SOURCE_DIR}/web")
 
 add_executable(handlab src/main.cpp)
 target_link_libraries(handlab PRIVATE handlab_server handlab_warnings)
 set_target_properties(handlab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+# The web pages are found beside the executable (server/src/commands.cpp): share/handlab/web in
+# its directory (here, the build tree: a link to the source's web/, so edits are served at once)
+# or in its parent directory (installed).
+file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/share/handlab)
+file(CREATE_LINK ${CMAKE_SOURCE_DIR}/web ${CMAKE_BINARY_DIR}/share/handlab/web SYMBOLIC)
+
+include(GNUInstallDirs)
+install(TARGETS handlab RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# What index.html and cue.html load: the pages, styles, scripts and the libraries scripts/setup
+# copies into web/vendor/; not the browser tests, npm's files or dot files.
+set(HANDLAB_WEB_VENDOR three.module.js three.core.js uPlot.esm.js uPlot.min.css)
+install(CODE "
+  foreach(f ${HANDLAB_WEB_VENDOR})
+    if(NOT EXISTS \"${CMAKE_SOURCE_DIR}/web/vendor/\${f}\")
+      message(FATAL_ERROR \"web/vendor/\${f} is missing: run scripts/setup before installing\")
+    endif()
+  endforeach()")
+install(FILES ${CMAKE_SOURCE_DIR}/web/index.html ${CMAKE_SOURCE_DIR}/web/cue.html
+              ${CMAKE_SOURCE_DIR}/web/style.css
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/handlab/web)
+install(DIRECTORY ${CMAKE_SOURCE_DIR}/web/js ${CMAKE_SOURCE_DIR}/web/vendor
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/handlab/web
+        PATTERN ".*" EXCLUDE)

@@ -22,6 +22,21 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// The web pages' default place, found beside the running executable: <exe dir>/share/handlab/web
+// (the build tree, where CMake links it to the source's web/) or <exe dir>/../share/handlab/web
+// (installed: bin/handlab and share/handlab/web). The first that is a directory; else the
+// installed place (the start then says it does not exist).
+std::string default_web_dir() {
+  std::error_code e;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", e);
+  const fs::path dir = e ? fs::path(".") : exe.parent_path();
+  const fs::path candidates[] = {dir / "share" / "handlab" / "web",
+                                 dir.parent_path() / "share" / "handlab" / "web"};
+  for (const fs::path& c : candidates)
+    if (fs::is_directory(c, e)) return c.string();
+  return candidates[1].string();
+}
+
 int version(std::span<char* const> argv, std::ostream& out, std::ostream&) {
   parse_args(argv, {}, {});
   out << api::version_string() << '\n';
@@ -42,7 +57,8 @@ Starts the HandLab server: the REST API under /api/v1, /healthz, and the web pag
                  (default ./data/handlab.sqlite)
   --port N       TCP port; 0 picks a free one (default 8080)
   --bind ADDR    address to listen on (default 127.0.0.1; 0.0.0.0 for every interface)
-  --web DIR      directory of the static web pages (default: the source tree's web/)
+  --web DIR      directory of the static web pages (default: share/handlab/web beside the
+                 executable, or in its parent directory when installed)
   --threads N    API requests handled at once (default 32; each open live stream holds one,
                  and all but 4 may)
   --max-connections N  open connections (default 512; more are answered 503 at once)
@@ -86,7 +102,7 @@ int serve(std::span<char* const> argv, std::ostream& out, std::ostream& err) {
   if (a.has("--no-worker")) config.job_workers = 0;
   if (!(config.display_hz >= 1 && config.display_hz <= 240))
     throw UsageError("--display-hz must be 1..240");
-  config.web_dir = a.get("--web", HANDLAB_DEFAULT_WEB_DIR);
+  config.web_dir = a.has("--web") ? a.get("--web", "") : default_web_dir();
   if (config.port < 0 || config.port > 65535) throw UsageError("--port must be 0..65535");
   if (config.threads < 1 || config.threads > 256) throw UsageError("--threads must be 1..256");
   config.max_connections = a.integer("--max-connections", config.max_connections);

@@ -13,8 +13,9 @@ namespace handlab::test {
 
 class ChildProcess {
  public:
-  // Runs `handlab ARGS...` and waits for its first line of standard output.
-  explicit ChildProcess(std::vector<std::string> args) {
+  // Runs `handlab ARGS...` (the build's, or the executable `binary`) and waits for its first
+  // line of standard output.
+  explicit ChildProcess(std::vector<std::string> args, std::string binary = HANDLAB_BINARY) {
     int out[2];
     if (pipe(out) != 0) throw std::runtime_error("pipe");
     pid_ = fork();
@@ -22,10 +23,10 @@ class ChildProcess {
     if (pid_ == 0) {
       dup2(out[1], 1);
       close(out[0]);
-      std::vector<char*> argv{const_cast<char*>(HANDLAB_BINARY)};
+      std::vector<char*> argv{binary.data()};
       for (auto& a : args) argv.push_back(a.data());
       argv.push_back(nullptr);
-      execv(HANDLAB_BINARY, argv.data());
+      execv(binary.c_str(), argv.data());
       _exit(127);
     }
     close(out[1]);

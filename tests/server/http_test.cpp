@@ -600,6 +600,46 @@ TEST(Http, ServeCommandStartsAnswersAndStopsOnSigterm) {
   EXPECT_EQ(serve.stop(), 0);
 }
 
+// Issue 19: the web pages' default is found beside the executable. The build's serves the
+// source's web/ (through build/…/share/handlab/web); a copy laid out as installed (bin/handlab,
+// share/handlab/web) serves its own; --web names another directory.
+std::string served_page(const std::vector<std::string>& args, const std::string& binary,
+                        const std::string& path) {
+  test::ChildProcess serve(args, binary);
+  httplib::Client c("127.0.0.1", test::port_of(serve.first_line()));
+  const auto r = c.Get(path);
+  EXPECT_EQ(serve.stop(), 0);
+  if (!r) return "no answer";
+  return std::to_string(r->status) + " " + r->body;
+}
+
+TEST(Http, ServeFindsTheWebPagesBesideTheExecutableUnlessToldWhere) {
+  test::TempDir dir;
+  const std::string db = (dir / "h.sqlite").string();
+  const std::vector<std::string> serve{"serve", "--port", "0", "--db", db, "--no-worker"};
+  const std::string source_page =
+      test::read_file(test::data_path("README.md").parent_path().parent_path().parent_path() /
+                      "web" / "index.html");
+  ASSERT_FALSE(source_page.empty());
+  EXPECT_EQ(served_page(serve, HANDLAB_BINARY, "/index.html"), "200 " + source_page);
+
+  const auto installed = dir / "prefix";
+  std::filesystem::create_directories(installed / "bin");
+  std::filesystem::create_directories(installed / "share" / "handlab" / "web");
+  std::filesystem::copy_file(HANDLAB_BINARY, installed / "bin" / "handlab");
+  test::write_file(installed / "share" / "handlab" / "web" / "index.html", "installed pages");
+  EXPECT_EQ(served_page(serve, (installed / "bin" / "handlab").string(), "/index.html"),
+            "200 installed pages");
+
+  std::filesystem::create_directories(dir / "other");
+  test::write_file(dir / "other" / "index.html", "other pages");
+  std::vector<std::string> told = serve;
+  told.insert(told.end(), {"--web", (dir / "other").string()});
+  EXPECT_EQ(served_page(told, (installed / "bin" / "handlab").string(), "/index.html"),
+            "200 other pages");
+  EXPECT_EQ(served_page(told, HANDLAB_BINARY, "/index.html"), "200 other pages");
+}
+
 // Issue 18 item 4: HTTPS between sites, with the server's certificate and key (PEM). A client
 // that trusts the certificate is answered, bodies both ways; plain HTTP on that port is told to
 // use https://, and a connection that never says hello is ended after the headers' deadline.
