@@ -79,6 +79,10 @@ add_library(handlab_api
   src/jobs/report.cpp
   src/jobs/autoencoder.cpp
   src/reduced.cpp
+  src/trial_statistics.cpp
+  src/network_json.cpp
+  src/tracker_kind.cpp
+  src/live.cpp
   src/figures/svg.cpp
   src/figures/raster.cpp
   src/figures/hand.cpp)

@@ -21,7 +21,7 @@ handlab_test(analysis_tests
   SOURCES analysis/quaternion_test.cpp analysis/rotation_test.cpp analysis/average_test.cpp
           analysis/filter_test.cpp analysis/kinematics_test.cpp analysis/pipeline_small_test.cpp
           analysis/simulator_test.cpp analysis/pca_test.cpp analysis/forest_test.cpp
-          analysis/network_test.cpp
+          analysis/network_test.cpp analysis/clock_test.cpp
   LIBS handlab_analysis)
 
 handlab_test(api_tests
@@ -30,6 +30,8 @@ handlab_test(api_tests
           api/reduced_test.cpp api/schema_test.cpp api/login_test.cpp api/xdf_test.cpp
           api/learning_test.cpp api/log_test.cpp api/recording_test.cpp
           api/boresight_test.cpp api/study_records_test.cpp api/jobs_test.cpp
+          api/trial_statistics_test.cpp api/network_json_test.cpp api/tracker_kind_test.cpp
+          api/live_test.cpp
   LIBS handlab_api handlab_test_database SQLite::SQLite3)
 add_test(NAME api_tests.postgresql
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/support/with_postgres $<TARGET_FILE:api_tests>)

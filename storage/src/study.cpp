@@ -3,7 +3,6 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cmath>
 #include <cstring>
 #include <ctime>
 #include <fstream>
@@ -48,12 +47,6 @@ Session session_row(const Statement& s) {
           s.text(11)};
 }
 
-constexpr const char* kTrialColumns =
-    "id, session_id, movement, repetition, attempt, status, started_at, ended_at, "
-    "nominal_rate_hz, measured_rate_hz, frame_count, dropped_frames, resync_events, "
-    "device_errors, clock_offset_s, clock_drift_ppm, station_counts, acquisition, damaged_records, "
-    "note, tracking_system";
-
 std::optional<std::string> counts_text(const std::optional<std::array<std::int64_t, 16>>& c) {
   if (!c) return std::nullopt;
   std::string t = "[";
@@ -76,35 +69,76 @@ std::optional<std::array<std::int64_t, 16>> counts_of(const std::optional<std::s
   }
   return c;
 }
+// A column's value into a Trial member of its type.
+void read_value(const Statement& s, int i, std::int64_t& v) { v = s.int64(i); }
+void read_value(const Statement& s, int i, int& v) { v = static_cast<int>(s.int64(i)); }
+void read_value(const Statement& s, int i, std::string& v) { v = s.text(i); }
 // A stored status; a name that is none is a damaged row.
-TrialStatus trial_status_of(Id trial, const std::string& name) {
-  if (const auto status = kTrialStatus.parse(name)) return *status;
-  throw StorageError("trial " + std::to_string(trial) + " has an unknown status '" + name + "'", 11,
-                     11);  // SQLITE_CORRUPT
+void read_value(const Statement& s, int i, TrialStatus& v) {
+  const std::string name = s.text(i);
+  const auto status = kTrialStatus.parse(name);
+  if (!status)
+    throw StorageError("a trial's status '" + name + "' is none of its statuses", 11,
+                       11);  // SQLITE_CORRUPT
+  v = *status;
+}
+void read_value(const Statement& s, int i, std::optional<std::string>& v) { v = s.opt_text(i); }
+void read_value(const Statement& s, int i, std::optional<double>& v) { v = s.opt_real(i); }
+void read_value(const Statement& s, int i, std::optional<std::array<std::int64_t, 16>>& v) {
+  v = counts_of(s.opt_text(i));
+}
+template <auto Member>
+void read_member(const Statement& s, int i, Trial& t) {
+  read_value(s, i, t.*Member);
+}
+
+// The columns of trials a Trial is read from, each named once beside the member it fills: the
+// SELECT lists them in this order (trial_columns) and trial_row reads each at its own index, so
+// a column added, moved or removed here cannot land in another member.
+struct TrialColumn {
+  const char* name;
+  void (*read)(const Statement&, int, Trial&);
+};
+constexpr TrialColumn kTrialColumns[] = {
+    {"id", read_member<&Trial::id>},
+    {"session_id", read_member<&Trial::session_id>},
+    {"movement", read_member<&Trial::movement>},
+    {"repetition", read_member<&Trial::repetition>},
+    {"attempt", read_member<&Trial::attempt>},
+    {"status", read_member<&Trial::status>},
+    {"started_at", read_member<&Trial::started_at>},
+    {"ended_at", read_member<&Trial::ended_at>},
+    {"nominal_rate_hz", read_member<&Trial::nominal_rate_hz>},
+    {"measured_rate_hz", read_member<&Trial::measured_rate_hz>},
+    {"frame_count", read_member<&Trial::frame_count>},
+    {"dropped_frames", read_member<&Trial::dropped_frames>},
+    {"resync_events", read_member<&Trial::resync_events>},
+    {"device_errors", read_member<&Trial::device_errors>},
+    {"clock_offset_s", read_member<&Trial::clock_offset_s>},
+    {"clock_drift_ppm", read_member<&Trial::clock_drift_ppm>},
+    {"station_counts", read_member<&Trial::station_counts>},
+    {"acquisition", read_member<&Trial::acquisition>},
+    {"damaged_records", read_member<&Trial::damaged_records>},
+    {"note", read_member<&Trial::note>},
+    {"tracking_system", read_member<&Trial::tracking_system>},
+};
+
+// "id, session_id, …": kTrialColumns' names, for a SELECT.
+const std::string& trial_columns() {
+  static const std::string columns = [] {
+    std::string c;
+    for (const TrialColumn& column : kTrialColumns)
+      c += (c.empty() ? "" : ", ") + std::string(column.name);
+    return c;
+  }();
+  return columns;
 }
 
 Trial trial_row(const Statement& s) {
-  return {s.int64(0),
-          s.int64(1),
-          s.text(2),
-          static_cast<int>(s.int64(3)),
-          static_cast<int>(s.int64(4)),
-          trial_status_of(s.int64(0), s.text(5)),
-          s.opt_text(6),
-          s.opt_text(7),
-          s.opt_real(8),
-          s.opt_real(9),
-          s.int64(10),
-          s.int64(11),
-          s.int64(12),
-          s.int64(13),
-          s.opt_real(14),
-          s.opt_real(15),
-          counts_of(s.opt_text(16)),
-          s.text(17),
-          s.int64(18),
-          s.text(19),
-          s.text(20)};
+  Trial t;
+  int i = 0;
+  for (const TrialColumn& column : kTrialColumns) column.read(s, i++, t);
+  return t;
 }
 
 }  // namespace
@@ -490,46 +524,33 @@ bool set_trial_note(Database& db, Id id, const std::string& note) {
   return changed(db);
 }
 
-int mark_interrupted_trials(Database& db) {
+std::vector<Id> orphaned_trials(Database& db) {
   std::vector<Id> ids;
-  {
-    auto& s = db.statement(
-        "SELECT id, recorder, heartbeat_ms FROM trials WHERE status = 'recording' ORDER BY id");
-    const detail::Resetting done(s);
-    while (s.step())
-      if (process_gone(s.opt_text(1), s.opt_int64(2), kHeartbeatStaleMs)) ids.push_back(s.int64(0));
-  }
-  int marked = 0;
-  for (const Id id : ids) {
-    // Measured before the write transaction, which holds the database only for the update: the
-    // recorder is gone, so nothing adds to the trial's samples meanwhile.
-    auto t = find_trial(db, id);
-    if (!t || t->status != TrialStatus::recording) continue;  // its recorder finished meanwhile
-    try {
-      measure_samples(read_samples(db, id), *t);
-    } catch (const StorageError& e) {  // a damaged chunk: marked without its statistics
-      if (e.is_busy()) throw;
-    }
-    t->status = TrialStatus::interrupted;
-    t->ended_at = now_utc();
-    Transaction tx(db);
-    const auto now = find_trial(db, id);
-    if (!now || now->status != TrialStatus::recording) continue;
-    update_trial(db, *t);
-    tx.commit();
-    ++marked;
-  }
-  return marked;
+  auto& s = db.statement(
+      "SELECT id, recorder, heartbeat_ms FROM trials WHERE status = 'recording' ORDER BY id");
+  const detail::Resetting done(s);
+  while (s.step())
+    if (process_gone(s.opt_text(1), s.opt_int64(2), kHeartbeatStaleMs)) ids.push_back(s.int64(0));
+  return ids;
+}
+
+bool settle_orphaned_trial(Database& db, const Trial& t) {
+  Transaction tx(db);
+  const auto now = find_trial(db, t.id);
+  if (!now || now->status != TrialStatus::recording) return false;
+  update_trial(db, t);
+  tx.commit();
+  return true;
 }
 
 std::optional<Trial> find_trial(Database& db, Id id) {
-  auto& s = db.statement(select(kTrialColumns, "FROM trials WHERE id = ?1"));
+  auto& s = db.statement(select(trial_columns(), "FROM trials WHERE id = ?1"));
   return one<Trial>(s.bind(1, id), trial_row);
 }
 
 std::vector<Trial> list_trials(Database& db, const TrialFilter& f, Page page) {
   auto& s = db.statement(select(
-      kTrialColumns,
+      trial_columns(),
       "FROM trials WHERE id > ?1 AND (session_id = ?3 OR ?3 IS NULL) AND (session_id IN "
       "(SELECT id FROM sessions WHERE participant_id = ?4) OR ?4 IS NULL) AND (movement = ?5 OR "
       "?5 IS NULL) AND (status = ?6 OR ?6 IS NULL) ORDER BY id LIMIT ?2"));
@@ -598,54 +619,6 @@ void append_samples(Database& db, Id trial_id, const SampleChunk& c) {
       .bind(1, trial_id)
       .bind(2, unix_ms())
       .run();
-}
-
-ClockMeasure measure_clock(const std::vector<double>& device, const std::vector<double>& host) {
-  ClockMeasure m;
-  const std::size_t n = device.size();
-  if (n >= 2 && device.back() > device.front())
-    m.rate_hz = static_cast<double>(n - 1) / (device.back() - device.front());
-  if (n < 3 || host.size() != n) return m;
-  double mh = 0, md = 0;
-  for (std::size_t i = 0; i < n; ++i) mh += host[i], md += device[i];
-  mh /= static_cast<double>(n);
-  md /= static_cast<double>(n);
-  double sxy = 0, sxx = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    sxy += (host[i] - mh) * (device[i] - md);
-    sxx += (host[i] - mh) * (host[i] - mh);
-  }
-  if (!(sxx > 0)) return m;
-  const double b = sxy / sxx;
-  m.drift_ppm = (b - 1.0) * 1e6;
-  m.offset_s = md + b * (host.front() - mh) - host.front();
-  return m;
-}
-
-void measure_samples(const SampleChunk& c, Trial& t) {
-  const std::size_t n = c.frames();
-  t.frame_count = static_cast<std::int64_t>(n);
-  const ClockMeasure m = measure_clock(c.device_time, c.host_time);
-  t.measured_rate_hz = m.rate_hz;
-  t.clock_offset_s = m.offset_s;
-  t.clock_drift_ppm = m.drift_ppm;
-  std::array<std::int64_t, 16> counts{};
-  for (std::size_t f = 0; f < n; ++f)
-    for (std::size_t s = 0; s < 16; ++s) counts[s] += !std::isnan(c.quaternions[(f * 16 + s) * 4]);
-  t.station_counts = counts;
-  t.dropped_frames = 0;
-  if (n < 2 || !m.rate_hz) return;
-  // Decimated from a faster device, kept frames are up to ceil(device / nominal rate) counts
-  // apart; only what lies beyond that was lost.
-  const double span_s = c.device_time.back() - c.device_time.front();
-  const double device_hz =
-      static_cast<double>(c.frame_counter.back() - c.frame_counter.front()) / span_s;
-  const double ratio = t.nominal_rate_hz ? device_hz / *t.nominal_rate_hz : 1.0;
-  const auto step = static_cast<std::int64_t>(std::max(1.0, std::ceil(ratio - 0.01)));
-  for (std::size_t f = 1; f < n; ++f) {
-    const std::int64_t gap = static_cast<std::int64_t>(c.frame_counter[f]) - c.frame_counter[f - 1];
-    t.dropped_frames += std::max<std::int64_t>(0, gap - step);
-  }
 }
 
 StoredFrames stored_frames(Database& db, Id trial_id) {

@@ -189,6 +189,63 @@ TEST_F(Study, OnPostgresTwoStartsOfOneTrialAtOnceGetTheNextAttemptsInTurn) {
   EXPECT_EQ(find_trial(db, elsewhere.load())->attempt, 1);
 }
 
+// Every member of a Trial is read from its own column: each set to a value no other has, then
+// read back by find_trial and list_trials (a column read into the wrong member shows here).
+TEST_F(Study, EveryTrialMemberRoundTripsFromItsOwnColumn) {
+  const Id sid = session(participant("P01"));
+  Trial t;
+  t.session_id = sid;
+  t.movement = "P7";
+  t.repetition = 3;
+  t.attempt = 5;
+  t.status = TrialStatus::planned;
+  t.started_at = "2026-01-02T03:04:05Z";
+  t.nominal_rate_hz = 240.0;
+  t.acquisition = "liberty at 240 Hz";
+  t.tracking_system = "Polhemus Liberty";
+  t.id = insert_trial(db, t);
+  t.status = TrialStatus::review;
+  t.ended_at = "2026-01-02T03:05:06Z";
+  t.measured_rate_hz = 239.5;
+  t.frame_count = 1234;
+  t.dropped_frames = 17;
+  t.resync_events = 4;
+  t.device_errors = 6;
+  t.clock_offset_s = -12.5;
+  t.clock_drift_ppm = 41.25;
+  t.station_counts = std::array<std::int64_t, 16>{};
+  for (std::size_t s = 0; s < 16; ++s) (*t.station_counts)[s] = 100 + static_cast<int>(s);
+  t.damaged_records = 8;
+  ASSERT_TRUE(update_trial(db, t));
+  ASSERT_TRUE(set_trial_note(db, t.id, "a note"));
+  t.note = "a note";
+  const std::vector<Trial> listed = list_trials(db, {sid, {}, {}, {}}, {});
+  ASSERT_EQ(listed.size(), 1u);
+  for (const Trial& back : {*find_trial(db, t.id), listed[0]}) {
+    EXPECT_EQ(back.id, t.id);
+    EXPECT_EQ(back.session_id, sid);
+    EXPECT_EQ(back.movement, "P7");
+    EXPECT_EQ(back.repetition, 3);
+    EXPECT_EQ(back.attempt, 5);
+    EXPECT_EQ(back.status, TrialStatus::review);
+    EXPECT_EQ(back.started_at, "2026-01-02T03:04:05Z");
+    EXPECT_EQ(back.ended_at, "2026-01-02T03:05:06Z");
+    EXPECT_EQ(back.nominal_rate_hz, 240.0);
+    EXPECT_EQ(back.measured_rate_hz, 239.5);
+    EXPECT_EQ(back.frame_count, 1234);
+    EXPECT_EQ(back.dropped_frames, 17);
+    EXPECT_EQ(back.resync_events, 4);
+    EXPECT_EQ(back.device_errors, 6);
+    EXPECT_EQ(back.clock_offset_s, -12.5);
+    EXPECT_EQ(back.clock_drift_ppm, 41.25);
+    EXPECT_EQ(back.station_counts, t.station_counts);
+    EXPECT_EQ(back.acquisition, "liberty at 240 Hz");
+    EXPECT_EQ(back.damaged_records, 8);
+    EXPECT_EQ(back.note, "a note");
+    EXPECT_EQ(back.tracking_system, "Polhemus Liberty");
+  }
+}
+
 TEST_F(Study, TrialAcquisitionStatisticsRoundTrip) {
   Trial t = *find_trial(db, trial(session(participant("P01"))));
   EXPECT_FALSE(t.station_counts.has_value());
@@ -211,66 +268,41 @@ TEST_F(Study, TrialAcquisitionStatisticsRoundTrip) {
   EXPECT_EQ(back.acquisition, t.acquisition);
 }
 
-// Issue 13 item 12: a trial a crash left "recording" gets the statistics of its stored frames.
-TEST_F(Study, AnInterruptedTrialGetsTheStatisticsOfItsStoredFrames) {
+// Issue 13 item 12: trials a crash left "recording" are found, and each is stored settled only
+// while its row is still "recording" (api::mark_interrupted_trials measures them in between).
+TEST_F(Study, AnOrphanedTrialIsSettledOnlyWhileStillRecording) {
   const Id sid = session(participant("P01"));
-  // Recorded at 100 Hz with two frames lost after counter 9, station 3 missing from 4 frames,
-  // the device clock 100 ppm fast against the host's, 5 s behind it.
-  Trial t = *find_trial(db, trial(sid));
-  t.status = TrialStatus::recording;
-  t.nominal_rate_hz = 100.0;
-  ASSERT_TRUE(update_trial(db, t));
-  SampleChunk c;
-  for (std::uint32_t counter = 0; counter < 20; ++counter) {
-    if (counter == 10 || counter == 11) continue;
-    c.frame_counter.push_back(counter);
-    c.device_time.push_back(0.01 * counter);
-    c.host_time.push_back(5.0 + 0.01 * counter / (1 + 100e-6));
-    for (int s = 0; s < 16; ++s)
-      for (int k = 0; k < 4; ++k)
-        c.quaternions.push_back(s == 2 && counter < 4 ? std::nan("") : k == 0 ? 1.0 : 0.0);
+  Trial a = *find_trial(db, trial(sid, "P1"));
+  Trial b = *find_trial(db, trial(sid, "P2"));
+  trial(sid, "P3");  // not recording: never orphaned
+  for (Trial* t : {&b, &a}) {
+    t->status = TrialStatus::recording;
+    ASSERT_TRUE(update_trial(db, *t));
   }
-  append_samples(db, t.id, c);
-  // Decimated from 240 to 100 Hz (the first frame of each 10 ms slot), 20 device frames lost.
-  Trial d = *find_trial(db, trial(sid, "P2"));
-  d.status = TrialStatus::recording;
-  d.nominal_rate_hz = 100.0;
-  ASSERT_TRUE(update_trial(db, d));
-  SampleChunk e;
-  std::int64_t last_slot = -1;
-  for (std::uint32_t counter = 0; counter < 480; ++counter) {
-    const std::int64_t slot = counter * 100 / 240;
-    if (slot == last_slot || (counter >= 100 && counter < 120)) continue;
-    last_slot = slot;
-    e.frame_counter.push_back(counter);
-    e.device_time.push_back(counter / 240.0);
-    e.host_time.push_back(counter / 240.0);
-    for (int s = 0; s < 64; ++s) e.quaternions.push_back(s % 4 == 0 ? 1.0 : 0.0);
-  }
-  append_samples(db, d.id, e);
+  EXPECT_EQ(orphaned_trials(db), (std::vector<Id>{a.id, b.id}));  // by id
 
-  EXPECT_EQ(mark_interrupted_trials(db), 2);
-  const Trial back = *find_trial(db, t.id);
-  EXPECT_EQ(back.status, TrialStatus::interrupted);
-  EXPECT_EQ(back.frame_count, 18);
-  EXPECT_EQ(back.dropped_frames, 2);
-  ASSERT_TRUE(back.measured_rate_hz.has_value());
-  EXPECT_NEAR(*back.measured_rate_hz, 17 / 0.19, 1e-9);
-  ASSERT_TRUE(back.clock_drift_ppm.has_value());
-  EXPECT_NEAR(*back.clock_drift_ppm, 100.0, 1e-3);
-  EXPECT_NEAR(*back.clock_offset_s, -5.0, 1e-9);
-  ASSERT_TRUE(back.station_counts.has_value());
-  EXPECT_EQ((*back.station_counts)[0], 18);
-  EXPECT_EQ((*back.station_counts)[2], 14);
-  const Trial decimated = *find_trial(db, d.id);
-  EXPECT_EQ(decimated.frame_count, static_cast<std::int64_t>(e.frames()));
-  EXPECT_GE(decimated.dropped_frames, 17);  // at least the counts beyond decimation's step
-  EXPECT_LE(decimated.dropped_frames, 20);
-  EXPECT_EQ(mark_interrupted_trials(db), 0);
+  a.status = TrialStatus::interrupted;
+  a.frame_count = 7;
+  a.ended_at = "2026-01-02T03:04:05Z";
+  EXPECT_TRUE(settle_orphaned_trial(db, a));
+  EXPECT_EQ(find_trial(db, a.id)->status, TrialStatus::interrupted);
+  EXPECT_EQ(find_trial(db, a.id)->frame_count, 7);
+  EXPECT_FALSE(settle_orphaned_trial(db, a));  // no longer recording: not stored again
+
+  Trial finished = b;  // its recorder finished before the settling
+  finished.status = TrialStatus::done;
+  finished.frame_count = 3;
+  ASSERT_TRUE(update_trial(db, finished));
+  b.status = TrialStatus::interrupted;
+  b.frame_count = 99;
+  EXPECT_FALSE(settle_orphaned_trial(db, b));
+  EXPECT_EQ(find_trial(db, b.id)->status, TrialStatus::done);
+  EXPECT_EQ(find_trial(db, b.id)->frame_count, 3);
+  EXPECT_TRUE(orphaned_trials(db).empty());
 }
 
-// Issue 13 item 10: a trial recorded on another host is interrupted once its heartbeat is stale.
-TEST_F(Study, ATrialOfAnotherHostIsInterruptedOnlyOnceItsHeartbeatIsStale) {
+// Issue 13 item 10: a trial recorded on another host is orphaned once its heartbeat is stale.
+TEST_F(Study, ATrialOfAnotherHostIsOrphanedOnlyOnceItsHeartbeatIsStale) {
   Trial t = *find_trial(db, trial(session(participant("P01"))));
   t.status = TrialStatus::recording;
   ASSERT_TRUE(update_trial(db, t));
@@ -284,11 +316,9 @@ TEST_F(Study, ATrialOfAnotherHostIsInterruptedOnlyOnceItsHeartbeatIsStale) {
     db.execute(sql);
   };
   owned_by("elsewhere 5c1d 4242 77", 60'000);  // a minute ago: still recording there
-  EXPECT_EQ(mark_interrupted_trials(db), 0);
-  EXPECT_EQ(find_trial(db, t.id)->status, TrialStatus::recording);
+  EXPECT_TRUE(orphaned_trials(db).empty());
   owned_by("elsewhere 5c1d 4242 77", 6 * 60'000);
-  EXPECT_EQ(mark_interrupted_trials(db), 1);
-  EXPECT_EQ(find_trial(db, t.id)->status, TrialStatus::interrupted);
+  EXPECT_EQ(orphaned_trials(db), std::vector<Id>{t.id});
 }
 
 TEST_F(Study, SamplesRoundTripExactlyAcrossChunks) {

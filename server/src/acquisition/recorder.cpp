@@ -1,3 +1,4 @@
+#include <handlab/analysis/clock.h>
 #include <handlab/server/acquisition/recorder.h>
 #include <handlab/storage/group_commit.h>
 
@@ -185,7 +186,7 @@ TrialResult TrialRecorder::record(const TrialPlan& plan,
   result.status = failed || abort_ ? storage::TrialStatus::interrupted
                   : plan.review    ? storage::TrialStatus::review
                                    : storage::TrialStatus::done;
-  const storage::ClockMeasure clock = storage::measure_clock(device, host);
+  const analysis::ClockMeasure clock = analysis::measure_clock(device, host);
   result.measured_rate_hz = clock.rate_hz.value_or(0.0);
   result.clock_drift_ppm = clock.drift_ppm.value_or(0.0);
   t.measured_rate_hz = clock.rate_hz;
