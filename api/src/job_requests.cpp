@@ -15,10 +15,6 @@ namespace {
 
 using nlohmann::json;
 
-bool ended(const std::string& status) {
-  return status == "succeeded" || status == "failed" || status == "cancelled";
-}
-
 // The pipeline a run names: a document, the id of a stored version or a stored name (newest).
 std::pair<Pipeline, std::optional<storage::Id>> requested_pipeline(storage::Database& db,
                                                                    const json& p) {
@@ -65,7 +61,7 @@ json job_json(storage::Database& db, const storage::Job& j, bool with_result) {
            {"type", j.type},
            {"params", json::parse(j.params)},
            {"inputs", json::parse(j.inputs)},
-           {"status", j.status},
+           {"status", name_of(j.status)},
            {"progress", j.progress},
            {"message", j.message},
            {"attempts", j.attempts},
@@ -110,8 +106,9 @@ storage::Job request_job(const Services& s, const std::string& type, const json&
 storage::Job cancel_job(const Services& s, storage::Id job) {
   const storage::Job j = find_existing_job(s.db, job);
   if (!storage::request_job_cancel(s.db, j.id))
-    throw Conflict("job " + std::to_string(j.id) + " has already " +
-                   (j.status == "succeeded" ? "succeeded" : "ended: " + j.status));
+    throw Conflict(
+        "job " + std::to_string(j.id) + " has already " +
+        (j.status == storage::JobStatus::succeeded ? "succeeded" : "ended: " + name_of(j.status)));
   storage::audit(s.db, s.actor, "cancel", "job", j.id);
   s.wake_workers();
   return find_existing_job(s.db, j.id);
@@ -127,10 +124,11 @@ void follow_job(const Services& s, storage::Id job,
     const std::uint64_t seen = s.jobs ? s.jobs->changes_heard() : 0;
     const auto j = storage::find_job(s.db, job);
     if (!j) return;
-    const json state{{"status", j->status}, {"progress", j->progress}, {"message", j->message}};
+    const json state{
+        {"status", name_of(j->status)}, {"progress", j->progress}, {"message", j->message}};
     if (state != last && !tell("progress", state)) return;
     last = state;
-    if (ended(j->status)) {
+    if (storage::ended(j->status)) {
       tell("end", state);
       return;
     }

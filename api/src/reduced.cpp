@@ -19,7 +19,8 @@ using nlohmann::json;
 ReducedSensorModel load_reduced_model(storage::Database& db, storage::Id job_id) {
   const auto job = storage::find_job(db, job_id);
   if (!job) throw NotFound("no job " + std::to_string(job_id));
-  if (job->type != "sensor-reduction" || job->status != "succeeded" || !job->result)
+  if (job->type != "sensor-reduction" || job->status != storage::JobStatus::succeeded ||
+      !job->result)
     throw Conflict("job " + std::to_string(job_id) + " is not a succeeded sensor-reduction job");
   const json r = json::parse(*job->result);
   ReducedSensorModel m;

@@ -60,10 +60,7 @@ void Router::add_job_routes() {
        [](Context& c) {
          json items = json::array();
          const auto jobs = storage::list_jobs(
-             c.db,
-             {c.query_one_of("status", {"queued", "running", "succeeded", "failed", "cancelled"}),
-              c.query("type")},
-             c.page());
+             c.db, {c.query_as("status", storage::kJobStatus), c.query("type")}, c.page());
          for (const auto& j : jobs) items.push_back(job_json(c.db, j, false));
          return json_response(
              {{"items", items},
@@ -72,10 +69,7 @@ void Router::add_job_routes() {
                                  : json(nullptr)}});
        }})
       .returns(200, "job_page")
-      .query("status",
-             nlohmann::json::parse(
-                 R"({"enum": ["queued", "running", "succeeded", "failed", "cancelled"]})"),
-             "only jobs in this state")
+      .query("status", enum_schema(storage::kJobStatus), "only jobs in this state")
       .query("type", nlohmann::json::parse(R"({"type": "string"})"), "only jobs of this type");
   add({"GET", "/api/v1/jobs/{id}", "one job with its result document", Role::viewer, "", "",
        [](Context& c) {

@@ -26,7 +26,13 @@ Job job_row(const Statement& s) {
   j.params = s.text(2);
   j.inputs = s.text(3);
   j.request_key = s.text(4);
-  j.status = s.text(5);
+  const std::string status = s.text(5);
+  const auto parsed = kJobStatus.parse(status);
+  if (!parsed)
+    throw StorageError("job " + std::to_string(j.id) + " has a status '" + status +
+                           "' that is none of its statuses",
+                       11, 11);  // SQLITE_CORRUPT
+  j.status = *parsed;
   j.progress = s.real(6);
   j.message = s.text(7);
   j.attempts = static_cast<int>(s.int64(8));
@@ -64,7 +70,7 @@ Id insert_job(Database& db, const Job& j) {
       .bind(2, j.params)
       .bind(3, j.inputs)
       .bind(4, j.request_key)
-      .bind(5, j.status)
+      .bind(5, name_of(j.status))
       .bind(6, j.progress)
       .bind(7, j.message)
       .bind(8, j.attempts)
@@ -88,7 +94,10 @@ std::vector<Job> list_jobs(Database& db, const JobFilter& f, Page page) {
   auto& s = db.statement(select(kJobColumns,
                                 "FROM jobs WHERE id > ?1 AND (status = ?3 OR ?3 IS NULL) AND "
                                 "(type = ?4 OR ?4 IS NULL) ORDER BY id LIMIT ?2"));
-  s.bind(1, page.after_id).bind(2, page.limit).bind(3, f.status).bind(4, f.type);
+  s.bind(1, page.after_id)
+      .bind(2, page.limit)
+      .bind(3, f.status ? std::optional(name_of(*f.status)) : std::nullopt)
+      .bind(4, f.type);
   return all<Job>(s, job_row);
 }
 
@@ -212,7 +221,7 @@ bool finish_job(Database& db, const Job& j) {
         "samples_sha256 = ?7, ended_at = ?8 WHERE id = ?1 AND status = 'running' "
         "AND worker = ?9 AND attempts = ?10")
       .bind(1, j.id)
-      .bind(2, j.status)
+      .bind(2, name_of(j.status))
       .bind(3, j.progress)
       .bind(4, j.message)
       .bind(5, j.error)

@@ -835,7 +835,7 @@ TEST_F(JobStudy, AQueuedJobsStoredResultAnswersAReportsAnalysis) {
   const auto queued = storage::find_job(db, id);
   ASSERT_TRUE(queued);
   EXPECT_EQ(queued->type, "pca");
-  EXPECT_EQ(queued->status, "queued");
+  EXPECT_EQ(queued->status, storage::JobStatus::queued);
   EXPECT_EQ(json::parse(queued->params), pca);
   EXPECT_EQ(json::parse(queued->inputs), inputs);
   EXPECT_EQ(queued->request_key, job_request_key("pca", pca, inputs));
@@ -856,7 +856,7 @@ TEST_F(JobStudy, AQueuedJobsStoredResultAnswersAReportsAnalysis) {
   const JobInput in = input();
   const std::string hash = job_provenance(in).at("samples_sha256");
   const JobOutput out = run_job("pca", json::parse(claimed->params), in);
-  claimed->status = "succeeded";
+  claimed->status = storage::JobStatus::succeeded;
   claimed->result = out.result.dump();
   claimed->samples_sha256 = hash;
   const std::string marked =

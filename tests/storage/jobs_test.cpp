@@ -35,14 +35,14 @@ TEST_F(Study, AJobIsNotClaimedBeforeItsPrerequisitesHaveEnded) {
   EXPECT_EQ(next->id, other);
   EXPECT_FALSE(claim_job(db).has_value());
   Job done = *find_job(db, ranking);
-  done.status = "failed";
+  done.status = JobStatus::failed;
   done.error = "no";
   finish_job(db, done);
   auto r = claim_job(db);
   ASSERT_TRUE(r);
   EXPECT_EQ(r->id, reduction);
   EXPECT_FALSE(claim_job(db).has_value());  // the report waits for the reduction too
-  r->status = "succeeded";
+  r->status = JobStatus::succeeded;
   r->result = "{}";
   r->samples_sha256 = "abc";
   finish_job(db, *r);
@@ -101,11 +101,11 @@ TEST_F(Study, AJobTakenOverByAnotherWorkerKeepsThatWorkersState) {
   db.execute("UPDATE jobs SET worker = 'elsewhere b00t 4242 77', attempts = 2 WHERE id = " +
              std::to_string(id));
   set_job_progress(db, mine, 0.5, "half");
-  mine.status = "succeeded";
+  mine.status = JobStatus::succeeded;
   mine.result = "{}";
   EXPECT_FALSE(finish_job(db, mine));
   const Job now = *find_job(db, id);
-  EXPECT_EQ(now.status, "running");
+  EXPECT_EQ(now.status, JobStatus::running);
   EXPECT_EQ(now.message, "");
   EXPECT_EQ(now.worker->host, "elsewhere");
   EXPECT_EQ(now.worker->pid, 4242);
@@ -115,13 +115,13 @@ TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
   const Job j = pca_job();
   const Id first = insert_job(db, j), second = insert_job(db, j), third = insert_job(db, j);
   EXPECT_TRUE(request_job_cancel(db, third));  // queued: cancelled at once
-  EXPECT_EQ(find_job(db, third)->status, "cancelled");
+  EXPECT_EQ(find_job(db, third)->status, JobStatus::cancelled);
   EXPECT_FALSE(request_job_cancel(db, third));
 
   auto a = claim_job(db);
   ASSERT_TRUE(a);
   EXPECT_EQ(a->id, first);
-  EXPECT_EQ(a->status, "running");
+  EXPECT_EQ(a->status, JobStatus::running);
   EXPECT_EQ(a->attempts, 1);
   auto b = claim_job(db);
   ASSERT_TRUE(b);
@@ -130,7 +130,7 @@ TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
 
   set_job_progress(db, *a, 0.5, "half");
   EXPECT_EQ(find_job(db, first)->message, "half");
-  a->status = "succeeded";
+  a->status = JobStatus::succeeded;
   a->result = R"({"job":"pca"})";
   a->samples_sha256 = "abc";
   EXPECT_TRUE(finish_job(db, *a));
@@ -141,7 +141,7 @@ TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
 
   // `second` runs in this process, alive: it stays running, its heartbeat renewed.
   EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
-  EXPECT_EQ(find_job(db, second)->status, "running");
+  EXPECT_EQ(find_job(db, second)->status, JobStatus::running);
   // Its worker, on another host (alive: on PostgreSQL a connection of it holds its presence
   // lock), stops beating: past the lease it is queued again, and it fails after max attempts.
   Database elsewhere = Database::open(url);
@@ -157,16 +157,16 @@ TEST_F(Study, JobsAreClaimedInOrderCancelledAndRequeuedAfterACrash) {
   EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
   beat_from_elsewhere(2 * kJobLeaseMs);
   EXPECT_EQ(requeue_abandoned_jobs(db, 2), 1);
-  EXPECT_EQ(find_job(db, second)->status, "queued");
+  EXPECT_EQ(find_job(db, second)->status, JobStatus::queued);
   EXPECT_EQ(claim_job(db)->attempts, 2);
   renew_job_leases(db);
   EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
   beat_from_elsewhere(2 * kJobLeaseMs);
   EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
   const auto failed = find_job(db, second);
-  EXPECT_EQ(failed->status, "failed");
+  EXPECT_EQ(failed->status, JobStatus::failed);
   EXPECT_NE(failed->error->find("2 times"), std::string::npos);
-  EXPECT_EQ(list_jobs(db, {"succeeded", std::nullopt}, {}).size(), 1u);
+  EXPECT_EQ(list_jobs(db, {JobStatus::succeeded, std::nullopt}, {}).size(), 1u);
 
   put_job_figure(db, first, "scree", "<svg/>", "{}");
   EXPECT_EQ(job_figure_names(db, first), std::vector<std::string>{"scree"});
@@ -196,7 +196,7 @@ TEST_F(Study, OnPostgresTheJobOfAWorkerWhoseConnectionsAreAllGoneIsQueuedAgainBe
   worker->lock_shared("worker " + name);
   beat(3 * kJobHeartbeatMs);  // late, within its lease, its process there
   EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
-  EXPECT_EQ(find_job(db, id)->status, "running");
+  EXPECT_EQ(find_job(db, id)->status, JobStatus::running);
   worker.reset();         // its process is killed: its connection ends
   beat(kJobHeartbeatMs);  // one beat late: a connection lost for a moment, perhaps
   EXPECT_EQ(requeue_abandoned_jobs(db, 2), 0);
@@ -205,7 +205,7 @@ TEST_F(Study, OnPostgresTheJobOfAWorkerWhoseConnectionsAreAllGoneIsQueuedAgainBe
   for (int i = 0; i < 300 && (requeued = requeue_abandoned_jobs(db, 2)) == 0; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   EXPECT_EQ(requeued, 1);
-  EXPECT_EQ(find_job(db, id)->status, "queued");
+  EXPECT_EQ(find_job(db, id)->status, JobStatus::queued);
 }
 
 // Issue 18: on PostgreSQL every server hears, as it commits, that a job's status, progress or
@@ -241,6 +241,24 @@ TEST_F(Study, AJobsChangesAreToldToEveryListenerAsTheyCommit) {
   EXPECT_EQ(heard(), std::vector<std::string>{std::to_string(id)});
   renew_job_leases(db);
   EXPECT_TRUE(heard().empty()) << "a heartbeat alone";
+}
+
+}  // namespace
+}  // namespace handlab::storage
+
+namespace handlab::storage {
+namespace {
+
+TEST(JobStatuses, EachIsStoredByItsOwnNameAndTheLastThreeHaveEnded) {
+  const char* names[] = {"queued", "running", "succeeded", "failed", "cancelled"};
+  for (std::size_t i = 0; i < std::size(names); ++i) {
+    const auto status = kJobStatus.parse(names[i]);
+    ASSERT_TRUE(status) << names[i];
+    EXPECT_EQ(name_of(*status), names[i]);
+    EXPECT_EQ(ended(*status), i >= 2) << names[i];
+  }
+  EXPECT_FALSE(kJobStatus.parse("done"));
+  EXPECT_FALSE(kJobStatus.parse("Queued"));
 }
 
 }  // namespace

@@ -158,7 +158,7 @@ nlohmann::json pipeline_run_json(storage::Database& db, const storage::PipelineR
   nlohmann::json jobs = nlohmann::json::parse(run.jobs);
   for (auto& j : jobs) {
     const auto job = storage::find_job(db, j.at("job_id").get<storage::Id>());
-    j["status"] = job ? job->status : "deleted";
+    j["status"] = job ? name_of(job->status) : "deleted";
   }
   return {{"id", run.id},
           {"pipeline_id", or_null(run.pipeline_id)},

@@ -189,23 +189,23 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
       provenance["ended_at"] = storage::now_utc();
       result["provenance"].update(provenance);
     }
-    job.status = "succeeded";
+    job.status = storage::JobStatus::succeeded;
     job.progress = 1.0;
     job.message = "done";
     job.result = result.dump();
     job.samples_sha256 = hash;
   } catch (const api::JobCancelled&) {
     if (stop_) {
-      job.status = "queued";  // the server is stopping: another start will run it
+      job.status = storage::JobStatus::queued;  // the server is stopping: another start will run it
       job.message = "queued again: the server stopped";
     } else {
-      job.status = timed_out ? "failed" : "cancelled";
+      job.status = timed_out ? storage::JobStatus::failed : storage::JobStatus::cancelled;
       job.error = timed_out
                       ? "the time limit of " + std::to_string(*job.time_limit_s) + " s was exceeded"
                       : "cancelled on request";
     }
   } catch (const std::exception& e) {
-    job.status = "failed";
+    job.status = storage::JobStatus::failed;
     job.error = e.what();
   }
   // The end with the files, in one transaction, and only while the job is still this claim's:
@@ -235,7 +235,7 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
         store(true);
       }
     } catch (const storage::StorageError& e) {
-      job.status = "failed";
+      job.status = storage::JobStatus::failed;
       job.result.reset();
       job.error = std::string("cannot store its results: ") + e.what();
       store(false);
@@ -247,7 +247,8 @@ void JobRunner::run(storage::Database& db, storage::Job job) {
   api::log_info(
       "job " + std::to_string(job.id) + " (" + job.type + ", attempt " +
       std::to_string(job.attempts) + "): " +
-      (ours ? job.status : "no longer this worker's (run again, or failed): nothing stored") +
+      (ours ? name_of(job.status)
+            : "no longer this worker's (run again, or failed): nothing stored") +
       " after " +
       std::to_string(std::lround(std::chrono::duration<double>(Clock::now() - started).count())) +
       " s");

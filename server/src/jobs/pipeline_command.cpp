@@ -121,7 +121,7 @@ int pipeline_command(std::span<char* const> argv, std::ostream& out, std::ostrea
         j.params = step.params.dump();
         j.inputs = inputs.dump();
         j.request_key = key;
-        j.status = "succeeded";
+        j.status = storage::JobStatus::succeeded;
         j.progress = 1.0;
         j.message = "done";
         j.attempts = 1;

@@ -12,13 +12,20 @@
 namespace handlab::storage {
 
 // ---- analysis jobs ----
+// Where a job is: queued, running, succeeded, failed, cancelled (the last three: ended).
+enum class JobStatus { queued, running, succeeded, failed, cancelled };
+inline constexpr Names<JobStatus, 5> kJobStatus{
+    {"queued", "running", "succeeded", "failed", "cancelled"}};
+inline std::string name_of(JobStatus s) { return kJobStatus(s); }
+inline bool ended(JobStatus s) { return s != JobStatus::queued && s != JobStatus::running; }
+
 struct Job {
   Id id = 0;
   std::string type;
   std::string params;  // JSON
   std::string inputs;  // JSON
   std::string request_key;
-  std::string status = "queued";  // queued | running | succeeded | failed | cancelled
+  JobStatus status = JobStatus::queued;
   double progress = 0.0;
   std::string message;
   int attempts = 0;
@@ -35,7 +42,7 @@ struct Job {
   std::optional<Worker> worker;
 };
 struct JobFilter {
-  std::optional<std::string> status;
+  std::optional<JobStatus> status;
   std::optional<std::string> type;
 };
 // Stored as given (a new job is "queued"; one run elsewhere may be stored "succeeded" with its
