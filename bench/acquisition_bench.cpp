@@ -148,7 +148,7 @@ Outcome run(int n, double seconds, const std::filesystem::path& dir, bool usb,
     trackers.push_back(std::move(t));
   }
   for (auto& t : trackers)
-    while (t->feed->state() != "connected")
+    while (t->feed->state() != api::TrackerState::connected)
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
 
   const std::vector<pthread_t> device_side = device_threads(trackers);

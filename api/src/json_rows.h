@@ -22,15 +22,19 @@ nlohmann::json to_json(const storage::AuditEntry& a);
 nlohmann::json to_json(const storage::Token& t);  // never its hash
 nlohmann::json to_json(const storage::PipelineRow& p);
 
-// {"items": [...], "next_after": the id to pass as ?after= for the next page, or null when this
-// page was the last (not full)}.
-template <class Row>
-nlohmann::json page_json(const std::vector<Row>& rows, const storage::Page& page) {
+// {"items": each row as `shape` gives it, "next_after": the id to pass as ?after= for the next
+// page, or null when this page was the last (not full)}.
+template <class Row, class Shape>
+nlohmann::json page_json(const std::vector<Row>& rows, const storage::Page& page, Shape shape) {
   nlohmann::json items = nlohmann::json::array();
-  for (const auto& r : rows) items.push_back(to_json(r));
+  for (const auto& r : rows) items.push_back(shape(r));
   nlohmann::json next = nullptr;
   if (static_cast<int>(rows.size()) == page.limit && !rows.empty()) next = rows.back().id;
   return {{"items", items}, {"next_after", next}};
+}
+template <class Row>
+nlohmann::json page_json(const std::vector<Row>& rows, const storage::Page& page) {
+  return page_json(rows, page, [](const Row& r) { return to_json(r); });
 }
 
 }  // namespace handlab::api

@@ -155,12 +155,14 @@ TrialRequest trial_request(const SessionSetup& s, const std::string& movement, i
 
 // While the session runs its plan, the run records: a trial asked for by hand would race it.
 void require_no_run(Acquisition& acq, storage::Id session) {
-  const std::string run = acq.run_state(session).at("state");
-  if (run == "running" || run == "paused" || run == "review")
-    throw Conflict("session " + std::to_string(session) + " is running its plan (" + run +
-                   (run == "paused" ? "): abort the run first"
-                                    : "): abort the run first, or give your verdict on its trial "
-                                      "(a rejected one is recorded again by the run)"));
+  const std::string name = acq.run_state(session).at("state");
+  const RunState run = kRunState.parse(name).value_or(RunState::none);
+  if (run == RunState::running || run == RunState::paused || run == RunState::review)
+    throw Conflict("session " + std::to_string(session) + " is running its plan (" + name +
+                   (run == RunState::paused
+                        ? "): abort the run first"
+                        : "): abort the run first, or give your verdict on its trial "
+                          "(a rejected one is recorded again by the run)"));
 }
 
 // Starts recording a trial of the session: needs both boresight stages and no run going.

@@ -58,15 +58,10 @@ void Router::add_job_routes() {
       .returns(202, "job");
   add({"GET", "/api/v1/jobs", "list jobs (?status, ?type)", Role::viewer, "", "",
        [](Context& c) {
-         json items = json::array();
          const auto jobs = storage::list_jobs(
              c.db, {c.query_as("status", storage::kJobStatus), c.query("type")}, c.page());
-         for (const auto& j : jobs) items.push_back(job_json(c.db, j, false));
-         return json_response(
-             {{"items", items},
-              {"next_after", jobs.size() == static_cast<std::size_t>(c.page().limit)
-                                 ? json(jobs.back().id)
-                                 : json(nullptr)}});
+         return json_response(page_json(
+             jobs, c.page(), [&c](const storage::Job& j) { return job_json(c.db, j, false); }));
        }})
       .returns(200, "job_page")
       .query("status", enum_schema(storage::kJobStatus), "only jobs in this state")
@@ -205,13 +200,9 @@ void Router::add_pipeline_routes() {
        "list pipeline runs, by hand and on session completion (?pipeline=ID)", Role::viewer, "", "",
        [](Context& c) {
          const auto runs = storage::list_pipeline_runs(c.db, c.query_id("pipeline"), c.page());
-         json items = json::array();
-         for (const auto& r : runs) items.push_back(pipeline_run_json(c.db, r));
-         return json_response(
-             {{"items", items},
-              {"next_after", runs.size() == static_cast<std::size_t>(c.page().limit)
-                                 ? json(runs.back().id)
-                                 : json(nullptr)}});
+         return json_response(page_json(runs, c.page(), [&c](const storage::PipelineRun& r) {
+           return pipeline_run_json(c.db, r);
+         }));
        }})
       .returns(200, "pipeline_run_page")
       .query("pipeline", nlohmann::json::parse(R"({"type": "integer", "minimum": 1})"),

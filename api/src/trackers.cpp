@@ -33,7 +33,7 @@ json tracker_json(const TrackerInfo& t) {
     held_elsewhere.push_back({{"key", h.key}, {"holder", h.holder}, {"since", h.since}});
   return {{"name", t.name},
           {"config", t.config},
-          {"state", t.state},
+          {"state", name_of(t.state)},
           {"error", t.error},
           {"session_id", t.session == 0 ? json() : json(t.session)},
           {"held_elsewhere", held_elsewhere},

@@ -42,7 +42,7 @@ class FakeAcquisition : public api::Acquisition {
     api::TrackerInfo t;
     t.name = name;
     t.config = it->second;
-    t.state = connected.count(name) ? "connected" : "idle";
+    t.state = connected.count(name) ? api::TrackerState::connected : api::TrackerState::idle;
     t.session = connected.count(name) ? connected.at(name) : 0;
     return t;
   }

@@ -141,7 +141,7 @@ TEST(Feed, AFailedSourceEndsItsQueuesAndReconnectsWithBackoff) {
       },
       o);
   // Attempts 1-4 fail (queues attached meanwhile would fail with them); the 5th connects.
-  for (int i = 0; i < 300 && feed.state() != "connected"; ++i)
+  for (int i = 0; i < 300 && feed.state() != api::TrackerState::connected; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   auto q = feed.attach();
   // That source delivers 30 frames, then fails: the queue gives what it got, then the error.
@@ -159,11 +159,11 @@ TEST(Feed, AFailedSourceEndsItsQueuesAndReconnectsWithBackoff) {
   EXPECT_GT(got, 0u);
   EXPECT_LE(got, 30u);
   // It comes back by itself.
-  for (int i = 0; i < 200 && feed.state() != "connected"; ++i)
+  for (int i = 0; i < 200 && feed.state() != api::TrackerState::connected; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   q = feed.attach();
   EXPECT_FALSE(take(*q, 5).empty());
-  EXPECT_EQ(feed.state(), "connected");
+  EXPECT_EQ(feed.state(), api::TrackerState::connected);
   EXPECT_NE(feed.error().find("cable pulled"), std::string::npos);
   EXPECT_EQ(feed.status().resync_events, 4u);  // both connections' counters
   std::lock_guard lock(m);
@@ -199,22 +199,22 @@ TEST(Feed, AGoneDeviceIsDisconnectedUntilItIsBack) {
   auto q = feed.attach();
   plugged = false;  // the first source dies after 20 frames, with the cable out
   EXPECT_THROW(take(*q, 1000), std::runtime_error);
-  for (int i = 0; i < 300 && feed.state() != "disconnected"; ++i)
+  for (int i = 0; i < 300 && feed.state() != api::TrackerState::disconnected; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   const int before = attempts;
-  std::vector<std::string> seen;
+  std::vector<api::TrackerState> seen;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
   while (attempts < before + 5 && std::chrono::steady_clock::now() < deadline) {
     seen.push_back(feed.state());  // also while an attempt looks for the device
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
   EXPECT_GE(attempts, before + 5) << "it keeps trying";
-  for (const auto& state : seen) EXPECT_EQ(state, "disconnected");
+  for (const auto state : seen) EXPECT_EQ(state, api::TrackerState::disconnected);
   EXPECT_NE(feed.error().find("no Polhemus Liberty"), std::string::npos) << feed.error();
   plugged = true;
-  for (int i = 0; i < 300 && feed.state() != "connected"; ++i)
+  for (int i = 0; i < 300 && feed.state() != api::TrackerState::connected; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  EXPECT_EQ(feed.state(), "connected");
+  EXPECT_EQ(feed.state(), api::TrackerState::connected);
   EXPECT_FALSE(take(*feed.attach(), 5).empty());
 }
 
@@ -238,12 +238,13 @@ TEST(Feed, AnUnusedFeedLetsItsDeviceGoAndStopsReconnecting) {
         return source;
       },
       o);
-  const auto wait_for = [&](const std::string& state) {
+  const auto wait_for = [&](api::TrackerState state) {
     for (int i = 0; i < 300 && feed.state() != state; ++i)
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     return feed.state();
   };
-  ASSERT_EQ(wait_for("idle"), "idle");  // reconnected for 200 ms, then gave up
+  ASSERT_EQ(wait_for(api::TrackerState::idle),
+            api::TrackerState::idle);  // reconnected for 200 ms, then gave up
   const int tried = attempts;
   EXPECT_GT(tried, 2);
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
@@ -253,11 +254,11 @@ TEST(Feed, AnUnusedFeedLetsItsDeviceGoAndStopsReconnecting) {
   feed.keep_while([&] { return watched.load(); });
   watched = true;
   feed.resume();
-  ASSERT_EQ(wait_for("connected"), "connected");
+  ASSERT_EQ(wait_for(api::TrackerState::connected), api::TrackerState::connected);
   std::this_thread::sleep_for(std::chrono::milliseconds(400));  // a live consumer keeps it
-  EXPECT_EQ(feed.state(), "connected");
+  EXPECT_EQ(feed.state(), api::TrackerState::connected);
   watched = false;
-  ASSERT_EQ(wait_for("idle"), "idle");
+  ASSERT_EQ(wait_for(api::TrackerState::idle), api::TrackerState::idle);
   {
     std::lock_guard lock(m);
     EXPECT_TRUE(opened.expired());  // the device is closed
@@ -265,7 +266,7 @@ TEST(Feed, AnUnusedFeedLetsItsDeviceGoAndStopsReconnecting) {
   auto q = feed.attach();  // a queue wakes it
   EXPECT_EQ(take(*q, 5).size(), 5u);
   std::this_thread::sleep_for(std::chrono::milliseconds(400));  // and keeps it
-  EXPECT_EQ(feed.state(), "connected");
+  EXPECT_EQ(feed.state(), api::TrackerState::connected);
 }
 
 TEST(LiveHub, ALaggingSubscriberLosesItsOldestEventsAndIsTold) {

@@ -136,13 +136,13 @@ void Feed::listen(std::function<void(const api::TrackerFrame&)> listener) {
   listener_ = std::move(listener);
 }
 
-void Feed::watch(std::function<void(const std::string&, const std::string&)> watcher) {
+void Feed::watch(std::function<void(api::TrackerState, const std::string&)> watcher) {
   std::lock_guard lock(mutex_);
   watcher_ = std::move(watcher);
 }
 
-void Feed::set_state(const std::string& state, const std::string& error) {
-  std::function<void(const std::string&, const std::string&)> watcher;
+void Feed::set_state(api::TrackerState state, const std::string& error) {
+  std::function<void(api::TrackerState, const std::string&)> watcher;
   {
     std::lock_guard lock(mutex_);
     state_ = state;
@@ -179,7 +179,7 @@ bool Feed::unused() {
   return options_.idle.count() > 0 && now - last_used_ > options_.idle;
 }
 
-std::string Feed::state() const {
+api::TrackerState Feed::state() const {
   std::lock_guard lock(mutex_);
   return state_;
 }
@@ -232,7 +232,7 @@ void Feed::run() {
   last_used_ = std::chrono::steady_clock::now();
   for (;;) {
     if (unused()) {  // nobody wants its frames: the device is let go until someone does
-      set_state("idle", "");
+      set_state(api::TrackerState::idle, "");
       {
         std::unique_lock lock(mutex_);
         wake_.wait(lock, [&] { return stop_ || resume_ || !pending_.empty(); });
@@ -240,7 +240,7 @@ void Feed::run() {
       }
       last_used_ = std::chrono::steady_clock::now();
       backoff = options_.min_backoff;
-      set_state("connecting", "");
+      set_state(api::TrackerState::connecting, "");
     }
     std::shared_ptr<api::TrackerSource> source;
     std::string failure;
@@ -252,7 +252,7 @@ void Feed::run() {
       gone = true;
     } catch (const api::SourceRefused& e) {  // trying again would not help
       fail_queues(options_.description + ": " + e.what());
-      set_state("refused", e.what());
+      set_state(api::TrackerState::refused, e.what());
       std::unique_lock lock(mutex_);
       wake_.wait(lock, [&] { return stop_; });
       return;
@@ -270,7 +270,7 @@ void Feed::run() {
         dropped_since_kept_ = 0;
       }
       if (cue) source->cue(*cue);
-      set_state("connected", "");
+      set_state(api::TrackerState::connected, "");
       backoff = options_.min_backoff;
       bool idle = false;
       try {
@@ -303,14 +303,16 @@ void Feed::run() {
       counters_->status.connected = false;
     }
     // Before the queues end: their owners see the state so.
-    set_state(gone ? "disconnected" : "reconnecting", failure);
+    set_state(gone ? api::TrackerState::disconnected : api::TrackerState::reconnecting, failure);
     fail_queues(options_.description + ": " + failure);
     {
       std::unique_lock lock(mutex_);
       if (wake_.wait_for(lock, backoff, [&] { return stop_; })) return;
     }
     backoff = std::min(backoff * 2, options_.max_backoff);
-    if (!gone) set_state("connecting", "");  // a device not there stays 'disconnected' till back
+    if (!gone)
+      set_state(api::TrackerState::connecting,
+                "");  // a device not there stays 'disconnected' till back
   }
 }
 

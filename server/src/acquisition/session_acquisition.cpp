@@ -230,8 +230,9 @@ SessionAcquisition::Slot& SessionAcquisition::slot_for(const std::string& name, 
     std::shared_ptr<Live> l = live(session);
     slot->feed->listen([l](const api::TrackerFrame& f) { l->frame(f); });
     slot->feed->keep_while([l] { return l->hub.subscribers() > 0; });
-    slot->feed->watch([l, name](const std::string& state, const std::string& error) {
-      l->hub.publish("tracker", json{{"name", name}, {"state", state}, {"error", error}}.dump());
+    slot->feed->watch([l, name](api::TrackerState state, const std::string& error) {
+      l->hub.publish("tracker",
+                     json{{"name", name}, {"state", api::name_of(state)}, {"error", error}}.dump());
     });
   }
   // Simulated trackers of other sessions that are idle are closed: one per session in use.
@@ -253,17 +254,17 @@ SessionAcquisition::Slot& SessionAcquisition::connected_slot(const std::string& 
   const auto until = std::chrono::steady_clock::now() + options_.connect_wait;
   for (;;) {
     Slot& slot = slot_for(name, session, rate_hz);
-    const std::string state = slot.feed->state();
-    if (state == "connected") return slot;
-    if (state == "idle") slot.feed->resume();  // wanted again: it connects
-    if (state == "refused")                    // until the tracker is configured anew
+    using enum api::TrackerState;
+    const api::TrackerState state = slot.feed->state();
+    if (state == connected) return slot;
+    if (state == idle) slot.feed->resume();  // wanted again: it connects
+    if (state == refused)                    // until the tracker is configured anew
       throw api::Conflict("tracker '" + name +
                           "' refused its configuration: " + slot.feed->error());
     // A failed attempt is reported at once; a first connection is waited for.
-    if (state == "reconnecting" || state == "disconnected" ||
-        std::chrono::steady_clock::now() >= until)
-      throw api::Unavailable("tracker '" + name + "' is not connected (" + state + ")" +
-                             (slot.feed->error().empty() ? "" : ": " + slot.feed->error()));
+    if (state == reconnecting || state == disconnected || std::chrono::steady_clock::now() >= until)
+      throw api::Unavailable("tracker '" + name + "' is not connected (" + api::name_of(state) +
+                             ")" + (slot.feed->error().empty() ? "" : ": " + slot.feed->error()));
     lock.unlock();
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
     lock.lock();
@@ -284,7 +285,9 @@ api::TrackerInfo SessionAcquisition::info(const std::string& name, const std::st
   i.name = name;
   i.config = json::parse(config);
   i.held_elsewhere = held_elsewhere_of(name);
-  i.state = i.held_elsewhere.empty() ? "idle" : "held_elsewhere";  // unless this server has it
+  i.state = i.held_elsewhere.empty()
+                ? api::TrackerState::idle
+                : api::TrackerState::held_elsewhere;  // unless this server has it
   for (const auto& [key, slot] : slots_) {
     if (slot->name != name) continue;
     if (i.session != 0 && !recording(slot->session)) continue;  // prefer the one recording
@@ -620,7 +623,8 @@ json SessionAcquisition::control_run(storage::Id session, const std::string& act
 json SessionAcquisition::run_state(storage::Id session) {
   std::lock_guard lock(runners_mutex_);
   const auto it = runners_.find(session);
-  return it == runners_.end() ? json{{"state", "none"}} : it->second->state();
+  return it == runners_.end() ? json{{"state", api::name_of(api::RunState::none)}}
+                              : it->second->state();
 }
 
 }  // namespace handlab::server::acquisition

@@ -32,9 +32,9 @@ void SessionRunner::resume() {
     std::lock_guard lock(mutex_);
     pause_ = false;
     changed_.notify_all();
-    if (state_ != "paused") return;
+    if (state_ != api::RunState::paused) return;
   }
-  announce("running");
+  announce(api::RunState::running);
 }
 
 void SessionRunner::abort() {
@@ -51,7 +51,8 @@ void SessionRunner::verdict_given() {
 
 bool SessionRunner::finished() const {
   std::lock_guard lock(mutex_);
-  return state_ == "finished" || state_ == "aborted" || state_ == "failed";
+  return state_ == api::RunState::finished || state_ == api::RunState::aborted ||
+         state_ == api::RunState::failed;
 }
 
 json SessionRunner::state() const {
@@ -59,17 +60,20 @@ json SessionRunner::state() const {
   json next = nullptr;
   if (index_ < plan_.size())
     next = {{"movement", plan_[index_].movement}, {"repetition", plan_[index_].repetition}};
-  return {{"state", state_}, {"error", error_},
-          {"index", index_}, {"total", plan_.size()},
-          {"next", next},    {"last_trial_id", last_trial_ == 0 ? json() : json(last_trial_)}};
+  return {{"state", api::name_of(state_)},
+          {"error", error_},
+          {"index", index_},
+          {"total", plan_.size()},
+          {"next", next},
+          {"last_trial_id", last_trial_ == 0 ? json() : json(last_trial_)}};
 }
 
-void SessionRunner::announce(const std::string& state) {
+void SessionRunner::announce(api::RunState state) {
   json e;
   {
     std::lock_guard lock(mutex_);
     state_ = state;
-    e = {{"state", state_}, {"index", index_}, {"total", plan_.size()}};
+    e = {{"state", api::name_of(state_)}, {"index", index_}, {"total", plan_.size()}};
     if (!error_.empty()) e["error"] = error_;
   }
   acquisition_.notify(plan_.empty() ? 0 : plan_[0].session, "run", e);
@@ -89,7 +93,7 @@ void SessionRunner::run() {
       error_ = e.what();
     }
     try {
-      announce("failed");
+      announce(api::RunState::failed);
     } catch (const std::exception&) {
       // state() still says so
     }
@@ -107,7 +111,7 @@ void SessionRunner::run_plan() {
       pause = pause_ && !abort_;
     }
     if (pause) {
-      announce("paused");
+      announce(api::RunState::paused);
       std::unique_lock lock(mutex_);
       changed_.wait(lock, [&] { return !pause_ || abort_; });
     }
@@ -137,7 +141,7 @@ void SessionRunner::run_plan() {
         std::lock_guard lock(mutex_);
         error_ = e.what();
       }
-      return announce("failed");
+      return announce(api::RunState::failed);
     }
     {
       std::lock_guard lock(mutex_);
@@ -159,7 +163,7 @@ void SessionRunner::run_plan() {
     auto t = storage::find_trial(db, trial);
     const bool reviewed = t && t->status == storage::TrialStatus::review;
     if (reviewed) {  // the experimenter's verdict: accept or reject
-      announce("review");
+      announce(api::RunState::review);
       while (t && t->status == storage::TrialStatus::review) {
         std::unique_lock lock(mutex_);
         changed_.wait_for(lock, std::chrono::milliseconds(200), [&] { return abort_ || verdict_; });
@@ -172,7 +176,7 @@ void SessionRunner::run_plan() {
         std::lock_guard lock(mutex_);
         if (abort_) break;
       }
-      announce("running");
+      announce(api::RunState::running);
     }
     std::lock_guard lock(mutex_);
     if (t && t->status == storage::TrialStatus::done)
@@ -185,7 +189,7 @@ void SessionRunner::run_plan() {
   std::unique_lock lock(mutex_);
   const bool aborted = abort_ && index_ < plan_.size();
   lock.unlock();
-  announce(aborted ? "aborted" : "finished");
+  announce(aborted ? api::RunState::aborted : api::RunState::finished);
 }
 
 }  // namespace handlab::server::acquisition

@@ -3,6 +3,7 @@
 // threads), so api tests can run without devices.
 #include <handlab/analysis/simulator.h>
 #include <handlab/api/tracker.h>
+#include <handlab/storage/names.h>
 #include <handlab/storage/study.h>
 #include <handlab/storage/trackers.h>
 
@@ -23,6 +24,31 @@ inline std::int64_t unix_time_ms() {
              std::chrono::system_clock::now().time_since_epoch())
       .count();
 }
+
+// Where a tracker's connection is: idle (not wanted now), connecting, connected, reconnecting
+// (lost, trying again), disconnected (the device is not there; tried again as it comes back),
+// refused (its configuration cannot work until changed), held_elsewhere (another server on the
+// database holds it).
+enum class TrackerState {
+  idle,
+  connecting,
+  connected,
+  reconnecting,
+  disconnected,
+  refused,
+  held_elsewhere
+};
+inline constexpr storage::Names<TrackerState, 7> kTrackerState{{"idle", "connecting", "connected",
+                                                                "reconnecting", "disconnected",
+                                                                "refused", "held_elsewhere"}};
+inline std::string name_of(TrackerState s) { return kTrackerState(s); }
+
+// Where a session's plan run is: none (never started here), running, review (its trial waits for
+// a verdict), paused, then finished, aborted or failed.
+enum class RunState { none, running, review, paused, finished, aborted, failed };
+inline constexpr storage::Names<RunState, 7> kRunState{
+    {"none", "running", "review", "paused", "finished", "aborted", "failed"}};
+inline std::string name_of(RunState s) { return kRunState(s); }
 
 struct RecorderState {
   bool recording = false;
@@ -57,8 +83,8 @@ struct TrialRequest {
 // A configured tracker and what it is doing now.
 struct TrackerInfo {
   std::string name;
-  nlohmann::json config;    // schemas/tracker.schema.json
-  std::string state;        // idle | connecting | connected | reconnecting | disconnected | refused
+  nlohmann::json config;  // schemas/tracker.schema.json
+  TrackerState state = TrackerState::idle;
   std::string error;        // the last connection error, if any
   storage::Id session = 0;  // the session it is attached to; 0 for none
   TrackerStatus status;     // counters since the tracker was connected

@@ -6,6 +6,7 @@
 // with that error and the feed reconnects with exponential back-off. A feed nobody uses for a
 // while lets its device go and stops reconnecting until it is wanted again. A source that
 // refuses its configuration (api::SourceRefused) is not tried again.
+#include <handlab/api/acquisition.h>
 #include <handlab/api/tracker.h>
 
 #include <chrono>
@@ -86,7 +87,7 @@ class Feed {
   // Called on the feed's thread with every delivered frame; must return quickly.
   void listen(std::function<void(const api::TrackerFrame&)> listener);
   // Called on the feed's thread when the state changes (with the error, if any).
-  void watch(std::function<void(const std::string& state, const std::string& error)> watcher);
+  void watch(std::function<void(api::TrackerState state, const std::string& error)> watcher);
   // Called on the feed's thread: the feed is in use while it says so (e.g. a live stream has
   // subscribers), besides its queues. Must be quick and thread-safe.
   void keep_while(std::function<bool()> used);
@@ -94,7 +95,7 @@ class Feed {
 
   // connecting | connected | reconnecting | disconnected (SourceGone: the device is not there,
   // tried again with back-off) | idle | refused (SourceRefused: until stopped)
-  std::string state() const;
+  api::TrackerState state() const;
   std::string error() const;  // the last failure
   api::TrackerStatus status() const;
   // What is done to the source's frames, for the trial's record.
@@ -110,7 +111,7 @@ class Feed {
   void take_pending(api::TrackerSource& source);
   void deliver(api::TrackerFrame& f);
   void fail_queues(const std::string& why);
-  void set_state(const std::string& state, const std::string& error);
+  void set_state(api::TrackerState state, const std::string& error);
 
   SourceFactory factory_;
   FeedOptions options_;
@@ -118,10 +119,11 @@ class Feed {
   mutable std::mutex mutex_;  // guards everything below but the thread
   std::condition_variable wake_;
   bool stop_ = false;
-  std::string state_ = "connecting", error_;
+  api::TrackerState state_ = api::TrackerState::connecting;
+  std::string error_;
   std::vector<std::shared_ptr<FeedQueue>> queues_;
   std::function<void(const api::TrackerFrame&)> listener_;
-  std::function<void(const std::string&, const std::string&)> watcher_;
+  std::function<void(api::TrackerState, const std::string&)> watcher_;
   std::function<bool()> used_;
   bool resume_ = false;
   std::optional<api::Cue> cue_;  // the last one, given again after a reconnect

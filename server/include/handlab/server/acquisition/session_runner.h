@@ -34,7 +34,7 @@ class SessionRunner {
   void run();  // the thread: run_plan(), whatever it throws ends the run "failed"
   void run_plan();
   bool wait_unless_stopped(std::chrono::duration<double> d);  // false: aborted
-  void announce(const std::string& state);  // sets it and tells the live stream; mutex_ free
+  void announce(api::RunState state);  // sets it and tells the live stream; mutex_ free
 
   api::Acquisition& acquisition_;
   std::string db_path_;
@@ -42,7 +42,7 @@ class SessionRunner {
   double rest_s_;
   mutable std::mutex mutex_;
   std::condition_variable changed_;
-  std::string state_ = "running";  // running | review | paused | finished | aborted | failed
+  api::RunState state_ = api::RunState::running;
   std::string error_;
   bool pause_ = false, abort_ = false, verdict_ = false;
   std::size_t index_ = 0;  // the plan's next trial
