@@ -30,6 +30,7 @@ handlab_test(api_tests
           api/reduced_test.cpp api/schema_test.cpp api/login_test.cpp api/xdf_test.cpp
           api/learning_test.cpp api/log_test.cpp api/recording_test.cpp
           api/boresight_test.cpp api/study_records_test.cpp api/jobs_test.cpp
+          api/jobs_learning_test.cpp
           api/trial_statistics_test.cpp api/network_json_test.cpp api/tracker_kind_test.cpp
           api/live_test.cpp
   LIBS handlab_api handlab_test_database SQLite::SQLite3)

@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "existing.h"
+
 namespace handlab::api {
 namespace {
 
@@ -27,12 +29,6 @@ json boresight_json(const std::optional<storage::Boresight>& b) {
           {"window_s", b->window_s},
           {"captured_at", b->captured_at},
           {"quaternions", q}};
-}
-
-storage::Session existing(storage::Database& db, storage::Id session) {
-  const auto s = storage::find_session(db, session);
-  if (!s) throw NotFound("no session " + std::to_string(session));
-  return *s;
 }
 
 std::array<double, 64> stored(const analysis::Boresight& b) {
@@ -58,14 +54,14 @@ json store(const Services& s, const storage::Boresight& b, const json& extra = j
 }  // namespace
 
 json session_boresights(const Services& s, storage::Id session) {
-  existing(s.db, session);
+  existing_session(s.db, session);
   const auto b1 = storage::latest_boresight(s.db, session, 1);
   const auto b2 = storage::latest_boresight(s.db, session, 2);
   return {{"stage1", boresight_json(b1)}, {"stage2", boresight_json(b2)}, {"ready", b1 && b2}};
 }
 
 json post_boresight(const Services& s, storage::Id session, const PostedBoresight& posted) {
-  existing(s.db, session);
+  existing_session(s.db, session);
   storage::Boresight b;
   b.session_id = session;
   b.stage = posted.stage;
@@ -88,17 +84,52 @@ json post_boresight(const Services& s, storage::Id session, const PostedBoresigh
   return store(s, b);
 }
 
+PostedBoresight posted_boresight(const nlohmann::json& body) {
+  PostedBoresight b;
+  b.stage = body.at("stage").get<int>();
+  b.window_s = body.value("window_s", 1.0);
+  b.max_motion_deg = body.value("max_motion_deg", 2.0);
+  const auto unit = [&](const nlohmann::json& v, int station, const std::string& pointer) {
+    if (!analysis::in_boresight_stage(b.stage, station)) return analysis::identity();
+    const auto q = analysis::checked_unit(analysis::Quat(v[0], v[1], v[2], v[3]));
+    if (!q) throw InputError("request body", 0, pointer, "not a unit quaternion");
+    return *q;
+  };
+  if (body.contains("quaternions")) {
+    b.averaged.emplace();
+    for (int s = 0; s < kStations; ++s)
+      (*b.averaged)[static_cast<std::size_t>(s)] =
+          unit(body.at("quaternions").at(static_cast<std::size_t>(s)), s + 1,
+               "/quaternions/" + std::to_string(s));
+    return b;
+  }
+  const auto& samples = body.at("samples");
+  b.window.resize(static_cast<Eigen::Index>(samples.size()) * kStations, 4);
+  for (std::size_t f = 0; f < samples.size(); ++f)
+    for (int s = 0; s < kStations; ++s)
+      b.window.row(static_cast<Eigen::Index>(f) * kStations + s) =
+          unit(samples[f].at(static_cast<std::size_t>(s)), s + 1,
+               "/samples/" + std::to_string(f) + "/" + std::to_string(s))
+              .transpose();
+  return b;
+}
+
+json post_boresight(const Services& s, storage::Id session, const json& body) {
+  existing_session(s.db, session);  // 404 before what is wrong with the body
+  return post_boresight(s, session, posted_boresight(body));
+}
+
 json capture_boresight(const Services& s, storage::Id session, int stage,
                        std::optional<double> window_s, double max_motion_deg) {
   Acquisition& acq = s.acquire();
-  const storage::Session found = existing(s.db, session);
-  const auto protocol = storage::find_protocol(s.db, found.protocol_id);
+  const storage::Session row = existing_session(s.db, session);
+  const auto protocol = storage::find_protocol(s.db, row.protocol_id);
   const ProtocolSpec spec = parse_protocol(json::parse(protocol->document), protocol->name);
   storage::Boresight b;
   b.session_id = session;
   b.stage = stage;
   b.window_s = window_s.value_or(spec.boresight_window_s);
-  const auto captured = acq.capture(session, tracker_of(found), b.window_s, spec.rate_hz);
+  const auto captured = acq.capture(session, tracker_of(row), b.window_s, spec.rate_hz);
   // A frame with a missing, non-finite or non-unit sample of the stage is left out.
   std::vector<std::array<analysis::Quat, kStations>> frames;
   std::array<std::size_t, kStations> bad{};

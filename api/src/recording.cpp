@@ -14,6 +14,7 @@
 
 #include <algorithm>
 
+#include "existing.h"
 #include "json_rows.h"
 
 namespace handlab::api {
@@ -29,24 +30,12 @@ struct SessionSetup {
   std::string tracker;  // the session's tracker name
 };
 
-storage::Session existing_session(storage::Database& db, storage::Id id) {
-  auto session = storage::find_session(db, id);
-  if (!session) throw NotFound("no session " + std::to_string(id));
-  return *session;
-}
-
 SessionSetup setup(const Services& s, storage::Id id) {
   storage::Session session = existing_session(s.db, id);
   const auto protocol = storage::find_protocol(s.db, session.protocol_id);
   ProtocolSpec spec = parse_protocol(json::parse(protocol->document), protocol->name);
   std::string tracker = tracker_of(session);
   return {std::move(session), std::move(spec), std::move(tracker)};
-}
-
-storage::Trial existing_trial(storage::Database& db, storage::Id id) {
-  auto t = storage::find_trial(db, id);
-  if (!t) throw NotFound("no trial " + std::to_string(id));
-  return *t;
 }
 
 // Every trial of a session, in id order.
@@ -377,9 +366,8 @@ json control_run(const Services& s, storage::Id session, const std::string& acti
 }
 
 json run_state(const Services& s, storage::Id session) {
-  Acquisition& acq = s.acquire();
   existing_session(s.db, session);
-  return acq.run_state(session);
+  return s.acquire().run_state(session);
 }
 
 // ---- live ----

@@ -123,9 +123,14 @@ std::optional<std::string> Context::query_one_of(const std::string& name,
                                                  std::initializer_list<const char*> allowed) const {
   const auto v = query(name);
   if (!v || std::find(allowed.begin(), allowed.end(), *v) != allowed.end()) return v;
+  refuse_query(name, *v, {allowed.begin(), allowed.end()});
+}
+
+void Context::refuse_query(const std::string& name, const std::string& value,
+                           const std::vector<std::string_view>& allowed) {
   std::string list;
-  for (const char* a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
-  throw InputError("query", 0, name, "must be one of " + list + ", got '" + *v + "'");
+  for (const auto a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
+  throw InputError("query", 0, name, "must be one of " + list + ", got '" + value + "'");
 }
 
 std::optional<storage::Id> Context::query_id(const std::string& name) const {

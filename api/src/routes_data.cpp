@@ -1,29 +1,18 @@
-// Routes of the recorded data: samples, joint angles, imports and exports.
-#include <handlab/analysis/average.h>
+// Routes of the recorded data: boresights, samples, joint angles, motion, imports and exports.
 #include <handlab/analysis/hand_model.h>
-#include <handlab/analysis/rotation.h>
 #include <handlab/api/boresight.h>
 #include <handlab/api/errors.h>
 #include <handlab/api/export.h>
-#include <handlab/api/figures/figure.h>
 #include <handlab/api/import.h>
 #include <handlab/api/io/tar.h>
 #include <handlab/api/joints.h>
-#include <handlab/api/protocols.h>
 #include <handlab/api/rest.h>
-#include <handlab/storage/access.h>
-#include <handlab/storage/analysis.h>
 
-#include <algorithm>
-#include <array>
 #include <charconv>
 #include <cmath>
 #include <functional>
 #include <memory>
-#include <numbers>
 #include <sstream>
-
-#include "json_rows.h"
 
 namespace handlab::api {
 namespace {
@@ -46,38 +35,6 @@ std::optional<double> number(const Context& c, const std::string& name) {
   if (ec != std::errc() || end != v->data() + v->size())
     throw InputError("query", 0, name, "must be a number, got '" + *v + "'");
   return x;
-}
-
-// A POSTed boresight stage: averaged quaternions, or a window of samples (unit quaternions of
-// the stage's stations, each refused with its pointer).
-PostedBoresight posted_boresight(const nlohmann::json& body) {
-  PostedBoresight b;
-  b.stage = body.at("stage").get<int>();
-  b.window_s = body.value("window_s", 1.0);
-  b.max_motion_deg = body.value("max_motion_deg", 2.0);
-  const auto unit = [&](const nlohmann::json& v, int station, const std::string& pointer) {
-    if (!analysis::in_boresight_stage(b.stage, station)) return analysis::identity();
-    const auto q = analysis::checked_unit(analysis::Quat(v[0], v[1], v[2], v[3]));
-    if (!q) throw InputError("request body", 0, pointer, "not a unit quaternion");
-    return *q;
-  };
-  if (body.contains("quaternions")) {
-    b.averaged.emplace();
-    for (int s = 0; s < kStations; ++s)
-      (*b.averaged)[static_cast<std::size_t>(s)] =
-          unit(body.at("quaternions").at(static_cast<std::size_t>(s)), s + 1,
-               "/quaternions/" + std::to_string(s));
-    return b;
-  }
-  const auto& samples = body.at("samples");
-  b.window.resize(static_cast<Eigen::Index>(samples.size()) * kStations, 4);
-  for (std::size_t f = 0; f < samples.size(); ++f)
-    for (int s = 0; s < kStations; ++s)
-      b.window.row(static_cast<Eigen::Index>(f) * kStations + s) =
-          unit(samples[f].at(static_cast<std::size_t>(s)), s + 1,
-               "/samples/" + std::to_string(f) + "/" + std::to_string(s))
-              .transpose();
-  return b;
 }
 
 std::string csv_name(const std::string& stem) {
@@ -169,9 +126,7 @@ void Router::add_data_routes() {
   add({"POST", "/api/v1/sessions/{id}/boresights",
        "store one boresight stage from a posted still window (or averaged quaternions)",
        Role::experimenter, "application/json", "boresight.schema.json",
-       [](Context& c) {
-         return json_response(post_boresight(c.services(), c.id(), posted_boresight(c.body)), 201);
-       }})
+       [](Context& c) { return json_response(post_boresight(c.services(), c.id(), c.body), 201); }})
       .returns(201, "boresight");
   add({"POST", "/api/v1/sessions/{id}/boresights/capture",
        "capture one boresight stage from the session's tracker: a still window of the flat hand",

@@ -29,8 +29,6 @@ Response started(const StartedTrial& t) {
   return r;
 }
 
-Response no_content() { return Response{204, "", "", {}, {}}; }
-
 // A network source's refusal: the line it stopped at, the field, the frames taken before.
 Response refused_stream(const StreamIngest& s) {
   Response r =
@@ -157,9 +155,14 @@ void Router::add_trial_routes() {
        [](Context& c) {
          std::optional<std::string> note;
          if (c.body.contains("note")) note = c.body.at("note").get<std::string>();
-         std::optional<storage::TrialStatus> status;  // the schema allows done and rejected
-         if (c.body.contains("status"))
-           status = storage::kTrialStatus.parse(c.body.at("status").get<std::string>());
+         std::optional<storage::TrialStatus> status;
+         if (c.body.contains("status")) {
+           const std::string name = c.body.at("status");
+           status = storage::kTrialStatus.parse(name);
+           if (!status)
+             throw InputError("request body", 0, "/status",
+                              "no trial status is named '" + name + "'");
+         }
          return json_response(to_json(set_trial_verdict(c.services(), c.id(), status, note)));
        }})
       .returns(200, "trial");

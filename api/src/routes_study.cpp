@@ -13,12 +13,6 @@
 namespace handlab::api {
 namespace {
 
-template <class T>
-T found(std::optional<T> v, const std::string& what) {
-  if (!v) throw NotFound("no " + what);
-  return std::move(*v);
-}
-
 storage::Participant participant_from(const nlohmann::json& b) {
   storage::Participant p;
   p.code = b.at("code").get<std::string>();
@@ -38,8 +32,6 @@ storage::Participant participant_from(const nlohmann::json& b) {
   p.notes = b.value("notes", "");
   return p;
 }
-
-Response no_content() { return Response{204, "application/json", "", {}, {}}; }
 
 nlohmann::json protocol_json(storage::Database& db, const storage::Protocol& p) {
   nlohmann::json j = to_json(p);
@@ -102,7 +94,7 @@ void Router::add_participant_routes() {
        [](Context& c) {
          storage::Participant p = participant_from(c.body);
          p.id = c.id();
-         return json_response(to_json(replace_participant(c.services(), p)));
+         return json_response(to_json(replace_participant(c.services(), p, c.body.dump())));
        }})
       .returns(200, "participant");
   add({"DELETE", "/api/v1/participants/{id}", "delete a participant without sessions", Role::admin,
@@ -175,7 +167,7 @@ void Router::add_protocol_routes() {
                           " has no picture");
          storage::audit(c.db, c.actor(), "delete picture", "protocol", protocol.id, movement);
          tx.commit();
-         return Response{204, "application/json", "", {}, {}};
+         return no_content();
        }})
       .returns_media(204);
 }

@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "existing.h"
 #include "json_rows.h"
 
 namespace handlab::api {
@@ -15,18 +16,6 @@ void unique_code(storage::Database& db, const std::string& code, storage::Id exc
   if (const auto other = storage::find_participant_by_code(db, code); other && other->id != except)
     throw Conflict("participant code '" + code + "' is taken (id " + std::to_string(other->id) +
                    ")");
-}
-
-storage::Participant existing_participant(storage::Database& db, storage::Id id) {
-  auto p = storage::find_participant(db, id);
-  if (!p) throw NotFound("no participant " + std::to_string(id));
-  return *p;
-}
-
-storage::Session existing_session(storage::Database& db, storage::Id id) {
-  auto s = storage::find_session(db, id);
-  if (!s) throw NotFound("no session " + std::to_string(id));
-  return *s;
 }
 
 }  // namespace
@@ -40,12 +29,13 @@ storage::Participant create_participant(const Services& s, const storage::Partic
   return existing_participant(s.db, id);
 }
 
-storage::Participant replace_participant(const Services& s, const storage::Participant& p) {
+storage::Participant replace_participant(const Services& s, const storage::Participant& p,
+                                         const std::string& detail) {
   existing_participant(s.db, p.id);
   storage::Transaction tx(s.db);
   unique_code(s.db, p.code, p.id);
   storage::update_participant(s.db, p);
-  storage::audit(s.db, s.actor, "update", "participant", p.id, to_json(p).dump());
+  storage::audit(s.db, s.actor, "update", "participant", p.id, detail);
   tx.commit();
   return existing_participant(s.db, p.id);
 }
@@ -98,16 +88,16 @@ storage::Session update_session(const Services& s, storage::Id session,
 }
 
 void delete_session(const Services& s, storage::Id session, bool force) {
-  const storage::Session found = existing_session(s.db, session);
-  if (s.acquisition && s.acquisition->state(found.id).recording)
-    throw Conflict("session " + std::to_string(found.id) + " is recording; stop it first");
-  const std::int64_t frames = storage::session_frame_count(s.db, found.id);
+  const storage::Session row = existing_session(s.db, session);
+  if (s.acquisition && s.acquisition->state(row.id).recording)
+    throw Conflict("session " + std::to_string(row.id) + " is recording; stop it first");
+  const std::int64_t frames = storage::session_frame_count(s.db, row.id);
   if (frames > 0 && !force)
-    throw Conflict("session " + std::to_string(found.id) + " has " + std::to_string(frames) +
+    throw Conflict("session " + std::to_string(row.id) + " has " + std::to_string(frames) +
                    " recorded frames; add ?force=true to delete them too");
   storage::Transaction tx(s.db);
-  storage::delete_session(s.db, found.id);
-  storage::audit(s.db, s.actor, "delete", "session", found.id, std::to_string(frames) + " frames");
+  storage::delete_session(s.db, row.id);
+  storage::audit(s.db, s.actor, "delete", "session", row.id, std::to_string(frames) + " frames");
   tx.commit();
 }
 

@@ -63,7 +63,8 @@ json find_tracker(const Services& s, const std::string& name) {
 }
 
 json configure_tracker(const Services& s, const std::string& name, const json& config) {
-  const TrackerInfo t = s.acquire().configure_tracker(checked_tracker_name(name), config);
+  checked_tracker_name(name);
+  const TrackerInfo t = s.acquire().configure_tracker(name, config);
   storage::audit(s.db, s.actor, "configure", "tracker", std::nullopt, name + ": " + config.dump());
   return tracker_json(t);
 }
@@ -78,12 +79,12 @@ void delete_tracker(const Services& s, const std::string& name) {
 
 json connect_tracker(const Services& s, const std::string& name, storage::Id session) {
   checked_tracker_name(name);
-  const auto found = storage::find_session(s.db, session);
-  if (!found)
+  const auto row = storage::find_session(s.db, session);
+  if (!row)
     throw InputError("request body", 0, "/session", "no session " + std::to_string(session));
-  if (tracker_of(*found) != name)
+  if (tracker_of(*row) != name)
     throw Conflict("session " + std::to_string(session) + " records from tracker '" +
-                   tracker_of(*found) + "', not '" + name +
+                   tracker_of(*row) + "', not '" + name +
                    "': connect that one, or change the session's tracker first");
   return tracker_json(s.acquire().connect(name, session));
 }

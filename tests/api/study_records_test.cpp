@@ -43,10 +43,15 @@ TEST_F(StudyRecords, ParticipantCodesAreUniqueAndOneWithSessionsStays) {
   EXPECT_THROW(create_participant(services, named("A1")), Conflict);
   storage::Participant b = create_participant(services, named("B1"));
   b.code = "A1";
-  EXPECT_THROW(replace_participant(services, b), Conflict);
+  EXPECT_THROW(replace_participant(services, b, "b"), Conflict);
   b.code = "B2";
   b.hand_length_cm = 18.5;
-  EXPECT_EQ(replace_participant(services, b).hand_length_cm, 18.5);
+  EXPECT_EQ(replace_participant(services, b, "as sent").hand_length_cm, 18.5);
+  bool as_sent = false;  // the audit trail keeps the request as it came
+  for (const auto& entry : storage::list_audit(db, {0, 1000}))
+    as_sent |=
+        entry.action == "update" && entry.entity == "participant" && entry.detail == "as sent";
+  EXPECT_TRUE(as_sent);
   storage::Session s;
   s.participant_id = a.id;
   create_session(services, s);
@@ -55,7 +60,7 @@ TEST_F(StudyRecords, ParticipantCodesAreUniqueAndOneWithSessionsStays) {
   EXPECT_FALSE(storage::find_participant(db, b.id));
   EXPECT_THROW(delete_participant(services, b.id), NotFound);
   EXPECT_EQ(audited("create", "participant"), 2u);
-  EXPECT_EQ(audited("update", "participant"), 1u);
+  EXPECT_EQ(audited("update", "participant"), 1u);  // the refused one is not
   EXPECT_EQ(audited("delete", "participant"), 1u);
 }
 

@@ -249,13 +249,21 @@ TEST_F(Study, AJobsChangesAreToldToEveryListenerAsTheyCommit) {
 namespace handlab::storage {
 namespace {
 
-TEST(JobStatuses, EachIsStoredByItsOwnNameAndTheLastThreeHaveEnded) {
+TEST_F(Study, EachJobStatusIsStoredByItsOwnNameAndTheLastThreeHaveEnded) {
   const char* names[] = {"queued", "running", "succeeded", "failed", "cancelled"};
   for (std::size_t i = 0; i < std::size(names); ++i) {
     const auto status = kJobStatus.parse(names[i]);
     ASSERT_TRUE(status) << names[i];
     EXPECT_EQ(name_of(*status), names[i]);
     EXPECT_EQ(ended(*status), i >= 2) << names[i];
+    Job j = pca_job();
+    j.request_key = names[i];
+    j.status = *status;
+    const Id id = insert_job(db, j);
+    EXPECT_EQ(find_job(db, id)->status, *status) << names[i];
+    const auto listed = list_jobs(db, {*status, std::nullopt}, {});
+    ASSERT_EQ(listed.size(), 1u) << names[i];
+    EXPECT_EQ(listed[0].id, id);
   }
   EXPECT_FALSE(kJobStatus.parse("done"));
   EXPECT_FALSE(kJobStatus.parse("Queued"));

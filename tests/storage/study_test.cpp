@@ -134,12 +134,20 @@ TEST_F(Study, RepeatsAreNewAttempts) {
   EXPECT_EQ(find_trial(db, t.id)->status, TrialStatus::rejected);
 }
 
-TEST(TrialStatuses, EachIsStoredByItsOwnNameAndNoOther) {
+TEST_F(Study, EachTrialStatusIsStoredByItsOwnNameAndNoOther) {
   const char* names[] = {"planned", "recording", "review", "done", "interrupted", "rejected"};
+  const Id s = session(participant("P01"));
   for (std::size_t i = 0; i < std::size(names); ++i) {
     const auto status = kTrialStatus.parse(names[i]);
     ASSERT_TRUE(status) << names[i];
     EXPECT_EQ(name_of(*status), names[i]);
+    Trial t = *find_trial(db, trial(s, "P1", static_cast<int>(i) + 1));
+    t.status = *status;
+    ASSERT_TRUE(update_trial(db, t));
+    EXPECT_EQ(find_trial(db, t.id)->status, *status) << names[i];
+    const auto listed = list_trials(db, {s, std::nullopt, std::nullopt, *status}, {});
+    ASSERT_EQ(listed.size(), 1u) << names[i];
+    EXPECT_EQ(listed[0].id, t.id);
   }
   EXPECT_FALSE(kTrialStatus.parse("Done"));
   EXPECT_FALSE(kTrialStatus.parse("to do"));

@@ -26,6 +26,11 @@ struct PostedBoresight {
 // Stores it (answers: boresight). A window in which a station moved too far is an InputError
 // at /samples.
 nlohmann::json post_boresight(const Services& s, storage::Id session, const PostedBoresight& b);
+// A stage as a request body gives it (schemas/boresight.schema.json: averaged quaternions, or a
+// window of samples), each quaternion of the stage's stations checked (InputError at its
+// pointer); and the same, stored, once the session is found.
+PostedBoresight posted_boresight(const nlohmann::json& body);
+nlohmann::json post_boresight(const Services& s, storage::Id session, const nlohmann::json& body);
 
 // Captures a stage from the session's tracker: a still window of window_s (the protocol's when
 // not given) at the protocol's rate. A frame without a valid sample of every station of the

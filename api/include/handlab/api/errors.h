@@ -5,6 +5,7 @@
 // pointer; may be empty)), NotFound 404, Conflict 409 (not now, in this state), Unavailable 503
 // (a device or resource that is not there now).
 #include <cstddef>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -51,6 +52,12 @@ class InputError : public std::runtime_error {
 struct NotFound : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
+// What a lookup found, or NotFound("no " + what), e.g. found(find_session(db, 3), "session 3").
+template <class T>
+T found(std::optional<T> v, const std::string& what) {
+  if (!v) throw NotFound("no " + what);
+  return std::move(*v);
+}
 struct Conflict : std::runtime_error {
   using std::runtime_error::runtime_error;
 };

@@ -105,7 +105,8 @@ struct StreamIngest {
 };
 // Feeds a network source's frames (one JSON frame a line: io/stream_frame.h) to the session's
 // tracker as they arrive: `read` calls its sink with each piece and returns false when the upload
-// was cut short. The session must exist (NotFound) and its tracker be of kind network (Conflict).
+// was cut short. The session must exist (NotFound); the acquisition refuses a tracker that is not
+// of kind network (Conflict).
 StreamIngest ingest_stream(const Services& s, storage::Id session,
                            const std::function<bool(const Chunk& sink)>& read);
 

@@ -72,10 +72,11 @@ struct Context {
     const auto v = query(name);
     if (!v) return std::nullopt;
     if (const auto e = names.parse(*v)) return e;
-    std::string list;
-    for (const auto n : names.names) list += (list.empty() ? "" : ", ") + std::string(n);
-    throw InputError("query", 0, name, "must be one of " + list + ", got '" + *v + "'");
+    refuse_query(name, *v, {names.names.begin(), names.names.end()});
   }
+  // The InputError of a query parameter that is none of `allowed`.
+  [[noreturn]] static void refuse_query(const std::string& name, const std::string& value,
+                                        const std::vector<std::string_view>& allowed);
   storage::Page page() const;  // ?after=ID&limit=N (1..1000, default 100)
   std::string actor() const { return principal.actor(); }
   // What the use cases work with, for this request.
@@ -202,8 +203,9 @@ class Router {
   mutable std::string openapi_text_;
 };
 
-// Shared by the route files: a JSON response, and the problem+json shape.
+// Shared by the route files: a JSON response, 204 without a body, and the problem+json shape.
 Response json_response(const nlohmann::json& body, int status = 200);
+inline Response no_content() { return Response{204, "", "", {}, {}}; }
 Response problem(int status, const std::string& title, const std::string& detail,
                  const std::string& pointer = "");
 

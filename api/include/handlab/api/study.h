@@ -12,8 +12,10 @@ namespace handlab::api {
 
 // Conflict when another participant has the code.
 storage::Participant create_participant(const Services& s, const storage::Participant& p);
-// Replaces participant p.id's record (NotFound), its code unique too.
-storage::Participant replace_participant(const Services& s, const storage::Participant& p);
+// Replaces participant p.id's record (NotFound), its code unique too; `detail` for the audit
+// trail (the record as the request gave it).
+storage::Participant replace_participant(const Services& s, const storage::Participant& p,
+                                         const std::string& detail);
 // Only a participant without sessions (Conflict).
 void delete_participant(const Services& s, storage::Id participant);
 
