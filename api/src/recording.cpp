@@ -30,7 +30,7 @@ struct SessionSetup {
   std::string tracker;  // the session's tracker name
 };
 
-SessionSetup setup(const Services& s, storage::Id id) {
+SessionSetup session_setup(const Services& s, storage::Id id) {
   storage::Session session = existing_session(s.db, id);
   const auto protocol = storage::find_protocol(s.db, session.protocol_id);
   ProtocolSpec spec = parse_protocol(json::parse(protocol->document), protocol->name);
@@ -208,29 +208,30 @@ void give_verdict(const Services& s, const storage::Trial& t, std::optional<Tria
 // ---- the session's plan and its trials ----
 
 json session_plan(const Services& s, storage::Id session) {
-  return plan_json(s, setup(s, session));
+  return plan_json(s, session_setup(s, session));
 }
 
 StartedTrial start_trial(const Services& s, storage::Id session, const std::string& movement,
                          int repetition, double seconds, std::optional<double> get_ready_s) {
-  return start(s, trial_request(setup(s, session), movement, repetition, seconds, get_ready_s));
+  return start(
+      s, trial_request(session_setup(s, session), movement, repetition, seconds, get_ready_s));
 }
 
 StartedTrial start_next_trial(const Services& s, storage::Id session,
                               std::optional<double> get_ready_s) {
-  const SessionSetup setup_ = setup(s, session);
-  const json plan = plan_json(s, setup_);
+  const SessionSetup setup = session_setup(s, session);
+  const json plan = plan_json(s, setup);
   if (plan.at("next").is_null())
     throw Conflict(
         "every trial of session " + std::to_string(session) +
         (plan.at("review").get<int>() > 0 ? " is done or waiting for review" : " is done"));
-  return start(s, trial_request(setup_, plan["next"]["movement"], plan["next"]["repetition"], 0,
+  return start(s, trial_request(setup, plan["next"]["movement"], plan["next"]["repetition"], 0,
                                 get_ready_s));
 }
 
 StartedTrial repeat_trial(const Services& s, storage::Id session,
                           std::optional<double> get_ready_s) {
-  const SessionSetup setup_ = setup(s, session);
+  const SessionSetup setup = session_setup(s, session);
   require_no_run(s.acquire(), session);
   const auto trials = session_trials(s.db, session);
   if (trials.empty())
@@ -240,7 +241,7 @@ StartedTrial repeat_trial(const Services& s, storage::Id session,
     throw Conflict(trial_name(last) + " is recording; stop it first");
   if (last.status == TrialStatus::done || last.status == TrialStatus::review)
     give_verdict(s, last, TrialStatus::rejected, " (repeat)");
-  return start(s, trial_request(setup_, last.movement, last.repetition, 0, get_ready_s));
+  return start(s, trial_request(setup, last.movement, last.repetition, 0, get_ready_s));
 }
 
 storage::Trial stop_trial(const Services& s, storage::Id session) {
@@ -345,13 +346,13 @@ json recorder_state(const Services& s, storage::Id session) {
 
 json start_run(const Services& s, storage::Id session, double rest_s) {
   Acquisition& acq = s.acquire();
-  const SessionSetup setup_ = setup(s, session);
+  const SessionSetup setup = session_setup(s, session);
   require_boresight(s, session);
   std::vector<TrialRequest> plan;
-  const json all = plan_json(s, setup_);
+  const json all = plan_json(s, setup);
   for (const auto& item : all.at("trials"))
     if (item.at("status") == "to do")
-      plan.push_back(trial_request(setup_, item.at("movement"), item.at("repetition")));
+      plan.push_back(trial_request(setup, item.at("movement"), item.at("repetition")));
   const json state = acq.start_run(session, std::move(plan), rest_s);
   storage::audit(s.db, s.actor, "run", "session", session);
   return state;
@@ -373,28 +374,28 @@ json run_state(const Services& s, storage::Id session) {
 // ---- live ----
 
 LiveSubscription watch_session(const Services& s, storage::Id session, bool connect) {
-  const SessionSetup setup_ = setup(s, session);
+  const SessionSetup setup = session_setup(s, session);
   Acquisition& acq = s.acquire();
   std::shared_ptr<LiveStream> stream = acq.subscribe(session);
   if (connect) try {  // frames start flowing, unless the tracker serves another session now
-      const storage::Id user = acq.tracker(setup_.tracker).session;
-      if (user == 0 || user == session) acq.connect(setup_.tracker, session);
+      const storage::Id user = acq.tracker(setup.tracker).session;
+      if (user == 0 || user == session) acq.connect(setup.tracker, session);
     } catch (const std::exception&) {
       // a tracker that cannot connect says so with tracker events, and on /trackers
     }
-  return {std::move(stream), {{"session_id", session}, {"tracker", setup_.tracker}}};
+  return {std::move(stream), {{"session_id", session}, {"tracker", setup.tracker}}};
 }
 
 StreamIngest ingest_stream(const Services& s, storage::Id session,
                            const std::function<bool(const Chunk& sink)>& read) {
   Acquisition& acq = s.acquire();
-  const SessionSetup setup_ = setup(s, session);
+  const SessionSetup setup = session_setup(s, session);
   StreamIngest out;
   std::size_t& line = out.line;  // the line being read
   std::string pending;           // its bytes so far
   const auto take = [&] {
     if (pending.find_first_not_of(" \t\r") == std::string::npos) return;
-    acq.ingest(session, setup_.tracker, io::parse_stream_frame(pending, line));
+    acq.ingest(session, setup.tracker, io::parse_stream_frame(pending, line));
     ++out.accepted_frames;
   };
   try {

@@ -23,7 +23,8 @@ std::vector<int> station_numbers(std::uint16_t mask) {
 
 std::string checked_tracker_name(const std::string& name) {
   static const std::regex valid("[A-Za-z0-9_.-]{1,64}");
-  if (!std::regex_match(name, valid)) throw NotFound("no tracker '" + name + "'");
+  if (!std::regex_match(name, valid) || name == "." || name == "..")
+    throw NotFound("no tracker '" + name + "'");
   return name;
 }
 

@@ -247,7 +247,8 @@ TEST_F(Recording, ATrackerConnectsOnlyForASessionThatRecordsFromIt) {
     EXPECT_EQ(e.field(), "/session");
   }
   // Names a tracker cannot have are refused before the acquisition is asked (it knows them).
-  for (const std::string& bad : {std::string("no/such"), std::string(65, 'a'), std::string()}) {
+  for (const std::string& bad :
+       {std::string("no/such"), std::string(65, 'a'), std::string(), std::string("..")}) {
     acq.configs_[bad] = {{"kind", "simulated"}};
     EXPECT_THROW(find_tracker(services, bad), NotFound) << bad;
     EXPECT_THROW(configure_tracker(services, bad, {{"kind", "simulated"}}), NotFound) << bad;

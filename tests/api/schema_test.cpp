@@ -195,6 +195,18 @@ TEST(Schemas, AHundredKilobyteDeviceIsAViolationNotACrash) {
       validate("tracker.schema.json", {{"kind", "liberty"}, {"device", "/dev/ttyUSB0"}}).empty());
 }
 
+TEST(Schemas, ASessionNamesATrackerARouteCanName) {
+  for (const char* name : {"liberty-lab1", "desk_2.b", ""})
+    EXPECT_TRUE(validate("session.schema.json", {{"participant_id", 1}, {"tracker", name}}).empty())
+        << name;
+  for (const std::string& name :
+       std::vector<std::string>{"a/b", "x y", std::string(65, 'a'), std::string(100000, 'a')}) {
+    const auto v = validate("session-update.schema.json", {{"tracker", name}});
+    ASSERT_FALSE(v.empty()) << name.substr(0, 70);
+    EXPECT_EQ(v.front().pointer, "/tracker");
+  }
+}
+
 TEST(Schemas, ALongArrayIsRefusedByItsLengthBeforeItsItemsAreCompared) {
   // Uniqueness compares every pair and reports each duplicate pair: not on an array too long.
   const json request{{"type", "pca"}, {"sessions", std::vector<int>(201, 7)}};

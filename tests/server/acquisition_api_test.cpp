@@ -604,6 +604,12 @@ TEST_F(Lab, ARunRecordsThePlanByItselfWaitsForVerdictsAndPausesResumesAndAborts)
   EXPECT_EQ(body(get("/api/v1/trials/" + std::to_string(aborted.at("last_trial_id").get<int>())))
                 .at("status"),
             "rejected");
+  bool audited = false;  // the rejection is in the audit trail, as a verdict by hand is
+  const json audit = body(get("/api/v1/audit?limit=1000"));
+  for (const auto& a : audit.at("items"))
+    audited |= a.at("entity") == "trial" && a.at("entity_id") == aborted.at("last_trial_id") &&
+               a.at("detail").get<std::string>().ends_with("-> rejected (run aborted)");
+  EXPECT_TRUE(audited) << audit.dump();
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 #include <handlab/api/errors.h>
 #include <handlab/api/protocols.h>
 #include <handlab/server/acquisition/session_runner.h>
+#include <handlab/storage/access.h>
 
 #include <cmath>
 
@@ -155,8 +156,12 @@ void SessionRunner::run_plan() {
         } catch (const api::Conflict&) {
           // it ended meanwhile
         }
-        if (const auto t = storage::find_trial(db, trial))  // unless it changed meanwhile
-          storage::set_trial_status(db, trial, t->status, storage::TrialStatus::rejected);
+        const auto t = storage::find_trial(db, trial);  // unless it changed meanwhile
+        if (t && storage::set_trial_status(db, trial, t->status, storage::TrialStatus::rejected)) {
+          storage::audit(db, "run", "update", "trial", trial,
+                         storage::name_of(t->status) + " -> rejected (run aborted)");
+          acquisition_.notify(session, "trial", {{"trial_id", trial}, {"status", "rejected"}});
+        }
         break;
       }
     }

@@ -19,7 +19,8 @@ namespace handlab::api {
 
 // ---- trackers ----
 
-// A tracker's name as a route gives it: NotFound unless it is 1 to 64 of [A-Za-z0-9_.-].
+// A tracker's name as a route gives it: NotFound unless it is 1 to 64 of [A-Za-z0-9_.-], and not
+// "." or ".." (a path could not name it).
 std::string checked_tracker_name(const std::string& name);
 nlohmann::json tracker_json(const TrackerInfo& t);  // answers: tracker
 nlohmann::json list_trackers(const Services& s);    // {"items": [...]}
