@@ -20,7 +20,7 @@ struct Services {
   storage::Database& db;
   Acquisition* acquisition = nullptr;  // null: acquisition is not available in this server
   JobScheduler* jobs = nullptr;        // null: queued jobs wait for workers to look
-  std::string actor;                   // for the audit trail, e.g. "token:3 (ana)"
+  std::string actor;                   // for the audit trail, e.g. "ana (token 3)"
 
   // The acquisition, or Unavailable when this server has none.
   Acquisition& acquire() const {
