@@ -9,6 +9,8 @@
 
 #include <algorithm>
 
+#include "existing.h"
+
 namespace handlab::api {
 namespace {
 
@@ -81,13 +83,12 @@ json trial_dofs_json(storage::Database& db, const SessionJoints& j, const storag
 
 SessionJoints session_joints(storage::Database& db, storage::Id session,
                              std::optional<double> filter_hz) {
-  const auto found = storage::find_session(db, session);
-  if (!found) throw NotFound("no session " + std::to_string(session));
+  const storage::Session found = existing_session(db, session);
   SessionJoints j;
   j.session = session;
-  j.participant = storage::find_participant(db, found->participant_id)->code;
+  j.participant = storage::find_participant(db, found.participant_id)->code;
   j.options.filter_hz = filter_hz;
-  j.options.device_to_source = rotation_c(*found);
+  j.options.device_to_source = rotation_c(found);
   j.boresight = session_boresight(db, session);
   j.trials = accepted_trials(db, session);
   std::sort(j.trials.begin(), j.trials.end(), [](auto& a, auto& b) { return a.id < b.id; });
@@ -132,13 +133,12 @@ void write_session_joints_json(storage::Database& db, const SessionJoints& j,
 }
 
 json trial_motion(storage::Database& db, storage::Id trial, std::optional<double> filter_hz) {
-  const auto t = storage::find_trial(db, trial);
-  if (!t) throw NotFound("no trial " + std::to_string(trial));
-  const auto session = storage::find_session(db, t->session_id);
+  const storage::Trial t = existing_trial(db, trial);
+  const auto session = storage::find_session(db, t.session_id);
   const std::string code = storage::find_participant(db, session->participant_id)->code;
-  const io::TrialSamples samples = trial_samples(db, *t, code);
+  const io::TrialSamples samples = trial_samples(db, t, code);
   // Per DoF its series, and per frame the 16 segments' start and end.
-  const figures::HandSize hand = session_hand(db, t->session_id);
+  const figures::HandSize hand = session_hand(db, t.session_id);
   const auto motion = [&hand](const analysis::Quats& joints) {
     const auto dofs = dofs_of(joints);
     json points = json::array();
@@ -149,24 +149,24 @@ json trial_motion(storage::Database& db, storage::Id trial, std::optional<double
     }
     return json{{"dof_deg", named_dofs(dofs)}, {"points_cm", std::move(points)}};
   };
-  json out{{"trial_id", t->id},       {"session_id", t->session_id},
-           {"movement", t->movement}, {"repetition", t->repetition},
-           {"attempt", t->attempt},   {"status", name_of(t->status)},
-           {"t", samples.t},          {"measured", nullptr}};
+  json out{{"trial_id", t.id},       {"session_id", t.session_id},
+           {"movement", t.movement}, {"repetition", t.repetition},
+           {"attempt", t.attempt},   {"status", name_of(t.status)},
+           {"t", samples.t},         {"measured", nullptr}};
   if (samples.raw.allFinite()) {  // a reduced layout measures only some joints
     JointsOptions options;
     options.filter_hz = filter_hz;
-    options.rate_hz = t->nominal_rate_hz.value_or(options.rate_hz);
+    options.rate_hz = t.nominal_rate_hz.value_or(options.rate_hz);
     io::Recording one;
     one.trials.push_back(samples);
-    const auto filter = joints_filter(one, options, trial_name(*t));
+    const auto filter = joints_filter(one, options, trial_name(t));
     out["measured"] = motion(
         trial_joints(samples,
-                     session_boresight(db, t->session_id).value_or(analysis::identity_boresight()),
+                     session_boresight(db, t.session_id).value_or(analysis::identity_boresight()),
                      filter, rotation_c(*session))
             .q);
   }
-  if (const auto p = storage::find_trial_prediction(db, t->id)) {
+  if (const auto p = storage::find_trial_prediction(db, t.id)) {
     out["predicted"] = motion(predicted_joints(*p));
     out["model_job_id"] = p->job_id;
   }
@@ -174,11 +174,10 @@ json trial_motion(storage::Database& db, storage::Id trial, std::optional<double
 }
 
 storage::SampleChunk stored_samples(storage::Database& db, storage::Id trial, bool boresighted) {
-  const auto t = storage::find_trial(db, trial);
-  if (!t) throw NotFound("no trial " + std::to_string(trial));
-  storage::SampleChunk s = storage::read_samples(db, t->id);
+  const storage::Trial t = existing_trial(db, trial);
+  storage::SampleChunk s = storage::read_samples(db, t.id);
   if (!boresighted) return s;
-  const auto b = session_boresight(db, t->session_id);
+  const auto b = session_boresight(db, t.session_id);
   if (!b) throw Conflict("the session has no complete two-stage boresight");
   for (std::size_t f = 0; f < s.frames(); ++f)
     for (std::size_t st = 0; st < kStations; ++st) {
